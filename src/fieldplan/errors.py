@@ -1,0 +1,75 @@
+"""Every error fieldplan raises on purpose derives from :class:`FieldplanError`.
+
+Errors are raised at the boundary where bad input enters (a file, a
+configuration, a parameter) and their messages name the offending element.
+"""
+
+from __future__ import annotations
+
+
+class FieldplanError(Exception):
+    """Root of all fieldplan errors."""
+
+
+class URDFError(FieldplanError):
+    """A URDF or SRDF document is malformed, unsafe or inconsistent."""
+
+
+class URDFParseError(URDFError):
+    """The document is not well-formed XML, is too large, or declares a DTD/entities."""
+
+
+class URDFValidationError(URDFError):
+    """The document parses but describes an invalid robot (names the element)."""
+
+
+class UnsupportedJointError(URDFError):
+    """A joint type fieldplan does not model (``floating``, ``planar``)."""
+
+
+class MeshError(FieldplanError):
+    """A mesh file referenced by the robot cannot be used."""
+
+
+class MeshNotFoundError(MeshError):
+    """A mesh path could not be resolved; the message lists every path tried."""
+
+
+class MeshLoadError(MeshError):
+    """A mesh file exists but cannot be read or holds no vertices."""
+
+
+class ConfigurationError(FieldplanError, ValueError):
+    """A joint configuration is malformed: wrong length, NaN/inf, unknown names."""
+
+
+class JointLimitError(ConfigurationError):
+    """A configuration lies outside the joint limits where that is not allowed."""
+
+
+class ShapeError(FieldplanError, ValueError):
+    """Array arguments have incompatible shapes (the message names both)."""
+
+
+class ParameterError(FieldplanError, ValueError):
+    """A numeric parameter is out of its valid range (e.g. non-positive step)."""
+
+
+class SceneError(FieldplanError):
+    """A scene or MoveIt file is invalid: unknown/duplicate names, bad dimensions."""
+
+
+class OptionalDependencyError(FieldplanError, ImportError):
+    """An optional package is missing; the message names the extra to install."""
+
+
+def require(module: str, extra: str):
+    """Import and return ``module``, or raise naming ``pip install fieldplan[extra]``."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        raise OptionalDependencyError(
+            f"{module!r} is not installed; install it with: pip install 'fieldplan[{extra}]'"
+        ) from exc

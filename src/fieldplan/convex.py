@@ -9,7 +9,9 @@ point sets are reduced to their hull vertices.
 from __future__ import annotations
 
 import enum
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -68,3 +70,343 @@ class ConvexElement:
 
 def _pose(T) -> np.ndarray:
     return np.eye(4) if T is None else np.ascontiguousarray(T, dtype=float).reshape(4, 4)
+
+
+# ---------------------------------------------------------------------------
+# Packing for the compiled kernels
+# ---------------------------------------------------------------------------
+
+#: Element flag bits stored in :attr:`PackedBodies.elem_flags`.
+FLAG_BRUTE_FORCE = 1  # support by scanning all vertices (small or degenerate hull)
+FLAG_FLAT = 2  # the element's points span fewer than three dimensions
+FLAG_JOGGLED = 4  # qhull needed the 'QJ' joggle option
+
+#: POINTS elements with at most this many hull vertices use brute-force support.
+BRUTE_FORCE_MAX_VERTICES = 12
+
+#: Warm-start table: for each quantised direction index
+#: ``9*(sx+1) + 3*(sy+1) + (sz+1)`` with ``s in {-1, 0, 1}`` (index 13 unused),
+#: the vertex of the element that is extreme in that direction.
+N_DIRECTIONS = 27
+_TAN_22_5 = 0.41421356237309503
+
+
+def _direction_table() -> np.ndarray:
+    dirs = np.zeros((N_DIRECTIONS, 3))
+    for sx in (-1, 0, 1):
+        for sy in (-1, 0, 1):
+            for sz in (-1, 0, 1):
+                dirs[9 * (sx + 1) + 3 * (sy + 1) + (sz + 1)] = (sx, sy, sz)
+    n = np.linalg.norm(dirs, axis=1)
+    n[n == 0] = 1.0
+    return dirs / n[:, None]
+
+
+DIRECTIONS = _direction_table()
+
+
+class PackedArrays(NamedTuple):
+    """The arrays of :class:`PackedBodies` in the order the kernels take them.
+
+    Numba accepts this named tuple as one argument; see :mod:`fieldplan.kernels`.
+    Shapes: B bodies, E elements, V vertices, A adjacency entries.
+    """
+
+    body_elem_start: np.ndarray  # (B+1,) int64: elements of body b are [s[b], s[b+1])
+    body_center: np.ndarray  # (B, 3) float64 bounding-sphere centre, body frame [m]
+    body_radius: np.ndarray  # (B,) float64 bounding-sphere radius [m]
+    body_core_radius: np.ndarray  # (B,) float64 swept radius factored out (0 if none)
+    elem_kind: np.ndarray  # (E,) int64 ElementKind
+    elem_T: np.ndarray  # (E, 3, 4) float64 T_body_elem
+    elem_params: np.ndarray  # (E, 3) float64 primitive sizes
+    elem_radius_add: np.ndarray  # (E,) float64 radius the support adds (sphere/capsule)
+    elem_vert_start: np.ndarray  # (E+1,) int64 vertex range
+    elem_flags: np.ndarray  # (E,) int64 FLAG_* bits
+    elem_dir_vertex: np.ndarray  # (E, 27) int64 global vertex per quantised direction
+    vertices: np.ndarray  # (V, 3) float64 hull vertices in the element frame [m]
+    adj_start: np.ndarray  # (V+1,) int64 CSR row starts into ``adj``
+    adj: np.ndarray  # (A,) int64 global vertex indices of hull-edge neighbours
+
+
+@dataclass(frozen=True, eq=False)
+class ElementReport:
+    """What packing did to one element (for the caller to report)."""
+
+    body: int
+    element: int  # index within the body
+    kind: ElementKind
+    n_input_points: int
+    n_hull_vertices: int
+    flat: bool  # fewer than three dimensions spanned (plane, line, point)
+    joggled: bool  # qhull needed 'QJ'
+    brute_force: bool
+
+
+@dataclass(frozen=True, eq=False)
+class PackedBodies:
+    """Bodies packed into flat contiguous arrays for :mod:`fieldplan.kernels`.
+
+    Build with :func:`pack_bodies`. ``arrays`` is the :class:`PackedArrays`
+    tuple passed to compiled functions; ``reports`` has one
+    :class:`ElementReport` per element (body-major order).
+    """
+
+    arrays: PackedArrays
+    reports: tuple[ElementReport, ...]
+
+    @property
+    def n_bodies(self) -> int:
+        return int(self.arrays.body_radius.shape[0])
+
+    @property
+    def n_elements(self) -> int:
+        return int(self.arrays.elem_kind.shape[0])
+
+    @property
+    def body_center(self) -> np.ndarray:
+        return self.arrays.body_center
+
+    @property
+    def body_radius(self) -> np.ndarray:
+        return self.arrays.body_radius
+
+    @property
+    def elem_flat(self) -> np.ndarray:
+        """(E,) bool: element spans fewer than 3 dimensions."""
+        return (self.arrays.elem_flags & FLAG_FLAT) != 0
+
+    @property
+    def body_has_flat_element(self) -> np.ndarray:
+        """(B,) bool: some element of the body is flat (plane/line/point)."""
+        out = np.zeros(self.n_bodies, dtype=bool)
+        for r in self.reports:
+            out[r.body] |= r.flat
+        return out
+
+    def body_vertices(self, body: int) -> np.ndarray:
+        """(n, 3) hull vertices of the body's POINTS elements in the body frame [m]."""
+        a = self.arrays
+        out = []
+        for e in range(a.body_elem_start[body], a.body_elem_start[body + 1]):
+            v = a.vertices[a.elem_vert_start[e] : a.elem_vert_start[e + 1]]
+            T = a.elem_T[e]
+            out.append(v @ T[:, :3].T + T[:, 3])
+        return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+def _reduce_points(pts: np.ndarray):
+    """Hull vertices, CSR adjacency (local indices) and flags of a point set."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    if pts.shape[0] == 0:
+        raise ValueError("POINTS element has no vertices")
+    if not np.all(np.isfinite(pts)):
+        raise ValueError("POINTS element has non-finite vertices")
+    pts = np.unique(pts, axis=0)
+    n = pts.shape[0]
+    flags = 0
+    centred = pts - pts.mean(axis=0)
+    scale = float(np.abs(centred).max()) if n > 1 else 0.0
+    sv = np.linalg.svd(centred, compute_uv=False) if n > 1 else np.zeros(1)
+    rank = int(np.sum(sv > 1e-10 * max(scale, 1e-300) * np.sqrt(n))) if scale > 0 else 0
+    if rank >= 3 and n >= 4:
+        for opts in ("Qbb Qc Qz", "QJ"):
+            try:
+                hull = ConvexHull(pts, qhull_options=opts)
+            except QhullError:
+                continue
+            if opts == "QJ":
+                flags |= FLAG_JOGGLED | FLAG_BRUTE_FORCE
+            keep = np.asarray(hull.vertices, dtype=np.int64)
+            remap = -np.ones(n, dtype=np.int64)
+            remap[keep] = np.arange(keep.size)
+            simp = remap[hull.simplices]
+            edges = np.concatenate([simp[:, [0, 1]], simp[:, [1, 2]], simp[:, [2, 0]]])
+            edges = np.concatenate([edges, edges[:, ::-1]])
+            edges = np.unique(edges, axis=0)
+            verts = pts[keep]
+            start = np.searchsorted(edges[:, 0], np.arange(keep.size + 1)).astype(np.int64)
+            return verts, start, edges[:, 1].astype(np.int64), flags
+        rank = 2  # qhull refused both ways: treat as flat
+    flags |= FLAG_FLAT | FLAG_BRUTE_FORCE
+    if rank == 2 and n >= 3:
+        _, _, vt = np.linalg.svd(centred, full_matrices=False)
+        uv = centred @ vt[:2].T
+        try:
+            verts = pts[ConvexHull(uv).vertices]
+        except QhullError:
+            verts = pts
+    elif rank == 1:
+        _, _, vt = np.linalg.svd(centred, full_matrices=False)
+        s = centred @ vt[0]
+        verts = pts[[int(np.argmin(s)), int(np.argmax(s))]]
+    elif rank == 0:
+        verts = pts[:1]
+    else:
+        verts = pts
+    m = verts.shape[0]
+    return verts, np.zeros(m + 1, dtype=np.int64), np.zeros(0, dtype=np.int64), flags
+
+
+def _elem_extent(kind, R, t, params, verts):
+    """Per element: AABB (lo, hi) in the body frame."""
+    if kind == ElementKind.POINTS:
+        p = verts @ R.T + t
+        return p.min(axis=0), p.max(axis=0)
+    r, h = params[0], params[1]
+    if kind == ElementKind.SPHERE:
+        ext = np.full(3, r)
+    elif kind == ElementKind.BOX:
+        ext = np.abs(R) @ params
+    elif kind == ElementKind.CYLINDER:
+        a = R[:, 2]
+        ext = h * np.abs(a) + r * np.sqrt(np.clip(1.0 - a * a, 0.0, None))
+    else:  # CAPSULE
+        ext = h * np.abs(R[:, 2]) + r
+    return t - ext, t + ext
+
+
+def _elem_max_dist(kind, R, t, params, verts, c):
+    """Exact max distance from point ``c`` (body frame) to the element."""
+    r, h = params[0], params[1]
+    if kind == ElementKind.POINTS:
+        return float(np.linalg.norm(verts @ R.T + t - c, axis=1).max())
+    if kind == ElementKind.SPHERE:
+        return float(np.linalg.norm(t - c) + r)
+    if kind == ElementKind.BOX:
+        s = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
+        corners = (s * params) @ R.T + t
+        return float(np.linalg.norm(corners - c, axis=1).max())
+    a = R[:, 2]
+    best = 0.0
+    for sgn in (-1.0, 1.0):
+        q = t + sgn * h * a
+        if kind == ElementKind.CAPSULE:
+            best = max(best, float(np.linalg.norm(c - q) + r))
+        else:
+            w = c - q
+            ax = float(w @ a)
+            rad = float(np.linalg.norm(w - ax * a))
+            best = max(best, float(np.hypot(ax, rad + r)))
+    return best
+
+
+def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
+    """Pack bodies (each a non-empty sequence of elements) for the kernels.
+
+    POINTS elements are reduced to their convex hull vertices with a vertex
+    adjacency graph for hill-climbing support; flat or tiny point sets are
+    marked for brute-force support. Each body gets a bounding sphere that
+    encloses every element exactly. Raises :class:`ShapeError` (a
+    ``ValueError``) naming the body for an empty body or a bad element.
+    """
+    from .errors import ShapeError
+
+    bodies = list(bodies)
+    if not bodies:
+        raise ShapeError("pack_bodies needs at least one body")
+    body_start = [0]
+    kinds, Ts, params, radd, vstart, flags, dirv = [], [], [], [], [0], [], []
+    verts_all, adj_start_all, adj_all = [], [0], []
+    centers, radii, core = [], [], []
+    reports = []
+    nv = 0
+    for b, elems in enumerate(bodies):
+        elems = list(elems)
+        if not elems:
+            raise ShapeError(f"body {b} has no convex elements")
+        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+        body_geo = []
+        for i, el in enumerate(elems):
+            if not isinstance(el, ConvexElement):
+                raise ShapeError(f"body {b} element {i} is not a ConvexElement: {type(el)!r}")
+            kind = ElementKind(el.kind)
+            T = np.asarray(el.T_body_elem, dtype=float)
+            if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+                raise ShapeError(f"body {b} element {i}: T_body_elem must be a finite (4, 4) array")
+            R, t = T[:3, :3], T[:3, 3]
+            if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+                raise ShapeError(f"body {b} element {i}: T_body_elem rotation is not orthonormal")
+            p = np.asarray(el.params, dtype=float).reshape(3)
+            if kind != ElementKind.POINTS and (not np.all(np.isfinite(p)) or np.any(p < 0)):
+                raise ShapeError(f"body {b} element {i} ({kind.name}): params must be finite and >= 0")
+            n_in = 0
+            if kind == ElementKind.POINTS:
+                if el.vertices is None:
+                    raise ShapeError(f"body {b} element {i}: POINTS element without vertices")
+                raw = np.asarray(el.vertices, dtype=float).reshape(-1, 3)
+                n_in = raw.shape[0]
+                try:
+                    v, st, ad, fl = _reduce_points(raw)
+                except ValueError as exc:
+                    raise ShapeError(f"body {b} element {i}: {exc}") from exc
+                if v.shape[0] <= BRUTE_FORCE_MAX_VERTICES:
+                    fl |= FLAG_BRUTE_FORCE
+                dv = nv + np.argmax(DIRECTIONS @ v.T, axis=1).astype(np.int64)
+                verts_all.append(v)
+                adj_all.append(ad + nv)
+                adj_start_all.extend((st[1:] + adj_start_all[-1]).tolist())
+                nv += v.shape[0]
+            else:
+                v = np.zeros((0, 3))
+                fl = 0
+                dv = np.full(N_DIRECTIONS, -1, dtype=np.int64)
+            kinds.append(int(kind))
+            Ts.append(T[:3, :4].copy())
+            params.append(p)
+            radd.append(p[0] if kind in (ElementKind.SPHERE, ElementKind.CAPSULE) else 0.0)
+            vstart.append(nv)
+            flags.append(fl)
+            dirv.append(dv)
+            l, h = _elem_extent(kind, R, t, p, v)
+            lo, hi = np.minimum(lo, l), np.maximum(hi, h)
+            body_geo.append((kind, R, t, p, v))
+            reports.append(
+                ElementReport(
+                    body=b,
+                    element=i,
+                    kind=kind,
+                    n_input_points=n_in,
+                    n_hull_vertices=int(v.shape[0]),
+                    flat=bool(fl & FLAG_FLAT),
+                    joggled=bool(fl & FLAG_JOGGLED),
+                    brute_force=bool(fl & FLAG_BRUTE_FORCE),
+                )
+            )
+        c = 0.5 * (lo + hi)
+        centers.append(c)
+        radii.append(max(_elem_max_dist(*g, c) for g in body_geo))
+        # A body made only of spheres/capsules of one radius r is (hull of cores) + ball(r).
+        rs = {float(g[3][0]) for g in body_geo if g[0] in (ElementKind.SPHERE, ElementKind.CAPSULE)}
+        only_round = all(g[0] in (ElementKind.SPHERE, ElementKind.CAPSULE) for g in body_geo)
+        if only_round and len(rs) == 1:
+            r = rs.pop()
+            core.append(r)
+            for k in range(body_start[-1], body_start[-1] + len(elems)):
+                radd[k] = 0.0
+        else:
+            core.append(0.0)
+        body_start.append(body_start[-1] + len(elems))
+
+    def ro(a, dtype):
+        a = np.ascontiguousarray(a, dtype=dtype)
+        a.setflags(write=False)
+        return a
+
+    arrays = PackedArrays(
+        body_elem_start=ro(body_start, np.int64),
+        body_center=ro(np.array(centers).reshape(-1, 3), np.float64),
+        body_radius=ro(radii, np.float64),
+        body_core_radius=ro(core, np.float64),
+        elem_kind=ro(kinds, np.int64),
+        elem_T=ro(np.array(Ts).reshape(-1, 3, 4), np.float64),
+        elem_params=ro(np.array(params).reshape(-1, 3), np.float64),
+        elem_radius_add=ro(radd, np.float64),
+        elem_vert_start=ro(vstart, np.int64),
+        elem_flags=ro(flags, np.int64),
+        elem_dir_vertex=ro(np.array(dirv).reshape(-1, N_DIRECTIONS), np.int64),
+        vertices=ro(np.concatenate(verts_all) if verts_all else np.zeros((0, 3)), np.float64),
+        adj_start=ro(adj_start_all if nv else [0], np.int64),
+        adj=ro(np.concatenate(adj_all) if adj_all else np.zeros(0), np.int64),
+    )
+    return PackedBodies(arrays=arrays, reports=tuple(reports))

@@ -1,0 +1,118 @@
+"""Batched forward kinematics: fieldplan vs pinocchio, Panda, one thread, same process.
+
+fieldplan: one ``Kinematics.fk(Q)`` call on N configurations (serial kernel).
+pinocchio: the usual Python loop of ``forwardKinematics`` + ``updateFramePlacements``.
+Prints configurations per second (best of 3) and the ratio.
+
+    NUMBA_NUM_THREADS=1 /work/venv/bin/python benchmarks/fk.py [--n-ours 100000] [--n-pin 10000]
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # before numba is imported
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import importlib.metadata  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+PANDA = "panda_description/urdf/panda.urdf"
+
+
+def erd_file(rel: str) -> Path:
+    base = importlib.metadata.distribution("example-robot-data").locate_file(
+        "cmeel.prefix/share/example-robot-data/robots"
+    )
+    return Path(base) / rel
+
+
+def best_of(fn, repeats: int = 3) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n-ours", type=int, default=100_000, help="configurations for fieldplan")
+    ap.add_argument("--n-pin", type=int, default=10_000, help="configurations for pinocchio")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+
+    import pinocchio as pin
+
+    from fieldplan.urdf import load_robot
+
+    path = erd_file(PANDA)
+    robot = load_robot(path, resolve_meshes=False)
+    kin = robot.kinematics
+    rng = np.random.default_rng(args.seed)
+    Q = rng.uniform(robot.lower_limits, robot.upper_limits, size=(args.n_ours, robot.n_dof))
+
+    pm = pin.buildModelFromUrdf(str(path))
+    pd = pm.createData()
+    child = {j.name: kin.link_index(j.child) for j in robot.joints}
+    pin_joints = [(pm.joints[i].idx_q, child[pm.names[i]]) for i in range(1, pm.njoints)]
+    if any(pm.joints[i].nq != 1 for i in range(1, pm.njoints)):
+        raise SystemExit("benchmark assumes one q per pinocchio joint")
+
+    def to_pin(q):
+        out = np.zeros(pm.nq)
+        for idx_q, c in pin_joints:
+            out[idx_q] = kin.mult[c] * q[kin.qidx[c]] + kin.offset[c]
+        return out
+
+    Q_pin = [to_pin(q) for q in Q[: args.n_pin]]  # conversion not timed
+
+    # warm up (JIT / caches) and check agreement on a few configurations
+    T = kin.fk(Q[:100], parallel=False)
+    frame_ids = [pm.getFrameId(n, pin.BODY) for n in kin.link_names]
+    worst = 0.0
+    for n in range(100):
+        pin.forwardKinematics(pm, pd, Q_pin[n])
+        pin.updateFramePlacements(pm, pd)
+        Tp = np.stack([pd.oMf[f].homogeneous for f in frame_ids])
+        worst = max(worst, float(np.abs(Tp - T[n]).max()))
+
+    def run_pin():
+        fwd, upd = pin.forwardKinematics, pin.updateFramePlacements
+        for q in Q_pin:
+            fwd(pm, pd, q)
+            upd(pm, pd)
+
+    Q_small = Q[: args.n_pin]
+    buf_small = np.empty((args.n_pin, kin.n_links, 4, 4))
+    buf = np.empty((args.n_ours, kin.n_links, 4, 4))
+    cases = [
+        (f"fieldplan fk, same {args.n_pin} configs", args.n_pin,
+         lambda: kin.fk(Q_small, parallel=False)),
+        (f"fieldplan fk(out=buf), same {args.n_pin}", args.n_pin,
+         lambda: kin.fk(Q_small, parallel=False, out=buf_small)),
+        (f"fieldplan fk, {args.n_ours} configs", args.n_ours,
+         lambda: kin.fk(Q, parallel=False)),
+        (f"fieldplan fk(out=buf), {args.n_ours}", args.n_ours,
+         lambda: kin.fk(Q, parallel=False, out=buf)),
+    ]
+    for _, _, fn in cases:  # warm-up (JIT already compiled or loaded from cache)
+        fn()
+    run_pin()
+    rate_pin = args.n_pin / best_of(run_pin)
+    print(f"robot: {robot.name} ({kin.n_links} links, {kin.n_dof} dof), "
+          f"NUMBA_NUM_THREADS={os.environ['NUMBA_NUM_THREADS']}, max |T - T_pin| = {worst:.1e}")
+    print(f"{'pinocchio fk+frames loop, ' + str(args.n_pin) + ' configs':42s} {rate_pin:14,.0f} configs/s")
+    for label, n, fn in cases:
+        rate = n / best_of(fn)
+        print(f"{label:42s} {rate:14,.0f} configs/s   {rate / rate_pin:5.1f}x pinocchio")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

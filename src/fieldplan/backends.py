@@ -1,0 +1,303 @@
+"""Alternative URDF loaders producing the same :class:`~fieldplan.model.RobotModel`.
+
+``"builtin"`` is :func:`fieldplan.urdf.load_robot`. ``"urchin"`` and
+``"pybullet"`` parse with those packages (installed through the extras
+``fieldplan[urchin]`` / ``fieldplan[pybullet]``) and convert their result;
+they are useful as cross-checks. In every backend the document is first read
+and vetted by fieldplan's safe XML reader (size bound, no DTD/entities), and
+the third-party parser only ever sees those vetted bytes. Mesh URIs are
+resolved by fieldplan's resolver, so ``package_dirs`` works the same way.
+
+Known differences of the ``"pybullet"`` backend (pybullet's model, not bugs):
+
+* ``<mimic>`` is ignored by pybullet: mimic followers come back as ordinary
+  actuated joints (``mimic=None``).
+* Links and joints are in pybullet's order (base, then one link per joint in
+  pybullet's traversal order), which can differ from document order; so the
+  actuated joint order can differ too. Compare by name.
+* A link without ``<visual>`` gets pybullet's visual copy of its collision
+  shapes; geometry names and effort/velocity of continuous joints are lost.
+* Transforms are recomputed from pybullet's centre-of-mass frames, so they
+  match the URDF to floating-point round-off (~1e-12), not bit for bit.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .errors import FieldplanError, ParameterError, URDFValidationError, require
+from .model import (
+    Box,
+    Cylinder,
+    Geometry,
+    GeometryElement,
+    Joint,
+    JointLimit,
+    JointType,
+    Link,
+    Mesh,
+    Mimic,
+    Origin,
+    RobotModel,
+    Sphere,
+)
+from .urdf import PackageDirs, _PackageFinder, load_robot, parse_xml, read_xml_source, resolve_mesh_uri
+
+__all__ = ["BACKENDS", "load_robot_with"]
+
+BACKENDS = ("builtin", "urchin", "pybullet")
+
+
+def load_robot_with(backend: str, path, package_dirs: PackageDirs = None) -> RobotModel:
+    """Load the URDF file ``path`` with ``backend`` (one of :data:`BACKENDS`).
+
+    Raises :class:`ParameterError` for an unknown backend,
+    :class:`~fieldplan.errors.OptionalDependencyError` when its package is
+    missing, and fieldplan's URDF/mesh errors otherwise.
+    """
+    if backend not in BACKENDS:
+        raise ParameterError(f"unknown URDF backend {backend!r}; valid backends: {list(BACKENDS)}")
+    if backend == "builtin":
+        return load_robot(path, package_dirs)
+    data, src = read_xml_source(path, "URDF")
+    parse_xml(data, f"URDF {str(src)!r}" if src else "URDF")  # vet before a third-party parser sees it
+    base_dir = src.parent if src else None
+    finder = _PackageFinder(package_dirs, base_dir)
+    if backend == "urchin":
+        return _load_urchin(data, src, base_dir, finder)
+    return _load_pybullet(data, src, base_dir, finder)
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def origin_from_matrix(T: np.ndarray) -> Origin:
+    """URDF origin (xyz [m], rpy [rad]) of a homogeneous transform ``(4, 4)``; inverse of ``Origin.matrix``."""
+    T = np.asarray(T, dtype=float)
+    R = T[:3, :3]
+    pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
+    if math.hypot(R[0, 0], R[1, 0]) < 1e-12:  # gimbal lock: put all of the free angle in roll
+        roll, yaw = math.atan2(-R[1, 2], R[1, 1]), 0.0
+    else:
+        roll, yaw = math.atan2(R[2, 1], R[2, 2]), math.atan2(R[1, 0], R[0, 0])
+    return Origin(tuple(float(v) for v in T[:3, 3]), (roll, pitch, yaw))  # type: ignore[arg-type]
+
+
+def _quat_matrix(pos, quat_xyzw) -> np.ndarray:
+    x, y, z, w = quat_xyzw
+    n = x * x + y * y + z * z + w * w
+    s = 2.0 / n if n > 0 else 0.0
+    T = np.eye(4)
+    T[:3, :3] = [
+        [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
+        [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
+        [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)],
+    ]
+    T[:3, 3] = pos
+    return T
+
+
+def _mesh(uri: str, scale, base_dir: Path | None, finder: _PackageFinder, link: str) -> Mesh:
+    scale = tuple(float(s) for s in (scale if scale is not None else (1.0, 1.0, 1.0)))
+    if len(scale) == 1:
+        scale = scale * 3
+    path = resolve_mesh_uri(uri, base_dir, link=link, _finder=finder)
+    return Mesh(uri, scale, path)  # type: ignore[arg-type]
+
+
+# --------------------------------------------------------------------------- urchin
+
+
+def _load_urchin(data: bytes, src: Path | None, base_dir: Path | None, finder: _PackageFinder) -> RobotModel:
+    urchin = require("urchin", "urchin")
+    fh = io.BytesIO(data)
+    fh.name = str(src) if src else "robot.urdf"  # urchin takes its base folder from .name
+    try:
+        u = urchin.URDF.load(fh, lazy_load_meshes=True)
+    except FieldplanError:
+        raise
+    except Exception as exc:  # urchin raises ValueError/KeyError/... on bad robots
+        raise URDFValidationError(f"urchin cannot load the URDF: {type(exc).__name__}: {exc}") from exc
+
+    def geometry(g, link: str) -> Geometry | None:
+        if g.box is not None:
+            return Box(tuple(float(v) for v in g.box.size))  # type: ignore[arg-type]
+        if g.cylinder is not None:
+            return Cylinder(float(g.cylinder.radius), float(g.cylinder.length))
+        if g.sphere is not None:
+            return Sphere(float(g.sphere.radius))
+        if g.mesh is not None:
+            return _mesh(g.mesh.filename, g.mesh.scale, base_dir, finder, link)
+        return None
+
+    def elements(items, link: str) -> tuple[GeometryElement, ...]:
+        out = []
+        for it in items:
+            g = geometry(it.geometry, link)
+            if g is not None:
+                out.append(GeometryElement(g, origin_from_matrix(it.origin), getattr(it, "name", None)))
+        return tuple(out)
+
+    links = tuple(Link(l.name, elements(l.visuals, l.name), elements(l.collisions, l.name)) for l in u.links)
+    joints = []
+    for j in u.joints:
+        try:
+            jt = JointType(j.joint_type)
+        except ValueError:
+            from .errors import UnsupportedJointError
+
+            raise UnsupportedJointError(f"joint {j.name!r}: type {j.joint_type!r} is not supported") from None
+        limit = None
+        if j.limit is not None and jt is not JointType.FIXED:
+            lo = float(j.limit.lower) if j.limit.lower is not None else 0.0
+            hi = float(j.limit.upper) if j.limit.upper is not None else 0.0
+            limit = JointLimit(lo, hi, float(j.limit.effort or 0.0), float(j.limit.velocity or 0.0))
+        mimic = None
+        if j.mimic is not None:
+            mimic = Mimic(j.mimic.joint, float(j.mimic.multiplier), float(j.mimic.offset))
+        axis = (1.0, 0.0, 0.0)
+        if jt is not JointType.FIXED and j.axis is not None:
+            a = np.asarray(j.axis, float)
+            axis = tuple(float(v) for v in a / np.linalg.norm(a))  # type: ignore[assignment]
+        joints.append(Joint(j.name, jt, j.parent, j.child, origin_from_matrix(j.origin), axis, limit, mimic))
+    root = u.base_link.name
+    return RobotModel(u.name, links, tuple(joints), root, source=src)
+
+
+# --------------------------------------------------------------------------- pybullet
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Silence pybullet's C-level prints on fd 1 (library code must not print)."""
+    try:
+        fd = os.dup(1)
+    except OSError:  # pragma: no cover - no stdout at all
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            yield
+    finally:
+        os.dup2(fd, 1)
+        os.close(fd)
+
+
+def _rewrite_meshes(data: bytes, base_dir: Path | None, finder: _PackageFinder) -> tuple[bytes, dict[str, str]]:
+    """The vetted URDF with every mesh filename replaced by its resolved absolute path."""
+    from lxml import etree
+
+    root = parse_xml(data)
+    back: dict[str, str] = {}
+    for link in root.iter("link"):
+        for mesh in link.iter("mesh"):
+            uri = mesh.get("filename")
+            if uri:
+                path = str(resolve_mesh_uri(uri.strip(), base_dir, link=link.get("name"), _finder=finder))
+                back.setdefault(path, uri)
+                mesh.set("filename", path)
+    return etree.tostring(root, xml_declaration=True, encoding="utf-8"), back
+
+
+def _load_pybullet(data: bytes, src: Path | None, base_dir: Path | None, finder: _PackageFinder) -> RobotModel:
+    p = require("pybullet", "pybullet")
+    text, back = _rewrite_meshes(data, base_dir, finder)
+    with tempfile.TemporaryDirectory(prefix="fieldplan-pb-") as tmp:
+        tmp_urdf = Path(tmp) / "robot.urdf"
+        tmp_urdf.write_bytes(text)
+        with _quiet_stdout():
+            cid = p.connect(p.DIRECT)
+        try:
+            with _quiet_stdout():
+                try:
+                    body = p.loadURDF(
+                        str(tmp_urdf),
+                        useFixedBase=True,
+                        flags=p.URDF_USE_IMPLICIT_CYLINDER,  # URDF_MAINTAIN_LINK_ORDER crashes pybullet 3.2.7 on UR5
+                        physicsClientId=cid,
+                    )
+                except p.error as exc:
+                    raise URDFValidationError(f"pybullet cannot load the URDF: {exc}") from exc
+            return _pybullet_model(p, cid, body, src, back)
+        finally:
+            p.disconnect(physicsClientId=cid)
+
+
+def _pybullet_model(p, cid: int, body: int, src: Path | None, back: dict[str, str]) -> RobotModel:
+    base_name, robot_name = (s.decode("utf-8") for s in p.getBodyInfo(body, physicsClientId=cid))
+    n = p.getNumJoints(body, physicsClientId=cid)
+    infos = [p.getJointInfo(body, i, physicsClientId=cid) for i in range(n)]
+    names = [base_name] + [info[12].decode("utf-8") for info in infos]
+
+    def T_link_com(i: int) -> np.ndarray:
+        d = p.getDynamicsInfo(body, i, physicsClientId=cid)
+        return _quat_matrix(d[3], d[4])
+
+    coms = {i: T_link_com(i) for i in range(-1, n)}
+
+    def geometry(gtype: int, dims, filename: bytes, link: str) -> Geometry | None:
+        if gtype == p.GEOM_BOX:
+            return Box(tuple(float(v) for v in dims[:3]))  # type: ignore[arg-type]
+        if gtype == p.GEOM_SPHERE:
+            return Sphere(float(dims[0]))
+        if gtype == p.GEOM_CYLINDER:
+            return Cylinder(float(dims[1]), float(dims[0]))
+        if gtype == p.GEOM_MESH:
+            path = filename.decode("utf-8", "replace")
+            if not os.path.isfile(path):
+                return None
+            return Mesh(back.get(path, path), tuple(float(v) for v in dims[:3]), Path(path).resolve())  # type: ignore[arg-type]
+        return None  # capsules/planes: not URDF shapes fieldplan models
+
+    collisions: dict[int, list[GeometryElement]] = {i: [] for i in range(-1, n)}
+    for i in range(-1, n):
+        for shape in p.getCollisionShapeData(body, i, physicsClientId=cid):
+            g = geometry(shape[2], shape[3], shape[4], names[i + 1])
+            if g is not None:  # collision frames are given in the link's centre-of-mass frame
+                T = coms[i] @ _quat_matrix(shape[5], shape[6])
+                collisions[i].append(GeometryElement(g, origin_from_matrix(T)))
+    visuals: dict[int, list[GeometryElement]] = {i: [] for i in range(-1, n)}
+    for shape in p.getVisualShapeData(body, physicsClientId=cid):
+        i = shape[1]
+        g = geometry(shape[2], shape[3], shape[4], names[i + 1])
+        if g is not None and i in visuals:  # visual frames are given in the URDF link frame
+            visuals[i].append(GeometryElement(g, origin_from_matrix(_quat_matrix(shape[5], shape[6]))))
+    links = tuple(Link(names[i + 1], tuple(visuals[i]), tuple(collisions[i])) for i in range(-1, n))
+
+    joints = []
+    for i, info in enumerate(infos):
+        name, jtype, parent = info[1].decode("utf-8"), info[2], info[16]
+        lower, upper, effort, velocity = info[8], info[9], info[10], info[11]
+        # parentFrame: joint frame in the parent's COM frame, orientation reported inverted;
+        # the child's COM frame hangs off the joint frame by the child's inertial rotation.
+        T_pf = _quat_matrix(info[14], (0.0, 0.0, 0.0, 1.0))
+        T_pf[:3, :3] = _quat_matrix((0, 0, 0), info[15])[:3, :3].T
+        R_child_com = coms[i][:3, :3]
+        T = coms[parent] @ T_pf
+        T[:3, :3] = T[:3, :3] @ R_child_com.T
+        axis = (1.0, 0.0, 0.0)
+        limit = None
+        if jtype == p.JOINT_FIXED:
+            jt = JointType.FIXED
+        elif jtype in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC):
+            a = R_child_com @ np.asarray(info[13], float)
+            axis = tuple(float(v) for v in a / np.linalg.norm(a))  # type: ignore[assignment]
+            if jtype == p.JOINT_REVOLUTE and lower > upper:  # pybullet's encoding of "no limit"
+                jt = JointType.CONTINUOUS
+            else:
+                jt = JointType.REVOLUTE if jtype == p.JOINT_REVOLUTE else JointType.PRISMATIC
+                limit = JointLimit(float(lower), float(upper), float(effort), float(velocity))
+        else:
+            from .errors import UnsupportedJointError
+
+            raise UnsupportedJointError(f"joint {name!r}: pybullet joint type {jtype} is not supported")
+        joints.append(Joint(name, jt, names[parent + 1], names[i + 1], origin_from_matrix(T), axis, limit, None))
+    return RobotModel(robot_name, links, tuple(joints), base_name, source=src)

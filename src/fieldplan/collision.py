@@ -1,0 +1,426 @@
+"""The collision checker: a drop-in for ``ManipulaPy.potential_field.CollisionChecker``.
+
+One convex body per link (see :mod:`fieldplan.hulls`), active pairs from the
+allowed-collision rules (see :mod:`fieldplan.acm`), an optional scene of
+obstacles, and exact compiled convex-convex tests (see :mod:`fieldplan.kernels`).
+
+Collision rule: a pair collides when its signed distance is at most
+``padding + CONTACT_TOL``; the boolean queries and the distances use the
+same rule, so touching counts as collision.
+
+Joint limits: with ``joint_limits="raise"`` (default) a configuration outside
+the limits (beyond ``LIMIT_TOL``) raises :class:`JointLimitError` naming the
+joint; ``"ignore"`` evaluates the geometry as given. Nothing is clipped.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from . import kernels
+from .acm import PairSelection, SkippedPair, SkipReason, select_pairs
+from .convex import PackedBodies, pack_bodies
+from .errors import ConfigurationError, JointLimitError, ParameterError, SceneError
+from .hulls import LinkGeometry, element_points, fine_hull, robot_geometry
+from .model import RobotModel
+
+log = logging.getLogger(__name__)
+
+#: Distance [m] at or below ``padding + CONTACT_TOL`` counts as collision.
+CONTACT_TOL = kernels.CONTACT_TOL
+#: Joint values may exceed their limits by this much [rad or m] before they count as outside.
+LIMIT_TOL = 1e-9
+#: Configurations handled per compiled call (keeps transforms in cache).
+CHUNK = 512
+
+Scope = Literal["all", "self", "world"]
+
+
+@dataclass(frozen=True)
+class DistanceResult:
+    """Minimum signed distance [m] of one configuration (negative: penetration depth).
+
+    ``pair``: the two bodies (link or obstacle names) realising it;
+    ``point_a``/``point_b``: witness points (3,) in the world frame [m] on each;
+    ``in_collision``: ``distance <= padding + CONTACT_TOL``. With no pair to
+    check, ``distance`` is ``inf`` and ``pair`` is ``None``.
+    """
+
+    distance: float
+    pair: tuple[str, str] | None
+    point_a: np.ndarray
+    point_b: np.ndarray
+    in_collision: bool
+
+
+@dataclass(frozen=True)
+class DistanceBatch:
+    """Minimum signed distances of N configurations.
+
+    ``distances`` (N,) [m]; ``pair_index`` (N,) into ``pairs`` (-1: no pair);
+    ``points_a``/``points_b`` (N, 3) world witnesses [m]; ``in_collision`` (N,).
+    """
+
+    distances: np.ndarray
+    pair_index: np.ndarray
+    pairs: tuple[tuple[str, str], ...]
+    points_a: np.ndarray
+    points_b: np.ndarray
+    in_collision: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.distances)
+
+    def __getitem__(self, i: int) -> DistanceResult:
+        k = int(self.pair_index[i])
+        return DistanceResult(
+            float(self.distances[i]),
+            self.pairs[k] if k >= 0 else None,
+            self.points_a[i].copy(),
+            self.points_b[i].copy(),
+            bool(self.in_collision[i]),
+        )
+
+
+@dataclass(frozen=True)
+class PairDistances:
+    """Signed distance of every checked pair: ``distances`` (..., P) [m], witnesses (..., P, 3)."""
+
+    pairs: tuple[tuple[str, str], ...]
+    distances: np.ndarray
+    points_a: np.ndarray
+    points_b: np.ndarray
+    in_collision: np.ndarray
+
+
+@dataclass(frozen=True)
+class GeometryReport:
+    """What each link got, and what was left out.
+
+    ``links``: per link :class:`LinkGeometry`; ``without_geometry``: links
+    that are not protected at all; ``active_pairs`` / ``skipped_pairs``: the
+    pair selection with reasons.
+    """
+
+    links: tuple[LinkGeometry, ...]
+    without_geometry: tuple[str, ...]
+    active_pairs: tuple[tuple[str, str], ...]
+    skipped_pairs: tuple[SkippedPair, ...]
+
+    def __str__(self) -> str:
+        lines = []
+        for g in self.links:
+            kinds = ", ".join(g.kinds) or "-"
+            extra = f"; {g.degenerate}" if g.degenerate else ""
+            extra += "".join(f"; skipped {s}" for s in g.skipped)
+            lines.append(f"{g.link:<28} {g.source:<9} {kinds}{extra}")
+        lines.append(f"active pairs: {len(self.active_pairs)}")
+        by_reason: dict[str, int] = {}
+        for s in self.skipped_pairs:
+            by_reason[s.reason.value] = by_reason.get(s.reason.value, 0) + 1
+        lines.append("skipped pairs: " + ", ".join(f"{k} {v}" for k, v in sorted(by_reason.items())))
+        if self.without_geometry:
+            lines.append(f"links without geometry: {', '.join(self.without_geometry)}")
+        return "\n".join(lines)
+
+
+class CollisionChecker:
+    """Exact self- and environment-collision checking for a URDF robot.
+
+    ``urdf_path``: a URDF file (or a :class:`RobotModel`); ``backend``:
+    "builtin", "urchin" or "pybullet" (parser used to read it);
+    ``load_meshes``: False skips mesh files (mesh-only links are reported as
+    without geometry); ``srdf``: SRDF file or text whose ``disable_collisions``
+    are honoured; ``ignore_pairs``: extra ``(link, link)`` pairs to skip;
+    ``padding``: safety margin [m]; ``scene``: a :class:`fieldplan.Scene`;
+    ``exclude_grandparent``: also skip links two joints apart.
+    """
+
+    def __init__(
+        self,
+        urdf_path,
+        backend: str = "builtin",
+        load_meshes: bool = True,
+        *,
+        package_dirs=None,
+        srdf=None,
+        ignore_pairs: Iterable[tuple[str, str]] = (),
+        padding: float = 0.0,
+        scene=None,
+        exclude_grandparent: bool = False,
+        joint_limits: Literal["raise", "ignore"] = "raise",
+    ):
+        from .backends import load_robot_with
+        from .srdf import load_srdf
+
+        if isinstance(urdf_path, RobotModel):
+            self.robot = urdf_path
+        else:
+            if not Path(urdf_path).is_file():
+                raise FileNotFoundError(f"URDF file not found: {urdf_path}")
+            self.robot = load_robot_with(backend, urdf_path, package_dirs=package_dirs)
+        if not np.isfinite(padding) or padding < 0:
+            raise ParameterError(f"padding must be a finite distance >= 0 m, got {padding!r}")
+        if joint_limits not in ("raise", "ignore"):
+            raise ParameterError(f"joint_limits must be 'raise' or 'ignore', got {joint_limits!r}")
+        self.padding = float(padding)
+        self.joint_limits = joint_limits
+        self.load_meshes = load_meshes
+        self.kinematics = self.robot.kinematics
+        self.srdf = load_srdf(srdf, self.robot) if srdf is not None else None
+        self._geometry = robot_geometry(self.robot, load_meshes)
+        self.convex_hulls: dict[str, ConvexHull] = self._create_convex_hulls()
+        self.body_links: tuple[str, ...] = tuple(n for n, g in self._geometry.items() if g.has_geometry)
+        srdf_pairs = [(p.link1, p.link2, p.reason) for p in self.srdf.disabled_pairs] if self.srdf else []
+        self.pair_selection: PairSelection = select_pairs(
+            self.robot,
+            self.body_links,
+            srdf_pairs=srdf_pairs,
+            ignore_pairs=ignore_pairs,
+            exclude_grandparent=exclude_grandparent,
+        )
+        self._body_link_index = self.kinematics.link_indices(self.body_links)
+        self._scene = None
+        self.set_scene(scene)
+        missing = [n for n, g in self._geometry.items() if not g.has_geometry]
+        if missing:
+            log.info("links without collision geometry (not checked): %s", ", ".join(missing))
+
+    # ------------------------------------------------------------ seed API
+
+    def _create_convex_hulls(self) -> dict[str, ConvexHull]:
+        """Link name -> ``ConvexHull`` (link frame) of all its collision elements merged."""
+        hulls = {}
+        for name, g in self._geometry.items():
+            if not g.has_geometry:
+                continue
+            points = np.concatenate([element_points(e) for e in g.elements])
+            hull, why = fine_hull(points)
+            if why:
+                log.warning("link %r: %s", name, why)
+            self._geometry[name] = LinkGeometry(
+                g.link, g.source, g.elements, g.kinds, g.skipped, why, len(hull.vertices)
+            )
+            hulls[name] = hull
+        return hulls
+
+    @staticmethod
+    def _transform_convex_hull(convex_hull: ConvexHull, transform) -> ConvexHull:
+        """A new ``ConvexHull`` of ``convex_hull.points`` moved by the (4, 4) ``transform``."""
+        T = np.asarray(transform, dtype=float)
+        if T.shape != (4, 4) or not np.isfinite(T).all():
+            raise ConfigurationError(f"transform must be a finite (4, 4) matrix, got shape {T.shape}")
+        pts = convex_hull.points @ T[:3, :3].T + T[:3, 3]
+        try:
+            return ConvexHull(pts)
+        except QhullError:
+            return ConvexHull(pts, qhull_options="QJ")
+
+    def check_collision(self, thetalist, *, scope: Scope = "all") -> bool:
+        """True when configuration ``thetalist`` (n_dof,) or dict collides (self or world)."""
+        q = self._configuration(thetalist)
+        if q.ndim != 1:
+            raise ConfigurationError(f"check_collision takes one configuration, got shape {q.shape}")
+        return bool(self.check_batch(q[None], scope=scope)[0])
+
+    # ------------------------------------------------------------ scene
+
+    def set_scene(self, scene) -> None:
+        """Use ``scene`` (a :class:`fieldplan.Scene`, or None) for every later query."""
+        self._scene = scene
+        self._scene_version = None
+        self._refresh_world()
+
+    @property
+    def scene(self):
+        return self._scene
+
+    def _refresh_world(self) -> None:
+        """(Re)pack obstacles and the pair arrays when the scene changed."""
+        version = None if self._scene is None else self._scene.version
+        if self._scene_version == version and hasattr(self, "_packed"):
+            return
+        self._scene_version = version
+        bodies = [self._geometry[n].elements for n in self.body_links]
+        names = list(self.body_links)
+        obstacle_T = []
+        world_pairs: list[tuple[str, str]] = []
+        skipped_world: list[SkippedPair] = []
+        if self._scene is not None:
+            unknown = sorted({link for link, _ in self._scene.allowed} - set(self.robot.link_names))
+            if unknown:
+                raise SceneError(
+                    f"scene allows unknown link(s) {unknown} to touch obstacles; "
+                    f"links: {list(self.robot.link_names)}"
+                )
+            allowed = self._scene.allowed_body_pairs()
+            for name, elements in self._scene.to_bodies():  # world coordinates
+                bodies.append(elements)
+                names.append(name)
+                obstacle_T.append(np.eye(4))
+                for link in self.body_links:
+                    if (link, name) in allowed:
+                        skipped_world.append(SkippedPair(link, name, SkipReason.ALLOWED))
+                    else:
+                        world_pairs.append((link, name))
+        self._packed: PackedBodies | None = pack_bodies(bodies) if bodies else None
+        self.body_names = tuple(names)
+        index = {n: i for i, n in enumerate(names)}
+        self._obstacle_T = np.array(obstacle_T, dtype=float).reshape(-1, 4, 4)
+        self._pairs = {
+            "self": self.pair_selection.active,
+            "world": tuple(world_pairs),
+        }
+        self._pairs["all"] = self._pairs["self"] + self._pairs["world"]
+        self._pair_idx = {
+            k: np.array([[index[a], index[b]] for a, b in v], dtype=np.int64).reshape(-1, 2)
+            for k, v in self._pairs.items()
+        }
+        self._skipped_world = tuple(skipped_world)
+
+    def pairs(self, scope: Scope = "all") -> tuple[tuple[str, str], ...]:
+        """The checked pairs (link-link, then link-obstacle) for ``scope``."""
+        self._refresh_world()
+        return self._pairs[_scope(scope)]
+
+    def report(self) -> GeometryReport:
+        """Per-link geometry, unprotected links and the pair selection with reasons."""
+        self._refresh_world()
+        links = tuple(self._geometry.values())
+        return GeometryReport(
+            links,
+            tuple(g.link for g in links if not g.has_geometry),
+            self._pairs["all"],
+            self.pair_selection.skipped + self._skipped_world,
+        )
+
+    # ------------------------------------------------------------ batch queries
+
+    def _configuration(self, q) -> np.ndarray:
+        q = self.kinematics.as_configuration(q)
+        if self.joint_limits == "raise":
+            lo, hi = self.robot.lower_limits, self.robot.upper_limits
+            bad = (q < lo - LIMIT_TOL) | (q > hi + LIMIT_TOL)
+            if bad.any():
+                idx = tuple(int(i) for i in np.argwhere(bad)[0])
+                j = idx[-1]
+                raise JointLimitError(
+                    f"q[{', '.join(map(str, idx))}] = {q[idx]:.6g} is outside the limits "
+                    f"[{lo[j]:.6g}, {hi[j]:.6g}] of joint {self.robot.actuated_joint_names[j]!r} "
+                    "(pass joint_limits='ignore' to evaluate anyway)"
+                )
+        return q
+
+    def _batch(self, Q) -> np.ndarray:
+        Q = self._configuration(Q)
+        if Q.ndim != 2:
+            Q = Q.reshape(-1, self.robot.n_dof)
+        return np.ascontiguousarray(Q)
+
+    def _body_transforms(self, Q: np.ndarray, parallel: bool) -> np.ndarray:
+        """(N, B, 4, 4) world transforms of every body (links then obstacles)."""
+        T_links = self.kinematics.fk(Q, parallel=parallel)[:, self._body_link_index]
+        if len(self._obstacle_T) == 0:
+            return np.ascontiguousarray(T_links)
+        T_obs = np.broadcast_to(self._obstacle_T, (len(Q),) + self._obstacle_T.shape)
+        return np.ascontiguousarray(np.concatenate([T_links, T_obs], axis=1))
+
+    def _chunks(self, Q: np.ndarray, parallel: bool):
+        step = CHUNK * (4 if parallel else 1)
+        for s in range(0, len(Q), step):
+            yield s, self._body_transforms(Q[s : s + step], parallel)
+
+    def check_batch(self, Q, *, scope: Scope = "all", parallel: bool = False) -> np.ndarray:
+        """(N,) bool: does each configuration of ``Q`` (N, n_dof) collide."""
+        self._refresh_world()
+        Q = self._batch(Q)
+        pairs = self._pair_idx[_scope(scope)]
+        out = np.zeros(len(Q), dtype=bool)
+        if len(pairs) == 0:
+            return out
+        for s, T in self._chunks(Q, parallel):
+            out[s : s + len(T)] = kernels.any_collision_batch(
+                self._packed.arrays, T, pairs, self.padding, parallel=parallel
+            )
+        return out
+
+    def colliding_pairs(self, thetalist, *, scope: Scope = "all") -> list[tuple[str, str]]:
+        """The pairs (names) in collision at one configuration, in pair order."""
+        self._refresh_world()
+        q = self._configuration(thetalist)
+        if q.ndim != 1:
+            raise ConfigurationError(f"colliding_pairs takes one configuration, got shape {q.shape}")
+        key = _scope(scope)
+        if not self._pairs[key]:
+            return []
+        hit = kernels.pair_collision_batch(
+            self._packed.arrays, self._body_transforms(q[None], False), self._pair_idx[key], self.padding
+        )[0]
+        return [p for p, h in zip(self._pairs[key], hit) if h]
+
+    def distance_batch(self, Q, *, scope: Scope = "all", parallel: bool = False) -> DistanceBatch:
+        """Minimum signed distance of each configuration of ``Q`` (N, n_dof)."""
+        self._refresh_world()
+        Q = self._batch(Q)
+        key = _scope(scope)
+        pairs = self._pair_idx[key]
+        n = len(Q)
+        d = np.full(n, np.inf)
+        k = np.full(n, -1, dtype=np.int64)
+        pa, pb = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
+        if len(pairs):
+            for s, T in self._chunks(Q, parallel):
+                e = s + len(T)
+                d[s:e], k[s:e], pa[s:e], pb[s:e] = kernels.min_distance_batch(
+                    self._packed.arrays, T, pairs, parallel=parallel
+                )
+        return DistanceBatch(d, k, self._pairs[key], pa, pb, d <= self.padding + CONTACT_TOL)
+
+    def distance(self, thetalist, *, scope: Scope = "all") -> DistanceResult:
+        """Minimum signed distance [m] at one configuration, with its pair and witness points."""
+        q = self._configuration(thetalist)
+        if q.ndim != 1:
+            raise ConfigurationError(f"distance takes one configuration, got shape {q.shape}")
+        return self.distance_batch(q[None], scope=scope)[0]
+
+    def pair_distances(self, Q, *, scope: Scope = "all") -> PairDistances:
+        """Signed distance of every checked pair at ``Q`` (n_dof,) or (N, n_dof)."""
+        self._refresh_world()
+        q = self._configuration(Q)
+        single = q.ndim == 1
+        Q = np.ascontiguousarray(q.reshape(-1, self.robot.n_dof))
+        key = _scope(scope)
+        pairs = self._pair_idx[key]
+        P = len(pairs)
+        d = np.empty((len(Q), P))
+        pa, pb = np.empty((len(Q), P, 3)), np.empty((len(Q), P, 3))
+        if P:
+            for s, T in self._chunks(Q, False):
+                e = s + len(T)
+                d[s:e], pa[s:e], pb[s:e] = kernels.all_distances_batch(self._packed.arrays, T, pairs)
+        if single:
+            d, pa, pb = d[0], pa[0], pb[0]
+        return PairDistances(self._pairs[key], d, pa, pb, d <= self.padding + CONTACT_TOL)
+
+
+def _scope(scope: str) -> str:
+    if scope not in ("all", "self", "world"):
+        raise ParameterError(f"scope must be 'all', 'self' or 'world', got {scope!r}")
+    return scope
+
+
+__all__ = [
+    "CONTACT_TOL",
+    "CollisionChecker",
+    "DistanceBatch",
+    "DistanceResult",
+    "GeometryReport",
+    "PairDistances",
+]

@@ -1,0 +1,151 @@
+"""One convex body per link, built from its collision geometry.
+
+Each link's body is the convex hull of the union of all its collision
+elements (visual elements only when a link has no collision element), every
+element placed by its ``<origin>`` with the mesh ``scale`` applied.
+Primitives stay exact for the narrow phase; ``link_hull`` gives the fine
+``scipy.spatial.ConvexHull`` the seed API exposes.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from .convex import ConvexElement
+from .errors import MeshError, URDFValidationError
+from .model import Box, Cylinder, GeometryElement, Link, Mesh, RobotModel, Sphere
+
+log = logging.getLogger(__name__)
+
+#: Points per circle used to sample round primitives for the fine hull.
+CIRCLE_SEGMENTS = 32
+#: Offset [m] used to thicken fewer than four points into a valid 3-D hull.
+THICKEN = 1e-9
+
+
+@dataclass(frozen=True)
+class LinkGeometry:
+    """What geometry a link got.
+
+    ``source``: "collision", "visual" (fallback) or "none".
+    ``elements``: the convex elements of its body (empty when "none").
+    ``skipped``: human-readable reasons for elements that were not used.
+    ``degenerate``: why its fine hull needed help (flat, < 4 points), else None.
+    """
+
+    link: str
+    source: str
+    elements: tuple[ConvexElement, ...]
+    kinds: tuple[str, ...]
+    skipped: tuple[str, ...] = ()
+    degenerate: str | None = None
+    n_hull_vertices: int = 0
+
+    @property
+    def has_geometry(self) -> bool:
+        return bool(self.elements)
+
+
+def element_from_geometry(element: GeometryElement, load_meshes: bool = True) -> ConvexElement | None:
+    """The convex element of one URDF geometry element (``None`` for a mesh when meshes are off)."""
+    from .meshes import load_mesh_vertices
+
+    g, T = element.geometry, element.origin.matrix()
+    if isinstance(g, Box):
+        return ConvexElement.box(g.size, T)
+    if isinstance(g, Sphere):
+        return ConvexElement.sphere(g.radius, T)
+    if isinstance(g, Cylinder):
+        return ConvexElement.cylinder(g.radius, g.length, T)
+    if isinstance(g, Mesh):
+        if not load_meshes:
+            return None
+        return ConvexElement.points(load_mesh_vertices(g), T)
+    raise URDFValidationError(f"unsupported geometry {type(g).__name__}")
+
+
+def link_geometry(link: Link, load_meshes: bool = True) -> LinkGeometry:
+    """Collect the convex elements of ``link`` (collision first, visual as fallback)."""
+    source, chosen = "collision", link.collisions
+    if not chosen and link.visuals:
+        source, chosen = "visual", link.visuals
+        log.warning("link %r has no collision geometry; using its visual geometry", link.name)
+    elements, kinds, skipped = [], [], []
+    for k, el in enumerate(chosen):
+        conv = element_from_geometry(el, load_meshes)
+        label = type(el.geometry).__name__.lower()
+        if conv is None:
+            skipped.append(f"{source}[{k}] {label} {el.geometry.filename!r}: meshes not loaded")
+            continue
+        elements.append(conv)
+        kinds.append(label)
+    if not elements:
+        source = "none"
+    return LinkGeometry(link.name, source, tuple(elements), tuple(kinds), tuple(skipped))
+
+
+def robot_geometry(model: RobotModel, load_meshes: bool = True) -> dict[str, LinkGeometry]:
+    """Link name -> :class:`LinkGeometry` for every link of ``model`` (document order)."""
+    out = {}
+    for link in model.links:
+        try:
+            out[link.name] = link_geometry(link, load_meshes)
+        except MeshError as exc:
+            raise type(exc)(f"link {link.name!r}: {exc}") from exc
+    return out
+
+
+def element_points(el: ConvexElement) -> np.ndarray:
+    """Surface sample (n, 3) [m] of an element in the body frame (exact corners for boxes)."""
+    from .convex import ElementKind
+
+    kind, p = el.kind, el.params
+    if kind == ElementKind.POINTS:
+        local = el.vertices
+    elif kind == ElementKind.BOX:
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        local = signs * p
+    elif kind == ElementKind.SPHERE:
+        local = _sphere_points(p[0])
+    else:  # cylinder or capsule along z
+        t = np.linspace(0.0, 2 * np.pi, CIRCLE_SEGMENTS, endpoint=False)
+        ring = np.stack([p[0] * np.cos(t), p[0] * np.sin(t), np.zeros_like(t)], axis=1)
+        if kind == ElementKind.CYLINDER:
+            local = np.concatenate([ring + [0, 0, p[1]], ring - [0, 0, p[1]]])
+        else:
+            cap = _sphere_points(p[0])
+            local = np.concatenate([cap + [0, 0, p[1]], cap - [0, 0, p[1]]])
+    T = el.T_body_elem
+    return local @ T[:3, :3].T + T[:3, 3]
+
+
+def _sphere_points(radius: float) -> np.ndarray:
+    n = CIRCLE_SEGMENTS * CIRCLE_SEGMENTS // 4
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    phi = np.pi * (1 + 5**0.5) * k
+    r = np.sqrt(1 - z * z)
+    pts = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+    return radius * np.concatenate([pts, [[0, 0, 1], [0, 0, -1]]])
+
+
+def fine_hull(points: np.ndarray) -> tuple[ConvexHull, str | None]:
+    """A 3-D ``ConvexHull`` of ``points`` (n, 3) and why it was degenerate (or None).
+
+    Flat input is joggled (Qhull ``QJ``); fewer than four distinct points are
+    thickened by :data:`THICKEN` so a valid hull always exists.
+    """
+    pts = np.unique(np.asarray(points, dtype=float).reshape(-1, 3), axis=0)
+    why = None
+    if len(pts) < 4:
+        why = f"only {len(pts)} distinct point(s): thickened by {THICKEN} m"
+        offsets = THICKEN * np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
+        pts = (pts[:, None, :] + offsets[None]).reshape(-1, 3)
+    try:
+        return ConvexHull(pts), why
+    except QhullError:
+        return ConvexHull(pts, qhull_options="QJ"), why or "flat (coplanar) points: joggled"

@@ -1,0 +1,535 @@
+"""MoveIt planning-scene and motion-request files (YAML) -> :class:`~fieldplan.scene.Scene`.
+
+Readers:
+
+* :func:`load_planning_scene` -- ``world.collision_objects`` of a
+  ``moveit_msgs/PlanningScene`` as a :class:`Scene`.
+* :func:`load_allowed_collision_matrix` -- its ``allowed_collision_matrix`` as a
+  set of name pairs.
+* :func:`load_motion_request` -- start state and joint goal of a
+  ``moveit_msgs/MotionPlanRequest``, mapped onto a robot's joint order.
+* :func:`iter_mbm_problems` -- MotionBenchMaker problems straight from their
+  ``.tar.bz2`` archive.
+
+Every function accepts a path or an already-parsed mapping. Documents are
+read with ``yaml.safe_load`` (no object construction) and files above
+:data:`MAX_FILE_BYTES` are refused. Every error is a
+:class:`~fieldplan.errors.SceneError` naming the object and the index.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import re
+import tarfile
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from .errors import SceneError, ShapeError
+from .model import RobotModel
+from .scene import (
+    Box,
+    ConvexMesh,
+    Cylinder,
+    Scene,
+    Sphere,
+    pose_from_position_quaternion,
+)
+
+__all__ = [
+    "CONE_SEGMENTS",
+    "MAX_FILE_BYTES",
+    "MBMProblem",
+    "MotionRequest",
+    "cone_vertices",
+    "iter_mbm_problems",
+    "load_allowed_collision_matrix",
+    "load_motion_request",
+    "load_planning_scene",
+]
+
+log = logging.getLogger(__name__)
+
+#: Largest YAML file read [bytes].
+MAX_FILE_BYTES = 64 * 1024 * 1024
+
+#: Sides of the polygon standing for a MoveIt cone (circumscribed: it contains the cone).
+CONE_SEGMENTS = 64
+
+_PRIMITIVE_NAMES = {1: "box", 2: "sphere", 3: "cylinder", 4: "cone"}
+_DIMENSION_COUNT = {"box": 3, "sphere": 1, "cylinder": 2, "cone": 2}
+
+
+# ------------------------------------------------------------------ reading
+
+
+def _load_yaml_text(text: str, origin: str):
+    import yaml
+
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    try:
+        return yaml.load(text, Loader=loader)
+    except yaml.YAMLError as exc:
+        raise SceneError(f"{origin}: not valid YAML: {exc}") from exc
+
+
+def _read_document(source, kind: str) -> Mapping:
+    if isinstance(source, Mapping):
+        return source
+    if not isinstance(source, (str, os.PathLike)):
+        raise SceneError(f"{kind} must be a path or a mapping, got {type(source).__name__}")
+    path = Path(source)
+    if not path.is_file():
+        raise SceneError(f"{kind} file not found: {path}")
+    size = path.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise SceneError(f"{kind} file {path} is {size} bytes, above the {MAX_FILE_BYTES} limit")
+    doc = _load_yaml_text(path.read_text(encoding="utf-8"), str(path))
+    if doc is None:
+        doc = {}
+    if not isinstance(doc, Mapping):
+        raise SceneError(f"{kind} file {path} does not hold a mapping at top level")
+    return doc
+
+
+def _require(mapping, key: str, where: str):
+    if not isinstance(mapping, Mapping):
+        raise SceneError(f"{where}: expected a mapping, got {type(mapping).__name__}")
+    if key not in mapping:
+        raise SceneError(f"{where}: missing key {key!r}")
+    return mapping[key]
+
+
+def _as_list(value, where: str) -> list:
+    if value is None:
+        return []
+    if not isinstance(value, (list, tuple)):
+        raise SceneError(f"{where}: expected a list, got {type(value).__name__}")
+    return list(value)
+
+
+def _numbers(value, n: int, keys: Sequence[str], where: str) -> list[float]:
+    """``n`` numbers from a list ``[a, b, ...]`` or a mapping ``{x: a, y: b, ...}``."""
+    if isinstance(value, Mapping):
+        missing = [k for k in keys if k not in value]
+        if missing:
+            raise SceneError(f"{where}: missing key(s) {missing}")
+        value = [value[k] for k in keys]
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        raise SceneError(f"{where}: expected {n} numbers {list(keys)}, got {value!r}")
+    try:
+        out = [float(v) for v in value]
+    except (TypeError, ValueError) as exc:
+        raise SceneError(f"{where}: expected numbers, got {value!r}") from exc
+    if not all(math.isfinite(v) for v in out):
+        raise SceneError(f"{where}: NaN or inf in {out}")
+    return out
+
+
+def _pose(value, where: str) -> np.ndarray:
+    """A ``geometry_msgs/Pose`` (position + xyzw orientation) as a 4x4 matrix.
+
+    A missing ``position`` means the origin, a missing ``orientation`` the
+    identity rotation; an explicit zero quaternion is an error.
+    """
+    if value is None:
+        return np.eye(4)
+    if not isinstance(value, Mapping):
+        raise SceneError(f"{where}: a pose must be a mapping with position/orientation")
+    p = _numbers(value.get("position", [0, 0, 0]), 3, "xyz", f"{where}.position")
+    q = _numbers(value.get("orientation", [0, 0, 0, 1]), 4, "xyzw", f"{where}.orientation")
+    try:
+        return pose_from_position_quaternion(p, q)
+    except SceneError as exc:
+        raise SceneError(f"{where}: {exc}") from exc
+
+
+# ----------------------------------------------------------- planning scene
+
+
+def cone_vertices(height: float, radius: float, segments: int = CONE_SEGMENTS) -> np.ndarray:
+    """Hull points (segments + 1, 3) of a MoveIt cone: apex at z = +height/2, base at -height/2.
+
+    The base polygon is circumscribed about the base circle (its vertices sit at
+    ``radius / cos(pi / segments)``), so the polytope contains the true cone.
+    """
+    r = radius / math.cos(math.pi / segments)
+    a = np.arange(segments) * (2 * math.pi / segments)
+    base = np.column_stack([r * np.cos(a), r * np.sin(a), np.full(segments, -0.5 * height)])
+    return np.vstack([base, [0.0, 0.0, 0.5 * height]])
+
+
+def _primitive_shape(prim, where: str):
+    kind = _require(prim, "type", where)
+    if isinstance(kind, int) and not isinstance(kind, bool):
+        kind = _PRIMITIVE_NAMES.get(kind, kind)
+    if isinstance(kind, str):
+        kind = kind.strip().lower()
+    if kind not in _DIMENSION_COUNT:
+        raise SceneError(
+            f"{where}: unknown primitive type {prim.get('type')!r}; "
+            f"supported: {', '.join(_DIMENSION_COUNT)} (or 1-4)"
+        )
+    dims = _require(prim, "dimensions", where)
+    n = _DIMENSION_COUNT[kind]
+    if not isinstance(dims, (list, tuple)) or len(dims) != n:
+        count = len(dims) if isinstance(dims, (list, tuple)) else type(dims).__name__
+        raise SceneError(f"{where}: a {kind} needs {n} dimension(s), got {count}")
+    d = _numbers(dims, n, [str(i) for i in range(n)], f"{where}.dimensions")
+    if kind == "box":
+        return Box(tuple(d))
+    if kind == "sphere":
+        return Sphere(d[0])
+    if kind == "cylinder":  # MoveIt order: [height, radius]
+        return Cylinder(radius=d[1], height=d[0])
+    height, radius = d  # cone, same order as the cylinder
+    if not (height > 0 and radius > 0):
+        raise SceneError(f"{where}: cone height and radius must be positive, got {d}")
+    return ConvexMesh(cone_vertices(height, radius))
+
+
+def _mesh_shape(mesh, where: str) -> ConvexMesh:
+    raw = _as_list(_require(mesh, "vertices", where), f"{where}.vertices")
+    if not raw:
+        raise SceneError(f"{where}: mesh has no vertices")
+    verts = np.array([_numbers(v, 3, "xyz", f"{where}.vertices[{i}]") for i, v in enumerate(raw)])
+    for t, tri in enumerate(_as_list(mesh.get("triangles"), f"{where}.triangles")):
+        idx = tri.get("vertex_indices") if isinstance(tri, Mapping) else tri
+        if not isinstance(idx, (list, tuple)) or len(idx) != 3:
+            raise SceneError(f"{where}.triangles[{t}]: expected 3 vertex indices, got {idx!r}")
+        if not all(isinstance(i, int) and 0 <= i < len(verts) for i in idx):
+            raise SceneError(
+                f"{where}.triangles[{t}]: indices {list(idx)} out of range 0..{len(verts) - 1}"
+            )
+    return ConvexMesh(verts)
+
+
+_ADD_OPERATIONS = (None, 0, "add", "ADD", b"\x00")
+
+
+def _object_shapes(obj, i: int) -> tuple[str, list[tuple[object, np.ndarray]]]:
+    where = f"collision_objects[{i}]"
+    oid = _require(obj, "id", where)
+    if not isinstance(oid, str) or not oid:
+        raise SceneError(f"{where}: id must be a non-empty string, got {oid!r}")
+    where = f"collision object {oid!r} (collision_objects[{i}])"
+    if obj.get("operation") not in _ADD_OPERATIONS:
+        raise SceneError(f"{where}: only the ADD operation is supported, got {obj['operation']!r}")
+    if _as_list(obj.get("planes"), f"{where}.planes"):
+        raise SceneError(f"{where}: planes are not supported (unbounded)")
+    T_world_object = _pose(obj.get("pose"), f"{where}.pose")
+    out: list[tuple[object, np.ndarray]] = []
+    for list_key, pose_key, builder in (
+        ("primitives", "primitive_poses", _primitive_shape),
+        ("meshes", "mesh_poses", _mesh_shape),
+    ):
+        items = _as_list(obj.get(list_key), f"{where}.{list_key}")
+        poses = _as_list(obj.get(pose_key), f"{where}.{pose_key}")
+        if len(items) != len(poses):
+            raise SceneError(
+                f"{where}: {len(items)} {list_key} but {len(poses)} {pose_key} (must be equal)"
+            )
+        for k, (item, pose) in enumerate(zip(items, poses)):
+            item_where = f"{where} {list_key}[{k}]"
+            try:
+                shape = builder(item, item_where)
+            except ShapeError as exc:
+                raise SceneError(f"{item_where}: {exc}") from exc
+            except SceneError as exc:
+                if item_where in str(exc):
+                    raise
+                raise SceneError(f"{item_where}: {exc}") from exc
+            T = T_world_object @ _pose(pose, f"{where} {pose_key}[{k}]")
+            out.append((shape, T))
+    if not out:
+        raise SceneError(f"{where}: has no primitives or meshes")
+    return oid, out
+
+
+def load_planning_scene(source) -> Scene:
+    """Obstacles of a MoveIt planning scene.
+
+    ``source``: path of a YAML ``PlanningScene`` or the parsed mapping. Each
+    shape of ``world.collision_objects[i]`` becomes one obstacle, named by the
+    object ``id`` when the object has one shape and ``f"{id}/{k}"`` otherwise
+    (``k`` counts primitives first, then meshes). An object ``pose``, when
+    present, is composed with the per-shape poses (``T_world_shape =
+    T_world_object @ T_object_shape``); without it the shape poses are in the
+    planning frame. ``header.frame_id`` is not interpreted. A non-empty
+    ``world.octomap`` is ignored with a warning.
+    """
+    doc = _read_document(source, "planning scene")
+    world = _require(doc, "world", "planning scene")
+    if world is None:
+        world = {}
+    if not isinstance(world, Mapping):
+        raise SceneError("planning scene: 'world' must be a mapping")
+    if world.get("octomap"):
+        log.warning("planning scene: world.octomap is not supported and was ignored")
+    scene = Scene()
+    for i, obj in enumerate(_as_list(world.get("collision_objects"), "world.collision_objects")):
+        oid, shapes = _object_shapes(obj, i)
+        for k, (shape, T) in enumerate(shapes):
+            name = oid if len(shapes) == 1 else f"{oid}/{k}"
+            try:
+                scene.add(name, shape, T)
+            except (SceneError, ShapeError) as exc:
+                raise SceneError(
+                    f"collision object {oid!r} (collision_objects[{i}]): {exc}"
+                ) from exc
+    return scene
+
+
+def load_allowed_collision_matrix(source) -> frozenset[tuple[str, str]]:
+    """Pairs ``(a, b)`` (``a < b``) that a planning scene's ACM allows to collide.
+
+    Rows of ``entry_values`` may be plain lists of booleans or
+    ``{enabled: [...]}`` mappings (the message form). The matrix must be
+    square over ``entry_names`` and symmetric; the diagonal is ignored. A
+    scene without ``allowed_collision_matrix`` gives the empty set. Entries of
+    ``default_entry_names`` set to true are not supported and raise.
+    """
+    doc = _read_document(source, "planning scene")
+    acm = doc.get("allowed_collision_matrix")
+    if acm is None:
+        return frozenset()
+    where = "allowed_collision_matrix"
+    names = _as_list(_require(acm, "entry_names", where), f"{where}.entry_names")
+    rows = _as_list(_require(acm, "entry_values", where), f"{where}.entry_values")
+    if not all(isinstance(n, str) and n for n in names) or len(set(names)) != len(names):
+        raise SceneError(f"{where}: entry_names must be distinct non-empty strings, got {names}")
+    if len(rows) != len(names):
+        raise SceneError(f"{where}: {len(names)} entry_names but {len(rows)} entry_values")
+    matrix = []
+    for i, row in enumerate(rows):
+        vals = row.get("enabled") if isinstance(row, Mapping) else row
+        vals = _as_list(vals, f"{where}.entry_values[{i}]")
+        if len(vals) != len(names) or not all(isinstance(v, bool) for v in vals):
+            raise SceneError(
+                f"{where}.entry_values[{i}] ({names[i]!r}): expected {len(names)} booleans, "
+                f"got {vals!r}"
+            )
+        matrix.append(vals)
+    pairs = set()
+    for i in range(len(names)):
+        for j in range(i + 1, len(names)):
+            if matrix[i][j] != matrix[j][i]:
+                raise SceneError(
+                    f"{where}: not symmetric for ({names[i]!r}, {names[j]!r}): "
+                    f"{matrix[i][j]} vs {matrix[j][i]}"
+                )
+            if matrix[i][j]:
+                pairs.add(tuple(sorted((names[i], names[j]))))
+    defaults = _as_list(acm.get("default_entry_values"), f"{where}.default_entry_values")
+    if any(bool(v) for v in defaults):
+        raise SceneError(f"{where}: default_entry_values set to true are not supported")
+    return frozenset(pairs)
+
+
+# ----------------------------------------------------------- motion request
+
+
+@dataclass(frozen=True, eq=False)
+class MotionRequest:
+    """Start and goal of a MoveIt joint-space motion request, in the robot's joint order.
+
+    ``start``/``goal``: (n_dof,) [rad or m] in ``joint_names`` order (= the
+    robot's ``actuated_joint_names``), read-only. ``*_out_of_limits`` name the
+    joints whose *requested* value lies outside the URDF limits (whether or not
+    it was clamped); ``clamped`` names the joints moved onto a limit in start or
+    goal (only with ``clamp=True``). ``goal_from_start`` names the actuated
+    joints the goal did not constrain, which keep their start value.
+    ``ignored`` names request joints that exist in the robot but are not
+    actuated (mimic followers, fixed joints): their values are dropped.
+    """
+
+    joint_names: tuple[str, ...]
+    start: np.ndarray
+    goal: np.ndarray
+    start_out_of_limits: tuple[str, ...] = ()
+    goal_out_of_limits: tuple[str, ...] = ()
+    clamped: tuple[str, ...] = ()
+    goal_from_start: tuple[str, ...] = ()
+    ignored: tuple[str, ...] = ()
+    group_name: str | None = None
+
+
+def _joint_values(names, values, robot: RobotModel, where: str) -> tuple[dict, list[str]]:
+    if len(names) != len(values):
+        raise SceneError(f"{where}: {len(names)} names but {len(values)} positions")
+    seen, dup = set(), []
+    for n in names:
+        if n in seen:
+            dup.append(n)
+        seen.add(n)
+    if dup:
+        raise SceneError(f"{where}: joints given more than once: {dup}")
+    unknown = [n for n in names if n not in robot.joint]
+    if unknown:
+        raise SceneError(
+            f"{where}: joints not in robot {robot.name!r}: {unknown}; "
+            f"its actuated joints are {list(robot.actuated_joint_names)}"
+        )
+    actuated = set(robot.actuated_joint_names)
+    out, ignored = {}, []
+    for n, v in zip(names, values):
+        try:
+            x = float(v)
+        except (TypeError, ValueError) as exc:
+            raise SceneError(f"{where}: joint {n!r} position {v!r} is not a number") from exc
+        if not math.isfinite(x):
+            raise SceneError(f"{where}: joint {n!r} position is {x}")
+        if n in actuated:
+            out[n] = x
+        else:
+            ignored.append(n)
+    return out, ignored
+
+
+def load_motion_request(source, robot: RobotModel, *, clamp: bool = False) -> MotionRequest:
+    """Start state and joint-space goal of a MoveIt ``MotionPlanRequest``.
+
+    ``source``: path or parsed mapping. The start comes from
+    ``start_state.joint_state`` (``name`` + ``position`` lists); every actuated
+    joint of ``robot`` must appear there. The goal comes from
+    ``goal_constraints[0].joint_constraints`` (``joint_name`` + ``position``;
+    tolerances are not used; further goal sets are ignored with a warning);
+    actuated joints it leaves out keep their start value and are listed in
+    ``goal_from_start``. Joint names unknown to the robot raise; names of its
+    non-actuated joints (mimic followers, fixed) are dropped and listed in
+    ``ignored``. Values outside the joint limits are reported, and with
+    ``clamp=True`` moved onto the nearest limit.
+    """
+    doc = _read_document(source, "motion request")
+    names_order = robot.actuated_joint_names
+    js = _require(_require(doc, "start_state", "motion request"), "joint_state", "start_state")
+    where = "start_state.joint_state"
+    s_names = _as_list(_require(js, "name", where), f"{where}.name")
+    s_vals = _as_list(_require(js, "position", where), f"{where}.position")
+    start_map, ignored = _joint_values(s_names, s_vals, robot, where)
+    missing = [n for n in names_order if n not in start_map]
+    if missing:
+        raise SceneError(f"{where}: actuated joints missing from the start state: {missing}")
+
+    goals = _as_list(_require(doc, "goal_constraints", "motion request"), "goal_constraints")
+    if not goals:
+        raise SceneError("motion request: goal_constraints is empty")
+    if len(goals) > 1:
+        log.warning("motion request: %d goal constraint sets; only the first is used", len(goals))
+    where = "goal_constraints[0]"
+    jcs = _as_list(_require(goals[0], "joint_constraints", where), f"{where}.joint_constraints")
+    if not jcs:
+        raise SceneError(f"{where}: no joint_constraints (only joint-space goals are supported)")
+    g_names, g_vals = [], []
+    for k, jc in enumerate(jcs):
+        w = f"{where}.joint_constraints[{k}]"
+        g_names.append(_require(jc, "joint_name", w))
+        g_vals.append(_require(jc, "position", w))
+    goal_map, g_ignored = _joint_values(g_names, g_vals, robot, f"{where}.joint_constraints")
+    goal_from_start = tuple(n for n in names_order if n not in goal_map)
+
+    start = np.array([start_map[n] for n in names_order], dtype=float)
+    goal = np.array([goal_map.get(n, start_map[n]) for n in names_order], dtype=float)
+    lo, hi = robot.lower_limits, robot.upper_limits
+    s_out = (start < lo) | (start > hi)
+    g_out = (goal < lo) | (goal > hi)
+    clamped: tuple[str, ...] = ()
+    if clamp:
+        clamped = tuple(n for n, a, b in zip(names_order, s_out, g_out) if a or b)
+        start = np.clip(start, lo, hi)
+        goal = np.clip(goal, lo, hi)
+    start.setflags(write=False)
+    goal.setflags(write=False)
+    group = doc.get("group_name")
+    return MotionRequest(
+        joint_names=tuple(names_order),
+        start=start,
+        goal=goal,
+        start_out_of_limits=tuple(n for n, o in zip(names_order, s_out) if o),
+        goal_out_of_limits=tuple(n for n, o in zip(names_order, g_out) if o),
+        clamped=clamped,
+        goal_from_start=goal_from_start,
+        ignored=tuple(dict.fromkeys(ignored + g_ignored)),
+        group_name=group if isinstance(group, str) and group else None,
+    )
+
+
+# ------------------------------------------------------ MotionBenchMaker
+
+
+class MBMProblem(NamedTuple):
+    """One MotionBenchMaker problem: ``family`` (e.g. ``"cage"``), 1-based ``index``,
+    and the parsed ``scene`` and ``request`` documents."""
+
+    family: str
+    index: int
+    scene: dict
+    request: dict
+
+
+_MBM_MEMBER = re.compile(r"(?:^|/)([A-Za-z0-9_]+?)(?:_panda)?/(scene|request)(\d+)\.yaml$")
+
+
+def iter_mbm_problems(archive_path, families=None, limit=None) -> Iterator[MBMProblem]:
+    """Yield MotionBenchMaker problems from their tar archive, without extracting to disk.
+
+    ``archive_path``: e.g. ``shared/benchmarks/mbm_panda/problems.tar.bz2``
+    (layout ``problems/<family>_panda/sceneNNNN.yaml`` + ``requestNNNN.yaml``).
+    ``families``: names without the ``_panda`` suffix (default: all, sorted);
+    an unknown name raises :class:`SceneError` listing those present.
+    ``limit``: at most this many problems *per family* (lowest indices first).
+    Problems come out sorted by family, then index. A scene without its request
+    (or the reverse) raises.
+    """
+    path = Path(archive_path)
+    if not path.is_file():
+        raise SceneError(f"MotionBenchMaker archive not found: {path}")
+    if limit is not None and (not isinstance(limit, int) or limit < 0):
+        raise SceneError(f"limit must be a non-negative integer or None, got {limit!r}")
+    wanted = (
+        None if families is None else ({families} if isinstance(families, str) else set(families))
+    )
+    found: dict[tuple[str, int], dict[str, bytes]] = {}
+    present: set[str] = set()
+    with tarfile.open(path, mode="r:*") as tar:
+        for member in tar:
+            if not member.isfile():
+                continue
+            m = _MBM_MEMBER.search(member.name)
+            if m is None:
+                continue
+            family, kind, idx = m.group(1), m.group(2), int(m.group(3))
+            present.add(family)
+            if wanted is not None and family not in wanted:
+                continue
+            if member.size > MAX_FILE_BYTES:
+                raise SceneError(f"{member.name}: {member.size} bytes, above the limit")
+            fh = tar.extractfile(member)
+            if fh is None:
+                continue
+            found.setdefault((family, idx), {})[kind] = fh.read()
+    if wanted is not None:
+        unknown = sorted(wanted - present)
+        if unknown:
+            raise SceneError(
+                f"unknown MotionBenchMaker families {unknown}; the archive holds {sorted(present)}"
+            )
+    per_family: dict[str, int] = {}
+    for family, idx in sorted(found):
+        if limit is not None and per_family.get(family, 0) >= limit:
+            continue
+        parts = found[(family, idx)]
+        if set(parts) != {"scene", "request"}:
+            missing = ({"scene", "request"} - set(parts)).pop()
+            raise SceneError(f"{path}: {family} problem {idx:04d} has no {missing} file")
+        per_family[family] = per_family.get(family, 0) + 1
+        origin = f"{path}:{family}/{idx:04d}"
+        scene = _load_yaml_text(parts["scene"].decode("utf-8"), origin + " scene")
+        request = _load_yaml_text(parts["request"].decode("utf-8"), origin + " request")
+        yield MBMProblem(family, idx, scene, request)

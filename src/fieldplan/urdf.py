@@ -1,0 +1,690 @@
+"""Safe URDF parsing, validation and ``package://`` mesh resolution.
+
+:func:`load_robot` turns a URDF (path, XML string/bytes or file-like object)
+into a frozen :class:`~fieldplan.model.RobotModel`. Lengths are [m], angles
+[rad]. The document is untrusted: DTDs and entity declarations are refused
+before parsing, the parser has entities, DTD loading and network switched
+off, and documents larger than :data:`MAX_URDF_BYTES` are refused.
+
+Actuated joints (the order of every ``q``) are the joints that are neither
+``fixed`` nor mimic followers, in document order.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import re
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, Union
+from urllib.parse import unquote, urlparse
+
+from lxml import etree
+
+from .errors import (
+    MeshNotFoundError,
+    UnsupportedJointError,
+    URDFParseError,
+    URDFValidationError,
+)
+from .model import (
+    Box,
+    Cylinder,
+    Geometry,
+    GeometryElement,
+    Joint,
+    JointLimit,
+    JointType,
+    Link,
+    Mesh,
+    Mimic,
+    Origin,
+    RobotModel,
+    Sphere,
+)
+
+__all__ = [
+    "MAX_URDF_BYTES",
+    "PackageDirs",
+    "load_robot",
+    "parse_xml",
+    "read_xml_source",
+    "resolve_mesh_uri",
+]
+
+log = logging.getLogger(__name__)
+
+#: Largest URDF/SRDF document accepted, in bytes (16 MiB). Larger -> URDFParseError.
+MAX_URDF_BYTES = 16 * 1024 * 1024
+#: Largest package.xml read while looking for a package's <name>.
+_MAX_PACKAGE_XML_BYTES = 1024 * 1024
+
+PackageDirs = Union[None, str, os.PathLike, Sequence[Union[str, os.PathLike]], Mapping[str, Union[str, os.PathLike]]]
+
+_SUPPORTED_TYPES = {t.value: t for t in JointType}
+_UNSUPPORTED_TYPES = ("floating", "planar")
+_SHAPE_TAGS = ("box", "cylinder", "sphere", "mesh")
+
+# ---------------------------------------------------------------------------
+# Safe XML
+# ---------------------------------------------------------------------------
+
+# Any markup declaration other than a comment or CDATA section: DOCTYPE,
+# ENTITY, ELEMENT, ATTLIST, NOTATION. Checked on the decoded text.
+_DECL_RE = re.compile(r"<!(?!--|\[CDATA\[)", re.IGNORECASE)
+_XML_DECL_RE = re.compile(r"^\ufeff?\s*<\?xml[^>]*\?>")
+_ENCODING_RE = re.compile(rb"""^\s*<\?xml[^>]*encoding\s*=\s*["']([A-Za-z0-9._-]{1,40})["']""")
+_BOMS = (
+    (b"\xef\xbb\xbf", "utf-8-sig"),
+    (b"\xff\xfe\x00\x00", "utf-32-le"),
+    (b"\x00\x00\xfe\xff", "utf-32-be"),
+    (b"\xff\xfe", "utf-16-le"),
+    (b"\xfe\xff", "utf-16-be"),
+)
+
+
+def read_xml_source(source: Any, what: str = "URDF") -> tuple[bytes, Path | None]:
+    """Raw bytes of ``source`` (path, XML str/bytes, or file-like) and its file path, if any.
+
+    Raises :class:`URDFParseError` when the document exceeds :data:`MAX_URDF_BYTES`
+    and :class:`FileNotFoundError`-like problems as :class:`URDFParseError`.
+    """
+    if hasattr(source, "read"):
+        data = source.read(MAX_URDF_BYTES + 1)
+        if isinstance(data, str):
+            data = data.encode("utf-8")
+        if not isinstance(data, bytes):
+            raise URDFParseError(f"{what}: file-like object returned {type(data).__name__}, not text")
+        _check_size(len(data), what)
+        name = getattr(source, "name", None)
+        path = Path(name).resolve() if isinstance(name, str) and os.path.isfile(name) else None
+        return data, path
+    if isinstance(source, (bytes, bytearray)):
+        data = bytes(source)
+        if data.lstrip()[:1] == b"<" or _looks_encoded(data):
+            _check_size(len(data), what)
+            return data, None
+        source = os.fsdecode(data)
+    if isinstance(source, str) and source.lstrip()[:1] in ("<", "\ufeff"):
+        data = source.encode("utf-8")
+        _check_size(len(data), what)
+        return data, None
+    if not isinstance(source, (str, os.PathLike)):
+        raise URDFParseError(f"{what} source must be a path, XML text or a file-like object, not {type(source).__name__}")
+    path = Path(source)
+    try:
+        size = path.stat().st_size
+        _check_size(size, what + f" {str(path)!r}")
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_URDF_BYTES + 1)
+    except (OSError, ValueError) as exc:  # ValueError: embedded NUL in the path
+        reason = getattr(exc, "strerror", None) or exc
+        raise URDFParseError(f"cannot read {what} file {str(path)[:200]!r}: {reason}") from exc
+    _check_size(len(data), what + f" {str(path)!r}")
+    return data, path.resolve()
+
+
+def _looks_encoded(data: bytes) -> bool:
+    return any(data.startswith(bom) for bom, _ in _BOMS)
+
+
+def _check_size(n: int, what: str) -> None:
+    if n > MAX_URDF_BYTES:
+        raise URDFParseError(f"{what} is larger than MAX_URDF_BYTES = {MAX_URDF_BYTES} bytes")
+
+
+def _decode(data: bytes, what: str) -> str:
+    for bom, codec in _BOMS:
+        if data.startswith(bom):
+            try:
+                return data.decode(codec)
+            except UnicodeDecodeError as exc:
+                raise URDFParseError(f"{what} is not valid {codec} text: {exc}") from exc
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        pass
+    m = _ENCODING_RE.match(data)
+    if m:
+        codec = m.group(1).decode("ascii")
+        try:
+            return data.decode(codec)
+        except (LookupError, UnicodeDecodeError) as exc:
+            raise URDFParseError(f"{what} cannot be decoded as its declared encoding {codec!r}: {exc}") from exc
+    raise URDFParseError(f"{what} is not valid UTF-8 text and declares no usable encoding")
+
+
+def _parser() -> etree.XMLParser:
+    return etree.XMLParser(
+        resolve_entities=False,
+        no_network=True,
+        load_dtd=False,
+        dtd_validation=False,
+        huge_tree=False,
+        remove_comments=True,
+        remove_pis=True,
+        collect_ids=False,
+        encoding="utf-8",
+    )
+
+
+def parse_xml(data: bytes, what: str = "URDF") -> etree._Element:
+    """Parse untrusted XML bytes into an element tree root, safely.
+
+    The text is decoded first and refused (:class:`URDFParseError`) if it holds
+    any ``<!DOCTYPE``/``<!ENTITY``/other markup declaration, so no entity can be
+    expanded and no external file or URL is ever read. The very text that was
+    scanned is what lxml parses (entities, DTD loading and network off).
+    """
+    _check_size(len(data), what)
+    text = _decode(data, what)
+    m = _DECL_RE.search(text)
+    if m:
+        line = text.count("\n", 0, m.start()) + 1
+        snippet = text[m.start() : m.start() + 20].split("\n")[0]
+        raise URDFParseError(
+            f"{what} line {line}: refusing markup declaration {snippet!r} "
+            "(DOCTYPE and ENTITY declarations are not allowed)"
+        )
+    text = _XML_DECL_RE.sub("", text, count=1)
+    try:
+        root = etree.fromstring(text.encode("utf-8"), _parser())
+    except etree.XMLSyntaxError as exc:
+        raise URDFParseError(f"{what} is not well-formed XML: {exc}") from exc
+    except (ValueError, TypeError) as exc:
+        raise URDFParseError(f"{what} cannot be parsed: {exc}") from exc
+    if root is None:
+        raise URDFParseError(f"{what} is empty")
+    doc = root.getroottree().docinfo
+    if doc.doctype or doc.internalDTD is not None:  # pragma: no cover - refused by the scan above
+        raise URDFParseError(f"{what} declares a DTD")
+    return root
+
+
+def _children(el: etree._Element, tag: str) -> list[etree._Element]:
+    """Direct child elements named ``tag`` (no namespace), in document order."""
+    return [c for c in el if isinstance(c.tag, str) and c.tag == tag]
+
+
+# ---------------------------------------------------------------------------
+# Numbers
+# ---------------------------------------------------------------------------
+
+_NUMBER_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_NONFINITE_RE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
+
+
+def _where(el: etree._Element, ctx: str) -> str:
+    line = getattr(el, "sourceline", None)
+    return f"{ctx} <{el.tag}>" + (f" (line {line})" if line else "")
+
+
+def parse_floats(text: str, n: int | tuple[int, ...], attr: str, where: str) -> tuple[float, ...]:
+    """Parse ``n`` whitespace-separated finite floats of attribute ``attr``; errors name both."""
+    tokens = text.split()
+    counts = (n,) if isinstance(n, int) else n
+    if len(tokens) not in counts:
+        want = " or ".join(str(c) for c in counts)
+        raise URDFValidationError(
+            f"{where}: attribute {attr!r}={text!r} must hold {want} number(s), found {len(tokens)}"
+        )
+    out = []
+    for tok in tokens:
+        if _NONFINITE_RE.fullmatch(tok):
+            raise URDFValidationError(f"{where}: attribute {attr!r}={text!r} is not finite")
+        if not _NUMBER_RE.fullmatch(tok):
+            raise URDFValidationError(f"{where}: attribute {attr!r}={text!r} is not a number")
+        v = float(tok)
+        if not math.isfinite(v):
+            raise URDFValidationError(f"{where}: attribute {attr!r}={text!r} is not finite")
+        out.append(v)
+    return tuple(out)
+
+
+def _float_attr(el, attr: str, where: str, default: float | None = None) -> float:
+    text = el.get(attr)
+    if text is None:
+        if default is None:
+            raise URDFValidationError(f"{where}: missing attribute {attr!r}")
+        return default
+    return parse_floats(text, 1, attr, where)[0]
+
+
+def _vec3_attr(el, attr: str, where: str, default=(0.0, 0.0, 0.0)) -> tuple[float, float, float]:
+    text = el.get(attr)
+    if text is None:
+        return default
+    return parse_floats(text, 3, attr, where)  # type: ignore[return-value]
+
+
+def _positive(values, attr: str, where: str) -> None:
+    for v in values:
+        if not v > 0:
+            raise URDFValidationError(f"{where}: attribute {attr!r} must be > 0, got {v!r}")
+
+
+def _name(el, where: str) -> str:
+    name = el.get("name")
+    if name is None or not name.strip():
+        raise URDFValidationError(f"{where}: missing or empty attribute 'name'")
+    return name
+
+
+# ---------------------------------------------------------------------------
+# Mesh URIs
+# ---------------------------------------------------------------------------
+
+_SCHEME_RE = re.compile(r"^([A-Za-z][A-Za-z0-9+.-]*)://")
+
+
+class _PackageFinder:
+    """Finds package folders by name for one load; memoises package.xml reads."""
+
+    def __init__(self, package_dirs: PackageDirs, base_dir: Path | None):
+        self.mapping: dict[str, Path] = {}
+        self.dirs: list[Path] = []
+        if isinstance(package_dirs, Mapping):
+            self.mapping = {str(k): Path(v) for k, v in package_dirs.items()}
+        elif isinstance(package_dirs, (str, os.PathLike)):
+            self.dirs = [Path(package_dirs)]
+        elif package_dirs is not None:
+            self.dirs = [Path(d) for d in package_dirs]
+        self.base_dir = base_dir
+        self._xml_names: dict[Path, str | None] = {}
+
+    def package_xml_name(self, folder: Path) -> str | None:
+        """The ``<name>`` in ``folder/package.xml``, or None."""
+        if folder in self._xml_names:
+            return self._xml_names[folder]
+        name = None
+        pxml = folder / "package.xml"
+        try:
+            if pxml.is_file() and pxml.stat().st_size <= _MAX_PACKAGE_XML_BYTES:
+                root = parse_xml(pxml.read_bytes(), f"package.xml {str(pxml)!r}")
+                found = _children(root, "name")
+                if found and found[0].text:
+                    name = found[0].text.strip()
+        except (OSError, URDFParseError):
+            name = None
+        self._xml_names[folder] = name
+        return name
+
+    def _is_package(self, folder: Path, name: str) -> bool:
+        return folder.name == name or self.package_xml_name(folder) == name
+
+    def candidates(self, name: str) -> list[Path]:
+        """Candidate package roots for ``name``, in resolution order (may not exist)."""
+        out: list[Path] = []
+        if name in self.mapping:
+            out.append(self.mapping[name])
+        for d in self.dirs:
+            out.append(d if self._is_package(d, name) else d / name)
+        for d in _env_paths("ROS_PACKAGE_PATH"):
+            out.append(d if self._is_package(d, name) else d / name)
+        for prefix in _env_paths("AMENT_PREFIX_PATH"):
+            out.append(prefix / "share" / name)
+        if self.base_dir is not None:
+            for anc in (self.base_dir, *self.base_dir.parents):
+                if self._is_package(anc, name):
+                    out.append(anc)
+        seen, unique = set(), []
+        for p in out:
+            if p not in seen:
+                seen.add(p)
+                unique.append(p)
+        return unique
+
+    def plain_dirs(self) -> list[Path]:
+        """Folders tried for a relative path when there is no URDF folder."""
+        return [*self.dirs, *self.mapping.values()]
+
+
+def _env_paths(var: str) -> list[Path]:
+    return [Path(p) for p in os.environ.get(var, "").split(os.pathsep) if p]
+
+
+def resolve_mesh_uri(
+    uri: str,
+    base_dir: str | os.PathLike | None = None,
+    package_dirs: PackageDirs = None,
+    *,
+    link: str | None = None,
+    _finder: _PackageFinder | None = None,
+) -> Path:
+    """Absolute path of the mesh file ``uri`` names; never touches the network.
+
+    ``package://NAME/rest`` is looked up in ``package_dirs``, then
+    ``ROS_PACKAGE_PATH``, then ``AMENT_PREFIX_PATH`` (``prefix/share/NAME``),
+    then ``base_dir`` and each of its ancestors. ``file://`` URIs and plain
+    paths are used as-is when absolute, else relative to ``base_dir``.
+    Raises :class:`MeshNotFoundError` naming the link and URI and listing every
+    path tried.
+    """
+    base = Path(base_dir) if base_dir is not None else None
+    finder = _finder or _PackageFinder(package_dirs, base)
+    owner = f"link {link!r}: " if link else ""
+    tried: list[Path] = []
+
+    def fail(reason: str) -> MeshNotFoundError:
+        listing = "".join(f"\n  - {p}" for p in tried) if tried else " (none)"
+        return MeshNotFoundError(f"{owner}cannot resolve mesh {uri!r}: {reason}; paths tried:{listing}")
+
+    m = _SCHEME_RE.match(uri)
+    scheme = m.group(1).lower() if m else ""
+    if scheme == "package":
+        rest = uri[m.end() :].lstrip("/")  # tolerate "package:///name/..."
+        name, _, rel = rest.partition("/")
+        if not name or not rel:
+            raise fail("a package:// URI needs a package name and a path inside it")
+        for root in finder.candidates(name):
+            tried.append(root / rel)
+            if tried[-1].is_file():
+                return tried[-1].resolve()
+        raise fail(f"package {name!r} not found or file missing in it")
+    if scheme == "file":
+        parsed = urlparse(uri)
+        if parsed.netloc in ("", "localhost"):
+            rel_or_abs = unquote(parsed.path)
+        else:  # "file://meshes/a.stl": a relative path written as a URI
+            rel_or_abs = unquote(parsed.netloc + parsed.path)
+    elif scheme:
+        raise fail(f"scheme {scheme!r} is not supported (fieldplan never downloads files)")
+    else:
+        rel_or_abs = uri
+    p = Path(rel_or_abs)
+    if p.is_absolute():
+        tried.append(p)
+        if p.is_file():
+            return p.resolve()
+        raise fail("file does not exist")
+    if base is not None:
+        tried.append(base / p)
+        if tried[-1].is_file():
+            return tried[-1].resolve()
+        raise fail("file does not exist relative to the URDF folder")
+    for d in finder.plain_dirs():
+        tried.append(d / p)
+        if tried[-1].is_file():
+            return tried[-1].resolve()
+    raise fail("relative path, but the URDF was not loaded from a file so there is no base folder "
+               "(pass package_dirs or load from a path)")
+
+
+# ---------------------------------------------------------------------------
+# URDF -> RobotModel
+# ---------------------------------------------------------------------------
+
+
+class _Builder:
+    def __init__(self, strict: bool, resolve_meshes: bool, finder: _PackageFinder, base_dir: Path | None):
+        self.strict = strict
+        self.resolve_meshes = resolve_meshes
+        self.finder = finder
+        self.base_dir = base_dir
+
+    def warn(self, msg: str) -> None:
+        if self.strict:
+            raise URDFValidationError(msg + " (strict mode)")
+        log.warning("%s", msg)
+
+    # -- geometry -----------------------------------------------------------
+
+    def origin(self, parent_el, where: str) -> Origin:
+        found = _children(parent_el, "origin")
+        if not found:
+            return Origin()
+        el = found[0]
+        w = _where(el, where)
+        return Origin(_vec3_attr(el, "xyz", w), _vec3_attr(el, "rpy", w))
+
+    def shape(self, el, where: str, link: str) -> Geometry:
+        w = _where(el, where)
+        if el.tag == "box":
+            if el.get("size") is None:
+                raise URDFValidationError(f"{w}: missing attribute 'size'")
+            size = parse_floats(el.get("size"), 3, "size", w)
+            _positive(size, "size", w)
+            return Box(size)  # type: ignore[arg-type]
+        if el.tag == "cylinder":
+            r, L = _float_attr(el, "radius", w), _float_attr(el, "length", w)
+            _positive([r], "radius", w)
+            _positive([L], "length", w)
+            return Cylinder(r, L)
+        if el.tag == "sphere":
+            r = _float_attr(el, "radius", w)
+            _positive([r], "radius", w)
+            return Sphere(r)
+        # mesh
+        filename = el.get("filename")
+        if filename is None or not filename.strip():
+            raise URDFValidationError(f"{w}: missing or empty attribute 'filename'")
+        scale: tuple[float, ...] = (1.0, 1.0, 1.0)
+        if el.get("scale") is not None:
+            scale = parse_floats(el.get("scale"), (1, 3), "scale", w)
+            if len(scale) == 1:
+                scale = scale * 3
+            _positive(scale, "scale", w)
+        path = None
+        if self.resolve_meshes:
+            path = resolve_mesh_uri(filename.strip(), self.base_dir, link=link, _finder=self.finder)
+        return Mesh(filename, scale, path)  # type: ignore[arg-type]
+
+    def element(self, el, kind: str, index: int, link: str) -> GeometryElement | None:
+        where = f"link {link!r} <{kind}> #{index}"
+        origin = self.origin(el, where)
+        geoms = _children(el, "geometry")
+        if not geoms:
+            self.warn(f"{where} has no <geometry>; element dropped")
+            return None
+        if len(geoms) > 1:
+            raise URDFValidationError(f"{where} has {len(geoms)} <geometry> elements; expected one")
+        shapes = [c for c in geoms[0] if isinstance(c.tag, str)]
+        known = [c for c in shapes if c.tag in _SHAPE_TAGS]
+        unknown = [c.tag for c in shapes if c.tag not in _SHAPE_TAGS]
+        if unknown:
+            self.warn(f"{where}: unknown geometry {unknown} (valid: {list(_SHAPE_TAGS)}); ignored")
+        if not known:
+            if not unknown:
+                self.warn(f"{where}: empty <geometry>; element dropped")
+            return None
+        if len(known) > 1:
+            raise URDFValidationError(f"{where}: <geometry> holds {len(known)} shapes; expected one")
+        return GeometryElement(self.shape(known[0], where, link), origin, el.get("name"))
+
+    def link(self, el) -> Link:
+        name = _name(el, _where(el, "robot"))
+        out = {}
+        for kind in ("visual", "collision"):
+            items = []
+            for i, sub in enumerate(_children(el, kind)):
+                g = self.element(sub, kind, i, name)
+                if g is not None:
+                    items.append(g)
+            out[kind] = tuple(items)
+        if out["visual"] and not out["collision"]:
+            self.warn(f"link {name!r} has visual but no collision geometry")
+        return Link(name, out["visual"], out["collision"])
+
+    # -- joints -------------------------------------------------------------
+
+    def joint(self, el) -> Joint:
+        name = _name(el, _where(el, "robot"))
+        where = f"joint {name!r}"
+        jtype = el.get("type")
+        if jtype in _UNSUPPORTED_TYPES:
+            raise UnsupportedJointError(
+                f"{where}: joint type {jtype!r} is not supported (supported: {sorted(_SUPPORTED_TYPES)})"
+            )
+        if jtype not in _SUPPORTED_TYPES:
+            raise URDFValidationError(f"{where}: unknown joint type {jtype!r} (valid: {sorted(_SUPPORTED_TYPES)})")
+        jt = _SUPPORTED_TYPES[jtype]
+        links = {}
+        for tag in ("parent", "child"):
+            found = _children(el, tag)
+            if len(found) != 1 or not (found[0].get("link") or "").strip():
+                raise URDFValidationError(f"{where}: needs exactly one <{tag} link=...>")
+            links[tag] = found[0].get("link")
+        origin = self.origin(el, where)
+        axis = (1.0, 0.0, 0.0)
+        axes = _children(el, "axis")
+        if axes:
+            w = _where(axes[0], where)
+            raw = _vec3_attr(axes[0], "xyz", w, default=(1.0, 0.0, 0.0))
+            norm = math.sqrt(sum(a * a for a in raw))
+            if jt is not JointType.FIXED:
+                if not norm > 1e-12 or not math.isfinite(norm):
+                    raise URDFValidationError(f"{w}: axis {raw} has zero length")
+                axis = tuple(a / norm for a in raw)  # type: ignore[assignment]
+        limit = None
+        limits = _children(el, "limit")
+        if limits:
+            w = _where(limits[0], where)
+            lo = _float_attr(limits[0], "lower", w, 0.0)
+            hi = _float_attr(limits[0], "upper", w, 0.0)
+            effort = _float_attr(limits[0], "effort", w, 0.0)
+            velocity = _float_attr(limits[0], "velocity", w, 0.0)
+            if jt in (JointType.REVOLUTE, JointType.PRISMATIC) and lo > hi:
+                raise URDFValidationError(f"{w}: lower limit {lo} > upper limit {hi}")
+            limit = JointLimit(lo, hi, effort, velocity)
+        elif jt in (JointType.REVOLUTE, JointType.PRISMATIC):
+            raise URDFValidationError(f"{where}: a {jtype} joint needs a <limit lower= upper=>")
+        if jt is JointType.FIXED:
+            limit = None
+        mimic = None
+        mimics = _children(el, "mimic")
+        if mimics:
+            w = _where(mimics[0], where)
+            leader = mimics[0].get("joint")
+            if not leader:
+                raise URDFValidationError(f"{w}: missing attribute 'joint'")
+            if leader == name:
+                raise URDFValidationError(f"{w}: joint mimics itself")
+            mimic = Mimic(leader, _float_attr(mimics[0], "multiplier", w, 1.0), _float_attr(mimics[0], "offset", w, 0.0))
+            if jt is JointType.FIXED:
+                self.warn(f"{w}: a fixed joint cannot move, its <mimic> is ignored")
+                mimic = None
+        return Joint(name, jt, links["parent"], links["child"], origin, axis, limit, mimic)  # type: ignore[arg-type]
+
+
+def _resolve_mimics(joints: list[Joint]) -> list[Joint]:
+    """Point every mimic follower at an actuated leader, composing mimic-of-mimic chains."""
+    by_name = {j.name: j for j in joints}
+    out = []
+    for j in joints:
+        if j.mimic is None:
+            out.append(j)
+            continue
+        mult, off, cur, seen = 1.0, 0.0, j, [j.name]
+        while cur.mimic is not None:
+            m = cur.mimic
+            leader = by_name.get(m.joint)
+            if leader is None:
+                raise URDFValidationError(f"joint {cur.name!r}: mimic leader {m.joint!r} does not exist")
+            if leader.type is JointType.FIXED:
+                raise URDFValidationError(f"joint {cur.name!r}: mimic leader {m.joint!r} is a fixed joint")
+            # q_cur = m.mult * q_leader + m.off; q_j = mult * q_cur + off
+            mult, off = mult * m.multiplier, mult * m.offset + off
+            if leader.name in seen:
+                raise URDFValidationError(f"joint {j.name!r}: mimic chain forms a cycle {seen + [leader.name]}")
+            seen.append(leader.name)
+            cur = leader
+        if not (math.isfinite(mult) and math.isfinite(off)):
+            raise URDFValidationError(f"joint {j.name!r}: mimic chain gives a non-finite multiplier/offset")
+        out.append(Joint(j.name, j.type, j.parent, j.child, j.origin, j.axis, j.limit, Mimic(cur.name, mult, off)))
+    return out
+
+
+def _check_tree(links: list[Link], joints: list[Joint]) -> str:
+    """Validate names and tree shape; return the root link name."""
+    if not links:
+        raise URDFValidationError("robot has no <link>")
+    names: set[str] = set()
+    for link in links:
+        if link.name in names:
+            raise URDFValidationError(f"duplicate link name {link.name!r}")
+        names.add(link.name)
+    jnames: set[str] = set()
+    parent_of: dict[str, Joint] = {}
+    children: dict[str, list[str]] = {}
+    for j in joints:
+        if j.name in jnames:
+            raise URDFValidationError(f"duplicate joint name {j.name!r}")
+        jnames.add(j.name)
+        for role, ln in (("parent", j.parent), ("child", j.child)):
+            if ln not in names:
+                raise URDFValidationError(f"joint {j.name!r}: {role} link {ln!r} does not exist")
+        if j.parent == j.child:
+            raise URDFValidationError(f"joint {j.name!r}: link {j.child!r} is its own parent (cycle)")
+        if j.child in parent_of:
+            raise URDFValidationError(
+                f"link {j.child!r} has two parents: joints {parent_of[j.child].name!r} and {j.name!r}"
+            )
+        parent_of[j.child] = j
+        children.setdefault(j.parent, []).append(j.child)
+    roots = [link.name for link in links if link.name not in parent_of]
+    if not roots:
+        raise URDFValidationError("the joints form a cycle: every link has a parent, so there is no root")
+    if len(roots) > 1:
+        shown = ", ".join(repr(r) for r in roots[:10]) + (" ..." if len(roots) > 10 else "")
+        raise URDFValidationError(f"robot has {len(roots)} root links (links with no parent joint): {shown}")
+    reached, stack = {roots[0]}, [roots[0]]
+    while stack:  # each link is pushed once: terminates on any graph
+        for c in children.get(stack.pop(), ()):
+            if c not in reached:
+                reached.add(c)
+                stack.append(c)
+    if len(reached) != len(links):
+        cyc = [link.name for link in links if link.name not in reached]
+        raise URDFValidationError(f"links {cyc[:10]} are not reachable from root {roots[0]!r}: the joints form a cycle")
+    return roots[0]
+
+
+def load_robot(
+    source: Any,
+    package_dirs: PackageDirs = None,
+    strict: bool = False,
+    *,
+    resolve_meshes: bool = True,
+) -> RobotModel:
+    """Parse a URDF into a frozen :class:`RobotModel`.
+
+    ``source``: a path (``str``/``Path``), XML text (a ``str``/``bytes`` starting
+    with ``<``) or a file-like object with ``read()``. ``package_dirs``: a folder,
+    a list of folders (each either holding package folders or being the package
+    folder itself, recognised by its name or its ``package.xml``), or a dict
+    package name -> folder; see :func:`resolve_mesh_uri` for the full order.
+
+    ``resolve_meshes=False`` skips all filesystem checks (``Mesh.path`` is None).
+
+    ``strict``: unresolvable meshes and invalid robots are errors in every mode.
+    With ``strict=True`` the conditions that are otherwise only logged as
+    warnings are also :class:`URDFValidationError`: an unknown geometry tag
+    (e.g. ``<capsule>``), a ``<visual>``/``<collision>`` without usable
+    geometry, and a link that has visual but no collision geometry.
+
+    Raises :class:`URDFParseError` (unreadable, too large, not XML, DTD/entity
+    declarations), :class:`URDFValidationError` (invalid robot; the message names
+    the element), :class:`UnsupportedJointError` (floating/planar) and
+    :class:`MeshNotFoundError`.
+    """
+    data, path = read_xml_source(source, "URDF")
+    what = f"URDF {str(path)!r}" if path else "URDF"
+    root = parse_xml(data, what)
+    if root.tag != "robot":
+        raise URDFValidationError(f"{what}: root element is <{root.tag}>, expected <robot>")
+    name = root.get("name") or ""
+    if not name.strip():
+        builder_warn = f"{what} <robot> has no 'name' attribute"
+        if strict:
+            raise URDFValidationError(builder_warn + " (strict mode)")
+        log.warning("%s", builder_warn)
+        name = path.stem if path else "robot"
+    base_dir = path.parent if path else None
+    builder = _Builder(strict, resolve_meshes, _PackageFinder(package_dirs, base_dir), base_dir)
+    links = [builder.link(el) for el in _children(root, "link")]
+    joints = [builder.joint(el) for el in _children(root, "joint")]
+    root_link = _check_tree(links, joints)
+    joints = _resolve_mimics(joints)
+    return RobotModel(name=name, links=tuple(links), joints=tuple(joints), root=root_link, source=path)

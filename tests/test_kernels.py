@@ -1,0 +1,518 @@
+"""Narrow/broad phase kernels against closed forms and the coal library."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial import ConvexHull
+from scipy.spatial.transform import Rotation
+
+from fieldplan import kernels as K
+from fieldplan.convex import (
+    FLAG_BRUTE_FORCE,
+    ConvexElement as CE,
+    ElementKind,
+    pack_bodies,
+)
+from fieldplan.errors import FieldplanError, ParameterError, ShapeError
+
+coal = pytest.importorskip("coal")
+
+
+# ---------------------------------------------------------------------------
+# helpers
+# ---------------------------------------------------------------------------
+
+
+def pose(rng, spread=1.0):
+    T = np.eye(4)
+    T[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+    T[:3, 3] = rng.uniform(-spread, spread, 3)
+    return T
+
+
+def translation(x, y=0.0, z=0.0):
+    T = np.eye(4)
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+def coal_tf(T):
+    return coal.Transform3s(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
+
+
+def coal_convex(points):
+    v = coal.StdVec_Vec3s()
+    for p in np.asarray(points, float):
+        v.append(p)
+    return coal.Convex.convexHull(v, False, "")
+
+
+def random_shape(rng, kind):
+    """(ConvexElement in its own frame, coal geometry, element-frame offset T_body_elem)."""
+    if kind == "box":
+        size = rng.uniform(0.05, 0.6, 3)
+        return CE.box(size), coal.Box(*size)
+    if kind == "sphere":
+        r = rng.uniform(0.05, 0.4)
+        return CE.sphere(r), coal.Sphere(r)
+    if kind == "cylinder":
+        r, L = rng.uniform(0.05, 0.3), rng.uniform(0.05, 0.8)
+        return CE.cylinder(r, L), coal.Cylinder(r, L)
+    if kind == "capsule":
+        r, L = rng.uniform(0.05, 0.3), rng.uniform(0.05, 0.8)
+        return CE.capsule(r, L), coal.Capsule(r, L)
+    n = int(rng.integers(8, 120))
+    pts = rng.normal(size=(n, 3)) * rng.uniform(0.05, 0.4, 3)
+    hull = ConvexHull(pts)
+    return CE.points(pts), coal_convex(pts[hull.vertices])
+
+
+KINDS = ["box", "sphere", "cylinder", "capsule", "points"]
+
+
+def with_pose(el, T):
+    return CE(el.kind, T, el.params, el.vertices)
+
+
+def coal_signed(gA, TA, gB, TB):
+    req = coal.DistanceRequest()
+    req.enable_signed_distance = True
+    req.gjk_tolerance = 1e-12
+    req.epa_tolerance = 1e-12
+    req.gjk_max_iterations = 1000
+    req.epa_max_iterations = 10000
+    res = coal.DistanceResult()
+    d = coal.distance(gA, coal_tf(TA), gB, coal_tf(TB), req, res)
+    return d, res.getNearestPoint1().copy(), res.getNearestPoint2().copy()
+
+
+def coal_collide(gA, TA, gB, TB):
+    req = coal.CollisionRequest()
+    res = coal.CollisionResult()
+    return coal.collide(gA, coal_tf(TA), gB, coal_tf(TB), req, res) > 0
+
+
+def point_to_shape(p, g, T):
+    """Signed distance of point p to coal shape g at pose T."""
+    return coal_signed(coal.Sphere(1e-12), translation(*p), g, T)[0]
+
+
+def random_pair(rng, ka, kb, regime):
+    """Shapes with element offsets and body poses; regime picks the separation."""
+    ea, ga = random_shape(rng, ka)
+    eb, gb = random_shape(rng, kb)
+    Ea, Eb = pose(rng, 0.2), pose(rng, 0.2)  # T_body_elem
+    TA = pose(rng, 0.5)
+    TB = pose(rng, 0.5)
+    scale = {"far": 2.0, "near": 1.0, "deep": 0.3}[regime]
+    TB[:3, 3] = TA[:3, 3] + scale * rng.uniform(-0.5, 0.5, 3)
+    pb = pack_bodies([[with_pose(ea, Ea)], [with_pose(eb, Eb)]])
+    return pb, ga, gb, TA, TB, TA @ Ea, TB @ Eb
+
+
+# ---------------------------------------------------------------------------
+# closed forms
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("dist", [1.3, 0.8, 0.5, 0.2, 0.0, 1e-3])
+def test_sphere_sphere_closed_form(dist):
+    rng = np.random.default_rng(0)
+    pb = pack_bodies([[CE.sphere(0.5)], [CE.sphere(0.3)]])
+    for _ in range(20):
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        c1 = rng.uniform(-1, 1, 3)
+        c2 = c1 + dist * u
+        TA, TB = pose(rng), pose(rng)
+        TA[:3, 3], TB[:3, 3] = c1, c2
+        d, pA, pB = K.signed_distance(pb, 0, TA, 1, TB)
+        assert abs(d - (dist - 0.8)) <= 1e-12
+        assert abs(np.linalg.norm(pA - c1) - 0.5) <= 1e-12
+        assert abs(np.linalg.norm(pB - c2) - 0.3) <= 1e-12
+        assert abs(np.linalg.norm(pA - pB) - abs(d)) <= 1e-12
+        assert K.intersect(pb, 0, TA, 1, TB) == (dist <= 0.8)
+
+
+def test_sphere_sphere_concentric_gives_full_depth():
+    pb = pack_bodies([[CE.sphere(0.5)], [CE.sphere(0.3)]])
+    d, pA, pB = K.signed_distance(pb, 0, np.eye(4), 1, np.eye(4))
+    assert abs(d + 0.8) <= 1e-12
+    assert abs(np.linalg.norm(pA - pB) - 0.8) <= 1e-12
+
+
+def test_box_box_axis_aligned_closed_form():
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        ha, hb = rng.uniform(0.05, 0.5, 3), rng.uniform(0.05, 0.5, 3)
+        pb = pack_bodies([[CE.box(2 * ha)], [CE.box(2 * hb)]])
+        c = rng.uniform(-1.2, 1.2, 3)
+        gap = np.abs(c) - (ha + hb)
+        expect = np.linalg.norm(np.maximum(gap, 0.0)) if np.any(gap > 0) else gap.max()
+        d, pA, pB = K.signed_distance(pb, 0, np.eye(4), 1, translation(*c))
+        tol = 1e-12 if expect > 0 else 1e-9
+        assert abs(d - expect) <= tol, (d, expect)
+        assert abs(np.linalg.norm(pA - pB) - abs(d)) <= 1e-9
+
+
+def test_capsule_segment_distance_is_exact():
+    pb = pack_bodies([[CE.capsule(0.1, 1.0)], [CE.capsule(0.2, 0.4)]])
+    TB = np.eye(4)
+    TB[:3, :3] = Rotation.from_euler("x", 90, degrees=True).as_matrix()
+    TB[:3, 3] = (0.7, 0.0, 0.1)  # segment B along y at x=0.7
+    d, _, _ = K.signed_distance(pb, 0, np.eye(4), 1, TB)
+    assert abs(d - (0.7 - 0.3)) <= 1e-12
+    TB[:3, 3] = (0.1, 0.0, 0.1)
+    d, pA, pB = K.signed_distance(pb, 0, np.eye(4), 1, TB)
+    assert abs(d - (0.1 - 0.3)) <= 1e-12
+
+
+# ---------------------------------------------------------------------------
+# coal oracle on random pairs
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("ka", KINDS)
+@pytest.mark.parametrize("kb", KINDS)
+def test_random_pairs_match_coal(ka, kb):
+    rng = np.random.default_rng(10 * KINDS.index(ka) + KINDS.index(kb))
+    n_sep = n_pen = 0
+    for i in range(40):
+        regime = ("far", "near", "deep")[i % 3]
+        pb, ga, gb, TA, TB, WA, WB = random_pair(rng, ka, kb, regime)
+        d, pA, pB = K.signed_distance(pb, 0, TA, 1, TB)
+        dc, _, _ = coal_signed(ga, WA, gb, WB)
+        assert np.isfinite(d)
+        assert abs(np.linalg.norm(pA - pB) - abs(d)) <= 1e-9
+        if d > 1e-6 and dc > 1e-6:
+            n_sep += 1
+            assert abs(d - dc) <= 1e-8 * max(1.0, abs(dc)), (ka, kb, d, dc)
+        else:
+            n_pen += 1
+            assert abs(d - dc) <= 1e-6, (ka, kb, d, dc)
+        # the unsigned distance and the boolean agree
+        dg, _, _ = K.gjk_distance(pb, 0, TA, 1, TB)
+        assert abs(dg - max(d, 0.0)) <= 1e-9
+        if abs(dc) > 1e-6:
+            assert K.intersect(pb, 0, TA, 1, TB) == coal_collide(ga, WA, gb, WB)
+        # witnesses lie on the surfaces
+        assert abs(point_to_shape(pA, ga, WA)) <= 1e-6
+        assert abs(point_to_shape(pB, gb, WB)) <= 1e-6
+    assert n_sep > 0 and n_pen > 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_intersect_margin_brackets_distance(seed):
+    rng = np.random.default_rng(100 + seed)
+    for _ in range(30):
+        ka, kb = rng.choice(KINDS, 2)
+        pb, ga, gb, TA, TB, WA, WB = random_pair(rng, ka, kb, "far")
+        d, _, _ = K.signed_distance(pb, 0, TA, 1, TB)
+        if d <= 1e-6:
+            continue
+        assert K.intersect(pb, 0, TA, 1, TB, margin=d + 1e-7)
+        assert not K.intersect(pb, 0, TA, 1, TB, margin=max(d - 1e-7, 0.0))
+
+
+def test_touching_boxes_count_as_contact():
+    pb = pack_bodies([[CE.box([1, 1, 1])], [CE.box([1, 1, 1])]])
+    assert K.intersect(pb, 0, np.eye(4), 1, translation(1.0, 0.3, 0.2))
+    assert not K.intersect(pb, 0, np.eye(4), 1, translation(1.0 + 1e-6, 0.3, 0.2))
+    d, _, _ = K.signed_distance(pb, 0, np.eye(4), 1, translation(1.0, 0.3, 0.2))
+    assert abs(d) <= 1e-12
+
+
+# ---------------------------------------------------------------------------
+# degenerate point sets
+# ---------------------------------------------------------------------------
+
+
+def _square_pts():
+    sq = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    extra = np.array([[0.5, 0.5, 0], [0.5, 0, 0], [0.2, 0.7, 0]], float)
+    return np.concatenate([sq, extra, sq])  # coplanar, interior and duplicate points
+
+
+def _dist_to_square(c):
+    dx = max(0.0, -c[0], c[0] - 1.0)
+    dy = max(0.0, -c[1], c[1] - 1.0)
+    return float(np.sqrt(dx * dx + dy * dy + c[2] ** 2))
+
+
+def test_coplanar_and_duplicate_points_distance():
+    pb = pack_bodies([[CE.points(_square_pts())], [CE.sphere(0.2)]])
+    rep = pb.reports[0]
+    assert rep.flat and rep.brute_force and rep.n_hull_vertices == 4
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        c = rng.uniform(-0.6, 1.6, 3) * np.array([1, 1, 0.5])
+        d, pA, pB = K.signed_distance(pb, 0, np.eye(4), 1, translation(*c))
+        ds = _dist_to_square(c)
+        inside = 0.0 <= c[0] <= 1.0 and 0.0 <= c[1] <= 1.0
+        if ds > 0.0 or not inside:
+            expect = ds - 0.2
+        else:
+            expect = -0.2
+        # overlap with a flat set: depth is r - |z| if the centre is above the square
+        if inside and expect < 0:
+            expect = abs(c[2]) - 0.2
+        assert abs(d - expect) <= 1e-9, (c, d, expect)
+
+
+def test_square_centre_in_plane_depth():
+    pb = pack_bodies([[CE.points(_square_pts())], [CE.sphere(0.2)]])
+    d, pA, pB = K.signed_distance(pb, 0, np.eye(4), 1, translation(0.5, 0.5, 0.0))
+    assert abs(d + 0.2) <= 1e-12
+    assert abs(abs(pB[2]) - 0.2) <= 1e-12  # deepest point of the sphere along the normal
+
+
+@pytest.mark.parametrize(
+    "pts, closest",
+    [
+        ([[0.3, -0.2, 0.1]], lambda c: np.array([0.3, -0.2, 0.1])),
+        ([[0, 0, 0], [1, 0, 0], [1, 0, 0]], lambda c: np.array([np.clip(c[0], 0, 1), 0, 0])),
+        ([[0, 0, 0], [0.5, 0, 0], [1, 0, 0], [0.25, 0, 0]], lambda c: np.array([np.clip(c[0], 0, 1), 0, 0])),
+    ],
+    ids=["single-point", "segment-dup", "collinear"],
+)
+def test_point_and_segment_sets(pts, closest):
+    pb = pack_bodies([[CE.points(pts)], [CE.box([0.1, 0.1, 0.1])], [CE.sphere(0.1)]])
+    assert pb.reports[0].flat
+    rng = np.random.default_rng(4)
+    for _ in range(100):
+        c = rng.uniform(-1, 2, 3)
+        d, _, _ = K.signed_distance(pb, 0, np.eye(4), 2, translation(*c))
+        expect = np.linalg.norm(c - closest(c)) - 0.1
+        assert abs(d - expect) <= 1e-9
+        # box vs the point set: the closest set point's coal distance to the box
+        d2, _, _ = K.signed_distance(pb, 0, np.eye(4), 1, translation(*c))
+        g = coal.Box(0.1, 0.1, 0.1)
+        dc = min(
+            coal_signed(coal.Sphere(1e-12), translation(*q), g, translation(*c))[0]
+            for q in np.linspace(np.min(pts, axis=0), np.max(pts, axis=0), 2001)
+        )
+        assert d2 == pytest.approx(dc, abs=2e-4)  # the sampled oracle is coarse
+
+
+def test_three_points_triangle():
+    tri = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
+    pb = pack_bodies([[CE.points(tri)], [CE.sphere(0.1)]])
+    d, _, _ = K.signed_distance(pb, 0, np.eye(4), 1, translation(0.2, 0.2, 0.5))
+    assert abs(d - 0.4) <= 1e-12
+    d, _, _ = K.signed_distance(pb, 0, np.eye(4), 1, translation(1.0, 1.0, 0.0))
+    assert abs(d - (np.sqrt(0.5) - 0.1)) <= 1e-12
+
+
+# ---------------------------------------------------------------------------
+# support functions
+# ---------------------------------------------------------------------------
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    n=st.integers(13, 400),
+    flat=st.floats(1e-3, 1.0),
+)
+def test_hill_climbing_equals_brute_force(seed, n, flat):
+    rng = np.random.default_rng(seed)
+    pts = rng.normal(size=(n, 3)) * np.array([1.0, 0.5, flat])
+    pb = pack_bodies([[CE.points(pts, pose(rng, 0.3)), CE.points(pts[: n // 2] + 1.0)]])
+    T = pose(rng)
+    warm = -np.ones(pb.n_elements, dtype=np.int64)
+    for _ in range(50):
+        d = rng.normal(size=3)
+        s = K.support_nb(pb.arrays, 0, d, T, warm)  # warm start carried over directions
+        sb = K.support_brute_nb(pb.arrays, 0, d, T, warm)
+        assert abs(d @ s - d @ sb) <= 1e-12 * max(1.0, abs(d @ sb))
+
+
+def test_compound_body_is_hull_of_union():
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        p1 = rng.normal(size=(30, 3)) * 0.2
+        p2 = rng.normal(size=(25, 3)) * 0.2
+        E2 = pose(rng, 0.4)
+        body = [CE.points(p1), CE.points(p2, E2)]
+        other, g_other = random_shape(rng, rng.choice(KINDS))
+        pb = pack_bodies([body, [other]])
+        union = np.concatenate([p1, p2 @ E2[:3, :3].T + E2[:3, 3]])
+        g_union = coal_convex(union[ConvexHull(union).vertices])
+        TA, TB = pose(rng, 0.3), pose(rng, 0.3)
+        d, _, _ = K.signed_distance(pb, 0, TA, 1, TB)
+        dc, _, _ = coal_signed(g_union, TA, g_other, TB)
+        tol = 1e-8 if min(d, dc) > 1e-6 else 1e-6
+        assert abs(d - dc) <= tol
+
+
+def test_compound_primitives_support_and_bounding_sphere():
+    rng = np.random.default_rng(6)
+    body = [
+        CE.box([0.2, 0.3, 0.1], pose(rng, 0.3)),
+        CE.sphere(0.15, pose(rng, 0.3)),
+        CE.cylinder(0.1, 0.5, pose(rng, 0.3)),
+        CE.capsule(0.05, 0.4, pose(rng, 0.3)),
+    ]
+    pb = pack_bodies([body, [CE.capsule(0.1, 0.2), CE.sphere(0.1, translation(0, 0, 0.3))]])
+    assert pb.arrays.body_core_radius[1] == pytest.approx(0.1)
+    for b in range(2):
+        c, r = pb.body_center[b], pb.body_radius[b]
+        for _ in range(300):
+            d = rng.normal(size=3)
+            s = K.support(pb, b, d, np.eye(4))
+            assert np.linalg.norm(s - c) <= r + 1e-12
+            # the support of the union is the best support of its elements
+            best = max(d @ K.support(pack_bodies([[el]]), 0, d, np.eye(4)) for el in
+                       ([body[k] for k in range(4)] if b == 0 else
+                        [CE.capsule(0.1, 0.2), CE.sphere(0.1, translation(0, 0, 0.3))]))
+            assert abs(d @ s - best) <= 1e-12
+        # the bound is tight for a box corner / sphere extreme in some direction
+        dirs = rng.normal(size=(2000, 3))
+        far = max(np.linalg.norm(K.support(pb, b, u, np.eye(4)) - c) for u in dirs)
+        assert far >= 0.9 * r
+
+
+def test_small_hulls_use_brute_force():
+    pb = pack_bodies([[CE.points(np.eye(3).tolist() + [[0, 0, 0]])]])
+    assert pb.arrays.elem_flags[0] & FLAG_BRUTE_FORCE
+    assert not pb.reports[0].flat
+
+
+# ---------------------------------------------------------------------------
+# batch drivers
+# ---------------------------------------------------------------------------
+
+
+def _scene(rng, n_bodies=6):
+    bodies = []
+    coal_geoms = []
+    for i in range(n_bodies):
+        el, g = random_shape(rng, KINDS[i % len(KINDS)])
+        bodies.append([el])
+        coal_geoms.append(g)
+    return pack_bodies(bodies), coal_geoms
+
+
+def _poses(rng, N, B, spread=0.6):
+    T = np.empty((N, B, 4, 4))
+    for n in range(N):
+        for b in range(B):
+            T[n, b] = pose(rng, spread)
+    return T
+
+
+def test_batches_equal_looped():
+    rng = np.random.default_rng(7)
+    pb, _ = _scene(rng)
+    B = pb.n_bodies
+    pairs = np.array([(i, j) for i in range(B) for j in range(i + 1, B)], dtype=np.int64)
+    T = _poses(rng, 50, B)
+    margin = 0.02
+    anyc = K.any_collision_batch(pb, T, pairs, margin)
+    pc = K.pair_collision_batch(pb, T, pairs, margin)
+    d_all, pa_all, pb_all = K.all_distances_batch(pb, T, pairs)
+    dmin, imin, pamin, pbmin = K.min_distance_batch(pb, T, pairs)
+    assert 0 < anyc.sum() < len(anyc)
+    for n in range(T.shape[0]):
+        for p, (a, b) in enumerate(pairs):
+            d, pA, pB = K.signed_distance(pb, a, T[n, a], b, T[n, b])
+            assert d == pytest.approx(d_all[n, p], abs=1e-12)
+            np.testing.assert_allclose(pa_all[n, p], pA, atol=1e-12)
+            hit = K.intersect(pb, a, T[n, a], b, T[n, b], margin)
+            assert pc[n, p] == hit
+            if abs(d - margin) > 1e-7:
+                assert hit == (d <= margin)
+        assert anyc[n] == pc[n].any()
+        k = int(np.argmin(d_all[n]))
+        assert dmin[n] == pytest.approx(d_all[n, k], abs=1e-12)
+        assert d_all[n, imin[n]] == pytest.approx(dmin[n], abs=1e-12)
+        assert np.linalg.norm(pamin[n] - pbmin[n]) == pytest.approx(abs(dmin[n]), abs=1e-9)
+
+
+def test_parallel_equals_serial():
+    rng = np.random.default_rng(8)
+    pb, _ = _scene(rng, 8)
+    B = pb.n_bodies
+    pairs = np.array([(i, j) for i in range(B) for j in range(i + 1, B)], dtype=np.int64)
+    T = _poses(rng, 203, B, 0.8)
+    a = K.any_collision_batch(pb, T, pairs, 0.01)
+    b = K.any_collision_batch(pb, T, pairs, 0.01, parallel=True)
+    np.testing.assert_array_equal(a, b)
+    s = K.min_distance_batch(pb, T, pairs)
+    p = K.min_distance_batch(pb, T, pairs, parallel=True)
+    for x, y in zip(s, p):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_batch_against_coal():
+    rng = np.random.default_rng(9)
+    pb, geoms = _scene(rng, 5)
+    B = pb.n_bodies
+    pairs = np.array([(i, j) for i in range(B) for j in range(i + 1, B)], dtype=np.int64)
+    T = _poses(rng, 30, B)
+    pc = K.pair_collision_batch(pb, T, pairs)
+    dmin, imin, _, _ = K.min_distance_batch(pb, T, pairs)
+    for n in range(T.shape[0]):
+        dc = [coal_signed(geoms[a], T[n, a], geoms[b], T[n, b])[0] for a, b in pairs]
+        assert dmin[n] == pytest.approx(min(dc), abs=1e-6)
+        for p, (a, b) in enumerate(pairs):
+            if abs(dc[p]) > 1e-6:
+                assert pc[n, p] == (dc[p] < 0)
+
+
+def test_empty_pairs_and_empty_batch():
+    pb = pack_bodies([[CE.sphere(0.1)], [CE.sphere(0.1)]])
+    T = np.tile(np.eye(4), (3, 2, 1, 1))
+    none = np.zeros((0, 2), dtype=np.int64)
+    assert not K.any_collision_batch(pb, T, none).any()
+    d, i, pa, _ = K.min_distance_batch(pb, T, none)
+    assert np.all(np.isinf(d)) and np.all(i == -1) and np.all(np.isnan(pa))
+    assert K.any_collision_batch(pb, T[:0], [[0, 1]]).shape == (0,)
+
+
+# ---------------------------------------------------------------------------
+# error paths
+# ---------------------------------------------------------------------------
+
+
+def test_pack_raises_on_empty_body_naming_index():
+    with pytest.raises(ShapeError, match="body 1"):
+        pack_bodies([[CE.sphere(0.1)], []])
+    with pytest.raises(FieldplanError):
+        pack_bodies([])
+
+
+def test_pack_raises_on_bad_elements():
+    with pytest.raises(ShapeError, match="body 0 element 0"):
+        pack_bodies([[CE.points(np.zeros((0, 3)))]])
+    with pytest.raises(ShapeError, match="non-finite"):
+        pack_bodies([[CE.points([[0, 0, np.nan]])]])
+    with pytest.raises(ShapeError, match="orthonormal"):
+        pack_bodies([[CE.sphere(0.1, np.diag([2.0, 1, 1, 1]))]])
+    with pytest.raises(ShapeError, match="params"):
+        pack_bodies([[CE.sphere(-1.0)]])
+    with pytest.raises(ShapeError, match="ConvexElement"):
+        pack_bodies([["not an element"]])
+
+
+def test_wrappers_raise_on_bad_arguments():
+    pb = pack_bodies([[CE.sphere(0.1)], [CE.box([1, 1, 1])]])
+    with pytest.raises(ShapeError, match="body index"):
+        K.signed_distance(pb, 0, np.eye(4), 2, np.eye(4))
+    with pytest.raises(ShapeError, match="shape"):
+        K.intersect(pb, 0, np.eye(3), 1, np.eye(4))
+    with pytest.raises(ParameterError, match="margin"):
+        K.intersect(pb, 0, np.eye(4), 1, np.eye(4), margin=-1.0)
+    with pytest.raises(ShapeError, match=r"\(N, 2, 4, 4\)"):
+        K.any_collision_batch(pb, np.zeros((3, 3, 4, 4)), [[0, 1]])
+    with pytest.raises(ShapeError, match="pairs"):
+        K.min_distance_batch(pb, np.tile(np.eye(4), (1, 2, 1, 1)), [[0, 2]])
+    with pytest.raises(ShapeError, match="non-finite"):
+        K.gjk_distance(pb, 0, np.full((4, 4), np.nan), 1, np.eye(4))
+
+
+def test_element_kind_values_are_the_kernel_codes():
+    assert [int(k) for k in ElementKind] == [0, 1, 2, 3, 4]

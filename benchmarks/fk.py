@@ -14,12 +14,12 @@ import os
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # before numba is imported
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
-import importlib.metadata  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import importlib.metadata
+import time
+from pathlib import Path
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 PANDA = "panda_description/urdf/panda.urdf"
 

@@ -77,16 +77,34 @@ def with_pose(el, T):
     return CE(el.kind, T, el.params, el.vertices)
 
 
-def coal_signed(gA, TA, gB, TB):
+def coal_signed(gA, TA, gB, TB, tol=1e-12):
     req = coal.DistanceRequest()
     req.enable_signed_distance = True
-    req.gjk_tolerance = 1e-12
-    req.epa_tolerance = 1e-12
+    req.gjk_tolerance = tol
+    req.epa_tolerance = tol
     req.gjk_max_iterations = 1000
     req.epa_max_iterations = 10000
     res = coal.DistanceResult()
     d = coal.distance(gA, coal_tf(TA), gB, coal_tf(TB), req, res)
     return d, res.getNearestPoint1().copy(), res.getNearestPoint2().copy()
+
+
+def _as_ellipsoid(g):
+    if isinstance(g, coal.Sphere):
+        return coal.Ellipsoid(g.radius, g.radius, g.radius)
+    return g
+
+
+def coal_penetration(gA, TA, gB, TB):
+    """coal's GJK/EPA signed distance for overlapping shapes.
+
+    Oracle notes (coal 3.0.3): its closed-form sphere-cylinder routine
+    misreports penetration depth, and its EPA is unreliable below ~1e-7
+    tolerance (it returns depths larger than the true one, or -DBL_MAX). So
+    spheres are passed as equivalent ellipsoids (forcing GJK/EPA) with EPA
+    tolerance 1e-7; agreement is then ~1e-7.
+    """
+    return coal_signed(_as_ellipsoid(gA), TA, _as_ellipsoid(gB), TB, tol=1e-7)[0]
 
 
 def coal_collide(gA, TA, gB, TB):
@@ -192,6 +210,7 @@ def test_random_pairs_match_coal(ka, kb):
             assert abs(d - dc) <= 1e-8 * max(1.0, abs(dc)), (ka, kb, d, dc)
         else:
             n_pen += 1
+            dc = coal_penetration(ga, WA, gb, WB)
             assert abs(d - dc) <= 1e-6, (ka, kb, d, dc)
         # the unsigned distance and the boolean agree
         dg, _, _ = K.gjk_distance(pb, 0, TA, 1, TB)
@@ -344,7 +363,9 @@ def test_compound_body_is_hull_of_union():
         TA, TB = pose(rng, 0.3), pose(rng, 0.3)
         d, _, _ = K.signed_distance(pb, 0, TA, 1, TB)
         dc, _, _ = coal_signed(g_union, TA, g_other, TB)
-        tol = 1e-8 if min(d, dc) > 1e-6 else 1e-6
+        tol = 1e-8
+        if min(d, dc) <= 1e-6:
+            dc, tol = coal_penetration(g_union, TA, g_other, TB), 1e-6
         assert abs(d - dc) <= tol
 
 
@@ -457,6 +478,8 @@ def test_batch_against_coal():
     dmin, imin, _, _ = K.min_distance_batch(pb, T, pairs)
     for n in range(T.shape[0]):
         dc = [coal_signed(geoms[a], T[n, a], geoms[b], T[n, b])[0] for a, b in pairs]
+        dc = [x if x > 1e-6 else coal_penetration(geoms[a], T[n, a], geoms[b], T[n, b])
+              for x, (a, b) in zip(dc, pairs)]
         assert dmin[n] == pytest.approx(min(dc), abs=1e-6)
         for p, (a, b) in enumerate(pairs):
             if abs(dc[p]) > 1e-6:

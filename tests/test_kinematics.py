@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.metadata
 from pathlib import Path
 
 import numpy as np
@@ -12,18 +11,27 @@ from hypothesis import strategies as st
 
 from fieldplan.errors import ConfigurationError, ShapeError, URDFValidationError
 from fieldplan.kinematics import (
+    CHUNK,
     JOINT_FIXED,
     JOINT_PRISMATIC,
     JOINT_REVOLUTE,
     Kinematics,
     UnknownLinkError,
-    CHUNK,
     fk_kernel,
     fk_single,
     sincos,
     sincos_poly,
 )
-from fieldplan.model import Joint, JointLimit, JointType, Link, Mimic, Origin, RobotModel, rpy_matrix
+from fieldplan.model import (
+    Joint,
+    JointLimit,
+    JointType,
+    Link,
+    Mimic,
+    Origin,
+    RobotModel,
+    rpy_matrix,
+)
 
 R, C, P, F = JointType.REVOLUTE, JointType.CONTINUOUS, JointType.PRISMATIC, JointType.FIXED
 
@@ -46,9 +54,9 @@ def rot_z(a):
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
 
 
-def transform(Rm=np.eye(3), p=(0, 0, 0)):
+def transform(Rm=None, p=(0, 0, 0)):
     T = np.eye(4)
-    T[:3, :3] = Rm
+    T[:3, :3] = np.eye(3) if Rm is None else Rm
     T[:3, 3] = p
     return T
 
@@ -621,20 +629,10 @@ ERD_ROBOTS = [
 ]
 
 
-def _erd_file(rel: str) -> Path:
-    base = importlib.metadata.distribution("example-robot-data").locate_file(
-        "cmeel.prefix/share/example-robot-data/robots"
-    )
-    path = Path(base) / rel
-    if not path.is_file():
-        raise FileNotFoundError(f"example-robot-data file not found: {path}")
-    return path
-
-
-def _load(rel: str) -> RobotModel:
+def _load(path: Path) -> RobotModel:
     from fieldplan.urdf import load_robot
 
-    return load_robot(_erd_file(rel))
+    return load_robot(path, resolve_meshes=False)
 
 
 def _random_configurations(model: RobotModel, n: int, seed: int) -> np.ndarray:
@@ -701,11 +699,12 @@ class PinocchioOracle:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("rel", ERD_ROBOTS)
-def test_fk_matches_pinocchio_on_example_robots(rel):
+def test_fk_matches_pinocchio_on_example_robots(rel, erd_path):
     pytest.importorskip("pinocchio")
-    model = _load(rel)
+    path = erd_path(rel)
+    model = _load(path)
     kin = model.kinematics
-    oracle = PinocchioOracle(_erd_file(rel), kin)
+    oracle = PinocchioOracle(path, kin)
     Q = _random_configurations(model, 1000, seed=len(rel))
     T = kin.fk(Q)
     assert T.shape == (1000, kin.n_links, 4, 4)
@@ -717,11 +716,12 @@ def test_fk_matches_pinocchio_on_example_robots(rel):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("rel", ERD_ROBOTS)
-def test_point_jacobian_matches_pinocchio_on_example_robots(rel):
+def test_point_jacobian_matches_pinocchio_on_example_robots(rel, erd_path):
     pytest.importorskip("pinocchio")
-    model = _load(rel)
+    path = erd_path(rel)
+    model = _load(path)
     kin = model.kinematics
-    oracle = PinocchioOracle(_erd_file(rel), kin)
+    oracle = PinocchioOracle(path, kin)
     Q = _random_configurations(model, 50, seed=1 + len(rel))
     links = np.arange(kin.n_links)
     jac = kin.point_jacobians(Q, links, np.zeros((kin.n_links, 3)))
@@ -731,8 +731,8 @@ def test_point_jacobian_matches_pinocchio_on_example_robots(rel):
 
 
 @pytest.mark.parametrize("rel", ["panda_description/urdf/panda.urdf", "kinova_description/robots/kinova.urdf"])
-def test_point_jacobian_matches_central_differences_on_real_robot(rel):
-    model = _load(rel)
+def test_point_jacobian_matches_central_differences_on_real_robot(rel, erd_path):
+    model = _load(erd_path(rel))
     kin = model.kinematics
     rng = np.random.default_rng(13)
     for q in _random_configurations(model, 5, seed=14):

@@ -8,13 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from conftest import erd_path
 
 from fieldplan.errors import MeshLoadError, MeshNotFoundError
 from fieldplan.meshes import clear_mesh_cache, load_mesh, load_mesh_vertices, mesh_cache_info
 from fieldplan.model import Mesh
 from fieldplan.urdf import load_robot
-
-from conftest import erd_path
 
 BOX = trimesh.creation.box(extents=(1.0, 2.0, 3.0))  # corners at +-0.5, +-1, +-1.5
 
@@ -35,7 +34,10 @@ def mesh_at(path: Path, scale=(1.0, 1.0, 1.0)) -> Mesh:
     return Mesh(str(path), tuple(scale), path)
 
 
-@pytest.mark.parametrize("file_type, name", [("stl", "b.stl"), ("stl_ascii", "a.stl"), ("obj", "m.obj"), ("dae", "m.dae")])
+@pytest.mark.parametrize(
+    "file_type, name",
+    [("stl", "b.stl"), ("stl_ascii", "a.stl"), ("obj", "m.obj"), ("dae", "m.dae")],
+)
 def test_formats_give_the_box_corners(tmp_path, file_type, name):
     f = tmp_path / name
     BOX.export(f, file_type=file_type)
@@ -158,7 +160,9 @@ def test_panda_meshes_load_within_a_plausible_size():
 
 def test_kinova_dae_meshes_load():
     r = load_robot(erd_path("kinova_description/robots/kinova.urdf"))
-    meshes = [g.geometry for link in r.links for g in link.collisions if isinstance(g.geometry, Mesh)]
+    meshes = [
+        g.geometry for link in r.links for g in link.collisions if isinstance(g.geometry, Mesh)
+    ]
     assert meshes
     for m in meshes:
         assert m.path.suffix == ".dae"

@@ -5,12 +5,11 @@ from __future__ import annotations
 import io
 
 import pytest
+from conftest import erd_path
 
 from fieldplan.errors import URDFParseError, URDFValidationError
 from fieldplan.srdf import SRDF, DisabledPair, GroupState, load_srdf
 from fieldplan.urdf import load_robot
-
-from conftest import erd_path
 
 ROBOT = load_robot(
     '<robot name="r"><link name="a"/><link name="b"/><link name="c"/>'
@@ -40,7 +39,11 @@ def test_load_srdf_reads_pairs_groups_and_states():
     assert s.disabled_pairs == (DisabledPair("a", "b", "Adjacent"), DisabledPair("a", "c", ""))
     a, b, why = s.disabled_pairs[0]  # unpacks like a tuple (acm.py takes (a, b, reason))
     assert (a, b, why) == ("a", "b", "Adjacent")
-    assert s.groups[0].joints == ("j1",) and s.groups[0].chains == (("a", "c"),) and s.groups[1].subgroups == ("arm",)
+    assert (
+        s.groups[0].joints == ("j1",)
+        and s.groups[0].chains == (("a", "c"),)
+        and s.groups[1].subgroups == ("arm",)
+    )
     gs = s.group_state("home")
     assert isinstance(gs, GroupState) and gs.group == "arm"
     assert gs.joint_values == {"j1": 0.5}
@@ -67,26 +70,36 @@ def test_unknown_links_raise_urdf_validation_error_listing_all():
 
 
 def test_unknown_group_state_joints_raise_urdf_validation_error():
-    text = srdf('<group_state name="s" group="g"><joint name="j1" value="0"/><joint name="jx" value="1"/>'
-                '<joint name="jy" value="1"/></group_state>')
+    text = srdf(
+        '<group_state name="s" group="g"><joint name="j1" value="0"/><joint name="jx" value="1"/>'
+        '<joint name="jy" value="1"/></group_state>'
+    )
     with pytest.raises(URDFValidationError, match=r"unknown joints \['jx', 'jy'\]"):
         load_srdf(text, ROBOT)
 
 
 def test_unknown_links_and_joints_are_reported_together():
-    text = srdf('<disable_collisions link1="zz" link2="b"/><group_state name="s" group="g"><joint name="jx" value="1"/></group_state>')
-    with pytest.raises(URDFValidationError, match=r"unknown links \['zz'\]; unknown joints \['jx'\]"):
+    text = srdf(
+        '<disable_collisions link1="zz" link2="b"/><group_state name="s" group="g"><joint name="jx" value="1"/></group_state>'
+    )
+    with pytest.raises(
+        URDFValidationError, match=r"unknown links \['zz'\]; unknown joints \['jx'\]"
+    ):
         load_srdf(text, ROBOT)
 
 
 def test_non_finite_group_state_value_raises_urdf_validation_error():
     with pytest.raises(URDFValidationError, match="group_state 's'.*'value'.*not finite"):
-        load_srdf(srdf('<group_state name="s" group="g"><joint name="j1" value="nan"/></group_state>'))
+        load_srdf(
+            srdf('<group_state name="s" group="g"><joint name="j1" value="nan"/></group_state>')
+        )
 
 
 def test_malformed_group_state_value_raises_urdf_validation_error():
     with pytest.raises(URDFValidationError, match="'value'.*not a number"):
-        load_srdf(srdf('<group_state name="s" group="g"><joint name="j1" value="zero"/></group_state>'))
+        load_srdf(
+            srdf('<group_state name="s" group="g"><joint name="j1" value="zero"/></group_state>')
+        )
 
 
 def test_disabled_pair_without_link_raises_urdf_validation_error():
@@ -95,7 +108,9 @@ def test_disabled_pair_without_link_raises_urdf_validation_error():
 
 
 def test_missing_group_state_raises_urdf_validation_error_listing_valid():
-    s = load_srdf(srdf('<group_state name="home" group="arm"><joint name="j1" value="0"/></group_state>'))
+    s = load_srdf(
+        srdf('<group_state name="home" group="arm"><joint name="j1" value="0"/></group_state>')
+    )
     with pytest.raises(URDFValidationError, match=r"'ready'.*\['arm/home'\]"):
         s.group_state("ready")
 
@@ -103,8 +118,10 @@ def test_missing_group_state_raises_urdf_validation_error_listing_valid():
 def test_doctype_in_srdf_raises_urdf_parse_error(tmp_path):
     secret = tmp_path / "secret.txt"
     secret.write_text("SRDF-SECRET")
-    doc = (f'<?xml version="1.0"?><!DOCTYPE r [<!ENTITY x SYSTEM "file://{secret}">]>'
-           '<robot name="r"><disable_collisions link1="&x;" link2="b"/></robot>')
+    doc = (
+        f'<?xml version="1.0"?><!DOCTYPE r [<!ENTITY x SYSTEM "file://{secret}">]>'
+        '<robot name="r"><disable_collisions link1="&x;" link2="b"/></robot>'
+    )
     with pytest.raises(URDFParseError, match="DOCTYPE") as info:
         load_srdf(doc)
     assert "SRDF-SECRET" not in str(info.value)

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import io
 import logging
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import erd_path
 
+from fieldplan import urdf as urdf_mod
 from fieldplan.errors import (
     FieldplanError,
     MeshNotFoundError,
@@ -17,10 +18,7 @@ from fieldplan.errors import (
     URDFValidationError,
 )
 from fieldplan.model import Box, Cylinder, JointType, Mesh, Sphere
-from fieldplan import urdf as urdf_mod
 from fieldplan.urdf import MAX_URDF_BYTES, load_robot, resolve_mesh_uri
-
-from conftest import erd_path
 
 
 def robot(body: str, name: str = "r") -> str:
@@ -62,7 +60,11 @@ def test_load_robot_reads_links_joints_and_geometry():
     assert r.link_names == ("base", "arm", "tip")
     base = r.link["base"]
     assert base.visuals[0].geometry == Box((1.0, 2.0, 3.0))
-    assert base.visuals[0].origin.xyz == (0.0, 0.0, 0.1) and base.visuals[0].origin.rpy == (0.0, 0.0, 1.5)
+    assert base.visuals[0].origin.xyz == (0.0, 0.0, 0.1) and base.visuals[0].origin.rpy == (
+        0.0,
+        0.0,
+        1.5,
+    )
     assert base.collisions[0].geometry == Cylinder(0.1, 0.5) and base.collisions[0].name == "c0"
     assert base.collisions[1].geometry == Sphere(0.2)
     j1, j2 = r.joints
@@ -70,7 +72,12 @@ def test_load_robot_reads_links_joints_and_geometry():
     assert j1.axis == (0.0, 0.0, 1.0)  # normalised
     assert j1.origin.xyz == (1.0, 2.0, 3.0) and j1.origin.rpy == (0.1, 0.2, 0.3)
     assert j2.type is JointType.PRISMATIC
-    assert (j2.limit.lower, j2.limit.upper, j2.limit.effort, j2.limit.velocity) == (-0.5, 0.25, 10.0, 2.0)
+    assert (j2.limit.lower, j2.limit.upper, j2.limit.effort, j2.limit.velocity) == (
+        -0.5,
+        0.25,
+        10.0,
+        2.0,
+    )
     assert r.actuated_joint_names == ("j1", "j2")
     np.testing.assert_array_equal(r.lower_limits, [-np.inf, -0.5])
 
@@ -83,8 +90,12 @@ def test_axis_defaults_to_x_and_is_normalised():
 
 
 def test_mimic_defaults_and_actuated_order():
-    body = '<link name="a"/><link name="b"/><link name="c"/>' + joint("j1") + joint(
-        "j2", parent="b", child="c", extra='<limit lower="0" upper="1"/><mimic joint="j1"/>'
+    body = (
+        '<link name="a"/><link name="b"/><link name="c"/>'
+        + joint("j1")
+        + joint(
+            "j2", parent="b", child="c", extra='<limit lower="0" upper="1"/><mimic joint="j1"/>'
+        )
     )
     r = load_robot(robot(body))
     m = r.joint["j2"].mimic
@@ -97,8 +108,18 @@ def test_mimic_of_mimic_is_resolved_to_the_actuated_leader():
     body = (
         links
         + joint("j1", parent="a", child="b")
-        + joint("j2", parent="b", child="c", extra='<limit lower="0" upper="1"/><mimic joint="j1" multiplier="2" offset="0.5"/>')
-        + joint("j3", parent="c", child="d", extra='<limit lower="0" upper="1"/><mimic joint="j2" multiplier="3" offset="1"/>')
+        + joint(
+            "j2",
+            parent="b",
+            child="c",
+            extra='<limit lower="0" upper="1"/><mimic joint="j1" multiplier="2" offset="0.5"/>',
+        )
+        + joint(
+            "j3",
+            parent="c",
+            child="d",
+            extra='<limit lower="0" upper="1"/><mimic joint="j2" multiplier="3" offset="1"/>',
+        )
     )
     r = load_robot(robot(body))
     m = r.joint["j3"].mimic
@@ -121,7 +142,11 @@ def test_string_path_and_file_object_sources(tmp_path):
 
 
 def test_unknown_top_level_tags_are_ignored():
-    body = TWO + joint() + '<transmission name="t"><joint name="j"/></transmission><gazebo/><material name="m"/>'
+    body = (
+        TWO
+        + joint()
+        + '<transmission name="t"><joint name="j"/></transmission><gazebo/><material name="m"/>'
+    )
     r = load_robot(robot(body))
     assert [j.name for j in r.joints] == ["j"] and r.link_names == ("a", "b")
 
@@ -146,7 +171,9 @@ def test_unknown_joint_type_raises_urdf_validation_error():
 
 def test_zero_axis_raises_urdf_validation_error():
     with pytest.raises(URDFValidationError, match="joint 'jz'.*zero length"):
-        load_robot(robot(TWO + joint("jz", extra='<axis xyz="0 0 0"/><limit lower="0" upper="1"/>')))
+        load_robot(
+            robot(TWO + joint("jz", extra='<axis xyz="0 0 0"/><limit lower="0" upper="1"/>'))
+        )
 
 
 @pytest.mark.parametrize("jtype", ["revolute", "prismatic"])
@@ -175,16 +202,22 @@ def test_mimic_self_raises_urdf_validation_error():
 
 
 def test_mimic_cycle_raises_urdf_validation_error():
-    body = '<link name="a"/><link name="b"/><link name="c"/>' + joint(
-        "j1", extra='<limit lower="0" upper="1"/><mimic joint="j2"/>'
-    ) + joint("j2", parent="b", child="c", extra='<limit lower="0" upper="1"/><mimic joint="j1"/>')
+    body = (
+        '<link name="a"/><link name="b"/><link name="c"/>'
+        + joint("j1", extra='<limit lower="0" upper="1"/><mimic joint="j2"/>')
+        + joint(
+            "j2", parent="b", child="c", extra='<limit lower="0" upper="1"/><mimic joint="j1"/>'
+        )
+    )
     with pytest.raises(URDFValidationError, match="cycle"):
         load_robot(robot(body))
 
 
 def test_mimic_on_fixed_joint_is_ignored_or_strict_error():
-    body = '<link name="a"/><link name="b"/><link name="c"/>' + joint("j1") + joint(
-        "j2", "fixed", parent="b", child="c", extra='<mimic joint="j1"/>'
+    body = (
+        '<link name="a"/><link name="b"/><link name="c"/>'
+        + joint("j1")
+        + joint("j2", "fixed", parent="b", child="c", extra='<mimic joint="j1"/>')
     )
     assert load_robot(robot(body)).joint["j2"].mimic is None
     with pytest.raises(URDFValidationError, match="'j2'.*fixed.*strict"):
@@ -237,8 +270,10 @@ def test_self_loop_raises_urdf_validation_error():
 
 
 def test_child_with_two_parents_raises_urdf_validation_error():
-    body = '<link name="a"/><link name="b"/><link name="c"/>' + joint("j1", parent="a", child="c") + joint(
-        "j2", parent="b", child="c"
+    body = (
+        '<link name="a"/><link name="b"/><link name="c"/>'
+        + joint("j1", parent="a", child="c")
+        + joint("j2", parent="b", child="c")
     )
     with pytest.raises(URDFValidationError, match="link 'c' has two parents.*'j1'.*'j2'"):
         load_robot(robot(body))
@@ -250,7 +285,11 @@ def test_duplicate_link_raises_urdf_validation_error():
 
 
 def test_duplicate_joint_raises_urdf_validation_error():
-    body = '<link name="a"/><link name="b"/><link name="c"/>' + joint("j", child="b") + joint("j", child="c")
+    body = (
+        '<link name="a"/><link name="b"/><link name="c"/>'
+        + joint("j", child="b")
+        + joint("j", child="c")
+    )
     with pytest.raises(URDFValidationError, match="duplicate joint name 'j'"):
         load_robot(robot(body))
 
@@ -285,22 +324,36 @@ def geom_robot(geometry: str) -> str:
 @pytest.mark.parametrize(
     "template",
     [
-        '<link name="a"/><link name="b"/>' + joint(extra='<origin xyz="0 {v} 0"/><limit lower="0" upper="1"/>'),
-        '<link name="a"/><link name="b"/>' + joint(extra='<origin rpy="{v} 0 0"/><limit lower="0" upper="1"/>'),
-        '<link name="a"/><link name="b"/>' + joint(extra='<axis xyz="1 0 {v}"/><limit lower="0" upper="1"/>'),
+        '<link name="a"/><link name="b"/>'
+        + joint(extra='<origin xyz="0 {v} 0"/><limit lower="0" upper="1"/>'),
+        '<link name="a"/><link name="b"/>'
+        + joint(extra='<origin rpy="{v} 0 0"/><limit lower="0" upper="1"/>'),
+        '<link name="a"/><link name="b"/>'
+        + joint(extra='<axis xyz="1 0 {v}"/><limit lower="0" upper="1"/>'),
         '<link name="a"/><link name="b"/>' + joint(extra='<limit lower="{v}" upper="1"/>'),
         '<link name="a"/><link name="b"/>' + joint(extra='<limit lower="0" upper="{v}"/>'),
-        '<link name="a"/><link name="b"/>' + joint(extra='<limit lower="0" upper="1" effort="{v}"/>'),
+        '<link name="a"/><link name="b"/>'
+        + joint(extra='<limit lower="0" upper="1" effort="{v}"/>'),
         '<link name="a"><collision><geometry><box size="1 {v} 1"/></geometry></collision></link>',
         '<link name="a"><collision><geometry><sphere radius="{v}"/></geometry></collision></link>',
         '<link name="a"><collision><geometry><cylinder radius="1" length="{v}"/></geometry></collision></link>',
         '<link name="a"><visual><origin xyz="{v} 0 0"/><geometry><sphere radius="1"/></geometry></visual></link>',
         '<link name="a"><collision><geometry><mesh filename="m.stl" scale="1 1 {v}"/></geometry></collision></link>',
-        '<link name="a"/><link name="b"/><link name="c"/>' + joint(child="b") + joint(
-            "k", parent="b", child="c", extra='<limit lower="0" upper="1"/><mimic joint="j" multiplier="{v}"/>'
+        '<link name="a"/><link name="b"/><link name="c"/>'
+        + joint(child="b")
+        + joint(
+            "k",
+            parent="b",
+            child="c",
+            extra='<limit lower="0" upper="1"/><mimic joint="j" multiplier="{v}"/>',
         ),
-        '<link name="a"/><link name="b"/><link name="c"/>' + joint(child="b") + joint(
-            "k", parent="b", child="c", extra='<limit lower="0" upper="1"/><mimic joint="j" offset="{v}"/>'
+        '<link name="a"/><link name="b"/><link name="c"/>'
+        + joint(child="b")
+        + joint(
+            "k",
+            parent="b",
+            child="c",
+            extra='<limit lower="0" upper="1"/><mimic joint="j" offset="{v}"/>',
         ),
     ],
 )
@@ -328,7 +381,10 @@ def test_non_positive_size_raises_urdf_validation_error(geometry, attr):
 
 
 def test_malformed_xyz_raises_urdf_validation_error_naming_attribute_and_element():
-    with pytest.raises(URDFValidationError, match=r"joint 'j' <origin> \(line \d+\): attribute 'xyz'='1 2'.*3 number"):
+    with pytest.raises(
+        URDFValidationError,
+        match=r"joint 'j' <origin> \(line \d+\): attribute 'xyz'='1 2'.*3 number",
+    ):
         load_robot(robot(TWO + joint(extra='<origin xyz="1 2"/><limit lower="0" upper="1"/>')))
 
 
@@ -398,7 +454,9 @@ def test_frame_only_links_are_fine_in_strict_mode():
 
 
 def mesh_robot(uri: str) -> str:
-    return robot(f'<link name="body"><collision><geometry><mesh filename="{uri}"/></geometry></collision></link>')
+    return robot(
+        f'<link name="body"><collision><geometry><mesh filename="{uri}"/></geometry></collision></link>'
+    )
 
 
 @pytest.fixture
@@ -433,14 +491,18 @@ def test_package_uri_resolves_through_the_package_folder_itself(pkg_tree):
 
 
 def test_package_uri_resolves_through_dict(pkg_tree):
-    r = load_robot(mesh_robot("package://anything/x.stl"), package_dirs={"anything": pkg_tree / "other_dir"})
+    r = load_robot(
+        mesh_robot("package://anything/x.stl"), package_dirs={"anything": pkg_tree / "other_dir"}
+    )
     assert r.links[0].collisions[0].geometry.path.name == "x.stl"
 
 
 def test_package_uri_resolves_through_ros_package_path(pkg_tree, monkeypatch, tmp_path):
     import os
 
-    monkeypatch.setenv("ROS_PACKAGE_PATH", os.pathsep.join([str(tmp_path / "nowhere"), str(pkg_tree)]))
+    monkeypatch.setenv(
+        "ROS_PACKAGE_PATH", os.pathsep.join([str(tmp_path / "nowhere"), str(pkg_tree)])
+    )
     r = load_robot(mesh_robot("package://my_pkg/meshes/m.stl"))
     assert r.links[0].collisions[0].geometry.path.name == "m.stl"
 
@@ -451,14 +513,20 @@ def test_package_uri_resolves_through_ament_prefix_path(pkg_tree, monkeypatch, t
     (prefix / "share" / "amt" / "meshes" / "a.stl").write_bytes(b"solid\nendsolid\n")
     monkeypatch.setenv("AMENT_PREFIX_PATH", str(prefix))
     r = load_robot(mesh_robot("package://amt/meshes/a.stl"))
-    assert r.links[0].collisions[0].geometry.path == (prefix / "share" / "amt" / "meshes" / "a.stl").resolve()
+    assert (
+        r.links[0].collisions[0].geometry.path
+        == (prefix / "share" / "amt" / "meshes" / "a.stl").resolve()
+    )
 
 
 def test_package_uri_resolves_through_urdf_ancestors(pkg_tree):
     f = pkg_tree / "my_pkg" / "urdf" / "r.urdf"
     f.write_text(mesh_robot("package://my_pkg/meshes/m.stl"))
     r = load_robot(f)
-    assert r.links[0].collisions[0].geometry.path == (pkg_tree / "my_pkg" / "meshes" / "m.stl").resolve()
+    assert (
+        r.links[0].collisions[0].geometry.path
+        == (pkg_tree / "my_pkg" / "meshes" / "m.stl").resolve()
+    )
 
 
 def test_package_dirs_win_over_ancestors(pkg_tree, tmp_path):
@@ -505,11 +573,15 @@ def test_missing_package_mesh_raises_mesh_not_found_error_listing_paths(pkg_tree
 
 
 def test_unknown_package_raises_mesh_not_found_error():
-    with pytest.raises(MeshNotFoundError, match="link 'body'.*package://nope/x.stl.*'nope' not found"):
+    with pytest.raises(
+        MeshNotFoundError, match="link 'body'.*package://nope/x.stl.*'nope' not found"
+    ):
         load_robot(mesh_robot("package://nope/x.stl"))
 
 
-@pytest.mark.parametrize("uri", ["http://example.com/m.stl", "https://example.com/m.stl", "ftp://h/m.stl"])
+@pytest.mark.parametrize(
+    "uri", ["http://example.com/m.stl", "https://example.com/m.stl", "ftp://h/m.stl"]
+)
 def test_network_uri_raises_mesh_not_found_error(uri, monkeypatch):
     import socket
 
@@ -560,7 +632,10 @@ def test_missing_file_raises_urdf_parse_error(tmp_path):
 def test_billion_laughs_raises_urdf_parse_error():
     lol = (
         '<?xml version="1.0"?>\n<!DOCTYPE lolz [\n <!ENTITY lol "lol">\n'
-        + "".join(f' <!ENTITY lol{i} "{("&lol" + (str(i - 1) if i > 1 else "") + ";") * 10}">\n' for i in range(1, 10))
+        + "".join(
+            f' <!ENTITY lol{i} "{("&lol" + (str(i - 1) if i > 1 else "") + ";") * 10}">\n'
+            for i in range(1, 10)
+        )
         + ']>\n<robot name="&lol9;"><link name="a"/></robot>'
     )
     with pytest.raises(URDFParseError, match="DOCTYPE"):
@@ -577,10 +652,16 @@ def test_external_entity_raises_urdf_parse_error_and_reads_nothing(tmp_path):
     for src in (doc, doc.encode()):
         with pytest.raises(URDFParseError) as info:
             load_robot(src)
-        assert "TOP-SECRET" not in str(info.value) and "TOP-SECRET" not in repr(info.value.__cause__)
+        assert "TOP-SECRET" not in str(info.value) and "TOP-SECRET" not in repr(
+            info.value.__cause__
+        )
     # also as a file, and behind a parameter entity
     f = tmp_path / "x.urdf"
-    f.write_text(doc.replace("<!ENTITY xxe", '<!ENTITY % p SYSTEM "file://' + str(secret) + '"> %p; <!ENTITY xxe'))
+    f.write_text(
+        doc.replace(
+            "<!ENTITY xxe", '<!ENTITY % p SYSTEM "file://' + str(secret) + '"> %p; <!ENTITY xxe'
+        )
+    )
     with pytest.raises(URDFParseError) as info:
         load_robot(f)
     assert "TOP-SECRET" not in str(info.value)
@@ -592,7 +673,9 @@ def test_entity_without_doctype_is_not_expanded():
         load_robot('<robot name="&xxe;"><link name="a"/></robot>')
 
 
-@pytest.mark.parametrize("decl", ["<!doctype robot>", "<!DOCTYPE robot SYSTEM 'http://x/r.dtd'>", "<!ELEMENT a ANY>"])
+@pytest.mark.parametrize(
+    "decl", ["<!doctype robot>", "<!DOCTYPE robot SYSTEM 'http://x/r.dtd'>", "<!ELEMENT a ANY>"]
+)
 def test_any_markup_declaration_raises_urdf_parse_error(decl):
     with pytest.raises(URDFParseError, match="declaration"):
         load_robot(f'<?xml version="1.0"?>{decl}<robot name="r"><link name="a"/></robot>')
@@ -688,7 +771,10 @@ def test_panda_mesh_found_by_ancestor_search(monkeypatch):
     path = erd_path("panda_description/urdf/panda.urdf")
     r = load_robot(path)
     g = r.link["panda_link0"].collisions[0].geometry
-    assert g.filename == "package://example-robot-data/robots/panda_description/meshes/collision/link0.stl"
+    assert (
+        g.filename
+        == "package://example-robot-data/robots/panda_description/meshes/collision/link0.stl"
+    )
     assert g.path == (path.parents[1] / "meshes" / "collision" / "link0.stl").resolve()
     assert r.joint["panda_finger_joint2"].mimic.joint == "panda_finger_joint1"
     assert r.n_dof == 8 and r.root == "panda_link0"

@@ -43,9 +43,38 @@ ATTR_SPANS = [m.span() for m in ATTR_RE.finditer(SEED)]
 
 VALUES = st.one_of(
     st.sampled_from(
-        ["nan", "-nan", "inf", "-inf", "1e999", "-1", "0", "1e308", "-1e308", "", " ", "1 2", "1 2 3 4",
-         "0 0 0", "base", "l1", "l3", "j1", "j3", "fixed", "floating", "planar", "revolute", "&amp;", "&lol;",
-         "package://", "package:///x", "http://example.com/m.stl", "file:///dev/null", "../../../etc/passwd"]
+        [
+            "nan",
+            "-nan",
+            "inf",
+            "-inf",
+            "1e999",
+            "-1",
+            "0",
+            "1e308",
+            "-1e308",
+            "",
+            " ",
+            "1 2",
+            "1 2 3 4",
+            "0 0 0",
+            "base",
+            "l1",
+            "l3",
+            "j1",
+            "j3",
+            "fixed",
+            "floating",
+            "planar",
+            "revolute",
+            "&amp;",
+            "&lol;",
+            "package://",
+            "package:///x",
+            "http://example.com/m.stl",
+            "file:///dev/null",
+            "../../../etc/passwd",
+        ]
     ),
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
     st.text(max_size=12),
@@ -72,7 +101,14 @@ def mutated(draw) -> str:
             text = text[:i] + text[i + k :]
         elif kind == "insert":
             i = draw(st.integers(0, n))
-            text = text[:i] + draw(st.text(max_size=10) | st.sampled_from(["<", ">", "/>", "<link name='x'/>", "<!DOCTYPE", "&"])) + text[i:]
+            text = (
+                text[:i]
+                + draw(
+                    st.text(max_size=10)
+                    | st.sampled_from(["<", ">", "/>", "<link name='x'/>", "<!DOCTYPE", "&"])
+                )
+                + text[i:]
+            )
         elif kind == "swap":
             i, j = sorted((draw(st.integers(0, n - 1)), draw(st.integers(0, n - 1))))
             if i != j:
@@ -140,7 +176,8 @@ def test_random_input_raises_only_fieldplan_errors(data):
 def test_long_cycles_terminate(n):
     links = "".join(f'<link name="l{i}"/>' for i in range(n))
     joints = "".join(
-        f'<joint name="j{i}" type="fixed"><parent link="l{i}"/><child link="l{(i + 1) % n}"/></joint>' for i in range(n)
+        f'<joint name="j{i}" type="fixed"><parent link="l{i}"/><child link="l{(i + 1) % n}"/></joint>'
+        for i in range(n)
     )
     t0 = time.perf_counter()
     with pytest.raises(FieldplanError, match="cycle"):

@@ -15,6 +15,8 @@ Known differences of the ``"pybullet"`` backend (pybullet's model, not bugs):
 * Links and joints are in pybullet's order (base, then one link per joint in
   pybullet's traversal order), which can differ from document order; so the
   actuated joint order can differ too. Compare by name.
+* A ``continuous`` joint that has a ``<limit>`` comes back as ``revolute``
+  with those limits (pybullet stores both the same way).
 * A link without ``<visual>`` gets pybullet's visual copy of its collision
   shapes; geometry names and effort/velocity of continuous joints are lost.
 * Transforms are recomputed from pybullet's centre-of-mass frames, so they
@@ -48,7 +50,14 @@ from .model import (
     RobotModel,
     Sphere,
 )
-from .urdf import PackageDirs, _PackageFinder, load_robot, parse_xml, read_xml_source, resolve_mesh_uri
+from .urdf import (
+    PackageDirs,
+    _PackageFinder,
+    load_robot,
+    parse_xml,
+    read_xml_source,
+    resolve_mesh_uri,
+)
 
 __all__ = ["BACKENDS", "load_robot_with"]
 
@@ -67,7 +76,9 @@ def load_robot_with(backend: str, path, package_dirs: PackageDirs = None) -> Rob
     if backend == "builtin":
         return load_robot(path, package_dirs)
     data, src = read_xml_source(path, "URDF")
-    parse_xml(data, f"URDF {str(src)!r}" if src else "URDF")  # vet before a third-party parser sees it
+    parse_xml(
+        data, f"URDF {str(src)!r}" if src else "URDF"
+    )  # vet before a third-party parser sees it
     base_dir = src.parent if src else None
     finder = _PackageFinder(package_dirs, base_dir)
     if backend == "urchin":
@@ -115,7 +126,9 @@ def _mesh(uri: str, scale, base_dir: Path | None, finder: _PackageFinder, link: 
 # --------------------------------------------------------------------------- urchin
 
 
-def _load_urchin(data: bytes, src: Path | None, base_dir: Path | None, finder: _PackageFinder) -> RobotModel:
+def _load_urchin(
+    data: bytes, src: Path | None, base_dir: Path | None, finder: _PackageFinder
+) -> RobotModel:
     urchin = require("urchin", "urchin")
     fh = io.BytesIO(data)
     fh.name = str(src) if src else "robot.urdf"  # urchin takes its base folder from .name
@@ -124,7 +137,9 @@ def _load_urchin(data: bytes, src: Path | None, base_dir: Path | None, finder: _
     except FieldplanError:
         raise
     except Exception as exc:  # urchin raises ValueError/KeyError/... on bad robots
-        raise URDFValidationError(f"urchin cannot load the URDF: {type(exc).__name__}: {exc}") from exc
+        raise URDFValidationError(
+            f"urchin cannot load the URDF: {type(exc).__name__}: {exc}"
+        ) from exc
 
     def geometry(g, link: str) -> Geometry | None:
         if g.box is not None:
@@ -142,10 +157,14 @@ def _load_urchin(data: bytes, src: Path | None, base_dir: Path | None, finder: _
         for it in items:
             g = geometry(it.geometry, link)
             if g is not None:
-                out.append(GeometryElement(g, origin_from_matrix(it.origin), getattr(it, "name", None)))
+                out.append(
+                    GeometryElement(g, origin_from_matrix(it.origin), getattr(it, "name", None))
+                )
         return tuple(out)
 
-    links = tuple(Link(l.name, elements(l.visuals, l.name), elements(l.collisions, l.name)) for l in u.links)
+    links = tuple(
+        Link(l.name, elements(l.visuals, l.name), elements(l.collisions, l.name)) for l in u.links
+    )
     joints = []
     for j in u.joints:
         try:
@@ -153,7 +172,9 @@ def _load_urchin(data: bytes, src: Path | None, base_dir: Path | None, finder: _
         except ValueError:
             from .errors import UnsupportedJointError
 
-            raise UnsupportedJointError(f"joint {j.name!r}: type {j.joint_type!r} is not supported") from None
+            raise UnsupportedJointError(
+                f"joint {j.name!r}: type {j.joint_type!r} is not supported"
+            ) from None
         limit = None
         if j.limit is not None and jt is not JointType.FIXED:
             lo = float(j.limit.lower) if j.limit.lower is not None else 0.0
@@ -166,7 +187,9 @@ def _load_urchin(data: bytes, src: Path | None, base_dir: Path | None, finder: _
         if jt is not JointType.FIXED and j.axis is not None:
             a = np.asarray(j.axis, float)
             axis = tuple(float(v) for v in a / np.linalg.norm(a))  # type: ignore[assignment]
-        joints.append(Joint(j.name, jt, j.parent, j.child, origin_from_matrix(j.origin), axis, limit, mimic))
+        joints.append(
+            Joint(j.name, jt, j.parent, j.child, origin_from_matrix(j.origin), axis, limit, mimic)
+        )
     root = u.base_link.name
     return RobotModel(u.name, links, tuple(joints), root, source=src)
 
@@ -191,7 +214,9 @@ def _quiet_stdout():
         os.close(fd)
 
 
-def _rewrite_meshes(data: bytes, base_dir: Path | None, finder: _PackageFinder) -> tuple[bytes, dict[str, str]]:
+def _rewrite_meshes(
+    data: bytes, base_dir: Path | None, finder: _PackageFinder
+) -> tuple[bytes, dict[str, str]]:
     """The vetted URDF with every mesh filename replaced by its resolved absolute path."""
     from lxml import etree
 
@@ -201,13 +226,17 @@ def _rewrite_meshes(data: bytes, base_dir: Path | None, finder: _PackageFinder) 
         for mesh in link.iter("mesh"):
             uri = mesh.get("filename")
             if uri:
-                path = str(resolve_mesh_uri(uri.strip(), base_dir, link=link.get("name"), _finder=finder))
+                path = str(
+                    resolve_mesh_uri(uri.strip(), base_dir, link=link.get("name"), _finder=finder)
+                )
                 back.setdefault(path, uri)
                 mesh.set("filename", path)
     return etree.tostring(root, xml_declaration=True, encoding="utf-8"), back
 
 
-def _load_pybullet(data: bytes, src: Path | None, base_dir: Path | None, finder: _PackageFinder) -> RobotModel:
+def _load_pybullet(
+    data: bytes, src: Path | None, base_dir: Path | None, finder: _PackageFinder
+) -> RobotModel:
     p = require("pybullet", "pybullet")
     text, back = _rewrite_meshes(data, base_dir, finder)
     with tempfile.TemporaryDirectory(prefix="fieldplan-pb-") as tmp:
@@ -254,7 +283,9 @@ def _pybullet_model(p, cid: int, body: int, src: Path | None, back: dict[str, st
             path = filename.decode("utf-8", "replace")
             if not os.path.isfile(path):
                 return None
-            return Mesh(back.get(path, path), tuple(float(v) for v in dims[:3]), Path(path).resolve())  # type: ignore[arg-type]
+            return Mesh(
+                back.get(path, path), tuple(float(v) for v in dims[:3]), Path(path).resolve()
+            )  # type: ignore[arg-type]
         return None  # capsules/planes: not URDF shapes fieldplan models
 
     collisions: dict[int, list[GeometryElement]] = {i: [] for i in range(-1, n)}
@@ -269,7 +300,9 @@ def _pybullet_model(p, cid: int, body: int, src: Path | None, back: dict[str, st
         i = shape[1]
         g = geometry(shape[2], shape[3], shape[4], names[i + 1])
         if g is not None and i in visuals:  # visual frames are given in the URDF link frame
-            visuals[i].append(GeometryElement(g, origin_from_matrix(_quat_matrix(shape[5], shape[6]))))
+            visuals[i].append(
+                GeometryElement(g, origin_from_matrix(_quat_matrix(shape[5], shape[6])))
+            )
     links = tuple(Link(names[i + 1], tuple(visuals[i]), tuple(collisions[i])) for i in range(-1, n))
 
     joints = []
@@ -298,6 +331,12 @@ def _pybullet_model(p, cid: int, body: int, src: Path | None, back: dict[str, st
         else:
             from .errors import UnsupportedJointError
 
-            raise UnsupportedJointError(f"joint {name!r}: pybullet joint type {jtype} is not supported")
-        joints.append(Joint(name, jt, names[parent + 1], names[i + 1], origin_from_matrix(T), axis, limit, None))
+            raise UnsupportedJointError(
+                f"joint {name!r}: pybullet joint type {jtype} is not supported"
+            )
+        joints.append(
+            Joint(
+                name, jt, names[parent + 1], names[i + 1], origin_from_matrix(T), axis, limit, None
+            )
+        )
     return RobotModel(robot_name, links, tuple(joints), base_name, source=src)

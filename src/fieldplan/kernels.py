@@ -677,44 +677,65 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
         _epa_face_oriented(V, F, FN, FD, 3, 1, 2, 3, cx, cy, cz)
         nf = 4
 
-    vis = np.empty(EPA_MAX_FACES, dtype=np.bool_)
-    edges = np.empty((3 * EPA_MAX_FACES, 2), dtype=np.int64)
+    vis = np.zeros(EPA_MAX_FACES, dtype=np.bool_)
+    stack = np.empty(EPA_MAX_FACES, dtype=np.int64)
     horizon = np.empty((3 * EPA_MAX_FACES, 2), dtype=np.int64)
-    f = 0
+    # best face so far (the minimum face distance never decreases in exact
+    # arithmetic; if rounding makes it drop, the earlier face is kept)
+    bd = -1.0
+    b0 = b1 = b2 = 0
+    bnx = bny = bnz = 0.0
     for _ in range(EPA_MAX_VERTICES):
         f = 0
         for g in range(1, nf):
             if FD[g] < FD[f]:
                 f = g
         d = FD[f]
-        if d == np.inf:
+        if d == np.inf or d < bd - 1e-14 * (1.0 + bd):
             break
+        bd = d
+        b0, b1, b2 = F[f, 0], F[f, 1], F[f, 2]
         nx, ny, nz = FN[f, 0], FN[f, 1], FN[f, 2]
+        bnx, bny, bnz = nx, ny, nz
         pax, pay, paz, pbx, pby, pbz = _sup_c(pk, a, TA, b, TB, nx, ny, nz, warm)
         wx, wy, wz = pax - pbx, pay - pby, paz - pbz
         gap = wx * nx + wy * ny + wz * nz - d
         if gap <= EPA_EPS_ABS + EPA_EPS_REL * d or nv >= EPA_MAX_VERTICES:
             break
-        # faces visible from w
-        ne = 0
+        # faces visible from w: flood fill from f over shared edges, so that
+        # the removed region is connected and its boundary a single loop
         for g in range(nf):
-            i0 = F[g, 0]
-            s = FN[g, 0] * (wx - V[i0, 0]) + FN[g, 1] * (wy - V[i0, 1]) + FN[g, 2] * (wz - V[i0, 2])
-            vis[g] = s > 0.0 or g == f
-            if vis[g]:
-                edges[ne, 0], edges[ne, 1] = F[g, 0], F[g, 1]
-                edges[ne + 1, 0], edges[ne + 1, 1] = F[g, 1], F[g, 2]
-                edges[ne + 2, 0], edges[ne + 2, 1] = F[g, 2], F[g, 0]
-                ne += 3
+            vis[g] = False
+        vis[f] = True
+        stack[0] = f
+        top = 1
         nh = 0
-        for q in range(ne):
-            i0, i1 = edges[q, 0], edges[q, 1]
-            shared = False
-            for r in range(ne):
-                if edges[r, 0] == i1 and edges[r, 1] == i0:
-                    shared = True
-                    break
-            if not shared:
+        while top > 0:
+            top -= 1
+            g = stack[top]
+            for q in range(3):
+                i0 = F[g, q]
+                i1 = F[g, (q + 1) % 3]
+                # neighbour across edge (i0, i1) holds the edge (i1, i0)
+                h = -1
+                for g2 in range(nf):
+                    if (
+                        (F[g2, 0] == i1 and F[g2, 1] == i0)
+                        or (F[g2, 1] == i1 and F[g2, 2] == i0)
+                        or (F[g2, 2] == i1 and F[g2, 0] == i0)
+                    ):
+                        h = g2
+                        break
+                if h >= 0 and vis[h]:
+                    continue
+                if h >= 0:
+                    j0 = F[h, 0]
+                    sv = FN[h, 0] * (wx - V[j0, 0]) + FN[h, 1] * (wy - V[j0, 1]) + FN[h, 2] * (wz - V[j0, 2])
+                    if sv > 0.0:
+                        vis[h] = True
+                        stack[top] = h
+                        top += 1
+                        continue
                 horizon[nh, 0], horizon[nh, 1] = i0, i1
                 nh += 1
         # compact the surviving faces
@@ -727,8 +748,6 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
                     FD[k] = FD[g]
                 k += 1
         if k + nh > EPA_MAX_FACES:
-            # cannot happen for a manifold polytope within capacity; stop safely
-            nf = k
             break
         _epa_add(V, VA, VB, nv, pax, pay, paz, pbx, pby, pbz)
         for q in range(nh):
@@ -737,18 +756,12 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
         nf = k + nh
         if nf == 0:
             break
-    if nf == 0:
+    if bd < 0.0:
         return 0.0, 0.0, 0.0, 1.0, gax, gay, gaz, gbx, gby, gbz
-    f = 0
-    for g in range(1, nf):
-        if FD[g] < FD[f]:
-            f = g
-    d = FD[f]
-    nx, ny, nz = FN[f, 0], FN[f, 1], FN[f, 2]
-    if d == np.inf:
-        return 0.0, 0.0, 0.0, 1.0, gax, gay, gaz, gbx, gby, gbz
-    # barycentric coordinates of d*n in face f
-    i0, i1, i2 = F[f, 0], F[f, 1], F[f, 2]
+    d = bd
+    nx, ny, nz = bnx, bny, bnz
+    i0, i1, i2 = b0, b1, b2
+    # barycentric coordinates of d*n in the best face
     px, py, pz = d * nx, d * ny, d * nz
     e0x, e0y, e0z = V[i1, 0] - V[i0, 0], V[i1, 1] - V[i0, 1], V[i1, 2] - V[i0, 2]
     e1x, e1y, e1z = V[i2, 0] - V[i0, 0], V[i2, 1] - V[i0, 1], V[i2, 2] - V[i0, 2]
@@ -817,6 +830,22 @@ def _distance(pk, a, TA, b, TB, signed, cutoff, ws, warm):
     if not signed:
         return _OVERLAP, 0.0, ws[40], ws[41], ws[42], ws[43], ws[44], ws[45]
     depth, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = _epa(pk, a, TA, b, TB, ws, n, warm)
+    # EPA's barycentric witnesses may sit below a curved surface (a chord of
+    # support points); put them on the surfaces: a witness that is not in its
+    # body's support plane is replaced by the support point, and the other
+    # one follows at the penetration vector.
+    sax, say, saz, sbx, sby, sbz = _sup_c(pk, a, TA, b, TB, nx, ny, nz, warm)
+    ea = nx * (sax - pax) + ny * (say - pay) + nz * (saz - paz)
+    eb = -(nx * (sbx - pbx) + ny * (sby - pby) + nz * (sbz - pbz))
+    wtol = 1e-10 + 1e-8 * depth
+    if ea > wtol and eb > wtol:
+        pax, pay, paz, pbx, pby, pbz = sax, say, saz, sbx, sby, sbz
+    elif ea > wtol:
+        pax, pay, paz = sax, say, saz
+        pbx, pby, pbz = sax - depth * nx, say - depth * ny, saz - depth * nz
+    elif eb > wtol:
+        pbx, pby, pbz = sbx, sby, sbz
+        pax, pay, paz = sbx + depth * nx, sby + depth * ny, sbz + depth * nz
     # n_BA = -n_f; pA = pA_core - ra n_BA, pB = pB_core + rb n_BA
     pax, pay, paz = pax + ra * nx, pay + ra * ny, paz + ra * nz
     pbx, pby, pbz = pbx - rb * nx, pby - rb * ny, pbz - rb * nz

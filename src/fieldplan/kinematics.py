@@ -26,7 +26,7 @@ arrays in the order of :attr:`Kinematics.arrays` and can be called from other
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import NamedTuple
 
 import numba
@@ -37,21 +37,21 @@ from .errors import ConfigurationError, ParameterError, ShapeError, URDFValidati
 from .model import JointType, RobotModel
 
 __all__ = [
-    "JOINT_FIXED",
-    "JOINT_REVOLUTE",
-    "JOINT_PRISMATIC",
-    "KinematicsArrays",
-    "Kinematics",
-    "UnknownLinkError",
     "CHUNK",
-    "fk_single",
-    "sincos",
-    "sincos_poly",
+    "JOINT_FIXED",
+    "JOINT_PRISMATIC",
+    "JOINT_REVOLUTE",
+    "Kinematics",
+    "KinematicsArrays",
+    "UnknownLinkError",
     "fk_kernel",
     "fk_kernel_parallel",
-    "point_jacobians_single",
+    "fk_single",
     "point_jacobians_kernel",
     "point_jacobians_kernel_parallel",
+    "point_jacobians_single",
+    "sincos",
+    "sincos_poly",
 ]
 
 JOINT_FIXED = 0
@@ -126,98 +126,123 @@ def sincos(x):
     return np.sin(x), np.cos(x)
 
 
+#: Placeholder "no trig table": :func:`_fk_config` then evaluates sin/cos itself.
+_NO_TABLE = np.empty((0, 0))
+
+
 @njit(cache=True, nogil=True, fastmath=_FM, inline="always")
-def _place_link(i, c, s, q, parent, T_origin, axis, jtype, qidx, mult, offset, out):
-    """out[i] = out[parent[i]] @ T_origin[i] @ motion; ``c, s``: cos/sin of a revolute angle."""
-    o00 = T_origin[i, 0, 0]
-    o01 = T_origin[i, 0, 1]
-    o02 = T_origin[i, 0, 2]
-    o03 = T_origin[i, 0, 3]
-    o10 = T_origin[i, 1, 0]
-    o11 = T_origin[i, 1, 1]
-    o12 = T_origin[i, 1, 2]
-    o13 = T_origin[i, 1, 3]
-    o20 = T_origin[i, 2, 0]
-    o21 = T_origin[i, 2, 1]
-    o22 = T_origin[i, 2, 2]
-    o23 = T_origin[i, 2, 3]
-    jt = jtype[i]
-    if jt == JOINT_REVOLUTE:
-        ax = axis[i, 0]
-        ay = axis[i, 1]
-        az = axis[i, 2]
-        t = 1.0 - c
-        # Rodrigues: R = c I + s [a]x + (1 - c) a a^T
-        r00 = t * ax * ax + c
-        r01 = t * ax * ay - s * az
-        r02 = t * ax * az + s * ay
-        r10 = t * ax * ay + s * az
-        r11 = t * ay * ay + c
-        r12 = t * ay * az - s * ax
-        r20 = t * ax * az - s * ay
-        r21 = t * ay * az + s * ax
-        r22 = t * az * az + c
-        l00 = o00 * r00 + o01 * r10 + o02 * r20
-        l01 = o00 * r01 + o01 * r11 + o02 * r21
-        l02 = o00 * r02 + o01 * r12 + o02 * r22
-        l10 = o10 * r00 + o11 * r10 + o12 * r20
-        l11 = o10 * r01 + o11 * r11 + o12 * r21
-        l12 = o10 * r02 + o11 * r12 + o12 * r22
-        l20 = o20 * r00 + o21 * r10 + o22 * r20
-        l21 = o20 * r01 + o21 * r11 + o22 * r21
-        l22 = o20 * r02 + o21 * r12 + o22 * r22
-        l03 = o03
-        l13 = o13
-        l23 = o23
-    else:
-        l00 = o00
-        l01 = o01
-        l02 = o02
-        l10 = o10
-        l11 = o11
-        l12 = o12
-        l20 = o20
-        l21 = o21
-        l22 = o22
-        l03 = o03
-        l13 = o13
-        l23 = o23
-        if jt == JOINT_PRISMATIC:
+def _fk_config(q, C, S, j, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
+    """FK of one configuration into ``out`` (L, 4, 4).
+
+    Revolute cos/sin come from ``C[i, j]``/``S[i, j]`` (per link ``i``), or are
+    computed here when ``C`` is empty. Inlined once per configuration: array
+    arguments must not be passed per link (numba would refcount them each time).
+    """
+    for k in range(order.shape[0]):
+        i = order[k]
+        o00 = T_origin[i, 0, 0]
+        o01 = T_origin[i, 0, 1]
+        o02 = T_origin[i, 0, 2]
+        o03 = T_origin[i, 0, 3]
+        o10 = T_origin[i, 1, 0]
+        o11 = T_origin[i, 1, 1]
+        o12 = T_origin[i, 1, 2]
+        o13 = T_origin[i, 1, 3]
+        o20 = T_origin[i, 2, 0]
+        o21 = T_origin[i, 2, 1]
+        o22 = T_origin[i, 2, 2]
+        o23 = T_origin[i, 2, 3]
+        jt = jtype[i]
+        if jt == JOINT_REVOLUTE:
+            if C.shape[0] == 0:
+                s, c = sincos(mult[i] * q[qidx[i]] + offset[i])
+            else:
+                c = C[i, j]
+                s = S[i, j]
+            ax = axis[i, 0]
+            ay = axis[i, 1]
+            az = axis[i, 2]
+            t = 1.0 - c
+            # Rodrigues: R = c I + s [a]x + (1 - c) a a^T
+            r00 = t * ax * ax + c
+            r01 = t * ax * ay - s * az
+            r02 = t * ax * az + s * ay
+            r10 = t * ax * ay + s * az
+            r11 = t * ay * ay + c
+            r12 = t * ay * az - s * ax
+            r20 = t * ax * az - s * ay
+            r21 = t * ay * az + s * ax
+            r22 = t * az * az + c
+            l00 = o00 * r00 + o01 * r10 + o02 * r20
+            l01 = o00 * r01 + o01 * r11 + o02 * r21
+            l02 = o00 * r02 + o01 * r12 + o02 * r22
+            l10 = o10 * r00 + o11 * r10 + o12 * r20
+            l11 = o10 * r01 + o11 * r11 + o12 * r21
+            l12 = o10 * r02 + o11 * r12 + o12 * r22
+            l20 = o20 * r00 + o21 * r10 + o22 * r20
+            l21 = o20 * r01 + o21 * r11 + o22 * r21
+            l22 = o20 * r02 + o21 * r12 + o22 * r22
+            l03 = o03
+            l13 = o13
+            l23 = o23
+        elif jt == JOINT_PRISMATIC:
             v = mult[i] * q[qidx[i]] + offset[i]
             dx = axis[i, 0] * v
             dy = axis[i, 1] * v
             dz = axis[i, 2] * v
-            l03 += o00 * dx + o01 * dy + o02 * dz
-            l13 += o10 * dx + o11 * dy + o12 * dz
-            l23 += o20 * dx + o21 * dy + o22 * dz
-    p = parent[i]
-    if p >= 0:
-        for r in range(3):
-            a0 = out[p, r, 0]
-            a1 = out[p, r, 1]
-            a2 = out[p, r, 2]
-            a3 = out[p, r, 3]
-            out[i, r, 0] = a0 * l00 + a1 * l10 + a2 * l20
-            out[i, r, 1] = a0 * l01 + a1 * l11 + a2 * l21
-            out[i, r, 2] = a0 * l02 + a1 * l12 + a2 * l22
-            out[i, r, 3] = a0 * l03 + a1 * l13 + a2 * l23 + a3
-    else:
-        out[i, 0, 0] = l00
-        out[i, 0, 1] = l01
-        out[i, 0, 2] = l02
-        out[i, 0, 3] = l03
-        out[i, 1, 0] = l10
-        out[i, 1, 1] = l11
-        out[i, 1, 2] = l12
-        out[i, 1, 3] = l13
-        out[i, 2, 0] = l20
-        out[i, 2, 1] = l21
-        out[i, 2, 2] = l22
-        out[i, 2, 3] = l23
-    out[i, 3, 0] = 0.0
-    out[i, 3, 1] = 0.0
-    out[i, 3, 2] = 0.0
-    out[i, 3, 3] = 1.0
+            l00 = o00
+            l01 = o01
+            l02 = o02
+            l10 = o10
+            l11 = o11
+            l12 = o12
+            l20 = o20
+            l21 = o21
+            l22 = o22
+            l03 = o03 + o00 * dx + o01 * dy + o02 * dz
+            l13 = o13 + o10 * dx + o11 * dy + o12 * dz
+            l23 = o23 + o20 * dx + o21 * dy + o22 * dz
+        else:
+            l00 = o00
+            l01 = o01
+            l02 = o02
+            l10 = o10
+            l11 = o11
+            l12 = o12
+            l20 = o20
+            l21 = o21
+            l22 = o22
+            l03 = o03
+            l13 = o13
+            l23 = o23
+        p = parent[i]
+        if p >= 0:
+            for r in range(3):
+                a0 = out[p, r, 0]
+                a1 = out[p, r, 1]
+                a2 = out[p, r, 2]
+                a3 = out[p, r, 3]
+                out[i, r, 0] = a0 * l00 + a1 * l10 + a2 * l20
+                out[i, r, 1] = a0 * l01 + a1 * l11 + a2 * l21
+                out[i, r, 2] = a0 * l02 + a1 * l12 + a2 * l22
+                out[i, r, 3] = a0 * l03 + a1 * l13 + a2 * l23 + a3
+        else:
+            out[i, 0, 0] = l00
+            out[i, 0, 1] = l01
+            out[i, 0, 2] = l02
+            out[i, 0, 3] = l03
+            out[i, 1, 0] = l10
+            out[i, 1, 1] = l11
+            out[i, 1, 2] = l12
+            out[i, 1, 3] = l13
+            out[i, 2, 0] = l20
+            out[i, 2, 1] = l21
+            out[i, 2, 2] = l22
+            out[i, 2, 3] = l23
+        out[i, 3, 0] = 0.0
+        out[i, 3, 1] = 0.0
+        out[i, 3, 2] = 0.0
+        out[i, 3, 3] = 1.0
 
 
 @njit(cache=True, nogil=True, fastmath=_FM)
@@ -227,13 +252,7 @@ def fk_single(q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
     ``q``: (n_dof,) [rad | m], finite; ``out``: (L, 4, 4) float64, written in link order.
     No allocation: meant to be called from other compiled loops.
     """
-    for k in range(order.shape[0]):
-        i = order[k]
-        s = 0.0
-        c = 1.0
-        if jtype[i] == JOINT_REVOLUTE:
-            s, c = sincos(mult[i] * q[qidx[i]] + offset[i])
-        _place_link(i, c, s, q, parent, T_origin, axis, jtype, qidx, mult, offset, out)
+    _fk_config(q, _NO_TABLE, _NO_TABLE, 0, order, parent, T_origin, axis, jtype, qidx, mult, offset, out)
 
 
 @njit(cache=True, nogil=True, fastmath=_FM)
@@ -254,12 +273,7 @@ def _fk_chunk(Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offse
                     S[i, n - n0] = np.sin(v)
                     C[i, n - n0] = np.cos(v)
     for n in range(n0, n1):
-        j = n - n0
-        q = Q[n]
-        T = out[n]
-        for k in range(order.shape[0]):
-            i = order[k]
-            _place_link(i, C[i, j], S[i, j], q, parent, T_origin, axis, jtype, qidx, mult, offset, T)
+        _fk_config(Q[n], C, S, n - n0, order, parent, T_origin, axis, jtype, qidx, mult, offset, out[n])
 
 
 @njit(cache=True, nogil=True, fastmath=_FM)

@@ -20,7 +20,13 @@ import numpy as np
 from .errors import MeshLoadError, MeshNotFoundError, ParameterError
 from .model import Mesh
 
-__all__ = ["load_mesh", "load_mesh_vertices", "clear_mesh_cache", "mesh_cache_info", "MESH_CACHE_SIZE"]
+__all__ = [
+    "MESH_CACHE_SIZE",
+    "clear_mesh_cache",
+    "load_mesh",
+    "load_mesh_vertices",
+    "mesh_cache_info",
+]
 
 log = logging.getLogger(__name__)
 
@@ -39,7 +45,9 @@ def _key(mesh: Mesh) -> tuple[str, tuple[float, float, float], int, int]:
     try:
         st = path.stat()
     except OSError as exc:
-        raise MeshNotFoundError(f"mesh {mesh.filename!r}: file {str(path)!r} does not exist") from exc
+        raise MeshNotFoundError(
+            f"mesh {mesh.filename!r}: file {str(path)!r} does not exist"
+        ) from exc
     if not path.is_file():
         raise MeshNotFoundError(f"mesh {mesh.filename!r}: {str(path)!r} is not a file")
     scale = tuple(float(s) for s in mesh.scale)
@@ -47,7 +55,9 @@ def _key(mesh: Mesh) -> tuple[str, tuple[float, float, float], int, int]:
 
 
 @lru_cache(maxsize=MESH_CACHE_SIZE)
-def _load(path: str, scale: tuple[float, float, float], size: int, mtime_ns: int) -> tuple[np.ndarray, np.ndarray]:
+def _load(
+    path: str, scale: tuple[float, float, float], size: int, mtime_ns: int
+) -> tuple[np.ndarray, np.ndarray]:
     import trimesh
 
     try:
@@ -102,4 +112,3 @@ def clear_mesh_cache() -> None:
 def mesh_cache_info():
     """``functools`` cache statistics of the mesh loader (hits, misses, size)."""
     return _load.cache_info()
-

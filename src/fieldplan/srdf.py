@@ -106,7 +106,10 @@ def load_srdf(source: Any, robot: RobotModel | None = None) -> SRDF:
                 tuple(_attr(c, "name", f"group {gname!r}") for c in _children(el, "joint")),
                 tuple(_attr(c, "name", f"group {gname!r}") for c in _children(el, "link")),
                 tuple(
-                    (_attr(c, "base_link", f"group {gname!r}"), _attr(c, "tip_link", f"group {gname!r}"))
+                    (
+                        _attr(c, "base_link", f"group {gname!r}"),
+                        _attr(c, "tip_link", f"group {gname!r}"),
+                    )
                     for c in _children(el, "chain")
                 ),
                 tuple(_attr(c, "name", f"group {gname!r}") for c in _children(el, "group")),
@@ -138,10 +141,20 @@ def _check_names(srdf: SRDF, robot: RobotModel, what: str) -> None:
     links, joints = set(robot.link_names), set(robot.joint) | set(srdf.virtual_joints)
     bad_links = sorted(
         {n for p in srdf.disabled_pairs for n in (p.link1, p.link2) if n not in links}
-        | {n for g in srdf.groups for n in (*g.links, *(x for c in g.chains for x in c)) if n not in links}
+        | {
+            n
+            for g in srdf.groups
+            for n in (*g.links, *(x for c in g.chains for x in c))
+            if n not in links
+        }
     )
     bad_joints = sorted(
-        {n for gs in srdf.group_states for n in (*gs.joint_values, *gs.multi_dof_values) if n not in joints}
+        {
+            n
+            for gs in srdf.group_states
+            for n in (*gs.joint_values, *gs.multi_dof_values)
+            if n not in joints
+        }
         | {n for g in srdf.groups for n in g.joints if n not in joints}
     )
     problems = []
@@ -150,4 +163,6 @@ def _check_names(srdf: SRDF, robot: RobotModel, what: str) -> None:
     if bad_joints:
         problems.append(f"unknown joints {bad_joints}")
     if problems:
-        raise URDFValidationError(f"{what} does not match robot {robot.name!r}: " + "; ".join(problems))
+        raise URDFValidationError(
+            f"{what} does not match robot {robot.name!r}: " + "; ".join(problems)
+        )

@@ -18,7 +18,7 @@ import os
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 from urllib.parse import unquote, urlparse
 
 from lxml import etree
@@ -61,7 +61,10 @@ MAX_URDF_BYTES = 16 * 1024 * 1024
 #: Largest package.xml read while looking for a package's <name>.
 _MAX_PACKAGE_XML_BYTES = 1024 * 1024
 
-PackageDirs = Union[None, str, os.PathLike, Sequence[Union[str, os.PathLike]], Mapping[str, Union[str, os.PathLike]]]
+#: ``package_dirs`` argument: a folder, a list of folders, or a dict package name -> folder.
+PackageDirs = (
+    None | str | os.PathLike | Sequence[str | os.PathLike] | Mapping[str, str | os.PathLike]
+)
 
 _SUPPORTED_TYPES = {t.value: t for t in JointType}
 _UNSUPPORTED_TYPES = ("floating", "planar")
@@ -96,7 +99,9 @@ def read_xml_source(source: Any, what: str = "URDF") -> tuple[bytes, Path | None
         if isinstance(data, str):
             data = data.encode("utf-8")
         if not isinstance(data, bytes):
-            raise URDFParseError(f"{what}: file-like object returned {type(data).__name__}, not text")
+            raise URDFParseError(
+                f"{what}: file-like object returned {type(data).__name__}, not text"
+            )
         _check_size(len(data), what)
         name = getattr(source, "name", None)
         path = Path(name).resolve() if isinstance(name, str) and os.path.isfile(name) else None
@@ -112,7 +117,9 @@ def read_xml_source(source: Any, what: str = "URDF") -> tuple[bytes, Path | None
         _check_size(len(data), what)
         return data, None
     if not isinstance(source, (str, os.PathLike)):
-        raise URDFParseError(f"{what} source must be a path, XML text or a file-like object, not {type(source).__name__}")
+        raise URDFParseError(
+            f"{what} source must be a path, XML text or a file-like object, not {type(source).__name__}"
+        )
     path = Path(source)
     try:
         size = path.stat().st_size
@@ -152,7 +159,9 @@ def _decode(data: bytes, what: str) -> str:
         try:
             return data.decode(codec)
         except (LookupError, UnicodeDecodeError) as exc:
-            raise URDFParseError(f"{what} cannot be decoded as its declared encoding {codec!r}: {exc}") from exc
+            raise URDFParseError(
+                f"{what} cannot be decoded as its declared encoding {codec!r}: {exc}"
+            ) from exc
     raise URDFParseError(f"{what} is not valid UTF-8 text and declares no usable encoding")
 
 
@@ -369,7 +378,9 @@ def resolve_mesh_uri(
 
     def fail(reason: str) -> MeshNotFoundError:
         listing = "".join(f"\n  - {p}" for p in tried) if tried else " (none)"
-        return MeshNotFoundError(f"{owner}cannot resolve mesh {uri!r}: {reason}; paths tried:{listing}")
+        return MeshNotFoundError(
+            f"{owner}cannot resolve mesh {uri!r}: {reason}; paths tried:{listing}"
+        )
 
     m = _SCHEME_RE.match(uri)
     scheme = m.group(1).lower() if m else ""
@@ -408,8 +419,10 @@ def resolve_mesh_uri(
         tried.append(d / p)
         if tried[-1].is_file():
             return tried[-1].resolve()
-    raise fail("relative path, but the URDF was not loaded from a file so there is no base folder "
-               "(pass package_dirs or load from a path)")
+    raise fail(
+        "relative path, but the URDF was not loaded from a file so there is no base folder "
+        "(pass package_dirs or load from a path)"
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -418,7 +431,9 @@ def resolve_mesh_uri(
 
 
 class _Builder:
-    def __init__(self, strict: bool, resolve_meshes: bool, finder: _PackageFinder, base_dir: Path | None):
+    def __init__(
+        self, strict: bool, resolve_meshes: bool, finder: _PackageFinder, base_dir: Path | None
+    ):
         self.strict = strict
         self.resolve_meshes = resolve_meshes
         self.finder = finder
@@ -490,7 +505,9 @@ class _Builder:
                 self.warn(f"{where}: empty <geometry>; element dropped")
             return None
         if len(known) > 1:
-            raise URDFValidationError(f"{where}: <geometry> holds {len(known)} shapes; expected one")
+            raise URDFValidationError(
+                f"{where}: <geometry> holds {len(known)} shapes; expected one"
+            )
         return GeometryElement(self.shape(known[0], where, link), origin, el.get("name"))
 
     def link(self, el) -> Link:
@@ -518,7 +535,9 @@ class _Builder:
                 f"{where}: joint type {jtype!r} is not supported (supported: {sorted(_SUPPORTED_TYPES)})"
             )
         if jtype not in _SUPPORTED_TYPES:
-            raise URDFValidationError(f"{where}: unknown joint type {jtype!r} (valid: {sorted(_SUPPORTED_TYPES)})")
+            raise URDFValidationError(
+                f"{where}: unknown joint type {jtype!r} (valid: {sorted(_SUPPORTED_TYPES)})"
+            )
         jt = _SUPPORTED_TYPES[jtype]
         links = {}
         for tag in ("parent", "child"):
@@ -561,7 +580,11 @@ class _Builder:
                 raise URDFValidationError(f"{w}: missing attribute 'joint'")
             if leader == name:
                 raise URDFValidationError(f"{w}: joint mimics itself")
-            mimic = Mimic(leader, _float_attr(mimics[0], "multiplier", w, 1.0), _float_attr(mimics[0], "offset", w, 0.0))
+            mimic = Mimic(
+                leader,
+                _float_attr(mimics[0], "multiplier", w, 1.0),
+                _float_attr(mimics[0], "offset", w, 0.0),
+            )
             if jt is JointType.FIXED:
                 self.warn(f"{w}: a fixed joint cannot move, its <mimic> is ignored")
                 mimic = None
@@ -581,18 +604,37 @@ def _resolve_mimics(joints: list[Joint]) -> list[Joint]:
             m = cur.mimic
             leader = by_name.get(m.joint)
             if leader is None:
-                raise URDFValidationError(f"joint {cur.name!r}: mimic leader {m.joint!r} does not exist")
+                raise URDFValidationError(
+                    f"joint {cur.name!r}: mimic leader {m.joint!r} does not exist"
+                )
             if leader.type is JointType.FIXED:
-                raise URDFValidationError(f"joint {cur.name!r}: mimic leader {m.joint!r} is a fixed joint")
+                raise URDFValidationError(
+                    f"joint {cur.name!r}: mimic leader {m.joint!r} is a fixed joint"
+                )
             # q_cur = m.mult * q_leader + m.off; q_j = mult * q_cur + off
             mult, off = mult * m.multiplier, mult * m.offset + off
             if leader.name in seen:
-                raise URDFValidationError(f"joint {j.name!r}: mimic chain forms a cycle {seen + [leader.name]}")
+                raise URDFValidationError(
+                    f"joint {j.name!r}: mimic chain forms a cycle {seen + [leader.name]}"
+                )
             seen.append(leader.name)
             cur = leader
         if not (math.isfinite(mult) and math.isfinite(off)):
-            raise URDFValidationError(f"joint {j.name!r}: mimic chain gives a non-finite multiplier/offset")
-        out.append(Joint(j.name, j.type, j.parent, j.child, j.origin, j.axis, j.limit, Mimic(cur.name, mult, off)))
+            raise URDFValidationError(
+                f"joint {j.name!r}: mimic chain gives a non-finite multiplier/offset"
+            )
+        out.append(
+            Joint(
+                j.name,
+                j.type,
+                j.parent,
+                j.child,
+                j.origin,
+                j.axis,
+                j.limit,
+                Mimic(cur.name, mult, off),
+            )
+        )
     return out
 
 
@@ -616,7 +658,9 @@ def _check_tree(links: list[Link], joints: list[Joint]) -> str:
             if ln not in names:
                 raise URDFValidationError(f"joint {j.name!r}: {role} link {ln!r} does not exist")
         if j.parent == j.child:
-            raise URDFValidationError(f"joint {j.name!r}: link {j.child!r} is its own parent (cycle)")
+            raise URDFValidationError(
+                f"joint {j.name!r}: link {j.child!r} is its own parent (cycle)"
+            )
         if j.child in parent_of:
             raise URDFValidationError(
                 f"link {j.child!r} has two parents: joints {parent_of[j.child].name!r} and {j.name!r}"
@@ -625,10 +669,14 @@ def _check_tree(links: list[Link], joints: list[Joint]) -> str:
         children.setdefault(j.parent, []).append(j.child)
     roots = [link.name for link in links if link.name not in parent_of]
     if not roots:
-        raise URDFValidationError("the joints form a cycle: every link has a parent, so there is no root")
+        raise URDFValidationError(
+            "the joints form a cycle: every link has a parent, so there is no root"
+        )
     if len(roots) > 1:
         shown = ", ".join(repr(r) for r in roots[:10]) + (" ..." if len(roots) > 10 else "")
-        raise URDFValidationError(f"robot has {len(roots)} root links (links with no parent joint): {shown}")
+        raise URDFValidationError(
+            f"robot has {len(roots)} root links (links with no parent joint): {shown}"
+        )
     reached, stack = {roots[0]}, [roots[0]]
     while stack:  # each link is pushed once: terminates on any graph
         for c in children.get(stack.pop(), ()):
@@ -637,7 +685,9 @@ def _check_tree(links: list[Link], joints: list[Joint]) -> str:
                 stack.append(c)
     if len(reached) != len(links):
         cyc = [link.name for link in links if link.name not in reached]
-        raise URDFValidationError(f"links {cyc[:10]} are not reachable from root {roots[0]!r}: the joints form a cycle")
+        raise URDFValidationError(
+            f"links {cyc[:10]} are not reachable from root {roots[0]!r}: the joints form a cycle"
+        )
     return roots[0]
 
 
@@ -687,4 +737,6 @@ def load_robot(
     joints = [builder.joint(el) for el in _children(root, "joint")]
     root_link = _check_tree(links, joints)
     joints = _resolve_mimics(joints)
-    return RobotModel(name=name, links=tuple(links), joints=tuple(joints), root=root_link, source=path)
+    return RobotModel(
+        name=name, links=tuple(links), joints=tuple(joints), root=root_link, source=path
+    )

@@ -1,0 +1,518 @@
+"""The demo pipeline as a library function, and the output writers the CLI shares.
+
+:func:`run_demo` loads the bundled arm, scene and request (see
+:mod:`fieldplan.demo_data`), plans with :func:`fieldplan.planner.plan`,
+checks the path and writes every artefact into one folder:
+
+==================  ==========================================================
+``path.npy``        (K, n_dof) float64 path [rad]
+``path.csv``        the same, header = actuated joint names
+``landscape.png``   workspace-field value on a 2-D slice of joint space
+``joints.png``      joint positions along the path with their limits
+``clearance.png``   minimum distance along the path with the padding line
+``snapshot.png``    3-D hulls at a few path points over the obstacles
+``viewer.html``     self-contained animated 3-D viewer (<= 60 frames)
+==================  ==========================================================
+
+Nothing here prints: progress is reported through an optional callback
+``progress(stage: str, fraction: float)`` (``fraction`` in [0, 1] over the
+whole run), which the CLI turns into a progress bar.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from .errors import ParameterError
+
+__all__ = [
+    "DemoResult",
+    "Landscape",
+    "compute_landscape",
+    "link_meshes",
+    "near_links",
+    "obstacle_meshes",
+    "path_arclength",
+    "run_demo",
+    "save_path_files",
+    "subsample_indices",
+    "write_path_outputs",
+]
+
+Progress = Callable[[str, float], None]
+
+#: Links closer than this [m] to anything are drawn red in the viewer.
+NEAR_DISTANCE = 0.02
+#: Most frames written to the HTML viewer.
+MAX_VIEWER_FRAMES = 60
+#: Grid points per axis of the landscape slice.
+LANDSCAPE_GRID = 60
+
+ROBOT_COLOR = "#8a9bb0"
+OBSTACLE_COLOR = "#c8a165"
+
+
+def _noop(stage: str, fraction: float) -> None:
+    return None
+
+
+# ------------------------------------------------------------------ meshes
+
+
+def _hull_mesh(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(vertices, faces) of the convex hull of ``points`` (n, 3), compacted; None if empty."""
+    pts = np.unique(np.asarray(points, dtype=float).reshape(-1, 3), axis=0)
+    if len(pts) < 4:
+        return None
+    try:
+        hull = ConvexHull(pts)
+    except QhullError:
+        try:
+            hull = ConvexHull(pts, qhull_options="QJ")
+        except QhullError:
+            return None
+    used = np.unique(hull.simplices)
+    remap = np.full(len(pts), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return pts[used], remap[hull.simplices]
+
+
+def _link_hull_local(checker) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Link name -> (vertices (n, 3) in the link frame, faces (m, 3)) of its hull."""
+    out = {}
+    for name in checker.body_links:
+        hull = checker.convex_hulls[name]
+        used = np.unique(hull.simplices)
+        remap = np.full(len(hull.points), -1, dtype=np.int64)
+        remap[used] = np.arange(len(used))
+        out[name] = (hull.points[used], remap[hull.simplices])
+    return out
+
+
+def link_meshes(checker, Q, *, color: str = ROBOT_COLOR, opacity: float = 1.0) -> list[list]:
+    """Robot hulls as :class:`~fieldplan.viewer.ViewMesh` frames, one frame per row of ``Q``.
+
+    ``Q``: (K, n_dof) [rad or m]. Each frame lists the links with geometry in
+    ``checker.body_links`` order, vertices in the world frame [m].
+    """
+    from .viewer import ViewMesh
+
+    Q = np.atleast_2d(np.asarray(Q, dtype=float))
+    local = _link_hull_local(checker)
+    T = checker.robot.fk(Q)  # (K, L, 4, 4)
+    index = checker.robot.link_index
+    frames = []
+    for k in range(len(Q)):
+        frame = []
+        for name, (v, f) in local.items():
+            Tk = T[k, index[name]]
+            frame.append(ViewMesh(name, v @ Tk[:3, :3].T + Tk[:3, 3], f, color, opacity))
+        frames.append(frame)
+    return frames
+
+
+def obstacle_meshes(scene, *, color: str = OBSTACLE_COLOR, opacity: float = 0.6) -> list:
+    """One :class:`~fieldplan.viewer.ViewMesh` per convex element of every scene body (world [m])."""
+    from .hulls import element_points
+    from .viewer import ViewMesh
+
+    if scene is None:
+        return []
+    out = []
+    for name, elements in scene.to_bodies():
+        for k, el in enumerate(elements):
+            mesh = _hull_mesh(element_points(el))
+            if mesh is None:
+                continue
+            label = name if len(elements) == 1 else f"{name}#{k}"
+            out.append(ViewMesh(label, mesh[0], mesh[1], color, opacity))
+    return out
+
+
+def near_links(checker, Q, threshold: float = NEAR_DISTANCE) -> list[set[str]]:
+    """Per row of ``Q`` (K, n_dof): the links whose closest checked pair is below ``threshold`` [m]."""
+    Q = np.atleast_2d(np.asarray(Q, dtype=float))
+    pd = checker.pair_distances(Q)
+    links = set(checker.body_links)
+    out = []
+    for k in range(len(Q)):
+        near: set[str] = set()
+        for (a, b), d in zip(pd.pairs, pd.distances[k]):
+            if d < threshold:
+                near.update(n for n in (a, b) if n in links)
+        out.append(near)
+    return out
+
+
+# ------------------------------------------------------------------ path files
+
+
+def path_arclength(path) -> np.ndarray:
+    """(K,) cumulative joint-space arc length [rad] of ``path`` (K, n_dof), starting at 0."""
+    P = np.atleast_2d(np.asarray(path, dtype=float))
+    steps = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def subsample_indices(n: int, max_count: int) -> np.ndarray:
+    """At most ``max_count`` increasing indices into ``range(n)``, first and last included."""
+    if n <= 0:
+        return np.zeros(0, dtype=np.int64)
+    if max_count < 2 or n <= max_count:
+        return np.arange(n) if n <= max(max_count, 1) else np.array([0, n - 1])
+    return np.unique(np.round(np.linspace(0, n - 1, max_count)).astype(np.int64))
+
+
+def save_path_files(out_dir, path, joint_names: Sequence[str]) -> dict[str, Path]:
+    """Write ``path.npy`` and ``path.csv`` (header = ``joint_names``) into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    P = np.atleast_2d(np.asarray(path, dtype=float))
+    if P.shape[1] != len(joint_names):
+        raise ParameterError(f"path has {P.shape[1]} columns but {len(joint_names)} joint names")
+    np.save(out / "path.npy", P)
+    np.savetxt(out / "path.csv", P, delimiter=",", header=",".join(joint_names), comments="", fmt="%.10g")
+    return {"path.npy": out / "path.npy", "path.csv": out / "path.csv"}
+
+
+def write_path_outputs(
+    out_dir,
+    checker,
+    path,
+    *,
+    title: str = "fieldplan",
+    max_frames: int = MAX_VIEWER_FRAMES,
+    near: float = NEAR_DISTANCE,
+    progress: Progress | None = None,
+) -> dict[str, Any]:
+    """Write path.npy/csv, joints.png, clearance.png and viewer.html for ``path`` (K, n_dof).
+
+    Returns ``{"files": {name: Path}, "clearance": (K,) distances [m]}``.
+    """
+    from . import plots
+    from .viewer import write_viewer
+
+    progress = progress or _noop
+    out = Path(out_dir)
+    P = np.atleast_2d(np.asarray(path, dtype=float))
+    robot = checker.robot
+    files = save_path_files(out, P, robot.actuated_joint_names)
+    files["joints.png"] = plots.plot_joint_paths(
+        out / "joints.png", P, robot.actuated_joint_names, robot.lower_limits, robot.upper_limits
+    )
+    progress("joints.png", 0.2)
+    clearance = checker.distance_batch(P).distances
+    files["clearance.png"] = plots.plot_clearance(
+        out / "clearance.png", path_arclength(P), np.where(np.isfinite(clearance), clearance, np.nan),
+        checker.padding,
+    )
+    progress("clearance.png", 0.4)
+    idx = subsample_indices(len(P), max_frames)
+    frames = link_meshes(checker, P[idx])
+    highlight = near_links(checker, P[idx], near)
+    files["viewer.html"] = write_viewer(
+        out / "viewer.html", frames, title=title, obstacles=obstacle_meshes(checker.scene),
+        highlight=highlight,
+    )
+    progress("viewer.html", 1.0)
+    return {"files": files, "clearance": clearance, "frames": len(idx)}
+
+
+# ------------------------------------------------------------------ landscape
+
+
+@dataclass(frozen=True, eq=False)
+class Landscape:
+    """A 2-D slice ``q(a, b) = origin + a * e1 + b * e2`` of joint space.
+
+    ``a``: (A,), ``b``: (B,) coordinates [rad]; ``values``: (B, A) field value
+    (NaN outside the joint limits); ``collision``: (B, A) bool;
+    ``path_ab``: (K, 2) the path projected onto the plane; ``labels``: axis names.
+    """
+
+    origin: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    values: np.ndarray
+    collision: np.ndarray
+    path_ab: np.ndarray
+    labels: tuple[str, str]
+
+    def project(self, Q) -> np.ndarray:
+        """(..., 2) plane coordinates of configurations ``Q`` (..., n_dof)."""
+        D = np.asarray(Q, dtype=float) - self.origin
+        return np.stack([D @ self.e1, D @ self.e2], axis=-1)
+
+
+def _slice_basis(start, goal, path, joint_names) -> tuple[np.ndarray, np.ndarray, tuple[str, str]]:
+    """Unit e1 along goal - start; e2 along the path's largest deviation from that line."""
+    n = len(start)
+    d = goal - start
+    L = float(np.linalg.norm(d))
+    if L < 1e-12:  # start == goal: use the joint with most motion along the path
+        motion = np.ptp(path, axis=0)
+        e1 = np.eye(n)[int(np.argmax(motion))]
+    else:
+        e1 = d / L
+    D = path - start
+    perp = D - np.outer(D @ e1, e1)
+    norms = np.linalg.norm(perp, axis=1)
+    if norms.max() > 1e-9:
+        e2 = perp[int(np.argmax(norms))] / norms.max()
+        how = "largest path deviation"
+    else:  # straight path: the joint (other than e1's dominant one) with most range
+        order = np.argsort(-np.abs(e1))
+        j = int(order[1]) if n > 1 else 0
+        e2 = np.eye(n)[j] - e1[j] * e1
+        e2 /= max(np.linalg.norm(e2), 1e-12)
+        how = joint_names[j]
+
+    def label(e, fallback):
+        j = int(np.argmax(np.abs(e)))
+        if abs(e[j]) > 0.999:
+            return f"{joint_names[j]} [rad]"
+        return fallback
+
+    return e1, e2, (label(e1, "along goal - start [rad]"), label(e2, f"{how} [rad]"))
+
+
+def compute_landscape(checker, field_value: Callable, start, goal, path, *, grid: int = LANDSCAPE_GRID,
+                      margin: float = 0.25, progress: Progress | None = None) -> Landscape:
+    """Evaluate ``field_value`` (batched: (N, n_dof) -> (N,)) and collisions on a slice grid.
+
+    The plane passes through ``start`` and contains ``goal`` and the path
+    point farthest from the straight line; the grid spans the projected
+    path plus ``margin`` of its extent on each side, ``grid`` points per axis.
+    """
+    if grid < 2:
+        raise ParameterError(f"landscape grid must have at least 2 points per axis, got {grid}")
+    progress = progress or _noop
+    start = np.asarray(start, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    P = np.atleast_2d(np.asarray(path, dtype=float))
+    e1, e2, labels = _slice_basis(start, goal, P, checker.robot.actuated_joint_names)
+    pts = np.concatenate([P, goal[None], start[None]])
+    ab = np.stack([(pts - start) @ e1, (pts - start) @ e2], axis=1)
+    lo, hi = ab.min(axis=0), ab.max(axis=0)
+    span = np.maximum(hi - lo, 0.2)
+    lo, hi = lo - margin * span, hi + margin * span
+    a = np.linspace(lo[0], hi[0], grid)
+    b = np.linspace(lo[1], hi[1], grid)
+    AA, BB = np.meshgrid(a, b)
+    Q = start + AA[..., None] * e1 + BB[..., None] * e2  # (B, A, n)
+    flat = Q.reshape(-1, len(start))
+    inside = np.all((flat >= checker.robot.lower_limits) & (flat <= checker.robot.upper_limits), axis=1)
+    values = np.full(len(flat), np.nan)
+    collision = np.zeros(len(flat), dtype=bool)
+    Qin = flat[inside]
+    if len(Qin):
+        collision[inside] = checker.check_batch(Qin)
+        progress("landscape collisions", 0.3)
+        chunks = max(1, int(np.ceil(len(Qin) / 600)))
+        vals = []
+        for c, part in enumerate(np.array_split(Qin, chunks)):
+            vals.append(np.asarray(field_value(part), dtype=float).reshape(len(part)))
+            progress("landscape field", 0.3 + 0.7 * (c + 1) / chunks)
+        values[inside] = np.concatenate(vals)
+    return Landscape(
+        start, e1, e2, a, b, values.reshape(AA.shape), collision.reshape(AA.shape),
+        np.stack([(P - start) @ e1, (P - start) @ e2], axis=1), labels,
+    )
+
+
+# ------------------------------------------------------------------ the demo
+
+
+@dataclass(frozen=True, eq=False)
+class DemoResult:
+    """What :func:`run_demo` did.
+
+    ``plan``: the planner's :class:`~fieldplan.planner.PlanResult`;
+    ``path``: (K, n_dof) the path written to ``path.npy``; ``clearance``: (K,)
+    minimum distance [m] along it; ``certified``: every path point and the
+    segments between them were checked collision-free; ``files``: artefact
+    name -> path; ``timings``: stage -> seconds; ``wall_time``: total [s].
+    """
+
+    plan: Any
+    path: np.ndarray
+    clearance: np.ndarray
+    certified: bool
+    certificate: Any
+    files: dict[str, Path]
+    timings: dict[str, float]
+    wall_time: float
+    joint_names: tuple[str, ...]
+    padding: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def run_demo(
+    out_dir="fieldplan-demo",
+    *,
+    seed: int = 0,
+    grid: int = LANDSCAPE_GRID,
+    max_frames: int = MAX_VIEWER_FRAMES,
+    snapshots: int = 5,
+    time_limit: float | None = None,
+    progress: Progress | None = None,
+) -> DemoResult:
+    """Plan the bundled demo problem and write every artefact into ``out_dir``.
+
+    ``seed``: planner random seed; ``grid``: landscape points per axis;
+    ``max_frames``: viewer frames; ``snapshots``: robot poses drawn in
+    ``snapshot.png``; ``time_limit``: planner budget [s] (None: its default).
+    """
+    from . import plots
+    from .collision import CollisionChecker
+    from .demo_data import demo_request_path, demo_scene_path, demo_srdf_path, demo_urdf_path
+    from .moveit import load_motion_request, load_planning_scene
+
+    progress = progress or _noop
+    t_all = time.perf_counter()
+    timings: dict[str, float] = {}
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+
+    def tick(name: str, t0: float) -> float:
+        t = time.perf_counter()
+        timings[name] = t - t0
+        return t
+
+    t0 = time.perf_counter()
+    progress("loading robot and scene", 0.0)
+    scene = load_planning_scene(demo_scene_path())
+    checker = CollisionChecker(demo_urdf_path(), srdf=demo_srdf_path(), scene=scene)
+    request = load_motion_request(demo_request_path(), checker.robot)
+    start, goal = np.array(request.start), np.array(request.goal)
+    t0 = tick("load", t0)
+
+    progress("planning", 0.05)
+    result = run_planner(checker, start, goal, seed=seed, time_limit=time_limit)
+    t0 = tick("plan", t0)
+    path = np.atleast_2d(np.asarray(result.path, dtype=float))
+    if path.size == 0:
+        path = np.stack([start, goal])
+
+    progress("certifying", 0.35)
+    certificate = certify(checker, path)
+    certified = bool(certificate["collision_free"])
+    t0 = tick("certify", t0)
+
+    def sub(lo: float, hi: float) -> Progress:
+        return lambda stage, f: progress(stage, lo + (hi - lo) * f)
+
+    progress("path figures and viewer", 0.4)
+    written = write_path_outputs(
+        out, checker, path, title="fieldplan demo", max_frames=max_frames, progress=sub(0.4, 0.6)
+    )
+    files = dict(written["files"])
+    t0 = tick("figures", t0)
+
+    progress("landscape", 0.6)
+    field_value = _field_value_function(checker, goal)
+    land = compute_landscape(checker, field_value, start, goal, path, grid=grid, progress=sub(0.6, 0.9))
+    escapes = escape_points(result, path)
+    files["landscape.png"] = plots.plot_landscape(
+        out / "landscape.png", land.a, land.b, land.values, land.collision, land.path_ab,
+        land.project(escapes) if len(escapes) else (), axis_labels=land.labels,
+        title="workspace potential on a joint-space slice through start and goal",
+    )
+    t0 = tick("landscape", t0)
+
+    progress("snapshot", 0.9)
+    idx = subsample_indices(len(path), max(snapshots, 2))
+    files["snapshot.png"] = plots.plot_snapshot(
+        out / "snapshot.png", link_meshes(checker, path[idx]), obstacle_meshes(scene)
+    )
+    tick("snapshot", t0)
+    progress("done", 1.0)
+    return DemoResult(
+        plan=result,
+        path=path,
+        clearance=written["clearance"],
+        certified=certified,
+        certificate=certificate,
+        files=files,
+        timings=timings,
+        wall_time=time.perf_counter() - t_all,
+        joint_names=tuple(checker.robot.actuated_joint_names),
+        padding=checker.padding,
+        extra={"start": start, "goal": goal, "landscape_grid": grid, "viewer_frames": written["frames"]},
+    )
+
+
+# ------------------------------------------------------------------ planner glue
+
+
+def run_planner(checker, start, goal, *, seed: int | None = None, time_limit: float | None = None, **options):
+    """Call :func:`fieldplan.planner.plan` with the options it accepts."""
+    from .planner import plan
+
+    if seed is not None:
+        options.setdefault("seed", seed)
+    if time_limit is not None:
+        options.setdefault("time_limit", time_limit)
+    return plan(checker, start, goal, **options)
+
+
+def certify(checker, path, *, max_step: float = 0.01) -> dict[str, Any]:
+    """Check ``path`` (K, n_dof) point by point and along every segment at ``max_step`` [rad].
+
+    Returns ``{"collision_free": bool, "checked": int, "first_collision": index or None}``
+    (``first_collision`` is the index of the segment start).
+    """
+    P = np.atleast_2d(np.asarray(path, dtype=float))
+    if len(P) == 1:
+        hit = checker.check_batch(P)
+        return {"collision_free": not bool(hit[0]), "checked": 1, "first_collision": 0 if hit[0] else None}
+    seg = np.diff(P, axis=0)
+    n_sub = np.maximum(1, np.ceil(np.abs(seg).max(axis=1) / max_step).astype(np.int64))
+    rows, owner = [], []
+    for k, (p, d, m) in enumerate(zip(P[:-1], seg, n_sub)):
+        t = np.arange(m)[:, None] / m
+        rows.append(p + t * d)
+        owner.append(np.full(m, k))
+    rows.append(P[-1:])
+    owner.append(np.array([len(P) - 2]))
+    Q = np.concatenate(rows)
+    hit = checker.check_batch(Q)
+    owners = np.concatenate(owner)
+    first = int(owners[np.argmax(hit)]) if hit.any() else None
+    return {"collision_free": not bool(hit.any()), "checked": int(len(Q)), "first_collision": first}
+
+
+def escape_points(result, path) -> np.ndarray:
+    """(M, n_dof) configurations where the planner escaped a local minimum (empty if unknown)."""
+    for name in ("escape_points", "escapes", "escape_configurations"):
+        value = getattr(result, name, None)
+        if value is None:
+            continue
+        arr = np.asarray(value)
+        if arr.size == 0:
+            return np.zeros((0, path.shape[1]))
+        if arr.ndim == 1 and np.issubdtype(arr.dtype, np.integer):
+            return path[np.clip(arr, 0, len(path) - 1)]
+        return np.asarray(arr, dtype=float).reshape(-1, path.shape[1])
+    return np.zeros((0, path.shape[1]))
+
+
+def _field_value_function(checker, goal) -> Callable:
+    """Batched ``(N, n_dof) -> (N,)`` value of the workspace field towards ``goal``."""
+    from .workspace import WorkspaceField
+
+    wf = WorkspaceField(checker, goal)
+
+    def value(Q):
+        return np.asarray(wf.value(Q), dtype=float).reshape(len(Q))
+
+    return value

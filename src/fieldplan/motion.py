@@ -1,0 +1,400 @@
+"""Certified validation of straight joint-space motions.
+
+A segment ``q(t) = q0 + t (q1 - q0)``, ``t in [0, 1]``, is *free* when every
+checked pair keeps a signed distance above ``padding + CONTACT_TOL`` for
+every ``t`` -- not only at samples. :func:`segment_is_free` proves this with
+conservative advancement (Schwarzer, Saha & Latombe 2005): for every link
+``l`` and actuated joint ``i`` a configuration-independent bound ``r[i, l]``
+[m/rad or m/m] on the speed of any point of the link's collision body per
+unit of joint motion, so that between two parameters ``t`` and ``t'`` every
+point of link ``l`` moves at most ``sum_i r[i, l] |dq_i| |t' - t|`` [m].
+A sample at ``t`` whose pair clearance is ``c_p = d_p - padding - CONTACT_TOL``
+therefore certifies the whole interval ``|t' - t| < c_p / M_p`` with the pair
+rate ``M_p = sum_i (r[i, a] + r[i, b]) |dq_i|`` (obstacles are static: rate 0).
+
+How the bound is built (:class:`MotionBounds`): a revolute joint ``k`` moves
+a point ``p`` at speed ``|mult_k| * dist(p, axis_k) <= |mult_k| * ||p - o_k||``
+with ``o_k`` the origin of the joint (= child link) frame, which lies on the
+axis. ``||p - o_k||`` is bounded over all configurations by the sum of the
+rigid offsets between consecutive joint origins from ``k`` down to link
+``l`` (prismatic joints on the way add their largest travel), plus
+``||c_l|| + R_l`` of the link's bounding sphere (centre ``c_l`` in the link
+frame, radius ``R_l``). A prismatic joint moves every point of its subtree at
+speed ``|mult_k|`` [m/m]. Mimic joints add to the column of their leader.
+
+The segment is covered by certified intervals: samples are evaluated in
+batches (one :meth:`~fieldplan.collision.CollisionChecker.pair_distances`
+call per round), and every uncovered gap gets a new sample at its middle.
+A sample in collision ends the check (``free=False``); a gap that cannot be
+closed within ``max_samples`` (a grazing contact) also gives ``free=False``
+with ``certified=False``, since freedom could not be proven.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from .errors import ConfigurationError, ParameterError, ShapeError
+from .kinematics import JOINT_FIXED, JOINT_PRISMATIC, JOINT_REVOLUTE
+
+__all__ = [
+    "MotionBounds",
+    "PathCheck",
+    "SegmentCheck",
+    "motion_bounds",
+    "path_is_free",
+    "segment_is_free",
+]
+
+#: Default joint-space resolution [rad or m] of ``method="resolution"``.
+DEFAULT_RESOLUTION = 0.01
+#: Default cap on the number of distance samples of one certified segment check.
+DEFAULT_MAX_SAMPLES = 4096
+#: Relative safety factor on the certified radius (guards rounding in the bound).
+RADIUS_SAFETY = 1.0 - 1e-9
+
+
+@dataclass(frozen=True)
+class SegmentCheck:
+    """Outcome of one segment check.
+
+    ``free``: the whole segment is collision-free (certified for
+    ``method="certified"``, at the samples only for ``"resolution"``);
+    ``t_collision``: the smallest sampled parameter in ``[0, 1]`` found in
+    collision, ``None`` when none was found; ``certified``: True when the
+    answer is proven (a collision was found, or the segment was covered),
+    False when the sample cap stopped a certified check or for
+    ``"resolution"``; ``min_distance`` [m]: smallest signed distance seen
+    at the samples (``inf`` without pairs); ``n_distance_queries`` /
+    ``n_collision_queries``: configurations evaluated; ``rounds``: batched
+    rounds used.
+    """
+
+    free: bool
+    t_collision: float | None
+    n_distance_queries: int
+    n_collision_queries: int
+    certified: bool = True
+    min_distance: float = math.inf
+    rounds: int = 0
+
+
+@dataclass(frozen=True)
+class PathCheck:
+    """Outcome of :func:`path_is_free` over the ``K - 1`` segments of a path.
+
+    ``free``: every segment is free; ``first_bad_segment``: index ``k`` of the
+    first segment ``path[k] -> path[k + 1]`` that is not, else ``None``;
+    ``segments``: the :class:`SegmentCheck` of each checked segment (checking
+    stops at the first bad one unless ``stop_at_first=False``).
+    """
+
+    free: bool
+    first_bad_segment: int | None
+    segments: tuple[SegmentCheck, ...]
+    min_distance: float
+    n_distance_queries: int
+    n_collision_queries: int
+
+
+class MotionBounds:
+    """Per-link motion bounds of a checker's robot and per-pair rates.
+
+    ``link_rates``: (n_dof, n_links) [m per rad | m per m], the bound
+    ``r[i, l]`` described in the module docstring (0 for links the joint does
+    not move and for links without a collision body). ``pair_rates``:
+    (P, n_dof) for the checker's pairs of ``scope``, the sum of the two
+    sides' link rates (obstacles contribute 0). Rebuilt automatically when
+    the checker's scene changes (see :func:`motion_bounds`).
+    """
+
+    def __init__(self, checker, scope: str = "all"):
+        self.checker = checker
+        self.scope = scope
+        kin = checker.kinematics
+        robot = checker.robot
+        self.link_rates = _link_rates(kin, robot, _body_spheres(checker))
+        index = robot.link_index
+        self.pairs = checker.pairs(scope)
+        rates = np.zeros((len(self.pairs), kin.n_dof))
+        for p, (a, b) in enumerate(self.pairs):
+            for name in (a, b):
+                if name in index:
+                    rates[p] += self.link_rates[:, index[name]]
+        self.pair_rates = rates
+        self.scene_version = _scene_version(checker)
+
+    def rates(self, dq: np.ndarray) -> np.ndarray:
+        """(P,) [m per unit t]: bound on how fast each pair's distance shrinks along ``dq``."""
+        return self.pair_rates @ np.abs(dq)
+
+
+_BOUNDS_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _scene_version(checker):
+    scene = getattr(checker, "scene", None)
+    return None if scene is None else (id(scene), scene.version)
+
+
+def motion_bounds(checker, scope: str = "all") -> MotionBounds:
+    """The (cached) :class:`MotionBounds` of ``checker`` for ``scope``."""
+    per = _BOUNDS_CACHE.get(checker)
+    if per is None:
+        per = {}
+        _BOUNDS_CACHE[checker] = per
+    mb = per.get(scope)
+    if (
+        mb is None
+        or mb.scene_version != _scene_version(checker)
+        or mb.pairs != checker.pairs(scope)
+    ):
+        mb = MotionBounds(checker, scope)
+        per[scope] = mb
+    return mb
+
+
+def _body_spheres(checker) -> dict[str, float]:
+    """Link name -> bound on ``||p||`` [m] over the link's collision body (link frame).
+
+    Uses the bounding spheres the compiled kernels use (``||c|| + R``); without
+    access to them, the hull points' largest norm (inflated by 1e-6 relative).
+    """
+    out: dict[str, float] = {}
+    packed = getattr(checker, "_packed", None)
+    names = getattr(checker, "body_names", None)
+    if packed is not None and names is not None:
+        arrays = getattr(packed, "arrays", packed)
+        centers = np.asarray(arrays.body_center)
+        radii = np.asarray(arrays.body_radius)
+        for b, name in enumerate(names):
+            if name in checker.body_links:
+                out[name] = float(np.linalg.norm(centers[b]) + radii[b])
+    for name, hull in checker.convex_hulls.items():
+        r = float(np.max(np.linalg.norm(hull.points, axis=1))) * (1 + 1e-6) + 1e-9
+        out[name] = max(out.get(name, 0.0), r)
+    return out
+
+
+def _link_rates(kin, robot, reach: dict[str, float]) -> np.ndarray:
+    """(n_dof, n_links) motion bounds (see :class:`MotionBounds`)."""
+    L, n = kin.n_links, kin.n_dof
+    parent, jtype, qidx, mult = kin.parent, kin.jtype, kin.qidx, kin.mult
+    offset = kin.offset
+    lo, hi = robot.lower_limits, robot.upper_limits
+    # bound on the distance between the origins of link k and of its parent
+    hop = np.zeros(L)
+    for k in range(L):
+        if parent[k] < 0:
+            continue
+        h = float(np.linalg.norm(kin.T_origin[k, :3, 3]))
+        if jtype[k] == JOINT_PRISMATIC:
+            i = qidx[k]
+            travel = max(abs(lo[i]), abs(hi[i])) * abs(mult[k]) + abs(offset[k])
+            if not math.isfinite(travel):
+                raise ParameterError(
+                    f"prismatic joint {robot.actuated_joint_names[i]!r} has no finite limits: "
+                    "certified motion checks need bounded travel"
+                )
+            h += travel
+        hop[k] = h
+    rates = np.zeros((n, L))
+    for name, R in reach.items():
+        if name not in robot.link_index:
+            continue
+        l = robot.link_index[name]
+        # walk up from link l; dist = bound on ||p - o_k|| for the current ancestor k
+        dist = R
+        k = l
+        while k >= 0:
+            jt = jtype[k]
+            if jt == JOINT_REVOLUTE:
+                rates[qidx[k], l] += abs(mult[k]) * dist
+            elif jt == JOINT_PRISMATIC:
+                rates[qidx[k], l] += abs(mult[k])
+            dist += hop[k]
+            k = parent[k]
+    return rates
+
+
+# --------------------------------------------------------------------------- segments
+
+
+def _endpoints(checker, q0, q1) -> tuple[np.ndarray, np.ndarray]:
+    a = checker.kinematics.as_configuration(q0)
+    b = checker.kinematics.as_configuration(q1)
+    if a.shape != (checker.robot.n_dof,) or b.shape != a.shape:
+        raise ShapeError(
+            f"segment endpoints must both have shape ({checker.robot.n_dof},), "
+            f"got {a.shape} and {b.shape}"
+        )
+    return a.astype(float), b.astype(float)
+
+
+def segment_is_free(
+    checker,
+    q0,
+    q1,
+    *,
+    method: Literal["certified", "resolution"] = "certified",
+    resolution: float = DEFAULT_RESOLUTION,
+    max_samples: int = DEFAULT_MAX_SAMPLES,
+    scope: str = "all",
+    check_endpoints: bool = True,
+) -> SegmentCheck:
+    """Is the straight joint-space segment ``q0 -> q1`` (both (n_dof,)) collision-free?
+
+    ``method="certified"``: proven by conservative advancement (module
+    docstring); ``max_samples`` caps the distance evaluations (a segment
+    still uncovered then is reported not free, ``certified=False``).
+    ``method="resolution"``: :meth:`check_batch` at ``ceil(max|q1 - q0| /
+    resolution)`` + 1 evenly spaced samples ([rad or m]); fast but blind to
+    thin obstacles between samples. ``check_endpoints=False`` assumes the
+    endpoints were already found free (they are still evaluated by the
+    certified method, whose cover starts from them).
+    """
+    if method not in ("certified", "resolution"):
+        raise ParameterError(f"method must be 'certified' or 'resolution', got {method!r}")
+    a, b = _endpoints(checker, q0, q1)
+    if method == "resolution":
+        if not (isinstance(resolution, (int, float)) and math.isfinite(resolution) and resolution > 0):
+            raise ParameterError(f"resolution must be a positive step [rad or m], got {resolution!r}")
+        return _resolution_check(checker, a, b, float(resolution), scope, check_endpoints)
+    if not isinstance(max_samples, (int, np.integer)) or max_samples < 2:
+        raise ParameterError(f"max_samples must be an integer >= 2, got {max_samples!r}")
+    return _certified_check(checker, a, b, int(max_samples), scope)
+
+
+def _resolution_check(checker, a, b, resolution, scope, check_endpoints) -> SegmentCheck:
+    span = float(np.max(np.abs(b - a))) if a.size else 0.0
+    n = max(1, int(math.ceil(span / resolution)))
+    t = np.linspace(0.0, 1.0, n + 1)
+    if not check_endpoints:
+        t = t[1:-1]
+    if t.size == 0:
+        return SegmentCheck(True, None, 0, 0, certified=False)
+    hit = checker.check_batch(a + t[:, None] * (b - a), scope=scope)
+    if hit.any():
+        return SegmentCheck(False, float(t[np.argmax(hit)]), 0, int(t.size), certified=True)
+    return SegmentCheck(True, None, 0, int(t.size), certified=False)
+
+
+def _certified_check(checker, a, b, max_samples, scope) -> SegmentCheck:
+    from .collision import CONTACT_TOL
+
+    mb = motion_bounds(checker, scope)
+    dq = b - a
+    rates = mb.rates(dq)  # (P,)
+    limit = checker.padding + CONTACT_TOL
+    P = rates.shape[0]
+    if P == 0:
+        return SegmentCheck(True, None, 0, 0, certified=True, min_distance=math.inf)
+    moving = rates > 0.0
+    # first round: endpoints and interior samples spaced for a ~2 cm clearance
+    total_rate = float(rates.max())
+    n_inner = int(min(14, max(0, math.ceil(total_rate / 0.04) - 1)))
+    t_new = np.linspace(0.0, 1.0, n_inner + 2)
+    ts: list[np.ndarray] = []
+    rads: list[np.ndarray] = []
+    n_queries = 0
+    rounds = 0
+    min_d = math.inf
+    while True:
+        rounds += 1
+        Q = a + t_new[:, None] * dq
+        pd = checker.pair_distances(Q, scope=scope)
+        d = pd.distances  # (k, P)
+        n_queries += len(t_new)
+        min_d = min(min_d, float(d.min()))
+        bad = (d <= limit).any(axis=1)
+        if bad.any():
+            return SegmentCheck(
+                False, float(t_new[bad].min()), n_queries, 0, True, min_d, rounds
+            )
+        with np.errstate(divide="ignore"):
+            per_pair = np.where(moving, (d - limit) / np.where(moving, rates, 1.0), np.inf)
+        rad = per_pair.min(axis=1) * RADIUS_SAFETY
+        ts.append(t_new)
+        rads.append(rad)
+        T = np.concatenate(ts)
+        R = np.concatenate(rads)
+        gaps = _uncovered(T, R)
+        if not gaps:
+            return SegmentCheck(True, None, n_queries, 0, True, min_d, rounds)
+        remaining = max_samples - n_queries
+        if remaining <= 0:
+            return SegmentCheck(False, None, n_queries, 0, False, min_d, rounds)
+        mids = np.array([(lo + hi) * 0.5 for lo, hi in gaps[:remaining]])
+        t_new = mids
+
+
+def _uncovered(T: np.ndarray, R: np.ndarray) -> list[tuple[float, float]]:
+    """Gaps of [0, 1] not covered by the open intervals (T - R, T + R)."""
+    order = np.argsort(T)
+    T, R = T[order], R[order]
+    lo = T - R
+    hi = T + R
+    gaps = []
+    reach = hi[0] if lo[0] < 0.0 else 0.0
+    if lo[0] >= 0.0:  # t = 0 is always sampled, so this only happens with R = 0
+        gaps.append((0.0, T[0]))
+        reach = T[0]
+    for k in range(1, len(T)):
+        if lo[k] >= reach:
+            if T[k] > reach:
+                gaps.append((float(reach), float(lo[k] if lo[k] > reach else T[k])))
+        reach = max(reach, hi[k])
+    if reach < 1.0:
+        gaps.append((float(reach), 1.0))
+    # the samples themselves are verified points: a gap is an open interval between covers
+    return [(g0, g1) for g0, g1 in gaps if g1 > g0]
+
+
+def path_is_free(
+    checker,
+    path,
+    *,
+    method: Literal["certified", "resolution"] = "certified",
+    resolution: float = DEFAULT_RESOLUTION,
+    max_samples: int = DEFAULT_MAX_SAMPLES,
+    scope: str = "all",
+    stop_at_first: bool = True,
+) -> PathCheck:
+    """Check every segment of ``path`` (K, n_dof), K >= 1, with :func:`segment_is_free`."""
+    try:
+        P = np.asarray(path, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"path must be a (K, n_dof) array, got {path!r}") from exc
+    n = checker.robot.n_dof
+    if P.ndim != 2 or P.shape[1] != n or P.shape[0] < 1:
+        raise ShapeError(f"path must have shape (K >= 1, {n}), got {P.shape}")
+    if not np.isfinite(P).all():
+        raise ConfigurationError("path contains NaN or inf")
+    if P.shape[0] == 1:
+        seg = segment_is_free(checker, P[0], P[0], method=method, resolution=resolution,
+                              max_samples=max_samples, scope=scope)
+        return PathCheck(seg.free, None if seg.free else 0, (seg,), seg.min_distance,
+                         seg.n_distance_queries, seg.n_collision_queries)
+    segs = []
+    first = None
+    for k in range(P.shape[0] - 1):
+        s = segment_is_free(checker, P[k], P[k + 1], method=method, resolution=resolution,
+                            max_samples=max_samples, scope=scope)
+        segs.append(s)
+        if not s.free and first is None:
+            first = k
+            if stop_at_first:
+                break
+    return PathCheck(
+        first is None,
+        first,
+        tuple(segs),
+        min((s.min_distance for s in segs), default=math.inf),
+        sum(s.n_distance_queries for s in segs),
+        sum(s.n_collision_queries for s in segs),
+    )

@@ -347,7 +347,7 @@ class CollisionChecker:
             return out
         for s, T in self._chunks(Q, parallel):
             out[s : s + len(T)] = kernels.any_collision_batch(
-                self._packed.arrays, T, pairs, self.padding, parallel=parallel
+                self._packed, T, pairs, self.padding, parallel=parallel
             )
         return out
 
@@ -361,7 +361,7 @@ class CollisionChecker:
         if not self._pairs[key]:
             return []
         hit = kernels.pair_collision_batch(
-            self._packed.arrays, self._body_transforms(q[None], False), self._pair_idx[key], self.padding
+            self._packed, self._body_transforms(q[None], False), self._pair_idx[key], self.padding
         )[0]
         return [p for p, h in zip(self._pairs[key], hit) if h]
 
@@ -379,7 +379,7 @@ class CollisionChecker:
             for s, T in self._chunks(Q, parallel):
                 e = s + len(T)
                 d[s:e], k[s:e], pa[s:e], pb[s:e] = kernels.min_distance_batch(
-                    self._packed.arrays, T, pairs, parallel=parallel
+                    self._packed, T, pairs, parallel=parallel
                 )
         return DistanceBatch(d, k, self._pairs[key], pa, pb, d <= self.padding + CONTACT_TOL)
 
@@ -404,7 +404,7 @@ class CollisionChecker:
         if P:
             for s, T in self._chunks(Q, False):
                 e = s + len(T)
-                d[s:e], pa[s:e], pb[s:e] = kernels.all_distances_batch(self._packed.arrays, T, pairs)
+                d[s:e], pa[s:e], pb[s:e] = kernels.all_distances_batch(self._packed, T, pairs)
         if single:
             d, pa, pb = d[0], pa[0], pb[0]
         return PairDistances(self._pairs[key], d, pa, pb, d <= self.padding + CONTACT_TOL)

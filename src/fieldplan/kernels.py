@@ -920,11 +920,11 @@ def any_collision_batch_nb(pk, T, pairs, margin):
 
 
 @njit(cache=True, nogil=True, parallel=True, fastmath=False, error_model="numpy")
-def any_collision_batch_par_nb(pk, T, pairs, margin):
-    """Parallel (prange over configurations) :func:`any_collision_batch_nb`."""
+def any_collision_batch_par_nb(pk, T, pairs, margin, nchunks):
+    """Parallel :func:`any_collision_batch_nb`: prange over ``nchunks`` blocks of configurations."""
     N = T.shape[0]
     out = np.zeros(N, dtype=np.bool_)
-    nchunks = min(N, 8 * numba.get_num_threads())
+    nchunks = max(1, min(N, nchunks))
     E = pk.elem_kind.shape[0]
     for c in prange(nchunks):
         ws = np.zeros(WS_SIZE)
@@ -1010,15 +1010,15 @@ def min_distance_batch_nb(pk, T, pairs):
 
 
 @njit(cache=True, nogil=True, parallel=True, fastmath=False, error_model="numpy")
-def min_distance_batch_par_nb(pk, T, pairs):
-    """Parallel (prange over configurations) :func:`min_distance_batch_nb`."""
+def min_distance_batch_par_nb(pk, T, pairs, nchunks):
+    """Parallel :func:`min_distance_batch_nb`: prange over ``nchunks`` blocks of configurations."""
     N = T.shape[0]
     P = pairs.shape[0]
     d = np.empty(N)
     idx = np.empty(N, dtype=np.int64)
     pa = np.empty((N, 3))
     pb = np.empty((N, 3))
-    nchunks = min(N, 8 * numba.get_num_threads())
+    nchunks = max(1, min(N, nchunks))
     E = pk.elem_kind.shape[0]
     for c in prange(nchunks):
         ws = np.zeros(WS_SIZE)
@@ -1056,6 +1056,10 @@ def all_distances_batch_nb(pk, T, pairs):
 # ---------------------------------------------------------------------------
 # Python wrappers (validation at the boundary)
 # ---------------------------------------------------------------------------
+
+
+def _n_chunks() -> int:
+    return 8 * numba.get_num_threads()
 
 
 def _check_body(packed: PackedBodies, b, name):
@@ -1135,8 +1139,10 @@ def intersect(packed: PackedBodies, a: int, T_a, b: int, T_b, margin: float = 0.
 def any_collision_batch(packed: PackedBodies, T, pairs, margin: float = 0.0, parallel: bool = False):
     """(N,) bool: any pair within ``margin`` [m]. T (N, B, 4, 4), pairs (P, 2)."""
     T, pairs = _check_batch(packed, T, pairs)
-    f = any_collision_batch_par_nb if parallel else any_collision_batch_nb
-    return f(packed.arrays, T, pairs, _check_margin(margin))
+    margin = _check_margin(margin)
+    if parallel:
+        return any_collision_batch_par_nb(packed.arrays, T, pairs, margin, _n_chunks())
+    return any_collision_batch_nb(packed.arrays, T, pairs, margin)
 
 
 def pair_collision_batch(packed: PackedBodies, T, pairs, margin: float = 0.0):
@@ -1148,8 +1154,9 @@ def pair_collision_batch(packed: PackedBodies, T, pairs, margin: float = 0.0):
 def min_distance_batch(packed: PackedBodies, T, pairs, parallel: bool = False):
     """(d (N,), pair_index (N,), pA (N, 3), pB (N, 3)): minimum signed distance per configuration."""
     T, pairs = _check_batch(packed, T, pairs)
-    f = min_distance_batch_par_nb if parallel else min_distance_batch_nb
-    return f(packed.arrays, T, pairs)
+    if parallel:
+        return min_distance_batch_par_nb(packed.arrays, T, pairs, _n_chunks())
+    return min_distance_batch_nb(packed.arrays, T, pairs)
 
 
 def all_distances_batch(packed: PackedBodies, T, pairs):

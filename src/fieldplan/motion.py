@@ -246,6 +246,7 @@ def segment_is_free(
     max_samples: int = DEFAULT_MAX_SAMPLES,
     scope: str = "all",
     check_endpoints: bool = True,
+    bounds: Literal["min", "pair"] = "min",
 ) -> SegmentCheck:
     """Is the straight joint-space segment ``q0 -> q1`` (both (n_dof,)) collision-free?
 
@@ -254,7 +255,11 @@ def segment_is_free(
     still uncovered then is reported not free, ``certified=False``).
     ``method="resolution"``: :meth:`check_batch` at ``ceil(max|q1 - q0| /
     resolution)`` + 1 evenly spaced samples ([rad or m]); fast but blind to
-    thin obstacles between samples. ``check_endpoints=False`` assumes the
+    thin obstacles between samples. ``bounds="min"`` (default) certifies each
+    sample with the minimum distance over all pairs and the fastest pair's
+    rate (one cheap pruned distance query per sample); ``bounds="pair"``
+    uses every pair's own distance and rate (fewer samples, each costlier).
+    ``check_endpoints=False`` assumes the
     endpoints were already found free (they are still evaluated by the
     certified method, whose cover starts from them).
     """
@@ -267,7 +272,9 @@ def segment_is_free(
         return _resolution_check(checker, a, b, float(resolution), scope, check_endpoints)
     if not isinstance(max_samples, (int, np.integer)) or max_samples < 2:
         raise ParameterError(f"max_samples must be an integer >= 2, got {max_samples!r}")
-    return _certified_check(checker, a, b, int(max_samples), scope)
+    if bounds not in ("min", "pair"):
+        raise ParameterError(f"bounds must be 'min' or 'pair', got {bounds!r}")
+    return _certified_check(checker, a, b, int(max_samples), scope, bounds == "pair")
 
 
 def _resolution_check(checker, a, b, resolution, scope, check_endpoints) -> SegmentCheck:
@@ -284,7 +291,7 @@ def _resolution_check(checker, a, b, resolution, scope, check_endpoints) -> Segm
     return SegmentCheck(True, None, 0, int(t.size), certified=False)
 
 
-def _certified_check(checker, a, b, max_samples, scope) -> SegmentCheck:
+def _certified_check(checker, a, b, max_samples, scope, per_pair) -> SegmentCheck:
     from .collision import CONTACT_TOL
 
     mb = motion_bounds(checker, scope)
@@ -295,9 +302,9 @@ def _certified_check(checker, a, b, max_samples, scope) -> SegmentCheck:
     if P == 0:
         return SegmentCheck(True, None, 0, 0, certified=True, min_distance=math.inf)
     moving = rates > 0.0
+    max_rate = float(rates.max())
     # first round: endpoints and interior samples spaced for a ~2 cm clearance
-    total_rate = float(rates.max())
-    n_inner = int(min(14, max(0, math.ceil(total_rate / 0.04) - 1)))
+    n_inner = int(min(14, max(0, math.ceil(max_rate / 0.04) - 1)))
     t_new = np.linspace(0.0, 1.0, n_inner + 2)
     ts: list[np.ndarray] = []
     rads: list[np.ndarray] = []
@@ -307,18 +314,24 @@ def _certified_check(checker, a, b, max_samples, scope) -> SegmentCheck:
     while True:
         rounds += 1
         Q = a + t_new[:, None] * dq
-        pd = checker.pair_distances(Q, scope=scope)
-        d = pd.distances  # (k, P)
         n_queries += len(t_new)
-        min_d = min(min_d, float(d.min()))
-        bad = (d <= limit).any(axis=1)
+        if per_pair:
+            d = checker.pair_distances(Q, scope=scope).distances  # (k, P)
+            dmin = d.min(axis=1)
+        else:
+            dmin = checker.distance_batch(Q, scope=scope).distances  # (k,)
+        min_d = min(min_d, float(dmin.min()))
+        bad = dmin <= limit
         if bad.any():
             return SegmentCheck(
                 False, float(t_new[bad].min()), n_queries, 0, True, min_d, rounds
             )
-        with np.errstate(divide="ignore"):
-            per_pair = np.where(moving, (d - limit) / np.where(moving, rates, 1.0), np.inf)
-        rad = per_pair.min(axis=1) * RADIUS_SAFETY
+        if per_pair:
+            with np.errstate(divide="ignore"):
+                r = np.where(moving, (d - limit) / np.where(moving, rates, 1.0), np.inf)
+            rad = r.min(axis=1) * RADIUS_SAFETY
+        else:
+            rad = (dmin - limit) / max_rate * RADIUS_SAFETY if max_rate > 0 else np.full(len(dmin), np.inf)
         ts.append(t_new)
         rads.append(rad)
         T = np.concatenate(ts)
@@ -334,25 +347,21 @@ def _certified_check(checker, a, b, max_samples, scope) -> SegmentCheck:
 
 
 def _uncovered(T: np.ndarray, R: np.ndarray) -> list[tuple[float, float]]:
-    """Gaps of [0, 1] not covered by the open intervals (T - R, T + R)."""
+    """Gaps ``[g0, g1]`` of [0, 1] outside the open intervals ``(T - R, T + R)``.
+
+    The samples ``T`` must include 0 and 1 (so both ends are covered).
+    """
     order = np.argsort(T)
-    T, R = T[order], R[order]
-    lo = T - R
-    hi = T + R
-    gaps = []
-    reach = hi[0] if lo[0] < 0.0 else 0.0
-    if lo[0] >= 0.0:  # t = 0 is always sampled, so this only happens with R = 0
-        gaps.append((0.0, T[0]))
-        reach = T[0]
-    for k in range(1, len(T)):
+    lo = (T - R)[order]
+    hi = (T + R)[order]
+    gaps: list[tuple[float, float]] = []
+    reach = hi[0]
+    for k in range(1, len(lo)):
         if lo[k] >= reach:
-            if T[k] > reach:
-                gaps.append((float(reach), float(lo[k] if lo[k] > reach else T[k])))
-        reach = max(reach, hi[k])
-    if reach < 1.0:
-        gaps.append((float(reach), 1.0))
-    # the samples themselves are verified points: a gap is an open interval between covers
-    return [(g0, g1) for g0, g1 in gaps if g1 > g0]
+            gaps.append((float(reach), float(lo[k])))
+        if hi[k] > reach:
+            reach = hi[k]
+    return gaps
 
 
 def path_is_free(

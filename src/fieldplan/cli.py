@@ -1,0 +1,781 @@
+"""The ``fieldplan`` command line: ``demo``, ``info``, ``check``, ``plan``, ``bench``.
+
+Split for testing: :func:`parse_args` builds the namespace, :func:`main`
+runs one command and returns the exit status, :func:`run` is the console
+entry point (``sys.exit(main())``).
+
+Exit status: 0 success, 1 a failure (bad file, bad configuration, planner
+error), 2 a usage error (unknown option, unparsable number). Errors print one
+line ``fieldplan: error: ...`` to stderr; ``--debug`` adds the traceback.
+This is the only fieldplan module that prints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+import traceback
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+PROG = "fieldplan"
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    """Bad command-line usage (exit status 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises :class:`UsageError` instead of printing usage and exiting."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+# ------------------------------------------------------------------ helpers
+
+
+def _floats(tokens: Sequence[str] | None, what: str) -> np.ndarray | None:
+    """Numbers from ``--q 0.1 0.2`` or ``--q "0.1,0.2"`` (or a mix), as float64."""
+    if tokens is None:
+        return None
+    parts = [p for tok in tokens for p in tok.replace(",", " ").split()]
+    if not parts:
+        raise UsageError(f"{what} needs at least one number")
+    try:
+        values = np.array([float(p) for p in parts], dtype=float)
+    except ValueError:
+        bad = next(p for p in parts if not _is_float(p))
+        raise UsageError(f"{what}: {bad!r} is not a number") from None
+    return values
+
+
+def _is_float(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
+
+
+def _joint_dict(text: str, what: str) -> dict[str, float]:
+    """``"joint1=0.1,joint2=-0.3"`` -> ``{"joint1": 0.1, "joint2": -0.3}``."""
+    out: dict[str, float] = {}
+    for item in (t for t in text.replace(" ", ",").split(",") if t):
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise UsageError(f"{what}: expected joint=value, got {item!r}")
+        if not _is_float(value):
+            raise UsageError(f"{what}: value {value!r} of joint {name!r} is not a number")
+        if name in out:
+            raise UsageError(f"{what}: joint {name!r} given twice")
+        out[name] = float(value)
+    if not out:
+        raise UsageError(f"{what} needs at least one joint=value")
+    return out
+
+
+def _configuration(robot, values: np.ndarray | None, mapping: dict | None, what: str) -> np.ndarray:
+    """One configuration (n_dof,) from a value list or a name -> value mapping."""
+    from .errors import ConfigurationError
+
+    if mapping is not None:
+        q = robot.kinematics.as_configuration(mapping)
+    else:
+        if values.shape != (robot.n_dof,):
+            raise ConfigurationError(
+                f"{what} has {values.size} value(s); robot {robot.name!r} needs {robot.n_dof}, "
+                f"for joints {list(robot.actuated_joint_names)}"
+            )
+        q = robot.kinematics.as_configuration(values)
+    if q.shape != (robot.n_dof,):
+        raise ConfigurationError(
+            f"{what} must give {robot.n_dof} values for joints {list(robot.actuated_joint_names)}, "
+            f"got {q.size}"
+        )
+    return q
+
+
+def _plain(x: Any) -> Any:
+    """``x`` with numpy types, paths, enums and tuples turned into JSON-ready Python values."""
+    import enum
+
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, set, frozenset)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _plain(x.tolist())
+    if isinstance(x, np.generic):
+        return _plain(x.item())
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, enum.Enum):
+        return x.name.lower() if not isinstance(x.value, str) else x.value
+    if isinstance(x, Path):
+        return str(x)
+    return x
+
+
+def _print_json(doc: dict) -> None:
+    print(json.dumps(_plain(doc), indent=2))
+
+
+def _fmt_vec(v, digits: int = 4) -> str:
+    return "(" + ", ".join(f"{float(x):.{digits}f}" for x in v) + ")"
+
+
+def _fmt_dist(d: float) -> str:
+    return "inf (nothing to check)" if not math.isfinite(d) else f"{d:.4f} m"
+
+
+class Progress:
+    """A progress bar on stderr: tqdm when importable, else a small built-in one.
+
+    Silent unless ``enabled`` (by default: stderr is a terminal).
+    """
+
+    def __init__(self, desc: str, total: float = 1.0, enabled: bool | None = None):
+        self.enabled = _stderr_is_tty() if enabled is None else enabled
+        self.total = total
+        self.n = 0.0
+        self.desc = desc
+        self._bar = None
+        self._last = -1
+        if self.enabled:
+            try:
+                from tqdm import tqdm
+            except ImportError:
+                tqdm = None
+            if tqdm is not None:
+                self._bar = tqdm(total=total, desc=desc, file=sys.stderr, leave=False,
+                                 bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}")
+
+    def update_to(self, value: float, stage: str | None = None) -> None:
+        if not self.enabled:
+            return
+        value = min(max(value, self.n), self.total)
+        if self._bar is not None:
+            if stage:
+                self._bar.set_description_str(f"{self.desc}: {stage}", refresh=False)
+            self._bar.update(value - self.n)
+        else:
+            pct = int(100 * value / self.total) if self.total else 100
+            if pct != self._last:
+                width = 30
+                fill = int(width * pct / 100)
+                label = f"{self.desc}: {stage}" if stage else self.desc
+                sys.stderr.write(f"\r{label[:40]:<40} [{'#' * fill}{'.' * (width - fill)}] {pct:3d}%")
+                sys.stderr.flush()
+                self._last = pct
+        self.n = value
+
+    def callback(self, stage: str, fraction: float) -> None:
+        self.update_to(fraction * self.total, stage)
+
+    def close(self) -> None:
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            self._bar.close()
+        else:
+            sys.stderr.write("\r" + " " * 80 + "\r")
+            sys.stderr.flush()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def _stderr_is_tty() -> bool:
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+def _checker(args, scene=None, *, joint_limits: str = "raise"):
+    from .collision import CollisionChecker
+
+    robot = Path(args.robot)
+    if not robot.is_file():
+        raise FileNotFoundError(f"URDF file not found: {robot}")
+    srdf = getattr(args, "srdf", None)
+    if srdf is not None and not Path(srdf).is_file():
+        raise FileNotFoundError(f"SRDF file not found: {srdf}")
+    return CollisionChecker(
+        robot,
+        package_dirs=getattr(args, "package_dir", None) or None,
+        srdf=srdf,
+        padding=getattr(args, "padding", 0.0) or 0.0,
+        scene=scene,
+        joint_limits=joint_limits,
+    )
+
+
+def _scene(path):
+    if path is None:
+        return None
+    from .moveit import load_planning_scene
+
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"scene file not found: {p}")
+    return load_planning_scene(p)
+
+
+# ------------------------------------------------------------------ info
+
+
+def cmd_info(args) -> int:
+    checker = _checker(args)
+    robot = checker.robot
+    report = checker.report()
+    doc = {
+        "robot": robot.name,
+        "source": robot.source,
+        "root": robot.root,
+        "n_dof": robot.n_dof,
+        "links": list(robot.link_names),
+        "joints": [
+            {
+                "name": j.name,
+                "type": j.type.value,
+                "parent": j.parent,
+                "child": j.child,
+                "axis": list(j.axis),
+                "lower": None if j.limit is None else j.limit.lower,
+                "upper": None if j.limit is None else j.limit.upper,
+                "actuated": j.is_actuated,
+                "mimic": None if j.mimic is None else {
+                    "joint": j.mimic.joint, "multiplier": j.mimic.multiplier, "offset": j.mimic.offset
+                },
+            }
+            for j in robot.joints
+        ],
+        "geometry": [
+            {
+                "link": g.link,
+                "source": g.source,
+                "kinds": list(g.kinds),
+                "hull_vertices": g.n_hull_vertices,
+                "degenerate": g.degenerate,
+                "skipped": list(g.skipped),
+            }
+            for g in report.links
+        ],
+        "without_geometry": list(report.without_geometry),
+        "active_pairs": [list(p) for p in report.active_pairs],
+        "skipped_pairs": [
+            {"a": s.a, "b": s.b, "reason": s.reason.value, "detail": s.detail}
+            for s in report.skipped_pairs
+        ],
+    }
+    if args.json:
+        _print_json(doc)
+        return EXIT_OK
+    print(f"robot {robot.name!r} from {robot.source}")
+    print(f"  root link {robot.root!r}, {len(robot.links)} links, {len(robot.joints)} joints, "
+          f"{robot.n_dof} actuated (joint order of every q)")
+    print(f"links: {', '.join(robot.link_names)}")
+    print("joints:")
+    for j in doc["joints"]:
+        unit = "m" if j["type"] == "prismatic" else "rad"
+        if j["type"] == "fixed":
+            lim = "-"
+        elif j["type"] == "continuous" or j["lower"] is None:
+            lim = "unlimited"
+        else:
+            lim = f"[{j['lower']:.4f}, {j['upper']:.4f}] {unit}"
+        extra = "" if j["actuated"] or j["type"] == "fixed" else f" (mimics {j['mimic']['joint']})"
+        axis = _fmt_vec(j["axis"], 3) if j["type"] != "fixed" else "-"
+        print(f"  {j['name']:<22} {j['type']:<10} axis {axis:<22} limits {lim:<26} "
+              f"{j['parent']} -> {j['child']}{extra}")
+    print("collision geometry (one convex hull per link):")
+    for g in doc["geometry"]:
+        kinds = ", ".join(g["kinds"]) or "-"
+        notes = [g["degenerate"]] if g["degenerate"] else []
+        notes += [f"skipped {s}" for s in g["skipped"]]
+        verts = f"{g['hull_vertices']:>4} hull vertices" if g["source"] != "none" else "   no geometry (not checked)"
+        print(f"  {g['link']:<22} {g['source']:<9} {kinds:<28} {verts}"
+              + (f"  [{'; '.join(notes)}]" if notes else ""))
+    print(f"active collision pairs ({len(doc['active_pairs'])}):")
+    for a, b in doc["active_pairs"]:
+        print(f"  {a} - {b}")
+    print(f"skipped collision pairs ({len(doc['skipped_pairs'])}):")
+    for s in doc["skipped_pairs"]:
+        detail = f": {s['detail']}" if s["detail"] else ""
+        print(f"  {s['a']} - {s['b']}  ({s['reason']}{detail})")
+    if doc["without_geometry"]:
+        print(f"links without collision geometry: {', '.join(doc['without_geometry'])}")
+    return EXIT_OK
+
+
+# ------------------------------------------------------------------ check
+
+
+def _distance_doc(d) -> dict:
+    return {
+        "distance": d.distance,
+        "pair": list(d.pair) if d.pair else None,
+        "point_a": d.point_a,
+        "point_b": d.point_b,
+        "in_collision": d.in_collision,
+    }
+
+
+def cmd_check(args) -> int:
+    has_q = args.q is not None or args.q_dict is not None
+    if has_q == (args.batch is not None):
+        raise UsageError("give exactly one of --q / --q-dict (one configuration) or --batch FILE.npy")
+    if args.q is not None and args.q_dict is not None:
+        raise UsageError("give --q or --q-dict, not both")
+    values = _floats(args.q, "--q")
+    mapping = _joint_dict(args.q_dict, "--q-dict") if args.q_dict is not None else None
+    Q = _load_batch(args.batch) if args.batch is not None else None
+    scene = _scene(args.scene)
+    checker = _checker(args, scene, joint_limits="ignore" if args.ignore_limits else "raise")
+    robot = checker.robot
+    head = {
+        "robot": robot.name,
+        "joint_names": list(robot.actuated_joint_names),
+        "scene": args.scene,
+        "n_obstacles": 0 if scene is None else len(scene),
+        "padding": checker.padding,
+        "n_pairs": len(checker.pairs()),
+    }
+    if Q is None:
+        return _check_one(args, checker, _configuration(robot, values, mapping, "--q"), head)
+    return _check_many(args, checker, Q, head)
+
+
+def _load_batch(path) -> np.ndarray:
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"batch file not found: {p}")
+    try:
+        Q = np.load(p, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"cannot read {p} as a .npy array: {exc}") from None
+    if not np.issubdtype(Q.dtype, np.number):
+        raise ValueError(f"{p} holds {Q.dtype} data, expected numbers")
+    return np.asarray(Q, dtype=float)
+
+
+def _check_one(args, checker, q: np.ndarray, head: dict) -> int:
+    hit = checker.check_collision(q)
+    pairs = checker.colliding_pairs(q)
+    d = checker.distance(q)
+    doc = {**head, "q": q, "in_collision": hit, "colliding_pairs": [list(p) for p in pairs],
+           "min_distance": _distance_doc(d)}
+    if args.json:
+        _print_json(doc)
+        return EXIT_OK
+    scene = f"{head['n_obstacles']} obstacles from {head['scene']}" if head["scene"] else "no scene"
+    print(f"robot {head['robot']!r}, {len(q)} joints, {scene}, padding {checker.padding:.4f} m, "
+          f"{head['n_pairs']} pairs checked")
+    print(f"q [rad] = {_fmt_vec(q)}")
+    print(f"in collision: {'YES' if hit else 'no'}")
+    if pairs:
+        print(f"colliding pairs ({len(pairs)}): " + ", ".join(f"{a} - {b}" for a, b in pairs))
+    print(f"minimum distance: {_fmt_dist(d.distance)}"
+          + (f" between {d.pair[0]} and {d.pair[1]}" if d.pair else ""))
+    if d.pair:
+        print(f"  witness on {d.pair[0]}: {_fmt_vec(d.point_a)} m (world)")
+        print(f"  witness on {d.pair[1]}: {_fmt_vec(d.point_b)} m (world)")
+    return EXIT_OK
+
+
+def _check_many(args, checker, Q: np.ndarray, head: dict) -> int:
+    from .errors import ConfigurationError
+
+    n_dof = checker.robot.n_dof
+    if Q.ndim == 1 and Q.shape == (n_dof,):
+        Q = Q[None]
+    if Q.ndim != 2 or Q.shape[1] != n_dof:
+        raise ConfigurationError(
+            f"--batch array has shape {Q.shape}; expected (N, {n_dof}) for joints "
+            f"{list(checker.robot.actuated_joint_names)}"
+        )
+    checker.check_batch(Q[:1])  # compile / warm caches outside the timing
+    checker.distance_batch(Q[:1])
+    chunk = 2048
+    starts = range(0, len(Q), chunk)
+    hits = np.zeros(len(Q), dtype=bool)
+    dists = np.full(len(Q), np.inf)
+    t_check = t_dist = 0.0
+    with Progress("check", total=len(Q)) as bar:
+        for s in starts:
+            part = Q[s : s + chunk]
+            t0 = time.perf_counter()
+            hits[s : s + len(part)] = checker.check_batch(part)
+            t1 = time.perf_counter()
+            dists[s : s + len(part)] = checker.distance_batch(part).distances
+            t2 = time.perf_counter()
+            t_check += t1 - t0
+            t_dist += t2 - t1
+            bar.update_to(s + len(part))
+    n = len(Q)
+    finite = dists[np.isfinite(dists)]
+    doc = {
+        **head,
+        "batch": args.batch,
+        "n_configs": n,
+        "n_colliding": int(hits.sum()),
+        "n_free": int(n - hits.sum()),
+        "fraction_colliding": float(hits.mean()) if n else 0.0,
+        "min_distance": float(finite.min()) if len(finite) else None,
+        "median_distance": float(np.median(finite)) if len(finite) else None,
+        "check_seconds": t_check,
+        "distance_seconds": t_dist,
+        "check_configs_per_s": n / t_check if t_check > 0 else None,
+        "distance_configs_per_s": n / t_dist if t_dist > 0 else None,
+        "colliding_indices": np.flatnonzero(hits)[:100],
+    }
+    if args.json:
+        _print_json(doc)
+        return EXIT_OK
+    print(f"robot {head['robot']!r}, {n} configurations from {args.batch}, "
+          f"{head['n_obstacles']} obstacles, padding {checker.padding:.4f} m, {head['n_pairs']} pairs")
+    pct = 100.0 * doc["fraction_colliding"]
+    print(f"in collision: {doc['n_colliding']} ({pct:.1f}%), free: {doc['n_free']}")
+    if doc["min_distance"] is not None:
+        print(f"minimum distance: {doc['min_distance']:.4f} m, median {doc['median_distance']:.4f} m")
+    if doc["check_configs_per_s"]:
+        print(f"throughput: check_batch {doc['check_configs_per_s']:,.0f} configs/s, "
+              f"distance_batch {doc['distance_configs_per_s']:,.0f} configs/s")
+    return EXIT_OK
+
+
+# ------------------------------------------------------------------ plan / demo
+
+
+def _plan_doc(result, *, path=None) -> dict:
+    """Plain dict of a PlanResult (every public field the planner provides)."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(result):
+        fields = {f.name: getattr(result, f.name) for f in dataclasses.fields(result)}
+    else:  # pragma: no cover - the planner returns a dataclass
+        fields = {k: v for k, v in vars(result).items() if not k.startswith("_")}
+    doc = {k: v for k, v in fields.items() if k != "path"}
+    P = np.asarray(result.path if path is None else path)
+    doc["n_path_points"] = int(len(P))
+    doc["path"] = P
+    return doc
+
+
+def _status_name(status) -> str:
+    name = getattr(status, "name", None)
+    return str(name if name is not None else status).lower()
+
+
+def _print_plan_summary(result, extra: dict | None = None) -> None:
+    get = lambda name, default=None: getattr(result, name, default)  # noqa: E731
+    print(f"status: {_status_name(get('status'))}" + (f" ({get('message')})" if get("message") else ""))
+    if get("wall_time") is not None:
+        print(f"planning time: {get('wall_time'):.3f} s, {get('iterations')} iterations")
+    raw, smooth = get("raw_path_length"), get("path_length")
+    if raw is not None and smooth is not None:
+        print(f"path length: {raw:.4f} rad before smoothing, {smooth:.4f} rad after "
+              f"({len(np.asarray(result.path))} points)")
+    if get("min_clearance") is not None:
+        print(f"minimum clearance: {_fmt_dist(get('min_clearance'))}")
+    print(f"local minima: met {get('local_minima_met')}, escaped {get('local_minima_escaped')}")
+    print(f"queries: {get('n_collision_queries')} collision, {get('n_distance_queries')} distance")
+    for k, v in (extra or {}).items():
+        print(f"{k}: {v}")
+
+
+def _plan_succeeded(result) -> bool:
+    status = getattr(result, "status", None)
+    ok = getattr(result, "success", None)
+    if ok is not None:
+        return bool(ok)
+    return _status_name(status) in ("success", "succeeded", "solved", "reached")
+
+
+def cmd_plan(args) -> int:
+    from .demo import certify, run_planner, write_path_outputs
+
+    if args.request is not None and (args.start is not None or args.goal is not None):
+        raise UsageError("give --request or --start/--goal, not both")
+    if args.request is None and (args.start is None or args.goal is None):
+        raise UsageError("give --start and --goal, or --request REQUEST.yaml")
+    start_v, goal_v = _floats(args.start, "--start"), _floats(args.goal, "--goal")
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise UsageError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
+    scene = _scene(args.scene)
+    checker = _checker(args, scene)
+    robot = checker.robot
+    if args.request is not None:
+        from .moveit import load_motion_request
+
+        if not Path(args.request).is_file():
+            raise FileNotFoundError(f"motion request file not found: {args.request}")
+        req = load_motion_request(args.request, robot)
+        start, goal = np.array(req.start), np.array(req.goal)
+    else:
+        start = _configuration(robot, start_v, None, "--start")
+        goal = _configuration(robot, goal_v, None, "--goal")
+    out = Path(args.out)
+    with Progress("plan", total=1.0) as bar:
+        bar.update_to(0.0, "planning")
+        result = run_planner(checker, start, goal, seed=args.seed, time_limit=args.time_limit)
+        path = np.atleast_2d(np.asarray(result.path, dtype=float))
+        if path.size == 0:
+            path = np.stack([start, goal])
+        bar.update_to(0.6, "certifying")
+        cert = certify(checker, path)
+        bar.update_to(0.7, "writing outputs")
+        written = write_path_outputs(out, checker, path, title=f"fieldplan: {robot.name}",
+                                     progress=lambda s, f: bar.update_to(0.7 + 0.3 * f, s))
+    ok = _plan_succeeded(result)
+    if args.json:
+        doc = _plan_doc(result, path=path)
+        doc.update(certified=cert["collision_free"], certificate=cert, files=written["files"],
+                   start=start, goal=goal, joint_names=list(robot.actuated_joint_names))
+        _print_json(doc)
+    else:
+        _print_plan_summary(result, {"certified collision-free": _yes(cert["collision_free"])})
+        print(f"wrote {', '.join(sorted(written['files']))} into {out}")
+    return EXIT_OK if ok else EXIT_FAILURE
+
+
+def _yes(flag: bool) -> str:
+    return "yes" if flag else "NO"
+
+
+def cmd_demo(args) -> int:
+    from .demo import run_demo
+
+    if args.grid < 2:
+        raise UsageError(f"--grid must be at least 2, got {args.grid}")
+    with Progress("demo", total=1.0) as bar:
+        res = run_demo(args.out, seed=args.seed, grid=args.grid, max_frames=args.frames,
+                       time_limit=args.time_limit, progress=bar.callback)
+    result = res.plan
+    ok = _plan_succeeded(result)
+    if args.json:
+        doc = _plan_doc(result, path=res.path)
+        doc.update(
+            certified=res.certified, certificate=res.certificate, files=res.files,
+            timings=res.timings, demo_wall_time=res.wall_time, joint_names=list(res.joint_names),
+            path_min_clearance=float(np.min(res.clearance)) if len(res.clearance) else None,
+        )
+        _print_json(doc)
+    else:
+        print("fieldplan demo: 7-DOF arm, table and open bin; start beside the bin, goal inside it")
+        _print_plan_summary(result, {"certified collision-free": _yes(res.certified)})
+        print(f"total demo time: {res.wall_time:.2f} s ("
+              + ", ".join(f"{k} {v:.2f} s" for k, v in res.timings.items()) + ")")
+        print(f"wrote {len(res.files)} files into {Path(args.out)}: {', '.join(sorted(res.files))}")
+    return EXIT_OK if ok else EXIT_FAILURE
+
+
+# ------------------------------------------------------------------ bench
+
+
+def cmd_bench(args) -> int:
+    from .bench import format_table, run_self_collision_bench
+
+    if args.n < 1:
+        raise UsageError(f"--n must be a positive number of configurations, got {args.n}")
+    with Progress("bench", total=1.0) as bar:
+        res = run_self_collision_bench(robot=args.robot, n=args.n, seed=args.seed,
+                                       peers=args.peers, progress=bar.callback)
+    if args.json:
+        _print_json(res)
+    else:
+        print(format_table(res))
+    return EXIT_OK
+
+
+# ------------------------------------------------------------------ parser
+
+
+def _common() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                   help="show the full traceback on errors")
+    return p
+
+
+def _robot_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("robot", metavar="ROBOT.urdf", help="URDF file of the robot")
+    p.add_argument("--srdf", metavar="FILE", help="SRDF whose <disable_collisions> pairs are not checked")
+    p.add_argument("--package-dir", metavar="DIR", action="append", default=[],
+                   help="folder holding ROS packages (or a package itself) for package:// "
+                        "mesh URIs; repeat for several")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    common = _common()
+    parser = _Parser(
+        prog=PROG,
+        description="Exact convex-hull collision checking, distances and potential-field "
+                    "planning for URDF robot manipulators. Units: joint values in rad "
+                    "(prismatic: m), lengths in m, times in s.",
+        epilog="Run 'fieldplan COMMAND --help' for the options of a command.",
+        parents=[common],
+    )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"fieldplan {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("demo", parents=[common], help="plan the bundled demo and write pictures",
+                       description="Plan the bundled 7-DOF arm from beside an open bin into it, "
+                                   "certify the path and write path.npy, path.csv, landscape.png, "
+                                   "joints.png, clearance.png, snapshot.png and viewer.html.")
+    p.add_argument("--out", metavar="DIR", default="fieldplan-demo",
+                   help="output folder (default: ./fieldplan-demo)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the planner (default 0)")
+    p.add_argument("--time-limit", type=float, default=None, metavar="S",
+                   help="planner time budget in seconds (default: the planner's)")
+    p.add_argument("--grid", type=int, default=60, metavar="N",
+                   help="landscape grid points per axis (default 60; N*N field evaluations)")
+    p.add_argument("--frames", type=int, default=60, metavar="N",
+                   help="most frames in viewer.html (default 60)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("info", parents=[common], help="links, joints, hulls and collision pairs",
+                       description="Print the links, joints (type, axis, limits in rad or m), "
+                                   "per-link collision geometry (source, kinds, hull vertex count, "
+                                   "degenerate notes) and the active and skipped collision pairs "
+                                   "with reasons.")
+    _robot_options(p)
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("check", parents=[common], help="collision and distance at configurations",
+                       description="Is a configuration in collision (self and scene), which pairs "
+                                   "collide, and the minimum signed distance [m] with its pair and "
+                                   "witness points (world frame, m). With --batch: counts and "
+                                   "throughput over many configurations.")
+    _robot_options(p)
+    g = p.add_argument_group("configuration (one of)")
+    g.add_argument("--q", nargs="+", metavar="V",
+                   help="joint values in rad (prismatic: m) in actuated-joint order "
+                        "('fieldplan info' lists it): '--q 0.1 0.2 ...' or '--q \"0.1,0.2,...\"'")
+    g.add_argument("--q-dict", metavar="J=V,...",
+                   help="joint values by name: 'joint1=0.1,joint2=-0.3,...' (every actuated joint)")
+    g.add_argument("--batch", metavar="FILE.npy",
+                   help="(N, n_dof) array of configurations [rad]: counts and configs/s")
+    p.add_argument("--scene", metavar="SCENE.yaml", help="MoveIt planning-scene YAML of obstacles")
+    p.add_argument("--padding", type=float, default=0.0, metavar="M",
+                   help="safety margin in m: closer than this counts as collision (default 0)")
+    p.add_argument("--ignore-limits", action="store_true",
+                   help="evaluate configurations outside the joint limits instead of failing")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("plan", parents=[common], help="plan a path with the potential-field planner",
+                       description="Plan a collision-free joint-space path, print the result and "
+                                   "write path.npy, path.csv, joints.png, clearance.png and "
+                                   "viewer.html into --out. Exit status 1 when no path was found.")
+    _robot_options(p)
+    p.add_argument("--scene", metavar="SCENE.yaml", help="MoveIt planning-scene YAML of obstacles")
+    p.add_argument("--start", nargs="+", metavar="V", help="start configuration [rad], like --q of check")
+    p.add_argument("--goal", nargs="+", metavar="V", help="goal configuration [rad], like --q of check")
+    p.add_argument("--request", metavar="REQUEST.yaml",
+                   help="MoveIt motion-plan request YAML with start state and joint goal "
+                        "(instead of --start/--goal)")
+    p.add_argument("--out", metavar="DIR", default="fieldplan-plan",
+                   help="output folder (default: ./fieldplan-plan)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the planner (default 0)")
+    p.add_argument("--time-limit", type=float, default=None, metavar="S",
+                   help="planner time budget in seconds (default: the planner's)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("bench", parents=[common], help="self-collision benchmark against peers",
+                       description="Time fieldplan check_batch and distance_batch on N random "
+                                   "configurations (one thread) against the installed peers on the "
+                                   "same configurations and hulls: coal + pinocchio, pybullet. "
+                                   "Prints configs/s, ratios and agreement.")
+    p.add_argument("--n", type=int, default=2000, metavar="N",
+                   help="random configurations within the joint limits (default 2000)")
+    p.add_argument("--robot", choices=("demo", "panda"), default="demo",
+                   help="demo: the bundled arm; panda: Franka Panda from example-robot-data")
+    p.add_argument("--peers", nargs="*", choices=("coal", "pybullet"), default=None,
+                   help="peers to run (default: every installed one)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the configurations")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """Parse ``argv`` (default ``sys.argv[1:]``); raises :class:`UsageError` on bad usage."""
+    parser = build_parser()
+    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    if getattr(args, "command", None) is None:
+        raise UsageError("a command is required: demo, info, check, plan or bench (see 'fieldplan --help')")
+    if not hasattr(args, "debug"):
+        args.debug = False
+    return args
+
+
+def _error(message: str) -> None:
+    text = " ".join(str(message).split()) or "unknown error"
+    print(f"{PROG}: error: {text}", file=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one ``fieldplan`` command; return the exit status (0 ok, 1 failure, 2 usage)."""
+    from .errors import FieldplanError
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    try:
+        args = parse_args(argv)
+    except UsageError as exc:
+        _error(str(exc))
+        return EXIT_USAGE
+    except SystemExit as exc:  # --help / --version
+        return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE
+    try:
+        return int(args.func(args))
+    except UsageError as exc:
+        if debug:
+            traceback.print_exc()
+        _error(str(exc))
+        return EXIT_USAGE
+    except (FieldplanError, FileNotFoundError, ValueError, OSError, ImportError) as exc:
+        if debug:
+            traceback.print_exc()
+        _error(_describe(exc))
+        return EXIT_FAILURE
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return 130
+
+
+def _describe(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return f"{exc.strerror or 'cannot open file'}: {exc.filename}"
+    return str(exc) or type(exc).__name__
+
+
+def run() -> None:
+    """Console entry point: ``sys.exit(main())``."""
+    sys.exit(main())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    run()

@@ -1,0 +1,124 @@
+"""The same collision problem handed to pinocchio + coal, for oracle tests and benchmarks.
+
+:class:`CoalPeer` mirrors a :class:`~fieldplan.collision.CollisionChecker`:
+every link body becomes one ``coal`` shape attached to the link's pinocchio
+frame (a primitive when the body is one primitive, else a ``coal.Convex`` of
+the body's hull), every obstacle a shape on the universe, and exactly the
+checker's active pairs become pinocchio collision pairs. Requires the
+``test`` extra (``pin`` and ``coal``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from .convex import ElementKind
+from .errors import FieldplanError, require
+from .hulls import element_points
+
+
+def coal_shape(elements):
+    """(coal geometry, (4, 4) placement in the body frame) of a body's element list."""
+    coal = require("coal", "test")
+    if len(elements) == 1 and elements[0].kind != ElementKind.POINTS:
+        el = elements[0]
+        p = el.params
+        shape = {
+            ElementKind.SPHERE: lambda: coal.Sphere(p[0]),
+            ElementKind.BOX: lambda: coal.Box(*(2 * p)),
+            ElementKind.CYLINDER: lambda: coal.Cylinder(p[0], 2 * p[1]),
+            ElementKind.CAPSULE: lambda: coal.Capsule(p[0], 2 * p[1]),
+        }[el.kind]()
+        return shape, el.T_body_elem
+    pts = np.concatenate([element_points(e) for e in elements])
+    hull = ConvexHull(pts)
+    v = coal.StdVec_Vec3s()
+    for p in pts[hull.vertices]:
+        v.append(np.ascontiguousarray(p))
+    return coal.Convex.convexHull(v, False, ""), np.eye(4)
+
+
+class CoalPeer:
+    """pinocchio ``Model``/``GeometryModel`` matching ``checker`` (self pairs and obstacles).
+
+    ``gjk_tolerance``/``epa_tolerance``: coal's distance tolerances; the
+    defaults (1e-6) stop GJK up to ~1e-6 m above the true distance, so the
+    oracle tests tighten them.
+    """
+
+    def __init__(self, checker, scope: str = "all", *, gjk_tolerance=None, epa_tolerance=None):
+        pin = require("pinocchio", "test")
+        if checker.robot.source is None:
+            raise FieldplanError("CoalPeer needs a checker loaded from a URDF file")
+        self.pin = pin
+        self.model = pin.buildModelFromUrdf(str(checker.robot.source))
+        self.data = self.model.createData()
+        self.geom = pin.GeometryModel()
+        index = {}
+        packed_elements = {n: checker._geometry[n].elements for n in checker.body_links}
+        for name, elements in packed_elements.items():
+            fid = self.model.getFrameId(name)
+            frame = self.model.frames[fid]
+            shape, T = coal_shape(elements)
+            placement = frame.placement * pin.SE3(T[:3, :3].copy(), T[:3, 3].copy())
+            index[name] = self.geom.addGeometryObject(
+                pin.GeometryObject(name, frame.parentJoint, fid, placement, shape)
+            )
+        if checker.scene is not None:
+            for name, elements in checker.scene.to_bodies():
+                shape, T = coal_shape(elements)
+                placement = pin.SE3(T[:3, :3].copy(), T[:3, 3].copy())
+                index[name] = self.geom.addGeometryObject(pin.GeometryObject(name, 0, 0, placement, shape))
+        self.pairs = checker.pairs(scope)
+        for a, b in self.pairs:
+            self.geom.addCollisionPair(pin.CollisionPair(index[a], index[b]))
+        self.geom_data = pin.GeometryData(self.geom)
+        for req in self.geom_data.distanceRequests:  # None keeps coal's defaults
+            if gjk_tolerance is not None:
+                req.gjk_tolerance = gjk_tolerance
+            if epa_tolerance is not None:
+                req.epa_tolerance = epa_tolerance
+        self._q_map = _q_map(pin, self.model, checker.robot)
+
+    def configuration(self, q: np.ndarray) -> np.ndarray:
+        """pinocchio ``q`` (nq,) of a fieldplan configuration (n_dof,)."""
+        out = np.zeros(self.model.nq)
+        for idx_q, nq, src, mult, offset in self._q_map:
+            v = mult * q[src] + offset
+            if nq == 2:
+                out[idx_q], out[idx_q + 1] = np.cos(v), np.sin(v)
+            else:
+                out[idx_q] = v
+        return out
+
+    def in_collision(self, q_pin: np.ndarray) -> bool:
+        """pinocchio ``computeCollisions`` stopping at the first colliding pair."""
+        return bool(self.pin.computeCollisions(self.model, self.data, self.geom, self.geom_data, q_pin, True))
+
+    def min_distance(self, q_pin: np.ndarray) -> tuple[float, tuple[str, str]]:
+        """pinocchio ``computeDistances``: (minimum signed distance [m], its pair)."""
+        k = self.pin.computeDistances(self.model, self.data, self.geom, self.geom_data, q_pin)
+        return self.geom_data.distanceResults[k].min_distance, self.pairs[k]
+
+    def pair_distances(self, q_pin: np.ndarray) -> np.ndarray:
+        """(P,) signed distance of every pair, in the checker's pair order."""
+        self.pin.computeDistances(self.model, self.data, self.geom, self.geom_data, q_pin)
+        return np.array([r.min_distance for r in self.geom_data.distanceResults])
+
+
+def _q_map(pin, model, robot):
+    """(idx_q, nq, our index, multiplier, offset) per pinocchio joint driven by our q."""
+    ours = {n: i for i, n in enumerate(robot.actuated_joint_names)}
+    out = []
+    for jid in range(1, model.njoints):
+        name = model.names[jid]
+        joint = robot.joint.get(name)
+        if joint is None:
+            raise FieldplanError(f"pinocchio joint {name!r} is not in the fieldplan model")
+        if joint.mimic is not None:
+            src, mult, offset = ours[joint.mimic.joint], joint.mimic.multiplier, joint.mimic.offset
+        else:
+            src, mult, offset = ours[name], 1.0, 0.0
+        out.append((model.joints[jid].idx_q, model.joints[jid].nq, src, mult, offset))
+    return out

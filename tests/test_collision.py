@@ -1,0 +1,258 @@
+"""CollisionChecker: seed API behaviour, allowed-collision rules, queries, errors."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull
+
+from fieldplan.acm import SkipReason
+from fieldplan.collision import CONTACT_TOL, CollisionChecker
+from fieldplan.errors import (
+    ConfigurationError,
+    JointLimitError,
+    ParameterError,
+    URDFValidationError,
+)
+from fieldplan.urdf import load_robot
+
+from conftest import erd_path
+
+# Two boxes on a slider: link "b" slides along x towards the fixed link "a".
+SLIDER = """<robot name="slider">
+  <link name="base"/>
+  <link name="a"><collision><origin xyz="0 0 0"/><geometry><box size="0.2 0.2 0.2"/></geometry></collision></link>
+  <link name="carriage"/>
+  <link name="b"><collision><geometry><sphere radius="0.1"/></geometry></collision></link>
+  <joint name="fix_a" type="fixed"><parent link="base"/><child link="a"/></joint>
+  <joint name="slide" type="prismatic"><parent link="base"/><child link="carriage"/>
+    <axis xyz="1 0 0"/><limit lower="-1" upper="2" effort="1" velocity="1"/></joint>
+  <joint name="mount" type="revolute"><parent link="carriage"/><child link="b"/>
+    <origin xyz="0 0 0"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+</robot>"""
+
+
+@pytest.fixture
+def slider():
+    return CollisionChecker(load_robot(SLIDER))
+
+
+def panda_checker(**kw):
+    return CollisionChecker(
+        erd_path("panda_description/urdf/panda.urdf"),
+        srdf=erd_path("panda_description/srdf/panda.srdf"),
+        **kw,
+    )
+
+
+# ---------------------------------------------------------------- seed API
+
+
+def test_slider_distance_is_exact(slider):
+    # box half-width 0.1 + sphere radius 0.1: contact at x = 0.2
+    for x in (0.25, 0.5, 1.7):
+        r = slider.distance([x, 0.3])
+        assert r.distance == pytest.approx(x - 0.2, abs=1e-9)
+        assert r.pair == ("a", "b")
+        assert np.allclose(r.point_a, [0.1, 0, 0], atol=1e-6)
+        assert np.allclose(r.point_b, [x - 0.1, 0, 0], atol=1e-6)
+    assert not slider.check_collision([0.25, 0.0])
+    assert slider.check_collision([0.15, 0.0])
+    assert slider.distance([0.15, 0.0]).distance == pytest.approx(-0.05, abs=1e-7)
+
+
+def test_touching_counts_as_collision(slider):
+    assert slider.check_collision([0.2, 0.0])
+    assert not slider.check_collision([0.2 + 10 * CONTACT_TOL, 0.0])
+
+
+def test_padding_rule_agrees_between_bool_and_distance():
+    c = CollisionChecker(load_robot(SLIDER), padding=0.05)
+    xs = np.linspace(0.21, 0.3, 37)
+    Q = np.stack([xs, np.zeros_like(xs)], axis=1)
+    hit = c.check_batch(Q)
+    d = c.distance_batch(Q)
+    assert np.array_equal(hit, d.in_collision)
+    assert np.array_equal(hit, xs - 0.2 <= 0.05 + CONTACT_TOL)
+
+
+def test_dict_and_array_thetalists_agree(slider):
+    assert slider.check_collision({"slide": 0.1, "mount": 0.0})
+    assert not slider.check_collision({"slide": 1.0, "mount": 0.0})
+
+
+def test_convex_hulls_are_in_link_frame(slider):
+    hulls = slider.convex_hulls
+    assert set(hulls) == {"a", "b"}
+    assert isinstance(hulls["a"], ConvexHull)
+    assert np.allclose(hulls["a"].min_bound, -0.1) and np.allclose(hulls["a"].max_bound, 0.1)
+    assert slider._create_convex_hulls().keys() == hulls.keys()
+
+
+def test_transform_convex_hull_round_trip(slider):
+    hull = slider.convex_hulls["a"]
+    T = np.eye(4)
+    c, s = np.cos(0.7), np.sin(0.7)
+    T[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+    T[:3, 3] = [0.3, -0.2, 1.0]
+    moved = slider._transform_convex_hull(hull, T)
+    assert moved.volume == pytest.approx(hull.volume)
+    back = slider._transform_convex_hull(moved, np.linalg.inv(T))
+    assert np.allclose(back.points, hull.points)
+
+
+def test_transform_convex_hull_raises_configuration_error_on_bad_matrix(slider):
+    with pytest.raises(ConfigurationError):
+        slider._transform_convex_hull(slider.convex_hulls["a"], np.eye(3))
+
+
+def test_robot_without_geometry_has_no_hulls_and_never_collides():
+    urdf = """<robot name="bare"><link name="a"/><link name="b"/>
+      <joint name="j" type="revolute"><parent link="a"/><child link="b"/>
+      <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""
+    c = CollisionChecker(load_robot(urdf))
+    assert c.convex_hulls == {}
+    assert not c.check_collision([0.0])
+    assert c.distance([0.0]).distance == np.inf
+    assert c.report().without_geometry == ("a", "b")
+
+
+def test_missing_urdf_raises():
+    with pytest.raises(FileNotFoundError):
+        CollisionChecker("/nonexistent/robot.urdf")
+
+
+def test_visual_geometry_is_a_logged_fallback(caplog):
+    urdf = SLIDER.replace(
+        '<link name="b"><collision><geometry><sphere radius="0.1"/></geometry></collision></link>',
+        '<link name="b"><visual><geometry><sphere radius="0.1"/></geometry></visual></link>',
+    )
+    with caplog.at_level(logging.WARNING):
+        c = CollisionChecker(load_robot(urdf))
+    assert "visual" in caplog.text
+    assert {g.link: g.source for g in c.report().links}["b"] == "visual"
+
+
+def test_flat_and_tiny_meshes_are_protected(tmp_path):
+    import trimesh
+
+    flat = trimesh.Trimesh(vertices=[[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0.1, 0.1, 0]], faces=[[0, 1, 2], [1, 3, 2]])
+    flat.export(tmp_path / "flat.stl")
+    urdf = SLIDER.replace('<sphere radius="0.1"/>', '<mesh filename="flat.stl"/>')
+    (tmp_path / "r.urdf").write_text(urdf)
+    c = CollisionChecker(tmp_path / "r.urdf")
+    assert "b" in c.convex_hulls
+    assert c.report().without_geometry == ("base", "carriage")
+    geo = {g.link: g for g in c.report().links}
+    assert geo["b"].degenerate is not None
+    # the flat square (x in [0, 0.1] from the carriage) touches box a (x <= 0.1) at slide = 0.1
+    assert c.check_collision([0.05, 0.0])
+    assert c.distance([0.5, 0.0]).distance == pytest.approx(0.4, abs=1e-9)
+
+
+# ---------------------------------------------------------------- ACM
+
+
+def test_panda_link8_is_transparent_so_hand_is_adjacent_to_link7():
+    c = panda_checker()
+    s = c.pair_selection.reason("panda_link7", "panda_hand")
+    assert s is not None and s.reason is SkipReason.ADJACENT
+
+
+def test_acm_reasons_and_grandparent_only_when_asked():
+    urdf = SLIDER
+    c = CollisionChecker(load_robot(urdf))
+    assert c.pairs("self") == (("a", "b"),)
+    c2 = CollisionChecker(load_robot(urdf), exclude_grandparent=True)
+    # a and b are not grandparent-related (base has no geometry): still active
+    assert c2.pairs("self") == (("a", "b"),)
+    c3 = CollisionChecker(load_robot(urdf), ignore_pairs=[("b", "a")])
+    assert c3.pairs("self") == ()
+    assert c3.pair_selection.reason("a", "b").reason is SkipReason.USER
+
+
+def test_panda_srdf_pairs_are_skipped_with_reason():
+    c = panda_checker()
+    s = c.pair_selection.reason("panda_hand", "panda_link3")
+    assert s.reason is SkipReason.SRDF and s.detail == "Never"
+    n_geo = len(c.body_links)
+    assert len(c.pairs("self")) + len(c.pair_selection.skipped) == n_geo * (n_geo - 1) // 2
+
+
+def test_ignore_pairs_raises_on_unknown_link(slider):
+    with pytest.raises(URDFValidationError, match="nope"):
+        CollisionChecker(slider.robot, ignore_pairs=[("a", "nope")])
+
+
+def test_srdf_raises_on_unknown_link(slider):
+    srdf = '<robot name="slider"><disable_collisions link1="a" link2="ghost" reason="Never"/></robot>'
+    with pytest.raises(URDFValidationError, match="ghost"):
+        CollisionChecker(slider.robot, srdf=srdf)
+
+
+# ---------------------------------------------------------------- queries and errors
+
+
+def test_colliding_pairs_and_pair_distances(slider):
+    assert slider.colliding_pairs([0.1, 0.0]) == [("a", "b")]
+    assert slider.colliding_pairs([1.0, 0.0]) == []
+    pd = slider.pair_distances(np.array([[1.0, 0.0], [0.3, 0.0]]))
+    assert pd.distances.shape == (2, 1)
+    assert np.allclose(pd.distances[:, 0], [0.8, 0.1], atol=1e-9)
+
+
+def test_batch_equals_looped_on_panda():
+    c = panda_checker()
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(c.robot.lower_limits, c.robot.upper_limits, (200, c.robot.n_dof))
+    hit = c.check_batch(Q)
+    d = c.distance_batch(Q)
+    assert np.array_equal(hit, [c.check_collision(q) for q in Q])
+    assert np.array_equal(hit, d.in_collision)
+    assert np.allclose(d.distances, [c.distance(q).distance for q in Q])
+    assert np.array_equal(hit, c.check_batch(Q, parallel=True))
+    assert np.array_equal(d.distances, c.distance_batch(Q, parallel=True).distances)
+    for i in np.flatnonzero(hit)[:10]:
+        assert c.colliding_pairs(Q[i])
+    pd = c.pair_distances(Q[:20])
+    assert np.allclose(pd.distances.min(axis=1), d.distances[:20], atol=1e-9)
+
+
+def test_check_raises_configuration_error_on_wrong_length(slider):
+    with pytest.raises(ConfigurationError, match=r"\(3,\)"):
+        slider.check_collision([0.1, 0.2, 0.3])
+
+
+def test_check_raises_configuration_error_on_nan(slider):
+    with pytest.raises(ConfigurationError, match="slide"):
+        slider.check_batch([[np.nan, 0.0]])
+
+
+def test_check_raises_configuration_error_on_unknown_joint(slider):
+    with pytest.raises(ConfigurationError, match="elbow"):
+        slider.check_collision({"slide": 0.0, "mount": 0.0, "elbow": 1.0})
+
+
+def test_check_raises_joint_limit_error_outside_limits(slider):
+    with pytest.raises(JointLimitError, match="slide"):
+        slider.check_collision([2.5, 0.0])
+    relaxed = CollisionChecker(slider.robot, joint_limits="ignore")
+    assert not relaxed.check_collision([2.5, 0.0])
+
+
+def test_checker_raises_parameter_error_on_bad_options(slider):
+    with pytest.raises(ParameterError):
+        CollisionChecker(slider.robot, padding=-0.1)
+    with pytest.raises(ParameterError):
+        CollisionChecker(slider.robot, joint_limits="clip")
+    with pytest.raises(ParameterError):
+        slider.check_batch([[0.0, 0.0]], scope="elsewhere")
+
+
+def test_load_meshes_false_reports_mesh_links():
+    c = panda_checker(load_meshes=False)
+    report = c.report()
+    assert "panda_link0" in report.without_geometry
+    assert set(c.body_links) == {"panda_leftfinger", "panda_rightfinger"}

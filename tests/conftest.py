@@ -2,31 +2,12 @@
 
 from __future__ import annotations
 
-import functools
-import importlib.metadata
 from pathlib import Path
 
 import pytest
 
-ERD_DIST = "example-robot-data"
-
-
-@functools.lru_cache(maxsize=1)
-def erd_robots_dir() -> Path | None:
-    """The ``robots`` folder installed by the example-robot-data distribution, or None."""
-    try:
-        dist = importlib.metadata.distribution(ERD_DIST)
-    except importlib.metadata.PackageNotFoundError:
-        return None
-    for f in dist.files or ():
-        parts = Path(str(f)).parts
-        if "example-robot-data" in parts and "robots" in parts:
-            i = parts.index("robots")
-            if i > 0 and parts[i - 1] == "example-robot-data":
-                folder = Path(dist.locate_file(Path(*parts[: i + 1])))
-                if folder.is_dir():
-                    return folder.resolve()
-    return None
+from fieldplan.example_robots import DISTRIBUTION as ERD_DIST
+from fieldplan.example_robots import robots_dir as erd_robots_dir
 
 
 def erd_path(rel: str) -> Path:

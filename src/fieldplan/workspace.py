@@ -56,15 +56,11 @@ TOUCH_TOL = 1e-9
 class FieldEvaluation:
     """Field values at N configurations.
 
-    ``value`` (N,) potential; ``gradient`` (N, n_dof); ``min_distance`` (N,)
-    smallest signed distance [m] over the field's pairs (``inf`` without
-    pairs); ``in_collision`` (N,) ``min_distance <= padding + CONTACT_TOL``.
+    ``value`` (N,) potential; ``gradient`` (N, n_dof).
     """
 
     value: np.ndarray
     gradient: np.ndarray
-    min_distance: np.ndarray
-    in_collision: np.ndarray
 
 
 def _real(value, name: str, *, positive: bool = False, nonneg: bool = False) -> float:
@@ -89,6 +85,7 @@ def _bump(d: np.ndarray, rho: np.ndarray, eps: np.ndarray, gain: float):
     """
     on = (d < rho) & (rho > 0.0)
     safe_rho = np.where(rho > 0.0, rho, 1.0)
+    d = np.minimum(d, safe_rho)  # far pairs (inf) stay finite
     de = np.maximum(d, eps)
     g = 1.0 / de - 1.0 / safe_rho
     U_e = 0.5 * gain * g * g
@@ -244,17 +241,15 @@ class WorkspaceField:
         value = np.asarray(self._attraction.compute_attractive_potential(Q, self.q_goal), dtype=float)
         value = value.reshape(N).copy()
         grad = self.attractive_gain * (Q - self.q_goal)
-        min_d = np.full(N, np.inf)
-        in_col = np.zeros(N, dtype=bool)
         if len(self.pairs):
-            U, G, min_d, in_col = self._repulsion(Q)
+            U, G = self._repulsion(Q)
             value += U
             grad += G
         if self.limit_gain > 0.0:
             U, G = self._limits(Q)
             value += U
             grad += G
-        return FieldEvaluation(value, grad, min_d, in_col)
+        return FieldEvaluation(value, grad)
 
     def value(self, q):
         """Total potential: a float for ``q`` (n_dof,), else (N,)."""
@@ -276,23 +271,58 @@ class WorkspaceField:
             return np.zeros(qa.shape)
         return self._repulsion(Q)[1].reshape(qa.shape)
 
-    def _repulsion(self, Q: np.ndarray):
-        from .collision import CONTACT_TOL
+    def _pair_query(self, Q: np.ndarray):
+        """Clearances ``d - padding`` (N, P) and witnesses (N, P, 3) of the pairs that can repel.
 
+        Pairs whose bounding spheres are farther apart than their influence
+        distance are not evaluated exactly (their clearance is reported as
+        ``inf``). Falls back to the checker's public ``pair_distances`` when
+        its packed arrays are not available.
+        """
         checker = self.checker
-        pd = checker.pair_distances(Q, scope=self.scope)
-        dist = np.asarray(pd.distances).reshape(len(Q), -1)  # (N, P)
-        min_d = dist.min(axis=1)
-        in_col = min_d <= checker.padding + CONTACT_TOL
-        d = dist - checker.padding
+        N, P = len(Q), len(self.pairs)
+        fast = all(
+            hasattr(checker, a) for a in ("_packed", "_pair_idx", "_body_transforms")
+        ) and checker._packed is not None
+        if not fast:
+            pd = checker.pair_distances(Q, scope=self.scope)
+            d = np.asarray(pd.distances).reshape(N, P) - checker.padding
+            return d, np.asarray(pd.points_a).reshape(N, P, 3), np.asarray(pd.points_b).reshape(N, P, 3)
+        from . import kernels
+
+        checker._refresh_world()
+        pair_idx = checker._pair_idx[self.scope]
+        T = checker._body_transforms(Q, False)  # (N, B, 4, 4)
+        arrays = checker._packed.arrays
+        c = np.einsum("nbij,bj->nbi", T[..., :3, :3], arrays.body_center) + T[..., :3, 3]
+        ia, ib = pair_idx[:, 0], pair_idx[:, 1]
+        lower = (
+            np.linalg.norm(c[:, ia] - c[:, ib], axis=-1)
+            - arrays.body_radius[ia]
+            - arrays.body_radius[ib]
+            - checker.padding
+        )
+        cand = np.nonzero(((lower < self.pair_influence) & (self.pair_influence > 0)).any(axis=0))[0]
+        d = np.full((N, P), np.inf)
+        pa = np.zeros((N, P, 3))
+        pb = np.zeros((N, P, 3))
+        if cand.size:
+            ds, pas, pbs = kernels.all_distances_batch(checker._packed, T, pair_idx[cand])
+            d[:, cand] = ds - checker.padding
+            pa[:, cand] = pas
+            pb[:, cand] = pbs
+        return d, pa, pb
+
+    def _repulsion(self, Q: np.ndarray):
+        d, pa_all, pb_all = self._pair_query(Q)
         U, dU = _bump(d, self.pair_influence, self._pair_eps, self.repulsive_gain)
         N, n = Q.shape
         G = np.zeros((N, n))
         active = np.nonzero((dU != 0.0).any(axis=0))[0]
         if active.size == 0:
-            return U.sum(axis=1), G, min_d, in_col
-        pa = np.asarray(pd.points_a).reshape(N, -1, 3)[:, active]  # (N, A, 3)
-        pb = np.asarray(pd.points_b).reshape(N, -1, 3)[:, active]
+            return U.sum(axis=1), G
+        pa = pa_all[:, active]  # (N, A, 3)
+        pb = pb_all[:, active]
         la, lb = self._link_a[active], self._link_b[active]
         sign = np.where(d[:, active] < 0.0, -1.0, 1.0)
         diff = pb - pa
@@ -339,7 +369,7 @@ class WorkspaceField:
             dd[:, c] += s[0] * np.einsum("nkd,nkdj->nkj", u[:, c], J[:, k0:k1])
             k0 = k1
         G = np.einsum("na,naj->nj", dU[:, active], dd)
-        return U.sum(axis=1), G, min_d, in_col
+        return U.sum(axis=1), G
 
     def _limits(self, Q: np.ndarray):
         lo_m, hi_m = self.limit_margins

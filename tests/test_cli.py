@@ -1,0 +1,375 @@
+"""The ``fieldplan`` command line: every command, its JSON form and its error paths."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from fieldplan import cli
+from fieldplan.demo_data import demo_request_path, demo_scene_path, demo_srdf_path, demo_urdf_path
+
+URDF = str(demo_urdf_path())
+SRDF = str(demo_srdf_path())
+SCENE = str(demo_scene_path())
+REQUEST = str(demo_request_path())
+JOINTS = [f"joint{i}" for i in range(1, 8)]
+START = [0.4709, 1.0543, 0.0, 1.1658, 0.0, 0.9215, 0.0]  # beside the bin, free
+IN_TABLE = [0.0, 1.76, 0.0, 1.2, 0.0, 0.0, 0.0]  # links 5 and 6 inside the table
+
+
+def run(capsys, *argv):
+    """(exit status, stdout, stderr) of ``main(argv)``."""
+    code = cli.main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_one_line_error(err: str, *needles: str) -> None:
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("fieldplan: error: "), err
+    assert "Traceback" not in err
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+
+
+# ------------------------------------------------------------------ parser / help
+
+
+def test_help_lists_every_command(capsys):
+    code, out, _ = run(capsys, "--help")
+    assert code == 0
+    for name in ("demo", "info", "check", "plan", "bench"):
+        assert name in out
+
+
+@pytest.mark.parametrize(
+    "command, needles",
+    [
+        ("demo", ["--out", "--seed", "--json", "seconds"]),
+        ("info", ["--srdf", "--package-dir", "--json", "rad or m"]),
+        ("check", ["--q", "--q-dict", "--batch", "--padding", "in m", "rad"]),
+        ("plan", ["--start", "--goal", "--request", "--time-limit", "seconds", "[rad]"]),
+        ("bench", ["--n", "--robot", "configs/s"]),
+    ],
+)
+def test_each_command_help_explains_its_options_with_units(capsys, command, needles):
+    code, out, _ = run(capsys, command, "--help")
+    assert code == 0
+    flat = " ".join(out.split())
+    for n in needles:
+        assert n in flat, (command, n)
+
+
+def test_no_command_is_a_usage_error(capsys):
+    code, out, err = run(capsys)
+    assert code == 2 and out == ""
+    assert_one_line_error(err, "command is required")
+
+
+def test_unknown_option_is_a_usage_error_in_one_line(capsys):
+    code, _, err = run(capsys, "info", URDF, "--bogus")
+    assert code == 2
+    assert_one_line_error(err, "--bogus")
+
+
+def test_parse_args_returns_a_namespace():
+    args = cli.parse_args(["check", URDF, "--q", "0.1,0.2", "0.3", "--padding", "0.01"])
+    assert args.command == "check" and args.q == ["0.1,0.2", "0.3"] and args.padding == 0.01
+    assert args.debug is False
+    assert cli.parse_args(["--debug", "info", URDF]).debug is True
+    assert cli.parse_args(["info", URDF, "--debug"]).debug is True
+
+
+def test_run_exits_with_the_status_of_main(monkeypatch, capsys):
+    monkeypatch.setattr(sys, "argv", ["fieldplan", "info", "no-such-robot.urdf"])
+    with pytest.raises(SystemExit) as exc:
+        cli.run()
+    assert exc.value.code == 1
+    assert_one_line_error(capsys.readouterr().err, "no-such-robot.urdf")
+
+
+# ------------------------------------------------------------------ info
+
+
+def test_info_lists_links_joints_geometry_and_pairs(capsys):
+    code, out, err = run(capsys, "info", URDF, "--srdf", SRDF)
+    assert code == 0, err
+    assert "fieldplan_demo_arm" in out
+    for j in JOINTS:
+        assert j in out
+    assert "revolute" in out and "[-2.8973, 2.8973] rad" in out
+    assert "hull vertices" in out and "mesh" in out  # link7 is a mesh
+    assert "active collision pairs (9)" in out
+    assert "(srdf: Never)" in out and "(adjacent)" in out
+    assert "links without collision geometry: tcp" in out
+
+
+def test_info_json(capsys):
+    code, out, _ = run(capsys, "info", URDF, "--srdf", SRDF, "--json")
+    assert code == 0
+    doc = json.loads(out)
+    assert doc["n_dof"] == 7
+    assert [j["name"] for j in doc["joints"] if j["actuated"]] == JOINTS
+    j1 = doc["joints"][0]
+    assert j1["type"] == "revolute" and j1["axis"] == [0.0, 0.0, 1.0] and j1["upper"] == pytest.approx(2.8973)
+    geo = {g["link"]: g for g in doc["geometry"]}
+    assert geo["link7"]["kinds"] == ["mesh"] and geo["link7"]["hull_vertices"] > 4
+    assert geo["tcp"]["source"] == "none"
+    assert len(doc["active_pairs"]) == 9
+    reasons = {s["reason"] for s in doc["skipped_pairs"]}
+    assert reasons == {"adjacent", "srdf"}
+
+
+def test_info_without_srdf_checks_more_pairs(capsys):
+    code, out, _ = run(capsys, "info", URDF, "--json")
+    assert code == 0
+    assert len(json.loads(out)["active_pairs"]) > 9
+
+
+def test_info_missing_robot_file(capsys, tmp_path):
+    code, out, err = run(capsys, "info", str(tmp_path / "missing.urdf"))
+    assert code == 1 and out == ""
+    assert_one_line_error(err, "missing.urdf")
+
+
+def test_info_missing_srdf_file(capsys, tmp_path):
+    code, _, err = run(capsys, "info", URDF, "--srdf", str(tmp_path / "none.srdf"))
+    assert code == 1
+    assert_one_line_error(err, "none.srdf")
+
+
+def test_info_malformed_urdf(capsys, tmp_path):
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'></robot>")
+    code, _, err = run(capsys, "info", str(bad))
+    assert code == 1
+    assert_one_line_error(err)
+
+
+def test_debug_shows_the_traceback(capsys, tmp_path):
+    code, _, err = run(capsys, "--debug", "info", str(tmp_path / "missing.urdf"))
+    assert code == 1
+    assert "Traceback" in err and err.strip().splitlines()[-1].startswith("fieldplan: error:")
+
+
+# ------------------------------------------------------------------ check
+
+
+def test_check_free_configuration(capsys):
+    code, out, err = run(capsys, "check", URDF, "--srdf", SRDF, "--scene", SCENE,
+                         "--q", *map(str, START))
+    assert code == 0, err
+    assert "in collision: no" in out
+    assert "minimum distance: 0.04" in out and "witness on" in out
+
+
+def test_check_colliding_configuration_json(capsys):
+    code, out, _ = run(capsys, "check", URDF, "--srdf", SRDF, "--scene", SCENE,
+                       "--q", ",".join(map(str, IN_TABLE)), "--json")
+    assert code == 0
+    doc = json.loads(out)
+    assert doc["in_collision"] is True
+    assert ["link5", "table"] in doc["colliding_pairs"]
+    md = doc["min_distance"]
+    assert md["distance"] < 0 and md["in_collision"] is True
+    assert len(md["point_a"]) == 3 and len(md["point_b"]) == 3
+    assert set(md["pair"]) & {"table"}
+
+
+def test_check_comma_space_and_dict_forms_agree(capsys):
+    base = ["check", URDF, "--srdf", SRDF, "--scene", SCENE, "--json"]
+    docs = []
+    for form in (
+        ["--q", *map(str, START)],
+        ["--q", ",".join(map(str, START))],
+        ["--q-dict", ",".join(f"{j}={v}" for j, v in zip(JOINTS, START))],
+    ):
+        code, out, _ = run(capsys, *base, *form)
+        assert code == 0
+        docs.append(json.loads(out)["min_distance"]["distance"])
+    assert docs[0] == docs[1] == docs[2]
+
+
+def test_check_without_scene_ignores_obstacles(capsys):
+    code, out, _ = run(capsys, "check", URDF, "--srdf", SRDF, "--q", *map(str, IN_TABLE), "--json")
+    assert code == 0
+    doc = json.loads(out)
+    assert doc["in_collision"] is False and doc["n_obstacles"] == 0
+
+
+def test_check_padding_turns_near_into_collision(capsys):
+    base = ["check", URDF, "--srdf", SRDF, "--scene", SCENE, "--q", *map(str, START), "--json"]
+    assert json.loads(run(capsys, *base)[1])["in_collision"] is False
+    code, out, _ = run(capsys, *base, "--padding", "0.05")
+    assert code == 0 and json.loads(out)["in_collision"] is True
+
+
+def test_check_wrong_q_length(capsys):
+    code, out, err = run(capsys, "check", URDF, "--q", "0.1", "0.2")
+    assert code == 1 and out == ""
+    assert_one_line_error(err, "2 value(s)", "needs 7", "joint1")
+
+
+def test_check_unknown_joint_name(capsys):
+    code, _, err = run(capsys, "check", URDF, "--q-dict", "joint1=0,elbow=1")
+    assert code == 1
+    assert_one_line_error(err, "elbow", "joint7")
+
+
+def test_check_q_dict_missing_joints(capsys):
+    code, _, err = run(capsys, "check", URDF, "--q-dict", "joint1=0.2")
+    assert code == 1
+    assert_one_line_error(err, "missing", "joint2")
+
+
+def test_check_non_numeric_q_is_a_usage_error(capsys):
+    code, _, err = run(capsys, "check", URDF, "--q", "0.1", "abc")
+    assert code == 2
+    assert_one_line_error(err, "'abc' is not a number")
+
+
+def test_check_malformed_q_dict_is_a_usage_error(capsys):
+    code, _, err = run(capsys, "check", URDF, "--q-dict", "joint1:0.3")
+    assert code == 2
+    assert_one_line_error(err, "joint=value")
+
+
+def test_check_needs_exactly_one_configuration_source(capsys, tmp_path):
+    code, _, err = run(capsys, "check", URDF)
+    assert code == 2
+    assert_one_line_error(err, "--batch")
+    np.save(tmp_path / "q.npy", np.zeros((2, 7)))
+    code, _, err = run(capsys, "check", URDF, "--q", *["0"] * 7, "--batch", str(tmp_path / "q.npy"))
+    assert code == 2
+
+
+def test_check_outside_joint_limits(capsys):
+    q = list(START)
+    q[1] = 3.0
+    code, _, err = run(capsys, "check", URDF, "--q", *map(str, q))
+    assert code == 1
+    assert_one_line_error(err, "joint2", "limits")
+    code, out, _ = run(capsys, "check", URDF, "--q", *map(str, q), "--ignore-limits")
+    assert code == 0 and "in collision" in out
+
+
+def test_check_missing_scene_file(capsys, tmp_path):
+    code, _, err = run(capsys, "check", URDF, "--scene", str(tmp_path / "nope.yaml"),
+                       "--q", *map(str, START))
+    assert code == 1
+    assert_one_line_error(err, "nope.yaml")
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ("world: [unclosed", "YAML"),
+        ("- just\n- a list\n", "mapping"),
+        ("world:\n  collision_objects:\n    - id: box\n      primitives:\n"
+         "        - {type: box, dimensions: [0.1, -0.2, 0.3]}\n"
+         "      primitive_poses:\n        - {position: [0, 0, 0], orientation: [0, 0, 0, 1]}\n", "box"),
+    ],
+)
+def test_check_bad_scene_file(capsys, tmp_path, text, needle):
+    bad = tmp_path / "scene.yaml"
+    bad.write_text(text)
+    code, _, err = run(capsys, "check", URDF, "--scene", str(bad), "--q", *map(str, START))
+    assert code == 1
+    assert_one_line_error(err, needle)
+
+
+def test_check_batch_counts_and_throughput(capsys, tmp_path):
+    Q = np.array([START, IN_TABLE, START])
+    f = tmp_path / "q.npy"
+    np.save(f, Q)
+    code, out, err = run(capsys, "check", URDF, "--srdf", SRDF, "--scene", SCENE, "--batch", str(f))
+    assert code == 0, err
+    assert "3 configurations" in out and "in collision: 1 (33.3%), free: 2" in out
+    assert "configs/s" in out
+    code, out, _ = run(capsys, "check", URDF, "--srdf", SRDF, "--scene", SCENE, "--batch", str(f), "--json")
+    doc = json.loads(out)
+    assert doc["n_configs"] == 3 and doc["n_colliding"] == 1 and doc["colliding_indices"] == [1]
+    assert doc["check_configs_per_s"] > 0 and doc["distance_configs_per_s"] > 0
+    assert doc["min_distance"] < 0
+
+
+def test_check_batch_wrong_shape(capsys, tmp_path):
+    f = tmp_path / "q.npy"
+    np.save(f, np.zeros((4, 3)))
+    code, _, err = run(capsys, "check", URDF, "--batch", str(f))
+    assert code == 1
+    assert_one_line_error(err, "(4, 3)", "(N, 7)")
+
+
+def test_check_batch_not_an_npy_file(capsys, tmp_path):
+    f = tmp_path / "q.npy"
+    f.write_text("not numpy")
+    code, _, err = run(capsys, "check", URDF, "--batch", str(f))
+    assert code == 1
+    assert_one_line_error(err, "q.npy")
+
+
+def test_check_batch_missing_file(capsys, tmp_path):
+    code, _, err = run(capsys, "check", URDF, "--batch", str(tmp_path / "none.npy"))
+    assert code == 1
+    assert_one_line_error(err, "none.npy")
+
+
+# ------------------------------------------------------------------ bench
+
+
+def test_bench_fieldplan_only(capsys):
+    code, out, err = run(capsys, "bench", "--n", "50", "--peers")
+    assert code == 0, err
+    assert "fieldplan" in out and "configs/s" in out
+    code, out, _ = run(capsys, "bench", "--n", "50", "--peers", "--json")
+    doc = json.loads(out)
+    assert doc["n"] == 50 and doc["rows"][0]["engine"] == "fieldplan"
+    assert doc["rows"][0]["check_configs_per_s"] > 0
+
+
+def test_bench_with_coal_agrees_with_fieldplan(capsys):
+    pytest.importorskip("coal")
+    pytest.importorskip("pinocchio")
+    code, out, err = run(capsys, "bench", "--n", "200", "--robot", "panda", "--peers", "coal", "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    if doc["skipped"]:
+        pytest.fail(f"coal peer skipped: {doc['skipped']}")
+    coal_row = doc["rows"][1]
+    assert coal_row["engine"].startswith("coal")
+    assert coal_row["agreement"] >= 0.99
+    assert coal_row["check_ratio"] > 0
+
+
+def test_bench_bad_n(capsys):
+    code, _, err = run(capsys, "bench", "--n", "0")
+    assert code == 2
+    assert_one_line_error(err, "--n")
+
+
+# ------------------------------------------------------------------ helpers
+
+
+def test_plain_converts_numpy_and_non_finite_values():
+    doc = cli._plain({"a": np.arange(3), "b": np.float64(np.inf), "c": (1, np.int64(2)), "d": np.bool_(True)})
+    assert doc == {"a": [0, 1, 2], "b": None, "c": [1, 2], "d": True}
+    json.dumps(doc)
+
+
+def test_progress_bar_is_silent_when_disabled(capsys):
+    with cli.Progress("x", total=10, enabled=False) as bar:
+        bar.update_to(5)
+    assert capsys.readouterr().err == ""
+
+
+def test_progress_bar_fallback_draws_when_enabled(capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "tqdm", None)  # import fails -> built-in bar
+    with cli.Progress("work", total=4, enabled=True) as bar:
+        bar.update_to(2, "half")
+    err = capsys.readouterr().err
+    assert "50%" in err and "work: half" in err

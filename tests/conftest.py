@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -25,3 +26,21 @@ def erd_path(rel: str) -> Path:
 def erd_path_fixture():
     """Fixture form of :func:`erd_path`: ``erd_path('panda_description/urdf/panda.urdf')``."""
     return erd_path
+
+
+def _mbm_archive() -> Path | None:
+    """The MotionBenchMaker archive in ``shared/`` beside the repository (or $FIELDPLAN_MBM_ARCHIVE)."""
+    candidates = []
+    if os.environ.get("FIELDPLAN_MBM_ARCHIVE"):
+        candidates.append(Path(os.environ["FIELDPLAN_MBM_ARCHIVE"]))
+    repo = Path(__file__).resolve().parents[1]
+    candidates.append(repo.parent / "shared" / "benchmarks" / "mbm_panda" / "problems.tar.bz2")
+    return next((p for p in candidates if p.is_file()), None)
+
+
+MBM_ARCHIVE = _mbm_archive()
+needs_mbm = pytest.mark.skipif(
+    MBM_ARCHIVE is None,
+    reason="MotionBenchMaker archive shared/benchmarks/mbm_panda/problems.tar.bz2 not present "
+    "beside the repository (set FIELDPLAN_MBM_ARCHIVE to its path)",
+)

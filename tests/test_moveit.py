@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import io
 import math
-import os
 import tarfile
 import textwrap
 from pathlib import Path
@@ -582,22 +581,7 @@ def test_iter_mbm_problems_missing_request_raises(tmp_path):
 # ------------------------------------------------ real MBM Panda problems
 
 
-def _mbm_archive() -> Path | None:
-    candidates = []
-    if os.environ.get("FIELDPLAN_MBM_ARCHIVE"):
-        candidates.append(Path(os.environ["FIELDPLAN_MBM_ARCHIVE"]))
-    repo = Path(__file__).resolve().parents[1]
-    candidates.append(repo.parent / "shared" / "benchmarks" / "mbm_panda" / "problems.tar.bz2")
-    candidates.append(Path("/work/shared/benchmarks/mbm_panda/problems.tar.bz2"))
-    return next((p for p in candidates if p.is_file()), None)
-
-
-MBM_ARCHIVE = _mbm_archive()
-needs_mbm = pytest.mark.skipif(
-    MBM_ARCHIVE is None,
-    reason="MotionBenchMaker archive shared/benchmarks/mbm_panda/problems.tar.bz2 not present "
-    "(set FIELDPLAN_MBM_ARCHIVE to its path)",
-)
+from conftest import MBM_ARCHIVE, needs_mbm  # noqa: E402
 
 # Obstacles per scene in each family (one primitive per collision object).
 MBM_OBJECTS = {

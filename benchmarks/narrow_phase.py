@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import time
 
+import coal
 import numpy as np
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
@@ -24,8 +25,6 @@ from scipy.spatial.transform import Rotation
 from fieldplan import kernels as K
 from fieldplan.convex import ConvexElement as CE
 from fieldplan.convex import pack_bodies
-
-import coal
 
 
 def coal_tf(T):
@@ -128,7 +127,7 @@ def bench_robot(rng, n, repeat):
     T = np.empty((n, B, 4, 4))
     for b in range(B):
         T[:, b] = poses(rng, n, 0.0)
-        T[:, b, :3, 3] = rng.uniform(-0.12, 0.12, (n, 3)) + np.array([0, 0, 0.15 * b])
+        T[:, b, :3, 3] = rng.uniform(-0.08, 0.08, (n, 3)) + np.array([0, 0, 0.3 * b])
     pairs = np.array([(i, j) for i in range(B) for j in range(i + 2, B)], dtype=np.int64)
     K.any_collision_batch(pb, T[:2], pairs)
     K.min_distance_batch(pb, T[:2], pairs)

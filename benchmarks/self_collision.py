@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
-from pathlib import Path
 
 import numba
 import numpy as np
@@ -22,15 +20,7 @@ from fieldplan.collision import CollisionChecker
 from fieldplan.example_robots import ROBOTS, robot_files
 from fieldplan.peers import CoalPeer
 
-
-def best_of(fn, repeats=3) -> float:
-    """Best wall time [s] of ``repeats`` calls."""
-    best = np.inf
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+from common import best_of, random_configurations
 
 
 def pybullet_rate(urdf: Path, Q: np.ndarray) -> float | None:
@@ -67,9 +57,7 @@ def main(argv=None) -> int:
     urdf, srdf = robot_files(args.robot)
     checker = CollisionChecker(urdf, srdf=srdf)
     peer = CoalPeer(checker, scope="self")
-    lo = np.maximum(checker.robot.lower_limits, -np.pi)
-    hi = np.minimum(checker.robot.upper_limits, np.pi)
-    Q = np.random.default_rng(0).uniform(lo, hi, (args.n, checker.robot.n_dof))
+    Q = random_configurations(checker, args.n)
     Q_pin = [peer.configuration(q) for q in Q]
     print(f"{args.robot}: {len(checker.pairs('self'))} active pairs, {args.n} configurations, "
           f"{numba.config.NUMBA_NUM_THREADS} cores available")

@@ -269,9 +269,14 @@ def test_check_missing_scene_file(capsys, tmp_path):
     [
         ("world: [unclosed", "YAML"),
         ("- just\n- a list\n", "mapping"),
-        ("world:\n  collision_objects:\n    - id: box\n      primitives:\n"
-         "        - {type: box, dimensions: [0.1, -0.2, 0.3]}\n"
-         "      primitive_poses:\n        - {position: [0, 0, 0], orientation: [0, 0, 0, 1]}\n", "box"),
+        (
+            (
+                "world:\n  collision_objects:\n    - id: box\n      primitives:\n"
+                "        - {type: box, dimensions: [0.1, -0.2, 0.3]}\n"
+                "      primitive_poses:\n        - {position: [0, 0, 0], orientation: [0, 0, 0, 1]}\n"
+            ),
+            "box",
+        ),
     ],
 )
 def test_check_bad_scene_file(capsys, tmp_path, text, needle):
@@ -373,3 +378,152 @@ def test_progress_bar_fallback_draws_when_enabled(capsys, monkeypatch):
         bar.update_to(2, "half")
     err = capsys.readouterr().err
     assert "50%" in err and "work: half" in err
+
+
+# ------------------------------------------------------------------ plan
+
+
+def _check_png(path, min_std=0.03):
+    import matplotlib.image as mpimg
+
+    assert path.is_file(), path
+    img = mpimg.imread(path)
+    assert img.ndim == 3 and img.shape[0] >= 300 and img.shape[1] >= 500, img.shape
+    assert img[..., :3].std() > min_std, path
+    return img
+
+
+def test_plan_from_request_writes_path_and_pictures(capsys, tmp_path):
+    pytest.importorskip("matplotlib")
+    pytest.importorskip("plotly")
+    out = tmp_path / "plan"
+    code, stdout, err = run(capsys, "plan", URDF, "--srdf", SRDF, "--scene", SCENE,
+                            "--request", REQUEST, "--out", str(out), "--seed", "1", "--json")
+    assert code == 0, err
+    doc = json.loads(stdout)
+    assert doc["status"] == "success" and doc["certified"] is True
+    P = np.load(out / "path.npy")
+    assert P.shape == (doc["n_path_points"], 7)
+    assert np.allclose(P[0], START, atol=1e-9)
+    header = (out / "path.csv").read_text().splitlines()[0]
+    assert header.split(",") == JOINTS
+    assert np.allclose(np.loadtxt(out / "path.csv", delimiter=",", skiprows=1), P, atol=1e-8)
+    for name in ("joints.png", "clearance.png"):
+        _check_png(out / name)
+    html = (out / "viewer.html").read_text()
+    assert "fieldplan-status" in html and len(html) > 100_000
+
+
+def test_plan_with_start_and_goal_prints_summary(capsys, tmp_path):
+    goal = list(START)
+    goal[0] = 0.2
+    code, out, err = run(capsys, "plan", URDF, "--srdf", SRDF, "--scene", SCENE,
+                         "--start", *map(str, START), "--goal", ",".join(map(str, goal)),
+                         "--out", str(tmp_path / "p"), "--time-limit", "5")
+    assert code == 0, err
+    assert "status: success" in out and "minimum clearance" in out and "local minima: met" in out
+    assert "certified collision-free: yes" in out
+
+
+def test_plan_start_in_collision_exits_1_with_status(capsys, tmp_path):
+    code, out, _ = run(capsys, "plan", URDF, "--srdf", SRDF, "--scene", SCENE,
+                       "--start", *map(str, IN_TABLE), "--goal", *map(str, START),
+                       "--out", str(tmp_path / "p"), "--json")
+    assert code == 1
+    assert json.loads(out)["status"] == "start_in_collision"
+
+
+def test_plan_needs_start_and_goal_or_request(capsys):
+    code, _, err = run(capsys, "plan", URDF, "--start", *map(str, START))
+    assert code == 2
+    assert_one_line_error(err, "--goal")
+    code, _, err = run(capsys, "plan", URDF, "--request", REQUEST, "--start", *map(str, START))
+    assert code == 2
+    assert_one_line_error(err, "not both")
+
+
+def test_plan_wrong_goal_length(capsys):
+    code, _, err = run(capsys, "plan", URDF, "--start", *map(str, START), "--goal", "0", "1")
+    assert code == 1
+    assert_one_line_error(err, "--goal", "needs 7")
+
+
+def test_plan_bad_request_file(capsys, tmp_path):
+    bad = tmp_path / "req.yaml"
+    bad.write_text("start_state:\n  joint_state:\n    name: [joint1, elbow]\n    position: [0, 1]\n"
+                   "goal_constraints: []\n")
+    code, _, err = run(capsys, "plan", URDF, "--request", str(bad))
+    assert code == 1
+    assert_one_line_error(err, "elbow")
+    code, _, err = run(capsys, "plan", URDF, "--request", str(tmp_path / "none.yaml"))
+    assert code == 1
+    assert_one_line_error(err, "none.yaml")
+
+
+def test_plan_bad_time_limit(capsys):
+    code, _, err = run(capsys, "plan", URDF, "--request", REQUEST, "--time-limit", "-1")
+    assert code == 2
+    assert_one_line_error(err, "--time-limit")
+
+
+# ------------------------------------------------------------------ demo
+
+
+DEMO_FILES = ("path.npy", "path.csv", "landscape.png", "joints.png", "clearance.png",
+              "snapshot.png", "viewer.html")
+
+
+def test_demo_default_settings_write_every_artefact(capsys, tmp_path):
+    """The real default path (60 x 60 landscape, 60 frames) once."""
+    pytest.importorskip("matplotlib")
+    pytest.importorskip("plotly")
+    out = tmp_path / "demo"
+    code, stdout, err = run(capsys, "demo", "--out", str(out))
+    assert code == 0, err
+    for needle in ("status: success", "planning time", "before smoothing", "after",
+                   "minimum clearance", "local minima: met", "escaped", "queries:",
+                   "certified collision-free: yes"):
+        assert needle in stdout, needle
+    for name in DEMO_FILES:
+        assert (out / name).is_file(), name
+    for name in ("landscape.png", "joints.png", "clearance.png", "snapshot.png"):
+        _check_png(out / name)
+    P = np.load(out / "path.npy")
+    assert P.ndim == 2 and P.shape[1] == 7 and len(P) >= 2
+    import re
+
+    html = (out / "viewer.html").read_text()
+    frames = int(re.search(r'data-frames="(\d+)"', html).group(1))
+    assert 2 <= frames <= 60
+
+
+def test_demo_json_small_grid(capsys, tmp_path):
+    out = tmp_path / "demo"
+    code, stdout, err = run(capsys, "demo", "--out", str(out), "--grid", "12", "--frames", "8",
+                            "--seed", "3", "--json")
+    assert code == 0, err
+    doc = json.loads(stdout)
+    assert doc["status"] == "success" and doc["certified"] is True
+    assert set(doc["files"]) == set(DEMO_FILES)
+    assert doc["raw_path_length"] >= doc["path_length"] > 0
+    assert doc["local_minima_met"] >= doc["local_minima_escaped"] >= 0
+    assert doc["n_distance_queries"] > 0
+    assert 'data-frames="8"' in (out / "viewer.html").read_text()
+    assert doc["timings"]["landscape"] >= 0
+
+
+def test_demo_bad_grid_is_a_usage_error(capsys, tmp_path):
+    code, _, err = run(capsys, "demo", "--out", str(tmp_path), "--grid", "1")
+    assert code == 2
+    assert_one_line_error(err, "--grid")
+
+
+def test_run_demo_library_function_does_not_print(capsys, tmp_path):
+    from fieldplan.demo import run_demo
+
+    stages = []
+    res = run_demo(tmp_path / "d", grid=8, max_frames=4, progress=lambda s, f: stages.append(f))
+    out, err = capsys.readouterr()
+    assert out == "" and err == ""
+    assert stages[0] == 0.0 and stages[-1] == 1.0 and stages == sorted(stages)
+    assert res.certified and set(res.files) == set(DEMO_FILES)

@@ -12,10 +12,10 @@ from scipy.spatial.transform import Rotation
 from fieldplan import kernels as K
 from fieldplan.convex import (
     FLAG_BRUTE_FORCE,
-    ConvexElement as CE,
     ElementKind,
     pack_bodies,
 )
+from fieldplan.convex import ConvexElement as CE
 from fieldplan.errors import FieldplanError, ParameterError, ShapeError
 
 coal = pytest.importorskip("coal")

@@ -1,7 +1,78 @@
-"""fieldplan: exact convex-hull collision checking and potential-field planning for URDF robots."""
+"""fieldplan: exact convex-hull collision checking, distances and potential-field planning for URDF robots.
 
-from .errors import FieldplanError
+Drop-in for ``ManipulaPy.potential_field``::
+
+    from fieldplan import PotentialField, CollisionChecker
+"""
+
+import logging
+
+from .collision import CollisionChecker, DistanceBatch, DistanceResult, PairDistances
+from .errors import (
+    ConfigurationError,
+    FieldplanError,
+    JointLimitError,
+    MeshError,
+    MeshLoadError,
+    MeshNotFoundError,
+    OptionalDependencyError,
+    ParameterError,
+    SceneError,
+    ShapeError,
+    UnsupportedJointError,
+    URDFError,
+    URDFParseError,
+    URDFValidationError,
+)
+from .fields import PotentialField
+from .kinematics import Kinematics
 from .model import RobotModel
+from .moveit import load_motion_request, load_planning_scene
+from .planner import PlanResult, PlanStatus, plan, repair_path
+from .scene import Box, Capsule, ConvexMesh, Cylinder, PointCloud, Scene, Sphere
+from .srdf import load_srdf
+from .urdf import load_robot
+from .workspace import WorkspaceField
 
-__all__ = ["FieldplanError", "RobotModel"]
+logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+__all__ = [
+    "Box",
+    "Capsule",
+    "CollisionChecker",
+    "ConfigurationError",
+    "ConvexMesh",
+    "Cylinder",
+    "DistanceBatch",
+    "DistanceResult",
+    "FieldplanError",
+    "JointLimitError",
+    "Kinematics",
+    "MeshError",
+    "MeshLoadError",
+    "MeshNotFoundError",
+    "OptionalDependencyError",
+    "PairDistances",
+    "ParameterError",
+    "PlanResult",
+    "PlanStatus",
+    "PointCloud",
+    "PotentialField",
+    "RobotModel",
+    "Scene",
+    "SceneError",
+    "ShapeError",
+    "Sphere",
+    "URDFError",
+    "URDFParseError",
+    "URDFValidationError",
+    "UnsupportedJointError",
+    "WorkspaceField",
+    "load_motion_request",
+    "load_planning_scene",
+    "load_robot",
+    "load_srdf",
+    "plan",
+    "repair_path",
+]
 __version__ = "0.1.0"

@@ -21,7 +21,6 @@ module only measures and returns plain dicts; it never prints.
 from __future__ import annotations
 
 import contextlib
-import importlib.metadata
 import importlib.util
 import os
 import sys
@@ -34,41 +33,30 @@ import numpy as np
 
 from .errors import FieldplanError, ParameterError
 
-__all__ = ["format_table", "robot_files", "run_self_collision_bench"]
-
-PANDA_URDF = "panda_description/urdf/panda.urdf"
-PANDA_SRDF = "panda_description/srdf/panda.srdf"
-
-
-def _erd_robots() -> Path:
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError as exc:
-        raise FieldplanError(
-            "--robot panda needs the 'example-robot-data' package (pip install example-robot-data)"
-        ) from exc
-    for f in dist.files or ():
-        parts = Path(str(f)).parts
-        if "robots" in parts:
-            i = parts.index("robots")
-            if i > 0 and parts[i - 1] == "example-robot-data":
-                folder = Path(dist.locate_file(Path(*parts[: i + 1])))
-                if folder.is_dir():
-                    return folder
-    raise FieldplanError("example-robot-data is installed but its robots folder was not found")
-
+__all__ = ["format_table", "robot_files", "robot_names", "run_self_collision_bench"]
 
 def robot_files(robot: str) -> tuple[Path, Path | None]:
-    """(URDF, SRDF or None) of a benchmark robot: ``"demo"`` or ``"panda"``."""
+    """(URDF, SRDF) of a benchmark robot: ``"demo"`` (bundled) or a name of
+    :data:`fieldplan.example_robots.ROBOTS` (from example-robot-data)."""
     if robot == "demo":
         from .demo_data import demo_srdf_path, demo_urdf_path
 
         return demo_urdf_path(), demo_srdf_path()
-    if robot == "panda":
-        root = _erd_robots()
-        srdf = root / PANDA_SRDF
-        return root / PANDA_URDF, srdf if srdf.is_file() else None
-    raise ParameterError(f"unknown benchmark robot {robot!r}; choose 'demo' or 'panda'")
+    from .example_robots import ROBOTS
+    from .example_robots import robot_files as erd_files
+
+    if robot not in ROBOTS:
+        raise ParameterError(
+            f"unknown benchmark robot {robot!r}; choose one of {['demo', *sorted(ROBOTS)]}"
+        )
+    return erd_files(robot)
+
+
+def robot_names() -> tuple[str, ...]:
+    """Robots :func:`robot_files` knows: ``"demo"`` first."""
+    from .example_robots import ROBOTS
+
+    return ("demo", *sorted(ROBOTS))
 
 
 def _timed(fn: Callable[[], Any]) -> tuple[Any, float]:
@@ -255,13 +243,16 @@ def run_self_collision_bench(
 
 def format_table(result: dict[str, Any]) -> str:
     """Human-readable table of :func:`run_self_collision_bench` output."""
-    lines = [
+    title = (
         f"self-collision benchmark: robot {result['robot']!r}, {result['n']} random configurations "
         f"(seed {result['seed']}), {result['n_pairs']} active pairs, "
-        f"{100 * result['fraction_colliding']:.1f}% colliding",
+        f"{100 * result['fraction_colliding']:.1f}% colliding"
+    )
+    header = (
         f"{'engine':<30} {'check [configs/s]':>18} {'fieldplan x':>12} "
-        f"{'distance [configs/s]':>21} {'fieldplan x':>12} {'agreement':>10}",
-    ]
+        f"{'distance [configs/s]':>21} {'fieldplan x':>12} {'agreement':>10}"
+    )
+    lines = [title, header]
 
     def num(v, fmt):
         return "-" if v is None else format(v, fmt)

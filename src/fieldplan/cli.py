@@ -38,7 +38,7 @@ class UsageError(Exception):
 class _Parser(argparse.ArgumentParser):
     """argparse that raises :class:`UsageError` instead of printing usage and exiting."""
 
-    def error(self, message: str):  # noqa: D401 - argparse API
+    def error(self, message: str):
         raise UsageError(f"{message} (see '{self.prog} --help')")
 
 
@@ -473,7 +473,7 @@ def _plan_doc(result, *, path=None) -> dict:
         fields = {k: v for k, v in vars(result).items() if not k.startswith("_")}
     doc = {k: v for k, v in fields.items() if k != "path"}
     P = np.asarray(result.path if path is None else path)
-    doc["n_path_points"] = int(len(P))
+    doc["n_path_points"] = len(P)
     doc["path"] = P
     return doc
 
@@ -484,7 +484,7 @@ def _status_name(status) -> str:
 
 
 def _print_plan_summary(result, extra: dict | None = None) -> None:
-    get = lambda name, default=None: getattr(result, name, default)  # noqa: E731
+    get = lambda name, default=None: getattr(result, name, default)
     print(f"status: {_status_name(get('status'))}" + (f" ({get('message')})" if get("message") else ""))
     if get("wall_time") is not None:
         print(f"planning time: {get('wall_time'):.3f} s, {get('iterations')} iterations")
@@ -710,8 +710,11 @@ def build_parser() -> argparse.ArgumentParser:
                                    "Prints configs/s, ratios and agreement.")
     p.add_argument("--n", type=int, default=2000, metavar="N",
                    help="random configurations within the joint limits (default 2000)")
-    p.add_argument("--robot", choices=("demo", "panda"), default="demo",
-                   help="demo: the bundled arm; panda: Franka Panda from example-robot-data")
+    from .bench import robot_names
+
+    p.add_argument("--robot", choices=robot_names(), default="demo",
+                   help="demo: the bundled arm (default); panda, ur5: from example-robot-data "
+                        "(with their SRDF)")
     p.add_argument("--peers", nargs="*", choices=("coal", "pybullet"), default=None,
                    help="peers to run (default: every installed one)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the configurations")
@@ -756,6 +759,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         _error(str(exc))
         return EXIT_USAGE
+    except BrokenPipeError:  # e.g. `fieldplan info ... --json | head`: stop quietly
+        import os
+
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return EXIT_FAILURE
     except (FieldplanError, FileNotFoundError, ValueError, OSError, ImportError) as exc:
         if debug:
             traceback.print_exc()

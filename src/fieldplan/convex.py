@@ -41,28 +41,28 @@ class ConvexElement:
     vertices: np.ndarray | None = None
 
     @staticmethod
-    def points(vertices, T_body_elem=None) -> "ConvexElement":
+    def points(vertices, T_body_elem=None) -> ConvexElement:
         v = np.ascontiguousarray(vertices, dtype=float).reshape(-1, 3)
         return ConvexElement(ElementKind.POINTS, _pose(T_body_elem), np.zeros(3), v)
 
     @staticmethod
-    def sphere(radius: float, T_body_elem=None) -> "ConvexElement":
+    def sphere(radius: float, T_body_elem=None) -> ConvexElement:
         return ConvexElement(ElementKind.SPHERE, _pose(T_body_elem), np.array([radius, 0.0, 0.0]))
 
     @staticmethod
-    def box(size, T_body_elem=None) -> "ConvexElement":
+    def box(size, T_body_elem=None) -> ConvexElement:
         """``size``: full side lengths (3,) [m]."""
         half = 0.5 * np.asarray(size, dtype=float).reshape(3)
         return ConvexElement(ElementKind.BOX, _pose(T_body_elem), half)
 
     @staticmethod
-    def cylinder(radius: float, length: float, T_body_elem=None) -> "ConvexElement":
+    def cylinder(radius: float, length: float, T_body_elem=None) -> ConvexElement:
         """Cylinder along z, ``length`` full height [m]."""
         p = np.array([radius, 0.5 * length, 0.0])
         return ConvexElement(ElementKind.CYLINDER, _pose(T_body_elem), p)
 
     @staticmethod
-    def capsule(radius: float, length: float, T_body_elem=None) -> "ConvexElement":
+    def capsule(radius: float, length: float, T_body_elem=None) -> ConvexElement:
         """Capsule along z: segment of ``length`` [m] swept by a sphere of ``radius``."""
         p = np.array([radius, 0.5 * length, 0.0])
         return ConvexElement(ElementKind.CAPSULE, _pose(T_body_elem), p)

@@ -21,6 +21,7 @@ whole run), which the CLI turns into a progress bar.
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -35,8 +36,11 @@ from .errors import ParameterError
 __all__ = [
     "DemoResult",
     "Landscape",
+    "certify",
     "compute_landscape",
+    "densify",
     "link_meshes",
+    "min_clearance",
     "near_links",
     "obstacle_meshes",
     "path_arclength",
@@ -136,6 +140,18 @@ def obstacle_meshes(scene, *, color: str = OBSTACLE_COLOR, opacity: float = 0.6)
     return out
 
 
+def min_clearance(checker, Q) -> np.ndarray:
+    """(K,) minimum signed distance [m] over every checked pair at each row of ``Q`` (inf: no pairs).
+
+    Same values as ``checker.distance_batch(Q).distances``, computed from
+    :meth:`~fieldplan.collision.CollisionChecker.pair_distances`, the query
+    the planner and the certified path check already use (one compiled kernel).
+    """
+    Q = np.atleast_2d(np.asarray(Q, dtype=float))
+    d = np.asarray(checker.pair_distances(Q).distances).reshape(len(Q), -1)
+    return d.min(axis=1) if d.shape[1] else np.full(len(Q), np.inf)
+
+
 def near_links(checker, Q, threshold: float = NEAR_DISTANCE) -> list[set[str]]:
     """Per row of ``Q`` (K, n_dof): the links whose closest checked pair is below ``threshold`` [m]."""
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
@@ -190,11 +206,17 @@ def write_path_outputs(
     title: str = "fieldplan",
     max_frames: int = MAX_VIEWER_FRAMES,
     near: float = NEAR_DISTANCE,
+    max_step: float = 0.02,
     progress: Progress | None = None,
 ) -> dict[str, Any]:
     """Write path.npy/csv, joints.png, clearance.png and viewer.html for ``path`` (K, n_dof).
 
-    Returns ``{"files": {name: Path}, "clearance": (K,) distances [m]}``.
+    ``path.npy``/``path.csv`` hold the waypoints as given; the pictures and the
+    viewer use the path densified to steps of at most ``max_step`` [rad]
+    (:func:`densify`), and the viewer shows at most ``max_frames`` of those
+    points, links closer than ``near`` [m] to anything drawn red.
+    Returns ``{"files": {name: Path}, "clearance": (M,) distances [m] along the
+    densified path, "s": (M,) its arc length [rad], "frames": viewer frames}``.
     """
     from . import plots
     from .viewer import write_viewer
@@ -204,25 +226,26 @@ def write_path_outputs(
     P = np.atleast_2d(np.asarray(path, dtype=float))
     robot = checker.robot
     files = save_path_files(out, P, robot.actuated_joint_names)
+    dense = densify(P, max_step)
     files["joints.png"] = plots.plot_joint_paths(
-        out / "joints.png", P, robot.actuated_joint_names, robot.lower_limits, robot.upper_limits
+        out / "joints.png", dense, robot.actuated_joint_names, robot.lower_limits, robot.upper_limits
     )
     progress("joints.png", 0.2)
-    clearance = checker.distance_batch(P).distances
+    clearance = min_clearance(checker, dense)
     files["clearance.png"] = plots.plot_clearance(
-        out / "clearance.png", path_arclength(P), np.where(np.isfinite(clearance), clearance, np.nan),
-        checker.padding,
+        out / "clearance.png", path_arclength(dense),
+        np.where(np.isfinite(clearance), clearance, np.nan), checker.padding,
     )
     progress("clearance.png", 0.4)
-    idx = subsample_indices(len(P), max_frames)
-    frames = link_meshes(checker, P[idx])
-    highlight = near_links(checker, P[idx], near)
+    idx = subsample_indices(len(dense), max_frames)
+    frames = link_meshes(checker, dense[idx])
+    highlight = near_links(checker, dense[idx], near)
     files["viewer.html"] = write_viewer(
         out / "viewer.html", frames, title=title, obstacles=obstacle_meshes(checker.scene),
         highlight=highlight,
     )
     progress("viewer.html", 1.0)
-    return {"files": files, "clearance": clearance, "frames": len(idx)}
+    return {"files": files, "clearance": clearance, "s": path_arclength(dense), "frames": len(idx)}
 
 
 # ------------------------------------------------------------------ landscape
@@ -276,22 +299,24 @@ def _slice_basis(start, goal, path, joint_names) -> tuple[np.ndarray, np.ndarray
         e2 /= max(np.linalg.norm(e2), 1e-12)
         how = joint_names[j]
 
-    def label(e, fallback):
+    def label(e, what):
         j = int(np.argmax(np.abs(e)))
-        if abs(e[j]) > 0.999:
-            return f"{joint_names[j]} [rad]"
-        return fallback
+        sign = "+" if e[j] > 0 else "-"
+        main = f"{sign}{joint_names[j]}" if abs(e[j]) > 0.999 else f"mostly {sign}{joint_names[j]}"
+        return f"{what} [rad] ({main})"
 
-    return e1, e2, (label(e1, "along goal - start [rad]"), label(e2, f"{how} [rad]"))
+    return e1, e2, (label(e1, "offset along goal - start"), label(e2, f"offset along {how}"))
 
 
-def compute_landscape(checker, field_value: Callable, start, goal, path, *, grid: int = LANDSCAPE_GRID,
-                      margin: float = 0.25, progress: Progress | None = None) -> Landscape:
-    """Evaluate ``field_value`` (batched: (N, n_dof) -> (N,)) and collisions on a slice grid.
+def compute_landscape(checker, field_eval: Callable, start, goal, path, *, grid: int = LANDSCAPE_GRID,
+                      margin: float = 0.25, chunk: int = 600,
+                      progress: Progress | None = None) -> Landscape:
+    """Evaluate the field and the collision mask on a ``grid`` x ``grid`` slice of joint space.
 
-    The plane passes through ``start`` and contains ``goal`` and the path
-    point farthest from the straight line; the grid spans the projected
-    path plus ``margin`` of its extent on each side, ``grid`` points per axis.
+    ``field_eval``: batched ``(N, n_dof) -> (values (N,), in_collision (N,) bool)``. The plane passes through ``start`` and contains ``goal``
+    and the path point farthest from the straight line (:func:`_slice_basis`);
+    the grid spans the projected path plus ``margin`` of its extent on each
+    side. Grid points outside the joint limits get ``NaN`` and no collision flag.
     """
     if grid < 2:
         raise ParameterError(f"landscape grid must have at least 2 points per axis, got {grid}")
@@ -315,14 +340,15 @@ def compute_landscape(checker, field_value: Callable, start, goal, path, *, grid
     collision = np.zeros(len(flat), dtype=bool)
     Qin = flat[inside]
     if len(Qin):
-        collision[inside] = checker.check_batch(Qin)
-        progress("landscape collisions", 0.3)
-        chunks = max(1, int(np.ceil(len(Qin) / 600)))
-        vals = []
-        for c, part in enumerate(np.array_split(Qin, chunks)):
-            vals.append(np.asarray(field_value(part), dtype=float).reshape(len(part)))
-            progress("landscape field", 0.3 + 0.7 * (c + 1) / chunks)
+        n_chunks = max(1, int(np.ceil(len(Qin) / chunk)))
+        vals, hits = [], []
+        for c, part in enumerate(np.array_split(Qin, n_chunks)):
+            v, h = field_eval(part)
+            vals.append(np.asarray(v, dtype=float).reshape(len(part)))
+            hits.append(np.asarray(h, dtype=bool).reshape(len(part)))
+            progress("landscape", (c + 1) / n_chunks)
         values[inside] = np.concatenate(vals)
+        collision[inside] = np.concatenate(hits)
     return Landscape(
         start, e1, e2, a, b, values.reshape(AA.shape), collision.reshape(AA.shape),
         np.stack([(P - start) @ e1, (P - start) @ e2], axis=1), labels,
@@ -419,13 +445,16 @@ def run_demo(
     t0 = tick("figures", t0)
 
     progress("landscape", 0.6)
-    field_value = _field_value_function(checker, goal)
-    land = compute_landscape(checker, field_value, start, goal, path, grid=grid, progress=sub(0.6, 0.9))
+    field_eval = _field_function(checker, goal)
+    land = compute_landscape(checker, field_eval, start, goal, path, grid=grid, progress=sub(0.6, 0.9))
     escapes = escape_points(result, path)
+    # Colliding cells are shaded red anyway; leaving their (huge) values out and
+    # showing log10(1 + U) keeps the free-space structure visible.
+    shown = np.where(land.collision, np.nan, np.log10(1.0 + np.maximum(land.values, 0.0)))
     files["landscape.png"] = plots.plot_landscape(
-        out / "landscape.png", land.a, land.b, land.values, land.collision, land.path_ab,
+        out / "landscape.png", land.a, land.b, shown, land.collision, land.path_ab,
         land.project(escapes) if len(escapes) else (), axis_labels=land.labels,
-        title="workspace potential on a joint-space slice through start and goal",
+        title="log10(1 + workspace potential), joint-space slice through start and goal",
     )
     t0 = tick("landscape", t0)
 
@@ -465,30 +494,42 @@ def run_planner(checker, start, goal, *, seed: int | None = None, time_limit: fl
     return plan(checker, start, goal, **options)
 
 
-def certify(checker, path, *, max_step: float = 0.01) -> dict[str, Any]:
-    """Check ``path`` (K, n_dof) point by point and along every segment at ``max_step`` [rad].
+def certify(checker, path) -> dict[str, Any]:
+    """Certified check of ``path`` (K, n_dof): every point and every straight segment between them.
 
-    Returns ``{"collision_free": bool, "checked": int, "first_collision": index or None}``
-    (``first_collision`` is the index of the segment start).
+    Uses :func:`fieldplan.motion.path_is_free` (conservative advancement: free
+    for every ``t``, not only at samples). Returns a plain dict:
+    ``collision_free``, ``first_bad_segment`` (index or None), ``certified``
+    (every segment's answer is proven), ``min_distance`` [m] at the samples,
+    ``n_distance_queries``.
+    """
+    from .motion import path_is_free
+
+    P = np.atleast_2d(np.asarray(path, dtype=float))
+    check = path_is_free(checker, P, stop_at_first=False)
+    return {
+        "collision_free": bool(check.free),
+        "first_bad_segment": check.first_bad_segment,
+        "certified": all(s.certified for s in check.segments),
+        "min_distance": float(check.min_distance),
+        "n_distance_queries": int(check.n_distance_queries),
+    }
+
+
+def densify(path, max_step: float = 0.02) -> np.ndarray:
+    """``path`` (K, n_dof) with points inserted so that no step exceeds ``max_step`` [rad] (2-norm).
+
+    The waypoints are kept; the inserted points lie on the straight segments.
     """
     P = np.atleast_2d(np.asarray(path, dtype=float))
-    if len(P) == 1:
-        hit = checker.check_batch(P)
-        return {"collision_free": not bool(hit[0]), "checked": 1, "first_collision": 0 if hit[0] else None}
-    seg = np.diff(P, axis=0)
-    n_sub = np.maximum(1, np.ceil(np.abs(seg).max(axis=1) / max_step).astype(np.int64))
-    rows, owner = [], []
-    for k, (p, d, m) in enumerate(zip(P[:-1], seg, n_sub)):
-        t = np.arange(m)[:, None] / m
-        rows.append(p + t * d)
-        owner.append(np.full(m, k))
+    if len(P) < 2:
+        return P.copy()
+    rows = []
+    for a, b in itertools.pairwise(P):
+        m = max(1, int(np.ceil(np.linalg.norm(b - a) / max_step)))
+        rows.append(a + (np.arange(m)[:, None] / m) * (b - a))
     rows.append(P[-1:])
-    owner.append(np.array([len(P) - 2]))
-    Q = np.concatenate(rows)
-    hit = checker.check_batch(Q)
-    owners = np.concatenate(owner)
-    first = int(owners[np.argmax(hit)]) if hit.any() else None
-    return {"collision_free": not bool(hit.any()), "checked": int(len(Q)), "first_collision": first}
+    return np.concatenate(rows)
 
 
 def escape_points(result, path) -> np.ndarray:
@@ -506,13 +547,31 @@ def escape_points(result, path) -> np.ndarray:
     return np.zeros((0, path.shape[1]))
 
 
-def _field_value_function(checker, goal) -> Callable:
-    """Batched ``(N, n_dof) -> (N,)`` value of the workspace field towards ``goal``."""
+def _field_function(checker, goal) -> Callable:
+    """Batched ``(N, n_dof) -> (value (N,), in_collision (N,))`` of the field the planner descends.
+
+    A :class:`~fieldplan.workspace.WorkspaceField` with the default gains of
+    :class:`fieldplan.planner.PlanOptions`.
+    """
+    from .planner import PlanOptions
     from .workspace import WorkspaceField
 
-    wf = WorkspaceField(checker, goal)
+    opt = PlanOptions()
+    wf = WorkspaceField(
+        checker,
+        goal,
+        attractive_gain=opt.attractive_gain,
+        repulsive_gain=opt.repulsive_gain,
+        influence_distance=opt.influence_distance,
+        limit_gain=opt.limit_gain,
+        limit_margin=opt.limit_margin,
+    )
 
-    def value(Q):
-        return np.asarray(wf.value(Q), dtype=float).reshape(len(Q))
+    def evaluate(Q):
+        values = np.asarray(wf.value(Q), dtype=float).reshape(len(Q))
+        # The collision rule of the checker, from the same compiled query the
+        # planner uses (no extra kernel to compile on a first run).
+        hits = np.asarray(checker.pair_distances(Q).in_collision).reshape(len(Q), -1).any(axis=1)
+        return values, hits
 
-    return value
+    return evaluate

@@ -48,30 +48,30 @@ from .errors import ParameterError, ShapeError
 
 __all__ = [
     "CONTACT_TOL",
-    "GJK_EPS_ABS",
-    "GJK_EPS_REL",
     "EPA_EPS_ABS",
     "EPA_EPS_REL",
-    "support",
-    "gjk_distance",
-    "signed_distance",
-    "intersect",
-    "any_collision_batch",
-    "pair_collision_batch",
-    "min_distance_batch",
+    "GJK_EPS_ABS",
+    "GJK_EPS_REL",
     "all_distances_batch",
-    "support_nb",
-    "support_brute_nb",
-    "gjk_distance_nb",
-    "signed_distance_nb",
-    "intersect_nb",
+    "all_distances_batch_nb",
+    "any_collision_batch",
     "any_collision_batch_nb",
     "any_collision_batch_par_nb",
-    "pair_collision_batch_nb",
+    "gjk_distance",
+    "gjk_distance_nb",
+    "intersect",
+    "intersect_nb",
+    "make_workspace",
+    "min_distance_batch",
     "min_distance_batch_nb",
     "min_distance_batch_par_nb",
-    "all_distances_batch_nb",
-    "make_workspace",
+    "pair_collision_batch",
+    "pair_collision_batch_nb",
+    "signed_distance",
+    "signed_distance_nb",
+    "support",
+    "support_brute_nb",
+    "support_nb",
 ]
 
 #: Contact tolerance [m]: ``intersect`` is True iff distance <= margin + CONTACT_TOL.
@@ -102,6 +102,9 @@ WS_SIZE = 64
 # best witness pA at 40, pB at 43.
 
 _NB = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
+# small hot helpers are inlined at the numba IR level: a call that passes the
+# named tuple of arrays by value costs ~200 ns (reference counting of its members)
+_NBI = dict(_NB, inline="always")
 
 
 # ---------------------------------------------------------------------------
@@ -109,7 +112,7 @@ _NB = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 # ---------------------------------------------------------------------------
 
 
-@njit(**_NB)
+@njit(**_NBI)
 def _dir_index(dx, dy, dz):
     ax, ay, az = abs(dx), abs(dy), abs(dz)
     m = max(ax, max(ay, az))
@@ -120,7 +123,7 @@ def _dir_index(dx, dy, dz):
     return 9 * (sx + 1) + 3 * (sy + 1) + (sz + 1)
 
 
-@njit(**_NB)
+@njit(**_NBI)
 def _points_support(pk, e, dx, dy, dz, warm, brute):
     verts = pk.vertices
     s = pk.elem_vert_start[e]
@@ -155,29 +158,29 @@ def _points_support(pk, e, dx, dy, dz, warm, brute):
     return verts[cur, 0], verts[cur, 1], verts[cur, 2]
 
 
-@njit(**_NB)
+@njit(**_NBI)
 def _elem_support(pk, e, dx, dy, dz, warm, brute):
     """Support point of element ``e`` in its own frame (radius of cores excluded)."""
     k = pk.elem_kind[e]
     if k == _POINTS:
         return _points_support(pk, e, dx, dy, dz, warm, brute)
-    p = pk.elem_params[e]
+    P = pk.elem_params
     if k == _BOX:
         return (
-            p[0] if dx >= 0.0 else -p[0],
-            p[1] if dy >= 0.0 else -p[1],
-            p[2] if dz >= 0.0 else -p[2],
+            P[e, 0] if dx >= 0.0 else -P[e, 0],
+            P[e, 1] if dy >= 0.0 else -P[e, 1],
+            P[e, 2] if dz >= 0.0 else -P[e, 2],
         )
     if k == _CYLINDER:
         rn = math.sqrt(dx * dx + dy * dy)
-        z = p[1] if dz >= 0.0 else -p[1]
+        z = P[e, 1] if dz >= 0.0 else -P[e, 1]
         if rn > 0.0:
-            return p[0] * dx / rn, p[0] * dy / rn, z
+            return P[e, 0] * dx / rn, P[e, 0] * dy / rn, z
         return 0.0, 0.0, z
     r = pk.elem_radius_add[e]
     z = 0.0
     if k == _CAPSULE:
-        z = p[1] if dz >= 0.0 else -p[1]
+        z = P[e, 1] if dz >= 0.0 else -P[e, 1]
     if r > 0.0:
         n = math.sqrt(dx * dx + dy * dy + dz * dz)
         if n > 0.0:
@@ -185,7 +188,7 @@ def _elem_support(pk, e, dx, dy, dz, warm, brute):
     return 0.0, 0.0, z
 
 
-@njit(**_NB)
+@njit(**_NBI)
 def _body_support(pk, b, T, dx, dy, dz, warm, brute):
     """World support point of body ``b`` (core) at pose ``T`` in world direction d."""
     bx = T[0, 0] * dx + T[1, 0] * dy + T[2, 0] * dz
@@ -245,7 +248,7 @@ def support_brute_nb(pk, b, d, T, warm):
     return out
 
 
-@njit(**_NB)
+@njit(**_NBI)
 def _reset_warm(pk, a, b, warm):
     for e in range(pk.body_elem_start[a], pk.body_elem_start[a + 1]):
         warm[e] = -1
@@ -253,7 +256,7 @@ def _reset_warm(pk, a, b, warm):
         warm[e] = -1
 
 
-@njit(**_NB)
+@njit(**_NBI)
 def _world_center(pk, b, T):
     c = pk.body_center[b]
     return (
@@ -263,7 +266,7 @@ def _world_center(pk, b, T):
     )
 
 
-@njit(**_NB)
+@njit(**_NBI)
 def _sphere_lower_bound(pk, a, TA, b, TB):
     ax, ay, az = _world_center(pk, a, TA)
     bx, by, bz = _world_center(pk, b, TB)
@@ -552,7 +555,7 @@ def _epa_face(V, F, FN, FD, f, i, j, k):
     nx, ny, nz = nx / nn, ny / nn, nz / nn
     FN[f, 0], FN[f, 1], FN[f, 2] = nx, ny, nz
     d = nx * V[i, 0] + ny * V[i, 1] + nz * V[i, 2]
-    FD[f] = d if d > 0.0 else 0.0
+    FD[f] = max(0.0, d)
 
 
 @njit(**_NB)

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from numba import njit
 
 from .errors import ConfigurationError, ParameterError, ShapeError
 from .kinematics import JOINT_FIXED, JOINT_PRISMATIC, JOINT_REVOLUTE
@@ -222,6 +223,102 @@ def _link_rates(kin, robot, reach: dict[str, float]) -> np.ndarray:
     return rates
 
 
+# --------------------------------------------------------------------------- weighted kernel
+
+try:  # the compiled GJK core of fieldplan.kernels (private API; public fallback below)
+    from .kernels import _ABOVE as _K_ABOVE
+    from .kernels import _distance as _k_distance
+    from .kernels import WS_SIZE as _K_WS_SIZE
+
+    @njit(cache=True, nogil=True)
+    def _radius_kernel(pk, T, pairs, rates, limit, radius, dmin):
+        """Certified radius ``min_p (d_p - limit) / rates_p`` per configuration.
+
+        ``T`` (N, B, 4, 4) body poses, ``pairs`` (P, 2) body indices, ``rates``
+        (P,) > 0. Pairs are visited by increasing bounding-sphere bound of
+        their radius; a pair whose bound cannot beat the current radius is
+        skipped, and GJK stops early once the distance is proven above the
+        value that would matter (its cutoff). A pair at ``d <= limit`` gives a
+        radius <= 0 (collision) and ends the configuration. ``dmin``: smallest
+        distance evaluated exactly.
+        """
+        N = T.shape[0]
+        P = pairs.shape[0]
+        ws = np.zeros(_K_WS_SIZE)
+        warm = -np.ones(pk.elem_kind.shape[0], dtype=np.int64)
+        key = np.empty(P)
+        for n in range(N):
+            for p in range(P):
+                a = pairs[p, 0]
+                b = pairs[p, 1]
+                ca = pk.body_center[a]
+                cb = pk.body_center[b]
+                dx = 0.0
+                dy = 0.0
+                dz = 0.0
+                for r in range(3):
+                    wa = T[n, a, r, 0] * ca[0] + T[n, a, r, 1] * ca[1] + T[n, a, r, 2] * ca[2] + T[n, a, r, 3]
+                    wb = T[n, b, r, 0] * cb[0] + T[n, b, r, 1] * cb[1] + T[n, b, r, 2] * cb[2] + T[n, b, r, 3]
+                    if r == 0:
+                        dx = wa - wb
+                    elif r == 1:
+                        dy = wa - wb
+                    else:
+                        dz = wa - wb
+                lb = math.sqrt(dx * dx + dy * dy + dz * dz) - pk.body_radius[a] - pk.body_radius[b]
+                key[p] = (lb - limit) / rates[p]
+            order = np.argsort(key)
+            best = np.inf
+            dm = np.inf
+            for k in range(P):
+                p = order[k]
+                if key[p] >= best:
+                    break
+                a = pairs[p, 0]
+                b = pairs[p, 1]
+                cutoff = limit + best * rates[p]
+                res = _k_distance(pk, a, T[n, a], b, T[n, b], False, cutoff, ws, warm)
+                if res[0] == _K_ABOVE:
+                    continue
+                d = res[1]
+                if d < dm:
+                    dm = d
+                rr = (d - limit) / rates[p]
+                if rr < best:
+                    best = rr
+                if d <= limit:
+                    break
+            radius[n] = best
+            dmin[n] = dm
+
+    HAVE_WEIGHTED_KERNEL = True
+except ImportError:  # pragma: no cover - depends on the kernels module
+    HAVE_WEIGHTED_KERNEL = False
+
+#: Rate given to pairs that do not move along a segment (keeps them last in the visit order).
+STATIC_RATE = 1e-12
+
+
+def _weighted_radius(checker, Q: np.ndarray, pair_idx: np.ndarray, rates: np.ndarray, limit: float):
+    """(radius (k,), dmin (k,)) with the weighted kernel for configurations ``Q`` (k, n)."""
+    T = np.ascontiguousarray(checker._body_transforms(Q, False))
+    radius = np.empty(len(Q))
+    dmin = np.empty(len(Q))
+    _radius_kernel(
+        checker._packed.arrays, T, pair_idx, np.maximum(rates, STATIC_RATE), float(limit), radius, dmin
+    )
+    return radius, dmin
+
+
+def _has_internals(checker) -> bool:
+    return (
+        HAVE_WEIGHTED_KERNEL
+        and getattr(checker, "_packed", None) is not None
+        and hasattr(checker, "_pair_idx")
+        and hasattr(checker, "_body_transforms")
+    )
+
+
 # --------------------------------------------------------------------------- segments
 
 
@@ -246,7 +343,7 @@ def segment_is_free(
     max_samples: int = DEFAULT_MAX_SAMPLES,
     scope: str = "all",
     check_endpoints: bool = True,
-    bounds: Literal["min", "pair"] = "min",
+    bounds: Literal["weighted", "min", "pair"] = "weighted",
 ) -> SegmentCheck:
     """Is the straight joint-space segment ``q0 -> q1`` (both (n_dof,)) collision-free?
 
@@ -255,10 +352,16 @@ def segment_is_free(
     still uncovered then is reported not free, ``certified=False``).
     ``method="resolution"``: :meth:`check_batch` at ``ceil(max|q1 - q0| /
     resolution)`` + 1 evenly spaced samples ([rad or m]); fast but blind to
-    thin obstacles between samples. ``bounds="min"`` (default) certifies each
-    sample with the minimum distance over all pairs and the fastest pair's
-    rate (one cheap pruned distance query per sample); ``bounds="pair"``
-    uses every pair's own distance and rate (fewer samples, each costlier).
+    thin obstacles between samples. ``bounds`` chooses how a sample's radius
+    is computed: ``"weighted"`` (default) ``min_p (d_p - limit) / M_p`` with
+    each pair's own rate, evaluated by a compiled loop that skips pairs whose
+    bounding spheres cannot matter (falls back to ``"pair"`` when the
+    checker's packed arrays are not reachable); ``"pair"`` the same from
+    :meth:`pair_distances` (every pair exact); ``"min"`` the minimum
+    distance over all pairs divided by the fastest pair's rate (reports the
+    true minimum distance, but tiny radii when a slow pair is the closest).
+    In ``"weighted"`` mode ``min_distance`` is the smallest distance
+    evaluated, which can exceed the true minimum (pruned pairs).
     ``check_endpoints=False`` assumes the
     endpoints were already found free (they are still evaluated by the
     certified method, whose cover starts from them).
@@ -272,9 +375,9 @@ def segment_is_free(
         return _resolution_check(checker, a, b, float(resolution), scope, check_endpoints)
     if not isinstance(max_samples, (int, np.integer)) or max_samples < 2:
         raise ParameterError(f"max_samples must be an integer >= 2, got {max_samples!r}")
-    if bounds not in ("min", "pair"):
-        raise ParameterError(f"bounds must be 'min' or 'pair', got {bounds!r}")
-    return _certified_check(checker, a, b, int(max_samples), scope, bounds == "pair")
+    if bounds not in ("weighted", "min", "pair"):
+        raise ParameterError(f"bounds must be 'weighted', 'min' or 'pair', got {bounds!r}")
+    return _certified_check(checker, a, b, int(max_samples), scope, bounds)
 
 
 def _resolution_check(checker, a, b, resolution, scope, check_endpoints) -> SegmentCheck:
@@ -291,7 +394,7 @@ def _resolution_check(checker, a, b, resolution, scope, check_endpoints) -> Segm
     return SegmentCheck(True, None, 0, int(t.size), certified=False)
 
 
-def _certified_check(checker, a, b, max_samples, scope, per_pair) -> SegmentCheck:
+def _certified_check(checker, a, b, max_samples, scope, mode) -> SegmentCheck:
     from .collision import CONTACT_TOL
 
     mb = motion_bounds(checker, scope)
@@ -303,6 +406,12 @@ def _certified_check(checker, a, b, max_samples, scope, per_pair) -> SegmentChec
         return SegmentCheck(True, None, 0, 0, certified=True, min_distance=math.inf)
     moving = rates > 0.0
     max_rate = float(rates.max())
+    if mode == "weighted":
+        if _has_internals(checker):
+            checker._refresh_world()
+            pair_idx = checker._pair_idx[scope]
+        else:
+            mode = "pair"
     # first round: endpoints and interior samples spaced for a ~2 cm clearance
     n_inner = int(min(14, max(0, math.ceil(max_rate / 0.04) - 1)))
     t_new = np.linspace(0.0, 1.0, n_inner + 2)
@@ -315,23 +424,24 @@ def _certified_check(checker, a, b, max_samples, scope, per_pair) -> SegmentChec
         rounds += 1
         Q = a + t_new[:, None] * dq
         n_queries += len(t_new)
-        if per_pair:
+        if mode == "weighted":
+            rad, dmin = _weighted_radius(checker, Q, pair_idx, rates, limit)
+            rad = rad * RADIUS_SAFETY
+        elif mode == "pair":
             d = checker.pair_distances(Q, scope=scope).distances  # (k, P)
             dmin = d.min(axis=1)
+            with np.errstate(divide="ignore"):
+                r = np.where(moving, (d - limit) / np.where(moving, rates, 1.0), np.inf)
+            rad = r.min(axis=1) * RADIUS_SAFETY
         else:
             dmin = checker.distance_batch(Q, scope=scope).distances  # (k,)
+            rad = (dmin - limit) / max_rate * RADIUS_SAFETY if max_rate > 0 else np.full(len(dmin), np.inf)
         min_d = min(min_d, float(dmin.min()))
         bad = dmin <= limit
         if bad.any():
             return SegmentCheck(
                 False, float(t_new[bad].min()), n_queries, 0, True, min_d, rounds
             )
-        if per_pair:
-            with np.errstate(divide="ignore"):
-                r = np.where(moving, (d - limit) / np.where(moving, rates, 1.0), np.inf)
-            rad = r.min(axis=1) * RADIUS_SAFETY
-        else:
-            rad = (dmin - limit) / max_rate * RADIUS_SAFETY if max_rate > 0 else np.full(len(dmin), np.inf)
         ts.append(t_new)
         rads.append(rad)
         T = np.concatenate(ts)
@@ -373,8 +483,13 @@ def path_is_free(
     max_samples: int = DEFAULT_MAX_SAMPLES,
     scope: str = "all",
     stop_at_first: bool = True,
+    bounds: Literal["weighted", "min", "pair"] = "weighted",
 ) -> PathCheck:
-    """Check every segment of ``path`` (K, n_dof), K >= 1, with :func:`segment_is_free`."""
+    """Check every segment of ``path`` (K, n_dof), K >= 1, with :func:`segment_is_free`.
+
+    Options as :func:`segment_is_free`; ``stop_at_first=False`` checks every
+    segment even after a bad one.
+    """
     try:
         P = np.asarray(path, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -386,14 +501,14 @@ def path_is_free(
         raise ConfigurationError("path contains NaN or inf")
     if P.shape[0] == 1:
         seg = segment_is_free(checker, P[0], P[0], method=method, resolution=resolution,
-                              max_samples=max_samples, scope=scope)
+                              max_samples=max_samples, scope=scope, bounds=bounds)
         return PathCheck(seg.free, None if seg.free else 0, (seg,), seg.min_distance,
                          seg.n_distance_queries, seg.n_collision_queries)
     segs = []
     first = None
     for k in range(P.shape[0] - 1):
         s = segment_is_free(checker, P[k], P[k + 1], method=method, resolution=resolution,
-                            max_samples=max_samples, scope=scope)
+                            max_samples=max_samples, scope=scope, bounds=bounds)
         segs.append(s)
         if not s.free and first is None:
             first = k

@@ -1,0 +1,135 @@
+"""Certified segment validation: bounds, known answers, thin obstacles, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fieldplan.errors import ParameterError, ShapeError
+from fieldplan.motion import motion_bounds, path_is_free, segment_is_free
+
+from planning_worlds import WALL, world
+
+
+@pytest.fixture(scope="module")
+def wall2():
+    return world(WALL, dof=2)
+
+
+@pytest.mark.parametrize("bounds", ["weighted", "min", "pair"])
+def test_segment_through_wall_collides_at_first_contact_region(wall2, bounds):
+    s = segment_is_free(wall2, [-0.5, 0.0], [0.5, 0.0], bounds=bounds)
+    assert not s.free and s.certified
+    # contact starts at x = -0.1 (t = 0.4) and ends at x = 0.1 (t = 0.6)
+    assert 0.4 <= s.t_collision <= 0.6
+    assert s.n_distance_queries > 0 and s.n_collision_queries == 0
+
+
+@pytest.mark.parametrize("bounds", ["weighted", "min", "pair"])
+def test_segment_past_wall_is_certified_free(wall2, bounds):
+    # passes 1 cm above the wall top (y = 0.5 + r 0.05 + 0.01)
+    s = segment_is_free(wall2, [-0.5, 0.56], [0.5, 0.56], bounds=bounds)
+    assert s.free and s.certified and s.t_collision is None
+    assert s.min_distance == pytest.approx(0.01, abs=1e-9)
+
+
+def test_grazing_contact_is_collision(wall2):
+    # exactly touching at the top: distance 0 <= padding + CONTACT_TOL
+    s = segment_is_free(wall2, [-0.5, 0.55], [0.5, 0.55])
+    assert not s.free
+
+
+def test_certified_rejects_thin_obstacle_that_resolution_misses():
+    # a 2 mm sheet at x = 0 against a sphere of radius 1 mm: samples 0.1 apart straddle it
+    chk = world([("sheet", (0.002, 1.0, 1.0), (0.0, 0.0, 0.0))], dof=2, radius=0.001)
+    a, b = [-0.25, 0.0], [0.25, 0.0]
+    coarse = segment_is_free(chk, a, b, method="resolution", resolution=0.1)
+    assert coarse.free and not coarse.certified  # samples at x = -0.05, 0.05 are clear
+    cert = segment_is_free(chk, a, b)
+    assert not cert.free and cert.certified
+    assert 0.4 < cert.t_collision < 0.6
+
+
+def test_resolution_method_finds_wide_collisions(wall2):
+    s = segment_is_free(wall2, [-0.5, 0.0], [0.5, 0.0], method="resolution", resolution=0.05)
+    assert not s.free and s.n_collision_queries > 0 and s.n_distance_queries == 0
+    assert s.t_collision == pytest.approx(0.4)  # touching at x = -0.1 counts
+
+
+def test_zero_length_segment(wall2):
+    assert segment_is_free(wall2, [-0.5, 0.0], [-0.5, 0.0]).free
+    assert not segment_is_free(wall2, [0.0, 0.0], [0.0, 0.0]).free
+
+
+def test_prismatic_link_rates_are_one(wall2):
+    mb = motion_bounds(wall2)
+    l1 = wall2.robot.link_index["l1"]
+    np.testing.assert_allclose(mb.link_rates[:, l1], [1.0, 1.0])
+    np.testing.assert_allclose(mb.pair_rates, [[1.0, 1.0]])  # the obstacle adds nothing
+
+
+def test_revolute_bound_covers_true_point_speed(erd_path):
+    from fieldplan.collision import CollisionChecker
+
+    chk = CollisionChecker(
+        erd_path("panda_description/urdf/panda.urdf"),
+        srdf=erd_path("panda_description/srdf/panda.srdf"),
+    )
+    mb = motion_bounds(chk)
+    kin = chk.kinematics
+    rng = np.random.default_rng(0)
+    Q = rng.uniform(chk.robot.lower_limits, chk.robot.upper_limits, (20, chk.robot.n_dof))
+    for name, hull in chk.convex_hulls.items():
+        l = kin.link_index(name)
+        pts = hull.points[hull.vertices]
+        J = kin.point_jacobians(Q, [l] * len(pts), pts)  # (N, K, 3, n)
+        speed = np.linalg.norm(J, axis=2).max(axis=(0, 1))  # (n,) per joint
+        assert np.all(speed <= mb.link_rates[:, l] + 1e-12), name
+
+
+def test_bound_certifies_no_false_free_on_random_segments():
+    # random short segments among boxes: certified free => dense samples free
+    chk = world([("a", (0.3, 0.3, 0.3), (0.2, 0.1, 0.0)), ("b", (0.1, 0.6, 0.2), (-0.4, -0.2, 0.0))], dof=3)
+    rng = np.random.default_rng(1)
+    n_free = 0
+    for _ in range(30):
+        a = rng.uniform(-0.9, 0.9, 3)
+        b = np.clip(a + rng.normal(0, 0.3, 3), -1, 1)
+        s = segment_is_free(chk, a, b)
+        dense = segment_is_free(chk, a, b, method="resolution", resolution=1e-3)
+        if s.free:
+            n_free += 1
+            assert dense.free
+        if not dense.free:
+            assert not s.free
+    assert n_free > 5
+
+
+def test_path_is_free_reports_first_bad_segment(wall2):
+    path = [[-0.5, 0.0], [-0.5, 0.7], [0.5, 0.7], [0.5, 0.0], [-0.5, 0.0]]
+    r = path_is_free(wall2, path)
+    assert not r.free and r.first_bad_segment == 3
+    assert len(r.segments) == 4
+    ok = path_is_free(wall2, path[:4])
+    assert ok.free and ok.first_bad_segment is None
+    assert ok.min_distance > 0.1
+
+
+def test_errors(wall2):
+    with pytest.raises(ParameterError):
+        segment_is_free(wall2, [0, 0], [1, 0], method="exact")
+    with pytest.raises(ParameterError):
+        segment_is_free(wall2, [0, 0], [1, 0], method="resolution", resolution=0.0)
+    with pytest.raises(ParameterError):
+        segment_is_free(wall2, [0, 0], [1, 0], bounds="loose")
+    with pytest.raises(ParameterError):
+        segment_is_free(wall2, [0, 0], [1, 0], max_samples=1)
+    with pytest.raises(ShapeError):
+        segment_is_free(wall2, [0, 0], [[1, 0]])
+    with pytest.raises(ShapeError):
+        path_is_free(wall2, np.zeros((3, 3)))
+
+
+def test_sample_cap_gives_uncertified_not_free(wall2):
+    s = segment_is_free(wall2, [-0.5, 0.5501], [0.5, 0.5501], max_samples=20)
+    assert not s.free and not s.certified and s.t_collision is None

@@ -1,0 +1,237 @@
+"""plan(), shortcut_path() and repair_path() on worlds with known answers, plus a Panda smoke test."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fieldplan.errors import ConfigurationError, ParameterError
+from fieldplan.motion import path_is_free, segment_is_free
+from fieldplan.planner import PlanResult, PlanStatus, path_length, plan, repair_path, shortcut_path
+
+from planning_worlds import U_TRAP, WALL, world
+
+MBM_ARCHIVE = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "mbm_panda" / "problems.tar.bz2"
+
+
+@pytest.fixture(scope="module")
+def wall2():
+    return world(WALL, dof=2)
+
+
+@pytest.fixture(scope="module")
+def trap2():
+    return world(U_TRAP, dof=2)
+
+
+def assert_valid(checker, res, start, goal):
+    assert res.status is PlanStatus.SUCCESS, res.message
+    np.testing.assert_allclose(res.path[0], start)
+    np.testing.assert_allclose(res.path[-1], goal)
+    assert path_is_free(checker, res.path).free
+    assert path_is_free(checker, res.path, bounds="pair").free
+    assert res.path_length == pytest.approx(path_length(res.path))
+    assert res.path_length <= res.raw_path_length + 1e-9
+    assert res.min_clearance > checker.padding
+    assert res.n_distance_queries > 0 and res.wall_time > 0
+
+
+def test_straight_line_when_free(wall2):
+    res = plan(wall2, [-0.5, 0.7], [0.5, 0.7], seed=0)
+    assert_valid(wall2, res, [-0.5, 0.7], [0.5, 0.7])
+    assert len(res.path) == 2 and res.local_minima_met == 0
+    assert res.path_length == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("sampling", [True, False])
+def test_wall_between_start_and_goal(wall2, sampling):
+    start, goal = [-0.5, 0.0], [0.5, 0.0]
+    res = plan(wall2, start, goal, seed=1, sampling=sampling, escape_attempts=30)
+    assert_valid(wall2, res, start, goal)
+    # the path has to go around the wall: past y = +-0.55
+    assert np.abs(res.path[:, 1]).max() > 0.55
+    # shortest way round: 2 * hypot(0.4, 0.55) ~ 1.36 (wall half-width + radius)
+    assert res.path_length < 2.5
+
+
+def test_u_trap_catches_descent_and_random_walks_escape(trap2):
+    start, goal = [-0.2, 0.0], [0.5, 0.0]
+    res = plan(trap2, start, goal, seed=2, sampling=False, escape_attempts=40)
+    assert_valid(trap2, res, start, goal)
+    assert res.local_minima_met >= 1
+    assert res.local_minima_escaped >= 1
+    assert not res.used_sampling
+
+
+def test_u_trap_pure_descent_reports_local_minimum(trap2):
+    res = plan(trap2, [-0.2, 0.0], [0.5, 0.0], seed=2, sampling=False, escape_attempts=0)
+    assert res.status is PlanStatus.LOCAL_MINIMUM
+    assert res.local_minima_met == 1
+    # the explored path stays inside the cup and is free
+    assert res.path.shape[1] == 2 and np.all(res.path[:, 0] < 0.0)
+    assert path_is_free(trap2, res.path).free
+
+
+def test_u_trap_hybrid_sampling(trap2):
+    res = plan(trap2, [-0.2, 0.0], [0.5, 0.0], seed=3)
+    assert_valid(trap2, res, [-0.2, 0.0], [0.5, 0.0])
+    assert res.local_minima_met >= 1
+
+
+def test_goal_next_to_obstacle_is_reached(wall2):
+    start, goal = [0.6, 0.3], [0.102, 0.0]  # goal 2 mm from the wall face
+    res = plan(wall2, start, goal, seed=0, smoothing=False, influence_distance=0.1,
+               repulsive_gain=0.01)
+    assert_valid(wall2, res, start, goal)
+    assert res.min_clearance <= 0.0021
+
+
+def test_goal_next_to_obstacle_descent_only(wall2):
+    # straight segment blocked by a second obstacle so the field has to do the work
+    chk = world(WALL + [("post", (0.05, 0.05, 0.5), (0.35, 0.15, 0.0))], dof=2)
+    start, goal = [0.6, 0.3], [0.102, 0.0]
+    assert not segment_is_free(chk, start, goal).free
+    res = plan(chk, start, goal, seed=0, sampling=False, escape_attempts=20,
+               influence_distance=0.1, repulsive_gain=0.001)
+    assert_valid(chk, res, start, goal)
+
+
+def test_3d_world_with_slot():
+    # a plate at z = 0 with the sphere starting below and the goal above; open past x > 0.6
+    chk = world([("plate", (1.2, 2.0, 0.05), (0.0, 0.0, 0.0))], dof=3)
+    start, goal = [0.0, 0.0, -0.3], [0.0, 0.0, 0.3]
+    res = plan(chk, start, goal, seed=4)
+    assert_valid(chk, res, start, goal)
+    assert res.path[:, 0].max() > 0.6 or res.path[:, 0].min() < -0.6
+
+
+def test_start_in_collision(wall2):
+    res = plan(wall2, [0.0, 0.0], [0.5, 0.0])
+    assert res.status is PlanStatus.START_IN_COLLISION
+    assert res.path.shape == (0, 2) and "wall" in res.message
+
+
+def test_goal_in_collision(wall2):
+    res = plan(wall2, [-0.5, 0.0], [0.08, 0.0])
+    assert res.status is PlanStatus.GOAL_IN_COLLISION
+    assert "goal" in res.message
+
+
+def test_out_of_joint_limits(wall2):
+    res = plan(wall2, [-0.5, 0.0], [1.5, 0.0])
+    assert res.status is PlanStatus.OUT_OF_JOINT_LIMITS
+    assert "j0" in res.message
+
+
+def test_time_limit_is_respected(trap2):
+    t0 = time.perf_counter()
+    res = plan(trap2, [-0.2, 0.0], [0.5, 0.0], time_limit=1e-4, seed=0, smoothing=False)
+    assert time.perf_counter() - t0 < 0.5
+    assert res.status is PlanStatus.BUDGET_EXHAUSTED
+    assert "time limit" in res.message
+
+
+def test_max_iterations_is_respected(trap2):
+    res = plan(trap2, [-0.2, 0.0], [0.5, 0.0], max_iterations=5, seed=0)
+    assert res.status is PlanStatus.BUDGET_EXHAUSTED
+    assert res.iterations <= 5 and "max_iterations" in res.message
+
+
+def test_same_seed_same_path(trap2):
+    a = plan(trap2, [-0.2, 0.0], [0.5, 0.0], seed=11)
+    b = plan(trap2, [-0.2, 0.0], [0.5, 0.0], seed=11)
+    assert a.status is b.status is PlanStatus.SUCCESS
+    np.testing.assert_array_equal(a.path, b.path)
+    assert a.iterations == b.iterations
+
+
+def test_plan_result_is_frozen(wall2):
+    res = plan(wall2, [-0.5, 0.7], [0.5, 0.7])
+    assert isinstance(res, PlanResult)
+    with pytest.raises(AttributeError):
+        res.status = PlanStatus.LOCAL_MINIMUM
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"step_size": 0.0},
+        {"step_size": -1.0},
+        {"time_limit": 0.0},
+        {"time_limit": float("inf")},
+        {"max_iterations": 0},
+        {"influence_distance": 0.0},
+        {"escape_attempts": -1},
+        {"seed": 1.5},
+        {"not_an_option": 1},
+    ],
+)
+def test_invalid_options_raise_parameter_error(wall2, kw):
+    with pytest.raises(ParameterError):
+        plan(wall2, [-0.5, 0.7], [0.5, 0.7], **kw)
+
+
+def test_bad_configuration_raises(wall2):
+    with pytest.raises(ConfigurationError):
+        plan(wall2, [-0.5, 0.7, 0.0], [0.5, 0.7])
+
+
+def test_shortcut_path_shortens_and_stays_free(wall2):
+    detour = np.array([[-0.5, 0.7], [-0.4, 0.75], [-0.2, 0.8], [0.0, 0.9], [0.3, 0.8], [0.5, 0.7]])
+    out = shortcut_path(wall2, detour, rng=0)
+    assert path_length(out) < path_length(detour)
+    np.testing.assert_array_equal(out[0], detour[0])
+    np.testing.assert_array_equal(out[-1], detour[-1])
+    assert path_is_free(wall2, out).free
+
+
+def test_repair_path_pushes_waypoints_out(wall2):
+    # the middle waypoint sits inside the wall's top end; the others are free
+    path = np.array([[-0.5, 0.8], [0.0, 0.52], [0.5, 0.8]])
+    assert not path_is_free(wall2, path).free
+    rep = repair_path(wall2, path)
+    assert rep.free, rep.message
+    assert rep.moved == (1,)
+    assert path_is_free(wall2, rep.path).free
+    np.testing.assert_array_equal(rep.path[0], path[0])
+    assert not wall2.check_collision(rep.path[1])
+
+
+def test_repair_path_reports_failure(wall2):
+    # a waypoint deep in the wall with too few push steps cannot be freed
+    rep = repair_path(wall2, np.array([[-0.5, 0.0], [0.0, 0.0], [0.5, 0.0]]), max_push_steps=1,
+                      max_subdivisions=0)
+    assert not rep.free and rep.bad_segments
+
+
+def test_repair_path_raises_on_bad_parameters(wall2):
+    with pytest.raises(ParameterError):
+        repair_path(wall2, np.zeros((2, 2)), step_size=0.0)
+
+
+def test_panda_mbm_problem_smoke(erd_path):
+    if not MBM_ARCHIVE.is_file():
+        pytest.skip(f"MotionBenchMaker archive not found at {MBM_ARCHIVE}")
+    from fieldplan.collision import CollisionChecker
+    from fieldplan.moveit import (
+        iter_mbm_problems,
+        load_allowed_collision_matrix,
+        load_motion_request,
+        load_planning_scene,
+    )
+
+    pr = next(iter_mbm_problems(MBM_ARCHIVE, families=["table_pick"], limit=1))
+    chk = CollisionChecker(
+        erd_path("panda_description/urdf/panda.urdf"),
+        srdf=erd_path("panda_description/srdf/panda.srdf"),
+        ignore_pairs=sorted(load_allowed_collision_matrix(pr.scene)),
+        scene=load_planning_scene(pr.scene),
+    )
+    req = load_motion_request(pr.request, chk.robot, clamp=True)
+    res = plan(chk, req.start, req.goal, seed=0, time_limit=20.0)
+    assert res.status is PlanStatus.SUCCESS, res.message
+    assert path_is_free(chk, res.path).free
+    np.testing.assert_allclose(res.path[[0, -1]], [req.start, req.goal])

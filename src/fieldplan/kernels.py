@@ -105,6 +105,7 @@ _NB = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 # small hot helpers are inlined at the numba IR level: a call that passes the
 # named tuple of arrays by value costs ~200 ns (reference counting of its members)
 _NBI = dict(_NB, inline="always")
+_NBK = dict(_NB, _nrt=False)
 
 
 # ---------------------------------------------------------------------------
@@ -279,7 +280,7 @@ def _sphere_lower_bound(pk, a, TA, b, TB):
 # ---------------------------------------------------------------------------
 
 
-@njit(**_NB)
+@njit(**_NBK)
 def _seg(ax, ay, az, bx, by, bz):
     """Closest point to the origin on segment ab: (mask, la, lb, vx, vy, vz)."""
     ux, uy, uz = bx - ax, by - ay, bz - az
@@ -293,7 +294,7 @@ def _seg(ax, ay, az, bx, by, bz):
     return 3, 1.0 - t, t, ax + t * ux, ay + t * uy, az + t * uz
 
 
-@njit(**_NB)
+@njit(**_NBK)
 def _tri(ax, ay, az, bx, by, bz, cx, cy, cz):
     """Closest point to the origin on triangle abc: (mask, la, lb, lc, vx, vy, vz).
 
@@ -352,7 +353,7 @@ def _tri(ax, ay, az, bx, by, bz, cx, cy, cz):
     return 7, 1.0 - lb - lc, lb, lc, nx * t, ny * t, nz * t
 
 
-@njit(**_NB)
+@njit(**_NBK)
 def _tet_face(ws, i, j, k, o, best, res):
     """Test face (i, j, k) of the tetrahedron against the origin (opposite vertex o).
 
@@ -397,7 +398,7 @@ def _tet_face(ws, i, j, k, o, best, res):
     return True, best
 
 
-@njit(**_NB)
+@njit(**_NBK)
 def _reduce(ws, n):
     """Closest point of the simplex ws[0:3n] to the origin; keep its support set.
 
@@ -450,7 +451,7 @@ def _reduce(ws, n):
 # ---------------------------------------------------------------------------
 
 
-@njit(**_NB)
+@njit(**_NBK)
 def _gjk(pk, a, TA, b, TB, mode, thr, ws, warm):
     """GJK on the cores of bodies a and b (Minkowski difference C = A - B).
 
@@ -525,21 +526,21 @@ def _gjk(pk, a, TA, b, TB, mode, thr, ws, warm):
 # ---------------------------------------------------------------------------
 
 
-@njit(**_NB)
+@njit(**_NBK)
 def _sup_c(pk, a, TA, b, TB, dx, dy, dz, warm):
     pax, pay, paz = _body_support(pk, a, TA, dx, dy, dz, warm, False)
     pbx, pby, pbz = _body_support(pk, b, TB, -dx, -dy, -dz, warm, False)
     return pax, pay, paz, pbx, pby, pbz
 
 
-@njit(**_NB)
+@njit(**_NBK)
 def _epa_add(V, VA, VB, i, pax, pay, paz, pbx, pby, pbz):
     VA[i, 0], VA[i, 1], VA[i, 2] = pax, pay, paz
     VB[i, 0], VB[i, 1], VB[i, 2] = pbx, pby, pbz
     V[i, 0], V[i, 1], V[i, 2] = pax - pbx, pay - pby, paz - pbz
 
 
-@njit(**_NB)
+@njit(**_NBK)
 def _epa_face(V, F, FN, FD, f, i, j, k):
     F[f, 0], F[f, 1], F[f, 2] = i, j, k
     ux, uy, uz = V[j, 0] - V[i, 0], V[j, 1] - V[i, 1], V[j, 2] - V[i, 2]
@@ -558,7 +559,7 @@ def _epa_face(V, F, FN, FD, f, i, j, k):
     FD[f] = max(0.0, d)
 
 
-@njit(**_NB)
+@njit(**_NBK)
 def _epa_face_oriented(V, F, FN, FD, f, i, j, k, cx, cy, cz):
     _epa_face(V, F, FN, FD, f, i, j, k)
     s = FN[f, 0] * (V[i, 0] - cx) + FN[f, 1] * (V[i, 1] - cy) + FN[f, 2] * (V[i, 2] - cz)
@@ -795,7 +796,7 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
 # ---------------------------------------------------------------------------
 
 
-@njit(**_NB)
+@njit(**_NBK)
 def _intersect(pk, a, TA, b, TB, margin, ws, warm):
     _reset_warm(pk, a, b, warm)
     thr = margin + CONTACT_TOL + pk.body_core_radius[a] + pk.body_core_radius[b]
@@ -807,7 +808,7 @@ def _intersect(pk, a, TA, b, TB, margin, ws, warm):
     return True
 
 
-@njit(**_NB)
+@njit(**_NBK)
 def _distance(pk, a, TA, b, TB, signed, cutoff, ws, warm):
     """(status, d, pA xyz, pB xyz). status _ABOVE: d > cutoff (d is a lower bound)."""
     _reset_warm(pk, a, b, warm)
@@ -893,7 +894,7 @@ def signed_distance_nb(pk, a, TA, b, TB, ws, warm):
 # ---------------------------------------------------------------------------
 
 
-@njit(**_NB)
+@njit(**_NBK)
 def _any_range(pk, T, pairs, margin, out, n0, n1, ws, warm):
     lim = margin + CONTACT_TOL
     for n in range(n0, n1):
@@ -957,7 +958,7 @@ def pair_collision_batch_nb(pk, T, pairs, margin):
     return out
 
 
-@njit(**_NB)
+@njit(**_NBK)
 def _min_range(pk, T, pairs, d_out, i_out, pa_out, pb_out, n0, n1, ws, warm, lb, order):
     P = pairs.shape[0]
     for n in range(n0, n1):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fieldplan.example_robots import DISTRIBUTION as ERD_DIST
@@ -43,4 +44,24 @@ needs_mbm = pytest.mark.skipif(
     MBM_ARCHIVE is None,
     reason="MotionBenchMaker archive shared/benchmarks/mbm_panda/problems.tar.bz2 not present "
     "beside the repository (set FIELDPLAN_MBM_ARCHIVE to its path)",
+)
+
+
+#: A 0.2 m cube as vertices (8, 3) [m] and outward triangles (12, 3), for picture tests.
+CUBE_V = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float) * 0.2
+CUBE_F = np.array(
+    [
+        [0, 1, 3],
+        [0, 3, 2],
+        [4, 6, 7],
+        [4, 7, 5],
+        [0, 4, 5],
+        [0, 5, 1],
+        [2, 3, 7],
+        [2, 7, 6],
+        [0, 2, 6],
+        [0, 6, 4],
+        [1, 5, 7],
+        [1, 7, 3],
+    ]
 )

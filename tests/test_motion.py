@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from planning_worlds import WALL, world
 
 from fieldplan.errors import ParameterError, ShapeError
 from fieldplan.motion import motion_bounds, path_is_free, segment_is_free
-
-from planning_worlds import WALL, world
 
 
 @pytest.fixture(scope="module")

@@ -7,12 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from planning_worlds import U_TRAP, WALL, world
 
 from fieldplan.errors import ConfigurationError, ParameterError
 from fieldplan.motion import path_is_free, segment_is_free
 from fieldplan.planner import PlanResult, PlanStatus, path_length, plan, repair_path, shortcut_path
-
-from planning_worlds import U_TRAP, WALL, world
 
 MBM_ARCHIVE = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "mbm_panda" / "problems.tar.bz2"
 

@@ -14,23 +14,8 @@ from fieldplan import plots
 from fieldplan.errors import ShapeError
 from fieldplan.viewer import ViewMesh
 
-CUBE_V = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float) * 0.2
-CUBE_F = np.array(
-    [
-        [0, 1, 3],
-        [0, 3, 2],
-        [4, 6, 7],
-        [4, 7, 5],
-        [0, 4, 5],
-        [0, 5, 1],
-        [2, 3, 7],
-        [2, 7, 6],
-        [0, 2, 6],
-        [0, 6, 4],
-        [1, 5, 7],
-        [1, 7, 3],
-    ]
-)
+from conftest import CUBE_F, CUBE_V
+
 
 
 def _check_png(path, min_std=0.03):

@@ -15,24 +15,9 @@ pytest.importorskip("plotly")
 from fieldplan.errors import ParameterError, ShapeError
 from fieldplan.viewer import HIGHLIGHT_COLOR, ViewMesh, write_viewer
 
+from conftest import CUBE_F, CUBE_V
+
 K = 6
-CUBE_V = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float) * 0.2
-CUBE_F = np.array(
-    [
-        [0, 1, 3],
-        [0, 3, 2],
-        [4, 6, 7],
-        [4, 7, 5],
-        [0, 4, 5],
-        [0, 5, 1],
-        [2, 3, 7],
-        [2, 7, 6],
-        [0, 2, 6],
-        [0, 6, 4],
-        [1, 5, 7],
-        [1, 7, 3],
-    ]
-)
 
 
 def _frames(k_frames=K):

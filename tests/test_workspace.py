@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from planning_worlds import WALL, world
 
 from fieldplan.errors import ConfigurationError, ParameterError, ShapeError
 from fieldplan.workspace import WorkspaceField
-
-from planning_worlds import WALL, world
 
 
 @pytest.fixture(scope="module")

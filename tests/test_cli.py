@@ -333,7 +333,7 @@ def test_bench_fieldplan_only(capsys):
     assert "fieldplan" in out and "configs/s" in out
     code, out, _ = run(capsys, "bench", "--n", "50", "--peers", "--json")
     doc = json.loads(out)
-    assert doc["n"] == 50 and doc["rows"][0]["engine"] == "fieldplan"
+    assert doc["n"] == 50 and doc["rows"][0]["engine"] == "fieldplan, 1 thread"
     assert doc["rows"][0]["check_configs_per_s"] > 0
 
 
@@ -345,10 +345,10 @@ def test_bench_with_coal_agrees_with_fieldplan(capsys):
     doc = json.loads(out)
     if doc["skipped"]:
         pytest.fail(f"coal peer skipped: {doc['skipped']}")
-    coal_row = doc["rows"][1]
-    assert coal_row["engine"].startswith("coal")
+    coal_row = next(r for r in doc["rows"] if r["engine"].startswith("coal"))
     assert coal_row["agreement"] >= 0.99
-    assert coal_row["check_ratio"] > 0
+    assert coal_row["max_distance_difference_m"] < 1e-5
+    assert doc["ratios"]["check vs coal"] > 0
 
 
 def test_bench_bad_n(capsys):

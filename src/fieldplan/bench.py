@@ -149,6 +149,46 @@ def _pybullet_peer(checker, Q: np.ndarray) -> dict[str, Any]:
 # ------------------------------------------------------------------ runner
 
 
+def _best(fn: Callable[[], Any], repeats: int = 3) -> tuple[Any, float]:
+    """(result, best wall time [s]) of ``repeats`` calls."""
+    return min((_timed(fn) for _ in range(repeats)), key=lambda r: r[1])
+
+
+def _fieldplan_rows(checker, Q: np.ndarray, distances: bool) -> tuple[list[dict], np.ndarray, np.ndarray | None]:
+    """fieldplan rows: one thread (check, min distance, all pairs) and all threads."""
+    import numba
+
+    n = len(Q)
+    for parallel in (False, True):  # compile outside the timing
+        checker.check_batch(Q[:8], scope="self", parallel=parallel)
+        if distances:
+            checker.distance_batch(Q[:8], scope="self", parallel=parallel)
+    if distances:
+        checker.pair_distances(Q[:8], scope="self")
+    threads = numba.get_num_threads()
+    rows = []
+    numba.set_num_threads(1)
+    try:
+        hits, t_check = _best(lambda: checker.check_batch(Q, scope="self"))
+        row = {"engine": "fieldplan, 1 thread", "check_configs_per_s": n / t_check}
+        ours_d = None
+        if distances:
+            ours_d, t_dist = _best(lambda: checker.distance_batch(Q, scope="self").distances)
+            _, t_all = _best(lambda: checker.pair_distances(Q, scope="self"))
+            row.update(distance_configs_per_s=n / t_dist, all_pairs_configs_per_s=n / t_all)
+        rows.append(row)
+    finally:
+        numba.set_num_threads(threads)
+    if threads > 1:
+        _, t_check = _best(lambda: checker.check_batch(Q, scope="self", parallel=True))
+        row = {"engine": f"fieldplan, {threads} threads", "check_configs_per_s": n / t_check}
+        if distances:
+            _, t_dist = _best(lambda: checker.distance_batch(Q, scope="self", parallel=True))
+            row["distance_configs_per_s"] = n / t_dist
+        rows.append(row)
+    return rows, hits, ours_d
+
+
 def run_self_collision_bench(
     *,
     robot: str = "demo",
@@ -162,9 +202,10 @@ def run_self_collision_bench(
 
     ``peers``: subset of ``("coal", "pybullet")``; None runs every installed
     one. Returns a plain dict: ``robot``, ``n``, ``n_pairs``,
-    ``fraction_colliding`` and ``rows`` (engine, configs/s of check and
-    distance, ratio fieldplan/peer, agreement with fieldplan), plus
-    ``skipped`` peers with the reason.
+    ``fraction_colliding``, ``rows`` (engine, configs/s of the boolean check,
+    the minimum distance and all pair distances, agreement with fieldplan),
+    ``ratios`` (fieldplan single-thread / coal, and all threads / one thread)
+    and ``skipped`` peers with the reason.
     """
     from .collision import CollisionChecker
 
@@ -178,24 +219,10 @@ def run_self_collision_bench(
     lo, hi = np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
     Q = np.random.default_rng(seed).uniform(lo, hi, size=(n, checker.robot.n_dof))
 
-    checker.check_batch(Q[:8], scope="self")  # compile outside the timing
-    checker.distance_batch(Q[:8], scope="self")
     progress("fieldplan", 0.1)
-    ours_hits, t_check = min(
-        (_timed(lambda: checker.check_batch(Q, scope="self")) for _ in range(3)), key=lambda r: r[1]
-    )
-    ours_d, t_dist = min(
-        (_timed(lambda: checker.distance_batch(Q, scope="self").distances) for _ in range(3)),
-        key=lambda r: r[1],
-    )
-    rows = [{
-        "engine": "fieldplan",
-        "check_configs_per_s": n / t_check,
-        "distance_configs_per_s": n / t_dist,
-        "check_ratio": 1.0,
-        "distance_ratio": 1.0,
-        "agreement": 1.0,
-    }]
+    rows, ours_hits, ours_d = _fieldplan_rows(checker, Q, distances)
+    for r in rows:
+        r["agreement"] = 1.0
     wanted = ("coal", "pybullet") if peers is None else tuple(peers)
     skipped = {}
     available = {
@@ -215,14 +242,10 @@ def run_self_collision_bench(
         row = {
             "engine": peer["engine"],
             "check_configs_per_s": n / peer["check_s"],
-            "check_ratio": (n / t_check) / (n / peer["check_s"]),
             "agreement": float(np.mean(peer["hits"] == ours_hits)),
-            "distance_configs_per_s": None,
-            "distance_ratio": None,
         }
-        if "distance_s" in peer:
-            row["distance_configs_per_s"] = n / peer["distance_s"]
-            row["distance_ratio"] = (n / t_dist) / (n / peer["distance_s"])
+        if "distance_s" in peer:  # coal's computeDistances evaluates every pair
+            row["distance_configs_per_s"] = row["all_pairs_configs_per_s"] = n / peer["distance_s"]
             free = np.isfinite(ours_d) & (ours_d > 0) & (peer["distances"] > 0)
             row["max_distance_difference_m"] = (
                 float(np.max(np.abs(ours_d[free] - peer["distances"][free]))) if free.any() else None
@@ -237,8 +260,27 @@ def run_self_collision_bench(
         "n_pairs": len(checker.pairs("self")),
         "fraction_colliding": float(ours_hits.mean()),
         "rows": rows,
+        "ratios": _ratios(rows),
         "skipped": skipped,
     }
+
+
+def _ratios(rows: list[dict]) -> dict[str, float]:
+    """fieldplan (1 thread) / coal per query, and the all-threads speed-up."""
+    by = {r["engine"].split(" (")[0]: r for r in rows}
+    one = by["fieldplan, 1 thread"]
+    out = {}
+    coal = by.get("coal+pinocchio")
+    for key in ("check", "distance", "all_pairs"):
+        k = f"{key}_configs_per_s"
+        if coal and one.get(k) and coal.get(k):
+            out[f"{key} vs coal"] = one[k] / coal[k]
+    many = next((r for r in rows if r["engine"].startswith("fieldplan, ") and r is not one), None)
+    if many:
+        out["check, all threads vs 1"] = many["check_configs_per_s"] / one["check_configs_per_s"]
+        if many.get("distance_configs_per_s"):
+            out["distance, all threads vs 1"] = many["distance_configs_per_s"] / one["distance_configs_per_s"]
+    return out
 
 
 def format_table(result: dict[str, Any]) -> str:
@@ -249,20 +291,22 @@ def format_table(result: dict[str, Any]) -> str:
         f"{100 * result['fraction_colliding']:.1f}% colliding"
     )
     header = (
-        f"{'engine':<30} {'check [configs/s]':>18} {'fieldplan x':>12} "
-        f"{'distance [configs/s]':>21} {'fieldplan x':>12} {'agreement':>10}"
+        f"{'engine':<30} {'check [configs/s]':>18} {'min distance [configs/s]':>25} "
+        f"{'all pairs [configs/s]':>22} {'agreement':>10}"
     )
     lines = [title, header]
 
-    def num(v, fmt):
-        return "-" if v is None else format(v, fmt)
+    def num(v):
+        return "-" if v is None else format(v, ",.0f")
 
     for r in result["rows"]:
         lines.append(
-            f"{r['engine']:<30} {num(r['check_configs_per_s'], ',.0f'):>18} "
-            f"{num(r['check_ratio'], '.1f'):>12} {num(r['distance_configs_per_s'], ',.0f'):>21} "
-            f"{num(r['distance_ratio'], '.1f'):>12} {num(100 * r['agreement'], '.1f') + '%':>10}"
+            f"{r['engine']:<30} {num(r.get('check_configs_per_s')):>18} "
+            f"{num(r.get('distance_configs_per_s')):>25} {num(r.get('all_pairs_configs_per_s')):>22} "
+            f"{100 * r['agreement']:>9.1f}%"
         )
+    for name, ratio in result["ratios"].items():
+        lines.append(f"fieldplan {name}: {ratio:.1f}x")
     for name, why in result["skipped"].items():
         lines.append(f"{name}: skipped ({why})")
     return "\n".join(lines)

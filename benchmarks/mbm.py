@@ -38,7 +38,7 @@ from fieldplan.moveit import (
     load_motion_request,
     load_planning_scene,
 )
-from fieldplan.planner import path_length, plan, shortcut_path
+from fieldplan.planner import path_length, plan
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_ARCHIVE = REPO.parent / "shared" / "benchmarks" / "mbm_panda" / "problems.tar.bz2"
@@ -181,10 +181,10 @@ def main(argv=None) -> int:
                 valid = path_is_free(checker, path, bounds="pair").free
                 ends = np.allclose(path[0], req.start) and np.allclose(path[-1], req.goal)
                 valid = valid and ends
-            row[name] = dict(
-                ok=ok, time=t, raw=raw_len, length=path_length(path) if ok else math.nan,
-                valid=valid, why=why,
-            )
+            row[name] = {
+                "ok": ok, "time": t, "raw": raw_len, "length": path_length(path) if ok else math.nan,
+                "valid": valid, "why": why,
+            }
             if args.verbose:
                 print(
                     f"{pr.family:18s} {pr.index:4d} {name:9s} {'ok ' if ok else 'FAIL'} "

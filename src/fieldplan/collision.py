@@ -24,7 +24,7 @@ from typing import Literal
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from . import kernels
+from . import batch, kernels
 from .acm import PairSelection, SkippedPair, SkipReason, select_pairs
 from .convex import PackedBodies, pack_bodies
 from .errors import ConfigurationError, JointLimitError, ParameterError, SceneError
@@ -284,6 +284,14 @@ class CollisionChecker:
             for k, v in self._pairs.items()
         }
         self._skipped_world = tuple(skipped_world)
+        self._plans = (
+            {
+                k: batch.make_plan(self._packed.arrays, self._body_link_index, self._obstacle_T, v)
+                for k, v in self._pair_idx.items()
+            }
+            if self._packed is not None
+            else {}
+        )
 
     def pairs(self, scope: Scope = "all") -> tuple[tuple[str, str], ...]:
         """The checked pairs (link-link, then link-obstacle) for ``scope``."""
@@ -345,11 +353,10 @@ class CollisionChecker:
         out = np.zeros(len(Q), dtype=bool)
         if len(pairs) == 0:
             return out
-        for s, T in self._chunks(Q, parallel):
-            out[s : s + len(T)] = kernels.any_collision_batch(
-                self._packed, T, pairs, self.padding, parallel=parallel
-            )
-        return out
+        return batch.any_collision(
+            Q, self.kinematics.arrays, self._packed.arrays, self._plans[_scope(scope)],
+            self.padding, parallel=parallel,
+        )
 
     def colliding_pairs(self, thetalist, *, scope: Scope = "all") -> list[tuple[str, str]]:
         """The pairs (names) in collision at one configuration, in pair order."""
@@ -360,8 +367,9 @@ class CollisionChecker:
         key = _scope(scope)
         if not self._pairs[key]:
             return []
-        hit = kernels.pair_collision_batch(
-            self._packed, self._body_transforms(q[None], False), self._pair_idx[key], self.padding
+        hit = batch.pair_collisions(
+            np.ascontiguousarray(q[None], dtype=np.float64), self.kinematics.arrays,
+            self._packed.arrays, self._plans[key], self.padding,
         )[0]
         return [p for p, h in zip(self._pairs[key], hit) if h]
 
@@ -376,11 +384,9 @@ class CollisionChecker:
         k = np.full(n, -1, dtype=np.int64)
         pa, pb = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
         if len(pairs):
-            for s, T in self._chunks(Q, parallel):
-                e = s + len(T)
-                d[s:e], k[s:e], pa[s:e], pb[s:e] = kernels.min_distance_batch(
-                    self._packed, T, pairs, parallel=parallel
-                )
+            d, k, pa, pb = batch.min_distance(
+                Q, self.kinematics.arrays, self._packed.arrays, self._plans[key], parallel=parallel
+            )
         return DistanceBatch(d, k, self._pairs[key], pa, pb, d <= self.padding + CONTACT_TOL)
 
     def distance(self, thetalist, *, scope: Scope = "all") -> DistanceResult:
@@ -402,9 +408,7 @@ class CollisionChecker:
         d = np.empty((len(Q), P))
         pa, pb = np.empty((len(Q), P, 3)), np.empty((len(Q), P, 3))
         if P:
-            for s, T in self._chunks(Q, False):
-                e = s + len(T)
-                d[s:e], pa[s:e], pb[s:e] = kernels.all_distances_batch(self._packed, T, pairs)
+            d, pa, pb = batch.all_distances(Q, self.kinematics.arrays, self._packed.arrays, self._plans[key])
         if single:
             d, pa, pb = d[0], pa[0], pb[0]
         return PairDistances(self._pairs[key], d, pa, pb, d <= self.padding + CONTACT_TOL)

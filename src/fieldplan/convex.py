@@ -84,22 +84,32 @@ FLAG_JOGGLED = 4  # qhull needed the 'QJ' joggle option
 #: POINTS elements with at most this many hull vertices use brute-force support.
 BRUTE_FORCE_MAX_VERTICES = 12
 
-#: Warm-start table: for each quantised direction index
-#: ``9*(sx+1) + 3*(sy+1) + (sz+1)`` with ``s in {-1, 0, 1}`` (index 13 unused),
-#: the vertex of the element that is extreme in that direction.
-N_DIRECTIONS = 27
-_TAN_22_5 = 0.41421356237309503
+#: Warm-start table (a cube map): a direction d with dominant axis k and sign
+#: s falls on face ``f = 2*k + (s < 0)``; the other two components divided by
+#: |d_k| (in [-1, 1], in increasing axis order) pick cell (i, j) of a
+#: ``CUBE_GRID`` x ``CUBE_GRID`` grid; the table index is
+#: ``f*CUBE_GRID**2 + i*CUBE_GRID + j`` and the entry the element vertex that
+#: is extreme in the direction of the cell centre.
+CUBE_GRID = 8
+N_DIRECTIONS = 6 * CUBE_GRID * CUBE_GRID
 
 
 def _direction_table() -> np.ndarray:
+    G = CUBE_GRID
     dirs = np.zeros((N_DIRECTIONS, 3))
-    for sx in (-1, 0, 1):
-        for sy in (-1, 0, 1):
-            for sz in (-1, 0, 1):
-                dirs[9 * (sx + 1) + 3 * (sy + 1) + (sz + 1)] = (sx, sy, sz)
-    n = np.linalg.norm(dirs, axis=1)
-    n[n == 0] = 1.0
-    return dirs / n[:, None]
+    c = (np.arange(G) + 0.5) / G * 2.0 - 1.0
+    for k in range(3):
+        o = [a for a in range(3) if a != k]
+        for neg in (0, 1):
+            f = 2 * k + neg
+            for i in range(G):
+                for j in range(G):
+                    d = np.zeros(3)
+                    d[k] = -1.0 if neg else 1.0
+                    d[o[0]] = c[i]
+                    d[o[1]] = c[j]
+                    dirs[f * G * G + i * G + j] = d / np.linalg.norm(d)
+    return dirs
 
 
 DIRECTIONS = _direction_table()
@@ -122,7 +132,7 @@ class PackedArrays(NamedTuple):
     elem_radius_add: np.ndarray  # (E,) float64 radius the support adds (sphere/capsule)
     elem_vert_start: np.ndarray  # (E+1,) int64 vertex range
     elem_flags: np.ndarray  # (E,) int64 FLAG_* bits
-    elem_dir_vertex: np.ndarray  # (E, 27) int64 global vertex per quantised direction
+    elem_dir_vertex: np.ndarray  # (E, N_DIRECTIONS) int64 global vertex per cube-map cell
     vertices: np.ndarray  # (V, 3) float64 hull vertices in the element frame [m]
     adj_start: np.ndarray  # (V+1,) int64 CSR row starts into ``adj``
     adj: np.ndarray  # (A,) int64 global vertex indices of hull-edge neighbours
@@ -210,9 +220,12 @@ def _reduce_points(pts: np.ndarray):
     sv = np.linalg.svd(centred, compute_uv=False) if n > 1 else np.zeros(1)
     rank = int(np.sum(sv > 1e-10 * max(scale, 1e-300) * np.sqrt(n))) if scale > 0 else 0
     if rank >= 3 and n >= 4:
-        for opts in ("Qbb Qc Qz", "QJ"):
+        # ("Qz" is a Delaunay-only option: with it qhull always failed and every
+        # hull fell back to joggle + brute force. qhull may rescale its input
+        # in place, hence the copy.)
+        for opts in ("Qc", "QJ"):
             try:
-                hull = ConvexHull(pts, qhull_options=opts)
+                hull = ConvexHull(pts.copy(), qhull_options=opts)
             except QhullError:
                 continue
             if opts == "QJ":

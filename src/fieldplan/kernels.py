@@ -40,6 +40,7 @@ import numpy as np
 from numba import njit, prange
 
 from .convex import (
+    CUBE_GRID as _CUBE_GRID,
     FLAG_BRUTE_FORCE,
     PackedArrays,
     PackedBodies,
@@ -97,7 +98,18 @@ _BELOW = 2
 _ABOVE = 3
 
 #: float64 workspace length needed by the GJK core (simplex and witnesses).
-WS_SIZE = 64
+# EPA scratch lives in the same workspace (no allocation per call; integer
+# fields are stored as float64, exact below 2**53).
+_EPA_V = 64
+_EPA_VA = _EPA_V + 3 * EPA_MAX_VERTICES
+_EPA_VB = _EPA_VA + 3 * EPA_MAX_VERTICES
+_EPA_F = _EPA_VB + 3 * EPA_MAX_VERTICES
+_EPA_FN = _EPA_F + 3 * EPA_MAX_FACES
+_EPA_FD = _EPA_FN + 3 * EPA_MAX_FACES
+_EPA_VIS = _EPA_FD + EPA_MAX_FACES
+_EPA_STACK = _EPA_VIS + EPA_MAX_FACES
+_EPA_HOR = _EPA_STACK + EPA_MAX_FACES
+WS_SIZE = _EPA_HOR + 6 * EPA_MAX_FACES
 # layout of the workspace: W (4x3) at 0, SA at 12, SB at 24, lambda at 36,
 # best witness pA at 40, pB at 43.
 
@@ -105,6 +117,11 @@ _NB = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 # small hot helpers are inlined at the numba IR level: a call that passes the
 # named tuple of arrays by value costs ~200 ns (reference counting of its members)
 _NBI = dict(_NB, inline="always")
+# The hot core (GJK, EPA, the pair queries and the range loops) is compiled
+# without NRT: no reference counting of the named tuple's arrays or of views
+# such as T[n, a] (it cost ~200-300 ns per support call), and it can be called
+# from several threads without contended atomics. Callees inherit the flag, so
+# nothing below may allocate: EPA's scratch lives in ``ws`` (see WS_SIZE).
 _NBK = dict(_NB, _nrt=False)
 
 
@@ -115,13 +132,20 @@ _NBK = dict(_NB, _nrt=False)
 
 @njit(**_NBI)
 def _dir_index(dx, dy, dz):
+    """Cell of direction d in the cube-map warm-start table (see fieldplan.convex)."""
     ax, ay, az = abs(dx), abs(dy), abs(dz)
-    m = max(ax, max(ay, az))
-    t = _TAN_22_5 * m
-    sx = 0 if ax <= t else (1 if dx > 0 else -1)
-    sy = 0 if ay <= t else (1 if dy > 0 else -1)
-    sz = 0 if az <= t else (1 if dz > 0 else -1)
-    return 9 * (sx + 1) + 3 * (sy + 1) + (sz + 1)
+    if ax >= ay and ax >= az:
+        m, f, u, v = ax, 0 if dx >= 0.0 else 1, dy, dz
+    elif ay >= az:
+        m, f, u, v = ay, 2 if dy >= 0.0 else 3, dx, dz
+    else:
+        m, f, u, v = az, 4 if dz >= 0.0 else 5, dx, dy
+    if not m > 0.0:
+        return 0
+    h = 0.5 * _CUBE_GRID / m
+    i = min(_CUBE_GRID - 1, int((u + m) * h))
+    j = min(_CUBE_GRID - 1, int((v + m) * h))
+    return (f * _CUBE_GRID + i) * _CUBE_GRID + j
 
 
 @njit(**_NBI)
@@ -138,10 +162,15 @@ def _points_support(pk, e, dx, dy, dz, warm, brute):
                 bv = val
                 best = i
         return verts[best, 0], verts[best, 1], verts[best, 2]
-    cur = warm[e]
-    if cur < 0:
-        cur = pk.elem_dir_vertex[e, _dir_index(dx, dy, dz)]
+    # start from the better of the previous support vertex and the table entry
+    cur = pk.elem_dir_vertex[e, _dir_index(dx, dy, dz)]
     bv = verts[cur, 0] * dx + verts[cur, 1] * dy + verts[cur, 2] * dz
+    w = warm[e]
+    if w >= 0:
+        wv = verts[w, 0] * dx + verts[w, 1] * dy + verts[w, 2] * dz
+        if wv > bv:
+            cur = w
+            bv = wv
     adj_start = pk.adj_start
     adj = pk.adj
     while True:
@@ -567,7 +596,7 @@ def _epa_face_oriented(V, F, FN, FD, f, i, j, k, cx, cy, cz):
         _epa_face(V, F, FN, FD, f, i, k, j)
 
 
-@njit(**_NB)
+@njit(**_NBK)
 def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
     """Penetration of the cores: (depth >= 0, n_f (3), pA (3), pB (3)).
 
@@ -575,9 +604,9 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
     the origin (A must move by -depth * n_f to separate). When C is flat the
     depth is 0 and the GJK witnesses are returned.
     """
-    V = np.empty((EPA_MAX_VERTICES, 3))
-    VA = np.empty((EPA_MAX_VERTICES, 3))
-    VB = np.empty((EPA_MAX_VERTICES, 3))
+    V = ws[_EPA_V:_EPA_VA].reshape((EPA_MAX_VERTICES, 3))
+    VA = ws[_EPA_VA:_EPA_VB].reshape((EPA_MAX_VERTICES, 3))
+    VB = ws[_EPA_VB:_EPA_F].reshape((EPA_MAX_VERTICES, 3))
     for i in range(nsimp):
         _epa_add(
             V, VA, VB, i,
@@ -639,9 +668,9 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
         if not found:
             return 0.0, ux, uy, uz, gax, gay, gaz, gbx, gby, gbz
         nv = 3
-    F = np.empty((EPA_MAX_FACES, 3), dtype=np.int64)
-    FN = np.empty((EPA_MAX_FACES, 3))
-    FD = np.empty(EPA_MAX_FACES)
+    F = ws[_EPA_F:_EPA_FN].reshape((EPA_MAX_FACES, 3))
+    FN = ws[_EPA_FN:_EPA_FD].reshape((EPA_MAX_FACES, 3))
+    FD = ws[_EPA_FD:_EPA_VIS]
     if nv == 3:
         ux, uy, uz = V[1, 0] - V[0, 0], V[1, 1] - V[0, 1], V[1, 2] - V[0, 2]
         wx, wy, wz = V[2, 0] - V[0, 0], V[2, 1] - V[0, 1], V[2, 2] - V[0, 2]
@@ -681,9 +710,9 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
         _epa_face_oriented(V, F, FN, FD, 3, 1, 2, 3, cx, cy, cz)
         nf = 4
 
-    vis = np.zeros(EPA_MAX_FACES, dtype=np.bool_)
-    stack = np.empty(EPA_MAX_FACES, dtype=np.int64)
-    horizon = np.empty((3 * EPA_MAX_FACES, 2), dtype=np.int64)
+    vis = ws[_EPA_VIS:_EPA_STACK]
+    stack = ws[_EPA_STACK:_EPA_HOR]
+    horizon = ws[_EPA_HOR:WS_SIZE].reshape((3 * EPA_MAX_FACES, 2))
     # best face so far (the minimum face distance never decreases in exact
     # arithmetic; if rounding makes it drop, the earlier face is kept)
     bd = -1.0
@@ -698,7 +727,7 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
         if d == np.inf or d < bd - 1e-14 * (1.0 + bd):
             break
         bd = d
-        b0, b1, b2 = F[f, 0], F[f, 1], F[f, 2]
+        b0, b1, b2 = int(F[f, 0]), int(F[f, 1]), int(F[f, 2])
         nx, ny, nz = FN[f, 0], FN[f, 1], FN[f, 2]
         bnx, bny, bnz = nx, ny, nz
         pax, pay, paz, pbx, pby, pbz = _sup_c(pk, a, TA, b, TB, nx, ny, nz, warm)
@@ -709,17 +738,17 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
         # faces visible from w: flood fill from f over shared edges, so that
         # the removed region is connected and its boundary a single loop
         for g in range(nf):
-            vis[g] = False
-        vis[f] = True
+            vis[g] = 0.0
+        vis[f] = 1.0
         stack[0] = f
         top = 1
         nh = 0
         while top > 0:
             top -= 1
-            g = stack[top]
+            g = int(stack[top])
             for q in range(3):
-                i0 = F[g, q]
-                i1 = F[g, (q + 1) % 3]
+                i0 = int(F[g, q])
+                i1 = int(F[g, (q + 1) % 3])
                 # neighbour across edge (i0, i1) holds the edge (i1, i0)
                 h = -1
                 for g2 in range(nf):
@@ -730,13 +759,13 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
                     ):
                         h = g2
                         break
-                if h >= 0 and vis[h]:
+                if h >= 0 and vis[h] != 0.0:
                     continue
                 if h >= 0:
-                    j0 = F[h, 0]
+                    j0 = int(F[h, 0])
                     sv = FN[h, 0] * (wx - V[j0, 0]) + FN[h, 1] * (wy - V[j0, 1]) + FN[h, 2] * (wz - V[j0, 2])
                     if sv > 0.0:
-                        vis[h] = True
+                        vis[h] = 1.0
                         stack[top] = h
                         top += 1
                         continue
@@ -745,7 +774,7 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
         # compact the surviving faces
         k = 0
         for g in range(nf):
-            if not vis[g]:
+            if vis[g] == 0.0:
                 if k != g:
                     F[k, 0], F[k, 1], F[k, 2] = F[g, 0], F[g, 1], F[g, 2]
                     FN[k, 0], FN[k, 1], FN[k, 2] = FN[g, 0], FN[g, 1], FN[g, 2]
@@ -755,7 +784,7 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
             break
         _epa_add(V, VA, VB, nv, pax, pay, paz, pbx, pby, pbz)
         for q in range(nh):
-            _epa_face(V, F, FN, FD, k + q, horizon[q, 0], horizon[q, 1], nv)
+            _epa_face(V, F, FN, FD, k + q, int(horizon[q, 0]), int(horizon[q, 1]), nv)
         nv += 1
         nf = k + nh
         if nf == 0:

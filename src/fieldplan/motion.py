@@ -41,7 +41,7 @@ import numpy as np
 from numba import njit
 
 from .errors import ConfigurationError, ParameterError, ShapeError
-from .kinematics import JOINT_FIXED, JOINT_PRISMATIC, JOINT_REVOLUTE
+from .kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE
 
 __all__ = [
     "MotionBounds",
@@ -135,7 +135,7 @@ class MotionBounds:
         return self.pair_rates @ np.abs(dq)
 
 
-_BOUNDS_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_BOUNDS_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _scene_version(checker):
@@ -227,8 +227,8 @@ def _link_rates(kin, robot, reach: dict[str, float]) -> np.ndarray:
 
 try:  # the compiled GJK core of fieldplan.kernels (private API; public fallback below)
     from .kernels import _ABOVE as _K_ABOVE
-    from .kernels import _distance as _k_distance
     from .kernels import WS_SIZE as _K_WS_SIZE
+    from .kernels import _distance as _k_distance
 
     @njit(cache=True, nogil=True)
     def _radius_kernel(pk, T, pairs, rates, limit, radius, dmin):
@@ -281,11 +281,9 @@ try:  # the compiled GJK core of fieldplan.kernels (private API; public fallback
                 if res[0] == _K_ABOVE:
                     continue
                 d = res[1]
-                if d < dm:
-                    dm = d
+                dm = min(dm, d)
                 rr = (d - limit) / rates[p]
-                if rr < best:
-                    best = rr
+                best = min(best, rr)
                 if d <= limit:
                     break
             radius[n] = best
@@ -382,7 +380,7 @@ def segment_is_free(
 
 def _resolution_check(checker, a, b, resolution, scope, check_endpoints) -> SegmentCheck:
     span = float(np.max(np.abs(b - a))) if a.size else 0.0
-    n = max(1, int(math.ceil(span / resolution)))
+    n = max(1, math.ceil(span / resolution))
     t = np.linspace(0.0, 1.0, n + 1)
     if not check_endpoints:
         t = t[1:-1]
@@ -469,8 +467,7 @@ def _uncovered(T: np.ndarray, R: np.ndarray) -> list[tuple[float, float]]:
     for k in range(1, len(lo)):
         if lo[k] >= reach:
             gaps.append((float(reach), float(lo[k])))
-        if hi[k] > reach:
-            reach = hi[k]
+        reach = max(reach, hi[k])
     return gaps
 
 

@@ -36,6 +36,7 @@ with the certified method; all randomness comes from
 from __future__ import annotations
 
 import enum
+import itertools
 import logging
 import math
 import time
@@ -502,8 +503,8 @@ class _Planner:
     def _clearance(self, path: np.ndarray) -> float:
         """Smallest signed distance [m] at samples <= ``step_size`` apart along ``path``."""
         pts = [path[:1]]
-        for a, b in zip(path[:-1], path[1:]):
-            k = max(1, int(math.ceil(np.linalg.norm(b - a) / self.opt.step_size)))
+        for a, b in itertools.pairwise(path):
+            k = max(1, math.ceil(np.linalg.norm(b - a) / self.opt.step_size))
             pts.append(a + np.linspace(0.0, 1.0, k + 1)[1:, None] * (b - a))
         Q = np.concatenate(pts)[:4096]
         self.checks.n_distance += len(Q)

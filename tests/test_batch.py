@@ -1,0 +1,115 @@
+"""Fused FK + collision drivers (fieldplan.batch) against FK followed by the kernels' drivers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fieldplan import batch, kernels
+from fieldplan.collision import CollisionChecker
+from fieldplan.scene import Box, Cylinder, Scene
+
+from conftest import erd_path
+
+
+def q(rng):
+    v = rng.normal(size=4)
+    return v / np.linalg.norm(v)
+
+
+@pytest.fixture(scope="module")
+def panda_world():
+    ch = CollisionChecker(
+        erd_path("panda_description/urdf/panda.urdf"),
+        srdf=erd_path("panda_description/srdf/panda.srdf"),
+    )
+    rng = np.random.default_rng(3)
+    scene = Scene()
+    # boxes and cylinders around the robot plus far-away ones (never near)
+    for i in range(12):
+        p = rng.uniform(-0.7, 0.7, 3) + np.array([0.0, 0.0, 0.4])
+        scene.add(f"box{i}", Box(tuple(rng.uniform(0.05, 0.3, 3))), position=p, quaternion=q(rng))
+    for i in range(4):
+        p = rng.uniform(-0.6, 0.6, 3) + np.array([0.0, 0.0, 0.4])
+        scene.add(f"cyl{i}", Cylinder(rng.uniform(0.03, 0.1), rng.uniform(0.1, 0.5)), position=p, quaternion=q(rng))
+    for i in range(30):
+        p = rng.uniform(-1, 1, 3) * 5.0 + np.array([8.0, 0.0, 0.0])
+        scene.add(f"far{i}", Box((0.2, 0.2, 0.2)), position=p)
+    ch.set_scene(scene)
+    return ch
+
+
+def _reference(ch, Q, key):
+    T = ch._body_transforms(Q, False)
+    pairs = ch._pair_idx[key]
+    return T, pairs
+
+
+@pytest.mark.parametrize("key", ["self", "world", "all"])
+def test_fused_drivers_match_kernel_drivers(panda_world, key):
+    ch = panda_world
+    rng = np.random.default_rng(11)
+    lo, hi = ch.robot.lower_limits, ch.robot.upper_limits
+    Q = np.ascontiguousarray(rng.uniform(lo, hi, (400, ch.robot.n_dof)))
+    T, pairs = _reference(ch, Q, key)
+    pk, kin, plan = ch._packed.arrays, ch.kinematics.arrays, ch._plans[key]
+    for margin in (0.0, 0.02):
+        ref = kernels.any_collision_batch(ch._packed, T, pairs, margin)
+        assert np.array_equal(batch.any_collision(Q, kin, pk, plan, margin), ref)
+        assert np.array_equal(batch.any_collision(Q, kin, pk, plan, margin, parallel=True), ref)
+        refp = kernels.pair_collision_batch(ch._packed, T, pairs, margin)
+        assert np.array_equal(batch.pair_collisions(Q, kin, pk, plan, margin), refp)
+    d0, i0, a0, b0 = kernels.min_distance_batch(ch._packed, T, pairs)
+    for par in (False, True):
+        d, i, a, b = batch.min_distance(Q, kin, pk, plan, parallel=par)
+        np.testing.assert_allclose(d, d0, atol=1e-9)
+        same = i == i0  # ties may pick another pair with the same distance
+        np.testing.assert_allclose(a[same], a0[same], atol=1e-4)
+        np.testing.assert_allclose(b[same], b0[same], atol=1e-4)
+    D0, A0, B0 = kernels.all_distances_batch(ch._packed, T, pairs)
+    for par in (False, True):
+        D, A, B = batch.all_distances(Q, kin, pk, plan, parallel=par)
+        # poses agree to rounding (FMA contraction differs between the FK loops);
+        # distances are stable, witnesses of face contacts need not be
+        np.testing.assert_allclose(D, D0, atol=1e-9)
+        gap_ref = np.abs(np.linalg.norm(A0 - B0, axis=-1) - np.abs(D0)).max()
+        gap = np.abs(np.linalg.norm(A - B, axis=-1) - np.abs(D)).max()
+        assert gap <= max(1e-9, 2 * gap_ref), (gap, gap_ref)
+        np.testing.assert_allclose(A, A0, atol=1e-4)
+        np.testing.assert_allclose(B, B0, atol=1e-4)
+
+
+def test_obb_bound_is_a_lower_bound(panda_world):
+    ch = panda_world
+    rng = np.random.default_rng(5)
+    lo, hi = ch.robot.lower_limits, ch.robot.upper_limits
+    Q = np.ascontiguousarray(rng.uniform(lo, hi, (200, ch.robot.n_dof)))
+    T, pairs = _reference(ch, Q, "all")
+    plan = ch._plans["all"]
+    D, _, _ = kernels.all_distances_batch(ch._packed, T, pairs)
+    B = T.shape[1]
+    sc = np.zeros(32)
+    Bm = plan.body_link.shape[0]
+    for n in range(len(Q)):
+        ow = np.zeros((B, 16))
+        ow[Bm:, :15] = plan.obb[Bm:]
+        ow[:Bm, 15] = -1.0
+        Tw = np.ascontiguousarray(T[n])
+        for p, (a, b) in enumerate(pairs):
+            g = batch._obb_pair_gap(ow, Tw, plan, a, b, np.inf, sc)
+            assert g <= D[n, p] + 1e-9
+
+
+def test_fused_fk_matches_kinematics(panda_world):
+    ch = panda_world
+    rng = np.random.default_rng(2)
+    lo, hi = ch.robot.lower_limits, ch.robot.upper_limits
+    Q = np.ascontiguousarray(rng.uniform(lo, hi, (100, ch.robot.n_dof)))
+    pk, kin, plan = ch._packed.arrays, ch.kinematics.arrays, ch._plans["self"]
+    C, S, L, Tw, cw, ow, ws, warm = batch._scratch(pk, plan, kin)
+    n = min(len(Q), batch.TRIG_CHUNK)
+    batch._trig(np.ascontiguousarray(Q.T), 0, n, kin, C, S)
+    batch._fk_soa(kin, C, S, n, L[1], L[0])
+    ref = ch.kinematics.fk(Q[:n])
+    got = np.transpose(L[0][:, :, :n].reshape(-1, 3, 4, n), (3, 0, 1, 2))
+    np.testing.assert_allclose(got, ref[:, :, :3, :], atol=1e-14)

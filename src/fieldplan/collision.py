@@ -37,8 +37,6 @@ log = logging.getLogger(__name__)
 CONTACT_TOL = kernels.CONTACT_TOL
 #: Joint values may exceed their limits by this much [rad or m] before they count as outside.
 LIMIT_TOL = 1e-9
-#: Configurations handled per compiled call (keeps transforms in cache).
-CHUNK = 512
 
 Scope = Literal["all", "self", "world"]
 
@@ -340,11 +338,6 @@ class CollisionChecker:
         T_obs = np.broadcast_to(self._obstacle_T, (len(Q),) + self._obstacle_T.shape)
         return np.ascontiguousarray(np.concatenate([T_links, T_obs], axis=1))
 
-    def _chunks(self, Q: np.ndarray, parallel: bool):
-        step = CHUNK * (4 if parallel else 1)
-        for s in range(0, len(Q), step):
-            yield s, self._body_transforms(Q[s : s + step], parallel)
-
     def check_batch(self, Q, *, scope: Scope = "all", parallel: bool = False) -> np.ndarray:
         """(N,) bool: does each configuration of ``Q`` (N, n_dof) collide."""
         self._refresh_world()
@@ -396,22 +389,61 @@ class CollisionChecker:
             raise ConfigurationError(f"distance takes one configuration, got shape {q.shape}")
         return self.distance_batch(q[None], scope=scope)[0]
 
-    def pair_distances(self, Q, *, scope: Scope = "all") -> PairDistances:
-        """Signed distance of every checked pair at ``Q`` (n_dof,) or (N, n_dof)."""
+    def pair_distances(self, Q, *, scope: Scope = "all", cutoff=None) -> PairDistances:
+        """Signed distance of every checked pair at ``Q`` (n_dof,) or (N, n_dof).
+
+        ``cutoff`` [m], a scalar or one value per pair: pairs whose bounding
+        spheres are farther apart than it in every configuration of ``Q`` are
+        not evaluated and report ``inf`` (their true distance exceeds the
+        cutoff) with NaN witnesses. ``None`` evaluates every pair.
+        """
         self._refresh_world()
         q = self._configuration(Q)
         single = q.ndim == 1
         Q = np.ascontiguousarray(q.reshape(-1, self.robot.n_dof))
         key = _scope(scope)
         pairs = self._pair_idx[key]
-        P = len(pairs)
-        d = np.empty((len(Q), P))
-        pa, pb = np.empty((len(Q), P, 3)), np.empty((len(Q), P, 3))
-        if P:
+        N, P = len(Q), len(pairs)
+        d = np.full((N, P), np.inf)
+        pa, pb = np.full((N, P, 3), np.nan), np.full((N, P, 3), np.nan)
+        if P and cutoff is None:
             d, pa, pb = batch.all_distances(Q, self.kinematics.arrays, self._packed.arrays, self._plans[key])
+        elif P:
+            T = self._body_transforms(Q, False)
+            near = (self._sphere_bounds(T, pairs) <= np.broadcast_to(cutoff, (P,))).any(axis=0)
+            if near.any():
+                d[:, near], pa[:, near], pb[:, near] = kernels.all_distances_batch(self._packed, T, pairs[near])
         if single:
             d, pa, pb = d[0], pa[0], pb[0]
         return PairDistances(self._pairs[key], d, pa, pb, d <= self.padding + CONTACT_TOL)
+
+    def clearance_radius(self, Q, rates, *, scope: Scope = "all") -> tuple[np.ndarray, np.ndarray]:
+        """How far each configuration is certified free along a motion.
+
+        ``Q`` (N, n_dof); ``rates`` (P,) > 0 [m per unit of motion]: a bound on
+        how fast each pair of ``pairs(scope)`` can approach. Returns
+        ``radius`` (N,) = ``min_p (d_p - padding - CONTACT_TOL) / rates_p``
+        (<= 0 means in collision) and ``dmin`` (N,), the smallest distance
+        evaluated exactly [m].
+        """
+        self._refresh_world()
+        Q = self._batch(Q)
+        pairs = self._pair_idx[_scope(scope)]
+        T = self._body_transforms(Q, False)
+        return kernels.clearance_radius_batch(self._packed, T, pairs, rates, self.padding + CONTACT_TOL)
+
+    def body_spheres(self) -> dict[str, tuple[np.ndarray, float]]:
+        """Link name -> (centre (3,) in the link frame [m], radius [m]) of a sphere enclosing its body."""
+        self._refresh_world()
+        a = self._packed.arrays if self._packed is not None else None
+        return {n: (a.body_center[b].copy(), float(a.body_radius[b])) for b, n in enumerate(self.body_links)}
+
+    def _sphere_bounds(self, T: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+        """(N, P) lower bounds [m] of the pair distances from the bounding spheres."""
+        a = self._packed.arrays
+        c = np.einsum("nbij,bj->nbi", T[..., :3, :3], a.body_center) + T[..., :3, 3]
+        ia, ib = pairs[:, 0], pairs[:, 1]
+        return np.linalg.norm(c[:, ia] - c[:, ib], axis=-1) - a.body_radius[ia] - a.body_radius[ib]
 
 
 def _scope(scope: str) -> str:

@@ -38,7 +38,6 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numba import njit
 
 from .errors import ConfigurationError, ParameterError, ShapeError
 from .kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE
@@ -161,25 +160,8 @@ def motion_bounds(checker, scope: str = "all") -> MotionBounds:
 
 
 def _body_spheres(checker) -> dict[str, float]:
-    """Link name -> bound on ``||p||`` [m] over the link's collision body (link frame).
-
-    Uses the bounding spheres the compiled kernels use (``||c|| + R``); without
-    access to them, the hull points' largest norm (inflated by 1e-6 relative).
-    """
-    out: dict[str, float] = {}
-    packed = getattr(checker, "_packed", None)
-    names = getattr(checker, "body_names", None)
-    if packed is not None and names is not None:
-        arrays = getattr(packed, "arrays", packed)
-        centers = np.asarray(arrays.body_center)
-        radii = np.asarray(arrays.body_radius)
-        for b, name in enumerate(names):
-            if name in checker.body_links:
-                out[name] = float(np.linalg.norm(centers[b]) + radii[b])
-    for name, hull in checker.convex_hulls.items():
-        r = float(np.max(np.linalg.norm(hull.points, axis=1))) * (1 + 1e-6) + 1e-9
-        out[name] = max(out.get(name, 0.0), r)
-    return out
+    """Link name -> bound on ``||p||`` [m] over the link's collision body (link frame): ``||c|| + R``."""
+    return {n: float(np.linalg.norm(c) + r) for n, (c, r) in checker.body_spheres().items()}
 
 
 def _link_rates(kin, robot, reach: dict[str, float]) -> np.ndarray:
@@ -223,98 +205,8 @@ def _link_rates(kin, robot, reach: dict[str, float]) -> np.ndarray:
     return rates
 
 
-# --------------------------------------------------------------------------- weighted kernel
-
-try:  # the compiled GJK core of fieldplan.kernels (private API; public fallback below)
-    from .kernels import _ABOVE as _K_ABOVE
-    from .kernels import WS_SIZE as _K_WS_SIZE
-    from .kernels import _distance as _k_distance
-
-    @njit(cache=True, nogil=True)
-    def _radius_kernel(pk, T, pairs, rates, limit, radius, dmin):
-        """Certified radius ``min_p (d_p - limit) / rates_p`` per configuration.
-
-        ``T`` (N, B, 4, 4) body poses, ``pairs`` (P, 2) body indices, ``rates``
-        (P,) > 0. Pairs are visited by increasing bounding-sphere bound of
-        their radius; a pair whose bound cannot beat the current radius is
-        skipped, and GJK stops early once the distance is proven above the
-        value that would matter (its cutoff). A pair at ``d <= limit`` gives a
-        radius <= 0 (collision) and ends the configuration. ``dmin``: smallest
-        distance evaluated exactly.
-        """
-        N = T.shape[0]
-        P = pairs.shape[0]
-        ws = np.zeros(_K_WS_SIZE)
-        warm = -np.ones(pk.elem_kind.shape[0], dtype=np.int64)
-        key = np.empty(P)
-        for n in range(N):
-            for p in range(P):
-                a = pairs[p, 0]
-                b = pairs[p, 1]
-                ca = pk.body_center[a]
-                cb = pk.body_center[b]
-                dx = 0.0
-                dy = 0.0
-                dz = 0.0
-                for r in range(3):
-                    wa = T[n, a, r, 0] * ca[0] + T[n, a, r, 1] * ca[1] + T[n, a, r, 2] * ca[2] + T[n, a, r, 3]
-                    wb = T[n, b, r, 0] * cb[0] + T[n, b, r, 1] * cb[1] + T[n, b, r, 2] * cb[2] + T[n, b, r, 3]
-                    if r == 0:
-                        dx = wa - wb
-                    elif r == 1:
-                        dy = wa - wb
-                    else:
-                        dz = wa - wb
-                lb = math.sqrt(dx * dx + dy * dy + dz * dz) - pk.body_radius[a] - pk.body_radius[b]
-                key[p] = (lb - limit) / rates[p]
-            order = np.argsort(key)
-            best = np.inf
-            dm = np.inf
-            for k in range(P):
-                p = order[k]
-                if key[p] >= best:
-                    break
-                a = pairs[p, 0]
-                b = pairs[p, 1]
-                cutoff = limit + best * rates[p]
-                res = _k_distance(pk, a, T[n, a], b, T[n, b], False, cutoff, ws, warm)
-                if res[0] == _K_ABOVE:
-                    continue
-                d = res[1]
-                dm = min(dm, d)
-                rr = (d - limit) / rates[p]
-                best = min(best, rr)
-                if d <= limit:
-                    break
-            radius[n] = best
-            dmin[n] = dm
-
-    HAVE_WEIGHTED_KERNEL = True
-except ImportError:  # pragma: no cover - depends on the kernels module
-    HAVE_WEIGHTED_KERNEL = False
-
 #: Rate given to pairs that do not move along a segment (keeps them last in the visit order).
 STATIC_RATE = 1e-12
-
-
-def _weighted_radius(checker, Q: np.ndarray, pair_idx: np.ndarray, rates: np.ndarray, limit: float):
-    """(radius (k,), dmin (k,)) with the weighted kernel for configurations ``Q`` (k, n)."""
-    T = np.ascontiguousarray(checker._body_transforms(Q, False))
-    radius = np.empty(len(Q))
-    dmin = np.empty(len(Q))
-    _radius_kernel(
-        checker._packed.arrays, T, pair_idx, np.maximum(rates, STATIC_RATE), float(limit), radius, dmin
-    )
-    return radius, dmin
-
-
-def _has_internals(checker) -> bool:
-    return (
-        HAVE_WEIGHTED_KERNEL
-        and getattr(checker, "_packed", None) is not None
-        and hasattr(checker, "_pair_idx")
-        and hasattr(checker, "_body_transforms")
-    )
 
 
 # --------------------------------------------------------------------------- segments
@@ -404,12 +296,6 @@ def _certified_check(checker, a, b, max_samples, scope, mode) -> SegmentCheck:
         return SegmentCheck(True, None, 0, 0, certified=True, min_distance=math.inf)
     moving = rates > 0.0
     max_rate = float(rates.max())
-    if mode == "weighted":
-        if _has_internals(checker):
-            checker._refresh_world()
-            pair_idx = checker._pair_idx[scope]
-        else:
-            mode = "pair"
     # first round: endpoints and interior samples spaced for a ~2 cm clearance
     n_inner = int(min(14, max(0, math.ceil(max_rate / 0.04) - 1)))
     t_new = np.linspace(0.0, 1.0, n_inner + 2)
@@ -423,7 +309,7 @@ def _certified_check(checker, a, b, max_samples, scope, mode) -> SegmentCheck:
         Q = a + t_new[:, None] * dq
         n_queries += len(t_new)
         if mode == "weighted":
-            rad, dmin = _weighted_radius(checker, Q, pair_idx, rates, limit)
+            rad, dmin = checker.clearance_radius(Q, np.maximum(rates, STATIC_RATE), scope=scope)
             rad = rad * RADIUS_SAFETY
         elif mode == "pair":
             d = checker.pair_distances(Q, scope=scope).distances  # (k, P)

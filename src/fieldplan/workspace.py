@@ -275,43 +275,11 @@ class WorkspaceField:
         """Clearances ``d - padding`` (N, P) and witnesses (N, P, 3) of the pairs that can repel.
 
         Pairs whose bounding spheres are farther apart than their influence
-        distance are not evaluated exactly (their clearance is reported as
-        ``inf``). Falls back to the checker's public ``pair_distances`` when
-        its packed arrays are not available.
+        distance are not evaluated exactly (their clearance is ``inf``).
         """
         checker = self.checker
-        N, P = len(Q), len(self.pairs)
-        fast = all(
-            hasattr(checker, a) for a in ("_packed", "_pair_idx", "_body_transforms")
-        ) and checker._packed is not None
-        if not fast:
-            pd = checker.pair_distances(Q, scope=self.scope)
-            d = np.asarray(pd.distances).reshape(N, P) - checker.padding
-            return d, np.asarray(pd.points_a).reshape(N, P, 3), np.asarray(pd.points_b).reshape(N, P, 3)
-        from . import kernels
-
-        checker._refresh_world()
-        pair_idx = checker._pair_idx[self.scope]
-        T = checker._body_transforms(Q, False)  # (N, B, 4, 4)
-        arrays = checker._packed.arrays
-        c = np.einsum("nbij,bj->nbi", T[..., :3, :3], arrays.body_center) + T[..., :3, 3]
-        ia, ib = pair_idx[:, 0], pair_idx[:, 1]
-        lower = (
-            np.linalg.norm(c[:, ia] - c[:, ib], axis=-1)
-            - arrays.body_radius[ia]
-            - arrays.body_radius[ib]
-            - checker.padding
-        )
-        cand = np.nonzero(((lower < self.pair_influence) & (self.pair_influence > 0)).any(axis=0))[0]
-        d = np.full((N, P), np.inf)
-        pa = np.zeros((N, P, 3))
-        pb = np.zeros((N, P, 3))
-        if cand.size:
-            ds, pas, pbs = kernels.all_distances_batch(checker._packed, T, pair_idx[cand])
-            d[:, cand] = ds - checker.padding
-            pa[:, cand] = pas
-            pb[:, cand] = pbs
-        return d, pa, pb
+        pd = checker.pair_distances(Q, scope=self.scope, cutoff=self.pair_influence + checker.padding)
+        return pd.distances - checker.padding, pd.points_a, pd.points_b
 
     def _repulsion(self, Q: np.ndarray):
         d, pa_all, pb_all = self._pair_query(Q)

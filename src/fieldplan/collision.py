@@ -438,6 +438,31 @@ class CollisionChecker:
         a = self._packed.arrays if self._packed is not None else None
         return {n: (a.body_center[b].copy(), float(a.body_radius[b])) for b, n in enumerate(self.body_links)}
 
+    def warm_up(self) -> float:
+        """Compile (or load from numba's cache) the queries the planner uses; returns the time [s].
+
+        Those are :meth:`distance_batch`, :meth:`pair_distances` (with and
+        without ``cutoff``), :meth:`clearance_radius` and the point
+        Jacobians. The first call in a fresh install compiles them (about half
+        a minute on 2 cores); later calls and later processes take
+        milliseconds. :func:`fieldplan.plan` calls it before its time budget
+        starts. Other queries compile on their first use.
+        """
+        import time
+
+        t0 = time.perf_counter()
+        lo, hi = self.robot.lower_limits, self.robot.upper_limits
+        q = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)[None]
+        self.distance_batch(q)
+        self.pair_distances(q)
+        self.pair_distances(q, cutoff=0.0)
+        P = len(self.pairs("all"))
+        if P:
+            self.clearance_radius(q, np.ones(P))
+        if self.body_links:
+            self.kinematics.points_and_jacobians(q, [self.body_links[0]], np.zeros((1, 3)))
+        return time.perf_counter() - t0
+
     def _sphere_bounds(self, T: np.ndarray, pairs: np.ndarray) -> np.ndarray:
         """(N, P) lower bounds [m] of the pair distances from the bounding spheres."""
         a = self._packed.arrays

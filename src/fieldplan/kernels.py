@@ -122,6 +122,8 @@ _NBI = dict(_NB, inline="always")
 # such as T[n, a] (it cost ~200-300 ns per support call), and it can be called
 # from several threads without contended atomics. Callees inherit the flag, so
 # nothing below may allocate: EPA's scratch lives in ``ws`` (see WS_SIZE).
+# The body support itself is *not* inlined: inlining it into every GJK/EPA
+# call site made the first-run compilation ~1.5x longer for ~15% speed.
 _NBK = dict(_NB, _nrt=False)
 
 
@@ -218,7 +220,7 @@ def _elem_support(pk, e, dx, dy, dz, warm, brute):
     return 0.0, 0.0, z
 
 
-@njit(**_NBI)
+@njit(**_NBK)
 def _body_support(pk, b, T, dx, dy, dz, warm, brute):
     """World support point of body ``b`` (core) at pose ``T`` in world direction d."""
     bx = T[0, 0] * dx + T[1, 0] * dy + T[2, 0] * dz
@@ -481,6 +483,14 @@ def _reduce(ws, n):
 
 
 @njit(**_NBK)
+def _sup_c(pk, a, TA, b, TB, dx, dy, dz, warm):
+    """Support of A in d and of B in -d (the Minkowski difference's support, split); the one call site of the support code."""
+    pax, pay, paz = _body_support(pk, a, TA, dx, dy, dz, warm, False)
+    pbx, pby, pbz = _body_support(pk, b, TB, -dx, -dy, -dz, warm, False)
+    return pax, pay, paz, pbx, pby, pbz
+
+
+@njit(**_NBK)
 def _gjk(pk, a, TA, b, TB, mode, thr, ws, warm):
     """GJK on the cores of bodies a and b (Minkowski difference C = A - B).
 
@@ -499,8 +509,7 @@ def _gjk(pk, a, TA, b, TB, mode, thr, ws, warm):
     n = 0
     best_vv = np.inf
     for _ in range(GJK_MAX_ITER):
-        pax, pay, paz = _body_support(pk, a, TA, -vx, -vy, -vz, warm, False)
-        pbx, pby, pbz = _body_support(pk, b, TB, vx, vy, vz, warm, False)
+        pax, pay, paz, pbx, pby, pbz = _sup_c(pk, a, TA, b, TB, -vx, -vy, -vz, warm)
         wx, wy, wz = pax - pbx, pay - pby, paz - pbz
         if n > 0:
             vv = vx * vx + vy * vy + vz * vz
@@ -553,13 +562,6 @@ def _gjk(pk, a, TA, b, TB, mode, thr, ws, warm):
 # ---------------------------------------------------------------------------
 # EPA
 # ---------------------------------------------------------------------------
-
-
-@njit(**_NBK)
-def _sup_c(pk, a, TA, b, TB, dx, dy, dz, warm):
-    pax, pay, paz = _body_support(pk, a, TA, dx, dy, dz, warm, False)
-    pbx, pby, pbz = _body_support(pk, b, TB, -dx, -dy, -dz, warm, False)
-    return pax, pay, paz, pbx, pby, pbz
 
 
 @njit(**_NBK)

@@ -63,6 +63,11 @@ ROBOT_COLOR = "#8a9bb0"
 OBSTACLE_COLOR = "#c8a165"
 
 
+#: Random-walk escapes the demo allows before the sampling bridge: enough for
+#: the field and its escapes alone to solve the bin request (seed 0).
+DEMO_ESCAPE_ATTEMPTS = 6
+
+
 def _noop(stage: str, fraction: float) -> None:
     return None
 
@@ -427,7 +432,9 @@ def run_demo(
     t0 = tick("compile", t0)
 
     progress("planning", 0.05)
-    result = run_planner(checker, start, goal, seed=seed, time_limit=time_limit)
+    result = run_planner(
+        checker, start, goal, seed=seed, time_limit=time_limit, escape_attempts=DEMO_ESCAPE_ATTEMPTS
+    )
     t0 = tick("plan", t0)
     path = np.atleast_2d(np.asarray(result.path, dtype=float))
     if path.size == 0:

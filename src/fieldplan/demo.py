@@ -544,18 +544,10 @@ def densify(path, max_step: float = 0.02) -> np.ndarray:
 
 
 def escape_points(result, path) -> np.ndarray:
-    """(M, n_dof) configurations where the planner escaped a local minimum (empty if unknown)."""
-    for name in ("escape_points", "escapes", "escape_configurations"):
-        value = getattr(result, name, None)
-        if value is None:
-            continue
-        arr = np.asarray(value)
-        if arr.size == 0:
-            return np.zeros((0, path.shape[1]))
-        if arr.ndim == 1 and np.issubdtype(arr.dtype, np.integer):
-            return path[np.clip(arr, 0, len(path) - 1)]
-        return np.asarray(arr, dtype=float).reshape(-1, path.shape[1])
-    return np.zeros((0, path.shape[1]))
+    """(M, n_dof) local minima the planner met and escaped from by random walks."""
+    if result.local_minima is None:
+        return np.zeros((0, path.shape[1]))
+    return np.asarray(result.local_minima, dtype=float).reshape(-1, path.shape[1])
 
 
 def _field_function(checker, goal) -> Callable:

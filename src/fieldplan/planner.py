@@ -193,7 +193,8 @@ class PlanResult:
     validation of ``path`` (``nan`` without a path). Counters:
     ``iterations``, ``n_collision_queries``, ``n_distance_queries``
     (configurations evaluated), ``local_minima_met``,
-    ``local_minima_escaped``; ``wall_time`` [s] (after :meth:`CollisionChecker.warm_up`, so one-time compilation is excluded); ``used_sampling``: the
+    ``local_minima_escaped``; ``local_minima`` (M, n_dof): the distinct
+    minima met, where the random-walk escapes started; ``wall_time`` [s] (after :meth:`CollisionChecker.warm_up`, so one-time compilation is excluded); ``used_sampling``: the
     RRT-Connect bridge found the path; ``message``: human-readable reason.
     """
 
@@ -210,6 +211,7 @@ class PlanResult:
     raw_path_length: float
     message: str
     used_sampling: bool = False
+    local_minima: np.ndarray | None = None
 
     @property
     def success(self) -> bool:
@@ -383,6 +385,7 @@ class _Planner:
         self.rng = np.random.default_rng(opt.seed)
         self.minima_met = 0
         self.minima_escaped = 0
+        self.minima_points: list[np.ndarray] = []
         self.used_sampling = False
 
     # ----------------------------------------------------------- results
@@ -401,6 +404,7 @@ class _Planner:
             wall_time=self.budget.elapsed(),
             local_minima_met=self.minima_met,
             local_minima_escaped=self.minima_escaped,
+            local_minima=np.array(self.minima_points, dtype=float).reshape(-1, self.n),
             raw_path_length=length if raw_length is None else raw_length,
             message=message,
             used_sampling=self.used_sampling,
@@ -600,6 +604,7 @@ class _Planner:
             )
             if distinct:
                 self.minima_met += 1
+                self.minima_points.append(self.tree.Q[m].copy())
             if minima:
                 if distinct and U < best_U - 1e-9:
                     self.minima_escaped += 1

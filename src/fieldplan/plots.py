@@ -91,7 +91,7 @@ def plot_landscape(
     ax.plot(*P[0], "o", color="#2ca02c", ms=9, mec="k", label="start")
     ax.plot(*P[-1], "*", color="#ffd700", ms=15, mec="k", label="goal")
     if len(E):
-        ax.plot(E[:, 0], E[:, 1], "X", color="#e377c2", ms=9, mec="k", label="escape")
+        ax.plot(E[:, 0], E[:, 1], "X", color="#e377c2", ms=9, mec="k", label="local minimum (escape start)")
     ax.plot([], [], "s", color="#e0301e", alpha=0.75, label="collision")
     ax.set_xlim(X.min(), X.max())
     ax.set_ylim(Y.min(), Y.max())

@@ -31,7 +31,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from .kernels import _ABOVE, CONTACT_TOL, WS_SIZE, _distance, _intersect
+from .kernels import _ABOVE, CONTACT_TOL, WS_SIZE, _distance, _intersect, make_workspace, support_nb
 from .kinematics import _PIO2_HI, _PIO2_LO, _SINCOS_MAX, _TWO_OVER_PI, JOINT_PRISMATIC, JOINT_REVOLUTE
 
 __all__ = [
@@ -69,8 +69,11 @@ class BatchPlan(NamedTuple):
     #   (body frame for moving bodies, world frame for static bodies)
 
 
-def make_plan(packed_arrays, body_link, static_T, pairs) -> BatchPlan:
+def make_plan(packed_arrays, body_link, static_T, pairs, obb=None) -> BatchPlan:
     """Split ``pairs`` (P, 2) into the structures the drivers use.
+
+    ``obb``: the bodies' boxes from :func:`body_boxes` (computed when None;
+    pass them when several plans share one packing).
 
     (moving, static) pairs are grouped by static body, the static bodies
     sorted by the world x of their bounding-sphere centre: a query finds the
@@ -110,7 +113,7 @@ def make_plan(packed_arrays, body_link, static_T, pairs) -> BatchPlan:
         np.array([e[0] for e in flat], dtype=np.int64),
         np.array([e[1] for e in flat], dtype=np.int64),
         np.array([rmax]),
-        _obbs(packed_arrays, Bm, static_T),
+        body_boxes(packed_arrays, Bm, static_T) if obb is None else obb,
     )
 
 
@@ -122,21 +125,29 @@ def _fibonacci(n: int) -> np.ndarray:
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
 
-def _obbs(pk, Bm: int, static_T: np.ndarray) -> np.ndarray:
+@njit(**_NB)
+def _support_points(pk, b, dirs, warm):
+    """(K, 3) body-frame support points of body b in the K directions ``dirs``."""
+    out = np.empty((dirs.shape[0], 3))
+    eye = np.eye(4)
+    for i in range(dirs.shape[0]):
+        out[i] = support_nb(pk, b, dirs[i], eye, warm)
+    return out
+
+
+def body_boxes(pk, Bm: int, static_T: np.ndarray) -> np.ndarray:
     """Oriented bounding box of each body (exact extents from the support function).
 
     Axes: principal axes of support points over many directions, unless the
     body-frame axes give a smaller box. Static bodies' boxes are moved to the world.
     """
-    from .kernels import make_workspace, support_nb
-
     B = pk.body_radius.shape[0]
     out = np.zeros((B, 15))
     dirs = _fibonacci(200)
     eye = np.eye(4)
     _, warm = make_workspace(pk)
     for b in range(B):
-        pts = np.array([support_nb(pk, b, d, eye, warm) for d in dirs])
+        pts = _support_points(pk, b, dirs, warm)
         best = None
         c = pts - pts.mean(axis=0)
         _, _, vt = np.linalg.svd(c, full_matrices=False)

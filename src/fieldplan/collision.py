@@ -282,14 +282,13 @@ class CollisionChecker:
             for k, v in self._pairs.items()
         }
         self._skipped_world = tuple(skipped_world)
-        self._plans = (
-            {
-                k: batch.make_plan(self._packed.arrays, self._body_link_index, self._obstacle_T, v)
-                for k, v in self._pair_idx.items()
+        self._plans = {}
+        if self._packed is not None:
+            links, arrays = self._body_link_index, self._packed.arrays
+            boxes = batch.body_boxes(arrays, len(links), self._obstacle_T)
+            self._plans = {
+                k: batch.make_plan(arrays, links, self._obstacle_T, v, boxes) for k, v in self._pair_idx.items()
             }
-            if self._packed is not None
-            else {}
-        )
 
     def pairs(self, scope: Scope = "all") -> tuple[tuple[str, str], ...]:
         """The checked pairs (link-link, then link-obstacle) for ``scope``."""

@@ -256,3 +256,49 @@ def test_load_meshes_false_reports_mesh_links():
     report = c.report()
     assert "panda_link0" in report.without_geometry
     assert set(c.body_links) == {"panda_leftfinger", "panda_rightfinger"}
+
+
+def test_pair_distances_cutoff_skips_only_far_pairs():
+    c = panda_checker()
+    rng = np.random.default_rng(8)
+    Q = rng.uniform(c.robot.lower_limits, c.robot.upper_limits, (30, c.robot.n_dof))
+    full = c.pair_distances(Q)
+    cut = c.pair_distances(Q, cutoff=0.05)
+    evaluated = np.isfinite(cut.distances)
+    assert evaluated.any() and not evaluated.all()
+    assert np.allclose(cut.distances[evaluated], full.distances[evaluated])
+    assert np.all(full.distances[~evaluated] > 0.05)
+    assert np.all(np.isnan(cut.points_a[~evaluated]))
+
+
+def test_clearance_radius_is_the_weighted_minimum():
+    c = panda_checker(padding=0.01)
+    rng = np.random.default_rng(9)
+    Q = rng.uniform(c.robot.lower_limits, c.robot.upper_limits, (25, c.robot.n_dof))
+    rates = rng.uniform(0.1, 2.0, len(c.pairs()))
+    radius, dmin = c.clearance_radius(Q, rates)
+    d = c.pair_distances(Q).distances
+    expected = ((d - 0.01 - CONTACT_TOL) / rates).min(axis=1)
+    free = expected > 0
+    assert np.allclose(radius[free], expected[free], atol=1e-9)
+    assert np.all(radius[~free] <= 0)
+    assert np.all(dmin >= d.min(axis=1) - 1e-12)
+
+
+def test_clearance_radius_raises_shape_error_on_bad_rates():
+    from fieldplan.errors import ShapeError
+
+    c = panda_checker()
+    q = (0.5 * (c.robot.lower_limits + c.robot.upper_limits))[None]
+    with pytest.raises(ShapeError):
+        c.clearance_radius(q, np.ones(3))
+    with pytest.raises(ShapeError):
+        c.clearance_radius(q, -np.ones(len(c.pairs())))
+
+
+def test_warm_up_then_body_spheres_enclose_hulls():
+    c = panda_checker()
+    assert c.warm_up() >= 0.0
+    for name, (centre, radius) in c.body_spheres().items():
+        pts = c.convex_hulls[name].points
+        assert np.all(np.linalg.norm(pts - centre, axis=1) <= radius + 1e-9)

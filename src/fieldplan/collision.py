@@ -324,10 +324,11 @@ class CollisionChecker:
         return q
 
     def _batch(self, Q) -> np.ndarray:
-        Q = self._configuration(Q)
-        if Q.ndim != 2:
-            Q = Q.reshape(-1, self.robot.n_dof)
-        return np.ascontiguousarray(Q)
+        return self._as_rows(self._configuration(Q))
+
+    def _as_rows(self, q: np.ndarray) -> np.ndarray:
+        """(N, n_dof) writable C array (a read-only one would compile another kernel signature)."""
+        return np.require(q.reshape(-1, self.robot.n_dof), np.float64, "CW")
 
     def _body_transforms(self, Q: np.ndarray, parallel: bool) -> np.ndarray:
         """(N, B, 4, 4) world transforms of every body (links then obstacles)."""
@@ -360,7 +361,7 @@ class CollisionChecker:
         if not self._pairs[key]:
             return []
         hit = batch.pair_collisions(
-            np.ascontiguousarray(q[None], dtype=np.float64), self.kinematics.arrays,
+            self._as_rows(q), self.kinematics.arrays,
             self._packed.arrays, self._plans[key], self.padding,
         )[0]
         return [p for p, h in zip(self._pairs[key], hit) if h]
@@ -399,7 +400,7 @@ class CollisionChecker:
         self._refresh_world()
         q = self._configuration(Q)
         single = q.ndim == 1
-        Q = np.ascontiguousarray(q.reshape(-1, self.robot.n_dof))
+        Q = self._as_rows(q)
         key = _scope(scope)
         pairs = self._pair_idx[key]
         N, P = len(Q), len(pairs)

@@ -662,11 +662,12 @@ class Kinematics:
                 f"leading axes of q {q.shape} and points {P.shape} do not broadcast"
             ) from None
         N = int(np.prod(lead))
-        Q = np.ascontiguousarray(np.broadcast_to(q, lead + (self.n_dof,)).reshape(N, self.n_dof))
+        # writable C arrays: a read-only input would compile another kernel signature
+        Q = np.require(np.broadcast_to(q, lead + (self.n_dof,)).reshape(N, self.n_dof), np.float64, "CW")
         if lead_p == ():
-            P = np.ascontiguousarray(P[None])
+            P = np.require(P[None], np.float64, "CW")
         else:
-            P = np.ascontiguousarray(np.broadcast_to(P, lead + (K, 3)).reshape(N, K, 3))
+            P = np.require(np.broadcast_to(P, lead + (K, 3)).reshape(N, K, 3), np.float64, "CW")
         pos = np.empty((N, K, 3))
         jac = np.empty((N, K, 3, self.n_dof))
         parallel = self._use_parallel(parallel, N)

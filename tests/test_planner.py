@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import MBM_ARCHIVE, needs_mbm
 from planning_worlds import U_TRAP, WALL, world
 
 from fieldplan.errors import ConfigurationError, ParameterError
 from fieldplan.motion import path_is_free, segment_is_free
 from fieldplan.planner import PlanResult, PlanStatus, path_length, plan, repair_path, shortcut_path
 
-MBM_ARCHIVE = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "mbm_panda" / "problems.tar.bz2"
 
 
 @pytest.fixture(scope="module")
@@ -126,9 +124,9 @@ def test_out_of_joint_limits(wall2):
 
 
 def test_time_limit_is_respected(trap2):
-    t0 = time.perf_counter()
+    # the budget clock starts after warm_up (compilation); a 0.1 ms limit stops at the first check
     res = plan(trap2, [-0.2, 0.0], [0.5, 0.0], time_limit=1e-4, seed=0, smoothing=False)
-    assert time.perf_counter() - t0 < 0.5
+    assert res.wall_time < 0.5
     assert res.status is PlanStatus.BUDGET_EXHAUSTED
     assert "time limit" in res.message
 
@@ -211,9 +209,8 @@ def test_repair_path_raises_on_bad_parameters(wall2):
         repair_path(wall2, np.zeros((2, 2)), step_size=0.0)
 
 
+@needs_mbm
 def test_panda_mbm_problem_smoke(erd_path):
-    if not MBM_ARCHIVE.is_file():
-        pytest.skip(f"MotionBenchMaker archive not found at {MBM_ARCHIVE}")
     from fieldplan.collision import CollisionChecker
     from fieldplan.moveit import (
         iter_mbm_problems,

@@ -302,7 +302,6 @@ def _fk_soa(kin, C, S, nch, Lt, Ls):
     TO = kin.T_origin
     axis = kin.axis
     jtype = kin.jtype
-    qidx = kin.qidx
     for k in range(order.shape[0]):
         i = order[k]
         o00 = TO[i, 0, 0]
@@ -348,9 +347,6 @@ def _fk_soa(kin, C, S, nch, Lt, Ls):
                 Lt[10, n] = o20 * r02 + o21 * r12 + o22 * r22
                 Lt[11, n] = o23
         elif jt == JOINT_PRISMATIC:
-            qi = qidx[i]
-            m = kin.mult[i]
-            off = kin.offset[i]
             ax = axis[i, 0]
             ay = axis[i, 1]
             az = axis[i, 2]

@@ -16,7 +16,7 @@ joint; ``"ignore"`` evaluates the geometry as given. Nothing is clipped.
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal

@@ -251,9 +251,9 @@ def _body_support(pk, b, T, dx, dy, dz, warm, brute):
 
 
 @njit(**_NB)
-def support_nb(pk, b, d, T, warm):
+def _support_point(pk, b, d, T, warm, brute):
     """(3,) world support point of body ``b`` (radius included) in world direction ``d``."""
-    x, y, z = _body_support(pk, b, T, d[0], d[1], d[2], warm, False)
+    x, y, z = _body_support(pk, b, T, d[0], d[1], d[2], warm, brute)
     r = pk.body_core_radius[b]
     out = np.empty(3)
     n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
@@ -266,18 +266,15 @@ def support_nb(pk, b, d, T, warm):
 
 
 @njit(**_NB)
+def support_nb(pk, b, d, T, warm):
+    """(3,) world support point of body ``b`` (radius included) in world direction ``d``."""
+    return _support_point(pk, b, d, T, warm, False)
+
+
+@njit(**_NB)
 def support_brute_nb(pk, b, d, T, warm):
     """Like :func:`support_nb` with brute-force vertex scans (a test oracle)."""
-    x, y, z = _body_support(pk, b, T, d[0], d[1], d[2], warm, True)
-    r = pk.body_core_radius[b]
-    out = np.empty(3)
-    n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-    if n > 0.0 and r > 0.0:
-        x += r * d[0] / n
-        y += r * d[1] / n
-        z += r * d[2] / n
-    out[0], out[1], out[2] = x, y, z
-    return out
+    return _support_point(pk, b, d, T, warm, True)
 
 
 @njit(**_NBI)

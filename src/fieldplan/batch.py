@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import _ABOVE, CONTACT_TOL, WS_SIZE, _distance, _intersect, make_workspace, support_nb
-from .kinematics import _PIO2_HI, _PIO2_LO, _SINCOS_MAX, _TWO_OVER_PI, JOINT_PRISMATIC, JOINT_REVOLUTE
+from .kinematics import _SINCOS_MAX, JOINT_PRISMATIC, JOINT_REVOLUTE, sincos_poly
 
 __all__ = [
     "BatchPlan",
@@ -234,30 +234,6 @@ def _box_far(cw, rad, s, x0, x1, y0, y1, z0, z1, lim):
 # ---------------------------------------------------------------------------
 
 
-@njit(cache=True, nogil=True, fastmath={"contract"}, inline="always")
-def _sincos(x):
-    """:func:`fieldplan.kinematics.sincos_poly` with the quadrant logic in float64
-    (no float -> int conversion, so the chunk loop vectorises)."""
-    n = np.floor(x * _TWO_OVER_PI + 0.5)
-    r = (x - n * _PIO2_HI) - n * _PIO2_LO
-    z = r * r
-    s = r + r * z * (
-        -1.0 / 6.0
-        + z * (1.0 / 120.0 + z * (-1.0 / 5040.0 + z * (1.0 / 362880.0 + z * (-1.0 / 39916800.0
-        + z * (1.0 / 6227020800.0 + z * (-1.0 / 1307674368000.0 + z * (1.0 / 355687428096000.0)))))))
-    )
-    c = 1.0 - 0.5 * z + z * z * (
-        1.0 / 24.0
-        + z * (-1.0 / 720.0 + z * (1.0 / 40320.0 + z * (-1.0 / 3628800.0 + z * (1.0 / 479001600.0
-        + z * (-1.0 / 87178291200.0 + z * (1.0 / 20922789888000.0))))))
-    )
-    q = n - 4.0 * np.floor(n * 0.25)  # quadrant 0..3
-    odd = (q == 1.0) | (q == 3.0)
-    ss = c if odd else s
-    cc = s if odd else c
-    ss = -ss if q >= 2.0 else ss
-    cc = -cc if (q == 1.0) | (q == 2.0) else cc
-    return ss, cc
 
 
 @njit(**_NBK)
@@ -273,7 +249,7 @@ def _trig(Qt, n0, n1, kin, C, S):
             m = mult[i]
             o = offset[i]
             for n in range(n0, n1):
-                s, c = _sincos(m * Qt[qi, n] + o)
+                s, c = sincos_poly(m * Qt[qi, n] + o)
                 S[i, n - n0] = s
                 C[i, n - n0] = c
             for n in range(n0, n1):  # rare: huge angles

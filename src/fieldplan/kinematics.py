@@ -111,11 +111,14 @@ def sincos_poly(x):
         + z * (-1.0 / 720.0 + z * (1.0 / 40320.0 + z * (-1.0 / 3628800.0 + z * (1.0 / 479001600.0
         + z * (-1.0 / 87178291200.0 + z * (1.0 / 20922789888000.0))))))
     )
-    quadrant = np.int64(n) & 3
-    swap = (quadrant & 1) == 1
-    sign_s = 1.0 - 2.0 * ((quadrant >> 1) & 1)
-    sign_c = 1.0 - 2.0 * (((quadrant + 1) >> 1) & 1)
-    return sign_s * (c if swap else s), sign_c * (s if swap else c)
+    # quadrant 0..3 kept in float64 (no float -> int conversion, so chunk loops vectorise)
+    q = n - 4.0 * np.floor(n * 0.25)
+    odd = (q == 1.0) | (q == 3.0)
+    ss = c if odd else s
+    cc = s if odd else c
+    ss = -ss if q >= 2.0 else ss
+    cc = -cc if (q == 1.0) | (q == 2.0) else cc
+    return ss, cc
 
 
 @njit(cache=True, nogil=True, fastmath=_FM, inline="always")

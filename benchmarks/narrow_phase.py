@@ -19,6 +19,7 @@ import time
 
 import coal
 import numpy as np
+from numba import njit
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
@@ -68,6 +69,15 @@ def timeit(f, repeat):
     return best
 
 
+@njit(cache=True)
+def _intersect_loop(pk, T, ws, warm):
+    """Boolean test of bodies 0 and 1 at every pose pair of ``T`` (N, 2, 4, 4), compiled."""
+    hits = 0
+    for n in range(T.shape[0]):
+        hits += K.intersect_nb(pk, 0, T[n, 0], 1, T[n, 1], 0.0, ws, warm)
+    return hits
+
+
 def bench_kind(ka, kb, n, repeat, rng):
     ea, ga = shape(rng, ka)
     eb, gb = shape(rng, kb)
@@ -101,7 +111,7 @@ def bench_kind(ka, kb, n, repeat, rng):
     T = np.stack([TA, TB], axis=1)
     pairs = np.array([[0, 1]], dtype=np.int64)
     K.all_distances_batch(pb, T[:2], pairs)
-    K.pair_collision_batch(pb, T[:2], pairs)
+    _intersect_loop(pk, T[:2], ws, warm)
     our_dist_py()
     our_coll_py()
     t = {
@@ -110,41 +120,9 @@ def bench_kind(ka, kb, n, repeat, rng):
         "ours distance (py call)": timeit(our_dist_py, repeat) / n,
         "ours intersect (py call)": timeit(our_coll_py, repeat) / n,
         "ours distance (kernel)": timeit(lambda: K.all_distances_batch_nb(pk, T, pairs), repeat) / n,
-        "ours intersect (kernel)": timeit(lambda: K.pair_collision_batch_nb(pk, T, pairs, 0.0), repeat) / n,
+        "ours intersect (kernel)": timeit(lambda: _intersect_loop(pk, T, ws, warm), repeat) / n,
     }
-    # the sphere pre-check in pair_collision_batch is part of the kernel time
     return t
-
-
-def bench_robot(rng, n, repeat):
-    B = 8
-    bodies = []
-    for _ in range(B):
-        pts = rng.normal(size=(300, 3)) * np.array([0.05, 0.05, 0.12])
-        bodies.append([CE.points(pts[ConvexHull(pts).vertices])])
-    pb = pack_bodies(bodies)
-    # a chain: body i near body i-1, so many pairs are close
-    T = np.empty((n, B, 4, 4))
-    for b in range(B):
-        T[:, b] = poses(rng, n, 0.0)
-        T[:, b, :3, 3] = rng.uniform(-0.08, 0.08, (n, 3)) + np.array([0, 0, 0.3 * b])
-    pairs = np.array([(i, j) for i in range(B) for j in range(i + 2, B)], dtype=np.int64)
-    K.any_collision_batch(pb, T[:2], pairs)
-    K.min_distance_batch(pb, T[:2], pairs)
-    K.any_collision_batch(pb, T[:2], pairs, parallel=True)
-    K.min_distance_batch(pb, T[:2], pairs, parallel=True)
-    res = {
-        "any_collision / config": timeit(lambda: K.any_collision_batch(pb, T, pairs), repeat) / n,
-        "any_collision parallel / config": timeit(
-            lambda: K.any_collision_batch(pb, T, pairs, parallel=True), repeat) / n,
-        "min_distance / config": timeit(lambda: K.min_distance_batch(pb, T, pairs), repeat) / n,
-        "min_distance parallel / config": timeit(
-            lambda: K.min_distance_batch(pb, T, pairs, parallel=True), repeat) / n,
-        "pair_collision (all pairs) / config": timeit(
-            lambda: K.pair_collision_batch(pb, T, pairs), repeat) / n,
-    }
-    frac = K.any_collision_batch(pb, T, pairs).mean()
-    return res, len(pairs), frac
 
 
 def main(argv=None):
@@ -166,10 +144,7 @@ def main(argv=None):
                 f" {us['coal.collide']:10.2f} {us['ours intersect (py call)']:9.2f} "
                 f"{us['ours intersect (kernel)']:8.3f} {t['coal.collide'] / t['ours intersect (kernel)']:6.1f}"
             )
-    res, P, frac = bench_robot(rng, 20000, args.repeat)
-    print(f"\nsynthetic chain: 8 hull bodies, {P} pairs, {100 * frac:.0f}% of configs colliding")
-    for k, v in res.items():
-        print(f"  {k:<38} {v * 1e6:8.3f} us")
+    print("whole-robot batches: benchmarks/self_collision.py and benchmarks/world_collision.py")
 
 
 if __name__ == "__main__":

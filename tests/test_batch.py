@@ -1,4 +1,4 @@
-"""Fused FK + collision drivers (fieldplan.batch) against FK followed by the kernels' drivers."""
+"""Fused FK + collision drivers (fieldplan.batch) against FK followed by the kernels' all-pairs distances."""
 
 from __future__ import annotations
 
@@ -53,20 +53,22 @@ def test_fused_drivers_match_kernel_drivers(panda_world, key):
     Q = np.ascontiguousarray(rng.uniform(lo, hi, (400, ch.robot.n_dof)))
     T, pairs = _reference(ch, Q, key)
     pk, kin, plan = ch._packed.arrays, ch.kinematics.arrays, ch._plans[key]
+    D0, A0, B0 = kernels.all_distances_batch(ch._packed, T, pairs)
     for margin in (0.0, 0.02):
-        ref = kernels.any_collision_batch(ch._packed, T, pairs, margin)
-        assert np.array_equal(batch.any_collision(Q, kin, pk, plan, margin), ref)
-        assert np.array_equal(batch.any_collision(Q, kin, pk, plan, margin, parallel=True), ref)
-        refp = kernels.pair_collision_batch(ch._packed, T, pairs, margin)
-        assert np.array_equal(batch.pair_collisions(Q, kin, pk, plan, margin), refp)
-    d0, i0, a0, b0 = kernels.min_distance_batch(ch._packed, T, pairs)
+        ref = D0 <= margin + kernels.CONTACT_TOL
+        clear = np.abs(D0 - margin) > 1e-7  # boolean GJK and distances may differ only at contact
+        got = batch.pair_collisions(Q, kin, pk, plan, margin)
+        assert np.array_equal(got[clear], ref[clear])
+        for par in (False, True):
+            anyc = batch.any_collision(Q, kin, pk, plan, margin, parallel=par)
+            assert np.array_equal(anyc, got.any(axis=1))
+        assert got.any() and not got.all()  # both verdicts exercised
+    d0 = D0.min(axis=1) if D0.shape[1] else np.full(len(Q), np.inf)
     for par in (False, True):
         d, i, a, b = batch.min_distance(Q, kin, pk, plan, parallel=par)
         np.testing.assert_allclose(d, d0, atol=1e-9)
-        same = i == i0  # ties may pick another pair with the same distance
-        np.testing.assert_allclose(a[same], a0[same], atol=1e-4)
-        np.testing.assert_allclose(b[same], b0[same], atol=1e-4)
-    D0, A0, B0 = kernels.all_distances_batch(ch._packed, T, pairs)
+        np.testing.assert_allclose(D0[np.arange(len(Q)), i], d, atol=1e-9)
+        np.testing.assert_allclose(np.linalg.norm(a - b, axis=1), np.abs(d), atol=1e-7)
     for par in (False, True):
         D, A, B = batch.all_distances(Q, kin, pk, plan, parallel=par)
         # poses agree to rounding (FMA contraction differs between the FK loops);

@@ -435,40 +435,19 @@ def test_batches_equal_looped():
     pairs = np.array([(i, j) for i in range(B) for j in range(i + 1, B)], dtype=np.int64)
     T = _poses(rng, 50, B)
     margin = 0.02
-    anyc = K.any_collision_batch(pb, T, pairs, margin)
-    pc = K.pair_collision_batch(pb, T, pairs, margin)
     d_all, pa_all, pb_all = K.all_distances_batch(pb, T, pairs)
-    dmin, imin, pamin, pbmin = K.min_distance_batch(pb, T, pairs)
-    assert 0 < anyc.sum() < len(anyc)
+    hits = 0
     for n in range(T.shape[0]):
         for p, (a, b) in enumerate(pairs):
             d, pA, pB = K.signed_distance(pb, a, T[n, a], b, T[n, b])
             assert d == pytest.approx(d_all[n, p], abs=1e-12)
             np.testing.assert_allclose(pa_all[n, p], pA, atol=1e-12)
+            np.testing.assert_allclose(pb_all[n, p], pB, atol=1e-12)
             hit = K.intersect(pb, a, T[n, a], b, T[n, b], margin)
-            assert pc[n, p] == hit
+            hits += hit
             if abs(d - margin) > 1e-7:
                 assert hit == (d <= margin)
-        assert anyc[n] == pc[n].any()
-        k = int(np.argmin(d_all[n]))
-        assert dmin[n] == pytest.approx(d_all[n, k], abs=1e-12)
-        assert d_all[n, imin[n]] == pytest.approx(dmin[n], abs=1e-12)
-        assert np.linalg.norm(pamin[n] - pbmin[n]) == pytest.approx(abs(dmin[n]), abs=1e-9)
-
-
-def test_parallel_equals_serial():
-    rng = np.random.default_rng(8)
-    pb, _ = _scene(rng, 8)
-    B = pb.n_bodies
-    pairs = np.array([(i, j) for i in range(B) for j in range(i + 1, B)], dtype=np.int64)
-    T = _poses(rng, 203, B, 0.8)
-    a = K.any_collision_batch(pb, T, pairs, 0.01)
-    b = K.any_collision_batch(pb, T, pairs, 0.01, parallel=True)
-    np.testing.assert_array_equal(a, b)
-    s = K.min_distance_batch(pb, T, pairs)
-    p = K.min_distance_batch(pb, T, pairs, parallel=True)
-    for x, y in zip(s, p):
-        np.testing.assert_array_equal(x, y)
+    assert 0 < hits < d_all.size
 
 
 def test_batch_against_coal():
@@ -477,26 +456,24 @@ def test_batch_against_coal():
     B = pb.n_bodies
     pairs = np.array([(i, j) for i in range(B) for j in range(i + 1, B)], dtype=np.int64)
     T = _poses(rng, 30, B)
-    pc = K.pair_collision_batch(pb, T, pairs)
-    dmin, imin, _, _ = K.min_distance_batch(pb, T, pairs)
+    d_all, _, _ = K.all_distances_batch(pb, T, pairs)
     for n in range(T.shape[0]):
         dc = [coal_signed(geoms[a], T[n, a], geoms[b], T[n, b])[0] for a, b in pairs]
         dc = [x if x > 1e-6 else coal_penetration(geoms[a], T[n, a], geoms[b], T[n, b])
               for x, (a, b) in zip(dc, pairs)]
-        assert dmin[n] == pytest.approx(min(dc), abs=1e-6)
+        assert d_all[n].min() == pytest.approx(min(dc), abs=1e-6)
         for p, (a, b) in enumerate(pairs):
             if abs(dc[p]) > 1e-6:
-                assert pc[n, p] == (dc[p] < 0)
+                assert K.intersect(pb, a, T[n, a], b, T[n, b]) == (dc[p] < 0)
 
 
 def test_empty_pairs_and_empty_batch():
     pb = pack_bodies([[CE.sphere(0.1)], [CE.sphere(0.1)]])
     T = np.tile(np.eye(4), (3, 2, 1, 1))
     none = np.zeros((0, 2), dtype=np.int64)
-    assert not K.any_collision_batch(pb, T, none).any()
-    d, i, pa, _ = K.min_distance_batch(pb, T, none)
-    assert np.all(np.isinf(d)) and np.all(i == -1) and np.all(np.isnan(pa))
-    assert K.any_collision_batch(pb, T[:0], [[0, 1]]).shape == (0,)
+    d, pa, _ = K.all_distances_batch(pb, T, none)
+    assert d.shape == (3, 0) and pa.shape == (3, 0, 3)
+    assert K.all_distances_batch(pb, T[:0], [[0, 1]])[0].shape == (0, 1)
 
 
 # ---------------------------------------------------------------------------
@@ -533,9 +510,9 @@ def test_wrappers_raise_on_bad_arguments():
     with pytest.raises(ParameterError, match="margin"):
         K.intersect(pb, 0, np.eye(4), 1, np.eye(4), margin=-1.0)
     with pytest.raises(ShapeError, match=r"\(N, 2, 4, 4\)"):
-        K.any_collision_batch(pb, np.zeros((3, 3, 4, 4)), [[0, 1]])
+        K.all_distances_batch(pb, np.zeros((3, 3, 4, 4)), [[0, 1]])
     with pytest.raises(ShapeError, match="pairs"):
-        K.min_distance_batch(pb, np.tile(np.eye(4), (1, 2, 1, 1)), [[0, 2]])
+        K.all_distances_batch(pb, np.tile(np.eye(4), (1, 2, 1, 1)), [[0, 2]])
     with pytest.raises(ShapeError, match="non-finite"):
         K.gjk_distance(pb, 0, np.full((4, 4), np.nan), 1, np.eye(4))
 

@@ -1,4 +1,4 @@
-"""Compiled narrow and broad phase: support functions, GJK, EPA, batch loops.
+"""Compiled narrow phase: support functions, GJK, EPA, and the transform-based all-pairs and clearance loops.
 
 Everything here works on the arrays of :class:`fieldplan.convex.PackedArrays`
 (the ``pk`` argument of every compiled function, a named tuple numba accepts
@@ -35,9 +35,8 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .convex import (
     CUBE_GRID as _CUBE_GRID,
@@ -55,19 +54,13 @@ __all__ = [
     "GJK_EPS_REL",
     "all_distances_batch",
     "all_distances_batch_nb",
-    "any_collision_batch",
-    "any_collision_batch_nb",
-    "any_collision_batch_par_nb",
+    "clearance_radius_batch",
+    "clearance_radius_batch_nb",
     "gjk_distance",
     "gjk_distance_nb",
     "intersect",
     "intersect_nb",
     "make_workspace",
-    "min_distance_batch",
-    "min_distance_batch_nb",
-    "min_distance_batch_par_nb",
-    "pair_collision_batch",
-    "pair_collision_batch_nb",
     "signed_distance",
     "signed_distance_nb",
     "support",
@@ -898,18 +891,19 @@ def intersect_nb(pk, a, TA, b, TB, margin, ws, warm):
 @njit(**_NB)
 def gjk_distance_nb(pk, a, TA, b, TB, ws, warm):
     """(d >= 0, pA (3,), pB (3,)): distance, 0 with some common point when overlapping."""
-    st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, TA, b, TB, False, np.inf, ws, warm)
-    pA = np.empty(3)
-    pB = np.empty(3)
-    pA[0], pA[1], pA[2] = pax, pay, paz
-    pB[0], pB[1], pB[2] = pbx, pby, pbz
+    d, pA, pB = _distance_arrays(pk, a, TA, b, TB, False, ws, warm)
     return max(d, 0.0), pA, pB
 
 
 @njit(**_NB)
 def signed_distance_nb(pk, a, TA, b, TB, ws, warm):
     """(d, pA (3,), pB (3,)): signed distance (d < 0: penetration depth -d)."""
-    st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, TA, b, TB, True, np.inf, ws, warm)
+    return _distance_arrays(pk, a, TA, b, TB, True, ws, warm)
+
+
+@njit(**_NB)
+def _distance_arrays(pk, a, TA, b, TB, signed, ws, warm):
+    st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, TA, b, TB, signed, np.inf, ws, warm)
     pA = np.empty(3)
     pB = np.empty(3)
     pA[0], pA[1], pA[2] = pax, pay, paz
@@ -920,146 +914,6 @@ def signed_distance_nb(pk, a, TA, b, TB, ws, warm):
 # ---------------------------------------------------------------------------
 # Batch drivers
 # ---------------------------------------------------------------------------
-
-
-@njit(**_NBK)
-def _any_range(pk, T, pairs, margin, out, n0, n1, ws, warm):
-    lim = margin + CONTACT_TOL
-    for n in range(n0, n1):
-        hit = False
-        for p in range(pairs.shape[0]):
-            a = pairs[p, 0]
-            b = pairs[p, 1]
-            TA = T[n, a]
-            TB = T[n, b]
-            if _sphere_lower_bound(pk, a, TA, b, TB) > lim:
-                continue
-            if _intersect(pk, a, TA, b, TB, margin, ws, warm):
-                hit = True
-                break
-        out[n] = hit
-
-
-@njit(**_NB)
-def any_collision_batch_nb(pk, T, pairs, margin):
-    """(N,) bool: some pair of ``pairs`` (P, 2) is within margin in configuration n."""
-    N = T.shape[0]
-    out = np.zeros(N, dtype=np.bool_)
-    ws = np.zeros(WS_SIZE)
-    warm = -np.ones(pk.elem_kind.shape[0], dtype=np.int64)
-    _any_range(pk, T, pairs, margin, out, 0, N, ws, warm)
-    return out
-
-
-@njit(cache=True, nogil=True, parallel=True, fastmath=False, error_model="numpy")
-def any_collision_batch_par_nb(pk, T, pairs, margin, nchunks):
-    """Parallel :func:`any_collision_batch_nb`: prange over ``nchunks`` blocks of configurations."""
-    N = T.shape[0]
-    out = np.zeros(N, dtype=np.bool_)
-    nchunks = max(1, min(N, nchunks))
-    E = pk.elem_kind.shape[0]
-    for c in prange(nchunks):
-        ws = np.zeros(WS_SIZE)
-        warm = -np.ones(E, dtype=np.int64)
-        _any_range(pk, T, pairs, margin, out, c * N // nchunks, (c + 1) * N // nchunks, ws, warm)
-    return out
-
-
-@njit(**_NB)
-def pair_collision_batch_nb(pk, T, pairs, margin):
-    """(N, P) bool: pair p within margin (+ CONTACT_TOL) in configuration n."""
-    N = T.shape[0]
-    P = pairs.shape[0]
-    out = np.zeros((N, P), dtype=np.bool_)
-    ws = np.zeros(WS_SIZE)
-    warm = -np.ones(pk.elem_kind.shape[0], dtype=np.int64)
-    lim = margin + CONTACT_TOL
-    for n in range(N):
-        for p in range(P):
-            a = pairs[p, 0]
-            b = pairs[p, 1]
-            TA = T[n, a]
-            TB = T[n, b]
-            if _sphere_lower_bound(pk, a, TA, b, TB) > lim:
-                continue
-            out[n, p] = _intersect(pk, a, TA, b, TB, margin, ws, warm)
-    return out
-
-
-@njit(**_NBK)
-def _min_range(pk, T, pairs, d_out, i_out, pa_out, pb_out, n0, n1, ws, warm, lb, order):
-    P = pairs.shape[0]
-    for n in range(n0, n1):
-        for p in range(P):
-            lb[p] = _sphere_lower_bound(pk, pairs[p, 0], T[n, pairs[p, 0]], pairs[p, 1], T[n, pairs[p, 1]])
-            # insertion sort (stable) of pair indices by lower bound
-            k = p
-            while k > 0 and lb[order[k - 1]] > lb[p]:
-                order[k] = order[k - 1]
-                k -= 1
-            order[k] = p
-        best = np.inf
-        bi = -1
-        for k in range(P):
-            p = order[k]
-            if lb[p] >= best:
-                break
-            a = pairs[p, 0]
-            b = pairs[p, 1]
-            st, d, pax, pay, paz, pbx, pby, pbz = _distance(
-                pk, a, T[n, a], b, T[n, b], True, best, ws, warm
-            )
-            if st != _ABOVE and d < best:
-                best = d
-                bi = p
-                pa_out[n, 0], pa_out[n, 1], pa_out[n, 2] = pax, pay, paz
-                pb_out[n, 0], pb_out[n, 1], pb_out[n, 2] = pbx, pby, pbz
-        d_out[n] = best
-        i_out[n] = bi
-        if bi < 0:
-            for c in range(3):
-                pa_out[n, c] = np.nan
-                pb_out[n, c] = np.nan
-
-
-@njit(**_NB)
-def min_distance_batch_nb(pk, T, pairs):
-    """Minimum signed distance over pairs per configuration.
-
-    Returns d (N,), pair index (N,) int64 (-1 if P == 0, then d = inf),
-    pA (N, 3), pB (N, 3) world witness points.
-    """
-    N = T.shape[0]
-    P = pairs.shape[0]
-    d = np.empty(N)
-    idx = np.empty(N, dtype=np.int64)
-    pa = np.empty((N, 3))
-    pb = np.empty((N, 3))
-    ws = np.zeros(WS_SIZE)
-    warm = -np.ones(pk.elem_kind.shape[0], dtype=np.int64)
-    _min_range(pk, T, pairs, d, idx, pa, pb, 0, N, ws, warm, np.empty(P), np.empty(P, np.int64))
-    return d, idx, pa, pb
-
-
-@njit(cache=True, nogil=True, parallel=True, fastmath=False, error_model="numpy")
-def min_distance_batch_par_nb(pk, T, pairs, nchunks):
-    """Parallel :func:`min_distance_batch_nb`: prange over ``nchunks`` blocks of configurations."""
-    N = T.shape[0]
-    P = pairs.shape[0]
-    d = np.empty(N)
-    idx = np.empty(N, dtype=np.int64)
-    pa = np.empty((N, 3))
-    pb = np.empty((N, 3))
-    nchunks = max(1, min(N, nchunks))
-    E = pk.elem_kind.shape[0]
-    for c in prange(nchunks):
-        ws = np.zeros(WS_SIZE)
-        warm = -np.ones(E, dtype=np.int64)
-        _min_range(
-            pk, T, pairs, d, idx, pa, pb, c * N // nchunks, (c + 1) * N // nchunks,
-            ws, warm, np.empty(P), np.empty(P, np.int64),
-        )
-    return d, idx, pa, pb
 
 
 @njit(**_NB)
@@ -1150,10 +1004,6 @@ def clearance_radius_batch_nb(pk, T, pairs, rates, limit, radius, dmin):
 # ---------------------------------------------------------------------------
 
 
-def _n_chunks() -> int:
-    return 8 * numba.get_num_threads()
-
-
 def _check_body(packed: PackedBodies, b, name):
     if not (0 <= int(b) < packed.n_bodies):
         raise ShapeError(f"{name}={b} is not a body index (0..{packed.n_bodies - 1})")
@@ -1226,29 +1076,6 @@ def intersect(packed: PackedBodies, a: int, T_a, b: int, T_b, margin: float = 0.
             _check_margin(margin), ws, warm,
         )
     )
-
-
-def any_collision_batch(packed: PackedBodies, T, pairs, margin: float = 0.0, parallel: bool = False):
-    """(N,) bool: any pair within ``margin`` [m]. T (N, B, 4, 4), pairs (P, 2)."""
-    T, pairs = _check_batch(packed, T, pairs)
-    margin = _check_margin(margin)
-    if parallel:
-        return any_collision_batch_par_nb(packed.arrays, T, pairs, margin, _n_chunks())
-    return any_collision_batch_nb(packed.arrays, T, pairs, margin)
-
-
-def pair_collision_batch(packed: PackedBodies, T, pairs, margin: float = 0.0):
-    """(N, P) bool: pair p within ``margin`` [m] in configuration n."""
-    T, pairs = _check_batch(packed, T, pairs)
-    return pair_collision_batch_nb(packed.arrays, T, pairs, _check_margin(margin))
-
-
-def min_distance_batch(packed: PackedBodies, T, pairs, parallel: bool = False):
-    """(d (N,), pair_index (N,), pA (N, 3), pB (N, 3)): minimum signed distance per configuration."""
-    T, pairs = _check_batch(packed, T, pairs)
-    if parallel:
-        return min_distance_batch_par_nb(packed.arrays, T, pairs, _n_chunks())
-    return min_distance_batch_nb(packed.arrays, T, pairs)
 
 
 def all_distances_batch(packed: PackedBodies, T, pairs):

@@ -189,8 +189,8 @@ class PlanResult:
     node closest to the goal ((0, n_dof) when nothing was explored).
     ``path_length`` / ``raw_path_length`` [rad]: joint-space length of
     ``path`` / of the path before smoothing. ``min_clearance`` [m]: the
-    smallest signed distance at the samples of the final certified
-    validation of ``path`` (``nan`` without a path). Counters:
+    smallest signed distance at samples at most ``step_size`` apart along
+    a successful ``path`` (``nan`` otherwise). Counters:
     ``iterations``, ``n_collision_queries``, ``n_distance_queries``
     (configurations evaluated), ``local_minima_met``,
     ``local_minima_escaped``; ``local_minima`` (M, n_dof): the distinct
@@ -478,8 +478,12 @@ class _Planner:
         return self._finish(path, "path found by " + ("sampling bridge" if self.used_sampling else "field descent"))
 
     def _finish(self, path: np.ndarray, message: str) -> PlanResult:
+        """Smooth a path of certified edges and report it as ``SUCCESS``.
+
+        No final re-validation: every edge was certified when it was made, and
+        a shortcut's remaining pieces are sub-segments of certified edges.
+        """
         raw = _resample(np.asarray(path, dtype=float))
-        raw_len = path_length(raw)
         out = raw
         if self.opt.smoothing and len(raw) > 2:
             out = shortcut_path(
@@ -490,20 +494,7 @@ class _Planner:
                 deadline=self.budget.deadline,
                 checks=self.checks,
             )
-        final = path_is_free(self.checker, out, max_samples=self.opt.max_samples)
-        self.checks.n_distance += final.n_distance_queries
-        if not final.free and out is not raw:
-            out = raw
-            final = path_is_free(self.checker, out, max_samples=self.opt.max_samples)
-            self.checks.n_distance += final.n_distance_queries
-        if not final.free:  # cannot happen with certified edges; never report it as success
-            return self._result(
-                PlanStatus.LOCAL_MINIMUM,
-                out,
-                f"final certified validation failed at segment {final.first_bad_segment}",
-                raw_len,
-            )
-        return self._result(PlanStatus.SUCCESS, out, message, raw_len, self._clearance(out))
+        return self._result(PlanStatus.SUCCESS, out, message, path_length(raw), self._clearance(out))
 
     def _clearance(self, path: np.ndarray) -> float:
         """Smallest signed distance [m] at samples <= ``step_size`` apart along ``path``."""

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 from conftest import MBM_ARCHIVE, needs_mbm
@@ -11,7 +10,6 @@ from planning_worlds import U_TRAP, WALL, world
 from fieldplan.errors import ConfigurationError, ParameterError
 from fieldplan.motion import path_is_free, segment_is_free
 from fieldplan.planner import PlanResult, PlanStatus, path_length, plan, repair_path, shortcut_path
-
 
 
 @pytest.fixture(scope="module")
@@ -143,6 +141,25 @@ def test_same_seed_same_path(trap2):
     assert a.status is b.status is PlanStatus.SUCCESS
     np.testing.assert_array_equal(a.path, b.path)
     assert a.iterations == b.iterations
+
+
+def test_goal_segment_checked_once_per_node(trap2, monkeypatch):
+    # descent retries the goal while halving its step; each node's segment to the goal is checked once
+    from fieldplan import planner
+
+    goal = np.array([0.5, 0.0])
+    seen = []
+    free = planner._Checks.free
+
+    def spy(self, a, b):
+        if np.array_equal(b, goal):
+            seen.append(tuple(a))
+        return free(self, a, b)
+
+    monkeypatch.setattr(planner._Checks, "free", spy)
+    res = plan(trap2, [-0.2, 0.0], goal, seed=2, sampling=False, escape_attempts=3)
+    assert len(seen) > 1
+    assert len(seen) == len(set(seen)), res.message
 
 
 def test_plan_result_is_frozen(wall2):

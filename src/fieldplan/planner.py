@@ -445,6 +445,7 @@ class _Planner:
                 )
         self.tree = _Tree(self.start)
         self.goal_tree = None
+        self.goal_tried = {0}  # tree nodes whose segment to the goal was checked (0: below)
         if np.array_equal(self.start, self.goal) or self.checks.free(self.start, self.goal):
             path = np.array([self.start, self.goal])
             return self._finish(path, "straight segment is free")
@@ -512,8 +513,11 @@ class _Planner:
         return np.minimum(np.maximum(q, self.lo), self.hi)
 
     def _try_goal(self, i: int) -> np.ndarray | None:
-        q = self.tree.Q[i]
-        if self.checks.free(q, self.goal):
+        """The path through node ``i`` when its straight segment to the goal is free (each node tried once)."""
+        if i in self.goal_tried:
+            return None
+        self.goal_tried.add(i)
+        if self.checks.free(self.tree.Q[i], self.goal):
             g = self.tree.add(self.goal, i)
             return self.tree.branch(g)
         return None

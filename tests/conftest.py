@@ -10,6 +10,7 @@ import pytest
 
 from fieldplan.example_robots import DISTRIBUTION as ERD_DIST
 from fieldplan.example_robots import robots_dir as erd_robots_dir
+from fieldplan.scene import Box, PointCloud, Scene
 
 
 def erd_path(rel: str) -> Path:
@@ -65,3 +66,17 @@ CUBE_F = np.array(
         [1, 7, 3],
     ]
 )
+
+
+def cloud_scene(n: int, seed: int = 0) -> Scene:
+    """A table-top patch and a wall of sphere points in the Panda's reach, a box and a far cloud."""
+    rng = np.random.default_rng(seed)
+    k = n // 2
+    top = np.c_[rng.uniform(0.2, 0.8, k), rng.uniform(-0.5, 0.5, k), np.zeros(k)]
+    wall = np.c_[np.zeros(n - k), rng.uniform(-0.5, 0.5, n - k), rng.uniform(0.0, 0.8, n - k)]
+    scene = Scene()
+    scene.add("table_pts", PointCloud(top, 0.01), position=(0.0, 0.0, 0.2))
+    scene.add("box", Box((0.2, 0.2, 0.2)), position=(-0.4, 0.3, 0.4))
+    scene.add("wall_pts", PointCloud(wall, 0.02), position=(0.55, 0.0, 0.0), quaternion=(0, 0, 0.38268343, 0.92387953))
+    scene.add("far_pts", PointCloud(rng.uniform(-1, 1, (50, 3)) + (9.0, 0, 0), 0.05))
+    return scene

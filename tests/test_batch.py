@@ -9,7 +9,7 @@ from fieldplan import batch, kernels
 from fieldplan.collision import CollisionChecker
 from fieldplan.scene import Box, Cylinder, Scene
 
-from conftest import erd_path
+from conftest import cloud_scene, erd_path
 
 
 def q(rng):
@@ -115,3 +115,54 @@ def test_fused_fk_matches_kinematics(panda_world):
     ref = ch.kinematics.fk(Q[:n])
     got = np.transpose(L[0][:, :, :n].reshape(-1, 3, 4, n), (3, 0, 1, 2))
     np.testing.assert_allclose(got, ref[:, :, :3, :], atol=1e-14)
+
+
+@pytest.fixture(scope="module")
+def panda_cloud():
+    ch = CollisionChecker(
+        erd_path("panda_description/urdf/panda.urdf"),
+        srdf=erd_path("panda_description/srdf/panda.srdf"),
+    )
+    ch.set_scene(cloud_scene(300))
+    return ch
+
+
+def test_point_cloud_drivers_match_all_pairs(panda_cloud):
+    ch = panda_cloud
+    assert len(ch.pairs("world")) == (150 + 1 + 150 + 50) * len(ch.body_links)
+    rng = np.random.default_rng(12)
+    lo, hi = ch.robot.lower_limits, ch.robot.upper_limits
+    Q = np.ascontiguousarray(rng.uniform(lo, hi, (300, ch.robot.n_dof)))
+    for key in ("world", "all"):
+        T, pairs = _reference(ch, Q, key)
+        pk, kin, plan = ch._packed.arrays, ch.kinematics.arrays, ch._plans[key]
+        D0, _, _ = kernels.all_distances_batch(ch._packed, T, pairs)
+        for margin in (0.0, 0.03):
+            ref = D0 <= margin + kernels.CONTACT_TOL
+            clear = (np.abs(D0 - margin) > 1e-7).all(axis=1)
+            for par in (False, True):
+                got = batch.any_collision(Q, kin, pk, plan, margin, parallel=par)
+                assert np.array_equal(got[clear], ref.any(axis=1)[clear]), key
+            assert ref.any(axis=1).mean() > 0.05 and not ref.any(axis=1).all()
+        for par in (False, True):
+            d, i, a, b = batch.min_distance(Q, kin, pk, plan, parallel=par)
+            np.testing.assert_allclose(d, D0.min(axis=1), atol=1e-9)
+            np.testing.assert_allclose(D0[np.arange(len(Q)), i], d, atol=1e-9)
+            np.testing.assert_allclose(np.linalg.norm(a - b, axis=1), np.abs(d), atol=1e-7)
+
+
+def test_point_cloud_pairs_name_their_points(panda_cloud):
+    ch = panda_cloud
+    q = np.array([0, 1.6, 0, -0.3, 0, 1.6, 0.785, 0.02])  # reaching down onto the table points
+    hits = ch.colliding_pairs(q, scope="world")
+    assert any(b.startswith("table_pts[") for _, b in hits)
+    assert {b.split("[")[0] for _, b in hits} <= set(ch.scene.names)
+    r = ch.distance(q, scope="world")
+    assert r.in_collision and r.pair in hits
+    scene = ch.scene.copy()
+    for link in ch.body_links:
+        scene.allow(link, "table_pts")
+    ch2 = CollisionChecker(ch.robot, srdf=erd_path("panda_description/srdf/panda.srdf"), scene=scene)
+    hits2 = ch2.colliding_pairs(q, scope="world")
+    assert hits2 == [h for h in hits if not h[1].startswith("table_pts[")]
+    assert not ch2.distance(q, scope="world").pair[1].startswith("table_pts[")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import astuple
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -13,7 +15,9 @@ from fieldplan import kernels as K
 from fieldplan.convex import (
     FLAG_BRUTE_FORCE,
     ElementKind,
+    concat_packed,
     pack_bodies,
+    pack_spheres,
 )
 from fieldplan.convex import ConvexElement as CE
 from fieldplan.errors import FieldplanError, ParameterError, ShapeError
@@ -519,3 +523,53 @@ def test_wrappers_raise_on_bad_arguments():
 
 def test_element_kind_values_are_the_kernel_codes():
     assert [int(k) for k in ElementKind] == [0, 1, 2, 3, 4]
+
+
+def _same_arrays(a, b):
+    for name in a._fields:
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.dtype == y.dtype and x.shape == y.shape, name
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-15, err_msg=name)  # centres: (lo + hi) / 2
+
+
+def test_pack_spheres_equals_packing_sphere_elements():
+    rng = np.random.default_rng(4)
+    c = rng.normal(size=(7, 3))
+    bodies = []
+    for p in c:
+        T = np.eye(4)
+        T[:3, 3] = p
+        bodies.append([CE.sphere(0.03, T)])
+    ref = pack_bodies(bodies)
+    got = pack_spheres(c, 0.03)
+    _same_arrays(got.arrays, ref.arrays)
+    assert [astuple(r) for r in got.reports] == [astuple(r) for r in ref.reports]
+
+
+def test_concat_packed_equals_packing_everything_at_once():
+    rng = np.random.default_rng(5)
+    mesh = [CE.points(rng.normal(size=(40, 3)))]
+    compound = [CE.box((0.1, 0.2, 0.3)), CE.points(rng.normal(size=(30, 3)) * 0.1 + 1.0)]
+    flat = [CE.points(np.c_[rng.normal(size=(20, 2)), np.zeros(20)])]
+    ball = [CE.sphere(0.2)]
+    parts = [[mesh, ball], [compound], [flat, mesh]]
+    ref = pack_bodies([b for part in parts for b in part])
+    got = concat_packed([pack_bodies(part) for part in parts])
+    _same_arrays(got.arrays, ref.arrays)
+    assert [astuple(r) for r in got.reports] == [astuple(r) for r in ref.reports]
+    # and the kernels read the concatenation the same way
+    T = np.broadcast_to(np.eye(4), (1, 5, 4, 4)).copy()
+    T[0, :, :3, 3] = rng.normal(size=(5, 3)) * 2
+    pairs = np.array([[0, 1], [0, 2], [2, 3], [3, 4], [1, 4]])
+    np.testing.assert_allclose(
+        K.all_distances_batch(got, T, pairs)[0], K.all_distances_batch(ref, T, pairs)[0], atol=1e-12
+    )
+
+
+def test_pack_spheres_rejects_bad_input():
+    with pytest.raises(ShapeError, match="at least one"):
+        pack_spheres(np.zeros((0, 3)), 0.1)
+    with pytest.raises(ShapeError, match="centre 1"):
+        pack_spheres([[0, 0, 0], [np.nan, 0, 0]], 0.1)
+    with pytest.raises(ShapeError, match="radius"):
+        pack_spheres([[0, 0, 0]], 0.0)

@@ -8,7 +8,7 @@ import pytest
 from fieldplan.collision import CollisionChecker
 from fieldplan.moveit import iter_mbm_problems, load_planning_scene
 
-from conftest import MBM_ARCHIVE, erd_path, needs_mbm
+from conftest import MBM_ARCHIVE, cloud_scene, erd_path, needs_mbm
 
 pytest.importorskip("coal", reason="the coal oracle comes with pip install 'fieldplan[test]'")
 pytest.importorskip("pinocchio", reason="the pinocchio oracle comes with pip install 'fieldplan[test]'")
@@ -50,6 +50,23 @@ def test_world_collision_matches_coal_on_mbm_scenes(panda):
         assert np.max(np.abs(ours.distances - coal_dist)) < DIST_TOL, where
         families.add(problem.family)
     assert len(families) == 7
+
+
+def test_point_cloud_matches_coal(panda):
+    """Sphere points in a bounding-volume tree: the same verdicts and distances as coal's spheres."""
+    panda.set_scene(cloud_scene(600, seed=2))
+    peer = CoalPeer(panda, scope="world", gjk_tolerance=1e-10, epa_tolerance=1e-7)
+    rng = np.random.default_rng(8)
+    Q = rng.uniform(panda.robot.lower_limits, panda.robot.upper_limits, (300, panda.robot.n_dof))
+    Q_pin = [peer.configuration(q) for q in Q]
+    coal_hit = np.array([peer.in_collision(q) for q in Q_pin])
+    coal_dist = np.array([peer.min_distance(q)[0] for q in Q_pin])
+    hit = panda.check_batch(Q, scope="world")
+    ours = panda.distance_batch(Q, scope="world")
+    near = np.abs(coal_dist) < NEAR_CONTACT
+    assert 0.05 < coal_hit.mean() < 0.95
+    assert not np.any((hit != coal_hit) & ~near)
+    assert np.max(np.abs(ours.distances - coal_dist)) < DIST_TOL
 
 
 def test_world_pairs_cover_every_link_and_obstacle(panda, tmp_path):

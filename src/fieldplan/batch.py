@@ -12,10 +12,10 @@ Pairs are split once (:func:`make_plan`) into
 
 * ``dyn``: pair indices whose bounds change with the configuration and that
   are not (moving, static) pairs (self pairs, and static-static pairs);
-* a CSR list per moving body of its active (static body, pair index) entries.
-  Static bounding spheres are precomputed in the world frame; testing them
-  is a tight loop over contiguous arrays, so added obstacles far from the
-  robot cost one sphere test per (moving body, obstacle).
+* a bounding-volume tree over the static bodies, with the pair index of
+  every (moving body, static body) pair. Each moving body descends the tree
+  with its bounding sphere, so obstacles and point-cloud spheres far from
+  it cost nothing beyond the tree nodes that prune them.
 
 The hot functions are compiled without NRT (``_nrt=False``, like the core of
 :mod:`fieldplan.kernels`): array arguments, tuple members and views cost no
@@ -31,6 +31,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from .convex import ElementKind
 from .kernels import _ABOVE, CONTACT_TOL, WS_SIZE, _distance, _intersect, make_workspace, support_nb
 from .kinematics import _SINCOS_MAX, JOINT_PRISMATIC, JOINT_REVOLUTE, sincos_poly
 
@@ -59,14 +60,22 @@ class BatchPlan(NamedTuple):
     static_center: np.ndarray  # (Bs, 3) world bounding-sphere centres
     pairs: np.ndarray  # (P, 2) int64 body indices
     dyn: np.ndarray  # (D,) int64 indices into pairs (not moving-static)
-    s_x: np.ndarray  # (S,) float64 world x of the sphere centre of static bodies with pairs, sorted
-    s_body: np.ndarray  # (S,) int64 their global body index (same order)
-    s_start: np.ndarray  # (S+1,) int64 CSR into s_moving / s_pair
-    s_moving: np.ndarray  # (K,) int64 moving body of each (moving, static) pair
-    s_pair: np.ndarray  # (K,) int64 its pair index
-    s_rmax: np.ndarray  # (1,) float64 largest bounding radius of those static bodies
+    # bounding-volume tree over the static bodies with (moving, static) pairs, in
+    # heap order (children of node i: 2i+1, 2i+2); the items under a node are
+    # t_body[t_first[i]:t_last[i]]; a node of at most TREE_LEAF items is a leaf
+    t_lo: np.ndarray  # (Nn, 3) float64 world AABB of the bounding spheres under the node
+    t_hi: np.ndarray  # (Nn, 3)     (+inf / -inf for an empty slot)
+    t_first: np.ndarray  # (Nn,) int64
+    t_last: np.ndarray  # (Nn,) int64
+    t_body: np.ndarray  # (S,) int64 global body index of each item
+    t_pair: np.ndarray  # (S, Bm) int64 pair index of (moving body, item), -1 none
+    m_world: np.ndarray  # (Bm,) bool moving body has some (moving, static) pair
     obb: np.ndarray  # (B, 15) float64 box of each body: R (3x3, columns = axes), centre, half sizes
     #   (body frame for moving bodies, world frame for static bodies)
+
+
+#: Static bodies per leaf of the plan's tree.
+TREE_LEAF = 8
 
 
 def make_plan(packed_arrays, body_link, static_T, pairs, obb=None) -> BatchPlan:
@@ -75,9 +84,10 @@ def make_plan(packed_arrays, body_link, static_T, pairs, obb=None) -> BatchPlan:
     ``obb``: the bodies' boxes from :func:`body_boxes` (computed when None;
     pass them when several plans share one packing).
 
-    (moving, static) pairs are grouped by static body, the static bodies
-    sorted by the world x of their bounding-sphere centre: a query finds the
-    obstacles near the robot's bounding box by binary search.
+    (moving, static) pairs go into a bounding-volume tree over the static
+    bodies: each moving body descends it with its bounding sphere, so a
+    query costs about log(S) per moving body plus the obstacles near it,
+    however many obstacles (or point-cloud spheres) the scene holds.
     """
     body_link = np.ascontiguousarray(body_link, dtype=np.int64).reshape(-1)
     static_T = np.ascontiguousarray(static_T, dtype=np.float64).reshape(-1, 4, 4)
@@ -86,35 +96,79 @@ def make_plan(packed_arrays, body_link, static_T, pairs, obb=None) -> BatchPlan:
     Bs = static_T.shape[0]
     c = np.asarray(packed_arrays.body_center[Bm:], dtype=np.float64).reshape(-1, 3)
     sc = (np.einsum("bij,bj->bi", static_T[:, :3, :3], c) + static_T[:, :3, 3]).reshape(-1, 3)
-    dyn = []
-    per_static: list[list[tuple[int, int]]] = [[] for _ in range(Bs)]
-    for p, (a, b) in enumerate(pairs):
-        if (a < Bm) != (b < Bm):
-            m, st = (a, b) if a < Bm else (b, a)
-            per_static[st - Bm].append((int(m), p))
-        else:
-            dyn.append(p)
-    used = [i for i in range(Bs) if per_static[i]]
-    used.sort(key=lambda i: sc[i, 0])
-    start = np.zeros(len(used) + 1, dtype=np.int64)
-    start[1:] = np.cumsum([len(per_static[i]) for i in used])
-    flat = [e for i in used for e in per_static[i]]
-    radius = np.asarray(packed_arrays.body_radius, dtype=np.float64)
-    rmax = max((float(radius[Bm + i]) for i in used), default=0.0)
+    is_ms = (pairs[:, 0] < Bm) != (pairs[:, 1] < Bm)
+    dyn = np.flatnonzero(~is_ms)
+    ms = np.flatnonzero(is_ms)
+    moving = np.minimum(pairs[ms, 0], pairs[ms, 1])
+    static = np.maximum(pairs[ms, 0], pairs[ms, 1]) - Bm
+    used = np.unique(static)
+    item = np.full(Bs, -1, dtype=np.int64)
+    item[used] = np.arange(len(used))
+    t_pair = np.full((len(used), Bm), -1, dtype=np.int64)
+    t_pair[item[static], moving] = ms
+    m_world = np.zeros(Bm, dtype=bool)
+    m_world[moving] = True
+    radius = np.asarray(packed_arrays.body_radius, dtype=np.float64)[Bm + used]
+    tree, order = _build_tree(sc[used], radius)
     return BatchPlan(
         body_link,
         static_T,
         np.ascontiguousarray(sc),
         pairs,
-        np.array(dyn, dtype=np.int64),
-        np.array([sc[i, 0] for i in used], dtype=np.float64),
-        np.array([Bm + i for i in used], dtype=np.int64),
-        start,
-        np.array([e[0] for e in flat], dtype=np.int64),
-        np.array([e[1] for e in flat], dtype=np.int64),
-        np.array([rmax]),
+        dyn.astype(np.int64),
+        *tree,
+        (Bm + used[order]).astype(np.int64),
+        np.ascontiguousarray(t_pair[order]),
+        m_world,
         body_boxes(packed_arrays, Bm, static_T) if obb is None else obb,
     )
+
+
+def _build_tree(centre: np.ndarray, radius: np.ndarray):
+    """Median-split tree over spheres (S, 3), (S,): ((lo, hi, first, last), item order).
+
+    Built level by level: every node of more than TREE_LEAF items is split at
+    the median of its centres along their widest axis (one sort per level).
+    """
+    S = len(centre)
+    order = np.arange(S)
+    levels = []
+    ids, starts, ends = np.array([0]), np.array([0]), np.array([S])
+    while S and len(ids):
+        levels.append((ids, starts, ends))
+        split = ends - starts > TREE_LEAF
+        ids, starts, ends = ids[split], starts[split], ends[split]
+        if len(ids):
+            seg, pos, offs = _segments(starts, ends)
+            c = centre[order[pos]]
+            extent = np.maximum.reduceat(c, offs, axis=0) - np.minimum.reduceat(c, offs, axis=0)
+            key = c[np.arange(len(pos)), np.argmax(extent, axis=1)[seg]]
+            order[pos] = order[pos][np.lexsort((key, seg))]
+            mid = (starts + ends) // 2
+            ids = np.stack([2 * ids + 1, 2 * ids + 2], axis=1).ravel()
+            starts, ends = np.stack([starts, mid], axis=1).ravel(), np.stack([mid, ends], axis=1).ravel()
+    n_nodes = int(levels[-1][0].max()) + 1 if levels else 0
+    first = np.zeros(n_nodes, dtype=np.int64)
+    last = np.zeros(n_nodes, dtype=np.int64)
+    t_lo = np.full((n_nodes, 3), np.inf)
+    t_hi = np.full((n_nodes, 3), -np.inf)
+    box_lo = (centre - radius[:, None])[order]
+    box_hi = (centre + radius[:, None])[order]
+    for ids, starts, ends in levels:
+        _, pos, offs = _segments(starts, ends)
+        first[ids], last[ids] = starts, ends
+        t_lo[ids] = np.minimum.reduceat(box_lo[pos], offs, axis=0)
+        t_hi[ids] = np.maximum.reduceat(box_hi[pos], offs, axis=0)
+    return (t_lo, t_hi, first, last), order
+
+
+def _segments(starts: np.ndarray, ends: np.ndarray):
+    """For non-empty ranges [starts[k], ends[k]): (segment of each position, positions, offsets)."""
+    lens = ends - starts
+    offs = np.cumsum(lens) - lens
+    seg = np.repeat(np.arange(len(lens)), lens)
+    pos = starts[seg] + np.arange(int(lens.sum())) - offs[seg]
+    return seg, pos, offs
 
 
 def _fibonacci(n: int) -> np.ndarray:
@@ -138,15 +192,17 @@ def _support_points(pk, b, dirs, warm):
 def body_boxes(pk, Bm: int, static_T: np.ndarray) -> np.ndarray:
     """Oriented bounding box of each body (exact extents from the support function).
 
-    Axes: principal axes of support points over many directions, unless the
+    A body of one primitive gets the primitive's own box. Otherwise the axes
+    are the principal axes of support points over many directions, unless the
     body-frame axes give a smaller box. Static bodies' boxes are moved to the world.
     """
     B = pk.body_radius.shape[0]
     out = np.zeros((B, 15))
+    single = _primitive_boxes(pk, out)
     dirs = _fibonacci(200)
     eye = np.eye(4)
     _, warm = make_workspace(pk)
-    for b in range(B):
+    for b in np.flatnonzero(~single):
         pts = _support_points(pk, b, dirs, warm)
         best = None
         c = pts - pts.mean(axis=0)
@@ -166,67 +222,210 @@ def body_boxes(pk, Bm: int, static_T: np.ndarray) -> np.ndarray:
             if best is None or vol < best[0]:
                 best = (vol, R, R @ (0.5 * (hi + lo)), half)
         _, R, ctr, half = best
-        if b >= Bm:
-            T = static_T[b - Bm]
-            R = T[:3, :3] @ R
-            ctr = T[:3, :3] @ ctr + T[:3, 3]
         out[b, 0:9] = R.reshape(-1)
         out[b, 9:12] = ctr
         out[b, 12:15] = half
+    Ts = static_T[:, :3, :3]
+    R = out[Bm:, 0:9].reshape(-1, 3, 3)
+    out[Bm:, 0:9] = np.einsum("bij,bjk->bik", Ts, R).reshape(-1, 9)
+    out[Bm:, 9:12] = np.einsum("bij,bj->bi", Ts, out[Bm:, 9:12]) + static_T[:, :3, 3]
     return out
 
 
+def _primitive_boxes(pk, out: np.ndarray) -> np.ndarray:
+    """Fill ``out`` (B, 15) for bodies of exactly one primitive element; (B,) bool which."""
+    start = np.asarray(pk.body_elem_start)
+    e = start[:-1]
+    kind = np.asarray(pk.elem_kind)[np.minimum(e, len(pk.elem_kind) - 1)]
+    single = (np.diff(start) == 1) & (kind != ElementKind.POINTS)
+    b = np.flatnonzero(single)
+    e, kind = e[b], kind[b]
+    T = np.asarray(pk.elem_T)[e]
+    prm = np.asarray(pk.elem_params)[e]
+    r, h = prm[:, 0], prm[:, 1]
+    half = np.where(
+        (kind == ElementKind.BOX)[:, None], prm,
+        np.stack([r, r, np.select([kind == ElementKind.CYLINDER, kind == ElementKind.CAPSULE], [h, h + r], r)], 1),
+    )
+    out[b, 0:9] = T[:, :, :3].reshape(-1, 9)
+    out[b, 9:12] = T[:, :, 3]
+    out[b, 12:15] = half + 1e-12
+    return single
+
+
+#: Entries of the per-thread stack of a tree descent (depth-first: at most
+#: one pending sibling per level, and a tree of 2**60 items has 60 levels).
+TREE_STACK = 128
+
+
 @njit(**_NBK)
-def _lower(x, v):
-    """First index i with x[i] >= v (x sorted)."""
-    lo = 0
-    hi = x.shape[0]
-    while lo < hi:
-        mid = (lo + hi) >> 1
-        if x[mid] < v:
-            lo = mid + 1
+def _box_gap2(lo, hi, i, x0, y0, z0, x1, y1, z1):
+    """Squared gap between node i's box and the box (x0, y0, z0)-(x1, y1, z1); 0 if they overlap."""
+    dx = max(0.0, max(lo[i, 0] - x1, x0 - hi[i, 0]))
+    dy = max(0.0, max(lo[i, 1] - y1, y0 - hi[i, 1]))
+    dz = max(0.0, max(lo[i, 2] - z1, z0 - hi[i, 2]))
+    return dx * dx + dy * dy + dz * dz
+
+
+@njit(**_NBK)
+def _far(g2, thr):
+    """Boxes ``sqrt(g2)`` apart hold bodies farther apart than thr (which may be < 0).
+
+    Overlapping boxes (g2 = 0) bound nothing below 0 for penetrating bodies.
+    """
+    return g2 > 0.0 and (thr <= 0.0 or g2 > thr * thr)
+
+
+@njit(**_NBK)
+def _moving_box(ow, Tw, plan, m):
+    """World AABB (x0, y0, z0, x1, y1, z1) of moving body m's oriented box."""
+    _obb_world(ow, Tw, plan, m)
+    ex = abs(ow[m, 0]) * ow[m, 12] + abs(ow[m, 1]) * ow[m, 13] + abs(ow[m, 2]) * ow[m, 14]
+    ey = abs(ow[m, 3]) * ow[m, 12] + abs(ow[m, 4]) * ow[m, 13] + abs(ow[m, 5]) * ow[m, 14]
+    ez = abs(ow[m, 6]) * ow[m, 12] + abs(ow[m, 7]) * ow[m, 13] + abs(ow[m, 8]) * ow[m, 14]
+    return ow[m, 9] - ex, ow[m, 10] - ey, ow[m, 11] - ez, ow[m, 9] + ex, ow[m, 10] + ey, ow[m, 11] + ez
+
+
+@njit(**_NBK)
+def _sphere_box_gap(ow, m, cw, rad, s):
+    """Lower bound [m] of the signed distance of body m (inside its world box) to static body s
+    (inside its bounding sphere): the box's signed distance to the centre minus the radius."""
+    dx = cw[s, 0] - ow[m, 9]
+    dy = cw[s, 1] - ow[m, 10]
+    dz = cw[s, 2] - ow[m, 11]
+    dd = 0.0
+    inside = np.inf
+    for k in range(3):
+        t = abs(dx * ow[m, k] + dy * ow[m, 3 + k] + dz * ow[m, 6 + k]) - ow[m, 12 + k]
+        if t > 0.0:
+            dd += t * t
         else:
-            hi = mid
-    return lo
+            inside = min(inside, -t)
+    if dd > 0.0:
+        return math.sqrt(dd) - rad[s]
+    return -inside - rad[s]
 
 
 @njit(**_NBK)
-def _robot_box(pk, cw, Bm):
-    """World AABB of the moving bodies' bounding spheres."""
+def _world_hit(pk, plan, margin, lim, Tw, cw, ow, ws, warm, sc, stack):
+    """True when some moving body is within ``margin`` of a static body it is paired with."""
+    pairs = plan.pairs
     rad = pk.body_radius
-    x0 = y0 = z0 = np.inf
-    x1 = y1 = z1 = -np.inf
-    for m in range(Bm):
+    lo, hi, first, last, item_pair, item_body = (
+        plan.t_lo, plan.t_hi, plan.t_first, plan.t_last, plan.t_pair, plan.t_body
+    )
+    thr = lim + OBB_SLACK
+    for m in range(plan.m_world.shape[0] - 1, -1, -1):  # distal links first: they hit most
+        if not plan.m_world[m]:
+            continue
         r = rad[m]
-        x0 = min(x0, cw[m, 0] - r)
-        x1 = max(x1, cw[m, 0] + r)
-        y0 = min(y0, cw[m, 1] - r)
-        y1 = max(y1, cw[m, 1] + r)
-        z0 = min(z0, cw[m, 2] - r)
-        z1 = max(z1, cw[m, 2] + r)
-    return x0, x1, y0, y1, z0, z1
+        x, y, z = cw[m, 0], cw[m, 1], cw[m, 2]
+        if _far(_box_gap2(lo, hi, 0, x - r, y - r, z - r, x + r, y + r, z + r), thr):
+            continue
+        x0, y0, z0, x1, y1, z1 = _moving_box(ow, Tw, plan, m)
+        stack[0] = 0
+        sp = 1
+        while sp > 0:
+            sp -= 1
+            i = stack[sp]
+            if _far(_box_gap2(lo, hi, i, x0, y0, z0, x1, y1, z1), thr):
+                continue
+            if last[i] - first[i] > TREE_LEAF:
+                stack[sp] = 2 * i + 1
+                stack[sp + 1] = 2 * i + 2
+                sp += 2
+                continue
+            for k in range(first[i], last[i]):
+                p = item_pair[k, m]
+                if p < 0:
+                    continue
+                s = item_body[k]
+                if _lb2(pk, cw, m, s, thr):
+                    continue
+                if _sphere_box_gap(ow, m, cw, rad, s) > thr:
+                    continue
+                if _obb_pair_gap(ow, Tw, plan, m, s, thr, sc) > thr:
+                    continue
+                a = pairs[p, 0]
+                b = pairs[p, 1]
+                if _intersect(pk, a, Tw[a], b, Tw[b], margin, ws, warm):
+                    return True
+    return False
 
 
 @njit(**_NBK)
-def _static_window(pk, plan, cw, Bm, lim):
-    """Range [i0, i1) of sorted static bodies whose x slab can be within lim of the robot box."""
-    x0, x1, y0, y1, z0, z1 = _robot_box(pk, cw, Bm)
-    e = lim + plan.s_rmax[0]
-    i0 = _lower(plan.s_x, x0 - e)
-    i1 = _lower(plan.s_x, x1 + e)
-    while i1 < plan.s_x.shape[0] and plan.s_x[i1] <= x1 + e:
-        i1 += 1
-    return i0, i1, x0, x1, y0, y1, z0, z1
+def _world_nearest(pk, plan, Tw, cw, ow, ws, warm, sc, stack, best, bi, pa, pb):
+    """Closest world pair if nearer than ``best`` [m] (pair ``bi``), nearest tree nodes first.
 
-
-@njit(**_NBK)
-def _box_far(cw, rad, s, x0, x1, y0, y1, z0, z1, lim):
-    """True when static sphere s is farther than lim from the box."""
-    r = rad[s] + lim
-    dx = max(0.0, max(x0 - cw[s, 0], cw[s, 0] - x1))
-    dy = max(0.0, max(y0 - cw[s, 1], cw[s, 1] - y1))
-    dz = max(0.0, max(z0 - cw[s, 2], cw[s, 2] - z1))
-    return dx * dx + dy * dy + dz * dz > r * r
+    Returns the (possibly) improved (best, bi); the witnesses of an
+    improvement go to pa (3,), pb (3,). Besides the boxes, each separated
+    GJK result of moving body m gives a plane n . x = h supporting m (n from
+    its witness towards the obstacle): nodes and bodies whose boxes or
+    spheres lie beyond ``h + best`` along n cannot be nearer.
+    """
+    pairs = plan.pairs
+    rad = pk.body_radius
+    lo, hi, first, last, item_pair, item_body = (
+        plan.t_lo, plan.t_hi, plan.t_first, plan.t_last, plan.t_pair, plan.t_body
+    )
+    for m in range(plan.m_world.shape[0]):
+        if not plan.m_world[m]:
+            continue
+        r = rad[m]
+        x, y, z = cw[m, 0], cw[m, 1], cw[m, 2]
+        if _far(_box_gap2(lo, hi, 0, x - r, y - r, z - r, x + r, y + r, z + r), best + OBB_SLACK):
+            continue
+        x0, y0, z0, x1, y1, z1 = _moving_box(ow, Tw, plan, m)
+        nx = ny = nz = 0.0
+        h = np.inf  # no plane yet
+        stack[0] = 0
+        sp = 1
+        while sp > 0:
+            sp -= 1
+            i = stack[sp]
+            if _far(_box_gap2(lo, hi, i, x0, y0, z0, x1, y1, z1), best + OBB_SLACK):
+                continue
+            if h < np.inf:
+                lo_n = (nx * (lo[i, 0] + hi[i, 0]) + ny * (lo[i, 1] + hi[i, 1]) + nz * (lo[i, 2] + hi[i, 2])
+                        - abs(nx) * (hi[i, 0] - lo[i, 0]) - abs(ny) * (hi[i, 1] - lo[i, 1])
+                        - abs(nz) * (hi[i, 2] - lo[i, 2])) * 0.5
+                if lo_n - h - OBB_SLACK >= best:
+                    continue
+            if last[i] - first[i] > TREE_LEAF:
+                c0 = 2 * i + 1
+                c1 = c0 + 1
+                if _box_gap2(lo, hi, c0, x0, y0, z0, x1, y1, z1) > _box_gap2(lo, hi, c1, x0, y0, z0, x1, y1, z1):
+                    c0, c1 = c1, c0
+                stack[sp] = c1  # the nearer child is popped first
+                stack[sp + 1] = c0
+                sp += 2
+                continue
+            for k in range(first[i], last[i]):
+                p = item_pair[k, m]
+                if p < 0:
+                    continue
+                s = item_body[k]
+                if _lb(pk, cw, m, s) >= best:
+                    continue
+                if h < np.inf and nx * cw[s, 0] + ny * cw[s, 1] + nz * cw[s, 2] - rad[s] - h - OBB_SLACK >= best:
+                    continue
+                if _sphere_box_gap(ow, m, cw, rad, s) - OBB_SLACK >= best:
+                    continue
+                if _obb_pair_gap(ow, Tw, plan, m, s, best + OBB_SLACK, sc) - OBB_SLACK >= best:
+                    continue
+                a = pairs[p, 0]
+                b = pairs[p, 1]
+                st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, Tw[a], b, Tw[b], True, best, ws, warm)
+                if st == _ABOVE:
+                    continue
+                if d > 0.0:  # a = m (moving bodies come first): the plane through pA facing pB
+                    nx, ny, nz = (pbx - pax) / d, (pby - pay) / d, (pbz - paz) / d
+                    h = nx * pax + ny * pay + nz * paz
+                if d < best:
+                    best = d
+                    bi = p
+                    pa[0], pa[1], pa[2], pb[0], pb[1], pb[2] = pax, pay, paz, pbx, pby, pbz
+    return best, bi
 
 
 # ---------------------------------------------------------------------------
@@ -398,7 +597,7 @@ def _setup(n, j, kin, C, S, L, pk, plan, Tw, cw, ow):
 
 @njit(**_NB)
 def _scratch(pk, plan, kin):
-    """Per-thread buffers: C, S, L, Tw (statics filled), cw, ws, warm."""
+    """Per-thread buffers: C, S, L = (link poses, FK scratch, tree-descent stack), Tw (statics filled), cw, ow, ws, warm."""
     L = kin.order.shape[0]
     C = np.ones((L, TRIG_CHUNK))
     S = np.zeros((L, TRIG_CHUNK))
@@ -420,7 +619,7 @@ def _scratch(pk, plan, kin):
     for b in range(Bm, B):
         for i in range(15):
             ow[b, i] = plan.obb[b, i]
-    return C, S, (Lb, Lt), Tw, cw, ow, ws, warm
+    return C, S, (Lb, Lt, np.zeros(TREE_STACK, dtype=np.int64)), Tw, cw, ow, ws, warm
 
 
 @njit(**_NBK)
@@ -538,8 +737,6 @@ def _any_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws, 
     lim = margin + CONTACT_TOL
     pairs = plan.pairs
     dyn = plan.dyn
-    Bm = plan.body_link.shape[0]
-    rad = pk.body_radius
     sc = ws[_SC:]
     for c0 in range(n0, n1, TRIG_CHUNK):
         c1 = min(n1, c0 + TRIG_CHUNK)
@@ -559,26 +756,8 @@ def _any_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws, 
                 if _intersect(pk, a, Tw[a], b, Tw[b], margin, ws, warm):
                     hit = True
                     break
-            if not hit and plan.s_x.shape[0] > 0:
-                i0, i1, x0, x1, y0, y1, z0, z1 = _static_window(pk, plan, cw, Bm, lim)
-                for i in range(i0, i1):
-                    s = plan.s_body[i]
-                    if _box_far(cw, rad, s, x0, x1, y0, y1, z0, z1, lim):
-                        continue
-                    for k in range(plan.s_start[i], plan.s_start[i + 1]):
-                        m = plan.s_moving[k]
-                        if _lb2(pk, cw, m, s, lim):
-                            continue
-                        if _obb_pair_gap(ow, Tw, plan, m, s, lim + OBB_SLACK, sc) > lim + OBB_SLACK:
-                            continue
-                        p = plan.s_pair[k]
-                        a = pairs[p, 0]
-                        b = pairs[p, 1]
-                        if _intersect(pk, a, Tw[a], b, Tw[b], margin, ws, warm):
-                            hit = True
-                            break
-                    if hit:
-                        break
+            if not hit and plan.t_first.shape[0] > 0:
+                hit = _world_hit(pk, plan, margin, lim, Tw, cw, ow, ws, warm, sc, L[2])
             out[n] = hit
 
 
@@ -639,12 +818,29 @@ def pair_collisions_nb(Q, kin, pk, plan, margin):
 
 
 @njit(**_NBK)
+def _sift_down(heap, key, n, i):
+    """Restore the min-heap order of heap[:n] (entries index ``key``) below position i."""
+    while True:
+        c = 2 * i + 1
+        if c >= n:
+            return
+        if c + 1 < n and key[heap[c + 1]] < key[heap[c]]:
+            c += 1
+        if key[heap[c]] >= key[heap[i]]:
+            return
+        heap[i], heap[c] = heap[c], heap[i]
+        i = c
+
+
+@njit(**_NBK)
 def _min_range(Qt, n0, n1, kin, pk, plan, d_out, i_out, pa_out, pb_out,
                C, S, L, Tw, cw, ow, ws, warm, lbv, lbp, cand):
+    """Per configuration: the nearest self pair by sphere bounds first (exact
+    distance ``best``), then each moving body's world pairs nearer than
+    ``best`` through the tree, then the other self pairs by increasing bound."""
     pairs = plan.pairs
     dyn = plan.dyn
     rad = pk.body_radius
-    Bm = plan.body_link.shape[0]
     sc = ws[_SC:]
     for c0 in range(n0, n1, TRIG_CHUNK):
         c1 = min(n1, c0 + TRIG_CHUNK)
@@ -652,10 +848,10 @@ def _min_range(Qt, n0, n1, kin, pk, plan, d_out, i_out, pa_out, pb_out,
         _fk_soa(kin, C, S, c1 - c0, L[1], L[0])
         for n in range(c0, c1):
             _setup(n, n - c0, kin, C, S, L[0], pk, plan, Tw, cw, ow)
-            # candidate pairs with their sphere lower bounds; ub: an upper
-            # bound of the minimum distance (centre distance + radii)
+            pa = pa_out[n]
+            pb = pb_out[n]
             nl = 0
-            ub = np.inf
+            q0 = -1
             for k in range(dyn.shape[0]):
                 p = dyn[k]
                 a = pairs[p, 0]
@@ -663,82 +859,54 @@ def _min_range(Qt, n0, n1, kin, pk, plan, d_out, i_out, pa_out, pb_out,
                 dx = cw[a, 0] - cw[b, 0]
                 dy = cw[a, 1] - cw[b, 1]
                 dz = cw[a, 2] - cw[b, 2]
-                dc = math.sqrt(dx * dx + dy * dy + dz * dz)
-                lbv[nl] = dc - rad[a] - rad[b]
+                lbv[nl] = math.sqrt(dx * dx + dy * dy + dz * dz) - rad[a] - rad[b]
                 lbp[nl] = p
+                if q0 < 0 or lbv[nl] < lbv[q0]:
+                    q0 = nl
                 nl += 1
-                ub = min(ub, dc + rad[a] + rad[b])
-            if plan.s_x.shape[0] > 0:
-                i0, i1, x0, x1, y0, y1, z0, z1 = _static_window(pk, plan, cw, Bm, ub)
-                for i in range(i0, i1):
-                    s = plan.s_body[i]
-                    if _box_far(cw, rad, s, x0, x1, y0, y1, z0, z1, ub):
-                        continue
-                    for k in range(plan.s_start[i], plan.s_start[i + 1]):
-                        m = plan.s_moving[k]
-                        dx = cw[m, 0] - cw[s, 0]
-                        dy = cw[m, 1] - cw[s, 1]
-                        dz = cw[m, 2] - cw[s, 2]
-                        dc = math.sqrt(dx * dx + dy * dy + dz * dz)
-                        v = dc - rad[m] - rad[s]
-                        if v < ub:
-                            lbv[nl] = v
-                            lbp[nl] = plan.s_pair[k]
-                            nl += 1
-                            ub = min(ub, dc + rad[m] + rad[s])
-            q0 = -1
-            l0 = np.inf
-            for q in range(nl):
-                if lbv[q] < l0 or q0 < 0:
-                    l0 = lbv[q]
-                    q0 = q
             best = np.inf
             bi = -1
             if q0 >= 0:
-                p0 = lbp[q0]
-                a = pairs[p0, 0]
-                b = pairs[p0, 1]
-                st, d, pax, pay, paz, pbx, pby, pbz = _distance(
+                p = lbp[q0]
+                a = pairs[p, 0]
+                b = pairs[p, 1]
+                st, best, pa[0], pa[1], pa[2], pb[0], pb[1], pb[2] = _distance(
                     pk, a, Tw[a], b, Tw[b], True, np.inf, ws, warm
                 )
-                best = d
-                bi = p0
-                pa_out[n, 0], pa_out[n, 1], pa_out[n, 2] = pax, pay, paz
-                pb_out[n, 0], pb_out[n, 1], pb_out[n, 2] = pbx, pby, pbz
-                # candidates that may beat it, sorted by bound (few)
-                nc = 0
-                for q in range(nl):
-                    v = lbv[q]
-                    if v < best and q != q0:
-                        k = nc
-                        while k > 0 and lbv[cand[k - 1]] > v:
-                            cand[k] = cand[k - 1]
-                            k -= 1
-                        cand[k] = q
-                        nc += 1
-                for k in range(nc):
-                    q = cand[k]
-                    if lbv[q] >= best:
-                        break
-                    p = lbp[q]
-                    a = pairs[p, 0]
-                    b = pairs[p, 1]
-                    if _obb_pair_gap(ow, Tw, plan, a, b, best + OBB_SLACK, sc) - OBB_SLACK >= best:
-                        continue
-                    st, d, pax, pay, paz, pbx, pby, pbz = _distance(
-                        pk, a, Tw[a], b, Tw[b], True, best, ws, warm
-                    )
-                    if st != _ABOVE and d < best:
-                        best = d
-                        bi = p
-                        pa_out[n, 0], pa_out[n, 1], pa_out[n, 2] = pax, pay, paz
-                        pb_out[n, 0], pb_out[n, 1], pb_out[n, 2] = pbx, pby, pbz
+                bi = p
+            if plan.t_first.shape[0] > 0:
+                best, bi = _world_nearest(pk, plan, Tw, cw, ow, ws, warm, sc, L[2], best, bi, pa, pb)
+            # the other self pairs that may beat it, by increasing bound (a min-heap)
+            nc = 0
+            for q in range(nl):
+                if lbv[q] < best and q != q0:
+                    cand[nc] = q
+                    nc += 1
+            for k in range(nc // 2 - 1, -1, -1):
+                _sift_down(cand, lbv, nc, k)
+            while nc > 0:
+                q = cand[0]
+                if lbv[q] >= best:
+                    break
+                nc -= 1
+                cand[0] = cand[nc]
+                _sift_down(cand, lbv, nc, 0)
+                p = lbp[q]
+                a = pairs[p, 0]
+                b = pairs[p, 1]
+                if _obb_pair_gap(ow, Tw, plan, a, b, best + OBB_SLACK, sc) - OBB_SLACK >= best:
+                    continue
+                st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, Tw[a], b, Tw[b], True, best, ws, warm)
+                if st != _ABOVE and d < best:
+                    best = d
+                    bi = p
+                    pa[0], pa[1], pa[2], pb[0], pb[1], pb[2] = pax, pay, paz, pbx, pby, pbz
             d_out[n] = best
             i_out[n] = bi
             if bi < 0:
                 for c in range(3):
-                    pa_out[n, c] = np.nan
-                    pb_out[n, c] = np.nan
+                    pa[c] = np.nan
+                    pb[c] = np.nan
 
 
 @njit(**_NB)

@@ -26,10 +26,11 @@ from scipy.spatial import ConvexHull, QhullError
 
 from . import batch, kernels
 from .acm import PairSelection, SkippedPair, SkipReason, select_pairs
-from .convex import PackedBodies, pack_bodies
+from .convex import PackedBodies, concat_packed, pack_bodies, pack_spheres
 from .errors import ConfigurationError, JointLimitError, ParameterError, SceneError
 from .hulls import LinkGeometry, element_points, fine_hull, robot_geometry
 from .model import RobotModel
+from .scene import PointCloud
 
 log = logging.getLogger(__name__)
 
@@ -251,6 +252,8 @@ class CollisionChecker:
         obstacle_T = []
         world_pairs: list[tuple[str, str]] = []
         skipped_world: list[SkippedPair] = []
+        world_idx = np.zeros((0, 2), dtype=np.int64)
+        cloud_parts = []
         if self._scene is not None:
             unknown = sorted({link for link, _ in self._scene.allowed} - set(self.robot.link_names))
             if unknown:
@@ -258,29 +261,50 @@ class CollisionChecker:
                     f"scene allows unknown link(s) {unknown} to touch obstacles; "
                     f"links: {list(self.robot.link_names)}"
                 )
-            allowed = self._scene.allowed_body_pairs()
-            for name, elements in self._scene.to_bodies():  # world coordinates
-                bodies.append(elements)
-                names.append(name)
-                obstacle_T.append(np.eye(4))
-                for link in self.body_links:
-                    if (link, name) in allowed:
-                        skipped_world.append(SkippedPair(link, name, SkipReason.ALLOWED))
-                    else:
-                        world_pairs.append((link, name))
-        self._packed: PackedBodies | None = pack_bodies(bodies) if bodies else None
+            allowed = self._scene.allowed
+            obstacles = list(self._scene)
+            clouds = [k for k, ob in enumerate(obstacles) if isinstance(ob.shape, PointCloud)]
+            owner = []  # scene index of the obstacle each body comes from
+            for k, ob in enumerate(obstacles):
+                if k not in clouds:
+                    bodies.append(ob.elements())  # world coordinates
+                    names.append(ob.name)
+                    owner.append(np.array([k]))
+            for k in clouds:
+                ob = obstacles[k]
+                n = len(ob.shape.points)
+                if n:
+                    T = ob.pose
+                    cloud_parts.append(pack_spheres(ob.shape.points @ T[:3, :3].T + T[:3, 3], ob.shape.radius))
+                    names.extend(f"{ob.name}[{i}]" for i in range(n))
+                    owner.append(np.full(n, k))
+            n_links = len(self.body_links)
+            links = self.body_links
+            may_touch = np.array([[(link, ob.name) in allowed for link in links] for ob in obstacles], bool)
+            touch = may_touch[np.concatenate(owner)] if owner else np.zeros((0, n_links), bool)
+            skipped_world = [
+                SkippedPair(links[i], names[n_links + j], SkipReason.ALLOWED) for j, i in np.argwhere(touch).tolist()
+            ]
+            jj, ii = np.nonzero(~touch)
+            world_idx = np.stack([ii, jj + n_links], axis=1)
+            world_pairs = [(links[i], names[n_links + j]) for j, i in zip(jj.tolist(), ii.tolist())]
+            obstacle_T = [np.eye(4)] * (len(names) - n_links)
+        parts = ([pack_bodies(bodies)] if bodies else []) + cloud_parts
+        self._packed: PackedBodies | None = concat_packed(parts) if parts else None
         self.body_names = tuple(names)
-        index = {n: i for i, n in enumerate(names)}
+        index = {n: i for i, n in enumerate(self.body_links)}
         self._obstacle_T = np.array(obstacle_T, dtype=float).reshape(-1, 4, 4)
         self._pairs = {
             "self": self.pair_selection.active,
             "world": tuple(world_pairs),
         }
         self._pairs["all"] = self._pairs["self"] + self._pairs["world"]
+        self_idx = [[index[a], index[b]] for a, b in self._pairs["self"]]
         self._pair_idx = {
-            k: np.array([[index[a], index[b]] for a, b in v], dtype=np.int64).reshape(-1, 2)
-            for k, v in self._pairs.items()
+            "self": np.array(self_idx, dtype=np.int64).reshape(-1, 2),
+            "world": np.asarray(world_idx, dtype=np.int64).reshape(-1, 2),
         }
+        self._pair_idx["all"] = np.concatenate([self._pair_idx["self"], self._pair_idx["world"]])
         self._skipped_world = tuple(skipped_world)
         self._plans = {}
         if self._packed is not None:

@@ -8,9 +8,9 @@ point sets are reduced to their hull vertices.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -26,7 +26,7 @@ class ElementKind(enum.IntEnum):
     CAPSULE = 4  # params = (radius, half_length, 0), segment along z
 
 
-@dataclass(frozen=True, eq=False)
+@dataclasses.dataclass(frozen=True, eq=False)
 class ConvexElement:
     """One convex piece of a body.
 
@@ -132,13 +132,14 @@ class PackedArrays(NamedTuple):
     elem_radius_add: np.ndarray  # (E,) float64 radius the support adds (sphere/capsule)
     elem_vert_start: np.ndarray  # (E+1,) int64 vertex range
     elem_flags: np.ndarray  # (E,) int64 FLAG_* bits
-    elem_dir_vertex: np.ndarray  # (E, N_DIRECTIONS) int64 global vertex per cube-map cell
+    elem_dir_row: np.ndarray  # (E,) int64 row of ``dir_vertex`` (POINTS elements; -1 otherwise)
+    dir_vertex: np.ndarray  # (H, N_DIRECTIONS) int64 global vertex per cube-map cell
     vertices: np.ndarray  # (V, 3) float64 hull vertices in the element frame [m]
     adj_start: np.ndarray  # (V+1,) int64 CSR row starts into ``adj``
     adj: np.ndarray  # (A,) int64 global vertex indices of hull-edge neighbours
 
 
-@dataclass(frozen=True, eq=False)
+@dataclasses.dataclass(frozen=True, eq=False)
 class ElementReport:
     """What packing did to one element (for the caller to report)."""
 
@@ -152,7 +153,7 @@ class ElementReport:
     brute_force: bool
 
 
-@dataclass(frozen=True, eq=False)
+@dataclasses.dataclass(frozen=True, eq=False)
 class PackedBodies:
     """Bodies packed into flat contiguous arrays for :mod:`fieldplan.kernels`.
 
@@ -319,7 +320,7 @@ def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
     if not bodies:
         raise ShapeError("pack_bodies needs at least one body")
     body_start = [0]
-    kinds, Ts, params, radd, vstart, flags, dirv = [], [], [], [], [0], [], []
+    kinds, Ts, params, radd, vstart, flags, dirrow, dirv = [], [], [], [], [0], [], [], []
     verts_all, adj_start_all, adj_all = [], [0], []
     centers, radii, core = [], [], []
     reports = []
@@ -355,7 +356,8 @@ def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
                     raise ShapeError(f"body {b} element {i}: {exc}") from exc
                 if v.shape[0] <= BRUTE_FORCE_MAX_VERTICES:
                     fl |= FLAG_BRUTE_FORCE
-                dv = nv + np.argmax(DIRECTIONS @ v.T, axis=1).astype(np.int64)
+                dirrow.append(len(dirv))
+                dirv.append(nv + np.argmax(DIRECTIONS @ v.T, axis=1).astype(np.int64))
                 verts_all.append(v)
                 adj_all.append(ad + nv)
                 adj_start_all.extend((st[1:] + adj_start_all[-1]).tolist())
@@ -363,14 +365,13 @@ def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
             else:
                 v = np.zeros((0, 3))
                 fl = 0
-                dv = np.full(N_DIRECTIONS, -1, dtype=np.int64)
+                dirrow.append(-1)
             kinds.append(int(kind))
             Ts.append(T[:3, :4].copy())
             params.append(p)
             radd.append(p[0] if kind in (ElementKind.SPHERE, ElementKind.CAPSULE) else 0.0)
             vstart.append(nv)
             flags.append(fl)
-            dirv.append(dv)
             l, h = _elem_extent(kind, R, t, p, v)
             lo, hi = np.minimum(lo, l), np.maximum(hi, h)
             body_geo.append((kind, R, t, p, v))
@@ -401,11 +402,7 @@ def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
             core.append(0.0)
         body_start.append(body_start[-1] + len(elems))
 
-    def ro(a, dtype):
-        a = np.ascontiguousarray(a, dtype=dtype)
-        a.setflags(write=False)
-        return a
-
+    ro = _readonly
     arrays = PackedArrays(
         body_elem_start=ro(body_start, np.int64),
         body_center=ro(np.array(centers).reshape(-1, 3), np.float64),
@@ -417,9 +414,102 @@ def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
         elem_radius_add=ro(radd, np.float64),
         elem_vert_start=ro(vstart, np.int64),
         elem_flags=ro(flags, np.int64),
-        elem_dir_vertex=ro(np.array(dirv).reshape(-1, N_DIRECTIONS), np.int64),
+        elem_dir_row=ro(dirrow, np.int64),
+        dir_vertex=ro(np.array(dirv).reshape(-1, N_DIRECTIONS), np.int64),
         vertices=ro(np.concatenate(verts_all) if verts_all else np.zeros((0, 3)), np.float64),
         adj_start=ro(adj_start_all if nv else [0], np.int64),
         adj=ro(np.concatenate(adj_all) if adj_all else np.zeros(0), np.int64),
     )
     return PackedBodies(arrays=arrays, reports=tuple(reports))
+
+
+def _readonly(a, dtype) -> np.ndarray:
+    a = np.ascontiguousarray(a, dtype=dtype)
+    a.setflags(write=False)
+    return a
+
+
+def pack_spheres(centres, radius: float) -> PackedBodies:
+    """One body per point of ``centres`` (n, 3) [m]: a sphere of ``radius`` [m] (vectorised).
+
+    The same arrays :func:`pack_bodies` gives for n single-sphere bodies
+    placed at the centres, without building n element objects.
+    """
+    from .errors import ShapeError
+
+    c = np.ascontiguousarray(centres, dtype=float).reshape(-1, 3)
+    n = c.shape[0]
+    if n == 0:
+        raise ShapeError("pack_spheres needs at least one centre")
+    if not np.all(np.isfinite(c)):
+        raise ShapeError(f"sphere centre {int(np.argwhere(~np.isfinite(c))[0, 0])} is not finite")
+    if not (np.isfinite(radius) and radius > 0):
+        raise ShapeError(f"sphere radius must be finite and > 0, got {radius!r}")
+    T = np.zeros((n, 3, 4))
+    T[:, 0, 0] = T[:, 1, 1] = T[:, 2, 2] = 1.0
+    T[:, :, 3] = c
+    params = np.zeros((n, 3))
+    params[:, 0] = radius
+    ro = _readonly
+    arrays = PackedArrays(
+        body_elem_start=ro(np.arange(n + 1), np.int64),
+        body_center=ro(c, np.float64),
+        body_radius=ro(np.full(n, float(radius)), np.float64),
+        body_core_radius=ro(np.full(n, float(radius)), np.float64),
+        elem_kind=ro(np.full(n, int(ElementKind.SPHERE)), np.int64),
+        elem_T=ro(T, np.float64),
+        elem_params=ro(params, np.float64),
+        elem_radius_add=ro(np.zeros(n), np.float64),
+        elem_vert_start=ro(np.zeros(n + 1), np.int64),
+        elem_flags=ro(np.zeros(n), np.int64),
+        elem_dir_row=ro(np.full(n, -1), np.int64),
+        dir_vertex=ro(np.zeros((0, N_DIRECTIONS)), np.int64),
+        vertices=ro(np.zeros((0, 3)), np.float64),
+        adj_start=ro([0], np.int64),
+        adj=ro(np.zeros(0), np.int64),
+    )
+    reports = tuple(ElementReport(b, 0, ElementKind.SPHERE, 0, 0, False, False, False) for b in range(n))
+    return PackedBodies(arrays=arrays, reports=reports)
+
+
+def concat_packed(parts: Sequence[PackedBodies]) -> PackedBodies:
+    """The bodies of ``parts`` in order, as one :class:`PackedBodies` (indices shifted)."""
+    parts = list(parts)
+    if len(parts) == 1:
+        return parts[0]
+    out = {}
+    nb = ne = nv = na = nh = 0
+    shifted = []
+    for p in parts:
+        a = p.arrays
+        shifted.append({
+            "body_elem_start": a.body_elem_start[:-1] + ne,
+            "elem_vert_start": a.elem_vert_start[:-1] + nv,
+            "elem_dir_row": np.where(a.elem_dir_row >= 0, a.elem_dir_row + nh, -1),
+            "dir_vertex": a.dir_vertex + nv,
+            "adj_start": a.adj_start[:-1] + na,
+            "adj": a.adj + nv,
+        })
+        nb += a.body_radius.shape[0]
+        ne += a.elem_kind.shape[0]
+        nv += a.vertices.shape[0]
+        na += a.adj.shape[0]
+        nh += a.dir_vertex.shape[0]
+    ends = {"body_elem_start": ne, "elem_vert_start": nv, "adj_start": na}
+    for name in PackedArrays._fields:
+        chunks = [s[name] if name in s else getattr(p.arrays, name) for s, p in zip(shifted, parts)]
+        if name in ends:
+            chunks.append(np.array([ends[name]]))
+        out[name] = _readonly(np.concatenate(chunks), chunks[0].dtype)
+    reports = []
+    base = 0
+    for p in parts:
+        reports.extend(
+            r if base == 0 else ElementReport(r.body + base, *(getattr(r, f) for f in _REPORT_REST))
+            for r in p.reports
+        )
+        base += p.n_bodies
+    return PackedBodies(arrays=PackedArrays(**out), reports=tuple(reports))
+
+
+_REPORT_REST = tuple(f.name for f in dataclasses.fields(ElementReport))[1:]  # all but ``body``

@@ -158,7 +158,7 @@ def _points_support(pk, e, dx, dy, dz, warm, brute):
                 best = i
         return verts[best, 0], verts[best, 1], verts[best, 2]
     # start from the better of the previous support vertex and the table entry
-    cur = pk.elem_dir_vertex[e, _dir_index(dx, dy, dz)]
+    cur = pk.dir_vertex[pk.elem_dir_row[e], _dir_index(dx, dy, dz)]
     bv = verts[cur, 0] * dx + verts[cur, 1] * dy + verts[cur, 2] * dz
     w = warm[e]
     if w >= 0:

@@ -202,6 +202,18 @@ def test_shortcut_path_shortens_and_stays_free(wall2):
     assert path_is_free(wall2, out).free
 
 
+def test_shortcut_min_gain_skips_small_gains(wall2):
+    # round the wall's top end: no vertex shortcut is free, only corner cuts
+    detour = np.array([[-0.5, 0.0], [-0.2, 0.7], [0.2, 0.7], [0.5, 0.0]])
+    cut = shortcut_path(wall2, detour, rng=0, min_gain=0.0)
+    assert path_length(cut) < path_length(detour) - 1e-3
+    assert path_is_free(wall2, cut).free
+    # no single cut gains 99% of the length: the path is returned unchanged
+    np.testing.assert_array_equal(shortcut_path(wall2, detour, rng=0, min_gain=0.99), detour)
+    with pytest.raises(ParameterError):
+        shortcut_path(wall2, detour, min_gain=1.0)
+
+
 def test_repair_path_pushes_waypoints_out(wall2):
     # the middle waypoint sits inside the wall's top end; the others are free
     path = np.array([[-0.5, 0.8], [0.0, 0.52], [0.5, 0.8]])

@@ -107,7 +107,7 @@ class PlanOptions:
     time_limit: float = 10.0
     seed: int | None = None
     smoothing: bool = True
-    shortcut_attempts: int = 40
+    shortcut_attempts: int = 30
     attractive_gain: float = 1.0
     repulsive_gain: float = 1e-3
     influence_distance: float = 0.05
@@ -694,7 +694,8 @@ def shortcut_path(
     checker,
     path,
     *,
-    attempts: int = 60,
+    attempts: int = 30,
+    min_gain: float = 0.01,
     rng=None,
     deadline: float | None = None,
     checks: _Checks | None = None,
@@ -702,15 +703,20 @@ def shortcut_path(
 ) -> np.ndarray:
     """Shorten ``path`` (K, n_dof) by certified shortcuts; endpoints are kept.
 
-    First ``attempts`` random vertex shortcuts (remove the waypoints between
-    two random vertices when the straight segment is certified free), then
-    ``attempts`` shortcuts between random points of two different segments.
+    A greedy pass from the start, then ``attempts`` random vertex shortcuts
+    (remove the waypoints between two random vertices when the straight
+    segment is certified free), then ``attempts`` shortcuts between random
+    points of two different segments; one of these is only checked when it
+    would shorten the path by at least ``min_gain`` times its current
+    length (tiny gains are not worth a certified check near obstacles).
     ``rng``: a numpy Generator or seed; ``deadline``: ``time.perf_counter()``
     value after which it stops early. Returns a new array.
     """
     P = [np.array(q, dtype=float) for q in np.asarray(path, dtype=float)]
     if isinstance(attempts, bool) or not isinstance(attempts, (int, np.integer)) or attempts < 0:
         raise ParameterError(f"attempts must be an integer >= 0, got {attempts!r}")
+    if not (isinstance(min_gain, (int, float)) and 0.0 <= min_gain < 1.0):
+        raise ParameterError(f"min_gain must be a number in [0, 1), got {min_gain!r}")
     rng = np.random.default_rng(rng) if not isinstance(rng, np.random.Generator) else rng
     checks = checks if checks is not None else _Checks(checker, max_samples)
 
@@ -741,7 +747,7 @@ def shortcut_path(
         a = P[s0] + t0 * (P[s0 + 1] - P[s0])
         b = P[s1] + t1 * (P[s1 + 1] - P[s1])
         old = path_length(np.array([a] + P[s0 + 1 : s1 + 1] + [b]))
-        if np.linalg.norm(b - a) >= old - 1e-12:
+        if np.linalg.norm(b - a) >= old - 1e-12 - min_gain * path_length(np.array(P)):
             continue
         if checks.free(a, b):
             P = P[: s0 + 1] + [a, b] + P[s1 + 1 :]

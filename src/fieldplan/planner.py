@@ -101,7 +101,7 @@ class PlanOptions:
     ``seed``: int or None.
     """
 
-    step_size: float = 0.1
+    step_size: float = 0.3
     min_step: float | None = None
     max_iterations: int = 100_000
     time_limit: float = 10.0

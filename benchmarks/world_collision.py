@@ -2,15 +2,18 @@
 
 Panda (example-robot-data, SRDF pairs) in one scene of each MBM family, the
 full check (self + world), same shapes and configurations in this process,
-single thread; then the cost as 1, 10 and 100 extra boxes are added:
+single thread; then the cost as 1, 10 and 100 extra boxes are added, and
+as a sensed point cloud (1 cm spheres on a 1 cm grid over the floor around
+the robot, plus a wall in front of it) grows from 1,000 to 100,000 points:
 
-    python benchmarks/world_collision.py [--n 10000] [--archive PATH]
+    python benchmarks/world_collision.py [--n 10000] [--archive PATH] [--no-clouds]
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 import numba
@@ -20,7 +23,7 @@ from fieldplan.collision import CollisionChecker
 from fieldplan.example_robots import robot_files
 from fieldplan.moveit import iter_mbm_problems, load_planning_scene
 from fieldplan.peers import CoalPeer
-from fieldplan.scene import Box
+from fieldplan.scene import Box, PointCloud, Scene
 
 from common import MBM_ARCHIVE, best_of, random_configurations
 
@@ -44,6 +47,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=10000, help="configurations per scene")
     ap.add_argument("--archive", type=Path, default=MBM_ARCHIVE, help="MBM problems.tar.bz2")
+    ap.add_argument("--no-clouds", action="store_true", help="skip the point-cloud part")
     args = ap.parse_args(argv)
     numba.set_num_threads(1)
 
@@ -75,7 +79,95 @@ def main(argv=None) -> int:
         fb, fd, cb, cd = rates(checker, Q[:2000], with_coal=k <= 10)
         print(f"  +{k:>3} boxes: fieldplan {1e6 / fb:6.2f} us/bool {1e6 / fd:6.2f} us/dist"
               + (f"   coal {1e6 / cb:6.2f} us/bool {1e6 / cd:6.2f} us/dist" if k <= 10 else ""))
+    if not args.no_clouds:
+        clouds(checker, Q)
     return 0
+
+
+def floor_and_wall(n: int) -> np.ndarray:
+    """About n points (n, 3) [m] 1 cm apart: a floor square around the robot and a wall at x = 0.6 m."""
+    rng = np.random.default_rng(n)
+    side = int(np.sqrt(0.8 * n))
+    g = (np.arange(side) - side / 2) * 0.01
+    floor = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    floor = np.c_[floor, np.full(len(floor), -0.02)]
+    m = n - len(floor)
+    wall = np.c_[np.full(m, 0.6), rng.uniform(-0.5, 0.5, m), rng.uniform(0.0, 0.8, m)]
+    return np.concatenate([floor, wall]) + rng.normal(0, 1e-3, (n, 3))
+
+
+class CoalCloudPeer:
+    """pinocchio + coal the way one would check a cloud with them: self pairs through
+    pinocchio, each link against a coal ``DynamicAABBTreeCollisionManager`` of the
+    cloud's spheres (built once)."""
+
+    def __init__(self, self_peer: CoalPeer, checker, points: np.ndarray, radius: float):
+        import coal
+
+        self.coal = coal
+        self.peer = self_peer  # a CoalPeer(scope="self") made before the cloud was added
+        g = self.peer.geom
+        self.links = [(g.getGeometryId(n), coal.CollisionObject(g.geometryObjects[g.getGeometryId(n)].geometry))
+                      for n in checker.body_links]
+        self.manager = coal.DynamicAABBTreeCollisionManager()
+        self._spheres = [coal.CollisionObject(coal.Sphere(radius), coal.Transform3s(np.eye(3), p)) for p in points]
+        for o in self._spheres:
+            self.manager.registerObject(o)
+        self.manager.setup()
+
+    def _place(self):
+        for gid, obj in self.links:
+            obj.setTransform(self.peer.geom_data.oMg[gid])
+            obj.computeAABB()
+
+    def in_collision(self, q_pin) -> bool:
+        if self.peer.in_collision(q_pin):
+            return True
+        self.peer.pin.updateGeometryPlacements(self.peer.model, self.peer.data, self.peer.geom,
+                                               self.peer.geom_data, q_pin)
+        self._place()
+        for _, obj in self.links:
+            cb = self.coal.CollisionCallBackDefault()
+            self.manager.collide(obj, cb)
+            if cb.data.result.isCollision():
+                return True
+        return False
+
+    def min_distance(self, q_pin) -> float:
+        d = self.peer.min_distance(q_pin)[0]  # also places the geometry
+        self._place()
+        for _, obj in self.links:
+            cb = self.coal.DistanceCallBackDefault()
+            self.manager.distance(obj, cb)
+            d = min(d, cb.data.result.min_distance)
+        return d
+
+
+def clouds(checker, Q) -> None:
+    """Cost of self + world queries as the cloud grows, against coal's broad-phase tree."""
+    checker.set_scene(None)
+    self_peer = CoalPeer(checker, scope="self")
+    print(f"point cloud (1 cm spheres, 1 cm apart; floor square around the robot + a wall), {len(Q):,} "
+          "configurations (coal: 500 for bool, 50 for distance):", flush=True)
+    for n in (1_000, 10_000, 100_000):
+        points = floor_and_wall(n)
+        scene = Scene()
+        scene.add("cloud", PointCloud(points, 0.01))
+        t = time.perf_counter()
+        checker.set_scene(scene)
+        setup = time.perf_counter() - t
+        fb, fd, _, _ = rates(checker, Q, with_coal=False)
+        t = time.perf_counter()
+        peer = CoalCloudPeer(self_peer, checker, points, 0.01)
+        coal_setup = time.perf_counter() - t
+        Qp = [peer.peer.configuration(q) for q in Q[:500]]
+        hit = [peer.in_collision(q) for q in Qp]
+        agree = np.mean(np.array(hit) == checker.check_batch(Q[:500]))
+        cb = len(Qp) / best_of(lambda p=peer, qs=Qp: [p.in_collision(q) for q in qs], 1)
+        cd = 50 / best_of(lambda p=peer, qs=Qp[:50]: [p.min_distance(q) for q in qs], 1)  # coal's tree distance is slow
+        print(f"  {n:>7,} points: setup fieldplan {setup:5.2f} s, coal {coal_setup:5.2f} s, verdicts agree {agree:.1%} | "
+              f"bool fieldplan {1e6 / fb:6.2f} us, coal {1e6 / cb:7.1f} us, {fb / cb:4.0f}x | "
+              f"dist fieldplan {1e6 / fd:6.2f} us, coal {1e6 / cd:7.1f} us, {fd / cd:4.0f}x", flush=True)
 
 
 if __name__ == "__main__":

@@ -280,10 +280,11 @@ class ConvexMesh:
 class PointCloud:
     """Points (n, 3) [m] in the shape frame, each inflated to a sphere of ``radius`` [m].
 
-    Every point becomes its own sphere body (see :meth:`Scene.to_bodies`), so
-    very large clouds make many bodies: downsample (e.g. one point per voxel
-    of about ``radius``) before adding millions of points. An empty cloud is
-    allowed and contributes no body.
+    Every point becomes its own sphere body (see :meth:`Scene.to_bodies`); the
+    checker packs them in one step and finds the ones near a link through a
+    bounding-volume tree, so queries cost in proportion to the points near
+    the robot. Dense clouds are worth downsampling (e.g. one point per voxel
+    of about ``radius``). An empty cloud is allowed and contributes no body.
     """
 
     points: np.ndarray

@@ -29,6 +29,21 @@ def panda():
     )
 
 
+def assert_world_matches_coal(checker, Q, where=""):
+    """Robot-vs-world verdicts and distances of ``checker`` at ``Q`` against coal; returns coal's verdicts."""
+    peer = CoalPeer(checker, scope="world", gjk_tolerance=1e-10, epa_tolerance=1e-7)
+    Q_pin = [peer.configuration(q) for q in Q]
+    coal_hit = np.array([peer.in_collision(q) for q in Q_pin])
+    coal_dist = np.array([peer.min_distance(q)[0] for q in Q_pin])
+    hit = checker.check_batch(Q, scope="world")
+    ours = checker.distance_batch(Q, scope="world")
+    near = np.abs(coal_dist) < NEAR_CONTACT
+    assert not np.any((hit != coal_hit) & ~near), where
+    assert np.array_equal(hit, ours.in_collision), where
+    assert np.max(np.abs(ours.distances - coal_dist)) < DIST_TOL, where
+    return coal_hit
+
+
 @needs_mbm
 def test_world_collision_matches_coal_on_mbm_scenes(panda):
     rng = np.random.default_rng(7)
@@ -36,18 +51,8 @@ def test_world_collision_matches_coal_on_mbm_scenes(panda):
     families = set()
     for problem in iter_mbm_problems(MBM_ARCHIVE, limit=SCENES_PER_FAMILY):
         panda.set_scene(load_planning_scene(problem.scene))
-        peer = CoalPeer(panda, scope="world", gjk_tolerance=1e-10, epa_tolerance=1e-7)
         Q = rng.uniform(lo, hi, (N_CONFIGS, panda.robot.n_dof))
-        Q_pin = [peer.configuration(q) for q in Q]
-        coal_hit = np.array([peer.in_collision(q) for q in Q_pin])
-        coal_dist = np.array([peer.min_distance(q)[0] for q in Q_pin])
-        hit = panda.check_batch(Q, scope="world")
-        ours = panda.distance_batch(Q, scope="world")
-        near = np.abs(coal_dist) < NEAR_CONTACT
-        where = f"{problem.family} scene {problem.index}"
-        assert not np.any((hit != coal_hit) & ~near), where
-        assert np.array_equal(hit, ours.in_collision), where
-        assert np.max(np.abs(ours.distances - coal_dist)) < DIST_TOL, where
+        assert_world_matches_coal(panda, Q, f"{problem.family} scene {problem.index}")
         families.add(problem.family)
     assert len(families) == 7
 
@@ -55,18 +60,10 @@ def test_world_collision_matches_coal_on_mbm_scenes(panda):
 def test_point_cloud_matches_coal(panda):
     """Sphere points in a bounding-volume tree: the same verdicts and distances as coal's spheres."""
     panda.set_scene(cloud_scene(600, seed=2))
-    peer = CoalPeer(panda, scope="world", gjk_tolerance=1e-10, epa_tolerance=1e-7)
     rng = np.random.default_rng(8)
     Q = rng.uniform(panda.robot.lower_limits, panda.robot.upper_limits, (300, panda.robot.n_dof))
-    Q_pin = [peer.configuration(q) for q in Q]
-    coal_hit = np.array([peer.in_collision(q) for q in Q_pin])
-    coal_dist = np.array([peer.min_distance(q)[0] for q in Q_pin])
-    hit = panda.check_batch(Q, scope="world")
-    ours = panda.distance_batch(Q, scope="world")
-    near = np.abs(coal_dist) < NEAR_CONTACT
-    assert 0.05 < coal_hit.mean() < 0.95
-    assert not np.any((hit != coal_hit) & ~near)
-    assert np.max(np.abs(ours.distances - coal_dist)) < DIST_TOL
+    coal_hit = assert_world_matches_coal(panda, Q, "cloud scene")
+    assert 0.05 < coal_hit.mean() < 0.95  # both verdicts exercised
 
 
 def test_world_pairs_cover_every_link_and_obstacle(panda, tmp_path):

@@ -166,3 +166,24 @@ def test_point_cloud_pairs_name_their_points(panda_cloud):
     hits2 = ch2.colliding_pairs(q, scope="world")
     assert hits2 == [h for h in hits if not h[1].startswith("table_pts[")]
     assert not ch2.distance(q, scope="world").pair[1].startswith("table_pts[")
+
+
+@pytest.mark.parametrize("scope", ["all", "world"])
+def test_clearance_radius_is_the_weighted_minimum_with_obstacles(panda_cloud, scope):
+    ch = panda_cloud  # a box and point clouds: the tree path of the fused driver
+    rng = np.random.default_rng(13)
+    Q = rng.uniform(ch.robot.lower_limits, ch.robot.upper_limits, (150, ch.robot.n_dof))
+    d = ch.pair_distances(Q, scope=scope).distances
+    for pad in (0.0, 0.02):
+        ch.padding = pad
+        try:
+            rates = rng.uniform(0.05, 3.0, d.shape[1])
+            radius, dmin = ch.clearance_radius(Q, rates, scope=scope)
+        finally:
+            ch.padding = 0.0
+        expected = ((d - pad - kernels.CONTACT_TOL) / rates).min(axis=1)
+        free = expected > 0
+        assert free.any() and not free.all()
+        np.testing.assert_allclose(radius[free], expected[free], atol=1e-9)
+        assert np.all(radius[~free] <= 0)
+        assert np.all(dmin >= d.min(axis=1) - 1e-9)

@@ -39,6 +39,7 @@ __all__ = [
     "BatchPlan",
     "all_distances",
     "any_collision",
+    "clearance_radius",
     "make_plan",
     "min_distance",
     "pair_collisions",
@@ -354,26 +355,56 @@ def _world_hit(pk, plan, margin, lim, Tw, cw, ow, ws, warm, sc, stack):
 
 
 @njit(**_NBK)
-def _world_nearest(pk, plan, Tw, cw, ow, ws, warm, sc, stack, best, bi, pa, pb):
-    """Closest world pair if nearer than ``best`` [m] (pair ``bi``), nearest tree nodes first.
+def _try_pair(pk, plan, Tw, ow, ws, warm, sc, p, rates, limit, signed, best, bi, dm, pa, pb):
+    """Evaluate pair p if it may score below ``best``; the score is (d - limit) / rates[p].
 
-    Returns the (possibly) improved (best, bi); the witnesses of an
-    improvement go to pa (3,), pb (3,). Besides the boxes, each separated
-    GJK result of moving body m gives a plane n . x = h supporting m (n from
-    its witness towards the obstacle): nodes and bodies whose boxes or
-    spheres lie beyond ``h + best`` along n cannot be nearer.
+    Returns (best, bi, dm, d, nx, ny, nz, h): the updated best score, its
+    pair and the smallest distance evaluated exactly; d (inf when skipped)
+    and, when the pair is separated, the plane n . x = h through body a's
+    witness facing body b (h = inf otherwise). Witnesses of an improvement
+    go to pa, pb (3,).
     """
-    pairs = plan.pairs
+    a = plan.pairs[p, 0]
+    b = plan.pairs[p, 1]
+    cutoff = limit + best * rates[p]
+    if _obb_pair_gap(ow, Tw, plan, a, b, cutoff + OBB_SLACK, sc) - OBB_SLACK >= cutoff:
+        return best, bi, dm, np.inf, 0.0, 0.0, 0.0, np.inf
+    st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, Tw[a], b, Tw[b], signed, cutoff, ws, warm)
+    if st == _ABOVE:
+        return best, bi, dm, np.inf, 0.0, 0.0, 0.0, np.inf
+    dm = min(dm, d)
+    score = (d - limit) / rates[p]
+    if score < best:
+        best = score
+        bi = p
+        pa[0], pa[1], pa[2], pb[0], pb[1], pb[2] = pax, pay, paz, pbx, pby, pbz
+    if d > 0.0:
+        nx, ny, nz = (pbx - pax) / d, (pby - pay) / d, (pbz - paz) / d
+        return best, bi, dm, d, nx, ny, nz, nx * pax + ny * pay + nz * paz
+    return best, bi, dm, d, 0.0, 0.0, 0.0, np.inf
+
+
+@njit(**_NBK)
+def _world_best(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, signed, stop,
+                best, bi, dm, pa, pb):
+    """:func:`_try_pair` over the world pairs that may score below ``best``, nearest tree nodes first.
+
+    ``rmax`` (Bm,): largest rate of each moving body's world pairs (0: none).
+    Besides the boxes, each separated result of moving body m gives a plane
+    supporting m: nodes and bodies beyond it by the cutoff are skipped.
+    Returns (best, bi, dm, hit); ``stop``: return at the first d <= limit (hit).
+    """
     rad = pk.body_radius
     lo, hi, first, last, item_pair, item_body = (
         plan.t_lo, plan.t_hi, plan.t_first, plan.t_last, plan.t_pair, plan.t_body
     )
-    for m in range(plan.m_world.shape[0]):
-        if not plan.m_world[m]:
+    for m in range(rmax.shape[0]):
+        rm = rmax[m]
+        if rm <= 0.0:
             continue
         r = rad[m]
         x, y, z = cw[m, 0], cw[m, 1], cw[m, 2]
-        if _far(_box_gap2(lo, hi, 0, x - r, y - r, z - r, x + r, y + r, z + r), best + OBB_SLACK):
+        if _prunes(_box_gap2(lo, hi, 0, x - r, y - r, z - r, x + r, y + r, z + r), limit, best * rm):
             continue
         x0, y0, z0, x1, y1, z1 = _moving_box(ow, Tw, plan, m)
         nx = ny = nz = 0.0
@@ -383,13 +414,14 @@ def _world_nearest(pk, plan, Tw, cw, ow, ws, warm, sc, stack, best, bi, pa, pb):
         while sp > 0:
             sp -= 1
             i = stack[sp]
-            if _far(_box_gap2(lo, hi, i, x0, y0, z0, x1, y1, z1), best + OBB_SLACK):
+            reach = limit + best * rm  # no pair of m under node i can score below best beyond this
+            if _prunes(_box_gap2(lo, hi, i, x0, y0, z0, x1, y1, z1), limit, best * rm):
                 continue
             if h < np.inf:
                 lo_n = (nx * (lo[i, 0] + hi[i, 0]) + ny * (lo[i, 1] + hi[i, 1]) + nz * (lo[i, 2] + hi[i, 2])
                         - abs(nx) * (hi[i, 0] - lo[i, 0]) - abs(ny) * (hi[i, 1] - lo[i, 1])
                         - abs(nz) * (hi[i, 2] - lo[i, 2])) * 0.5
-                if lo_n - h - OBB_SLACK >= best:
+                if lo_n - h - OBB_SLACK >= reach:
                     continue
             if last[i] - first[i] > TREE_LEAF:
                 c0 = 2 * i + 1
@@ -405,27 +437,74 @@ def _world_nearest(pk, plan, Tw, cw, ow, ws, warm, sc, stack, best, bi, pa, pb):
                 if p < 0:
                     continue
                 s = item_body[k]
-                if _lb(pk, cw, m, s) >= best:
+                cutoff = limit + best * rates[p]
+                if _lb(pk, cw, m, s) >= cutoff:
                     continue
-                if h < np.inf and nx * cw[s, 0] + ny * cw[s, 1] + nz * cw[s, 2] - rad[s] - h - OBB_SLACK >= best:
+                if h < np.inf and nx * cw[s, 0] + ny * cw[s, 1] + nz * cw[s, 2] - rad[s] - h - OBB_SLACK >= cutoff:
                     continue
-                if _sphere_box_gap(ow, m, cw, rad, s) - OBB_SLACK >= best:
+                if _sphere_box_gap(ow, m, cw, rad, s) - OBB_SLACK >= cutoff:
                     continue
-                if _obb_pair_gap(ow, Tw, plan, m, s, best + OBB_SLACK, sc) - OBB_SLACK >= best:
-                    continue
-                a = pairs[p, 0]
-                b = pairs[p, 1]
-                st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, Tw[a], b, Tw[b], True, best, ws, warm)
-                if st == _ABOVE:
-                    continue
-                if d > 0.0:  # a = m (moving bodies come first): the plane through pA facing pB
-                    nx, ny, nz = (pbx - pax) / d, (pby - pay) / d, (pbz - paz) / d
-                    h = nx * pax + ny * pay + nz * paz
-                if d < best:
-                    best = d
-                    bi = p
-                    pa[0], pa[1], pa[2], pb[0], pb[1], pb[2] = pax, pay, paz, pbx, pby, pbz
-    return best, bi
+                best, bi, dm, d, px, py, pz, ph = _try_pair(
+                    pk, plan, Tw, ow, ws, warm, sc, p, rates, limit, signed, best, bi, dm, pa, pb
+                )
+                if stop and d <= limit:
+                    return best, bi, dm, True
+                if ph < np.inf:  # pairs are (moving, static): the plane supports m
+                    nx, ny, nz, h = px, py, pz, ph
+    return best, bi, dm, False
+
+
+@njit(**_NBK)
+def _prunes(g2, limit, reach):
+    """Boxes sqrt(g2) apart hold only pairs with (d - limit) >= reach (which may be < 0)."""
+    return g2 > 0.0 and math.sqrt(g2) - limit - OBB_SLACK >= reach
+
+
+@njit(**_NBK)
+def _nearest(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, signed, stop, key, cand, pa, pb):
+    """Lowest score (d_p - limit) / rates_p of one configuration: (best, pair, smallest exact d).
+
+    The self pair of lowest sphere bound is evaluated exactly, then the
+    world pairs through the tree, then the other self pairs by increasing
+    bound (a min-heap) while they may beat it. ``stop``: end at the first
+    pair with d <= limit (a collision).
+    """
+    pairs = plan.pairs
+    dyn = plan.dyn
+    nc = 0
+    for k in range(dyn.shape[0]):
+        p = dyn[k]
+        key[p] = (_lb(pk, cw, pairs[p, 0], pairs[p, 1]) - limit) / rates[p]
+        cand[nc] = p
+        nc += 1
+    for k in range(nc // 2 - 1, -1, -1):
+        _sift_down(cand, key, nc, k)
+    best = np.inf
+    bi = -1
+    dm = np.inf
+    world = plan.t_first.shape[0] > 0
+    while nc > 0 or world:
+        if world and bi >= 0 or nc == 0:
+            world = False
+            best, bi, dm, hit = _world_best(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit,
+                                            signed, stop, best, bi, dm, pa, pb)
+            if hit:
+                break
+            continue
+        p = cand[0]
+        if key[p] >= best:
+            if world:
+                nc = 0  # no self pair can beat best; the world may
+                continue
+            break
+        nc -= 1
+        cand[0] = cand[nc]
+        _sift_down(cand, key, nc, 0)
+        best, bi, dm, d, _, _, _, _ = _try_pair(pk, plan, Tw, ow, ws, warm, sc, p, rates, limit, signed,
+                                                best, bi, dm, pa, pb)
+        if stop and d <= limit:
+            break
+    return best, bi, dm
 
 
 # ---------------------------------------------------------------------------
@@ -833,14 +912,9 @@ def _sift_down(heap, key, n, i):
 
 
 @njit(**_NBK)
-def _min_range(Qt, n0, n1, kin, pk, plan, d_out, i_out, pa_out, pb_out,
-               C, S, L, Tw, cw, ow, ws, warm, lbv, lbp, cand):
-    """Per configuration: the nearest self pair by sphere bounds first (exact
-    distance ``best``), then each moving body's world pairs nearer than
-    ``best`` through the tree, then the other self pairs by increasing bound."""
-    pairs = plan.pairs
-    dyn = plan.dyn
-    rad = pk.body_radius
+def _nearest_range(Qt, n0, n1, kin, pk, plan, rates, rmax, limit, signed, stop, d_out, i_out, dm_out,
+                   pa_out, pb_out, C, S, L, Tw, cw, ow, ws, warm, key, cand):
+    """:func:`_nearest` for configurations n0..n1 (witnesses to pa_out[n], pb_out[n])."""
     sc = ws[_SC:]
     for c0 in range(n0, n1, TRIG_CHUNK):
         c1 = min(n1, c0 + TRIG_CHUNK)
@@ -850,59 +924,11 @@ def _min_range(Qt, n0, n1, kin, pk, plan, d_out, i_out, pa_out, pb_out,
             _setup(n, n - c0, kin, C, S, L[0], pk, plan, Tw, cw, ow)
             pa = pa_out[n]
             pb = pb_out[n]
-            nl = 0
-            q0 = -1
-            for k in range(dyn.shape[0]):
-                p = dyn[k]
-                a = pairs[p, 0]
-                b = pairs[p, 1]
-                dx = cw[a, 0] - cw[b, 0]
-                dy = cw[a, 1] - cw[b, 1]
-                dz = cw[a, 2] - cw[b, 2]
-                lbv[nl] = math.sqrt(dx * dx + dy * dy + dz * dz) - rad[a] - rad[b]
-                lbp[nl] = p
-                if q0 < 0 or lbv[nl] < lbv[q0]:
-                    q0 = nl
-                nl += 1
-            best = np.inf
-            bi = -1
-            if q0 >= 0:
-                p = lbp[q0]
-                a = pairs[p, 0]
-                b = pairs[p, 1]
-                st, best, pa[0], pa[1], pa[2], pb[0], pb[1], pb[2] = _distance(
-                    pk, a, Tw[a], b, Tw[b], True, np.inf, ws, warm
-                )
-                bi = p
-            if plan.t_first.shape[0] > 0:
-                best, bi = _world_nearest(pk, plan, Tw, cw, ow, ws, warm, sc, L[2], best, bi, pa, pb)
-            # the other self pairs that may beat it, by increasing bound (a min-heap)
-            nc = 0
-            for q in range(nl):
-                if lbv[q] < best and q != q0:
-                    cand[nc] = q
-                    nc += 1
-            for k in range(nc // 2 - 1, -1, -1):
-                _sift_down(cand, lbv, nc, k)
-            while nc > 0:
-                q = cand[0]
-                if lbv[q] >= best:
-                    break
-                nc -= 1
-                cand[0] = cand[nc]
-                _sift_down(cand, lbv, nc, 0)
-                p = lbp[q]
-                a = pairs[p, 0]
-                b = pairs[p, 1]
-                if _obb_pair_gap(ow, Tw, plan, a, b, best + OBB_SLACK, sc) - OBB_SLACK >= best:
-                    continue
-                st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, Tw[a], b, Tw[b], True, best, ws, warm)
-                if st != _ABOVE and d < best:
-                    best = d
-                    bi = p
-                    pa[0], pa[1], pa[2], pb[0], pb[1], pb[2] = pax, pay, paz, pbx, pby, pbz
+            best, bi, dm = _nearest(pk, plan, Tw, cw, ow, ws, warm, sc, L[2], rates, rmax, limit, signed,
+                                    stop, key, cand, pa, pb)
             d_out[n] = best
             i_out[n] = bi
+            dm_out[n] = dm
             if bi < 0:
                 for c in range(3):
                     pa[c] = np.nan
@@ -918,8 +944,9 @@ def min_distance_nb(Q, kin, pk, plan):
     pa = np.empty((N, 3))
     pb = np.empty((N, 3))
     C, S, L, Tw, cw, ow, ws, warm = _scratch(pk, plan, kin)
-    _min_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, d, idx, pa, pb, C, S, L, Tw, cw, ow, ws, warm,
-               np.empty(P), np.empty(P, np.int64), np.empty(P, np.int64))
+    _nearest_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, np.ones(P), plan.m_world * 1.0, 0.0, True,
+                   False, d, idx, np.empty(N), pa, pb, C, S, L, Tw, cw, ow, ws, warm,
+                   np.empty(P), np.empty(P, np.int64))
     return d, idx, pa, pb
 
 
@@ -931,13 +958,35 @@ def min_distance_par_nb(Q, kin, pk, plan, nchunks):
     idx = np.empty(N, dtype=np.int64)
     pa = np.empty((N, 3))
     pb = np.empty((N, 3))
+    dm = np.empty(N)
     nchunks = max(1, min(N, nchunks))
     Qt = np.ascontiguousarray(Q.T)
+    rates = np.ones(P)
+    rmax = plan.m_world * 1.0
     for c in prange(nchunks):
         C, S, L, Tw, cw, ow, ws, warm = _scratch(pk, plan, kin)
-        _min_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, d, idx, pa, pb,
-                   C, S, L, Tw, cw, ow, ws, warm, np.empty(P), np.empty(P, np.int64), np.empty(P, np.int64))
+        _nearest_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, rates, rmax, 0.0, True,
+                       False, d, idx, dm, pa, pb, C, S, L, Tw, cw, ow, ws, warm, np.empty(P), np.empty(P, np.int64))
     return d, idx, pa, pb
+
+
+@njit(**_NB)
+def clearance_radius_nb(Q, kin, pk, plan, rates, limit):
+    N = Q.shape[0]
+    P = plan.pairs.shape[0]
+    radius = np.empty(N)
+    dmin = np.empty(N)
+    rmax = np.zeros(plan.m_world.shape[0])
+    for k in range(plan.t_pair.shape[0]):
+        for m in range(rmax.shape[0]):
+            p = plan.t_pair[k, m]
+            if p >= 0:
+                rmax[m] = max(rmax[m], rates[p])
+    C, S, L, Tw, cw, ow, ws, warm = _scratch(pk, plan, kin)
+    _nearest_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, rates, rmax, limit, False, True,
+                   radius, np.empty(N, np.int64), dmin, np.empty((N, 3)), np.empty((N, 3)),
+                   C, S, L, Tw, cw, ow, ws, warm, np.empty(P), np.empty(P, np.int64))
+    return radius, dmin
 
 
 @njit(**_NBK)
@@ -1014,6 +1063,14 @@ def min_distance(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False):
     if parallel and numba.get_num_threads() > 1:
         return min_distance_par_nb(Q, kin_arrays, packed_arrays, plan, _n_chunks())
     return min_distance_nb(Q, kin_arrays, packed_arrays, plan)
+
+
+def clearance_radius(Q, kin_arrays, packed_arrays, plan: BatchPlan, rates, limit: float):
+    """radius (N,) = min_p (d_p - limit) / rates_p (<= 0: collision), dmin (N,) smallest exact distance.
+
+    ``rates`` (P,) > 0 [m per unit of motion], one per pair of the plan.
+    """
+    return clearance_radius_nb(Q, kin_arrays, packed_arrays, plan, rates, float(limit))
 
 
 def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False):

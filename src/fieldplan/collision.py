@@ -27,7 +27,7 @@ from scipy.spatial import ConvexHull, QhullError
 from . import batch, kernels
 from .acm import PairSelection, SkippedPair, SkipReason, select_pairs
 from .convex import PackedBodies, concat_packed, pack_bodies, pack_spheres
-from .errors import ConfigurationError, JointLimitError, ParameterError, SceneError
+from .errors import ConfigurationError, JointLimitError, ParameterError, SceneError, ShapeError
 from .hulls import LinkGeometry, element_points, fine_hull, robot_geometry
 from .model import RobotModel
 from .scene import PointCloud
@@ -452,9 +452,16 @@ class CollisionChecker:
         """
         self._refresh_world()
         Q = self._batch(Q)
-        pairs = self._pair_idx[_scope(scope)]
-        T = self._body_transforms(Q, False)
-        return kernels.clearance_radius_batch(self._packed, T, pairs, rates, self.padding + CONTACT_TOL)
+        key = _scope(scope)
+        P = len(self._pair_idx[key])
+        rates = np.ascontiguousarray(rates, dtype=np.float64).reshape(-1)
+        if rates.shape[0] != P or not np.all(np.isfinite(rates) & (rates > 0)):
+            raise ShapeError(f"rates must be ({P},) finite and > 0 (one per pair of scope {key!r}), got {rates.shape}")
+        if P == 0:
+            return np.full(len(Q), np.inf), np.full(len(Q), np.inf)
+        return batch.clearance_radius(
+            Q, self.kinematics.arrays, self._packed.arrays, self._plans[key], rates, self.padding + CONTACT_TOL
+        )
 
     def body_spheres(self) -> dict[str, tuple[np.ndarray, float]]:
         """Link name -> (centre (3,) in the link frame [m], radius [m]) of a sphere enclosing its body."""

@@ -1,4 +1,4 @@
-"""Compiled narrow phase: support functions, GJK, EPA, and the transform-based all-pairs and clearance loops.
+"""Compiled narrow phase: support functions, GJK, EPA, and the transform-based all-pairs loop.
 
 Everything here works on the arrays of :class:`fieldplan.convex.PackedArrays`
 (the ``pk`` argument of every compiled function, a named tuple numba accepts
@@ -54,8 +54,6 @@ __all__ = [
     "GJK_EPS_REL",
     "all_distances_batch",
     "all_distances_batch_nb",
-    "clearance_radius_batch",
-    "clearance_radius_batch_nb",
     "gjk_distance",
     "gjk_distance_nb",
     "intersect",
@@ -939,66 +937,6 @@ def all_distances_batch_nb(pk, T, pairs):
     return d, pa, pb
 
 
-@njit(**_NB)
-def clearance_radius_batch_nb(pk, T, pairs, rates, limit, radius, dmin):
-    """Certified radius ``min_p (d_p - limit) / rates_p`` per configuration.
-
-    ``T`` (N, B, 4, 4) body poses, ``pairs`` (P, 2) body indices, ``rates``
-    (P,) > 0. Pairs are visited by increasing bounding-sphere bound of
-    their radius; a pair whose bound cannot beat the current radius is
-    skipped, and GJK stops early once the distance is proven above the
-    value that would matter (its cutoff). A pair at ``d <= limit`` gives a
-    radius <= 0 (collision) and ends the configuration. ``dmin``: smallest
-    distance evaluated exactly.
-    """
-    N = T.shape[0]
-    P = pairs.shape[0]
-    ws = np.zeros(WS_SIZE)
-    warm = -np.ones(pk.elem_kind.shape[0], dtype=np.int64)
-    key = np.empty(P)
-    for n in range(N):
-        for p in range(P):
-            a = pairs[p, 0]
-            b = pairs[p, 1]
-            ca = pk.body_center[a]
-            cb = pk.body_center[b]
-            dx = 0.0
-            dy = 0.0
-            dz = 0.0
-            for r in range(3):
-                wa = T[n, a, r, 0] * ca[0] + T[n, a, r, 1] * ca[1] + T[n, a, r, 2] * ca[2] + T[n, a, r, 3]
-                wb = T[n, b, r, 0] * cb[0] + T[n, b, r, 1] * cb[1] + T[n, b, r, 2] * cb[2] + T[n, b, r, 3]
-                if r == 0:
-                    dx = wa - wb
-                elif r == 1:
-                    dy = wa - wb
-                else:
-                    dz = wa - wb
-            lb = math.sqrt(dx * dx + dy * dy + dz * dz) - pk.body_radius[a] - pk.body_radius[b]
-            key[p] = (lb - limit) / rates[p]
-        order = np.argsort(key)
-        best = np.inf
-        dm = np.inf
-        for k in range(P):
-            p = order[k]
-            if key[p] >= best:
-                break
-            a = pairs[p, 0]
-            b = pairs[p, 1]
-            cutoff = limit + best * rates[p]
-            res = _distance(pk, a, T[n, a], b, T[n, b], False, cutoff, ws, warm)
-            if res[0] == _ABOVE:
-                continue
-            d = res[1]
-            dm = min(dm, d)
-            rr = (d - limit) / rates[p]
-            best = min(best, rr)
-            if d <= limit:
-                break
-        radius[n] = best
-        dmin[n] = dm
-
-
 # ---------------------------------------------------------------------------
 # Python wrappers (validation at the boundary)
 # ---------------------------------------------------------------------------
@@ -1084,18 +1022,3 @@ def all_distances_batch(packed: PackedBodies, T, pairs):
     return all_distances_batch_nb(packed.arrays, T, pairs)
 
 
-def clearance_radius_batch(packed: PackedBodies, T, pairs, rates, limit: float):
-    """(radius (N,), dmin (N,)): ``min_p (d_p - limit) / rates_p`` per configuration.
-
-    ``T`` (N, B, 4, 4), ``pairs`` (P, 2), ``rates`` (P,) > 0 [m per unit of
-    motion]: how far along a motion each configuration is certified free;
-    ``dmin`` is the smallest distance evaluated exactly [m].
-    """
-    T, pairs = _check_batch(packed, T, pairs)
-    rates = np.ascontiguousarray(rates, dtype=np.float64).reshape(-1)
-    if rates.shape[0] != pairs.shape[0] or not np.all(rates > 0):
-        raise ShapeError(f"rates must be ({pairs.shape[0]},) positive, got {rates.shape}")
-    radius = np.empty(T.shape[0])
-    dmin = np.empty(T.shape[0])
-    clearance_radius_batch_nb(packed.arrays, T, pairs, rates, float(limit), radius, dmin)
-    return radius, dmin

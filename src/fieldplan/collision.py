@@ -486,7 +486,7 @@ class CollisionChecker:
         q = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)[None]
         self.distance_batch(q)
         self.pair_distances(q)
-        self.pair_distances(q, cutoff=0.0)
+        self.pair_distances(q, cutoff=np.inf)  # the cutoff path evaluates the pairs within it
         P = len(self.pairs("all"))
         if P:
             self.clearance_radius(q, np.ones(P))

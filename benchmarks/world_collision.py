@@ -18,14 +18,13 @@ from pathlib import Path
 
 import numba
 import numpy as np
+from common import MBM_ARCHIVE, best_of, random_configurations
 
 from fieldplan.collision import CollisionChecker
 from fieldplan.example_robots import robot_files
 from fieldplan.moveit import iter_mbm_problems, load_planning_scene
 from fieldplan.peers import CoalPeer
 from fieldplan.scene import Box, PointCloud, Scene
-
-from common import MBM_ARCHIVE, best_of, random_configurations
 
 
 def rates(checker, Q, with_coal=True):

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import cloud_scene, erd_path
 
 from fieldplan import batch, kernels
 from fieldplan.collision import CollisionChecker
 from fieldplan.scene import Box, Cylinder, Scene
-
-from conftest import cloud_scene, erd_path
 
 
 def q(rng):
@@ -108,7 +107,7 @@ def test_fused_fk_matches_kinematics(panda_world):
     lo, hi = ch.robot.lower_limits, ch.robot.upper_limits
     Q = np.ascontiguousarray(rng.uniform(lo, hi, (100, ch.robot.n_dof)))
     pk, kin, plan = ch._packed.arrays, ch.kinematics.arrays, ch._plans["self"]
-    C, S, L, Tw, cw, ow, ws, warm = batch._scratch(pk, plan, kin)
+    C, S, L, _Tw, _cw, _ow, _ws, _warm = batch._scratch(pk, plan, kin)
     n = min(len(Q), batch.TRIG_CHUNK)
     batch._trig(np.ascontiguousarray(Q.T), 0, n, kin, C, S)
     batch._fk_soa(kin, C, S, n, L[1], L[0])

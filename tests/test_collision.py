@@ -6,6 +6,7 @@ import logging
 
 import numpy as np
 import pytest
+from conftest import erd_path
 from scipy.spatial import ConvexHull
 
 from fieldplan.acm import SkipReason
@@ -17,8 +18,6 @@ from fieldplan.errors import (
     URDFValidationError,
 )
 from fieldplan.urdf import load_robot
-
-from conftest import erd_path
 
 # Two boxes on a slider: link "b" slides along x towards the fixed link "a".
 SLIDER = """<robot name="slider">

@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import erd_path
 
 from fieldplan.collision import CollisionChecker
-
-from conftest import erd_path
 
 pytest.importorskip("coal", reason="the coal oracle comes with pip install 'fieldplan[test]'")
 pytest.importorskip("pinocchio", reason="the pinocchio oracle comes with pip install 'fieldplan[test]'")
 
-from fieldplan.peers import CoalPeer  # noqa: E402
+from fieldplan.peers import CoalPeer
 
 ROBOTS = {
     "panda": ("panda_description/urdf/panda.urdf", "panda_description/srdf/panda.srdf"),

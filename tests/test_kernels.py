@@ -188,7 +188,7 @@ def test_capsule_segment_distance_is_exact():
     d, _, _ = K.signed_distance(pb, 0, np.eye(4), 1, TB)
     assert abs(d - (0.7 - 0.3)) <= 1e-12
     TB[:3, 3] = (0.1, 0.0, 0.1)
-    d, pA, pB = K.signed_distance(pb, 0, np.eye(4), 1, TB)
+    d, _pA, _pB = K.signed_distance(pb, 0, np.eye(4), 1, TB)
     assert abs(d - (0.1 - 0.3)) <= 1e-12
 
 
@@ -235,7 +235,7 @@ def test_intersect_margin_brackets_distance(seed):
     rng = np.random.default_rng(100 + seed)
     for _ in range(30):
         ka, kb = rng.choice(KINDS, 2)
-        pb, ga, gb, TA, TB, WA, WB = random_pair(rng, ka, kb, "far")
+        pb, _ga, _gb, TA, TB, _WA, _WB = random_pair(rng, ka, kb, "far")
         d, _, _ = K.signed_distance(pb, 0, TA, 1, TB)
         if d <= 1e-6:
             continue
@@ -275,7 +275,7 @@ def test_coplanar_and_duplicate_points_distance():
     rng = np.random.default_rng(3)
     for _ in range(200):
         c = rng.uniform(-0.6, 1.6, 3) * np.array([1, 1, 0.5])
-        d, pA, pB = K.signed_distance(pb, 0, np.eye(4), 1, translation(*c))
+        d, _pA, _pB = K.signed_distance(pb, 0, np.eye(4), 1, translation(*c))
         ds = _dist_to_square(c)
         inside = 0.0 <= c[0] <= 1.0 and 0.0 <= c[1] <= 1.0
         if ds > 0.0 or not inside:
@@ -290,7 +290,7 @@ def test_coplanar_and_duplicate_points_distance():
 
 def test_square_centre_in_plane_depth():
     pb = pack_bodies([[CE.points(_square_pts())], [CE.sphere(0.2)]])
-    d, pA, pB = K.signed_distance(pb, 0, np.eye(4), 1, translation(0.5, 0.5, 0.0))
+    d, _pA, pB = K.signed_distance(pb, 0, np.eye(4), 1, translation(0.5, 0.5, 0.0))
     assert abs(d + 0.2) <= 1e-12
     assert abs(abs(pB[2]) - 0.2) <= 1e-12  # deepest point of the sphere along the normal
 

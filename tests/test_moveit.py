@@ -581,7 +581,7 @@ def test_iter_mbm_problems_missing_request_raises(tmp_path):
 # ------------------------------------------------ real MBM Panda problems
 
 
-from conftest import MBM_ARCHIVE, needs_mbm  # noqa: E402
+from conftest import MBM_ARCHIVE, needs_mbm
 
 # Obstacles per scene in each family (one primitive per collision object).
 MBM_OBJECTS = {

@@ -10,12 +10,11 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
+from conftest import CUBE_F, CUBE_V
+
 from fieldplan import plots
 from fieldplan.errors import ShapeError
 from fieldplan.viewer import ViewMesh
-
-from conftest import CUBE_F, CUBE_V
-
 
 
 def _check_png(path, min_std=0.03):

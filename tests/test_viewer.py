@@ -12,10 +12,10 @@ import pytest
 
 pytest.importorskip("plotly")
 
+from conftest import CUBE_F, CUBE_V
+
 from fieldplan.errors import ParameterError, ShapeError
 from fieldplan.viewer import HIGHLIGHT_COLOR, ViewMesh, write_viewer
-
-from conftest import CUBE_F, CUBE_V
 
 K = 6
 

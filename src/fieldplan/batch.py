@@ -48,7 +48,7 @@ __all__ = [
 #: Configurations whose sin/cos are evaluated together (vectorised).
 TRIG_CHUNK = 32
 
-_NB = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
+_NB = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
 _NBK = dict(_NB, _nrt=False)
 _NBP = dict(_NB, parallel=True)
 
@@ -1001,7 +1001,7 @@ def _all_range(Qt, n0, n1, kin, pk, plan, d, pa, pb, C, S, L, Tw, cw, ow, ws, wa
             for p in range(pairs.shape[0]):
                 a = pairs[p, 0]
                 b = pairs[p, 1]
-                st, dd, pax, pay, paz, pbx, pby, pbz = _distance(
+                _st, dd, pax, pay, paz, pbx, pby, pbz = _distance(
                     pk, a, Tw[a], b, Tw[b], True, np.inf, ws, warm
                 )
                 d[n, p] = dd

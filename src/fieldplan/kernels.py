@@ -38,8 +38,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .convex import CUBE_GRID as _CUBE_GRID
 from .convex import (
-    CUBE_GRID as _CUBE_GRID,
     FLAG_BRUTE_FORCE,
     PackedArrays,
     PackedBodies,
@@ -104,7 +104,7 @@ WS_SIZE = _EPA_HOR + 6 * EPA_MAX_FACES
 # layout of the workspace: W (4x3) at 0, SA at 12, SB at 24, lambda at 36,
 # best witness pA at 40, pB at 43.
 
-_NB = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
+_NB = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
 # small hot helpers are inlined at the numba IR level: a call that passes the
 # named tuple of arrays by value costs ~200 ns (reference counting of its members)
 _NBI = dict(_NB, inline="always")
@@ -819,7 +819,7 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
 def _intersect(pk, a, TA, b, TB, margin, ws, warm):
     _reset_warm(pk, a, b, warm)
     thr = margin + CONTACT_TOL + pk.body_core_radius[a] + pk.body_core_radius[b]
-    status, val, n = _gjk(pk, a, TA, b, TB, 1, thr, ws, warm)
+    status, val, _n = _gjk(pk, a, TA, b, TB, 1, thr, ws, warm)
     if status == _ABOVE:
         return False
     if status == _SEPARATED:
@@ -901,7 +901,7 @@ def signed_distance_nb(pk, a, TA, b, TB, ws, warm):
 
 @njit(**_NB)
 def _distance_arrays(pk, a, TA, b, TB, signed, ws, warm):
-    st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, TA, b, TB, signed, np.inf, ws, warm)
+    _st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, TA, b, TB, signed, np.inf, ws, warm)
     pA = np.empty(3)
     pB = np.empty(3)
     pA[0], pA[1], pA[2] = pax, pay, paz
@@ -928,7 +928,7 @@ def all_distances_batch_nb(pk, T, pairs):
         for p in range(P):
             a = pairs[p, 0]
             b = pairs[p, 1]
-            st, dd, pax, pay, paz, pbx, pby, pbz = _distance(
+            _st, dd, pax, pay, paz, pbx, pby, pbz = _distance(
                 pk, a, T[n, a], b, T[n, b], True, np.inf, ws, warm
             )
             d[n, p] = dd

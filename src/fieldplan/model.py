@@ -14,7 +14,7 @@ import enum
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING, Union
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -88,7 +88,7 @@ class Mesh:
     path: Path | None = None
 
 
-Geometry = Union[Box, Cylinder, Sphere, Mesh]
+Geometry = Box | Cylinder | Sphere | Mesh
 
 
 @dataclass(frozen=True)
@@ -220,7 +220,7 @@ class RobotModel:
         return {j.child: j for j in self.joints}
 
     @cached_property
-    def kinematics(self) -> "Kinematics":
+    def kinematics(self) -> Kinematics:
         """Compiled batched kinematics of this model (built once)."""
         from .kinematics import Kinematics
 

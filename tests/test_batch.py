@@ -97,7 +97,7 @@ def test_obb_bound_is_a_lower_bound(panda_world):
         ow[:Bm, 15] = -1.0
         Tw = np.ascontiguousarray(T[n])
         for p, (a, b) in enumerate(pairs):
-            g = batch._obb_pair_gap(ow, Tw, plan, a, b, np.inf, sc)
+            g = batch._obb_pair_gap(ow, Tw, plan.obb, a, b, np.inf, sc)
             assert g <= D[n, p] + 1e-9
 
 

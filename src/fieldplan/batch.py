@@ -278,9 +278,9 @@ def _far(g2, thr):
 
 
 @njit(**_NBK)
-def _moving_box(ow, Tw, plan, m):
+def _moving_box(ow, Tw, obb, m):
     """World AABB (x0, y0, z0, x1, y1, z1) of moving body m's oriented box."""
-    _obb_world(ow, Tw, plan, m)
+    _obb_world(ow, Tw, obb, m)
     ex = abs(ow[m, 0]) * ow[m, 12] + abs(ow[m, 1]) * ow[m, 13] + abs(ow[m, 2]) * ow[m, 14]
     ey = abs(ow[m, 3]) * ow[m, 12] + abs(ow[m, 4]) * ow[m, 13] + abs(ow[m, 5]) * ow[m, 14]
     ez = abs(ow[m, 6]) * ow[m, 12] + abs(ow[m, 7]) * ow[m, 13] + abs(ow[m, 8]) * ow[m, 14]
@@ -315,6 +315,7 @@ def _world_hit(pk, plan, margin, lim, Tw, cw, ow, ws, warm, sc, stack):
     lo, hi, first, last, item_pair, item_body = (
         plan.t_lo, plan.t_hi, plan.t_first, plan.t_last, plan.t_pair, plan.t_body
     )
+    obb = plan.obb
     thr = lim + OBB_SLACK
     for m in range(plan.m_world.shape[0] - 1, -1, -1):  # distal links first: they hit most
         if not plan.m_world[m]:
@@ -323,7 +324,7 @@ def _world_hit(pk, plan, margin, lim, Tw, cw, ow, ws, warm, sc, stack):
         x, y, z = cw[m, 0], cw[m, 1], cw[m, 2]
         if _far(_box_gap2(lo, hi, 0, x - r, y - r, z - r, x + r, y + r, z + r), thr):
             continue
-        x0, y0, z0, x1, y1, z1 = _moving_box(ow, Tw, plan, m)
+        x0, y0, z0, x1, y1, z1 = _moving_box(ow, Tw, obb, m)
         stack[0] = 0
         sp = 1
         while sp > 0:
@@ -341,11 +342,11 @@ def _world_hit(pk, plan, margin, lim, Tw, cw, ow, ws, warm, sc, stack):
                 if p < 0:
                     continue
                 s = item_body[k]
-                if _lb2(pk, cw, m, s, thr):
+                if _lb2(rad, cw, m, s, thr):
                     continue
                 if _sphere_box_gap(ow, m, cw, rad, s) > thr:
                     continue
-                if _obb_pair_gap(ow, Tw, plan, m, s, thr, sc) > thr:
+                if _obb_pair_gap(ow, Tw, obb, m, s, thr, sc) > thr:
                     continue
                 a = pairs[p, 0]
                 b = pairs[p, 1]
@@ -364,10 +365,11 @@ def _try_pair(pk, plan, Tw, ow, ws, warm, sc, p, rates, limit, signed, best, bi,
     witness facing body b (h = inf otherwise). Witnesses of an improvement
     go to pa, pb (3,).
     """
+    obb = plan.obb
     a = plan.pairs[p, 0]
     b = plan.pairs[p, 1]
     cutoff = limit + best * rates[p]
-    if _obb_pair_gap(ow, Tw, plan, a, b, cutoff + OBB_SLACK, sc) - OBB_SLACK >= cutoff:
+    if _obb_pair_gap(ow, Tw, obb, a, b, cutoff + OBB_SLACK, sc) - OBB_SLACK >= cutoff:
         return best, bi, dm, np.inf, 0.0, 0.0, 0.0, np.inf
     st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, Tw[a], b, Tw[b], signed, cutoff, ws, warm)
     if st == _ABOVE:
@@ -398,6 +400,7 @@ def _world_best(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, s
     lo, hi, first, last, item_pair, item_body = (
         plan.t_lo, plan.t_hi, plan.t_first, plan.t_last, plan.t_pair, plan.t_body
     )
+    obb = plan.obb
     for m in range(rmax.shape[0]):
         rm = rmax[m]
         if rm <= 0.0:
@@ -406,7 +409,7 @@ def _world_best(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, s
         x, y, z = cw[m, 0], cw[m, 1], cw[m, 2]
         if _prunes(_box_gap2(lo, hi, 0, x - r, y - r, z - r, x + r, y + r, z + r), limit, best * rm):
             continue
-        x0, y0, z0, x1, y1, z1 = _moving_box(ow, Tw, plan, m)
+        x0, y0, z0, x1, y1, z1 = _moving_box(ow, Tw, obb, m)
         nx = ny = nz = 0.0
         h = np.inf  # no plane yet
         stack[0] = 0
@@ -438,7 +441,7 @@ def _world_best(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, s
                     continue
                 s = item_body[k]
                 cutoff = limit + best * rates[p]
-                if _lb(pk, cw, m, s) >= cutoff:
+                if _lb(rad, cw, m, s) >= cutoff:
                     continue
                 if h < np.inf and nx * cw[s, 0] + ny * cw[s, 1] + nz * cw[s, 2] - rad[s] - h - OBB_SLACK >= cutoff:
                     continue
@@ -471,10 +474,11 @@ def _nearest(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, sign
     """
     pairs = plan.pairs
     dyn = plan.dyn
+    rad = pk.body_radius
     nc = 0
     for k in range(dyn.shape[0]):
         p = dyn[k]
-        key[p] = (_lb(pk, cw, pairs[p, 0], pairs[p, 1]) - limit) / rates[p]
+        key[p] = (_lb(rad, cw, pairs[p, 0], pairs[p, 1]) - limit) / rates[p]
         cand[nc] = p
         nc += 1
     for k in range(nc // 2 - 1, -1, -1):
@@ -702,29 +706,30 @@ def _scratch(pk, plan, kin):
 
 
 @njit(**_NBK)
-def _lb2(pk, cw, a, b, lim):
-    """(far, squared centre distance): far iff the sphere lower bound exceeds lim."""
+def _lb2(rad, cw, a, b, lim):
+    """True when the bounding spheres (centres cw, radii rad) of a and b are more than lim apart."""
     dx = cw[a, 0] - cw[b, 0]
     dy = cw[a, 1] - cw[b, 1]
     dz = cw[a, 2] - cw[b, 2]
     dd = dx * dx + dy * dy + dz * dz
-    r = pk.body_radius[a] + pk.body_radius[b] + lim
+    r = rad[a] + rad[b] + lim
     return dd > r * r
 
 
 @njit(**_NBK)
-def _lb(pk, cw, a, b):
+def _lb(rad, cw, a, b):
+    """Lower bound [m] of the signed distance of a and b from their bounding spheres."""
     dx = cw[a, 0] - cw[b, 0]
     dy = cw[a, 1] - cw[b, 1]
     dz = cw[a, 2] - cw[b, 2]
-    return math.sqrt(dx * dx + dy * dy + dz * dz) - pk.body_radius[a] - pk.body_radius[b]
+    return math.sqrt(dx * dx + dy * dy + dz * dz) - rad[a] - rad[b]
 
 
 @njit(**_NBK)
-def _obb_world(ow, Tw, plan, b):
-    """Fill ow[b] (world box) from Tw[b] if not done for this configuration."""
-    if ow[b, 15] != 0.0 and b < plan.body_link.shape[0]:
-        o = plan.obb
+def _obb_world(ow, Tw, o, b):
+    """Fill ow[b] (world box) from Tw[b] and the body-frame box o[b] if not done for this
+    configuration (ow[b, 15] != 0; static bodies' boxes are filled once, with 0)."""
+    if ow[b, 15] != 0.0:
         for r in range(3):
             t0 = Tw[b, r, 0]
             t1 = Tw[b, r, 1]
@@ -738,9 +743,9 @@ def _obb_world(ow, Tw, plan, b):
 
 
 @njit(**_NBK)
-def _obb_pair_gap(ow, Tw, plan, a, b, thr, sc):
-    _obb_world(ow, Tw, plan, a)
-    _obb_world(ow, Tw, plan, b)
+def _obb_pair_gap(ow, Tw, obb, a, b, thr, sc):
+    _obb_world(ow, Tw, obb, a)
+    _obb_world(ow, Tw, obb, b)
     return _obb_gap(ow, a, b, thr, sc)
 
 
@@ -816,6 +821,8 @@ def _any_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws, 
     lim = margin + CONTACT_TOL
     pairs = plan.pairs
     dyn = plan.dyn
+    rad = pk.body_radius
+    obb = plan.obb
     sc = ws[_SC:]
     for c0 in range(n0, n1, TRIG_CHUNK):
         c1 = min(n1, c0 + TRIG_CHUNK)
@@ -828,9 +835,9 @@ def _any_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws, 
                 p = dyn[k]
                 a = pairs[p, 0]
                 b = pairs[p, 1]
-                if _lb2(pk, cw, a, b, lim):
+                if _lb2(rad, cw, a, b, lim):
                     continue
-                if _obb_pair_gap(ow, Tw, plan, a, b, lim + OBB_SLACK, sc) > lim + OBB_SLACK:
+                if _obb_pair_gap(ow, Tw, obb, a, b, lim + OBB_SLACK, sc) > lim + OBB_SLACK:
                     continue
                 if _intersect(pk, a, Tw[a], b, Tw[b], margin, ws, warm):
                     hit = True
@@ -866,6 +873,8 @@ def any_collision_par_nb(Q, kin, pk, plan, margin, nchunks):
 def _pairs_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws, warm):
     lim = margin + CONTACT_TOL
     pairs = plan.pairs
+    rad = pk.body_radius
+    obb = plan.obb
     sc = ws[_SC:]
     for c0 in range(n0, n1, TRIG_CHUNK):
         c1 = min(n1, c0 + TRIG_CHUNK)
@@ -876,7 +885,7 @@ def _pairs_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws
             for p in range(pairs.shape[0]):
                 a = pairs[p, 0]
                 b = pairs[p, 1]
-                if _lb2(pk, cw, a, b, lim) or _obb_pair_gap(ow, Tw, plan, a, b, lim + OBB_SLACK, sc) > lim + OBB_SLACK:
+                if _lb2(rad, cw, a, b, lim) or _obb_pair_gap(ow, Tw, obb, a, b, lim + OBB_SLACK, sc) > lim + OBB_SLACK:
                     out[n, p] = False
                 else:
                     out[n, p] = _intersect(pk, a, Tw[a], b, Tw[b], margin, ws, warm)

@@ -39,9 +39,10 @@ def panda_world():
 
 
 def _reference(ch, Q, key):
-    T = ch._body_transforms(Q, False)
-    pairs = ch._pair_idx[key]
-    return T, pairs
+    """(N, B, 4, 4) poses of every body (links by FK, then the static obstacles) and the pairs of ``key``."""
+    T_links = ch.kinematics.fk(Q)[:, ch._body_link_index]
+    T_obs = np.broadcast_to(ch._obstacle_T, (len(Q),) + ch._obstacle_T.shape)
+    return np.ascontiguousarray(np.concatenate([T_links, T_obs], axis=1)), ch._pair_idx[key]
 
 
 @pytest.mark.parametrize("key", ["self", "world", "all"])

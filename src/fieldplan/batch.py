@@ -50,6 +50,9 @@ TRIG_CHUNK = 32
 
 _NB = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
 _NBK = dict(_NB, _nrt=False)
+# inlined at the numba IR level: a call passing the packed/plan named tuples
+# by value costs more than these helpers' own work
+_NBKI = dict(_NBK, inline="always")
 _NBP = dict(_NB, parallel=True)
 
 
@@ -356,7 +359,7 @@ def _world_hit(pk, plan, margin, lim, Tw, cw, ow, ws, warm, sc, stack):
 
 
 @njit(**_NBK)
-def _try_pair(pk, plan, Tw, ow, ws, warm, sc, p, rates, limit, signed, best, bi, dm, pa, pb):
+def _try_pair(pk, pairs, obb, Tw, ow, ws, warm, sc, p, rates, limit, signed, best, bi, dm, pa, pb):
     """Evaluate pair p if it may score below ``best``; the score is (d - limit) / rates[p].
 
     Returns (best, bi, dm, d, nx, ny, nz, h): the updated best score, its
@@ -365,11 +368,10 @@ def _try_pair(pk, plan, Tw, ow, ws, warm, sc, p, rates, limit, signed, best, bi,
     witness facing body b (h = inf otherwise). Witnesses of an improvement
     go to pa, pb (3,).
     """
-    obb = plan.obb
-    a = plan.pairs[p, 0]
-    b = plan.pairs[p, 1]
+    a = pairs[p, 0]
+    b = pairs[p, 1]
     cutoff = limit + best * rates[p]
-    if _obb_pair_gap(ow, Tw, obb, a, b, cutoff + OBB_SLACK, sc) - OBB_SLACK >= cutoff:
+    if cutoff < np.inf and _obb_pair_gap(ow, Tw, obb, a, b, cutoff + OBB_SLACK, sc) - OBB_SLACK >= cutoff:
         return best, bi, dm, np.inf, 0.0, 0.0, 0.0, np.inf
     st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, Tw[a], b, Tw[b], signed, cutoff, ws, warm)
     if st == _ABOVE:
@@ -401,6 +403,7 @@ def _world_best(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, s
         plan.t_lo, plan.t_hi, plan.t_first, plan.t_last, plan.t_pair, plan.t_body
     )
     obb = plan.obb
+    pairs = plan.pairs
     for m in range(rmax.shape[0]):
         rm = rmax[m]
         if rm <= 0.0:
@@ -448,7 +451,7 @@ def _world_best(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, s
                 if _sphere_box_gap(ow, m, cw, rad, s) - OBB_SLACK >= cutoff:
                     continue
                 best, bi, dm, d, px, py, pz, ph = _try_pair(
-                    pk, plan, Tw, ow, ws, warm, sc, p, rates, limit, signed, best, bi, dm, pa, pb
+                    pk, pairs, obb, Tw, ow, ws, warm, sc, p, rates, limit, signed, best, bi, dm, pa, pb
                 )
                 if stop and d <= limit:
                     return best, bi, dm, True
@@ -463,48 +466,54 @@ def _prunes(g2, limit, reach):
     return g2 > 0.0 and math.sqrt(g2) - limit - OBB_SLACK >= reach
 
 
-@njit(**_NBK)
+@njit(**_NBKI)
 def _nearest(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, signed, stop, key, cand, pa, pb):
     """Lowest score (d_p - limit) / rates_p of one configuration: (best, pair, smallest exact d).
 
     The self pair of lowest sphere bound is evaluated exactly, then the
-    world pairs through the tree, then the other self pairs by increasing
-    bound (a min-heap) while they may beat it. ``stop``: end at the first
+    world pairs through the tree, then the other self pairs that may still
+    beat it, by increasing bound (a min-heap). ``stop``: end at the first
     pair with d <= limit (a collision).
     """
     pairs = plan.pairs
     dyn = plan.dyn
     rad = pk.body_radius
-    nc = 0
+    obb = plan.obb
+    q0 = -1
     for k in range(dyn.shape[0]):
         p = dyn[k]
         key[p] = (_lb(rad, cw, pairs[p, 0], pairs[p, 1]) - limit) / rates[p]
-        cand[nc] = p
-        nc += 1
-    for k in range(nc // 2 - 1, -1, -1):
-        _sift_down(cand, key, nc, k)
+        if q0 < 0 or key[p] < key[q0]:
+            q0 = p
     best = np.inf
     bi = -1
     dm = np.inf
-    world = plan.t_first.shape[0] > 0
-    while nc > 0 or world:
-        if world and bi >= 0 or nc == 0:
-            world = False
-            best, bi, dm, hit = _world_best(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit,
-                                            signed, stop, best, bi, dm, pa, pb)
-            if hit:
-                break
-            continue
+    if q0 >= 0:
+        best, bi, dm, d, _, _, _, _ = _try_pair(pk, pairs, obb, Tw, ow, ws, warm, sc, q0, rates, limit, signed,
+                                                best, bi, dm, pa, pb)
+        if stop and d <= limit:
+            return best, bi, dm
+    if plan.t_first.shape[0] > 0:
+        best, bi, dm, hit = _world_best(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit,
+                                        signed, stop, best, bi, dm, pa, pb)
+        if hit:
+            return best, bi, dm
+    nc = 0
+    for k in range(dyn.shape[0]):
+        p = dyn[k]
+        if p != q0 and key[p] < best:
+            cand[nc] = p
+            nc += 1
+    for k in range(nc // 2 - 1, -1, -1):
+        _sift_down(cand, key, nc, k)
+    while nc > 0:
         p = cand[0]
         if key[p] >= best:
-            if world:
-                nc = 0  # no self pair can beat best; the world may
-                continue
             break
         nc -= 1
         cand[0] = cand[nc]
         _sift_down(cand, key, nc, 0)
-        best, bi, dm, d, _, _, _, _ = _try_pair(pk, plan, Tw, ow, ws, warm, sc, p, rates, limit, signed,
+        best, bi, dm, d, _, _, _, _ = _try_pair(pk, pairs, obb, Tw, ow, ws, warm, sc, p, rates, limit, signed,
                                                 best, bi, dm, pa, pb)
         if stop and d <= limit:
             break
@@ -999,8 +1008,11 @@ def clearance_radius_nb(Q, kin, pk, plan, rates, limit):
 
 
 @njit(**_NBK)
-def _all_range(Qt, n0, n1, kin, pk, plan, d, pa, pb, C, S, L, Tw, cw, ow, ws, warm):
+def _all_range(Qt, n0, n1, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow, ws, warm):
+    """Signed distance of every pair whose bounding spheres are within cutoff[p] [m]
+    (the others: inf, NaN witnesses), configurations n0..n1."""
     pairs = plan.pairs
+    rad = pk.body_radius
     for c0 in range(n0, n1, TRIG_CHUNK):
         c1 = min(n1, c0 + TRIG_CHUNK)
         _trig(Qt, c0, c1, kin, C, S)
@@ -1010,6 +1022,12 @@ def _all_range(Qt, n0, n1, kin, pk, plan, d, pa, pb, C, S, L, Tw, cw, ow, ws, wa
             for p in range(pairs.shape[0]):
                 a = pairs[p, 0]
                 b = pairs[p, 1]
+                if cutoff[p] < np.inf and _lb2(rad, cw, a, b, cutoff[p]):
+                    d[n, p] = np.inf
+                    for c in range(3):
+                        pa[n, p, c] = np.nan
+                        pb[n, p, c] = np.nan
+                    continue
                 _st, dd, pax, pay, paz, pbx, pby, pbz = _distance(
                     pk, a, Tw[a], b, Tw[b], True, np.inf, ws, warm
                 )
@@ -1019,19 +1037,19 @@ def _all_range(Qt, n0, n1, kin, pk, plan, d, pa, pb, C, S, L, Tw, cw, ow, ws, wa
 
 
 @njit(**_NB)
-def all_distances_nb(Q, kin, pk, plan):
+def all_distances_nb(Q, kin, pk, plan, cutoff):
     N = Q.shape[0]
     P = plan.pairs.shape[0]
     d = np.empty((N, P))
     pa = np.empty((N, P, 3))
     pb = np.empty((N, P, 3))
     C, S, L, Tw, cw, ow, ws, warm = _scratch(pk, plan, kin)
-    _all_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, d, pa, pb, C, S, L, Tw, cw, ow, ws, warm)
+    _all_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow, ws, warm)
     return d, pa, pb
 
 
 @njit(**_NBP)
-def all_distances_par_nb(Q, kin, pk, plan, nchunks):
+def all_distances_par_nb(Q, kin, pk, plan, cutoff, nchunks):
     N = Q.shape[0]
     P = plan.pairs.shape[0]
     d = np.empty((N, P))
@@ -1041,7 +1059,7 @@ def all_distances_par_nb(Q, kin, pk, plan, nchunks):
     Qt = np.ascontiguousarray(Q.T)
     for c in prange(nchunks):
         C, S, L, Tw, cw, ow, ws, warm = _scratch(pk, plan, kin)
-        _all_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, d, pa, pb,
+        _all_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, cutoff, d, pa, pb,
                    C, S, L, Tw, cw, ow, ws, warm)
     return d, pa, pb
 
@@ -1082,8 +1100,14 @@ def clearance_radius(Q, kin_arrays, packed_arrays, plan: BatchPlan, rates, limit
     return clearance_radius_nb(Q, kin_arrays, packed_arrays, plan, rates, float(limit))
 
 
-def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False):
-    """d (N, P), pA (N, P, 3), pB (N, P, 3)."""
+def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False, cutoff=None):
+    """d (N, P), pA (N, P, 3), pB (N, P, 3).
+
+    ``cutoff`` (P,) [m] or None (inf): a pair whose bounding spheres are
+    farther apart than its cutoff in a configuration is not evaluated
+    there: d = inf, witnesses NaN.
+    """
+    c = np.full(plan.pairs.shape[0], np.inf) if cutoff is None else np.array(cutoff, dtype=np.float64)  # own writable copy: one compiled signature
     if parallel and numba.get_num_threads() > 1:
-        return all_distances_par_nb(Q, kin_arrays, packed_arrays, plan, _n_chunks())
-    return all_distances_nb(Q, kin_arrays, packed_arrays, plan)
+        return all_distances_par_nb(Q, kin_arrays, packed_arrays, plan, c, _n_chunks())
+    return all_distances_nb(Q, kin_arrays, packed_arrays, plan, c)

@@ -354,14 +354,6 @@ class CollisionChecker:
         """(N, n_dof) writable C array (a read-only one would compile another kernel signature)."""
         return np.require(q.reshape(-1, self.robot.n_dof), np.float64, "CW")
 
-    def _body_transforms(self, Q: np.ndarray, parallel: bool) -> np.ndarray:
-        """(N, B, 4, 4) world transforms of every body (links then obstacles)."""
-        T_links = self.kinematics.fk(Q, parallel=parallel)[:, self._body_link_index]
-        if len(self._obstacle_T) == 0:
-            return np.ascontiguousarray(T_links)
-        T_obs = np.broadcast_to(self._obstacle_T, (len(Q),) + self._obstacle_T.shape)
-        return np.ascontiguousarray(np.concatenate([T_links, T_obs], axis=1))
-
     def check_batch(self, Q, *, scope: Scope = "all", parallel: bool = False) -> np.ndarray:
         """(N,) bool: does each configuration of ``Q`` (N, n_dof) collide."""
         self._refresh_world()
@@ -416,9 +408,9 @@ class CollisionChecker:
     def pair_distances(self, Q, *, scope: Scope = "all", cutoff=None) -> PairDistances:
         """Signed distance of every checked pair at ``Q`` (n_dof,) or (N, n_dof).
 
-        ``cutoff`` [m], a scalar or one value per pair: pairs whose bounding
-        spheres are farther apart than it in every configuration of ``Q`` are
-        not evaluated and report ``inf`` (their true distance exceeds the
+        ``cutoff`` [m], a scalar or one value per pair: in a configuration
+        where a pair's bounding spheres are farther apart than it, the pair
+        is not evaluated and reports ``inf`` (its true distance exceeds the
         cutoff) with NaN witnesses. ``None`` evaluates every pair.
         """
         self._refresh_world()
@@ -426,17 +418,17 @@ class CollisionChecker:
         single = q.ndim == 1
         Q = self._as_rows(q)
         key = _scope(scope)
-        pairs = self._pair_idx[key]
-        N, P = len(Q), len(pairs)
-        d = np.full((N, P), np.inf)
-        pa, pb = np.full((N, P, 3), np.nan), np.full((N, P, 3), np.nan)
-        if P and cutoff is None:
-            d, pa, pb = batch.all_distances(Q, self.kinematics.arrays, self._packed.arrays, self._plans[key])
-        elif P:
-            T = self._body_transforms(Q, False)
-            near = (self._sphere_bounds(T, pairs) <= np.broadcast_to(cutoff, (P,))).any(axis=0)
-            if near.any():
-                d[:, near], pa[:, near], pb[:, near] = kernels.all_distances_batch(self._packed, T, pairs[near])
+        P = len(self._pair_idx[key])
+        if cutoff is not None:
+            cutoff = np.broadcast_to(np.asarray(cutoff, dtype=float), (P,))
+            if np.isnan(cutoff).any():
+                raise ParameterError("cutoff must not be NaN")
+        if P:
+            d, pa, pb = batch.all_distances(
+                Q, self.kinematics.arrays, self._packed.arrays, self._plans[key], cutoff=cutoff
+            )
+        else:
+            d, pa, pb = np.full((len(Q), 0), np.inf), np.full((len(Q), 0, 3), np.nan), np.full((len(Q), 0, 3), np.nan)
         if single:
             d, pa, pb = d[0], pa[0], pb[0]
         return PairDistances(self._pairs[key], d, pa, pb, d <= self.padding + CONTACT_TOL)
@@ -472,8 +464,8 @@ class CollisionChecker:
     def warm_up(self) -> float:
         """Compile (or load from numba's cache) the queries the planner uses; returns the time [s].
 
-        Those are :meth:`distance_batch`, :meth:`pair_distances` (with and
-        without ``cutoff``), :meth:`clearance_radius` and the point
+        Those are :meth:`distance_batch`, :meth:`pair_distances`,
+        :meth:`clearance_radius`, forward kinematics and the point
         Jacobians. The first call in a fresh install compiles them (about half
         a minute on 2 cores); later calls and later processes take
         milliseconds. :func:`fieldplan.plan` calls it before its time budget
@@ -485,21 +477,14 @@ class CollisionChecker:
         lo, hi = self.robot.lower_limits, self.robot.upper_limits
         q = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)[None]
         self.distance_batch(q)
-        self.pair_distances(q)
-        self.pair_distances(q, cutoff=np.inf)  # the cutoff path evaluates the pairs within it
+        self.pair_distances(q, cutoff=0.1)
         P = len(self.pairs("all"))
         if P:
             self.clearance_radius(q, np.ones(P))
+        self.kinematics.fk(q)
         if self.body_links:
             self.kinematics.points_and_jacobians(q, [self.body_links[0]], np.zeros((1, 3)))
         return time.perf_counter() - t0
-
-    def _sphere_bounds(self, T: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-        """(N, P) lower bounds [m] of the pair distances from the bounding spheres."""
-        a = self._packed.arrays
-        c = np.einsum("nbij,bj->nbi", T[..., :3, :3], a.body_center) + T[..., :3, 3]
-        ia, ib = pairs[:, 0], pairs[:, 1]
-        return np.linalg.norm(c[:, ia] - c[:, ib], axis=-1) - a.body_radius[ia] - a.body_radius[ib]
 
 
 def _scope(scope: str) -> str:

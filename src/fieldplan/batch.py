@@ -310,7 +310,7 @@ def _sphere_box_gap(ow, m, cw, rad, s):
     return -inside - rad[s]
 
 
-@njit(**_NBK)
+@njit(**_NBKI)
 def _world_hit(pk, plan, margin, lim, Tw, cw, ow, ws, warm, sc, stack):
     """True when some moving body is within ``margin`` of a static body it is paired with."""
     pairs = plan.pairs
@@ -358,7 +358,7 @@ def _world_hit(pk, plan, margin, lim, Tw, cw, ow, ws, warm, sc, stack):
     return False
 
 
-@njit(**_NBK)
+@njit(**_NBKI)
 def _try_pair(pk, pairs, obb, Tw, ow, ws, warm, sc, p, rates, limit, signed, best, bi, dm, pa, pb):
     """Evaluate pair p if it may score below ``best``; the score is (d - limit) / rates[p].
 
@@ -388,7 +388,7 @@ def _try_pair(pk, pairs, obb, Tw, ow, ws, warm, sc, p, rates, limit, signed, bes
     return best, bi, dm, d, 0.0, 0.0, 0.0, np.inf
 
 
-@njit(**_NBK)
+@njit(**_NBKI)
 def _world_best(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, signed, stop,
                 best, bi, dm, pa, pb):
     """:func:`_try_pair` over the world pairs that may score below ``best``, nearest tree nodes first.
@@ -443,12 +443,13 @@ def _world_best(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, s
                 if p < 0:
                     continue
                 s = item_body[k]
-                cutoff = limit + best * rates[p]
-                if _lb(rad, cw, m, s) >= cutoff:
+                # rm >= rates[p]: a bound at least reach cannot score below best
+                reach = limit + best * rm
+                if _lb(rad, cw, m, s) >= reach:
                     continue
-                if h < np.inf and nx * cw[s, 0] + ny * cw[s, 1] + nz * cw[s, 2] - rad[s] - h - OBB_SLACK >= cutoff:
+                if h < np.inf and nx * cw[s, 0] + ny * cw[s, 1] + nz * cw[s, 2] - rad[s] - h - OBB_SLACK >= reach:
                     continue
-                if _sphere_box_gap(ow, m, cw, rad, s) - OBB_SLACK >= cutoff:
+                if _sphere_box_gap(ow, m, cw, rad, s) - OBB_SLACK >= reach:
                     continue
                 best, bi, dm, d, px, py, pz, ph = _try_pair(
                     pk, pairs, obb, Tw, ow, ws, warm, sc, p, rates, limit, signed, best, bi, dm, pa, pb

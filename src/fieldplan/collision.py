@@ -466,8 +466,8 @@ class CollisionChecker:
 
         Those are :meth:`distance_batch`, :meth:`pair_distances`,
         :meth:`clearance_radius`, forward kinematics and the point
-        Jacobians. The first call in a fresh install compiles them (about half
-        a minute on 2 cores); later calls and later processes take
+        Jacobians. The first call in a fresh install compiles them (about a
+        minute on 2 cores); later calls and later processes take
         milliseconds. :func:`fieldplan.plan` calls it before its time budget
         starts. Other queries compile on their first use.
         """

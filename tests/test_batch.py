@@ -187,3 +187,20 @@ def test_clearance_radius_is_the_weighted_minimum_with_obstacles(panda_cloud, sc
         np.testing.assert_allclose(radius[free], expected[free], atol=1e-9)
         assert np.all(radius[~free] <= 0)
         assert np.all(dmin >= d.min(axis=1) - 1e-9)
+
+
+def test_reused_buffers_give_the_same_answers_as_fresh_ones(panda_cloud):
+    """The checker keeps one set of serial-driver buffers per scope; nothing of a query may leak into the next."""
+    ch = panda_cloud
+    rng = np.random.default_rng(21)
+    pk, kin = ch._packed.arrays, ch.kinematics.arrays
+    for _ in range(3):
+        Q = np.ascontiguousarray(rng.uniform(ch.robot.lower_limits, ch.robot.upper_limits, (40, ch.robot.n_dof)))
+        plan = ch._plans["all"]
+        d = ch.distance_batch(Q)
+        d0, i0, _, _ = batch.min_distance(Q, kin, pk, plan)  # fresh buffers
+        np.testing.assert_array_equal(d.distances, d0)
+        np.testing.assert_array_equal(d.pair_index, i0)
+        np.testing.assert_array_equal(ch.check_batch(Q), batch.any_collision(Q, kin, pk, plan, 0.0))
+        np.testing.assert_array_equal(ch.pair_distances(Q, cutoff=0.05).distances,
+                                      batch.all_distances(Q, kin, pk, plan, cutoff=np.full(len(plan.pairs), 0.05))[0])

@@ -293,6 +293,17 @@ def test_clearance_radius_raises_shape_error_on_bad_rates():
         c.clearance_radius(q, np.ones(3))
     with pytest.raises(ShapeError):
         c.clearance_radius(q, -np.ones(len(c.pairs())))
+    with pytest.raises(ShapeError, match="finite"):
+        c.clearance_radius(q, np.full(len(c.pairs()), np.inf))
+
+
+def test_pair_distances_rejects_a_nan_cutoff():
+    from fieldplan.errors import ParameterError
+
+    c = panda_checker()
+    q = 0.5 * (c.robot.lower_limits + c.robot.upper_limits)
+    with pytest.raises(ParameterError, match="cutoff"):
+        c.pair_distances(q, cutoff=np.nan)
 
 
 def test_warm_up_then_body_spheres_enclose_hulls():

@@ -858,10 +858,10 @@ def _any_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws, 
 
 
 @njit(**_NB)
-def any_collision_nb(Q, kin, pk, plan, margin):
+def any_collision_nb(Q, kin, pk, plan, margin, buf):
     N = Q.shape[0]
     out = np.zeros(N, dtype=np.bool_)
-    C, S, L, Tw, cw, ow, ws, warm = _scratch(pk, plan, kin)
+    C, S, L, Tw, cw, ow, ws, warm = buf
     _any_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws, warm)
     return out
 
@@ -902,10 +902,10 @@ def _pairs_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws
 
 
 @njit(**_NB)
-def pair_collisions_nb(Q, kin, pk, plan, margin):
+def pair_collisions_nb(Q, kin, pk, plan, margin, buf):
     N = Q.shape[0]
     out = np.zeros((N, plan.pairs.shape[0]), dtype=np.bool_)
-    C, S, L, Tw, cw, ow, ws, warm = _scratch(pk, plan, kin)
+    C, S, L, Tw, cw, ow, ws, warm = buf
     _pairs_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws, warm)
     return out
 
@@ -955,14 +955,14 @@ def _nearest_range(Qt, n0, n1, kin, pk, plan, rates, rmax, limit, signed, stop, 
 
 
 @njit(**_NB)
-def min_distance_nb(Q, kin, pk, plan):
+def min_distance_nb(Q, kin, pk, plan, buf):
     N = Q.shape[0]
     P = plan.pairs.shape[0]
     d = np.empty(N)
     idx = np.empty(N, dtype=np.int64)
     pa = np.empty((N, 3))
     pb = np.empty((N, 3))
-    C, S, L, Tw, cw, ow, ws, warm = _scratch(pk, plan, kin)
+    C, S, L, Tw, cw, ow, ws, warm = buf
     _nearest_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, np.ones(P), plan.m_world * 1.0, 0.0, True,
                    False, d, idx, np.empty(N), pa, pb, C, S, L, Tw, cw, ow, ws, warm,
                    np.empty(P), np.empty(P, np.int64))
@@ -990,7 +990,7 @@ def min_distance_par_nb(Q, kin, pk, plan, nchunks):
 
 
 @njit(**_NB)
-def clearance_radius_nb(Q, kin, pk, plan, rates, limit):
+def clearance_radius_nb(Q, kin, pk, plan, rates, limit, buf):
     N = Q.shape[0]
     P = plan.pairs.shape[0]
     radius = np.empty(N)
@@ -1001,7 +1001,7 @@ def clearance_radius_nb(Q, kin, pk, plan, rates, limit):
             p = plan.t_pair[k, m]
             if p >= 0:
                 rmax[m] = max(rmax[m], rates[p])
-    C, S, L, Tw, cw, ow, ws, warm = _scratch(pk, plan, kin)
+    C, S, L, Tw, cw, ow, ws, warm = buf
     _nearest_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, rates, rmax, limit, False, True,
                    radius, np.empty(N, np.int64), dmin, np.empty((N, 3)), np.empty((N, 3)),
                    C, S, L, Tw, cw, ow, ws, warm, np.empty(P), np.empty(P, np.int64))
@@ -1038,13 +1038,13 @@ def _all_range(Qt, n0, n1, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow
 
 
 @njit(**_NB)
-def all_distances_nb(Q, kin, pk, plan, cutoff):
+def all_distances_nb(Q, kin, pk, plan, cutoff, buf):
     N = Q.shape[0]
     P = plan.pairs.shape[0]
     d = np.empty((N, P))
     pa = np.empty((N, P, 3))
     pb = np.empty((N, P, 3))
-    C, S, L, Tw, cw, ow, ws, warm = _scratch(pk, plan, kin)
+    C, S, L, Tw, cw, ow, ws, warm = buf
     _all_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow, ws, warm)
     return d, pa, pb
 
@@ -1074,34 +1074,49 @@ def _n_chunks() -> int:
     return 4 * numba.get_num_threads()
 
 
-def any_collision(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float, parallel=False):
-    """(N,) bool: some pair within ``margin`` + CONTACT_TOL."""
+def buffers(kin_arrays, packed_arrays, plan: BatchPlan):
+    """Working buffers of the serial drivers for ``plan``, static bodies filled in.
+
+    Making them copies every static body's pose, centre and box (for a
+    point cloud of 100,000 spheres, about 30 MB), so a caller issuing many
+    small queries makes them once and passes them to every call. One set
+    serves one call at a time.
+    """
+    return _scratch(packed_arrays, plan, kin_arrays)
+
+
+def any_collision(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float, parallel=False, buf=None):
+    """(N,) bool: some pair within ``margin`` + CONTACT_TOL. ``buf``: from :func:`buffers` (or made here)."""
     if parallel and numba.get_num_threads() > 1:
         return any_collision_par_nb(Q, kin_arrays, packed_arrays, plan, float(margin), _n_chunks())
-    return any_collision_nb(Q, kin_arrays, packed_arrays, plan, float(margin))
+    buf = buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
+    return any_collision_nb(Q, kin_arrays, packed_arrays, plan, float(margin), buf)
 
 
-def pair_collisions(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float):
+def pair_collisions(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float, buf=None):
     """(N, P) bool per pair."""
-    return pair_collisions_nb(Q, kin_arrays, packed_arrays, plan, float(margin))
+    buf = buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
+    return pair_collisions_nb(Q, kin_arrays, packed_arrays, plan, float(margin), buf)
 
 
-def min_distance(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False):
+def min_distance(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False, buf=None):
     """d (N,), pair index (N,), pA (N, 3), pB (N, 3)."""
     if parallel and numba.get_num_threads() > 1:
         return min_distance_par_nb(Q, kin_arrays, packed_arrays, plan, _n_chunks())
-    return min_distance_nb(Q, kin_arrays, packed_arrays, plan)
+    buf = buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
+    return min_distance_nb(Q, kin_arrays, packed_arrays, plan, buf)
 
 
-def clearance_radius(Q, kin_arrays, packed_arrays, plan: BatchPlan, rates, limit: float):
+def clearance_radius(Q, kin_arrays, packed_arrays, plan: BatchPlan, rates, limit: float, buf=None):
     """radius (N,) = min_p (d_p - limit) / rates_p (<= 0: collision), dmin (N,) smallest exact distance.
 
     ``rates`` (P,) > 0 [m per unit of motion], one per pair of the plan.
     """
-    return clearance_radius_nb(Q, kin_arrays, packed_arrays, plan, rates, float(limit))
+    buf = buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
+    return clearance_radius_nb(Q, kin_arrays, packed_arrays, plan, rates, float(limit), buf)
 
 
-def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False, cutoff=None):
+def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False, cutoff=None, buf=None):
     """d (N, P), pA (N, P, 3), pB (N, P, 3).
 
     ``cutoff`` (P,) [m] or None (inf): a pair whose bounding spheres are
@@ -1111,4 +1126,5 @@ def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False,
     c = np.full(plan.pairs.shape[0], np.inf) if cutoff is None else np.array(cutoff, dtype=np.float64)  # own writable copy: one compiled signature
     if parallel and numba.get_num_threads() > 1:
         return all_distances_par_nb(Q, kin_arrays, packed_arrays, plan, c, _n_chunks())
-    return all_distances_nb(Q, kin_arrays, packed_arrays, plan, c)
+    buf = buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
+    return all_distances_nb(Q, kin_arrays, packed_arrays, plan, c, buf)

@@ -16,6 +16,7 @@ joint; ``"ignore"`` evaluates the geometry as given. Nothing is clipped.
 from __future__ import annotations
 
 import logging
+import threading
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -186,6 +187,7 @@ class CollisionChecker:
             exclude_grandparent=exclude_grandparent,
         )
         self._body_link_index = self.kinematics.link_indices(self.body_links)
+        self._lock = threading.Lock()  # the serial drivers' reusable buffers serve one query at a time
         self._scene = None
         self.set_scene(scene)
         missing = [n for n, g in self._geometry.items() if not g.has_geometry]
@@ -307,12 +309,26 @@ class CollisionChecker:
         self._pair_idx["all"] = np.concatenate([self._pair_idx["self"], self._pair_idx["world"]])
         self._skipped_world = tuple(skipped_world)
         self._plans = {}
+        self._buffers = {}
         if self._packed is not None:
             links, arrays = self._body_link_index, self._packed.arrays
             boxes = batch.body_boxes(arrays, len(links), self._obstacle_T)
             self._plans = {
                 k: batch.make_plan(arrays, links, self._obstacle_T, v, boxes) for k, v in self._pair_idx.items()
             }
+
+    def _query(self, driver, Q, key: str, *args, **kwargs):
+        """``driver`` (a :mod:`fieldplan.batch` entry point) on ``Q`` with the plan of scope ``key``.
+
+        The serial drivers' buffers (static bodies filled in) are made once
+        per scene and scope, not per call: with a large point cloud, making
+        them costs far more than a single-configuration query.
+        """
+        with self._lock:
+            buf = self._buffers.get(key)
+            if buf is None:
+                buf = self._buffers[key] = batch.buffers(self.kinematics.arrays, self._packed.arrays, self._plans[key])
+            return driver(Q, self.kinematics.arrays, self._packed.arrays, self._plans[key], *args, buf=buf, **kwargs)
 
     def pairs(self, scope: Scope = "all") -> tuple[tuple[str, str], ...]:
         """The checked pairs (link-link, then link-obstacle) for ``scope``."""
@@ -362,10 +378,7 @@ class CollisionChecker:
         out = np.zeros(len(Q), dtype=bool)
         if len(pairs) == 0:
             return out
-        return batch.any_collision(
-            Q, self.kinematics.arrays, self._packed.arrays, self._plans[_scope(scope)],
-            self.padding, parallel=parallel,
-        )
+        return self._query(batch.any_collision, Q, _scope(scope), self.padding, parallel=parallel)
 
     def colliding_pairs(self, thetalist, *, scope: Scope = "all") -> list[tuple[str, str]]:
         """The pairs (names) in collision at one configuration, in pair order."""
@@ -376,10 +389,7 @@ class CollisionChecker:
         key = _scope(scope)
         if not self._pairs[key]:
             return []
-        hit = batch.pair_collisions(
-            self._as_rows(q), self.kinematics.arrays,
-            self._packed.arrays, self._plans[key], self.padding,
-        )[0]
+        hit = self._query(batch.pair_collisions, self._as_rows(q), key, self.padding)[0]
         return [p for p, h in zip(self._pairs[key], hit) if h]
 
     def distance_batch(self, Q, *, scope: Scope = "all", parallel: bool = False) -> DistanceBatch:
@@ -393,9 +403,7 @@ class CollisionChecker:
         k = np.full(n, -1, dtype=np.int64)
         pa, pb = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
         if len(pairs):
-            d, k, pa, pb = batch.min_distance(
-                Q, self.kinematics.arrays, self._packed.arrays, self._plans[key], parallel=parallel
-            )
+            d, k, pa, pb = self._query(batch.min_distance, Q, key, parallel=parallel)
         return DistanceBatch(d, k, self._pairs[key], pa, pb, d <= self.padding + CONTACT_TOL)
 
     def distance(self, thetalist, *, scope: Scope = "all") -> DistanceResult:
@@ -424,9 +432,7 @@ class CollisionChecker:
             if np.isnan(cutoff).any():
                 raise ParameterError("cutoff must not be NaN")
         if P:
-            d, pa, pb = batch.all_distances(
-                Q, self.kinematics.arrays, self._packed.arrays, self._plans[key], cutoff=cutoff
-            )
+            d, pa, pb = self._query(batch.all_distances, Q, key, cutoff=cutoff)
         else:
             d, pa, pb = np.full((len(Q), 0), np.inf), np.full((len(Q), 0, 3), np.nan), np.full((len(Q), 0, 3), np.nan)
         if single:
@@ -451,9 +457,7 @@ class CollisionChecker:
             raise ShapeError(f"rates must be ({P},) finite and > 0 (one per pair of scope {key!r}), got {rates.shape}")
         if P == 0:
             return np.full(len(Q), np.inf), np.full(len(Q), np.inf)
-        return batch.clearance_radius(
-            Q, self.kinematics.arrays, self._packed.arrays, self._plans[key], rates, self.padding + CONTACT_TOL
-        )
+        return self._query(batch.clearance_radius, Q, key, rates, self.padding + CONTACT_TOL)
 
     def body_spheres(self) -> dict[str, tuple[np.ndarray, float]]:
         """Link name -> (centre (3,) in the link frame [m], radius [m]) of a sphere enclosing its body."""

@@ -8,6 +8,7 @@ from conftest import cloud_scene, erd_path
 
 from fieldplan import batch, kernels
 from fieldplan.collision import CollisionChecker
+from fieldplan.kinematics import trig_chunk
 from fieldplan.scene import Box, Cylinder, Scene
 
 
@@ -110,7 +111,7 @@ def test_fused_fk_matches_kinematics(panda_world):
     pk, kin, plan = ch._packed.arrays, ch.kinematics.arrays, ch._plans["self"]
     C, S, L, _Tw, _cw, _ow, _ws, _warm = batch._scratch(pk, plan, kin)
     n = min(len(Q), batch.TRIG_CHUNK)
-    batch._trig(np.ascontiguousarray(Q.T), 0, n, kin, C, S)
+    trig_chunk(np.ascontiguousarray(Q.T), 0, n, kin.jtype, kin.qidx, kin.mult, kin.offset, C, S)
     batch._fk_soa(kin, C, S, n, L[1], L[0])
     ref = ch.kinematics.fk(Q[:n])
     got = np.transpose(L[0][:, :, :n].reshape(-1, 3, 4, n), (3, 0, 1, 2))

@@ -33,7 +33,7 @@ from numba import njit, prange
 
 from .convex import ElementKind
 from .kernels import _ABOVE, CONTACT_TOL, WS_SIZE, _distance, _intersect, make_workspace, support_nb
-from .kinematics import _SINCOS_MAX, JOINT_PRISMATIC, JOINT_REVOLUTE, sincos_poly
+from .kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE, trig_chunk
 
 __all__ = [
     "BatchPlan",
@@ -89,7 +89,7 @@ def make_plan(packed_arrays, body_link, static_T, pairs, obb=None) -> BatchPlan:
     pass them when several plans share one packing).
 
     (moving, static) pairs go into a bounding-volume tree over the static
-    bodies: each moving body descends it with its bounding sphere, so a
+    bodies: each moving body descends it with its oriented box, so a
     query costs about log(S) per moving body plus the obstacles near it,
     however many obstacles (or point-cloud spheres) the scene holds.
     """
@@ -526,42 +526,11 @@ def _nearest(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, sign
 # ---------------------------------------------------------------------------
 
 
-
-
-@njit(**_NBK)
-def _trig(Qt, n0, n1, kin, C, S):
-    """cos/sin (revolute) or joint value (prismatic, in S) of configurations n0..n1; Qt (n_dof, N)."""
-    jtype = kin.jtype
-    qidx = kin.qidx
-    mult = kin.mult
-    offset = kin.offset
-    for i in range(jtype.shape[0]):
-        if jtype[i] == JOINT_REVOLUTE:
-            qi = qidx[i]
-            m = mult[i]
-            o = offset[i]
-            for n in range(n0, n1):
-                s, c = sincos_poly(m * Qt[qi, n] + o)
-                S[i, n - n0] = s
-                C[i, n - n0] = c
-            for n in range(n0, n1):  # rare: huge angles
-                v = m * Qt[qi, n] + o
-                if abs(v) >= _SINCOS_MAX:
-                    S[i, n - n0] = np.sin(v)
-                    C[i, n - n0] = np.cos(v)
-        elif jtype[i] == JOINT_PRISMATIC:
-            qi = qidx[i]
-            m = mult[i]
-            o = offset[i]
-            for n in range(n0, n1):
-                S[i, n - n0] = m * Qt[qi, n] + o
-
-
 @njit(**_NBK)
 def _fk_soa(kin, C, S, nch, Lt, Ls):
     """FK of a chunk of ``nch`` configurations, SIMD over configurations.
 
-    ``C``/``S`` (L, TRIG_CHUNK) revolute cos/sin from :func:`_trig`;
+    ``C``/``S`` (L, TRIG_CHUNK) revolute cos/sin from :func:`~fieldplan.kinematics.trig_chunk`;
     ``Lt`` (12, TRIG_CHUNK) scratch; ``Ls`` (L, 12, TRIG_CHUNK): rows 0..2 of
     T_world_link, row-major, configuration last.
     """
@@ -619,7 +588,7 @@ def _fk_soa(kin, C, S, nch, Lt, Ls):
             ay = axis[i, 1]
             az = axis[i, 2]
             for n in range(nch):
-                # the joint value is kept in S by _trig for prismatic joints
+                # the joint value is kept in S by trig_chunk for prismatic joints
                 v = S[i, n]
                 dx = ax * v
                 dy = ay * v
@@ -836,7 +805,7 @@ def _any_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws, 
     sc = ws[_SC:]
     for c0 in range(n0, n1, TRIG_CHUNK):
         c1 = min(n1, c0 + TRIG_CHUNK)
-        _trig(Qt, c0, c1, kin, C, S)
+        trig_chunk(Qt, c0, c1, kin.jtype, kin.qidx, kin.mult, kin.offset, C, S)
         _fk_soa(kin, C, S, c1 - c0, L[1], L[0])
         for n in range(c0, c1):
             _setup(n, n - c0, kin, C, S, L[0], pk, plan, Tw, cw, ow)
@@ -888,7 +857,7 @@ def _pairs_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws
     sc = ws[_SC:]
     for c0 in range(n0, n1, TRIG_CHUNK):
         c1 = min(n1, c0 + TRIG_CHUNK)
-        _trig(Qt, c0, c1, kin, C, S)
+        trig_chunk(Qt, c0, c1, kin.jtype, kin.qidx, kin.mult, kin.offset, C, S)
         _fk_soa(kin, C, S, c1 - c0, L[1], L[0])
         for n in range(c0, c1):
             _setup(n, n - c0, kin, C, S, L[0], pk, plan, Tw, cw, ow)
@@ -937,7 +906,7 @@ def _nearest_range(Qt, n0, n1, kin, pk, plan, rates, rmax, limit, signed, stop, 
     sc = ws[_SC:]
     for c0 in range(n0, n1, TRIG_CHUNK):
         c1 = min(n1, c0 + TRIG_CHUNK)
-        _trig(Qt, c0, c1, kin, C, S)
+        trig_chunk(Qt, c0, c1, kin.jtype, kin.qidx, kin.mult, kin.offset, C, S)
         _fk_soa(kin, C, S, c1 - c0, L[1], L[0])
         for n in range(c0, c1):
             _setup(n, n - c0, kin, C, S, L[0], pk, plan, Tw, cw, ow)
@@ -1016,7 +985,7 @@ def _all_range(Qt, n0, n1, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow
     rad = pk.body_radius
     for c0 in range(n0, n1, TRIG_CHUNK):
         c1 = min(n1, c0 + TRIG_CHUNK)
-        _trig(Qt, c0, c1, kin, C, S)
+        trig_chunk(Qt, c0, c1, kin.jtype, kin.qidx, kin.mult, kin.offset, C, S)
         _fk_soa(kin, C, S, c1 - c0, L[1], L[0])
         for n in range(c0, c1):
             _setup(n, n - c0, kin, C, S, L[0], pk, plan, Tw, cw, ow)

@@ -259,22 +259,38 @@ def fk_single(q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
 
 
 @njit(cache=True, nogil=True, fastmath=_FM)
-def _fk_chunk(Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, C, S):
-    """FK of configurations n0..n1 (<= CHUNK); trig first, vectorised over configs."""
-    for i in range(order.shape[0]):
+def trig_chunk(Qt, n0, n1, jtype, qidx, mult, offset, C, S):
+    """Joint trig of configurations n0..n1, columns of ``Qt`` (n_dof, N), vectorised over them.
+
+    Column ``n - n0`` of ``C``/``S`` (L, >= n1 - n0) gets cos/sin of each
+    revolute link's joint angle, and ``S`` the joint value of each prismatic link.
+    """
+    for i in range(jtype.shape[0]):
         if jtype[i] == JOINT_REVOLUTE:
             qi = qidx[i]
             m = mult[i]
             o = offset[i]
             for n in range(n0, n1):
-                s, c = sincos_poly(m * Q[n, qi] + o)
+                s, c = sincos_poly(m * Qt[qi, n] + o)
                 S[i, n - n0] = s
                 C[i, n - n0] = c
             for n in range(n0, n1):  # rare: huge angles
-                v = m * Q[n, qi] + o
+                v = m * Qt[qi, n] + o
                 if abs(v) >= _SINCOS_MAX:
                     S[i, n - n0] = np.sin(v)
                     C[i, n - n0] = np.cos(v)
+        elif jtype[i] == JOINT_PRISMATIC:
+            qi = qidx[i]
+            m = mult[i]
+            o = offset[i]
+            for n in range(n0, n1):
+                S[i, n - n0] = m * Qt[qi, n] + o
+
+
+@njit(cache=True, nogil=True, fastmath=_FM)
+def _fk_chunk(Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, C, S):
+    """FK of configurations n0..n1 (<= CHUNK); trig first, vectorised over configs."""
+    trig_chunk(Q.T, n0, n1, jtype, qidx, mult, offset, C, S)
     for n in range(n0, n1):
         _fk_config(Q[n], C, S, n - n0, order, parent, T_origin, axis, jtype, qidx, mult, offset, out[n])
 

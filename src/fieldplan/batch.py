@@ -82,11 +82,13 @@ class BatchPlan(NamedTuple):
 TREE_LEAF = 8
 
 
-def make_plan(packed_arrays, body_link, static_T, pairs, obb=None) -> BatchPlan:
+def make_plan(packed_arrays, body_link, static_T, pairs, obb=None, tree_from=None) -> BatchPlan:
     """Split ``pairs`` (P, 2) into the structures the drivers use.
 
     ``obb``: the bodies' boxes from :func:`body_boxes` (computed when None;
-    pass them when several plans share one packing).
+    pass them when several plans share one packing). ``tree_from``: a plan
+    of the same packing whose tree is reused when it holds the same static
+    bodies (e.g. the world-pairs plan for the all-pairs plan).
 
     (moving, static) pairs go into a bounding-volume tree over the static
     bodies: each moving body descends it with its oriented box, so a
@@ -106,14 +108,18 @@ def make_plan(packed_arrays, body_link, static_T, pairs, obb=None) -> BatchPlan:
     moving = np.minimum(pairs[ms, 0], pairs[ms, 1])
     static = np.maximum(pairs[ms, 0], pairs[ms, 1]) - Bm
     used = np.unique(static)
-    item = np.full(Bs, -1, dtype=np.int64)
-    item[used] = np.arange(len(used))
-    t_pair = np.full((len(used), Bm), -1, dtype=np.int64)
+    if tree_from is not None and np.array_equal(np.sort(tree_from.t_body - Bm), used):
+        tree, t_body = (tree_from.t_lo, tree_from.t_hi, tree_from.t_first, tree_from.t_last), tree_from.t_body
+    else:
+        radius = np.asarray(packed_arrays.body_radius, dtype=np.float64)[Bm + used]
+        tree, order = _build_tree(sc[used], radius)
+        t_body = (Bm + used[order]).astype(np.int64)
+    item = np.full(Bs, -1, dtype=np.int64)  # position of each static body in t_body
+    item[t_body - Bm] = np.arange(len(t_body))
+    t_pair = np.full((len(t_body), Bm), -1, dtype=np.int64)
     t_pair[item[static], moving] = ms
     m_world = np.zeros(Bm, dtype=bool)
     m_world[moving] = True
-    radius = np.asarray(packed_arrays.body_radius, dtype=np.float64)[Bm + used]
-    tree, order = _build_tree(sc[used], radius)
     return BatchPlan(
         body_link,
         static_T,
@@ -121,8 +127,8 @@ def make_plan(packed_arrays, body_link, static_T, pairs, obb=None) -> BatchPlan:
         pairs,
         dyn.astype(np.int64),
         *tree,
-        (Bm + used[order]).astype(np.int64),
-        np.ascontiguousarray(t_pair[order]),
+        t_body,
+        t_pair,
         m_world,
         body_boxes(packed_arrays, Bm, static_T) if obb is None else obb,
     )

@@ -19,6 +19,7 @@ import logging
 import threading
 from collections.abc import Iterable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Literal
 
@@ -313,8 +314,12 @@ class CollisionChecker:
         if self._packed is not None:
             links, arrays = self._body_link_index, self._packed.arrays
             boxes = batch.body_boxes(arrays, len(links), self._obstacle_T)
+            make = partial(batch.make_plan, arrays, links, self._obstacle_T, obb=boxes)
+            world = make(self._pair_idx["world"])
             self._plans = {
-                k: batch.make_plan(arrays, links, self._obstacle_T, v, boxes) for k, v in self._pair_idx.items()
+                "self": make(self._pair_idx["self"]),
+                "world": world,
+                "all": make(self._pair_idx["all"], tree_from=world),  # the same static bodies: one tree
             }
 
     def _query(self, driver, Q, key: str, *args, **kwargs):

@@ -156,6 +156,7 @@ def clouds(checker, Q) -> None:
         checker.set_scene(scene)
         setup = time.perf_counter() - t
         fb, fd, _, _ = rates(checker, Q, with_coal=False)
+        one = best_of(lambda: [checker.check_collision(q) for q in Q[:200]]) / 200  # one configuration per call
         t = time.perf_counter()
         peer = CoalCloudPeer(self_peer, checker, points, 0.01)
         coal_setup = time.perf_counter() - t
@@ -166,7 +167,8 @@ def clouds(checker, Q) -> None:
         cd = 50 / best_of(lambda p=peer, qs=Qp[:50]: [p.min_distance(q) for q in qs], 1)  # coal's tree distance is slow
         print(f"  {n:>7,} points: setup fieldplan {setup:5.2f} s, coal {coal_setup:5.2f} s, verdicts agree {agree:.1%} | "
               f"bool fieldplan {1e6 / fb:6.2f} us, coal {1e6 / cb:7.1f} us, {fb / cb:4.0f}x | "
-              f"dist fieldplan {1e6 / fd:6.2f} us, coal {1e6 / cd:7.1f} us, {fd / cd:4.0f}x", flush=True)
+              f"dist fieldplan {1e6 / fd:6.2f} us, coal {1e6 / cd:7.1f} us, {fd / cd:4.0f}x | "
+              f"check_collision(q) {1e6 * one:6.1f} us per call", flush=True)
 
 
 if __name__ == "__main__":

@@ -2,9 +2,10 @@
 
 fieldplan: one ``Kinematics.fk(Q)`` call on N configurations (serial kernel).
 pinocchio: the usual Python loop of ``forwardKinematics`` + ``updateFramePlacements``.
-Prints configurations per second (best of 3) and the ratio.
+The cases run interleaved, round by round; prints configurations per second
+(median round) and the ratio to pinocchio (median of the per-round ratios).
 
-    NUMBA_NUM_THREADS=1 /work/venv/bin/python benchmarks/fk.py [--n-ours 100000] [--n-pin 10000]
+    NUMBA_NUM_THREADS=1 /work/venv/bin/python benchmarks/fk.py [--n-ours 100000] [--n-pin 10000] [--rounds 7]
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse
 import importlib.metadata
-import time
 from pathlib import Path
 
 import numpy as np
@@ -31,24 +31,17 @@ def erd_file(rel: str) -> Path:
     return Path(base) / rel
 
 
-def best_of(fn, repeats: int = 3) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n-ours", type=int, default=100_000, help="configurations for fieldplan")
     ap.add_argument("--n-pin", type=int, default=10_000, help="configurations for pinocchio")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--rounds", type=int, default=7, help="interleaved timing rounds")
     args = ap.parse_args(argv)
 
     import pinocchio as pin
 
+    from fieldplan.bench import interleaved_times, median_ratio
     from fieldplan.urdf import load_robot
 
     path = erd_file(PANDA)
@@ -104,13 +97,18 @@ def main(argv=None) -> int:
     for _, _, fn in cases:  # warm-up (JIT already compiled or loaded from cache)
         fn()
     run_pin()
-    rate_pin = args.n_pin / best_of(run_pin)
+    calls = {"pinocchio": run_pin, **{label: fn for label, _, fn in cases}}
+    times = interleaved_times(calls, args.rounds)
+    rate_pin = args.n_pin / np.median(times["pinocchio"])
     print(f"robot: {robot.name} ({kin.n_links} links, {kin.n_dof} dof), "
-          f"NUMBA_NUM_THREADS={os.environ['NUMBA_NUM_THREADS']}, max |T - T_pin| = {worst:.1e}")
+          f"NUMBA_NUM_THREADS={os.environ['NUMBA_NUM_THREADS']}, max |T - T_pin| = {worst:.1e}, "
+          f"median of {args.rounds} interleaved rounds")
     print(f"{'pinocchio fk+frames loop, ' + str(args.n_pin) + ' configs':42s} {rate_pin:14,.0f} configs/s")
-    for label, n, fn in cases:
-        rate = n / best_of(fn)
-        print(f"{label:42s} {rate:14,.0f} configs/s   {rate / rate_pin:5.1f}x pinocchio")
+    for label, n, _ in cases:
+        rate = n / np.median(times[label])
+        # per-round ratio of configurations per second
+        ratio = median_ratio(times["pinocchio"] / args.n_pin, times[label] / n)
+        print(f"{label:42s} {rate:14,.0f} configs/s   {ratio:5.1f}x pinocchio")
     return 0
 
 

@@ -1,10 +1,11 @@
 """Self-collision throughput: fieldplan vs pinocchio + coal (same hulls) and PyBullet (its own shapes).
 
 Same robot (example-robot-data Panda with its SRDF by default), same active
-pairs, same random configurations, all in this process; prints
-configurations per second and fieldplan's ratios to coal:
+pairs, same random configurations, all in this process; fieldplan and coal
+run interleaved, round by round. Prints configurations per second (median
+round) and fieldplan's ratios to coal (median of the per-round ratios):
 
-    python benchmarks/self_collision.py [--n 10000] [--robot panda|ur5|demo]
+    python benchmarks/self_collision.py [--n 10000] [--robot panda|ur5|demo] [--rounds 5]
 
 The same runner backs ``fieldplan bench``.
 """
@@ -21,8 +22,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=10000, help="number of configurations")
     ap.add_argument("--robot", choices=robot_names(), default="panda")
+    ap.add_argument("--rounds", type=int, default=5, help="interleaved timing rounds")
     args = ap.parse_args(argv)
-    print(format_table(run_self_collision_bench(robot=args.robot, n=args.n)))
+    print(format_table(run_self_collision_bench(robot=args.robot, n=args.n, rounds=args.rounds)))
     print("targets: check >= 20x coal, min distance >= 10x, all pairs >= 3x; all threads >= 1.7x on 2 cores")
     return 0
 

@@ -4,7 +4,9 @@ Panda (example-robot-data, SRDF pairs) in one scene of each MBM family, the
 full check (self + world), same shapes and configurations in this process,
 single thread; then the cost as 1, 10 and 100 extra boxes are added, and
 as a sensed point cloud (1 cm spheres on a 1 cm grid over the floor around
-the robot, plus a wall in front of it) grows from 1,000 to 100,000 points:
+the robot, plus a wall in front of it) grows from 1,000 to 100,000 points.
+Per scene, fieldplan and coal run interleaved for three rounds; rates are
+from the median round and ratios are medians of the per-round ratios:
 
     python benchmarks/world_collision.py [--n 10000] [--archive PATH] [--no-clouds]
 """
@@ -20,6 +22,7 @@ import numba
 import numpy as np
 from common import MBM_ARCHIVE, best_of, random_configurations
 
+from fieldplan.bench import interleaved_times, median_ratio
 from fieldplan.collision import CollisionChecker
 from fieldplan.example_robots import robot_files
 from fieldplan.moveit import iter_mbm_problems, load_planning_scene
@@ -27,19 +30,22 @@ from fieldplan.peers import CoalPeer
 from fieldplan.scene import Box, PointCloud, Scene
 
 
-def rates(checker, Q, with_coal=True):
-    """(fieldplan bool, fieldplan distance, coal bool, coal distance) configurations/s."""
+def rates(checker, Q, with_coal=True, rounds=3):
+    """Configurations/s of fieldplan's boolean and distance queries (``fb``, ``fd``) and,
+    with coal, coal's (``cb``, ``cd``) and the ratios ``rb``, ``rd`` (medians over rounds)."""
     checker.check_batch(Q[:8]), checker.distance_batch(Q[:8])
-    n = len(Q)
-    fb = n / best_of(lambda: checker.check_batch(Q))
-    fd = n / best_of(lambda: checker.distance_batch(Q))
-    if not with_coal:
-        return fb, fd, np.nan, np.nan
-    peer = CoalPeer(checker)
-    Qp = [peer.configuration(q) for q in Q]
-    cb = n / best_of(lambda: [peer.in_collision(q) for q in Qp], 2)
-    cd = n / best_of(lambda: [peer.min_distance(q) for q in Qp], 2)
-    return fb, fd, cb, cd
+    calls = {"fb": lambda: checker.check_batch(Q), "fd": lambda: checker.distance_batch(Q)}
+    if with_coal:
+        peer = CoalPeer(checker)
+        Qp = [peer.configuration(q) for q in Q]
+        calls["cb"] = lambda: [peer.in_collision(q) for q in Qp]
+        calls["cd"] = lambda: [peer.min_distance(q) for q in Qp]
+    times = interleaved_times(calls, rounds)
+    out = {k: len(Q) / np.median(t) for k, t in times.items()}
+    if with_coal:
+        out["rb"] = median_ratio(times["cb"], times["fb"])
+        out["rd"] = median_ratio(times["cd"], times["fd"])
+    return out
 
 
 def main(argv=None) -> int:
@@ -62,9 +68,9 @@ def main(argv=None) -> int:
         first_scene = first_scene or scene
         checker.set_scene(scene)
         frac = checker.check_batch(Q).mean()
-        fb, fd, cb, cd = rates(checker, Q)
-        print(f"{problem.family:<18} {len(checker.pairs()):>5} {frac:>8.1%} {fb:>11,.0f} {cb:>11,.0f} "
-              f"{fb / cb:>5.1f}x {fd:>10,.0f} {cd:>11,.0f} {fd / cd:>5.1f}x")
+        r = rates(checker, Q)
+        print(f"{problem.family:<18} {len(checker.pairs()):>5} {frac:>8.1%} {r['fb']:>11,.0f} {r['cb']:>11,.0f} "
+              f"{r['rb']:>5.1f}x {r['fd']:>10,.0f} {r['cd']:>11,.0f} {r['rd']:>5.1f}x")
 
     print("cost as boxes are added far from the robot's reach boundary (first scene + k boxes):")
     rng = np.random.default_rng(1)
@@ -75,9 +81,9 @@ def main(argv=None) -> int:
             r = rng.uniform(1.3, 2.5)
             scene.add(f"extra{i}", Box((0.1, 0.1, 0.1)), position=(r * np.cos(angle), r * np.sin(angle), rng.uniform(0, 1)))
         checker.set_scene(scene)
-        fb, fd, cb, cd = rates(checker, Q[:2000], with_coal=k <= 10)
-        print(f"  +{k:>3} boxes: fieldplan {1e6 / fb:6.2f} us/bool {1e6 / fd:6.2f} us/dist"
-              + (f"   coal {1e6 / cb:6.2f} us/bool {1e6 / cd:6.2f} us/dist" if k <= 10 else ""))
+        r = rates(checker, Q[:2000], with_coal=k <= 10)
+        print(f"  +{k:>3} boxes: fieldplan {1e6 / r['fb']:6.2f} us/bool {1e6 / r['fd']:6.2f} us/dist"
+              + (f"   coal {1e6 / r['cb']:6.2f} us/bool {1e6 / r['cd']:6.2f} us/dist" if k <= 10 else ""))
     if not args.no_clouds:
         clouds(checker, Q)
     return 0
@@ -155,7 +161,8 @@ def clouds(checker, Q) -> None:
         t = time.perf_counter()
         checker.set_scene(scene)
         setup = time.perf_counter() - t
-        fb, fd, _, _ = rates(checker, Q, with_coal=False)
+        r = rates(checker, Q, with_coal=False)
+        fb, fd = r["fb"], r["fd"]
         one = best_of(lambda: [checker.check_collision(q) for q in Q[:200]]) / 200  # one configuration per call
         t = time.perf_counter()
         peer = CoalCloudPeer(self_peer, checker, points, 0.01)

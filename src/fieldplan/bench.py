@@ -4,8 +4,10 @@ Used by ``fieldplan bench``. Every engine answers the same question on the
 same N random configurations (uniform within the joint limits) and the same
 active pair list:
 
-* ``fieldplan``: :meth:`CollisionChecker.check_batch` and
-  :meth:`CollisionChecker.distance_batch` (one call each, serial kernels).
+* ``fieldplan``: :meth:`CollisionChecker.check_batch`,
+  :meth:`CollisionChecker.distance_batch` and
+  :meth:`CollisionChecker.pair_distances` (serial kernels), and the first
+  two again with all numba threads.
 * ``coal``: pinocchio + coal with the *same* bodies
   (:class:`fieldplan.peers.CoalPeer`: exact primitives, hulls as
   ``coal.Convex``), a Python loop of ``computeCollisions`` (stop at first)
@@ -13,8 +15,10 @@ active pair list:
 * ``pybullet``: the robot loaded by pybullet with *its own* collision shapes,
   a loop of ``resetJointState`` + ``getClosestPoints`` over the active pairs.
 
-Agreement is the fraction of configurations on which the peer's
-colliding/free answer matches fieldplan's. Benchmarks are not tests: this
+fieldplan and coal run interleaved, round by round, and ratios are medians
+of the per-round ratios, so a change of machine load during the run does not
+favour either side. Agreement is the fraction of configurations on which
+the peer's colliding/free answer matches fieldplan's. Benchmarks are not tests: this
 module only measures and returns plain dicts; it never prints.
 """
 
@@ -25,7 +29,7 @@ import importlib.util
 import os
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +37,14 @@ import numpy as np
 
 from .errors import FieldplanError, ParameterError
 
-__all__ = ["format_table", "robot_files", "robot_names", "run_self_collision_bench"]
+__all__ = [
+    "format_table",
+    "interleaved_times",
+    "median_ratio",
+    "robot_files",
+    "robot_names",
+    "run_self_collision_bench",
+]
 
 def robot_files(robot: str) -> tuple[Path, Path | None]:
     """(URDF, SRDF) of a benchmark robot: ``"demo"`` (bundled) or a name of
@@ -59,6 +70,28 @@ def robot_names() -> tuple[str, ...]:
     return ("demo", *sorted(ROBOTS))
 
 
+# ------------------------------------------------------------------ timing
+
+
+def interleaved_times(fns: Mapping[str, Callable[[], Any]], rounds: int) -> dict[str, np.ndarray]:
+    """Wall times [s], shape (rounds,), of each callable of ``fns``.
+
+    Each round calls every callable once, in turn, so a change of machine
+    load over the run slows all of them alike; ratios are then taken round
+    by round (:func:`median_ratio`).
+    """
+    times = {name: np.empty(rounds) for name in fns}
+    for r in range(rounds):
+        for name, fn in fns.items():
+            times[name][r] = _timed(fn)[1]
+    return times
+
+
+def median_ratio(slow: np.ndarray, fast: np.ndarray) -> float:
+    """Median over rounds of ``slow / fast`` times: how many times faster ``fast`` ran."""
+    return float(np.median(np.asarray(slow) / np.asarray(fast)))
+
+
 def _timed(fn: Callable[[], Any]) -> tuple[Any, float]:
     t0 = time.perf_counter()
     out = fn()
@@ -68,21 +101,16 @@ def _timed(fn: Callable[[], Any]) -> tuple[Any, float]:
 # ------------------------------------------------------------------ peers
 
 
-def _coal_peer(checker, Q: np.ndarray, want_distance: bool) -> dict[str, Any]:
+def _coal_calls(checker, Q: np.ndarray, distances: bool) -> dict[str, Callable[[], np.ndarray]]:
+    """coal's boolean check (and minimum distance) over ``Q``, one Python loop each."""
     from .peers import CoalPeer
 
     peer = CoalPeer(checker, scope="self")
     Qp = [peer.configuration(q) for q in Q]  # conversion not timed
-
-    def collide():
-        return np.array([peer.in_collision(q) for q in Qp], dtype=bool)
-
-    hits, t = _timed(collide)
-    row = {"engine": "coal+pinocchio (same bodies)", "check_s": t, "hits": hits}
-    if want_distance:
-        d, t = _timed(lambda: np.array([peer.min_distance(q)[0] for q in Qp]))
-        row.update(distance_s=t, distances=d)
-    return row
+    calls = {"check": lambda: np.array([peer.in_collision(q) for q in Qp], dtype=bool)}
+    if distances:  # computeDistances evaluates every pair: it is also the all-pairs query
+        calls["distance"] = lambda: np.array([peer.min_distance(q)[0] for q in Qp])
+    return calls
 
 
 @contextlib.contextmanager
@@ -107,7 +135,8 @@ def _quiet_fd(*fds: int):
             os.close(copy)
 
 
-def _pybullet_peer(checker, Q: np.ndarray) -> dict[str, Any]:
+def _pybullet_check(checker, Q: np.ndarray) -> tuple[np.ndarray, float]:
+    """pybullet's boolean verdicts on ``Q`` and their wall time [s] (one pass: it is slow)."""
     with _quiet_fd():
         import pybullet as p
 
@@ -140,53 +169,27 @@ def _pybullet_peer(checker, Q: np.ndarray) -> dict[str, Any]:
                         break
             return out
 
-        hits, t = _timed(collide)
+        return _timed(collide)
     finally:
         p.disconnect(physicsClientId=cid)
-    return {"engine": "pybullet (own shapes)", "check_s": t, "hits": hits}
 
 
 # ------------------------------------------------------------------ runner
 
 
-def _best(fn: Callable[[], Any], repeats: int = 3) -> tuple[Any, float]:
-    """(result, best wall time [s]) of ``repeats`` calls."""
-    return min((_timed(fn) for _ in range(repeats)), key=lambda r: r[1])
-
-
-def _fieldplan_rows(checker, Q: np.ndarray, distances: bool) -> tuple[list[dict], np.ndarray, np.ndarray | None]:
-    """fieldplan rows: one thread (check, min distance, all pairs) and all threads."""
-    import numba
-
-    n = len(Q)
-    for parallel in (False, True):  # compile outside the timing
-        checker.check_batch(Q[:8], scope="self", parallel=parallel)
-        if distances:
-            checker.distance_batch(Q[:8], scope="self", parallel=parallel)
+def _fieldplan_calls(checker, Q: np.ndarray, distances: bool, threads: int) -> dict[str, Callable[[], Any]]:
+    """fieldplan's queries on ``Q``: serial kernels, and the parallel ones when ``threads`` > 1."""
+    calls = {"check": lambda: checker.check_batch(Q, scope="self")}
     if distances:
-        checker.pair_distances(Q[:8], scope="self")
-    threads = numba.get_num_threads()
-    rows = []
-    numba.set_num_threads(1)
-    try:
-        hits, t_check = _best(lambda: checker.check_batch(Q, scope="self"))
-        row = {"engine": "fieldplan, 1 thread", "check_configs_per_s": n / t_check}
-        ours_d = None
-        if distances:
-            ours_d, t_dist = _best(lambda: checker.distance_batch(Q, scope="self").distances)
-            _, t_all = _best(lambda: checker.pair_distances(Q, scope="self"))
-            row.update(distance_configs_per_s=n / t_dist, all_pairs_configs_per_s=n / t_all)
-        rows.append(row)
-    finally:
-        numba.set_num_threads(threads)
+        calls["distance"] = lambda: checker.distance_batch(Q, scope="self").distances
+        calls["all_pairs"] = lambda: checker.pair_distances(Q, scope="self")
     if threads > 1:
-        _, t_check = _best(lambda: checker.check_batch(Q, scope="self", parallel=True))
-        row = {"engine": f"fieldplan, {threads} threads", "check_configs_per_s": n / t_check}
+        calls["check, threads"] = lambda: checker.check_batch(Q, scope="self", parallel=True)
         if distances:
-            _, t_dist = _best(lambda: checker.distance_batch(Q, scope="self", parallel=True))
-            row["distance_configs_per_s"] = n / t_dist
-        rows.append(row)
-    return rows, hits, ours_d
+            calls["distance, threads"] = lambda: checker.distance_batch(Q, scope="self", parallel=True).distances
+    for fn in calls.values():  # compile (or load from cache) outside the timing
+        fn()
+    return calls
 
 
 def run_self_collision_bench(
@@ -196,21 +199,29 @@ def run_self_collision_bench(
     seed: int = 0,
     peers: Sequence[str] | None = None,
     distances: bool = True,
+    rounds: int = 5,
     progress: Callable[[str, float], None] | None = None,
 ) -> dict[str, Any]:
     """Time self-collision checks of fieldplan and the peers on ``n`` random configurations.
 
     ``peers``: subset of ``("coal", "pybullet")``; None runs every installed
-    one. Returns a plain dict: ``robot``, ``n``, ``n_pairs``,
-    ``fraction_colliding``, ``rows`` (engine, configs/s of the boolean check,
-    the minimum distance and all pair distances, agreement with fieldplan),
-    ``ratios`` (fieldplan single-thread / coal, and all threads / one thread)
-    and ``skipped`` peers with the reason.
+    one. fieldplan and coal run interleaved for ``rounds`` rounds
+    (:func:`interleaved_times`); rates are ``n`` / median time and ratios
+    the median of the per-round ratios. pybullet runs once. Returns a plain
+    dict: ``robot``, ``n``, ``n_pairs``, ``fraction_colliding``, ``rows``
+    (engine, configs/s of the boolean check, the minimum distance and all
+    pair distances, agreement with fieldplan), ``ratios`` (fieldplan
+    single-thread / coal, and all threads / one thread), ``rounds`` and
+    ``skipped`` peers with the reason.
     """
+    import numba
+
     from .collision import CollisionChecker
 
     if n < 1:
         raise ParameterError(f"n must be a positive number of configurations, got {n}")
+    if rounds < 1:
+        raise ParameterError(f"rounds must be a positive number, got {rounds}")
     progress = progress or (lambda stage, f: None)
     urdf, srdf = robot_files(robot)
     progress("loading", 0.0)
@@ -220,67 +231,82 @@ def run_self_collision_bench(
     Q = np.random.default_rng(seed).uniform(lo, hi, size=(n, checker.robot.n_dof))
 
     progress("fieldplan", 0.1)
-    rows, ours_hits, ours_d = _fieldplan_rows(checker, Q, distances)
-    for r in rows:
-        r["agreement"] = 1.0
+    threads = numba.get_num_threads()
+    calls = {f"fieldplan {k}": fn for k, fn in _fieldplan_calls(checker, Q, distances, threads).items()}
+    ours_hits = checker.check_batch(Q, scope="self")
+    ours_d = checker.distance_batch(Q, scope="self").distances if distances else None
+
     wanted = ("coal", "pybullet") if peers is None else tuple(peers)
-    skipped = {}
+    skipped, agreement, coal_d, pybullet = {}, {}, None, None
     available = {
         "coal": importlib.util.find_spec("coal") is not None and importlib.util.find_spec("pinocchio") is not None,
         "pybullet": importlib.util.find_spec("pybullet") is not None,
     }
     for k, name in enumerate(wanted):
-        progress(name, 0.2 + 0.8 * k / max(len(wanted), 1))
+        progress(name, 0.2 + 0.3 * k / max(len(wanted), 1))
         if not available.get(name, False):
             skipped[name] = "not installed"
             continue
         try:
-            peer = _coal_peer(checker, Q, distances) if name == "coal" else _pybullet_peer(checker, Q)
+            if name == "coal":
+                coal = _coal_calls(checker, Q, distances)
+                agreement["coal"] = float(np.mean(coal["check"]() == ours_hits))
+                coal_d = coal["distance"]() if distances else None
+                calls.update({f"coal {q}": fn for q, fn in coal.items()})
+            else:
+                hits, t = _pybullet_check(checker, Q)
+                agreement["pybullet"] = float(np.mean(hits == ours_hits))
+                pybullet = n / t
         except (FieldplanError, RuntimeError, ValueError, TypeError) as exc:  # peer could not load the robot
             skipped[name] = str(exc)
-            continue
-        row = {
-            "engine": peer["engine"],
-            "check_configs_per_s": n / peer["check_s"],
-            "agreement": float(np.mean(peer["hits"] == ours_hits)),
-        }
-        if "distance_s" in peer:  # coal's computeDistances evaluates every pair
-            row["distance_configs_per_s"] = row["all_pairs_configs_per_s"] = n / peer["distance_s"]
-            free = np.isfinite(ours_d) & (ours_d > 0) & (peer["distances"] > 0)
-            row["max_distance_difference_m"] = (
-                float(np.max(np.abs(ours_d[free] - peer["distances"][free]))) if free.any() else None
-            )
-        rows.append(row)
+    progress("timing", 0.5)
+    times = interleaved_times(calls, rounds)
     progress("done", 1.0)
+    rate = {name: n / float(np.median(t)) for name, t in times.items()}
+
+    one = {"engine": "fieldplan, 1 thread", "check_configs_per_s": rate["fieldplan check"], "agreement": 1.0}
+    if distances:
+        one.update(distance_configs_per_s=rate["fieldplan distance"],
+                   all_pairs_configs_per_s=rate["fieldplan all_pairs"])
+    rows = [one]
+    ratios = {}
+    if threads > 1:
+        rows.append({"engine": f"fieldplan, {threads} threads", "agreement": 1.0,
+                     "check_configs_per_s": rate["fieldplan check, threads"],
+                     "distance_configs_per_s": rate.get("fieldplan distance, threads")})
+    if "coal check" in times:
+        row = {"engine": "coal+pinocchio (same bodies)", "check_configs_per_s": rate["coal check"],
+               "agreement": agreement["coal"]}
+        ratios["check vs coal"] = median_ratio(times["coal check"], times["fieldplan check"])
+        if distances:
+            row["distance_configs_per_s"] = row["all_pairs_configs_per_s"] = rate["coal distance"]
+            free = np.isfinite(ours_d) & (ours_d > 0) & (coal_d > 0)
+            row["max_distance_difference_m"] = (
+                float(np.max(np.abs(ours_d[free] - coal_d[free]))) if free.any() else None
+            )
+            ratios["distance vs coal"] = median_ratio(times["coal distance"], times["fieldplan distance"])
+            ratios["all_pairs vs coal"] = median_ratio(times["coal distance"], times["fieldplan all_pairs"])
+        rows.append(row)
+    if pybullet is not None:
+        rows.append({"engine": "pybullet (own shapes)", "check_configs_per_s": pybullet,
+                     "agreement": agreement["pybullet"]})
+    if threads > 1:
+        ratios["check, all threads vs 1"] = median_ratio(times["fieldplan check"], times["fieldplan check, threads"])
+        if distances:
+            ratios["distance, all threads vs 1"] = median_ratio(times["fieldplan distance"],
+                                                                times["fieldplan distance, threads"])
     return {
         "robot": robot,
         "urdf": str(urdf),
         "n": n,
         "seed": seed,
+        "rounds": rounds,
         "n_pairs": len(checker.pairs("self")),
         "fraction_colliding": float(ours_hits.mean()),
         "rows": rows,
-        "ratios": _ratios(rows),
+        "ratios": ratios,
         "skipped": skipped,
     }
-
-
-def _ratios(rows: list[dict]) -> dict[str, float]:
-    """fieldplan (1 thread) / coal per query, and the all-threads speed-up."""
-    by = {r["engine"].split(" (")[0]: r for r in rows}
-    one = by["fieldplan, 1 thread"]
-    out = {}
-    coal = by.get("coal+pinocchio")
-    for key in ("check", "distance", "all_pairs"):
-        k = f"{key}_configs_per_s"
-        if coal and one.get(k) and coal.get(k):
-            out[f"{key} vs coal"] = one[k] / coal[k]
-    many = next((r for r in rows if r["engine"].startswith("fieldplan, ") and r is not one), None)
-    if many:
-        out["check, all threads vs 1"] = many["check_configs_per_s"] / one["check_configs_per_s"]
-        if many.get("distance_configs_per_s"):
-            out["distance, all threads vs 1"] = many["distance_configs_per_s"] / one["distance_configs_per_s"]
-    return out
 
 
 def format_table(result: dict[str, Any]) -> str:
@@ -288,6 +314,7 @@ def format_table(result: dict[str, Any]) -> str:
     title = (
         f"self-collision benchmark: robot {result['robot']!r}, {result['n']} random configurations "
         f"(seed {result['seed']}), {result['n_pairs']} active pairs, "
+        f"median of {result['rounds']} interleaved rounds, "
         f"{100 * result['fraction_colliding']:.1f}% colliding"
     )
     header = (

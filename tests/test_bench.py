@@ -1,0 +1,26 @@
+"""The benchmark timing helpers: interleaved rounds and per-round ratios."""
+
+import numpy as np
+import pytest
+
+from fieldplan.bench import interleaved_times, median_ratio, run_self_collision_bench
+from fieldplan.errors import ParameterError
+
+
+def test_interleaved_times_calls_each_function_once_per_round_in_turn():
+    calls = []
+    times = interleaved_times({"a": lambda: calls.append("a"), "b": lambda: calls.append("b")}, 3)
+    assert calls == ["a", "b"] * 3
+    assert set(times) == {"a", "b"}
+    assert all(t.shape == (3,) and np.all(t >= 0) for t in times.values())
+
+
+def test_median_ratio_is_the_median_of_per_round_ratios():
+    slow = np.array([10.0, 30.0, 100.0])
+    fast = np.array([1.0, 2.0, 4.0])  # per-round ratios 10, 15, 25
+    assert median_ratio(slow, fast) == pytest.approx(15.0)
+
+
+def test_bench_rounds_must_be_positive_raises_parameter_error():
+    with pytest.raises(ParameterError, match="rounds"):
+        run_self_collision_bench(n=10, rounds=0, peers=())

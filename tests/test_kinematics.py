@@ -400,6 +400,26 @@ def test_fk_handles_huge_angles():
             assert_close(T, transform(rot_z(v)), 1e-15)
 
 
+@pytest.mark.parametrize("axis", [(0, 0, 1), (0, 0, -2), (1e-9, 0, 1), (0, 1e-13, -1), (0, 1, 0)])
+def test_z_axis_fast_path_matches_rodrigues(axis):
+    """Revolute +-z axes take a shortcut in the kernels; nearly-z axes must not."""
+    model = make_model(
+        [
+            J("j1", R, "base", "a", xyz=(0.1, 0.2, 0.3), rpy=(0.4, -0.5, 0.6), axis=axis),
+            J("j2", R, "a", "b", xyz=(0.3, 0.0, 0.1), rpy=(-0.2, 0.1, 0.7), axis=axis),
+        ]
+    )
+    kin = Kinematics(model)
+    Q = np.random.default_rng(18).uniform(-4, 4, size=(CHUNK + 5, 2))
+    T = kin.fk(Q, parallel=False)
+    one = np.empty((kin.n_links, 4, 4))
+    for n in (0, 7, CHUNK + 4):
+        ref = reference_fk(model, {"j1": Q[n, 0], "j2": Q[n, 1]})
+        assert_close(T[n], np.stack([ref[x] for x in kin.link_names]), 1e-14)
+        fk_single(Q[n], *kin.arrays, one)
+        assert_close(one, T[n], 0)
+
+
 def test_fk_writes_into_out_buffer():
     kin = BRANCHY_KIN
     Q = np.random.default_rng(17).uniform(-1, 1, size=(2, 3, kin.n_dof))

@@ -31,7 +31,8 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import intrinsic
 
 from .errors import ConfigurationError, ParameterError, ShapeError, URDFValidationError
 from .model import JointType, RobotModel
@@ -92,6 +93,24 @@ _TWO_OVER_PI = 6.36619772367581382433e-01
 _SINCOS_MAX = 1.0e6  # |x| beyond this uses libm (keeps n * _PIO2_HI exact)
 #: Configurations per chunk of the batched kernels (trig is evaluated chunk-wise, vectorised).
 CHUNK = 256
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (llvm.fma), float64.
+
+    Spelled out where FMA contraction could pick either product of a sum, and
+    so round differently depending on the caller (e.g. :func:`fk_single` vs
+    :func:`fk_kernel`).
+    """
+    if not all(isinstance(t, types.Float) for t in (a, b, c)):
+        return None
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+
+    return sig, codegen
 
 
 @njit(cache=True, nogil=True, fastmath=_FM, inline="always")
@@ -165,26 +184,39 @@ def _fk_config(q, C, S, j, order, parent, T_origin, axis, jtype, qidx, mult, off
             ax = axis[i, 0]
             ay = axis[i, 1]
             az = axis[i, 2]
-            t = 1.0 - c
-            # Rodrigues: R = c I + s [a]x + (1 - c) a a^T
-            r00 = t * ax * ax + c
-            r01 = t * ax * ay - s * az
-            r02 = t * ax * az + s * ay
-            r10 = t * ax * ay + s * az
-            r11 = t * ay * ay + c
-            r12 = t * ay * az - s * ax
-            r20 = t * ax * az - s * ay
-            r21 = t * ay * az + s * ax
-            r22 = t * az * az + c
-            l00 = o00 * r00 + o01 * r10 + o02 * r20
-            l01 = o00 * r01 + o01 * r11 + o02 * r21
-            l02 = o00 * r02 + o01 * r12 + o02 * r22
-            l10 = o10 * r00 + o11 * r10 + o12 * r20
-            l11 = o10 * r01 + o11 * r11 + o12 * r21
-            l12 = o10 * r02 + o11 * r12 + o12 * r22
-            l20 = o20 * r00 + o21 * r10 + o22 * r20
-            l21 = o20 * r01 + o21 * r11 + o22 * r21
-            l22 = o20 * r02 + o21 * r12 + o22 * r22
+            if ax == 0.0 and ay == 0.0:
+                # axis = (0, 0, +-1), most URDFs: R = Rz(az * angle) only mixes columns 0, 1 of T_origin
+                s = az * s
+                l00 = _fma(o00, c, o01 * s)
+                l01 = _fma(o01, c, -(o00 * s))
+                l02 = o02
+                l10 = _fma(o10, c, o11 * s)
+                l11 = _fma(o11, c, -(o10 * s))
+                l12 = o12
+                l20 = _fma(o20, c, o21 * s)
+                l21 = _fma(o21, c, -(o20 * s))
+                l22 = o22
+            else:
+                t = 1.0 - c
+                # Rodrigues: R = c I + s [a]x + (1 - c) a a^T
+                r00 = t * ax * ax + c
+                r01 = t * ax * ay - s * az
+                r02 = t * ax * az + s * ay
+                r10 = t * ax * ay + s * az
+                r11 = t * ay * ay + c
+                r12 = t * ay * az - s * ax
+                r20 = t * ax * az - s * ay
+                r21 = t * ay * az + s * ax
+                r22 = t * az * az + c
+                l00 = o00 * r00 + o01 * r10 + o02 * r20
+                l01 = o00 * r01 + o01 * r11 + o02 * r21
+                l02 = o00 * r02 + o01 * r12 + o02 * r22
+                l10 = o10 * r00 + o11 * r10 + o12 * r20
+                l11 = o10 * r01 + o11 * r11 + o12 * r21
+                l12 = o10 * r02 + o11 * r12 + o12 * r22
+                l20 = o20 * r00 + o21 * r10 + o22 * r20
+                l21 = o20 * r01 + o21 * r11 + o22 * r21
+                l22 = o20 * r02 + o21 * r12 + o22 * r22
             l03 = o03
             l13 = o13
             l23 = o23
@@ -288,9 +320,16 @@ def trig_chunk(Qt, n0, n1, jtype, qidx, mult, offset, C, S):
 
 
 @njit(cache=True, nogil=True, fastmath=_FM)
-def _fk_chunk(Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, C, S):
-    """FK of configurations n0..n1 (<= CHUNK); trig first, vectorised over configs."""
-    trig_chunk(Q.T, n0, n1, jtype, qidx, mult, offset, C, S)
+def _fk_chunk(Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, Qt, C, S):
+    """FK of configurations n0..n1 (<= CHUNK); trig first, vectorised over configs.
+
+    ``Qt`` (n_dof, CHUNK) scratch: the chunk of ``Q`` transposed, so that the
+    trig loop reads each joint contiguously (and vectorises).
+    """
+    for n in range(n0, n1):
+        for d in range(Q.shape[1]):
+            Qt[d, n - n0] = Q[n, d]
+    trig_chunk(Qt, 0, n1 - n0, jtype, qidx, mult, offset, C, S)
     for n in range(n0, n1):
         _fk_config(Q[n], C, S, n - n0, order, parent, T_origin, axis, jtype, qidx, mult, offset, out[n])
 
@@ -302,9 +341,10 @@ def fk_kernel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
     C = np.ones((L, CHUNK))
     S = np.zeros((L, CHUNK))
     N = Q.shape[0]
+    Qt = np.empty((Q.shape[1], CHUNK))
     for n0 in range(0, N, CHUNK):
         n1 = min(N, n0 + CHUNK)
-        _fk_chunk(Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, C, S)
+        _fk_chunk(Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, Qt, C, S)
 
 
 @njit(cache=True, nogil=True, fastmath=_FM, parallel=True)
@@ -316,9 +356,10 @@ def fk_kernel_parallel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offs
     for b in prange(n_chunks):
         C = np.ones((L, CHUNK))
         S = np.zeros((L, CHUNK))
+        Qt = np.empty((Q.shape[1], CHUNK))
         n0 = b * CHUNK
         n1 = min(N, n0 + CHUNK)
-        _fk_chunk(Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, C, S)
+        _fk_chunk(Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, Qt, C, S)
 
 
 @njit(cache=True, nogil=True)

@@ -15,6 +15,7 @@ from fieldplan.kinematics import (
     JOINT_FIXED,
     JOINT_PRISMATIC,
     JOINT_REVOLUTE,
+    STREAM_BYTES,
     Kinematics,
     UnknownLinkError,
     fk_kernel,
@@ -418,6 +419,23 @@ def test_z_axis_fast_path_matches_rodrigues(axis):
         assert_close(T[n], np.stack([ref[x] for x in kin.link_names]), 1e-14)
         fk_single(Q[n], *kin.arrays, one)
         assert_close(one, T[n], 0)
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_large_batches_stream_the_same_poses(parallel):
+    """Outputs past STREAM_BYTES are written with non-temporal stores: same bits, every entry."""
+    kin = BRANCHY_KIN
+    N = STREAM_BYTES // (kin.n_links * 16 * 8) + 3
+    Q = np.random.default_rng(19).uniform(-3, 3, size=(N, kin.n_dof))
+    h = N // 2  # each half is below STREAM_BYTES: ordinary stores
+    ref = np.concatenate([kin.fk(Q[:h], parallel=parallel), kin.fk(Q[h:], parallel=parallel)])
+    out = np.full((N, kin.n_links, 4, 4), np.nan)
+    assert kin.fk(Q, parallel=parallel, out=out) is out
+    assert_close(out, ref, 0)
+    raw = np.full(out.size + 1, np.nan)  # rows 8 bytes off 16-byte alignment: ordinary stores
+    out8 = raw[1:].reshape(out.shape)
+    fk_kernel(Q, *kin.arrays, out8)
+    assert_close(out8, ref, 0)
 
 
 def test_fk_writes_into_out_buffer():

@@ -26,12 +26,15 @@ arrays in the order of :attr:`Kinematics.arrays` and can be called from other
 
 from __future__ import annotations
 
+import platform
 from collections.abc import Mapping
 from typing import NamedTuple
 
 import numba
 import numpy as np
+from llvmlite import ir
 from numba import njit, prange, types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 from .errors import ConfigurationError, ParameterError, ShapeError, URDFValidationError
@@ -93,6 +96,10 @@ _TWO_OVER_PI = 6.36619772367581382433e-01
 _SINCOS_MAX = 1.0e6  # |x| beyond this uses libm (keeps n * _PIO2_HI exact)
 #: Configurations per chunk of the batched kernels (trig is evaluated chunk-wise, vectorised).
 CHUNK = 256
+#: Batched FK outputs larger than this [bytes] (well past the caches) are written with
+#: non-temporal stores: ~2x the memory bandwidth of ordinary stores, but the result is not cached.
+STREAM_BYTES = 32 << 20
+_X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
 
 
 @intrinsic
@@ -111,6 +118,51 @@ def _fma(typingctx, a, b, c):
         return builder.fma(*args)
 
     return sig, codegen
+
+
+@intrinsic
+def _stream_row(typingctx, a, i, r, x0, x1, x2, x3):
+    """``a[i, r, :4] = x0..x3`` with non-temporal stores (bypass the caches); ``a`` float64 3-D.
+
+    The row must be contiguous and 16-byte aligned. Only for data not read back
+    soon; call :func:`_store_fence` before other threads read it.
+    """
+    if not (isinstance(a, types.Array) and a.ndim == 3 and a.dtype == types.float64):
+        return None
+    f8 = types.float64
+    sig = types.void(a, types.intp, types.intp, f8, f8, f8, f8)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        shape = cgutils.unpack_tuple(builder, ary.shape)
+        strides = cgutils.unpack_tuple(builder, ary.strides)
+        zero = context.get_constant(types.intp, 0)
+        inds = [args[1], args[2], zero]
+        ptr = cgutils.get_item_pointer2(context, builder, ary.data, shape, strides, a.layout, inds)
+        vec_t = ir.VectorType(ir.DoubleType(), 4)
+        vec = ir.Constant(vec_t, ir.Undefined)
+        for k in range(4):
+            vec = builder.insert_element(vec, args[3 + k], ir.IntType(32)(k))
+        store = builder.store(vec, builder.bitcast(ptr, vec_t.as_pointer()), align=16)
+        store.set_metadata("nontemporal", builder.module.add_metadata([ir.IntType(32)(1)]))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _store_fence(typingctx):
+    """Store fence after :func:`_stream_row` writes (``sfence`` on x86, else a full fence)."""
+
+    def codegen(context, builder, signature, args):
+        if _X86:
+            fnty = ir.FunctionType(ir.VoidType(), [])
+            builder.call(cgutils.get_or_insert_function(builder.module, fnty, "llvm.x86.sse.sfence"), [])
+        else:
+            builder.fence("seq_cst")
+        return context.get_dummy_value()
+
+    return types.void(), codegen
 
 
 @njit(cache=True, nogil=True, fastmath=_FM, inline="always")
@@ -153,12 +205,14 @@ _NO_TABLE = np.empty((0, 0))
 
 
 @njit(cache=True, nogil=True, fastmath=_FM, inline="always")
-def _fk_config(q, C, S, j, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
-    """FK of one configuration into ``out`` (L, 4, 4).
+def _fk_config(q, C, S, j, order, parent, T_origin, axis, jtype, qidx, mult, offset, T, out, stream):
+    """FK of one configuration into ``T`` (L, 4, 4).
 
     Revolute cos/sin come from ``C[i, j]``/``S[i, j]`` (per link ``i``), or are
-    computed here when ``C`` is empty. Inlined once per configuration: array
-    arguments must not be passed per link (numba would refcount them each time).
+    computed here when ``C`` is empty. With ``stream``, ``T`` is scratch (rows
+    0..2 written, parents read back) and the poses go to ``out`` (L, 4, 4) with
+    non-temporal stores. Inlined once per configuration: array arguments must
+    not be passed per link (numba would refcount them each time).
     """
     for k in range(order.shape[0]):
         i = order[k]
@@ -253,31 +307,44 @@ def _fk_config(q, C, S, j, order, parent, T_origin, axis, jtype, qidx, mult, off
         p = parent[i]
         if p >= 0:
             for r in range(3):
-                a0 = out[p, r, 0]
-                a1 = out[p, r, 1]
-                a2 = out[p, r, 2]
-                a3 = out[p, r, 3]
-                out[i, r, 0] = a0 * l00 + a1 * l10 + a2 * l20
-                out[i, r, 1] = a0 * l01 + a1 * l11 + a2 * l21
-                out[i, r, 2] = a0 * l02 + a1 * l12 + a2 * l22
-                out[i, r, 3] = a0 * l03 + a1 * l13 + a2 * l23 + a3
+                a0 = T[p, r, 0]
+                a1 = T[p, r, 1]
+                a2 = T[p, r, 2]
+                a3 = T[p, r, 3]
+                w0 = a0 * l00 + a1 * l10 + a2 * l20
+                w1 = a0 * l01 + a1 * l11 + a2 * l21
+                w2 = a0 * l02 + a1 * l12 + a2 * l22
+                w3 = a0 * l03 + a1 * l13 + a2 * l23 + a3
+                T[i, r, 0] = w0
+                T[i, r, 1] = w1
+                T[i, r, 2] = w2
+                T[i, r, 3] = w3
+                if stream:
+                    _stream_row(out, i, r, w0, w1, w2, w3)
         else:
-            out[i, 0, 0] = l00
-            out[i, 0, 1] = l01
-            out[i, 0, 2] = l02
-            out[i, 0, 3] = l03
-            out[i, 1, 0] = l10
-            out[i, 1, 1] = l11
-            out[i, 1, 2] = l12
-            out[i, 1, 3] = l13
-            out[i, 2, 0] = l20
-            out[i, 2, 1] = l21
-            out[i, 2, 2] = l22
-            out[i, 2, 3] = l23
-        out[i, 3, 0] = 0.0
-        out[i, 3, 1] = 0.0
-        out[i, 3, 2] = 0.0
-        out[i, 3, 3] = 1.0
+            T[i, 0, 0] = l00
+            T[i, 0, 1] = l01
+            T[i, 0, 2] = l02
+            T[i, 0, 3] = l03
+            T[i, 1, 0] = l10
+            T[i, 1, 1] = l11
+            T[i, 1, 2] = l12
+            T[i, 1, 3] = l13
+            T[i, 2, 0] = l20
+            T[i, 2, 1] = l21
+            T[i, 2, 2] = l22
+            T[i, 2, 3] = l23
+            if stream:
+                _stream_row(out, i, 0, l00, l01, l02, l03)
+                _stream_row(out, i, 1, l10, l11, l12, l13)
+                _stream_row(out, i, 2, l20, l21, l22, l23)
+        if stream:
+            _stream_row(out, i, 3, 0.0, 0.0, 0.0, 1.0)
+        else:
+            T[i, 3, 0] = 0.0
+            T[i, 3, 1] = 0.0
+            T[i, 3, 2] = 0.0
+            T[i, 3, 3] = 1.0
 
 
 @njit(cache=True, nogil=True, fastmath=_FM)
@@ -287,7 +354,9 @@ def fk_single(q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
     ``q``: (n_dof,) [rad | m], finite; ``out``: (L, 4, 4) float64, written in link order.
     No allocation: meant to be called from other compiled loops.
     """
-    _fk_config(q, _NO_TABLE, _NO_TABLE, 0, order, parent, T_origin, axis, jtype, qidx, mult, offset, out)
+    _fk_config(
+        q, _NO_TABLE, _NO_TABLE, 0, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, out, False
+    )
 
 
 @njit(cache=True, nogil=True, fastmath=_FM)
@@ -320,18 +389,37 @@ def trig_chunk(Qt, n0, n1, jtype, qidx, mult, offset, C, S):
 
 
 @njit(cache=True, nogil=True, fastmath=_FM)
-def _fk_chunk(Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, Qt, C, S):
+def _fk_chunk(
+    Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, Qt, C, S, W, stream
+):
     """FK of configurations n0..n1 (<= CHUNK); trig first, vectorised over configs.
 
     ``Qt`` (n_dof, CHUNK) scratch: the chunk of ``Q`` transposed, so that the
-    trig loop reads each joint contiguously (and vectorises).
+    trig loop reads each joint contiguously (and vectorises). With ``stream``,
+    each configuration is computed in the (L, 4, 4) scratch ``W`` (cached: parent
+    poses are read back) and streamed to ``out`` (non-temporal stores).
     """
     for n in range(n0, n1):
         for d in range(Q.shape[1]):
             Qt[d, n - n0] = Q[n, d]
     trig_chunk(Qt, 0, n1 - n0, jtype, qidx, mult, offset, C, S)
     for n in range(n0, n1):
-        _fk_config(Q[n], C, S, n - n0, order, parent, T_origin, axis, jtype, qidx, mult, offset, out[n])
+        On = out[n]
+        Tn = W if stream else On
+        _fk_config(
+            Q[n], C, S, n - n0, order, parent, T_origin, axis, jtype, qidx, mult, offset, Tn, On, stream
+        )
+    if stream:
+        _store_fence()
+
+
+@njit(cache=True, nogil=True)
+def _use_stream(out):
+    """Whether :func:`_fk_chunk` streams ``out`` (N, L, 4, 4) float64: larger than
+    :data:`STREAM_BYTES`, with contiguous, 16-byte aligned rows."""
+    st = out.strides
+    aligned = (out.ctypes.data | st[0] | st[1] | st[2]) % 16 == 0
+    return out.size * 8 > STREAM_BYTES and st[3] == 8 and aligned
 
 
 @njit(cache=True, nogil=True, fastmath=_FM)
@@ -342,9 +430,13 @@ def fk_kernel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
     S = np.zeros((L, CHUNK))
     N = Q.shape[0]
     Qt = np.empty((Q.shape[1], CHUNK))
+    W = np.empty((L, 4, 4))
+    stream = _use_stream(out)
     for n0 in range(0, N, CHUNK):
         n1 = min(N, n0 + CHUNK)
-        _fk_chunk(Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, Qt, C, S)
+        _fk_chunk(
+            Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, Qt, C, S, W, stream
+        )
 
 
 @njit(cache=True, nogil=True, fastmath=_FM, parallel=True)
@@ -353,13 +445,17 @@ def fk_kernel_parallel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offs
     L = order.shape[0]
     N = Q.shape[0]
     n_chunks = (N + CHUNK - 1) // CHUNK
+    stream = _use_stream(out)
     for b in prange(n_chunks):
         C = np.ones((L, CHUNK))
         S = np.zeros((L, CHUNK))
         Qt = np.empty((Q.shape[1], CHUNK))
+        W = np.empty((L, 4, 4))
         n0 = b * CHUNK
         n1 = min(N, n0 + CHUNK)
-        _fk_chunk(Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, Qt, C, S)
+        _fk_chunk(
+            Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, Qt, C, S, W, stream
+        )
 
 
 @njit(cache=True, nogil=True)

@@ -19,6 +19,7 @@ from fieldplan.kinematics import (
     Kinematics,
     UnknownLinkError,
     fk_kernel,
+    fk_kernel_parallel,
     fk_single,
     sincos,
     sincos_poly,
@@ -429,12 +430,17 @@ def test_large_batches_stream_the_same_poses(parallel):
     Q = np.random.default_rng(19).uniform(-3, 3, size=(N, kin.n_dof))
     h = N // 2  # each half is below STREAM_BYTES: ordinary stores
     ref = np.concatenate([kin.fk(Q[:h], parallel=parallel), kin.fk(Q[h:], parallel=parallel)])
+    assert_close(kin.fk(Q, parallel=parallel), ref, 0)  # fresh result: ordinary stores
     out = np.full((N, kin.n_links, 4, 4), np.nan)
     assert kin.fk(Q, parallel=parallel, out=out) is out
     assert_close(out, ref, 0)
+    kernel = fk_kernel_parallel if parallel else fk_kernel
+    out[:] = np.nan
+    kernel(Q, *kin.arrays, out)
+    assert_close(out, ref, 0)
     raw = np.full(out.size + 1, np.nan)  # rows 8 bytes off 16-byte alignment: ordinary stores
     out8 = raw[1:].reshape(out.shape)
-    fk_kernel(Q, *kin.arrays, out8)
+    kernel(Q, *kin.arrays, out8)
     assert_close(out8, ref, 0)
 
 

@@ -96,9 +96,10 @@ _TWO_OVER_PI = 6.36619772367581382433e-01
 _SINCOS_MAX = 1.0e6  # |x| beyond this uses libm (keeps n * _PIO2_HI exact)
 #: Configurations per chunk of the batched kernels (trig is evaluated chunk-wise, vectorised).
 CHUNK = 256
-#: Batched FK outputs larger than this [bytes] (well past the caches) are written with
-#: non-temporal stores: ~2x the memory bandwidth of ordinary stores, but the result is not cached.
-STREAM_BYTES = 32 << 20
+#: Batched FK outputs (``out=``) larger than this [bytes], i.e. past the per-core L2, are
+#: written with non-temporal stores: ~2x the memory bandwidth of ordinary stores, but the
+#: result is not left in the caches.
+STREAM_BYTES = 4 << 20
 _X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
 
 
@@ -423,15 +424,14 @@ def _use_stream(out):
 
 
 @njit(cache=True, nogil=True, fastmath=_FM)
-def fk_kernel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
-    """Serial batched FK. ``Q``: (N, n_dof) C-contiguous, finite; ``out``: (N, L, 4, 4)."""
+def _fk_serial(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, stream):
+    """:func:`fk_kernel`; ``stream``: non-temporal stores (needs :func:`_use_stream`)."""
     L = order.shape[0]
     C = np.ones((L, CHUNK))
     S = np.zeros((L, CHUNK))
     N = Q.shape[0]
     Qt = np.empty((Q.shape[1], CHUNK))
     W = np.empty((L, 4, 4))
-    stream = _use_stream(out)
     for n0 in range(0, N, CHUNK):
         n1 = min(N, n0 + CHUNK)
         _fk_chunk(
@@ -440,12 +440,11 @@ def fk_kernel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
 
 
 @njit(cache=True, nogil=True, fastmath=_FM, parallel=True)
-def fk_kernel_parallel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
-    """Like :func:`fk_kernel`, chunks of configurations spread over numba threads (``prange``)."""
+def _fk_parallel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, stream):
+    """:func:`fk_kernel_parallel`; ``stream`` as in :func:`_fk_serial`."""
     L = order.shape[0]
     N = Q.shape[0]
     n_chunks = (N + CHUNK - 1) // CHUNK
-    stream = _use_stream(out)
     for b in prange(n_chunks):
         C = np.ones((L, CHUNK))
         S = np.zeros((L, CHUNK))
@@ -456,6 +455,21 @@ def fk_kernel_parallel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offs
         _fk_chunk(
             Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, Qt, C, S, W, stream
         )
+
+
+@njit(cache=True, nogil=True)
+def fk_kernel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
+    """Serial batched FK. ``Q``: (N, n_dof) C-contiguous, finite; ``out``: (N, L, 4, 4).
+
+    An ``out`` larger than :data:`STREAM_BYTES` is written with non-temporal stores.
+    """
+    _fk_serial(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, _use_stream(out))
+
+
+@njit(cache=True, nogil=True)
+def fk_kernel_parallel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
+    """Like :func:`fk_kernel`, chunks of configurations spread over numba threads (``prange``)."""
+    _fk_parallel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, _use_stream(out))
 
 
 @njit(cache=True, nogil=True)
@@ -760,7 +774,8 @@ class Kinematics:
         Link axis in ``link_names`` order. ``parallel``: use the ``prange``
         kernel (``None``: when the batch has >= ``PARALLEL_THRESHOLD`` configs).
         ``out``: optional C-contiguous float64 buffer of the result shape, reused
-        and returned (saves the allocation for repeated large batches).
+        and returned (saves the allocation for repeated large batches); one larger
+        than :data:`STREAM_BYTES` is written with non-temporal stores, past the caches.
         """
         q = self.as_configuration(q)
         lead = q.shape[:-1]
@@ -780,8 +795,12 @@ class Kinematics:
                 got = (getattr(out, "shape", None), getattr(out, "dtype", type(out).__name__))
                 raise ShapeError(f"out must be a writeable C-contiguous float64 array {shape}; got {got}")
             result = out
-        kernel = fk_kernel_parallel if self._use_parallel(parallel, N) else fk_kernel
-        kernel(Q, *self.arrays, result.reshape(N, self.n_links, 4, 4))
+        out4 = result.reshape(N, self.n_links, 4, 4)
+        # a fresh result is first touched here: the OS zeroes each new page into the
+        # cache, where ordinary stores beat non-temporal ones
+        stream = out is not None and _use_stream(out4)
+        kernel = _fk_parallel if self._use_parallel(parallel, N) else _fk_serial
+        kernel(Q, *self.arrays, out4, stream)
         return result
 
     def link_pose(self, q, link) -> np.ndarray:

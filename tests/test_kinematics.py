@@ -15,9 +15,11 @@ from fieldplan.kinematics import (
     JOINT_FIXED,
     JOINT_PRISMATIC,
     JOINT_REVOLUTE,
+    STREAM_BYTES,
     Kinematics,
     UnknownLinkError,
     fk_kernel,
+    fk_kernel_parallel,
     fk_single,
     sincos,
     sincos_poly,
@@ -398,6 +400,48 @@ def test_fk_handles_huge_angles():
     for v in (1e7, -2.5e12):
         for T in (kin.fk([v])[1], kin.fk(np.full((CHUNK + 1, 1), v))[-1, 1]):
             assert_close(T, transform(rot_z(v)), 1e-15)
+
+
+@pytest.mark.parametrize("axis", [(0, 0, 1), (0, 0, -2), (1e-9, 0, 1), (0, 1e-13, -1), (0, 1, 0)])
+def test_z_axis_fast_path_matches_rodrigues(axis):
+    """Revolute +-z axes take a shortcut in the kernels; nearly-z axes must not."""
+    model = make_model(
+        [
+            J("j1", R, "base", "a", xyz=(0.1, 0.2, 0.3), rpy=(0.4, -0.5, 0.6), axis=axis),
+            J("j2", R, "a", "b", xyz=(0.3, 0.0, 0.1), rpy=(-0.2, 0.1, 0.7), axis=axis),
+        ]
+    )
+    kin = Kinematics(model)
+    Q = np.random.default_rng(18).uniform(-4, 4, size=(CHUNK + 5, 2))
+    T = kin.fk(Q, parallel=False)
+    one = np.empty((kin.n_links, 4, 4))
+    for n in (0, 7, CHUNK + 4):
+        ref = reference_fk(model, {"j1": Q[n, 0], "j2": Q[n, 1]})
+        assert_close(T[n], np.stack([ref[x] for x in kin.link_names]), 1e-14)
+        fk_single(Q[n], *kin.arrays, one)
+        assert_close(one, T[n], 0)
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_large_batches_stream_the_same_poses(parallel):
+    """Outputs past STREAM_BYTES are written with non-temporal stores: same bits, every entry."""
+    kin = BRANCHY_KIN
+    N = STREAM_BYTES // (kin.n_links * 16 * 8) + 3
+    Q = np.random.default_rng(19).uniform(-3, 3, size=(N, kin.n_dof))
+    h = N // 2  # each half is below STREAM_BYTES: ordinary stores
+    ref = np.concatenate([kin.fk(Q[:h], parallel=parallel), kin.fk(Q[h:], parallel=parallel)])
+    assert_close(kin.fk(Q, parallel=parallel), ref, 0)  # fresh result: ordinary stores
+    out = np.full((N, kin.n_links, 4, 4), np.nan)
+    assert kin.fk(Q, parallel=parallel, out=out) is out
+    assert_close(out, ref, 0)
+    kernel = fk_kernel_parallel if parallel else fk_kernel
+    out[:] = np.nan
+    kernel(Q, *kin.arrays, out)
+    assert_close(out, ref, 0)
+    raw = np.full(out.size + 1, np.nan)  # rows 8 bytes off 16-byte alignment: ordinary stores
+    out8 = raw[1:].reshape(out.shape)
+    kernel(Q, *kin.arrays, out8)
+    assert_close(out8, ref, 0)
 
 
 def test_fk_writes_into_out_buffer():

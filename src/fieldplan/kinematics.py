@@ -26,12 +26,16 @@ arrays in the order of :attr:`Kinematics.arrays` and can be called from other
 
 from __future__ import annotations
 
+import platform
 from collections.abc import Mapping
 from typing import NamedTuple
 
 import numba
 import numpy as np
-from numba import njit, prange
+from llvmlite import ir
+from numba import njit, prange, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from .errors import ConfigurationError, ParameterError, ShapeError, URDFValidationError
 from .model import JointType, RobotModel
@@ -92,6 +96,74 @@ _TWO_OVER_PI = 6.36619772367581382433e-01
 _SINCOS_MAX = 1.0e6  # |x| beyond this uses libm (keeps n * _PIO2_HI exact)
 #: Configurations per chunk of the batched kernels (trig is evaluated chunk-wise, vectorised).
 CHUNK = 256
+#: Batched FK outputs (``out=``) larger than this [bytes], i.e. past the per-core L2, are
+#: written with non-temporal stores: ~2x the memory bandwidth of ordinary stores, but the
+#: result is not left in the caches.
+STREAM_BYTES = 4 << 20
+_X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (llvm.fma), float64.
+
+    Spelled out where FMA contraction could pick either product of a sum, and
+    so round differently depending on the caller (e.g. :func:`fk_single` vs
+    :func:`fk_kernel`).
+    """
+    if not all(isinstance(t, types.Float) for t in (a, b, c)):
+        return None
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+
+    return sig, codegen
+
+
+@intrinsic
+def _stream_row(typingctx, a, i, r, x0, x1, x2, x3):
+    """``a[i, r, :4] = x0..x3`` with non-temporal stores (bypass the caches); ``a`` float64 3-D.
+
+    The row must be contiguous and 16-byte aligned. Only for data not read back
+    soon; call :func:`_store_fence` before other threads read it.
+    """
+    if not (isinstance(a, types.Array) and a.ndim == 3 and a.dtype == types.float64):
+        return None
+    f8 = types.float64
+    sig = types.void(a, types.intp, types.intp, f8, f8, f8, f8)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        shape = cgutils.unpack_tuple(builder, ary.shape)
+        strides = cgutils.unpack_tuple(builder, ary.strides)
+        zero = context.get_constant(types.intp, 0)
+        inds = [args[1], args[2], zero]
+        ptr = cgutils.get_item_pointer2(context, builder, ary.data, shape, strides, a.layout, inds)
+        vec_t = ir.VectorType(ir.DoubleType(), 4)
+        vec = ir.Constant(vec_t, ir.Undefined)
+        for k in range(4):
+            vec = builder.insert_element(vec, args[3 + k], ir.IntType(32)(k))
+        store = builder.store(vec, builder.bitcast(ptr, vec_t.as_pointer()), align=16)
+        store.set_metadata("nontemporal", builder.module.add_metadata([ir.IntType(32)(1)]))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _store_fence(typingctx):
+    """Store fence after :func:`_stream_row` writes (``sfence`` on x86, else a full fence)."""
+
+    def codegen(context, builder, signature, args):
+        if _X86:
+            fnty = ir.FunctionType(ir.VoidType(), [])
+            builder.call(cgutils.get_or_insert_function(builder.module, fnty, "llvm.x86.sse.sfence"), [])
+        else:
+            builder.fence("seq_cst")
+        return context.get_dummy_value()
+
+    return types.void(), codegen
 
 
 @njit(cache=True, nogil=True, fastmath=_FM, inline="always")
@@ -134,12 +206,14 @@ _NO_TABLE = np.empty((0, 0))
 
 
 @njit(cache=True, nogil=True, fastmath=_FM, inline="always")
-def _fk_config(q, C, S, j, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
-    """FK of one configuration into ``out`` (L, 4, 4).
+def _fk_config(q, C, S, j, order, parent, T_origin, axis, jtype, qidx, mult, offset, T, out, stream):
+    """FK of one configuration into ``T`` (L, 4, 4).
 
     Revolute cos/sin come from ``C[i, j]``/``S[i, j]`` (per link ``i``), or are
-    computed here when ``C`` is empty. Inlined once per configuration: array
-    arguments must not be passed per link (numba would refcount them each time).
+    computed here when ``C`` is empty. With ``stream``, ``T`` is scratch (rows
+    0..2 written, parents read back) and the poses go to ``out`` (L, 4, 4) with
+    non-temporal stores. Inlined once per configuration: array arguments must
+    not be passed per link (numba would refcount them each time).
     """
     for k in range(order.shape[0]):
         i = order[k]
@@ -165,26 +239,39 @@ def _fk_config(q, C, S, j, order, parent, T_origin, axis, jtype, qidx, mult, off
             ax = axis[i, 0]
             ay = axis[i, 1]
             az = axis[i, 2]
-            t = 1.0 - c
-            # Rodrigues: R = c I + s [a]x + (1 - c) a a^T
-            r00 = t * ax * ax + c
-            r01 = t * ax * ay - s * az
-            r02 = t * ax * az + s * ay
-            r10 = t * ax * ay + s * az
-            r11 = t * ay * ay + c
-            r12 = t * ay * az - s * ax
-            r20 = t * ax * az - s * ay
-            r21 = t * ay * az + s * ax
-            r22 = t * az * az + c
-            l00 = o00 * r00 + o01 * r10 + o02 * r20
-            l01 = o00 * r01 + o01 * r11 + o02 * r21
-            l02 = o00 * r02 + o01 * r12 + o02 * r22
-            l10 = o10 * r00 + o11 * r10 + o12 * r20
-            l11 = o10 * r01 + o11 * r11 + o12 * r21
-            l12 = o10 * r02 + o11 * r12 + o12 * r22
-            l20 = o20 * r00 + o21 * r10 + o22 * r20
-            l21 = o20 * r01 + o21 * r11 + o22 * r21
-            l22 = o20 * r02 + o21 * r12 + o22 * r22
+            if ax == 0.0 and ay == 0.0:
+                # axis = (0, 0, +-1), most URDFs: R = Rz(az * angle) only mixes columns 0, 1 of T_origin
+                s = az * s
+                l00 = _fma(o00, c, o01 * s)
+                l01 = _fma(o01, c, -(o00 * s))
+                l02 = o02
+                l10 = _fma(o10, c, o11 * s)
+                l11 = _fma(o11, c, -(o10 * s))
+                l12 = o12
+                l20 = _fma(o20, c, o21 * s)
+                l21 = _fma(o21, c, -(o20 * s))
+                l22 = o22
+            else:
+                t = 1.0 - c
+                # Rodrigues: R = c I + s [a]x + (1 - c) a a^T
+                r00 = t * ax * ax + c
+                r01 = t * ax * ay - s * az
+                r02 = t * ax * az + s * ay
+                r10 = t * ax * ay + s * az
+                r11 = t * ay * ay + c
+                r12 = t * ay * az - s * ax
+                r20 = t * ax * az - s * ay
+                r21 = t * ay * az + s * ax
+                r22 = t * az * az + c
+                l00 = o00 * r00 + o01 * r10 + o02 * r20
+                l01 = o00 * r01 + o01 * r11 + o02 * r21
+                l02 = o00 * r02 + o01 * r12 + o02 * r22
+                l10 = o10 * r00 + o11 * r10 + o12 * r20
+                l11 = o10 * r01 + o11 * r11 + o12 * r21
+                l12 = o10 * r02 + o11 * r12 + o12 * r22
+                l20 = o20 * r00 + o21 * r10 + o22 * r20
+                l21 = o20 * r01 + o21 * r11 + o22 * r21
+                l22 = o20 * r02 + o21 * r12 + o22 * r22
             l03 = o03
             l13 = o13
             l23 = o23
@@ -221,31 +308,44 @@ def _fk_config(q, C, S, j, order, parent, T_origin, axis, jtype, qidx, mult, off
         p = parent[i]
         if p >= 0:
             for r in range(3):
-                a0 = out[p, r, 0]
-                a1 = out[p, r, 1]
-                a2 = out[p, r, 2]
-                a3 = out[p, r, 3]
-                out[i, r, 0] = a0 * l00 + a1 * l10 + a2 * l20
-                out[i, r, 1] = a0 * l01 + a1 * l11 + a2 * l21
-                out[i, r, 2] = a0 * l02 + a1 * l12 + a2 * l22
-                out[i, r, 3] = a0 * l03 + a1 * l13 + a2 * l23 + a3
+                a0 = T[p, r, 0]
+                a1 = T[p, r, 1]
+                a2 = T[p, r, 2]
+                a3 = T[p, r, 3]
+                w0 = a0 * l00 + a1 * l10 + a2 * l20
+                w1 = a0 * l01 + a1 * l11 + a2 * l21
+                w2 = a0 * l02 + a1 * l12 + a2 * l22
+                w3 = a0 * l03 + a1 * l13 + a2 * l23 + a3
+                T[i, r, 0] = w0
+                T[i, r, 1] = w1
+                T[i, r, 2] = w2
+                T[i, r, 3] = w3
+                if stream:
+                    _stream_row(out, i, r, w0, w1, w2, w3)
         else:
-            out[i, 0, 0] = l00
-            out[i, 0, 1] = l01
-            out[i, 0, 2] = l02
-            out[i, 0, 3] = l03
-            out[i, 1, 0] = l10
-            out[i, 1, 1] = l11
-            out[i, 1, 2] = l12
-            out[i, 1, 3] = l13
-            out[i, 2, 0] = l20
-            out[i, 2, 1] = l21
-            out[i, 2, 2] = l22
-            out[i, 2, 3] = l23
-        out[i, 3, 0] = 0.0
-        out[i, 3, 1] = 0.0
-        out[i, 3, 2] = 0.0
-        out[i, 3, 3] = 1.0
+            T[i, 0, 0] = l00
+            T[i, 0, 1] = l01
+            T[i, 0, 2] = l02
+            T[i, 0, 3] = l03
+            T[i, 1, 0] = l10
+            T[i, 1, 1] = l11
+            T[i, 1, 2] = l12
+            T[i, 1, 3] = l13
+            T[i, 2, 0] = l20
+            T[i, 2, 1] = l21
+            T[i, 2, 2] = l22
+            T[i, 2, 3] = l23
+            if stream:
+                _stream_row(out, i, 0, l00, l01, l02, l03)
+                _stream_row(out, i, 1, l10, l11, l12, l13)
+                _stream_row(out, i, 2, l20, l21, l22, l23)
+        if stream:
+            _stream_row(out, i, 3, 0.0, 0.0, 0.0, 1.0)
+        else:
+            T[i, 3, 0] = 0.0
+            T[i, 3, 1] = 0.0
+            T[i, 3, 2] = 0.0
+            T[i, 3, 3] = 1.0
 
 
 @njit(cache=True, nogil=True, fastmath=_FM)
@@ -255,7 +355,9 @@ def fk_single(q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
     ``q``: (n_dof,) [rad | m], finite; ``out``: (L, 4, 4) float64, written in link order.
     No allocation: meant to be called from other compiled loops.
     """
-    _fk_config(q, _NO_TABLE, _NO_TABLE, 0, order, parent, T_origin, axis, jtype, qidx, mult, offset, out)
+    _fk_config(
+        q, _NO_TABLE, _NO_TABLE, 0, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, out, False
+    )
 
 
 @njit(cache=True, nogil=True, fastmath=_FM)
@@ -288,37 +390,86 @@ def trig_chunk(Qt, n0, n1, jtype, qidx, mult, offset, C, S):
 
 
 @njit(cache=True, nogil=True, fastmath=_FM)
-def _fk_chunk(Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, C, S):
-    """FK of configurations n0..n1 (<= CHUNK); trig first, vectorised over configs."""
-    trig_chunk(Q.T, n0, n1, jtype, qidx, mult, offset, C, S)
+def _fk_chunk(
+    Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, Qt, C, S, W, stream
+):
+    """FK of configurations n0..n1 (<= CHUNK); trig first, vectorised over configs.
+
+    ``Qt`` (n_dof, CHUNK) scratch: the chunk of ``Q`` transposed, so that the
+    trig loop reads each joint contiguously (and vectorises). With ``stream``,
+    each configuration is computed in the (L, 4, 4) scratch ``W`` (cached: parent
+    poses are read back) and streamed to ``out`` (non-temporal stores).
+    """
     for n in range(n0, n1):
-        _fk_config(Q[n], C, S, n - n0, order, parent, T_origin, axis, jtype, qidx, mult, offset, out[n])
+        for d in range(Q.shape[1]):
+            Qt[d, n - n0] = Q[n, d]
+    trig_chunk(Qt, 0, n1 - n0, jtype, qidx, mult, offset, C, S)
+    for n in range(n0, n1):
+        On = out[n]
+        Tn = W if stream else On
+        _fk_config(
+            Q[n], C, S, n - n0, order, parent, T_origin, axis, jtype, qidx, mult, offset, Tn, On, stream
+        )
+    if stream:
+        _store_fence()
+
+
+@njit(cache=True, nogil=True)
+def _use_stream(out):
+    """Whether :func:`_fk_chunk` streams ``out`` (N, L, 4, 4) float64: larger than
+    :data:`STREAM_BYTES`, with contiguous, 16-byte aligned rows."""
+    st = out.strides
+    aligned = (out.ctypes.data | st[0] | st[1] | st[2]) % 16 == 0
+    return out.size * 8 > STREAM_BYTES and st[3] == 8 and aligned
 
 
 @njit(cache=True, nogil=True, fastmath=_FM)
-def fk_kernel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
-    """Serial batched FK. ``Q``: (N, n_dof) C-contiguous, finite; ``out``: (N, L, 4, 4)."""
+def _fk_serial(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, stream):
+    """:func:`fk_kernel`; ``stream``: non-temporal stores (needs :func:`_use_stream`)."""
     L = order.shape[0]
     C = np.ones((L, CHUNK))
     S = np.zeros((L, CHUNK))
     N = Q.shape[0]
+    Qt = np.empty((Q.shape[1], CHUNK))
+    W = np.empty((L, 4, 4))
     for n0 in range(0, N, CHUNK):
         n1 = min(N, n0 + CHUNK)
-        _fk_chunk(Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, C, S)
+        _fk_chunk(
+            Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, Qt, C, S, W, stream
+        )
 
 
 @njit(cache=True, nogil=True, fastmath=_FM, parallel=True)
-def fk_kernel_parallel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
-    """Like :func:`fk_kernel`, chunks of configurations spread over numba threads (``prange``)."""
+def _fk_parallel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, stream):
+    """:func:`fk_kernel_parallel`; ``stream`` as in :func:`_fk_serial`."""
     L = order.shape[0]
     N = Q.shape[0]
     n_chunks = (N + CHUNK - 1) // CHUNK
     for b in prange(n_chunks):
         C = np.ones((L, CHUNK))
         S = np.zeros((L, CHUNK))
+        Qt = np.empty((Q.shape[1], CHUNK))
+        W = np.empty((L, 4, 4))
         n0 = b * CHUNK
         n1 = min(N, n0 + CHUNK)
-        _fk_chunk(Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, C, S)
+        _fk_chunk(
+            Q, n0, n1, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, Qt, C, S, W, stream
+        )
+
+
+@njit(cache=True, nogil=True)
+def fk_kernel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
+    """Serial batched FK. ``Q``: (N, n_dof) C-contiguous, finite; ``out``: (N, L, 4, 4).
+
+    An ``out`` larger than :data:`STREAM_BYTES` is written with non-temporal stores.
+    """
+    _fk_serial(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, _use_stream(out))
+
+
+@njit(cache=True, nogil=True)
+def fk_kernel_parallel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out):
+    """Like :func:`fk_kernel`, chunks of configurations spread over numba threads (``prange``)."""
+    _fk_parallel(Q, order, parent, T_origin, axis, jtype, qidx, mult, offset, out, _use_stream(out))
 
 
 @njit(cache=True, nogil=True)
@@ -623,7 +774,8 @@ class Kinematics:
         Link axis in ``link_names`` order. ``parallel``: use the ``prange``
         kernel (``None``: when the batch has >= ``PARALLEL_THRESHOLD`` configs).
         ``out``: optional C-contiguous float64 buffer of the result shape, reused
-        and returned (saves the allocation for repeated large batches).
+        and returned (saves the allocation for repeated large batches); one larger
+        than :data:`STREAM_BYTES` is written with non-temporal stores, past the caches.
         """
         q = self.as_configuration(q)
         lead = q.shape[:-1]
@@ -643,8 +795,12 @@ class Kinematics:
                 got = (getattr(out, "shape", None), getattr(out, "dtype", type(out).__name__))
                 raise ShapeError(f"out must be a writeable C-contiguous float64 array {shape}; got {got}")
             result = out
-        kernel = fk_kernel_parallel if self._use_parallel(parallel, N) else fk_kernel
-        kernel(Q, *self.arrays, result.reshape(N, self.n_links, 4, 4))
+        out4 = result.reshape(N, self.n_links, 4, 4)
+        # a fresh result is first touched here: the OS zeroes each new page into the
+        # cache, where ordinary stores beat non-temporal ones
+        stream = out is not None and _use_stream(out4)
+        kernel = _fk_parallel if self._use_parallel(parallel, N) else _fk_serial
+        kernel(Q, *self.arrays, out4, stream)
         return result
 
     def link_pose(self, q, link) -> np.ndarray:

@@ -113,9 +113,12 @@ _NBI = dict(_NB, inline="always")
 # such as T[n, a] (it cost ~200-300 ns per support call), and it can be called
 # from several threads without contended atomics. Callees inherit the flag, so
 # nothing below may allocate: EPA's scratch lives in ``ws`` (see WS_SIZE).
-# The body support itself is *not* inlined: inlining it into every GJK/EPA
-# call site made the first-run compilation ~1.5x longer for ~15% speed.
+# The body support is inlined in one place only, GJK's loop (its hot path,
+# ~1.3x faster than through calls); EPA, the witness fix-up and support_nb
+# share one compiled copy (:func:`_body_support_call`): inlining it at every
+# call site made the first-run compilation ~1.5x longer.
 _NBK = dict(_NB, _nrt=False)
+_NBKI = dict(_NBK, inline="always")
 
 
 # ---------------------------------------------------------------------------
@@ -211,7 +214,7 @@ def _elem_support(pk, e, dx, dy, dz, warm, brute):
     return 0.0, 0.0, z
 
 
-@njit(**_NBK)
+@njit(**_NBKI)
 def _body_support(pk, b, T, dx, dy, dz, warm, brute):
     """World support point of body ``b`` (core) at pose ``T`` in world direction d."""
     bx = T[0, 0] * dx + T[1, 0] * dy + T[2, 0] * dz
@@ -241,10 +244,16 @@ def _body_support(pk, b, T, dx, dy, dz, warm, brute):
     )
 
 
+@njit(**_NBK)
+def _body_support_call(pk, b, T, dx, dy, dz, warm, brute):
+    """:func:`_body_support` as a call (one compiled copy for all the call sites off GJK's loop)."""
+    return _body_support(pk, b, T, dx, dy, dz, warm, brute)
+
+
 @njit(**_NB)
 def _support_point(pk, b, d, T, warm, brute):
     """(3,) world support point of body ``b`` (radius included) in world direction ``d``."""
-    x, y, z = _body_support(pk, b, T, d[0], d[1], d[2], warm, brute)
+    x, y, z = _body_support_call(pk, b, T, d[0], d[1], d[2], warm, brute)
     r = pk.body_core_radius[b]
     out = np.empty(3)
     n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
@@ -470,21 +479,31 @@ def _reduce(ws, n):
 # ---------------------------------------------------------------------------
 
 
-@njit(**_NBK)
-def _sup_c(pk, a, TA, b, TB, dx, dy, dz, warm):
-    """Support of A in d and of B in -d (the Minkowski difference's support, split); the one call site of the support code."""
+@njit(**_NBKI)
+def _sup_ci(pk, a, TA, b, TB, dx, dy, dz, warm):
+    """Support of A in d and of B in -d (the Minkowski difference's support, split), inlined."""
     pax, pay, paz = _body_support(pk, a, TA, dx, dy, dz, warm, False)
     pbx, pby, pbz = _body_support(pk, b, TB, -dx, -dy, -dz, warm, False)
     return pax, pay, paz, pbx, pby, pbz
 
 
 @njit(**_NBK)
-def _gjk(pk, a, TA, b, TB, mode, thr, ws, warm):
+def _sup_c(pk, a, TA, b, TB, dx, dy, dz, warm):
+    """:func:`_sup_ci` through calls, for EPA and the witness fix-up (rare: compile time matters more)."""
+    pax, pay, paz = _body_support_call(pk, a, TA, dx, dy, dz, warm, False)
+    pbx, pby, pbz = _body_support_call(pk, b, TB, -dx, -dy, -dz, warm, False)
+    return pax, pay, paz, pbx, pby, pbz
+
+
+@njit(**_NBK)
+def _gjk(pk, a, TA, b, TB, below, thr, ws, warm):
     """GJK on the cores of bodies a and b (Minkowski difference C = A - B).
 
-    mode 0 (distance): returns _ABOVE as soon as the lower bound exceeds
-    ``thr`` (``np.inf`` disables it). mode 1 (intersect): _BELOW as soon as
-    the distance is proven <= thr, _ABOVE as soon as it is proven > thr.
+    Returns _ABOVE as soon as the lower bound exceeds ``thr`` (``np.inf``
+    disables it) and _BELOW as soon as the distance is proven <= ``below``
+    (< 0 disables it: a distance query; intersect passes below = thr).
+    ``below`` is a float rather than a mode flag so that the one compiled
+    GJK serves both queries (an int literal would compile it twice).
     Returns (status, value, n_simplex): for _SEPARATED value is the core
     distance and ws[40:46] the core witnesses; for _OVERLAP the simplex in
     ws is the input of EPA; for _ABOVE value is the lower bound.
@@ -497,7 +516,7 @@ def _gjk(pk, a, TA, b, TB, mode, thr, ws, warm):
     n = 0
     best_vv = np.inf
     for _ in range(GJK_MAX_ITER):
-        pax, pay, paz, pbx, pby, pbz = _sup_c(pk, a, TA, b, TB, -vx, -vy, -vz, warm)
+        pax, pay, paz, pbx, pby, pbz = _sup_ci(pk, a, TA, b, TB, -vx, -vy, -vz, warm)
         wx, wy, wz = pax - pbx, pay - pby, paz - pbz
         if n > 0:
             vv = vx * vx + vy * vy + vz * vz
@@ -540,7 +559,7 @@ def _gjk(pk, a, TA, b, TB, mode, thr, ws, warm):
             qbz += lam * ws[26 + 3 * i]
         ws[40], ws[41], ws[42] = qax, qay, qaz
         ws[43], ws[44], ws[45] = qbx, qby, qbz
-        if mode == 1 and nvv <= thr * thr:
+        if below >= 0.0 and nvv <= below * below:
             return _BELOW, math.sqrt(nvv), n
         if nvv <= GJK_ZERO * GJK_ZERO:
             return _OVERLAP, 0.0, n
@@ -819,7 +838,7 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
 def _intersect(pk, a, TA, b, TB, margin, ws, warm):
     _reset_warm(pk, a, b, warm)
     thr = margin + CONTACT_TOL + pk.body_core_radius[a] + pk.body_core_radius[b]
-    status, val, _n = _gjk(pk, a, TA, b, TB, 1, thr, ws, warm)
+    status, val, _n = _gjk(pk, a, TA, b, TB, thr, thr, ws, warm)
     if status == _ABOVE:
         return False
     if status == _SEPARATED:
@@ -833,7 +852,7 @@ def _distance(pk, a, TA, b, TB, signed, cutoff, ws, warm):
     _reset_warm(pk, a, b, warm)
     ra = pk.body_core_radius[a]
     rb = pk.body_core_radius[b]
-    status, val, n = _gjk(pk, a, TA, b, TB, 0, cutoff + ra + rb, ws, warm)
+    status, val, n = _gjk(pk, a, TA, b, TB, -1.0, cutoff + ra + rb, ws, warm)
     if status == _ABOVE:
         return _ABOVE, val - ra - rb, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     if status == _SEPARATED:

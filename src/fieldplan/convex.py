@@ -127,14 +127,14 @@ class PackedArrays(NamedTuple):
     body_radius: np.ndarray  # (B,) float64 bounding-sphere radius [m]
     body_core_radius: np.ndarray  # (B,) float64 swept radius factored out (0 if none)
     elem_kind: np.ndarray  # (E,) int64 ElementKind
-    elem_T: np.ndarray  # (E, 3, 4) float64 T_body_elem
+    elem_T: np.ndarray  # (E, 3, 4) float64 T_body_elem (identity for POINTS elements)
     elem_params: np.ndarray  # (E, 3) float64 primitive sizes
     elem_radius_add: np.ndarray  # (E,) float64 radius the support adds (sphere/capsule)
     elem_vert_start: np.ndarray  # (E+1,) int64 vertex range
     elem_flags: np.ndarray  # (E,) int64 FLAG_* bits
     elem_dir_row: np.ndarray  # (E,) int64 row of ``dir_vertex`` (POINTS elements; -1 otherwise)
     dir_vertex: np.ndarray  # (H, N_DIRECTIONS) int64 global vertex per cube-map cell
-    vertices: np.ndarray  # (V, 3) float64 hull vertices in the element frame [m]
+    vertices: np.ndarray  # (V, 3) float64 hull vertices in the body frame [m]
     adj_start: np.ndarray  # (V+1,) int64 CSR row starts into ``adj``
     adj: np.ndarray  # (A,) int64 global vertex indices of hull-edge neighbours
 
@@ -348,7 +348,11 @@ def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
             if kind == ElementKind.POINTS:
                 if el.vertices is None:
                     raise ShapeError(f"body {b} element {i}: POINTS element without vertices")
-                raw = np.asarray(el.vertices, dtype=float).reshape(-1, 3)
+                # stored in the body frame (elem_T identity): the support of a
+                # body of one hull skips the element transform
+                raw = np.asarray(el.vertices, dtype=float).reshape(-1, 3) @ R.T + t
+                R, t = np.eye(3), np.zeros(3)
+                T = np.eye(4)
                 n_in = raw.shape[0]
                 try:
                     v, st, ad, fl = _reduce_points(raw)

@@ -222,6 +222,13 @@ def _body_support(pk, b, T, dx, dy, dz, warm, brute):
     bz = T[0, 2] * dx + T[1, 2] * dy + T[2, 2] * dz
     s = pk.body_elem_start[b]
     t = pk.body_elem_start[b + 1]
+    if t - s == 1 and pk.elem_kind[s] == _POINTS:  # one hull, in the body frame already
+        px, py, pz = _points_support(pk, s, bx, by, bz, warm, brute)
+        return (
+            T[0, 0] * px + T[0, 1] * py + T[0, 2] * pz + T[0, 3],
+            T[1, 0] * px + T[1, 1] * py + T[1, 2] * pz + T[1, 3],
+            T[2, 0] * px + T[2, 1] * py + T[2, 2] * pz + T[2, 3],
+        )
     ET = pk.elem_T
     px = py = pz = 0.0
     best = -np.inf

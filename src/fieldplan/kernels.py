@@ -71,6 +71,11 @@ CONTACT_TOL = 1e-9
 GJK_EPS_ABS = 1e-12
 GJK_EPS_REL = 1e-10
 GJK_MAX_ITER = 128
+#: GJK iterations whose support walks may start from the cube-map table; later
+#: ones start from the previous support vertex only (fewer steps than the
+#: lookup costs: Panda all pairs ~7% faster; warm-only from the 2nd iteration
+#: made minimum distance ~7% slower).
+GJK_TABLE_ITER = 2
 #: Below this core distance [m] GJK treats the bodies as touching (EPA decides).
 GJK_ZERO = 1e-12
 EPA_EPS_ABS = 1e-12
@@ -145,7 +150,7 @@ def _dir_index(dx, dy, dz):
 
 
 @njit(**_NBI)
-def _points_support(pk, e, dx, dy, dz, warm, brute):
+def _points_support(pk, e, dx, dy, dz, warm, brute, table):
     verts = pk.vertices
     s = pk.elem_vert_start[e]
     t = pk.elem_vert_start[e + 1]
@@ -158,15 +163,21 @@ def _points_support(pk, e, dx, dy, dz, warm, brute):
                 bv = val
                 best = i
         return verts[best, 0], verts[best, 1], verts[best, 2]
-    # start from the better of the previous support vertex and the table entry
-    cur = pk.dir_vertex[pk.elem_dir_row[e], _dir_index(dx, dy, dz)]
-    bv = verts[cur, 0] * dx + verts[cur, 1] * dy + verts[cur, 2] * dz
+    # table: start from the better of the cube-map entry and the previous support
+    # vertex warm[e]; otherwise from warm[e] alone when set (GJK after its first
+    # GJK_TABLE_ITER iterations, whose directions change little)
     w = warm[e]
-    if w >= 0:
-        wv = verts[w, 0] * dx + verts[w, 1] * dy + verts[w, 2] * dz
-        if wv > bv:
-            cur = w
-            bv = wv
+    if table or w < 0:
+        cur = pk.dir_vertex[pk.elem_dir_row[e], _dir_index(dx, dy, dz)]
+        bv = verts[cur, 0] * dx + verts[cur, 1] * dy + verts[cur, 2] * dz
+        if w >= 0:
+            wv = verts[w, 0] * dx + verts[w, 1] * dy + verts[w, 2] * dz
+            if wv > bv:
+                cur = w
+                bv = wv
+    else:
+        cur = w
+        bv = verts[cur, 0] * dx + verts[cur, 1] * dy + verts[cur, 2] * dz
     adj_start = pk.adj_start
     adj = pk.adj
     while True:
@@ -185,11 +196,11 @@ def _points_support(pk, e, dx, dy, dz, warm, brute):
 
 
 @njit(**_NBI)
-def _elem_support(pk, e, dx, dy, dz, warm, brute):
+def _elem_support(pk, e, dx, dy, dz, warm, brute, table):
     """Support point of element ``e`` in its own frame (radius of cores excluded)."""
     k = pk.elem_kind[e]
     if k == _POINTS:
-        return _points_support(pk, e, dx, dy, dz, warm, brute)
+        return _points_support(pk, e, dx, dy, dz, warm, brute, table)
     P = pk.elem_params
     if k == _BOX:
         return (
@@ -215,7 +226,7 @@ def _elem_support(pk, e, dx, dy, dz, warm, brute):
 
 
 @njit(**_NBKI)
-def _body_support(pk, b, T, dx, dy, dz, warm, brute):
+def _body_support(pk, b, T, dx, dy, dz, warm, brute, table):
     """World support point of body ``b`` (core) at pose ``T`` in world direction d."""
     bx = T[0, 0] * dx + T[1, 0] * dy + T[2, 0] * dz
     by = T[0, 1] * dx + T[1, 1] * dy + T[2, 1] * dz
@@ -223,7 +234,7 @@ def _body_support(pk, b, T, dx, dy, dz, warm, brute):
     s = pk.body_elem_start[b]
     t = pk.body_elem_start[b + 1]
     if t - s == 1 and pk.elem_kind[s] == _POINTS:  # one hull, in the body frame already
-        px, py, pz = _points_support(pk, s, bx, by, bz, warm, brute)
+        px, py, pz = _points_support(pk, s, bx, by, bz, warm, brute, table)
         return (
             T[0, 0] * px + T[0, 1] * py + T[0, 2] * pz + T[0, 3],
             T[1, 0] * px + T[1, 1] * py + T[1, 2] * pz + T[1, 3],
@@ -236,7 +247,7 @@ def _body_support(pk, b, T, dx, dy, dz, warm, brute):
         ex = ET[e, 0, 0] * bx + ET[e, 1, 0] * by + ET[e, 2, 0] * bz
         ey = ET[e, 0, 1] * bx + ET[e, 1, 1] * by + ET[e, 2, 1] * bz
         ez = ET[e, 0, 2] * bx + ET[e, 1, 2] * by + ET[e, 2, 2] * bz
-        qx, qy, qz = _elem_support(pk, e, ex, ey, ez, warm, brute)
+        qx, qy, qz = _elem_support(pk, e, ex, ey, ez, warm, brute, table)
         rx = ET[e, 0, 0] * qx + ET[e, 0, 1] * qy + ET[e, 0, 2] * qz + ET[e, 0, 3]
         ry = ET[e, 1, 0] * qx + ET[e, 1, 1] * qy + ET[e, 1, 2] * qz + ET[e, 1, 3]
         rz = ET[e, 2, 0] * qx + ET[e, 2, 1] * qy + ET[e, 2, 2] * qz + ET[e, 2, 3]
@@ -254,7 +265,7 @@ def _body_support(pk, b, T, dx, dy, dz, warm, brute):
 @njit(**_NBK)
 def _body_support_call(pk, b, T, dx, dy, dz, warm, brute):
     """:func:`_body_support` as a call (one compiled copy for all the call sites off GJK's loop)."""
-    return _body_support(pk, b, T, dx, dy, dz, warm, brute)
+    return _body_support(pk, b, T, dx, dy, dz, warm, brute, True)
 
 
 @njit(**_NB)
@@ -487,10 +498,10 @@ def _reduce(ws, n):
 
 
 @njit(**_NBKI)
-def _sup_ci(pk, a, TA, b, TB, dx, dy, dz, warm):
+def _sup_ci(pk, a, TA, b, TB, dx, dy, dz, warm, table):
     """Support of A in d and of B in -d (the Minkowski difference's support, split), inlined."""
-    pax, pay, paz = _body_support(pk, a, TA, dx, dy, dz, warm, False)
-    pbx, pby, pbz = _body_support(pk, b, TB, -dx, -dy, -dz, warm, False)
+    pax, pay, paz = _body_support(pk, a, TA, dx, dy, dz, warm, False, table)
+    pbx, pby, pbz = _body_support(pk, b, TB, -dx, -dy, -dz, warm, False, table)
     return pax, pay, paz, pbx, pby, pbz
 
 
@@ -522,8 +533,8 @@ def _gjk(pk, a, TA, b, TB, below, thr, ws, warm):
         vx, vy, vz = 1.0, 0.0, 0.0
     n = 0
     best_vv = np.inf
-    for _ in range(GJK_MAX_ITER):
-        pax, pay, paz, pbx, pby, pbz = _sup_ci(pk, a, TA, b, TB, -vx, -vy, -vz, warm)
+    for it in range(GJK_MAX_ITER):
+        pax, pay, paz, pbx, pby, pbz = _sup_ci(pk, a, TA, b, TB, -vx, -vy, -vz, warm, it < GJK_TABLE_ITER)
         wx, wy, wz = pax - pbx, pay - pby, paz - pbz
         if n > 0:
             vv = vx * vx + vy * vy + vz * vz

@@ -105,7 +105,8 @@ _EPA_FD = _EPA_FN + 3 * EPA_MAX_FACES
 _EPA_VIS = _EPA_FD + EPA_MAX_FACES
 _EPA_STACK = _EPA_VIS + EPA_MAX_FACES
 _EPA_HOR = _EPA_STACK + EPA_MAX_FACES
-WS_SIZE = _EPA_HOR + 6 * EPA_MAX_FACES
+_EPA_CAND = _EPA_HOR + 6 * EPA_MAX_FACES
+WS_SIZE = _EPA_CAND + EPA_MAX_FACES
 # layout of the workspace: W (4x3) at 0, SA at 12, SB at 24, lambda at 36,
 # best witness pA at 40, pB at 43.
 
@@ -739,7 +740,8 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
 
     vis = ws[_EPA_VIS:_EPA_STACK]
     stack = ws[_EPA_STACK:_EPA_HOR]
-    horizon = ws[_EPA_HOR:WS_SIZE].reshape((3 * EPA_MAX_FACES, 2))
+    horizon = ws[_EPA_HOR:_EPA_CAND].reshape((3 * EPA_MAX_FACES, 2))
+    cand = ws[_EPA_CAND:WS_SIZE]
     # best face so far (the minimum face distance never decreases in exact
     # arithmetic; if rounding makes it drop, the earlier face is kept)
     bd = -1.0
@@ -763,9 +765,18 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
         if gap <= EPA_EPS_ABS + EPA_EPS_REL * d or nv >= EPA_MAX_VERTICES:
             break
         # faces visible from w: flood fill from f over shared edges, so that
-        # the removed region is connected and its boundary a single loop
+        # the removed region is connected and its boundary a single loop. The
+        # faces w is in front of (and f) are listed first: a neighbour found
+        # among them is visible, one that is not among them is behind the
+        # horizon, so the fill searches this short list, not every face.
+        nc = 0
         for g in range(nf):
             vis[g] = 0.0
+            j0 = int(F[g, 0])
+            sv = FN[g, 0] * (wx - V[j0, 0]) + FN[g, 1] * (wy - V[j0, 1]) + FN[g, 2] * (wz - V[j0, 2])
+            if sv > 0.0 or g == f:
+                cand[nc] = g
+                nc += 1
         vis[f] = 1.0
         stack[0] = f
         top = 1
@@ -778,7 +789,8 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
                 i1 = int(F[g, (q + 1) % 3])
                 # neighbour across edge (i0, i1) holds the edge (i1, i0)
                 h = -1
-                for g2 in range(nf):
+                for c in range(nc):
+                    g2 = int(cand[c])
                     if (
                         (F[g2, 0] == i1 and F[g2, 1] == i0)
                         or (F[g2, 1] == i1 and F[g2, 2] == i0)
@@ -789,13 +801,10 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
                 if h >= 0 and vis[h] != 0.0:
                     continue
                 if h >= 0:
-                    j0 = int(F[h, 0])
-                    sv = FN[h, 0] * (wx - V[j0, 0]) + FN[h, 1] * (wy - V[j0, 1]) + FN[h, 2] * (wz - V[j0, 2])
-                    if sv > 0.0:
-                        vis[h] = 1.0
-                        stack[top] = h
-                        top += 1
-                        continue
+                    vis[h] = 1.0
+                    stack[top] = h
+                    top += 1
+                    continue
                 horizon[nh, 0], horizon[nh, 1] = i0, i1
                 nh += 1
         # compact the surviving faces

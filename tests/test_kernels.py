@@ -376,6 +376,31 @@ def test_compound_body_is_hull_of_union():
         assert abs(d - dc) <= tol
 
 
+def test_compound_of_boxes_and_posed_hull_match_coal():
+    """GJK's inline supports: a body of posed boxes (hull of their corners) and one posed hull."""
+    rng = np.random.default_rng(11)
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+    for _ in range(20):
+        boxes, pts = [], []
+        for _ in range(3):
+            half, E = rng.uniform(0.02, 0.1, size=3), pose(rng, 0.1)
+            boxes.append(CE.box(2 * half, E))
+            pts.append((corners * half) @ E[:3, :3].T + E[:3, 3])
+        raw, E = rng.normal(size=(40, 3)) * 0.1, pose(rng, 0.2)
+        pb = pack_bodies([boxes, [CE.points(raw, E)]])
+        union = np.concatenate(pts)
+        hull = raw @ E[:3, :3].T + E[:3, 3]
+        ga = coal_convex(union[ConvexHull(union).vertices])
+        gb = coal_convex(hull[ConvexHull(hull).vertices])
+        TA, TB = pose(rng, 0.3), pose(rng, 0.3)
+        d, _, _ = K.signed_distance(pb, 0, TA, 1, TB)
+        dc, _, _ = coal_signed(ga, TA, gb, TB)
+        tol = 1e-8
+        if min(d, dc) <= 1e-6:
+            dc, tol = coal_penetration(ga, TA, gb, TB), 1e-6
+        assert abs(d - dc) <= tol
+
+
 def test_compound_primitives_support_and_bounding_sphere():
     rng = np.random.default_rng(6)
     body = [

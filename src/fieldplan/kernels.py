@@ -119,10 +119,12 @@ _NBI = dict(_NB, inline="always")
 # such as T[n, a] (it cost ~200-300 ns per support call), and it can be called
 # from several threads without contended atomics. Callees inherit the flag, so
 # nothing below may allocate: EPA's scratch lives in ``ws`` (see WS_SIZE).
-# The body support is inlined in one place only, GJK's loop (its hot path,
-# ~1.3x faster than through calls); EPA, the witness fix-up and support_nb
-# share one compiled copy (:func:`_body_support_call`): inlining it at every
-# call site made the first-run compilation ~1.5x longer.
+# GJK's loop (the hot path) inlines the support of bodies made of one hull
+# or of boxes (:func:`_gjk_support`, ~1.3x faster than through calls); other
+# bodies, EPA, the witness fix-up and support_nb share one compiled copy of
+# the general support (:func:`_body_support_call`): inlining the general
+# support in GJK made the first-run compilation ~1.35x longer, at every
+# call site ~1.5x.
 _NBK = dict(_NB, _nrt=False)
 _NBKI = dict(_NBK, inline="always")
 
@@ -501,9 +503,55 @@ def _reduce(ws, n):
 @njit(**_NBKI)
 def _sup_ci(pk, a, TA, b, TB, dx, dy, dz, warm, table):
     """Support of A in d and of B in -d (the Minkowski difference's support, split), inlined."""
-    pax, pay, paz = _body_support(pk, a, TA, dx, dy, dz, warm, False, table)
-    pbx, pby, pbz = _body_support(pk, b, TB, -dx, -dy, -dz, warm, False, table)
+    pax, pay, paz = _gjk_support(pk, a, TA, dx, dy, dz, warm, table)
+    pbx, pby, pbz = _gjk_support(pk, b, TB, -dx, -dy, -dz, warm, table)
     return pax, pay, paz, pbx, pby, pbz
+
+
+@njit(**_NBKI)
+def _gjk_support(pk, b, T, dx, dy, dz, warm, table):
+    """:func:`_body_support` for GJK's loop: bodies of one hull or of boxes inline, others through a call.
+
+    (Inlining the general body support here made the first-run compilation
+    ~1.35x longer.)
+    """
+    s = pk.body_elem_start[b]
+    t = pk.body_elem_start[b + 1]
+    kind = pk.elem_kind
+    hull = t - s == 1 and kind[s] == _POINTS
+    if not hull:
+        for e in range(s, t):
+            if kind[e] != _BOX:
+                return _body_support_call(pk, b, T, dx, dy, dz, warm, False)
+    bx = T[0, 0] * dx + T[1, 0] * dy + T[2, 0] * dz
+    by = T[0, 1] * dx + T[1, 1] * dy + T[2, 1] * dz
+    bz = T[0, 2] * dx + T[1, 2] * dy + T[2, 2] * dz
+    if hull:
+        px, py, pz = _points_support(pk, s, bx, by, bz, warm, False, table)
+    else:  # boxes: the corner of largest value over the elements
+        ET = pk.elem_T
+        P = pk.elem_params
+        px = py = pz = 0.0
+        best = -np.inf
+        for e in range(s, t):
+            ex = ET[e, 0, 0] * bx + ET[e, 1, 0] * by + ET[e, 2, 0] * bz
+            ey = ET[e, 0, 1] * bx + ET[e, 1, 1] * by + ET[e, 2, 1] * bz
+            ez = ET[e, 0, 2] * bx + ET[e, 1, 2] * by + ET[e, 2, 2] * bz
+            qx = P[e, 0] if ex >= 0.0 else -P[e, 0]
+            qy = P[e, 1] if ey >= 0.0 else -P[e, 1]
+            qz = P[e, 2] if ez >= 0.0 else -P[e, 2]
+            rx = ET[e, 0, 0] * qx + ET[e, 0, 1] * qy + ET[e, 0, 2] * qz + ET[e, 0, 3]
+            ry = ET[e, 1, 0] * qx + ET[e, 1, 1] * qy + ET[e, 1, 2] * qz + ET[e, 1, 3]
+            rz = ET[e, 2, 0] * qx + ET[e, 2, 1] * qy + ET[e, 2, 2] * qz + ET[e, 2, 3]
+            val = rx * bx + ry * by + rz * bz
+            if val > best:
+                best = val
+                px, py, pz = rx, ry, rz
+    return (
+        T[0, 0] * px + T[0, 1] * py + T[0, 2] * pz + T[0, 3],
+        T[1, 0] * px + T[1, 1] * py + T[1, 2] * pz + T[1, 3],
+        T[2, 0] * px + T[2, 1] * py + T[2, 2] * pz + T[2, 3],
+    )
 
 
 @njit(**_NBK)

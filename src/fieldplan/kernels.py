@@ -71,6 +71,11 @@ CONTACT_TOL = 1e-9
 GJK_EPS_ABS = 1e-12
 GJK_EPS_REL = 1e-10
 GJK_MAX_ITER = 128
+#: GJK iterations whose support walks may start from the cube-map table; later
+#: ones start from the previous support vertex only (fewer steps than the
+#: lookup costs: Panda all pairs ~7% faster; warm-only from the 2nd iteration
+#: made minimum distance ~7% slower).
+GJK_TABLE_ITER = 2
 #: Below this core distance [m] GJK treats the bodies as touching (EPA decides).
 GJK_ZERO = 1e-12
 EPA_EPS_ABS = 1e-12
@@ -100,7 +105,8 @@ _EPA_FD = _EPA_FN + 3 * EPA_MAX_FACES
 _EPA_VIS = _EPA_FD + EPA_MAX_FACES
 _EPA_STACK = _EPA_VIS + EPA_MAX_FACES
 _EPA_HOR = _EPA_STACK + EPA_MAX_FACES
-WS_SIZE = _EPA_HOR + 6 * EPA_MAX_FACES
+_EPA_CAND = _EPA_HOR + 6 * EPA_MAX_FACES
+WS_SIZE = _EPA_CAND + EPA_MAX_FACES
 # layout of the workspace: W (4x3) at 0, SA at 12, SB at 24, lambda at 36,
 # best witness pA at 40, pB at 43.
 
@@ -113,9 +119,14 @@ _NBI = dict(_NB, inline="always")
 # such as T[n, a] (it cost ~200-300 ns per support call), and it can be called
 # from several threads without contended atomics. Callees inherit the flag, so
 # nothing below may allocate: EPA's scratch lives in ``ws`` (see WS_SIZE).
-# The body support itself is *not* inlined: inlining it into every GJK/EPA
-# call site made the first-run compilation ~1.5x longer for ~15% speed.
+# GJK's loop (the hot path) inlines the support of bodies made of one hull
+# or of boxes (:func:`_gjk_support`, ~1.3x faster than through calls); other
+# bodies, EPA, the witness fix-up and support_nb share one compiled copy of
+# the general support (:func:`_body_support_call`): inlining the general
+# support in GJK made the first-run compilation ~1.35x longer, at every
+# call site ~1.5x.
 _NBK = dict(_NB, _nrt=False)
+_NBKI = dict(_NBK, inline="always")
 
 
 # ---------------------------------------------------------------------------
@@ -142,7 +153,7 @@ def _dir_index(dx, dy, dz):
 
 
 @njit(**_NBI)
-def _points_support(pk, e, dx, dy, dz, warm, brute):
+def _points_support(pk, e, dx, dy, dz, warm, brute, table):
     verts = pk.vertices
     s = pk.elem_vert_start[e]
     t = pk.elem_vert_start[e + 1]
@@ -155,15 +166,21 @@ def _points_support(pk, e, dx, dy, dz, warm, brute):
                 bv = val
                 best = i
         return verts[best, 0], verts[best, 1], verts[best, 2]
-    # start from the better of the previous support vertex and the table entry
-    cur = pk.dir_vertex[pk.elem_dir_row[e], _dir_index(dx, dy, dz)]
-    bv = verts[cur, 0] * dx + verts[cur, 1] * dy + verts[cur, 2] * dz
+    # table: start from the better of the cube-map entry and the previous support
+    # vertex warm[e]; otherwise from warm[e] alone when set (GJK after its first
+    # GJK_TABLE_ITER iterations, whose directions change little)
     w = warm[e]
-    if w >= 0:
-        wv = verts[w, 0] * dx + verts[w, 1] * dy + verts[w, 2] * dz
-        if wv > bv:
-            cur = w
-            bv = wv
+    if table or w < 0:
+        cur = pk.dir_vertex[pk.elem_dir_row[e], _dir_index(dx, dy, dz)]
+        bv = verts[cur, 0] * dx + verts[cur, 1] * dy + verts[cur, 2] * dz
+        if w >= 0:
+            wv = verts[w, 0] * dx + verts[w, 1] * dy + verts[w, 2] * dz
+            if wv > bv:
+                cur = w
+                bv = wv
+    else:
+        cur = w
+        bv = verts[cur, 0] * dx + verts[cur, 1] * dy + verts[cur, 2] * dz
     adj_start = pk.adj_start
     adj = pk.adj
     while True:
@@ -182,11 +199,11 @@ def _points_support(pk, e, dx, dy, dz, warm, brute):
 
 
 @njit(**_NBI)
-def _elem_support(pk, e, dx, dy, dz, warm, brute):
+def _elem_support(pk, e, dx, dy, dz, warm, brute, table):
     """Support point of element ``e`` in its own frame (radius of cores excluded)."""
     k = pk.elem_kind[e]
     if k == _POINTS:
-        return _points_support(pk, e, dx, dy, dz, warm, brute)
+        return _points_support(pk, e, dx, dy, dz, warm, brute, table)
     P = pk.elem_params
     if k == _BOX:
         return (
@@ -211,14 +228,21 @@ def _elem_support(pk, e, dx, dy, dz, warm, brute):
     return 0.0, 0.0, z
 
 
-@njit(**_NBK)
-def _body_support(pk, b, T, dx, dy, dz, warm, brute):
+@njit(**_NBKI)
+def _body_support(pk, b, T, dx, dy, dz, warm, brute, table):
     """World support point of body ``b`` (core) at pose ``T`` in world direction d."""
     bx = T[0, 0] * dx + T[1, 0] * dy + T[2, 0] * dz
     by = T[0, 1] * dx + T[1, 1] * dy + T[2, 1] * dz
     bz = T[0, 2] * dx + T[1, 2] * dy + T[2, 2] * dz
     s = pk.body_elem_start[b]
     t = pk.body_elem_start[b + 1]
+    if t - s == 1 and pk.elem_kind[s] == _POINTS:  # one hull, in the body frame already
+        px, py, pz = _points_support(pk, s, bx, by, bz, warm, brute, table)
+        return (
+            T[0, 0] * px + T[0, 1] * py + T[0, 2] * pz + T[0, 3],
+            T[1, 0] * px + T[1, 1] * py + T[1, 2] * pz + T[1, 3],
+            T[2, 0] * px + T[2, 1] * py + T[2, 2] * pz + T[2, 3],
+        )
     ET = pk.elem_T
     px = py = pz = 0.0
     best = -np.inf
@@ -226,7 +250,7 @@ def _body_support(pk, b, T, dx, dy, dz, warm, brute):
         ex = ET[e, 0, 0] * bx + ET[e, 1, 0] * by + ET[e, 2, 0] * bz
         ey = ET[e, 0, 1] * bx + ET[e, 1, 1] * by + ET[e, 2, 1] * bz
         ez = ET[e, 0, 2] * bx + ET[e, 1, 2] * by + ET[e, 2, 2] * bz
-        qx, qy, qz = _elem_support(pk, e, ex, ey, ez, warm, brute)
+        qx, qy, qz = _elem_support(pk, e, ex, ey, ez, warm, brute, table)
         rx = ET[e, 0, 0] * qx + ET[e, 0, 1] * qy + ET[e, 0, 2] * qz + ET[e, 0, 3]
         ry = ET[e, 1, 0] * qx + ET[e, 1, 1] * qy + ET[e, 1, 2] * qz + ET[e, 1, 3]
         rz = ET[e, 2, 0] * qx + ET[e, 2, 1] * qy + ET[e, 2, 2] * qz + ET[e, 2, 3]
@@ -241,10 +265,16 @@ def _body_support(pk, b, T, dx, dy, dz, warm, brute):
     )
 
 
+@njit(**_NBK)
+def _body_support_call(pk, b, T, dx, dy, dz, warm, brute):
+    """:func:`_body_support` as a call (one compiled copy for all the call sites off GJK's loop)."""
+    return _body_support(pk, b, T, dx, dy, dz, warm, brute, True)
+
+
 @njit(**_NB)
 def _support_point(pk, b, d, T, warm, brute):
     """(3,) world support point of body ``b`` (radius included) in world direction ``d``."""
-    x, y, z = _body_support(pk, b, T, d[0], d[1], d[2], warm, brute)
+    x, y, z = _body_support_call(pk, b, T, d[0], d[1], d[2], warm, brute)
     r = pk.body_core_radius[b]
     out = np.empty(3)
     n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
@@ -470,21 +500,77 @@ def _reduce(ws, n):
 # ---------------------------------------------------------------------------
 
 
+@njit(**_NBKI)
+def _sup_ci(pk, a, TA, b, TB, dx, dy, dz, warm, table):
+    """Support of A in d and of B in -d (the Minkowski difference's support, split), inlined."""
+    pax, pay, paz = _gjk_support(pk, a, TA, dx, dy, dz, warm, table)
+    pbx, pby, pbz = _gjk_support(pk, b, TB, -dx, -dy, -dz, warm, table)
+    return pax, pay, paz, pbx, pby, pbz
+
+
+@njit(**_NBKI)
+def _gjk_support(pk, b, T, dx, dy, dz, warm, table):
+    """:func:`_body_support` for GJK's loop: bodies of one hull or of boxes inline, others through a call.
+
+    (Inlining the general body support here made the first-run compilation
+    ~1.35x longer.)
+    """
+    s = pk.body_elem_start[b]
+    t = pk.body_elem_start[b + 1]
+    kind = pk.elem_kind
+    hull = t - s == 1 and kind[s] == _POINTS
+    if not hull:
+        for e in range(s, t):
+            if kind[e] != _BOX:
+                return _body_support_call(pk, b, T, dx, dy, dz, warm, False)
+    bx = T[0, 0] * dx + T[1, 0] * dy + T[2, 0] * dz
+    by = T[0, 1] * dx + T[1, 1] * dy + T[2, 1] * dz
+    bz = T[0, 2] * dx + T[1, 2] * dy + T[2, 2] * dz
+    if hull:
+        px, py, pz = _points_support(pk, s, bx, by, bz, warm, False, table)
+    else:  # boxes: the corner of largest value over the elements
+        ET = pk.elem_T
+        P = pk.elem_params
+        px = py = pz = 0.0
+        best = -np.inf
+        for e in range(s, t):
+            ex = ET[e, 0, 0] * bx + ET[e, 1, 0] * by + ET[e, 2, 0] * bz
+            ey = ET[e, 0, 1] * bx + ET[e, 1, 1] * by + ET[e, 2, 1] * bz
+            ez = ET[e, 0, 2] * bx + ET[e, 1, 2] * by + ET[e, 2, 2] * bz
+            qx = P[e, 0] if ex >= 0.0 else -P[e, 0]
+            qy = P[e, 1] if ey >= 0.0 else -P[e, 1]
+            qz = P[e, 2] if ez >= 0.0 else -P[e, 2]
+            rx = ET[e, 0, 0] * qx + ET[e, 0, 1] * qy + ET[e, 0, 2] * qz + ET[e, 0, 3]
+            ry = ET[e, 1, 0] * qx + ET[e, 1, 1] * qy + ET[e, 1, 2] * qz + ET[e, 1, 3]
+            rz = ET[e, 2, 0] * qx + ET[e, 2, 1] * qy + ET[e, 2, 2] * qz + ET[e, 2, 3]
+            val = rx * bx + ry * by + rz * bz
+            if val > best:
+                best = val
+                px, py, pz = rx, ry, rz
+    return (
+        T[0, 0] * px + T[0, 1] * py + T[0, 2] * pz + T[0, 3],
+        T[1, 0] * px + T[1, 1] * py + T[1, 2] * pz + T[1, 3],
+        T[2, 0] * px + T[2, 1] * py + T[2, 2] * pz + T[2, 3],
+    )
+
+
 @njit(**_NBK)
 def _sup_c(pk, a, TA, b, TB, dx, dy, dz, warm):
-    """Support of A in d and of B in -d (the Minkowski difference's support, split); the one call site of the support code."""
-    pax, pay, paz = _body_support(pk, a, TA, dx, dy, dz, warm, False)
-    pbx, pby, pbz = _body_support(pk, b, TB, -dx, -dy, -dz, warm, False)
+    """:func:`_sup_ci` through calls, for EPA and the witness fix-up (rare: compile time matters more)."""
+    pax, pay, paz = _body_support_call(pk, a, TA, dx, dy, dz, warm, False)
+    pbx, pby, pbz = _body_support_call(pk, b, TB, -dx, -dy, -dz, warm, False)
     return pax, pay, paz, pbx, pby, pbz
 
 
 @njit(**_NBK)
-def _gjk(pk, a, TA, b, TB, mode, thr, ws, warm):
+def _gjk(pk, a, TA, b, TB, below, thr, ws, warm):
     """GJK on the cores of bodies a and b (Minkowski difference C = A - B).
 
-    mode 0 (distance): returns _ABOVE as soon as the lower bound exceeds
-    ``thr`` (``np.inf`` disables it). mode 1 (intersect): _BELOW as soon as
-    the distance is proven <= thr, _ABOVE as soon as it is proven > thr.
+    Returns _ABOVE as soon as the lower bound exceeds ``thr`` (``np.inf``
+    disables it) and _BELOW as soon as the distance is proven <= ``below``
+    (< 0 disables it: a distance query; intersect passes below = thr).
+    ``below`` is a float rather than a mode flag so that the one compiled
+    GJK serves both queries (an int literal would compile it twice).
     Returns (status, value, n_simplex): for _SEPARATED value is the core
     distance and ws[40:46] the core witnesses; for _OVERLAP the simplex in
     ws is the input of EPA; for _ABOVE value is the lower bound.
@@ -496,8 +582,8 @@ def _gjk(pk, a, TA, b, TB, mode, thr, ws, warm):
         vx, vy, vz = 1.0, 0.0, 0.0
     n = 0
     best_vv = np.inf
-    for _ in range(GJK_MAX_ITER):
-        pax, pay, paz, pbx, pby, pbz = _sup_c(pk, a, TA, b, TB, -vx, -vy, -vz, warm)
+    for it in range(GJK_MAX_ITER):
+        pax, pay, paz, pbx, pby, pbz = _sup_ci(pk, a, TA, b, TB, -vx, -vy, -vz, warm, it < GJK_TABLE_ITER)
         wx, wy, wz = pax - pbx, pay - pby, paz - pbz
         if n > 0:
             vv = vx * vx + vy * vy + vz * vz
@@ -540,7 +626,7 @@ def _gjk(pk, a, TA, b, TB, mode, thr, ws, warm):
             qbz += lam * ws[26 + 3 * i]
         ws[40], ws[41], ws[42] = qax, qay, qaz
         ws[43], ws[44], ws[45] = qbx, qby, qbz
-        if mode == 1 and nvv <= thr * thr:
+        if below >= 0.0 and nvv <= below * below:
             return _BELOW, math.sqrt(nvv), n
         if nvv <= GJK_ZERO * GJK_ZERO:
             return _OVERLAP, 0.0, n
@@ -702,7 +788,8 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
 
     vis = ws[_EPA_VIS:_EPA_STACK]
     stack = ws[_EPA_STACK:_EPA_HOR]
-    horizon = ws[_EPA_HOR:WS_SIZE].reshape((3 * EPA_MAX_FACES, 2))
+    horizon = ws[_EPA_HOR:_EPA_CAND].reshape((3 * EPA_MAX_FACES, 2))
+    cand = ws[_EPA_CAND:WS_SIZE]
     # best face so far (the minimum face distance never decreases in exact
     # arithmetic; if rounding makes it drop, the earlier face is kept)
     bd = -1.0
@@ -726,9 +813,18 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
         if gap <= EPA_EPS_ABS + EPA_EPS_REL * d or nv >= EPA_MAX_VERTICES:
             break
         # faces visible from w: flood fill from f over shared edges, so that
-        # the removed region is connected and its boundary a single loop
+        # the removed region is connected and its boundary a single loop. The
+        # faces w is in front of (and f) are listed first: a neighbour found
+        # among them is visible, one that is not among them is behind the
+        # horizon, so the fill searches this short list, not every face.
+        nc = 0
         for g in range(nf):
             vis[g] = 0.0
+            j0 = int(F[g, 0])
+            sv = FN[g, 0] * (wx - V[j0, 0]) + FN[g, 1] * (wy - V[j0, 1]) + FN[g, 2] * (wz - V[j0, 2])
+            if sv > 0.0 or g == f:
+                cand[nc] = g
+                nc += 1
         vis[f] = 1.0
         stack[0] = f
         top = 1
@@ -741,7 +837,8 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
                 i1 = int(F[g, (q + 1) % 3])
                 # neighbour across edge (i0, i1) holds the edge (i1, i0)
                 h = -1
-                for g2 in range(nf):
+                for c in range(nc):
+                    g2 = int(cand[c])
                     if (
                         (F[g2, 0] == i1 and F[g2, 1] == i0)
                         or (F[g2, 1] == i1 and F[g2, 2] == i0)
@@ -752,13 +849,10 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
                 if h >= 0 and vis[h] != 0.0:
                     continue
                 if h >= 0:
-                    j0 = int(F[h, 0])
-                    sv = FN[h, 0] * (wx - V[j0, 0]) + FN[h, 1] * (wy - V[j0, 1]) + FN[h, 2] * (wz - V[j0, 2])
-                    if sv > 0.0:
-                        vis[h] = 1.0
-                        stack[top] = h
-                        top += 1
-                        continue
+                    vis[h] = 1.0
+                    stack[top] = h
+                    top += 1
+                    continue
                 horizon[nh, 0], horizon[nh, 1] = i0, i1
                 nh += 1
         # compact the surviving faces
@@ -819,7 +913,7 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
 def _intersect(pk, a, TA, b, TB, margin, ws, warm):
     _reset_warm(pk, a, b, warm)
     thr = margin + CONTACT_TOL + pk.body_core_radius[a] + pk.body_core_radius[b]
-    status, val, _n = _gjk(pk, a, TA, b, TB, 1, thr, ws, warm)
+    status, val, _n = _gjk(pk, a, TA, b, TB, thr, thr, ws, warm)
     if status == _ABOVE:
         return False
     if status == _SEPARATED:
@@ -833,7 +927,7 @@ def _distance(pk, a, TA, b, TB, signed, cutoff, ws, warm):
     _reset_warm(pk, a, b, warm)
     ra = pk.body_core_radius[a]
     rb = pk.body_core_radius[b]
-    status, val, n = _gjk(pk, a, TA, b, TB, 0, cutoff + ra + rb, ws, warm)
+    status, val, n = _gjk(pk, a, TA, b, TB, -1.0, cutoff + ra + rb, ws, warm)
     if status == _ABOVE:
         return _ABOVE, val - ra - rb, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     if status == _SEPARATED:

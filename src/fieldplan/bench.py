@@ -177,16 +177,18 @@ def _pybullet_check(checker, Q: np.ndarray) -> tuple[np.ndarray, float]:
 # ------------------------------------------------------------------ runner
 
 
-def _fieldplan_calls(checker, Q: np.ndarray, distances: bool, threads: int) -> dict[str, Callable[[], Any]]:
-    """fieldplan's queries on ``Q``: serial kernels, and the parallel ones when ``threads`` > 1."""
+def _fieldplan_calls(checker, Q: np.ndarray, distances: bool, parallel: bool) -> dict[str, Callable[[], Any]]:
+    """fieldplan's queries on ``Q``: serial kernels (check, distance, all pairs), or with
+    ``parallel`` the check and distance on serial and parallel kernels, side by side."""
     calls = {"check": lambda: checker.check_batch(Q, scope="self")}
+    if parallel:
+        calls["check, threads"] = lambda: checker.check_batch(Q, scope="self", parallel=True)
     if distances:
         calls["distance"] = lambda: checker.distance_batch(Q, scope="self").distances
-        calls["all_pairs"] = lambda: checker.pair_distances(Q, scope="self")
-    if threads > 1:
-        calls["check, threads"] = lambda: checker.check_batch(Q, scope="self", parallel=True)
-        if distances:
+        if parallel:
             calls["distance, threads"] = lambda: checker.distance_batch(Q, scope="self", parallel=True).distances
+        else:
+            calls["all_pairs"] = lambda: checker.pair_distances(Q, scope="self")
     for fn in calls.values():  # compile (or load from cache) outside the timing
         fn()
     return calls
@@ -207,7 +209,10 @@ def run_self_collision_bench(
     ``peers``: subset of ``("coal", "pybullet")``; None runs every installed
     one. fieldplan and coal run interleaved for ``rounds`` rounds
     (:func:`interleaved_times`); rates are ``n`` / median time and ratios
-    the median of the per-round ratios. pybullet runs once. Returns a plain
+    the median of the per-round ratios. The all-threads speed-up comes from
+    its own interleaved rounds of serial and parallel calls, without the
+    peers' long loops in between (on a VM an idle core wakes slowly). pybullet
+    runs once. Returns a plain
     dict: ``robot``, ``n``, ``n_pairs``, ``fraction_colliding``, ``rows``
     (engine, configs/s of the boolean check, the minimum distance and all
     pair distances, agreement with fieldplan), ``ratios`` (fieldplan
@@ -232,7 +237,7 @@ def run_self_collision_bench(
 
     progress("fieldplan", 0.1)
     threads = numba.get_num_threads()
-    calls = {f"fieldplan {k}": fn for k, fn in _fieldplan_calls(checker, Q, distances, threads).items()}
+    calls = {f"fieldplan {k}": fn for k, fn in _fieldplan_calls(checker, Q, distances, False).items()}
     ours_hits = checker.check_batch(Q, scope="self")
     ours_d = checker.distance_batch(Q, scope="self").distances if distances else None
 
@@ -261,6 +266,9 @@ def run_self_collision_bench(
             skipped[name] = str(exc)
     progress("timing", 0.5)
     times = interleaved_times(calls, rounds)
+    if threads > 1:
+        progress("threads", 0.8)
+        scaling = interleaved_times(_fieldplan_calls(checker, Q, distances, True), rounds)
     progress("done", 1.0)
     rate = {name: n / float(np.median(t)) for name, t in times.items()}
 
@@ -272,8 +280,9 @@ def run_self_collision_bench(
     ratios = {}
     if threads > 1:
         rows.append({"engine": f"fieldplan, {threads} threads", "agreement": 1.0,
-                     "check_configs_per_s": rate["fieldplan check, threads"],
-                     "distance_configs_per_s": rate.get("fieldplan distance, threads")})
+                     "check_configs_per_s": n / float(np.median(scaling["check, threads"])),
+                     "distance_configs_per_s": n / float(np.median(scaling["distance, threads"]))
+                     if distances else None})
     if "coal check" in times:
         row = {"engine": "coal+pinocchio (same bodies)", "check_configs_per_s": rate["coal check"],
                "agreement": agreement["coal"]}
@@ -291,10 +300,9 @@ def run_self_collision_bench(
         rows.append({"engine": "pybullet (own shapes)", "check_configs_per_s": pybullet,
                      "agreement": agreement["pybullet"]})
     if threads > 1:
-        ratios["check, all threads vs 1"] = median_ratio(times["fieldplan check"], times["fieldplan check, threads"])
+        ratios["check, all threads vs 1"] = median_ratio(scaling["check"], scaling["check, threads"])
         if distances:
-            ratios["distance, all threads vs 1"] = median_ratio(times["fieldplan distance"],
-                                                                times["fieldplan distance, threads"])
+            ratios["distance, all threads vs 1"] = median_ratio(scaling["distance"], scaling["distance, threads"])
     return {
         "robot": robot,
         "urdf": str(urdf),

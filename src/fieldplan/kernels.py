@@ -528,25 +528,29 @@ def _gjk_support(pk, b, T, dx, dy, dz, warm, table):
     bz = T[0, 2] * dx + T[1, 2] * dy + T[2, 2] * dz
     if hull:
         px, py, pz = _points_support(pk, s, bx, by, bz, warm, False, table)
-    else:  # boxes: the corner of largest value over the elements
+    else:  # boxes: the box of largest support value h.|R^T d| + t.d, then its corner
         ET = pk.elem_T
         P = pk.elem_params
-        px = py = pz = 0.0
+        be = s
         best = -np.inf
         for e in range(s, t):
             ex = ET[e, 0, 0] * bx + ET[e, 1, 0] * by + ET[e, 2, 0] * bz
             ey = ET[e, 0, 1] * bx + ET[e, 1, 1] * by + ET[e, 2, 1] * bz
             ez = ET[e, 0, 2] * bx + ET[e, 1, 2] * by + ET[e, 2, 2] * bz
-            qx = P[e, 0] if ex >= 0.0 else -P[e, 0]
-            qy = P[e, 1] if ey >= 0.0 else -P[e, 1]
-            qz = P[e, 2] if ez >= 0.0 else -P[e, 2]
-            rx = ET[e, 0, 0] * qx + ET[e, 0, 1] * qy + ET[e, 0, 2] * qz + ET[e, 0, 3]
-            ry = ET[e, 1, 0] * qx + ET[e, 1, 1] * qy + ET[e, 1, 2] * qz + ET[e, 1, 3]
-            rz = ET[e, 2, 0] * qx + ET[e, 2, 1] * qy + ET[e, 2, 2] * qz + ET[e, 2, 3]
-            val = rx * bx + ry * by + rz * bz
+            val = (P[e, 0] * abs(ex) + P[e, 1] * abs(ey) + P[e, 2] * abs(ez)
+                   + ET[e, 0, 3] * bx + ET[e, 1, 3] * by + ET[e, 2, 3] * bz)
             if val > best:
                 best = val
-                px, py, pz = rx, ry, rz
+                be = e
+        ex = ET[be, 0, 0] * bx + ET[be, 1, 0] * by + ET[be, 2, 0] * bz
+        ey = ET[be, 0, 1] * bx + ET[be, 1, 1] * by + ET[be, 2, 1] * bz
+        ez = ET[be, 0, 2] * bx + ET[be, 1, 2] * by + ET[be, 2, 2] * bz
+        qx = P[be, 0] if ex >= 0.0 else -P[be, 0]
+        qy = P[be, 1] if ey >= 0.0 else -P[be, 1]
+        qz = P[be, 2] if ez >= 0.0 else -P[be, 2]
+        px = ET[be, 0, 0] * qx + ET[be, 0, 1] * qy + ET[be, 0, 2] * qz + ET[be, 0, 3]
+        py = ET[be, 1, 0] * qx + ET[be, 1, 1] * qy + ET[be, 1, 2] * qz + ET[be, 1, 3]
+        pz = ET[be, 2, 0] * qx + ET[be, 2, 1] * qy + ET[be, 2, 2] * qz + ET[be, 2, 3]
     return (
         T[0, 0] * px + T[0, 1] * py + T[0, 2] * pz + T[0, 3],
         T[1, 0] * px + T[1, 1] * py + T[1, 2] * pz + T[1, 3],

@@ -33,7 +33,7 @@ from numba import njit, prange
 
 from .convex import ElementKind
 from .kernels import _ABOVE, CONTACT_TOL, WS_SIZE, _distance, _intersect, make_workspace, support_nb
-from .kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE, trig_chunk
+from .kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE, joint_rotation, trig_chunk
 
 __all__ = [
     "BatchPlan",
@@ -565,29 +565,20 @@ def _fk_soa(kin, C, S, nch, Lt, Ls):
             ay = axis[i, 1]
             az = axis[i, 2]
             for n in range(nch):
-                c = C[i, n]
-                s = S[i, n]
-                t = 1.0 - c
-                r00 = t * ax * ax + c
-                r01 = t * ax * ay - s * az
-                r02 = t * ax * az + s * ay
-                r10 = t * ax * ay + s * az
-                r11 = t * ay * ay + c
-                r12 = t * ay * az - s * ax
-                r20 = t * ax * az - s * ay
-                r21 = t * ay * az + s * ax
-                r22 = t * az * az + c
-                Lt[0, n] = o00 * r00 + o01 * r10 + o02 * r20
-                Lt[1, n] = o00 * r01 + o01 * r11 + o02 * r21
-                Lt[2, n] = o00 * r02 + o01 * r12 + o02 * r22
+                l00, l01, l02, l10, l11, l12, l20, l21, l22 = joint_rotation(
+                    o00, o01, o02, o10, o11, o12, o20, o21, o22, ax, ay, az, C[i, n], S[i, n]
+                )
+                Lt[0, n] = l00
+                Lt[1, n] = l01
+                Lt[2, n] = l02
                 Lt[3, n] = o03
-                Lt[4, n] = o10 * r00 + o11 * r10 + o12 * r20
-                Lt[5, n] = o10 * r01 + o11 * r11 + o12 * r21
-                Lt[6, n] = o10 * r02 + o11 * r12 + o12 * r22
+                Lt[4, n] = l10
+                Lt[5, n] = l11
+                Lt[6, n] = l12
                 Lt[7, n] = o13
-                Lt[8, n] = o20 * r00 + o21 * r10 + o22 * r20
-                Lt[9, n] = o20 * r01 + o21 * r11 + o22 * r21
-                Lt[10, n] = o20 * r02 + o21 * r12 + o22 * r22
+                Lt[8, n] = l20
+                Lt[9, n] = l21
+                Lt[10, n] = l22
                 Lt[11, n] = o23
         elif jt == JOINT_PRISMATIC:
             ax = axis[i, 0]

@@ -51,6 +51,7 @@ __all__ = [
     "fk_kernel",
     "fk_kernel_parallel",
     "fk_single",
+    "joint_rotation",
     "point_jacobians_kernel",
     "point_jacobians_kernel_parallel",
     "point_jacobians_single",
@@ -201,6 +202,39 @@ def sincos(x):
     return np.sin(x), np.cos(x)
 
 
+@njit(cache=True, nogil=True, fastmath=_FM, inline="always")
+def joint_rotation(o00, o01, o02, o10, o11, o12, o20, o21, o22, ax, ay, az, c, s):
+    """Rotation block of ``T_origin @ R(axis, angle)``, 9 values row-major.
+
+    ``o..``: the origin's rotation block; ``(ax, ay, az)``: unit axis; ``c``,
+    ``s``: cos and sin of the angle. An axis of exactly (0, 0, +-1), as in most
+    URDFs, only mixes columns 0 and 1; any other axis goes through Rodrigues.
+    """
+    if ax == 0.0 and ay == 0.0:
+        s = az * s
+        return (
+            _fma(o00, c, o01 * s), _fma(o01, c, -(o00 * s)), o02,
+            _fma(o10, c, o11 * s), _fma(o11, c, -(o10 * s)), o12,
+            _fma(o20, c, o21 * s), _fma(o21, c, -(o20 * s)), o22,
+        )
+    t = 1.0 - c
+    # Rodrigues: R = c I + s [a]x + (1 - c) a a^T
+    r00 = t * ax * ax + c
+    r01 = t * ax * ay - s * az
+    r02 = t * ax * az + s * ay
+    r10 = t * ax * ay + s * az
+    r11 = t * ay * ay + c
+    r12 = t * ay * az - s * ax
+    r20 = t * ax * az - s * ay
+    r21 = t * ay * az + s * ax
+    r22 = t * az * az + c
+    return (
+        o00 * r00 + o01 * r10 + o02 * r20, o00 * r01 + o01 * r11 + o02 * r21, o00 * r02 + o01 * r12 + o02 * r22,
+        o10 * r00 + o11 * r10 + o12 * r20, o10 * r01 + o11 * r11 + o12 * r21, o10 * r02 + o11 * r12 + o12 * r22,
+        o20 * r00 + o21 * r10 + o22 * r20, o20 * r01 + o21 * r11 + o22 * r21, o20 * r02 + o21 * r12 + o22 * r22,
+    )
+
+
 #: Placeholder "no trig table": :func:`_fk_config` then evaluates sin/cos itself.
 _NO_TABLE = np.empty((0, 0))
 
@@ -239,39 +273,9 @@ def _fk_config(q, C, S, j, order, parent, T_origin, axis, jtype, qidx, mult, off
             ax = axis[i, 0]
             ay = axis[i, 1]
             az = axis[i, 2]
-            if ax == 0.0 and ay == 0.0:
-                # axis = (0, 0, +-1), most URDFs: R = Rz(az * angle) only mixes columns 0, 1 of T_origin
-                s = az * s
-                l00 = _fma(o00, c, o01 * s)
-                l01 = _fma(o01, c, -(o00 * s))
-                l02 = o02
-                l10 = _fma(o10, c, o11 * s)
-                l11 = _fma(o11, c, -(o10 * s))
-                l12 = o12
-                l20 = _fma(o20, c, o21 * s)
-                l21 = _fma(o21, c, -(o20 * s))
-                l22 = o22
-            else:
-                t = 1.0 - c
-                # Rodrigues: R = c I + s [a]x + (1 - c) a a^T
-                r00 = t * ax * ax + c
-                r01 = t * ax * ay - s * az
-                r02 = t * ax * az + s * ay
-                r10 = t * ax * ay + s * az
-                r11 = t * ay * ay + c
-                r12 = t * ay * az - s * ax
-                r20 = t * ax * az - s * ay
-                r21 = t * ay * az + s * ax
-                r22 = t * az * az + c
-                l00 = o00 * r00 + o01 * r10 + o02 * r20
-                l01 = o00 * r01 + o01 * r11 + o02 * r21
-                l02 = o00 * r02 + o01 * r12 + o02 * r22
-                l10 = o10 * r00 + o11 * r10 + o12 * r20
-                l11 = o10 * r01 + o11 * r11 + o12 * r21
-                l12 = o10 * r02 + o11 * r12 + o12 * r22
-                l20 = o20 * r00 + o21 * r10 + o22 * r20
-                l21 = o20 * r01 + o21 * r11 + o22 * r21
-                l22 = o20 * r02 + o21 * r12 + o22 * r22
+            l00, l01, l02, l10, l11, l12, l20, l21, l22 = joint_rotation(
+                o00, o01, o02, o10, o11, o12, o20, o21, o22, ax, ay, az, c, s
+            )
             l03 = o03
             l13 = o13
             l23 = o23

@@ -356,6 +356,17 @@ def test_hill_climbing_equals_brute_force(seed, n, flat):
         assert abs(d @ s - d @ sb) <= 1e-12 * max(1.0, abs(d @ sb))
 
 
+def assert_body_pair_matches_coal(pb, ga, gb, TA, TB):
+    """Bodies 0 and 1 of ``pb`` at poses TA, TB: signed distance equals coal's on
+    geometries ``ga``, ``gb`` (1e-8 m apart, 1e-6 m near contact or overlapping)."""
+    d, _, _ = K.signed_distance(pb, 0, TA, 1, TB)
+    dc, _, _ = coal_signed(ga, TA, gb, TB)
+    tol = 1e-8
+    if min(d, dc) <= 1e-6:
+        dc, tol = coal_penetration(ga, TA, gb, TB), 1e-6
+    assert abs(d - dc) <= tol, (d, dc)
+
+
 def test_compound_body_is_hull_of_union():
     rng = np.random.default_rng(5)
     for _ in range(20):
@@ -367,13 +378,7 @@ def test_compound_body_is_hull_of_union():
         pb = pack_bodies([body, [other]])
         union = np.concatenate([p1, p2 @ E2[:3, :3].T + E2[:3, 3]])
         g_union = coal_convex(union[ConvexHull(union).vertices])
-        TA, TB = pose(rng, 0.3), pose(rng, 0.3)
-        d, _, _ = K.signed_distance(pb, 0, TA, 1, TB)
-        dc, _, _ = coal_signed(g_union, TA, g_other, TB)
-        tol = 1e-8
-        if min(d, dc) <= 1e-6:
-            dc, tol = coal_penetration(g_union, TA, g_other, TB), 1e-6
-        assert abs(d - dc) <= tol
+        assert_body_pair_matches_coal(pb, g_union, g_other, pose(rng, 0.3), pose(rng, 0.3))
 
 
 def test_compound_of_boxes_and_posed_hull_match_coal():
@@ -392,13 +397,7 @@ def test_compound_of_boxes_and_posed_hull_match_coal():
         hull = raw @ E[:3, :3].T + E[:3, 3]
         ga = coal_convex(union[ConvexHull(union).vertices])
         gb = coal_convex(hull[ConvexHull(hull).vertices])
-        TA, TB = pose(rng, 0.3), pose(rng, 0.3)
-        d, _, _ = K.signed_distance(pb, 0, TA, 1, TB)
-        dc, _, _ = coal_signed(ga, TA, gb, TB)
-        tol = 1e-8
-        if min(d, dc) <= 1e-6:
-            dc, tol = coal_penetration(ga, TA, gb, TB), 1e-6
-        assert abs(d - dc) <= tol
+        assert_body_pair_matches_coal(pb, ga, gb, pose(rng, 0.3), pose(rng, 0.3))
 
 
 def test_compound_primitives_support_and_bounding_sphere():

@@ -211,13 +211,14 @@ def run_self_collision_bench(
     (:func:`interleaved_times`); rates are ``n`` / median time and ratios
     the median of the per-round ratios. The all-threads speed-up comes from
     its own interleaved rounds of serial and parallel calls, without the
-    peers' long loops in between (on a VM an idle core wakes slowly). pybullet
-    runs once. Returns a plain
-    dict: ``robot``, ``n``, ``n_pairs``, ``fraction_colliding``, ``rows``
-    (engine, configs/s of the boolean check, the minimum distance and all
-    pair distances, agreement with fieldplan), ``ratios`` (fieldplan
-    single-thread / coal, and all threads / one thread), ``rounds`` and
-    ``skipped`` peers with the reason.
+    peers' long loops in between (on a VM an idle core wakes slowly).
+    pybullet runs once.
+
+    Returns a plain dict: ``robot``, ``n``, ``n_pairs``,
+    ``fraction_colliding``, ``rows`` (engine, configs/s of the boolean check,
+    the minimum distance and all pair distances, agreement with fieldplan),
+    ``ratios`` (fieldplan single-thread / coal, and all threads / one
+    thread), ``rounds`` and ``skipped`` peers with the reason.
     """
     import numba
 

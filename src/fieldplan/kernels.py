@@ -152,6 +152,26 @@ def _dir_index(dx, dy, dz):
     return (f * _CUBE_GRID + i) * _CUBE_GRID + j
 
 
+@njit(**_NBKI)
+def _to_parent(T, x, y, z):
+    """Point (x, y, z) of the frame posed by ``T`` (4x4 or 3x4) in the parent frame."""
+    return (
+        T[0, 0] * x + T[0, 1] * y + T[0, 2] * z + T[0, 3],
+        T[1, 0] * x + T[1, 1] * y + T[1, 2] * z + T[1, 3],
+        T[2, 0] * x + T[2, 1] * y + T[2, 2] * z + T[2, 3],
+    )
+
+
+@njit(**_NBKI)
+def _dir_to_child(T, dx, dy, dz):
+    """Parent-frame direction d in the frame posed by ``T`` (R^T d)."""
+    return (
+        T[0, 0] * dx + T[1, 0] * dy + T[2, 0] * dz,
+        T[0, 1] * dx + T[1, 1] * dy + T[2, 1] * dz,
+        T[0, 2] * dx + T[1, 2] * dy + T[2, 2] * dz,
+    )
+
+
 @njit(**_NBI)
 def _points_support(pk, e, dx, dy, dz, warm, brute, table):
     verts = pk.vertices
@@ -231,38 +251,24 @@ def _elem_support(pk, e, dx, dy, dz, warm, brute, table):
 @njit(**_NBKI)
 def _body_support(pk, b, T, dx, dy, dz, warm, brute, table):
     """World support point of body ``b`` (core) at pose ``T`` in world direction d."""
-    bx = T[0, 0] * dx + T[1, 0] * dy + T[2, 0] * dz
-    by = T[0, 1] * dx + T[1, 1] * dy + T[2, 1] * dz
-    bz = T[0, 2] * dx + T[1, 2] * dy + T[2, 2] * dz
+    bx, by, bz = _dir_to_child(T, dx, dy, dz)
     s = pk.body_elem_start[b]
     t = pk.body_elem_start[b + 1]
     if t - s == 1 and pk.elem_kind[s] == _POINTS:  # one hull, in the body frame already
         px, py, pz = _points_support(pk, s, bx, by, bz, warm, brute, table)
-        return (
-            T[0, 0] * px + T[0, 1] * py + T[0, 2] * pz + T[0, 3],
-            T[1, 0] * px + T[1, 1] * py + T[1, 2] * pz + T[1, 3],
-            T[2, 0] * px + T[2, 1] * py + T[2, 2] * pz + T[2, 3],
-        )
+        return _to_parent(T, px, py, pz)
     ET = pk.elem_T
     px = py = pz = 0.0
     best = -np.inf
     for e in range(s, t):
-        ex = ET[e, 0, 0] * bx + ET[e, 1, 0] * by + ET[e, 2, 0] * bz
-        ey = ET[e, 0, 1] * bx + ET[e, 1, 1] * by + ET[e, 2, 1] * bz
-        ez = ET[e, 0, 2] * bx + ET[e, 1, 2] * by + ET[e, 2, 2] * bz
+        ex, ey, ez = _dir_to_child(ET[e], bx, by, bz)
         qx, qy, qz = _elem_support(pk, e, ex, ey, ez, warm, brute, table)
-        rx = ET[e, 0, 0] * qx + ET[e, 0, 1] * qy + ET[e, 0, 2] * qz + ET[e, 0, 3]
-        ry = ET[e, 1, 0] * qx + ET[e, 1, 1] * qy + ET[e, 1, 2] * qz + ET[e, 1, 3]
-        rz = ET[e, 2, 0] * qx + ET[e, 2, 1] * qy + ET[e, 2, 2] * qz + ET[e, 2, 3]
+        rx, ry, rz = _to_parent(ET[e], qx, qy, qz)
         val = rx * bx + ry * by + rz * bz
         if val > best:
             best = val
             px, py, pz = rx, ry, rz
-    return (
-        T[0, 0] * px + T[0, 1] * py + T[0, 2] * pz + T[0, 3],
-        T[1, 0] * px + T[1, 1] * py + T[1, 2] * pz + T[1, 3],
-        T[2, 0] * px + T[2, 1] * py + T[2, 2] * pz + T[2, 3],
-    )
+    return _to_parent(T, px, py, pz)
 
 
 @njit(**_NBK)
@@ -309,11 +315,7 @@ def _reset_warm(pk, a, b, warm):
 @njit(**_NBI)
 def _world_center(pk, b, T):
     c = pk.body_center[b]
-    return (
-        T[0, 0] * c[0] + T[0, 1] * c[1] + T[0, 2] * c[2] + T[0, 3],
-        T[1, 0] * c[0] + T[1, 1] * c[1] + T[1, 2] * c[2] + T[1, 3],
-        T[2, 0] * c[0] + T[2, 1] * c[1] + T[2, 2] * c[2] + T[2, 3],
-    )
+    return _to_parent(T, c[0], c[1], c[2])
 
 
 @njit(**_NBI)
@@ -523,9 +525,7 @@ def _gjk_support(pk, b, T, dx, dy, dz, warm, table):
         for e in range(s, t):
             if kind[e] != _BOX:
                 return _body_support_call(pk, b, T, dx, dy, dz, warm, False)
-    bx = T[0, 0] * dx + T[1, 0] * dy + T[2, 0] * dz
-    by = T[0, 1] * dx + T[1, 1] * dy + T[2, 1] * dz
-    bz = T[0, 2] * dx + T[1, 2] * dy + T[2, 2] * dz
+    bx, by, bz = _dir_to_child(T, dx, dy, dz)
     if hull:
         px, py, pz = _points_support(pk, s, bx, by, bz, warm, False, table)
     else:  # boxes: the box of largest support value h.|R^T d| + t.d, then its corner
@@ -534,28 +534,16 @@ def _gjk_support(pk, b, T, dx, dy, dz, warm, table):
         be = s
         best = -np.inf
         for e in range(s, t):
-            ex = ET[e, 0, 0] * bx + ET[e, 1, 0] * by + ET[e, 2, 0] * bz
-            ey = ET[e, 0, 1] * bx + ET[e, 1, 1] * by + ET[e, 2, 1] * bz
-            ez = ET[e, 0, 2] * bx + ET[e, 1, 2] * by + ET[e, 2, 2] * bz
+            ex, ey, ez = _dir_to_child(ET[e], bx, by, bz)
             val = (P[e, 0] * abs(ex) + P[e, 1] * abs(ey) + P[e, 2] * abs(ez)
                    + ET[e, 0, 3] * bx + ET[e, 1, 3] * by + ET[e, 2, 3] * bz)
             if val > best:
                 best = val
                 be = e
-        ex = ET[be, 0, 0] * bx + ET[be, 1, 0] * by + ET[be, 2, 0] * bz
-        ey = ET[be, 0, 1] * bx + ET[be, 1, 1] * by + ET[be, 2, 1] * bz
-        ez = ET[be, 0, 2] * bx + ET[be, 1, 2] * by + ET[be, 2, 2] * bz
-        qx = P[be, 0] if ex >= 0.0 else -P[be, 0]
-        qy = P[be, 1] if ey >= 0.0 else -P[be, 1]
-        qz = P[be, 2] if ez >= 0.0 else -P[be, 2]
-        px = ET[be, 0, 0] * qx + ET[be, 0, 1] * qy + ET[be, 0, 2] * qz + ET[be, 0, 3]
-        py = ET[be, 1, 0] * qx + ET[be, 1, 1] * qy + ET[be, 1, 2] * qz + ET[be, 1, 3]
-        pz = ET[be, 2, 0] * qx + ET[be, 2, 1] * qy + ET[be, 2, 2] * qz + ET[be, 2, 3]
-    return (
-        T[0, 0] * px + T[0, 1] * py + T[0, 2] * pz + T[0, 3],
-        T[1, 0] * px + T[1, 1] * py + T[1, 2] * pz + T[1, 3],
-        T[2, 0] * px + T[2, 1] * py + T[2, 2] * pz + T[2, 3],
-    )
+        ex, ey, ez = _dir_to_child(ET[be], bx, by, bz)
+        px, py, pz = _to_parent(ET[be], P[be, 0] if ex >= 0.0 else -P[be, 0],
+                                P[be, 1] if ey >= 0.0 else -P[be, 1], P[be, 2] if ez >= 0.0 else -P[be, 2])
+    return _to_parent(T, px, py, pz)
 
 
 @njit(**_NBK)

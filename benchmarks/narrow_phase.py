@@ -70,11 +70,11 @@ def timeit(f, repeat):
 
 
 @njit(cache=True)
-def _intersect_loop(pk, T, ws, warm):
+def _intersect_loop(pk, T, ws):
     """Boolean test of bodies 0 and 1 at every pose pair of ``T`` (N, 2, 4, 4), compiled."""
     hits = 0
     for n in range(T.shape[0]):
-        hits += K.intersect_nb(pk, 0, T[n, 0], 1, T[n, 1], 0.0, ws, warm)
+        hits += K.intersect_nb(pk, 0, T[n, 0], 1, T[n, 1], 0.0, ws)
     return hits
 
 
@@ -98,20 +98,20 @@ def bench_kind(ka, kb, n, repeat, rng):
             coal.collide(ga, tA[i], gb, tB[i], creq, coal.CollisionResult())
 
     pk = pb.arrays
-    ws, warm = K.make_workspace(pk)
+    ws = K.make_workspace()
 
     def our_dist_py():
         for i in range(n):
-            K.signed_distance_nb(pk, 0, TA[i], 1, TB[i], ws, warm)
+            K.signed_distance_nb(pk, 0, TA[i], 1, TB[i], ws)
 
     def our_coll_py():
         for i in range(n):
-            K.intersect_nb(pk, 0, TA[i], 1, TB[i], 0.0, ws, warm)
+            K.intersect_nb(pk, 0, TA[i], 1, TB[i], 0.0, ws)
 
     T = np.stack([TA, TB], axis=1)
     pairs = np.array([[0, 1]], dtype=np.int64)
     K.all_distances_batch(pb, T[:2], pairs)
-    _intersect_loop(pk, T[:2], ws, warm)
+    _intersect_loop(pk, T[:2], ws)
     our_dist_py()
     our_coll_py()
     t = {
@@ -120,7 +120,7 @@ def bench_kind(ka, kb, n, repeat, rng):
         "ours distance (py call)": timeit(our_dist_py, repeat) / n,
         "ours intersect (py call)": timeit(our_coll_py, repeat) / n,
         "ours distance (kernel)": timeit(lambda: K.all_distances_batch_nb(pk, T, pairs), repeat) / n,
-        "ours intersect (kernel)": timeit(lambda: _intersect_loop(pk, T, ws, warm), repeat) / n,
+        "ours intersect (kernel)": timeit(lambda: _intersect_loop(pk, T, ws), repeat) / n,
     }
     return t
 

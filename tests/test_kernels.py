@@ -13,11 +13,14 @@ from scipy.spatial.transform import Rotation
 
 from fieldplan import kernels as K
 from fieldplan.convex import (
+    CUBE_GRID,
     FLAG_BRUTE_FORCE,
+    N_DIRECTIONS,
     ElementKind,
     concat_packed,
     pack_bodies,
     pack_spheres,
+    support_table,
 )
 from fieldplan.convex import ConvexElement as CE
 from fieldplan.errors import FieldplanError, ParameterError, ShapeError
@@ -348,12 +351,36 @@ def test_hill_climbing_equals_brute_force(seed, n, flat):
     pts = rng.normal(size=(n, 3)) * np.array([1.0, 0.5, flat])
     pb = pack_bodies([[CE.points(pts, pose(rng, 0.3)), CE.points(pts[: n // 2] + 1.0)]])
     T = pose(rng)
-    warm = -np.ones(pb.n_elements, dtype=np.int64)
     for _ in range(50):
         d = rng.normal(size=3)
-        s = K.support_nb(pb.arrays, 0, d, T, warm)  # warm start carried over directions
-        sb = K.support_brute_nb(pb.arrays, 0, d, T, warm)
+        s = K.support_nb(pb.arrays, 0, d, T)
+        sb = K.support_brute_nb(pb.arrays, 0, d, T)
         assert abs(d @ s - d @ sb) <= 1e-12 * max(1.0, abs(d @ sb))
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(4, 300), flat=st.floats(1e-3, 1.0))
+def test_support_table_cells_are_exact(seed, n, flat):
+    """A table entry v >= 0 is the support of every direction in its cell (random points of
+    the cell's corner cone); an entry -1 - v names a valid start vertex."""
+    rng = np.random.default_rng(seed)
+    v = rng.normal(size=(n, 3)) * np.array([1.0, 0.5, flat])
+    row = support_table(v)
+    assert row.shape == (N_DIRECTIONS,) and row.min() >= -v.shape[0] and row.max() < v.shape[0]
+    G = CUBE_GRID
+    c = np.linspace(-1.0, 1.0, G + 1)
+    for cell in rng.choice(N_DIRECTIONS, size=200, replace=False):
+        f, i, j = cell // (G * G), (cell // G) % G, cell % G
+        k, sign = f // 2, -1.0 if f % 2 else 1.0
+        o = [a for a in range(3) if a != k]
+        w = 0.9 * rng.dirichlet(np.ones(4)) + 0.025  # inside the cell, off its edges
+        d = np.zeros(3)
+        d[k] = sign
+        d[o[0]] = w[0] * c[i] + w[1] * c[i + 1] + w[2] * c[i] + w[3] * c[i + 1]
+        d[o[1]] = w[0] * c[j] + w[1] * c[j] + w[2] * c[j + 1] + w[3] * c[j + 1]
+        assert K._dir_index(*d) == cell
+        if row[cell] >= 0:
+            assert v[row[cell]] @ d >= (v @ d).max() - 1e-12 * np.abs(v).max()
 
 
 def assert_body_pair_matches_coal(pb, ga, gb, TA, TB):

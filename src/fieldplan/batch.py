@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit, prange
 
 from .convex import ElementKind
-from .kernels import _ABOVE, CONTACT_TOL, WS_SIZE, _distance, _intersect, make_workspace, support_nb
+from .kernels import _ABOVE, CONTACT_TOL, WS_SIZE, _distance, _intersect, support_nb
 from .kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE, joint_rotation, trig_chunk
 
 __all__ = [
@@ -190,12 +190,12 @@ def _fibonacci(n: int) -> np.ndarray:
 
 
 @njit(**_NB)
-def _support_points(pk, b, dirs, warm):
+def _support_points(pk, b, dirs):
     """(K, 3) body-frame support points of body b in the K directions ``dirs``."""
     out = np.empty((dirs.shape[0], 3))
     eye = np.eye(4)
     for i in range(dirs.shape[0]):
-        out[i] = support_nb(pk, b, dirs[i], eye, warm)
+        out[i] = support_nb(pk, b, dirs[i], eye)
     return out
 
 
@@ -211,9 +211,8 @@ def body_boxes(pk, Bm: int, static_T: np.ndarray) -> np.ndarray:
     single = _primitive_boxes(pk, out)
     dirs = _fibonacci(200)
     eye = np.eye(4)
-    _, warm = make_workspace(pk)
     for b in np.flatnonzero(~single):
-        pts = _support_points(pk, b, dirs, warm)
+        pts = _support_points(pk, b, dirs)
         best = None
         c = pts - pts.mean(axis=0)
         _, _, vt = np.linalg.svd(c, full_matrices=False)
@@ -225,8 +224,8 @@ def body_boxes(pk, Bm: int, static_T: np.ndarray) -> np.ndarray:
             hi = np.empty(3)
             for k in range(3):
                 ax = np.ascontiguousarray(R[:, k])
-                hi[k] = support_nb(pk, b, ax, eye, warm) @ ax
-                lo[k] = support_nb(pk, b, -ax, eye, warm) @ ax
+                hi[k] = support_nb(pk, b, ax, eye) @ ax
+                lo[k] = support_nb(pk, b, -ax, eye) @ ax
             half = 0.5 * (hi - lo) + 1e-12
             vol = float(np.prod(half))
             if best is None or vol < best[0]:
@@ -317,7 +316,7 @@ def _sphere_box_gap(ow, m, cw, rad, s):
 
 
 @njit(**_NBKI)
-def _world_hit(pk, plan, margin, lim, Tw, cw, ow, ws, warm, sc, stack):
+def _world_hit(pk, plan, margin, lim, Tw, cw, ow, ws, sc, stack):
     """True when some moving body is within ``margin`` of a static body it is paired with."""
     pairs = plan.pairs
     rad = pk.body_radius
@@ -359,13 +358,13 @@ def _world_hit(pk, plan, margin, lim, Tw, cw, ow, ws, warm, sc, stack):
                     continue
                 a = pairs[p, 0]
                 b = pairs[p, 1]
-                if _intersect(pk, a, Tw[a], b, Tw[b], margin, ws, warm):
+                if _intersect(pk, a, Tw[a], b, Tw[b], margin, ws):
                     return True
     return False
 
 
 @njit(**_NBKI)
-def _try_pair(pk, pairs, obb, Tw, ow, ws, warm, sc, p, rates, limit, signed, best, bi, dm, pa, pb):
+def _try_pair(pk, pairs, obb, Tw, ow, ws, sc, p, rates, limit, signed, best, bi, dm, pa, pb):
     """Evaluate pair p if it may score below ``best``; the score is (d - limit) / rates[p].
 
     Returns (best, bi, dm, d, nx, ny, nz, h): the updated best score, its
@@ -379,7 +378,7 @@ def _try_pair(pk, pairs, obb, Tw, ow, ws, warm, sc, p, rates, limit, signed, bes
     cutoff = limit + best * rates[p]
     if cutoff < np.inf and _obb_pair_gap(ow, Tw, obb, a, b, cutoff + OBB_SLACK, sc) - OBB_SLACK >= cutoff:
         return best, bi, dm, np.inf, 0.0, 0.0, 0.0, np.inf
-    st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, Tw[a], b, Tw[b], signed, cutoff, ws, warm)
+    st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, Tw[a], b, Tw[b], signed, cutoff, ws)
     if st == _ABOVE:
         return best, bi, dm, np.inf, 0.0, 0.0, 0.0, np.inf
     dm = min(dm, d)
@@ -395,7 +394,7 @@ def _try_pair(pk, pairs, obb, Tw, ow, ws, warm, sc, p, rates, limit, signed, bes
 
 
 @njit(**_NBKI)
-def _world_best(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, signed, stop,
+def _world_best(pk, plan, Tw, cw, ow, ws, sc, stack, rates, rmax, limit, signed, stop,
                 best, bi, dm, pa, pb):
     """:func:`_try_pair` over the world pairs that may score below ``best``, nearest tree nodes first.
 
@@ -458,7 +457,7 @@ def _world_best(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, s
                 if _sphere_box_gap(ow, m, cw, rad, s) - OBB_SLACK >= reach:
                     continue
                 best, bi, dm, d, px, py, pz, ph = _try_pair(
-                    pk, pairs, obb, Tw, ow, ws, warm, sc, p, rates, limit, signed, best, bi, dm, pa, pb
+                    pk, pairs, obb, Tw, ow, ws, sc, p, rates, limit, signed, best, bi, dm, pa, pb
                 )
                 if stop and d <= limit:
                     return best, bi, dm, True
@@ -474,7 +473,7 @@ def _prunes(g2, limit, reach):
 
 
 @njit(**_NBKI)
-def _nearest(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, signed, stop, key, cand, pa, pb):
+def _nearest(pk, plan, Tw, cw, ow, ws, sc, stack, rates, rmax, limit, signed, stop, key, cand, pa, pb):
     """Lowest score (d_p - limit) / rates_p of one configuration: (best, pair, smallest exact d).
 
     The self pair of lowest sphere bound is evaluated exactly, then the
@@ -496,12 +495,12 @@ def _nearest(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, sign
     bi = -1
     dm = np.inf
     if q0 >= 0:
-        best, bi, dm, d, _, _, _, _ = _try_pair(pk, pairs, obb, Tw, ow, ws, warm, sc, q0, rates, limit, signed,
+        best, bi, dm, d, _, _, _, _ = _try_pair(pk, pairs, obb, Tw, ow, ws, sc, q0, rates, limit, signed,
                                                 best, bi, dm, pa, pb)
         if stop and d <= limit:
             return best, bi, dm
     if plan.t_first.shape[0] > 0:
-        best, bi, dm, hit = _world_best(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit,
+        best, bi, dm, hit = _world_best(pk, plan, Tw, cw, ow, ws, sc, stack, rates, rmax, limit,
                                         signed, stop, best, bi, dm, pa, pb)
         if hit:
             return best, bi, dm
@@ -520,7 +519,7 @@ def _nearest(pk, plan, Tw, cw, ow, ws, warm, sc, stack, rates, rmax, limit, sign
         nc -= 1
         cand[0] = cand[nc]
         _sift_down(cand, key, nc, 0)
-        best, bi, dm, d, _, _, _, _ = _try_pair(pk, pairs, obb, Tw, ow, ws, warm, sc, p, rates, limit, signed,
+        best, bi, dm, d, _, _, _, _ = _try_pair(pk, pairs, obb, Tw, ow, ws, sc, p, rates, limit, signed,
                                                 best, bi, dm, pa, pb)
         if stop and d <= limit:
             break
@@ -656,7 +655,7 @@ def _setup(n, j, kin, C, S, L, pk, plan, Tw, cw, ow):
 
 @njit(**_NB)
 def _scratch(pk, plan, kin):
-    """Per-thread buffers: C, S, L = (link poses, FK scratch, tree-descent stack), Tw (statics filled), cw, ow, ws, warm."""
+    """Per-thread buffers: C, S, L = (link poses, FK scratch, tree-descent stack), Tw (statics filled), cw, ow, ws."""
     L = kin.order.shape[0]
     C = np.ones((L, TRIG_CHUNK))
     S = np.zeros((L, TRIG_CHUNK))
@@ -672,13 +671,12 @@ def _scratch(pk, plan, kin):
     for b in range(Bm):
         Tw[b, 3, 3] = 1.0
     ws = np.zeros(WS_SIZE)
-    warm = -np.ones(pk.elem_kind.shape[0], dtype=np.int64)
     # world boxes: statics copied once, moving ones per configuration
     ow = np.zeros((B, 16))
     for b in range(Bm, B):
         for i in range(15):
             ow[b, i] = plan.obb[b, i]
-    return C, S, (Lb, Lt, np.zeros(TREE_STACK, dtype=np.int64)), Tw, cw, ow, ws, warm
+    return C, S, (Lb, Lt, np.zeros(TREE_STACK, dtype=np.int64)), Tw, cw, ow, ws
 
 
 @njit(**_NBK)
@@ -793,7 +791,7 @@ _SC = 64  # offset of the SAT scratch in the workspace (EPA area, unused outside
 
 
 @njit(**_NBK)
-def _any_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws, warm):
+def _any_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws):
     lim = margin + CONTACT_TOL
     pairs = plan.pairs
     dyn = plan.dyn
@@ -815,11 +813,11 @@ def _any_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws, 
                     continue
                 if _obb_pair_gap(ow, Tw, obb, a, b, lim + OBB_SLACK, sc) > lim + OBB_SLACK:
                     continue
-                if _intersect(pk, a, Tw[a], b, Tw[b], margin, ws, warm):
+                if _intersect(pk, a, Tw[a], b, Tw[b], margin, ws):
                     hit = True
                     break
             if not hit and plan.t_first.shape[0] > 0:
-                hit = _world_hit(pk, plan, margin, lim, Tw, cw, ow, ws, warm, sc, L[2])
+                hit = _world_hit(pk, plan, margin, lim, Tw, cw, ow, ws, sc, L[2])
             out[n] = hit
 
 
@@ -827,8 +825,8 @@ def _any_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws, 
 def any_collision_nb(Q, kin, pk, plan, margin, buf):
     N = Q.shape[0]
     out = np.zeros(N, dtype=np.bool_)
-    C, S, L, Tw, cw, ow, ws, warm = buf
-    _any_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws, warm)
+    C, S, L, Tw, cw, ow, ws = buf
+    _any_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws)
     return out
 
 
@@ -839,14 +837,14 @@ def any_collision_par_nb(Q, kin, pk, plan, margin, nchunks):
     nchunks = max(1, min(N, nchunks))
     Qt = np.ascontiguousarray(Q.T)
     for c in prange(nchunks):
-        C, S, L, Tw, cw, ow, ws, warm = _scratch(pk, plan, kin)
+        C, S, L, Tw, cw, ow, ws = _scratch(pk, plan, kin)
         _any_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, margin, out,
-                   C, S, L, Tw, cw, ow, ws, warm)
+                   C, S, L, Tw, cw, ow, ws)
     return out
 
 
 @njit(**_NBK)
-def _pairs_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws, warm):
+def _pairs_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws):
     lim = margin + CONTACT_TOL
     pairs = plan.pairs
     rad = pk.body_radius
@@ -864,15 +862,15 @@ def _pairs_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws
                 if _lb2(rad, cw, a, b, lim) or _obb_pair_gap(ow, Tw, obb, a, b, lim + OBB_SLACK, sc) > lim + OBB_SLACK:
                     out[n, p] = False
                 else:
-                    out[n, p] = _intersect(pk, a, Tw[a], b, Tw[b], margin, ws, warm)
+                    out[n, p] = _intersect(pk, a, Tw[a], b, Tw[b], margin, ws)
 
 
 @njit(**_NB)
 def pair_collisions_nb(Q, kin, pk, plan, margin, buf):
     N = Q.shape[0]
     out = np.zeros((N, plan.pairs.shape[0]), dtype=np.bool_)
-    C, S, L, Tw, cw, ow, ws, warm = buf
-    _pairs_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws, warm)
+    C, S, L, Tw, cw, ow, ws = buf
+    _pairs_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws)
     return out
 
 
@@ -898,7 +896,7 @@ def _sift_down(heap, key, n, i):
 
 @njit(**_NBK)
 def _nearest_range(Qt, n0, n1, kin, pk, plan, rates, rmax, limit, signed, stop, d_out, i_out, dm_out,
-                   pa_out, pb_out, C, S, L, Tw, cw, ow, ws, warm, key, cand):
+                   pa_out, pb_out, C, S, L, Tw, cw, ow, ws, key, cand):
     """:func:`_nearest` for configurations n0..n1 (witnesses to pa_out[n], pb_out[n])."""
     sc = ws[_SC:]
     for c0 in range(n0, n1, TRIG_CHUNK):
@@ -909,7 +907,7 @@ def _nearest_range(Qt, n0, n1, kin, pk, plan, rates, rmax, limit, signed, stop, 
             _setup(n, n - c0, kin, C, S, L[0], pk, plan, Tw, cw, ow)
             pa = pa_out[n]
             pb = pb_out[n]
-            best, bi, dm = _nearest(pk, plan, Tw, cw, ow, ws, warm, sc, L[2], rates, rmax, limit, signed,
+            best, bi, dm = _nearest(pk, plan, Tw, cw, ow, ws, sc, L[2], rates, rmax, limit, signed,
                                     stop, key, cand, pa, pb)
             d_out[n] = best
             i_out[n] = bi
@@ -928,9 +926,9 @@ def min_distance_nb(Q, kin, pk, plan, buf):
     idx = np.empty(N, dtype=np.int64)
     pa = np.empty((N, 3))
     pb = np.empty((N, 3))
-    C, S, L, Tw, cw, ow, ws, warm = buf
+    C, S, L, Tw, cw, ow, ws = buf
     _nearest_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, np.ones(P), plan.m_world * 1.0, 0.0, True,
-                   False, d, idx, np.empty(N), pa, pb, C, S, L, Tw, cw, ow, ws, warm,
+                   False, d, idx, np.empty(N), pa, pb, C, S, L, Tw, cw, ow, ws,
                    np.empty(P), np.empty(P, np.int64))
     return d, idx, pa, pb
 
@@ -949,9 +947,9 @@ def min_distance_par_nb(Q, kin, pk, plan, nchunks):
     rates = np.ones(P)
     rmax = plan.m_world * 1.0
     for c in prange(nchunks):
-        C, S, L, Tw, cw, ow, ws, warm = _scratch(pk, plan, kin)
+        C, S, L, Tw, cw, ow, ws = _scratch(pk, plan, kin)
         _nearest_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, rates, rmax, 0.0, True,
-                       False, d, idx, dm, pa, pb, C, S, L, Tw, cw, ow, ws, warm, np.empty(P), np.empty(P, np.int64))
+                       False, d, idx, dm, pa, pb, C, S, L, Tw, cw, ow, ws, np.empty(P), np.empty(P, np.int64))
     return d, idx, pa, pb
 
 
@@ -967,15 +965,15 @@ def clearance_radius_nb(Q, kin, pk, plan, rates, limit, buf):
             p = plan.t_pair[k, m]
             if p >= 0:
                 rmax[m] = max(rmax[m], rates[p])
-    C, S, L, Tw, cw, ow, ws, warm = buf
+    C, S, L, Tw, cw, ow, ws = buf
     _nearest_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, rates, rmax, limit, False, True,
                    radius, np.empty(N, np.int64), dmin, np.empty((N, 3)), np.empty((N, 3)),
-                   C, S, L, Tw, cw, ow, ws, warm, np.empty(P), np.empty(P, np.int64))
+                   C, S, L, Tw, cw, ow, ws, np.empty(P), np.empty(P, np.int64))
     return radius, dmin
 
 
 @njit(**_NBK)
-def _all_range(Qt, n0, n1, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow, ws, warm):
+def _all_range(Qt, n0, n1, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow, ws):
     """Signed distance of every pair whose bounding spheres are within cutoff[p] [m]
     (the others: inf, NaN witnesses), configurations n0..n1."""
     pairs = plan.pairs
@@ -996,7 +994,7 @@ def _all_range(Qt, n0, n1, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow
                         pb[n, p, c] = np.nan
                     continue
                 _st, dd, pax, pay, paz, pbx, pby, pbz = _distance(
-                    pk, a, Tw[a], b, Tw[b], True, np.inf, ws, warm
+                    pk, a, Tw[a], b, Tw[b], True, np.inf, ws
                 )
                 d[n, p] = dd
                 pa[n, p, 0], pa[n, p, 1], pa[n, p, 2] = pax, pay, paz
@@ -1010,8 +1008,8 @@ def all_distances_nb(Q, kin, pk, plan, cutoff, buf):
     d = np.empty((N, P))
     pa = np.empty((N, P, 3))
     pb = np.empty((N, P, 3))
-    C, S, L, Tw, cw, ow, ws, warm = buf
-    _all_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow, ws, warm)
+    C, S, L, Tw, cw, ow, ws = buf
+    _all_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow, ws)
     return d, pa, pb
 
 
@@ -1025,9 +1023,9 @@ def all_distances_par_nb(Q, kin, pk, plan, cutoff, nchunks):
     nchunks = max(1, min(N, nchunks))
     Qt = np.ascontiguousarray(Q.T)
     for c in prange(nchunks):
-        C, S, L, Tw, cw, ow, ws, warm = _scratch(pk, plan, kin)
+        C, S, L, Tw, cw, ow, ws = _scratch(pk, plan, kin)
         _all_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, cutoff, d, pa, pb,
-                   C, S, L, Tw, cw, ow, ws, warm)
+                   C, S, L, Tw, cw, ow, ws)
     return d, pa, pb
 
 

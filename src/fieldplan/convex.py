@@ -84,35 +84,49 @@ FLAG_JOGGLED = 4  # qhull needed the 'QJ' joggle option
 #: POINTS elements with at most this many hull vertices use brute-force support.
 BRUTE_FORCE_MAX_VERTICES = 12
 
-#: Warm-start table (a cube map): a direction d with dominant axis k and sign
+#: Support table (a cube map): a direction d with dominant axis k and sign
 #: s falls on face ``f = 2*k + (s < 0)``; the other two components divided by
 #: |d_k| (in [-1, 1], in increasing axis order) pick cell (i, j) of a
 #: ``CUBE_GRID`` x ``CUBE_GRID`` grid; the table index is
-#: ``f*CUBE_GRID**2 + i*CUBE_GRID + j`` and the entry the element vertex that
-#: is extreme in the direction of the cell centre.
-CUBE_GRID = 8
+#: ``f*CUBE_GRID**2 + i*CUBE_GRID + j``. An entry v >= 0 is the vertex that is
+#: the strict maximum at the cell's four corner directions, hence (the cell
+#: being the cone they span) the support of every direction in the cell; an
+#: entry -1 - v starts a hill climb at v, the extreme vertex at the cell centre.
+CUBE_GRID = 64
 N_DIRECTIONS = 6 * CUBE_GRID * CUBE_GRID
 
 
-def _direction_table() -> np.ndarray:
-    G = CUBE_GRID
-    dirs = np.zeros((N_DIRECTIONS, 3))
-    c = (np.arange(G) + 0.5) / G * 2.0 - 1.0
+def _face_directions(c: np.ndarray) -> np.ndarray:
+    """(6, len(c), len(c), 3) cube-face directions with the other two coordinates from ``c`` (not unit)."""
+    n = c.shape[0]
+    out = np.zeros((6, n, n, 3))
     for k in range(3):
         o = [a for a in range(3) if a != k]
         for neg in (0, 1):
             f = 2 * k + neg
-            for i in range(G):
-                for j in range(G):
-                    d = np.zeros(3)
-                    d[k] = -1.0 if neg else 1.0
-                    d[o[0]] = c[i]
-                    d[o[1]] = c[j]
-                    dirs[f * G * G + i * G + j] = d / np.linalg.norm(d)
-    return dirs
+            out[f, :, :, k] = -1.0 if neg else 1.0
+            out[f, :, :, o[0]] = c[:, None]
+            out[f, :, :, o[1]] = c[None, :]
+    return out
 
 
-DIRECTIONS = _direction_table()
+_CELL_CENTRES = _face_directions((np.arange(CUBE_GRID) + 0.5) / CUBE_GRID * 2.0 - 1.0).reshape(-1, 3)
+_CELL_CORNERS = _face_directions(np.linspace(-1.0, 1.0, CUBE_GRID + 1))
+
+
+def support_table(v: np.ndarray) -> np.ndarray:
+    """(N_DIRECTIONS,) int64 support-table row (see CUBE_GRID) of hull vertices ``v`` (V, 3), local indices."""
+    G = CUBE_GRID
+    vals = _CELL_CORNERS.reshape(-1, 3) @ v.T  # (corners, V)
+    best = np.argmax(vals, axis=1)
+    if v.shape[0] > 1:  # a strict maximum: ahead of the runner-up by more than rounding
+        top2 = np.partition(vals, v.shape[0] - 2, axis=1)[:, -2:]
+        best = np.where(top2[:, 1] - top2[:, 0] > 1e-9 * np.abs(v).max(), best, -1)
+    best = best.reshape(6, G + 1, G + 1)
+    a = best[:, :-1, :-1]
+    certain = (a >= 0) & (a == best[:, 1:, :-1]) & (a == best[:, :-1, 1:]) & (a == best[:, 1:, 1:])
+    start = np.argmax(_CELL_CENTRES @ v.T, axis=1)
+    return np.where(certain.reshape(-1), a.reshape(-1), -1 - start).astype(np.int64)
 
 
 class PackedArrays(NamedTuple):
@@ -133,7 +147,7 @@ class PackedArrays(NamedTuple):
     elem_vert_start: np.ndarray  # (E+1,) int64 vertex range
     elem_flags: np.ndarray  # (E,) int64 FLAG_* bits
     elem_dir_row: np.ndarray  # (E,) int64 row of ``dir_vertex`` (POINTS elements; -1 otherwise)
-    dir_vertex: np.ndarray  # (H, N_DIRECTIONS) int64 global vertex per cube-map cell
+    dir_vertex: np.ndarray  # (H, N_DIRECTIONS) int64 support table rows (global vertices; see CUBE_GRID)
     vertices: np.ndarray  # (V, 3) float64 hull vertices in the body frame [m]
     adj_start: np.ndarray  # (V+1,) int64 CSR row starts into ``adj``
     adj: np.ndarray  # (A,) int64 global vertex indices of hull-edge neighbours
@@ -159,7 +173,8 @@ class PackedBodies:
 
     Build with :func:`pack_bodies`. ``arrays`` is the :class:`PackedArrays`
     tuple passed to compiled functions; ``reports`` has one
-    :class:`ElementReport` per element (body-major order).
+    :class:`ElementReport` per packed element (body-major order; a body of
+    several polytopes is packed as one hull).
     """
 
     arrays: PackedArrays
@@ -209,10 +224,6 @@ def _reduce_points(pts: np.ndarray):
     """Hull vertices, CSR adjacency (local indices) and flags of a point set."""
     from scipy.spatial import ConvexHull, QhullError
 
-    if pts.shape[0] == 0:
-        raise ValueError("POINTS element has no vertices")
-    if not np.all(np.isfinite(pts)):
-        raise ValueError("POINTS element has non-finite vertices")
     pts = np.unique(pts, axis=0)
     n = pts.shape[0]
     flags = 0
@@ -305,12 +316,59 @@ def _elem_max_dist(kind, R, t, params, verts, c):
     return best
 
 
+def _check_element(b: int, i: int, el) -> None:
+    """Raise :class:`ShapeError` naming body ``b`` element ``i`` unless ``el`` is a valid element."""
+    from .errors import ShapeError
+
+    if not isinstance(el, ConvexElement):
+        raise ShapeError(f"body {b} element {i} is not a ConvexElement: {type(el)!r}")
+    kind = ElementKind(el.kind)
+    T = np.asarray(el.T_body_elem, dtype=float)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise ShapeError(f"body {b} element {i}: T_body_elem must be a finite (4, 4) array")
+    R = T[:3, :3]
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+        raise ShapeError(f"body {b} element {i}: T_body_elem rotation is not orthonormal")
+    p = np.asarray(el.params, dtype=float).reshape(3)
+    if kind != ElementKind.POINTS and (not np.all(np.isfinite(p)) or np.any(p < 0)):
+        raise ShapeError(f"body {b} element {i} ({kind.name}): params must be finite and >= 0")
+    if kind == ElementKind.POINTS:
+        if el.vertices is None:
+            raise ShapeError(f"body {b} element {i}: POINTS element without vertices")
+        v = np.asarray(el.vertices, dtype=float)
+        if v.size == 0:
+            raise ShapeError(f"body {b} element {i}: POINTS element has no vertices")
+        if not np.all(np.isfinite(v)):
+            raise ShapeError(f"body {b} element {i}: POINTS element has non-finite vertices")
+
+
+_BOX_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+
+
+def _merge_polytopes(elems: list[ConvexElement]) -> list[ConvexElement]:
+    """Several polytope elements (hulls, boxes) as one hull of all their vertices, in the body frame.
+
+    The body is the hull of the union of its elements either way; one hull
+    takes one support-table lookup per support instead of one per element.
+    Bodies with a round element, or of one element, are returned unchanged.
+    """
+    if len(elems) < 2 or any(e.kind not in (ElementKind.POINTS, ElementKind.BOX) for e in elems):
+        return elems
+    pts = []
+    for e in elems:
+        T = np.asarray(e.T_body_elem, dtype=float)
+        local = e.vertices if e.kind == ElementKind.POINTS else _BOX_CORNERS * e.params
+        pts.append(np.asarray(local, dtype=float).reshape(-1, 3) @ T[:3, :3].T + T[:3, 3])
+    return [ConvexElement.points(np.concatenate(pts))]
+
+
 def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
     """Pack bodies (each a non-empty sequence of elements) for the kernels.
 
     POINTS elements are reduced to their convex hull vertices with a vertex
-    adjacency graph for hill-climbing support; flat or tiny point sets are
-    marked for brute-force support. Each body gets a bounding sphere that
+    adjacency graph and a support table; flat or tiny point sets are marked
+    for brute-force support. A body of several polytopes (hulls, boxes) is
+    packed as one hull of all their vertices. Each body gets a bounding sphere that
     encloses every element exactly. Raises :class:`ShapeError` (a
     ``ValueError``) naming the body for an empty body or a bad element.
     """
@@ -332,36 +390,27 @@ def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         body_geo = []
         for i, el in enumerate(elems):
-            if not isinstance(el, ConvexElement):
-                raise ShapeError(f"body {b} element {i} is not a ConvexElement: {type(el)!r}")
+            _check_element(b, i, el)
+        elems = _merge_polytopes(elems)
+        for i, el in enumerate(elems):
             kind = ElementKind(el.kind)
             T = np.asarray(el.T_body_elem, dtype=float)
-            if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-                raise ShapeError(f"body {b} element {i}: T_body_elem must be a finite (4, 4) array")
             R, t = T[:3, :3], T[:3, 3]
-            if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
-                raise ShapeError(f"body {b} element {i}: T_body_elem rotation is not orthonormal")
             p = np.asarray(el.params, dtype=float).reshape(3)
-            if kind != ElementKind.POINTS and (not np.all(np.isfinite(p)) or np.any(p < 0)):
-                raise ShapeError(f"body {b} element {i} ({kind.name}): params must be finite and >= 0")
             n_in = 0
             if kind == ElementKind.POINTS:
-                if el.vertices is None:
-                    raise ShapeError(f"body {b} element {i}: POINTS element without vertices")
                 # stored in the body frame (elem_T identity): the support of a
                 # body of one hull skips the element transform
                 raw = np.asarray(el.vertices, dtype=float).reshape(-1, 3) @ R.T + t
                 R, t = np.eye(3), np.zeros(3)
                 T = np.eye(4)
                 n_in = raw.shape[0]
-                try:
-                    v, st, ad, fl = _reduce_points(raw)
-                except ValueError as exc:
-                    raise ShapeError(f"body {b} element {i}: {exc}") from exc
+                v, st, ad, fl = _reduce_points(raw)
                 if v.shape[0] <= BRUTE_FORCE_MAX_VERTICES:
                     fl |= FLAG_BRUTE_FORCE
                 dirrow.append(len(dirv))
-                dirv.append(nv + np.argmax(DIRECTIONS @ v.T, axis=1).astype(np.int64))
+                row = support_table(v)
+                dirv.append(np.where(row >= 0, row + nv, row - nv))
                 verts_all.append(v)
                 adj_all.append(ad + nv)
                 adj_start_all.extend((st[1:] + adj_start_all[-1]).tolist())
@@ -419,7 +468,7 @@ def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
         elem_vert_start=ro(vstart, np.int64),
         elem_flags=ro(flags, np.int64),
         elem_dir_row=ro(dirrow, np.int64),
-        dir_vertex=ro(np.array(dirv).reshape(-1, N_DIRECTIONS), np.int64),
+        dir_vertex=ro(np.array(dirv).reshape(-1, N_DIRECTIONS), np.int32),
         vertices=ro(np.concatenate(verts_all) if verts_all else np.zeros((0, 3)), np.float64),
         adj_start=ro(adj_start_all if nv else [0], np.int64),
         adj=ro(np.concatenate(adj_all) if adj_all else np.zeros(0), np.int64),
@@ -467,7 +516,7 @@ def pack_spheres(centres, radius: float) -> PackedBodies:
         elem_vert_start=ro(np.zeros(n + 1), np.int64),
         elem_flags=ro(np.zeros(n), np.int64),
         elem_dir_row=ro(np.full(n, -1), np.int64),
-        dir_vertex=ro(np.zeros((0, N_DIRECTIONS)), np.int64),
+        dir_vertex=ro(np.zeros((0, N_DIRECTIONS)), np.int32),
         vertices=ro(np.zeros((0, 3)), np.float64),
         adj_start=ro([0], np.int64),
         adj=ro(np.zeros(0), np.int64),
@@ -490,7 +539,7 @@ def concat_packed(parts: Sequence[PackedBodies]) -> PackedBodies:
             "body_elem_start": a.body_elem_start[:-1] + ne,
             "elem_vert_start": a.elem_vert_start[:-1] + nv,
             "elem_dir_row": np.where(a.elem_dir_row >= 0, a.elem_dir_row + nh, -1),
-            "dir_vertex": a.dir_vertex + nv,
+            "dir_vertex": np.where(a.dir_vertex >= 0, a.dir_vertex + nv, a.dir_vertex - nv),
             "adj_start": a.adj_start[:-1] + na,
             "adj": a.adj + nv,
         })

@@ -41,7 +41,6 @@ from numba import njit
 from .convex import CUBE_GRID as _CUBE_GRID
 from .convex import (
     FLAG_BRUTE_FORCE,
-    PackedArrays,
     PackedBodies,
 )
 from .errors import ParameterError, ShapeError
@@ -71,11 +70,6 @@ CONTACT_TOL = 1e-9
 GJK_EPS_ABS = 1e-12
 GJK_EPS_REL = 1e-10
 GJK_MAX_ITER = 128
-#: GJK iterations whose support walks may start from the cube-map table; later
-#: ones start from the previous support vertex only (fewer steps than the
-#: lookup costs: Panda all pairs ~7% faster; warm-only from the 2nd iteration
-#: made minimum distance ~7% slower).
-GJK_TABLE_ITER = 2
 #: Below this core distance [m] GJK treats the bodies as touching (EPA decides).
 GJK_ZERO = 1e-12
 EPA_EPS_ABS = 1e-12
@@ -120,7 +114,8 @@ _NBI = dict(_NB, inline="always")
 # from several threads without contended atomics. Callees inherit the flag, so
 # nothing below may allocate: EPA's scratch lives in ``ws`` (see WS_SIZE).
 # GJK's loop (the hot path) inlines the support of bodies made of one hull
-# or of boxes (:func:`_gjk_support`, ~1.3x faster than through calls); other
+# or one box (:func:`_gjk_support`, ~1.3x faster than through calls; bodies
+# of several polytopes are packed as one hull, see fieldplan.convex); other
 # bodies, EPA, the witness fix-up and support_nb share one compiled copy of
 # the general support (:func:`_body_support_call`): inlining the general
 # support in GJK made the first-run compilation ~1.35x longer, at every
@@ -136,7 +131,7 @@ _NBKI = dict(_NBK, inline="always")
 
 @njit(**_NBI)
 def _dir_index(dx, dy, dz):
-    """Cell of direction d in the cube-map warm-start table (see fieldplan.convex)."""
+    """Cell of direction d in the cube-map support table (see fieldplan.convex)."""
     ax, ay, az = abs(dx), abs(dy), abs(dz)
     if ax >= ay and ax >= az:
         m, f, u, v = ax, 0 if dx >= 0.0 else 1, dy, dz
@@ -173,7 +168,7 @@ def _dir_to_child(T, dx, dy, dz):
 
 
 @njit(**_NBI)
-def _points_support(pk, e, dx, dy, dz, warm, brute, table):
+def _points_support(pk, e, dx, dy, dz, brute):
     verts = pk.vertices
     s = pk.elem_vert_start[e]
     t = pk.elem_vert_start[e + 1]
@@ -186,21 +181,12 @@ def _points_support(pk, e, dx, dy, dz, warm, brute, table):
                 bv = val
                 best = i
         return verts[best, 0], verts[best, 1], verts[best, 2]
-    # table: start from the better of the cube-map entry and the previous support
-    # vertex warm[e]; otherwise from warm[e] alone when set (GJK after its first
-    # GJK_TABLE_ITER iterations, whose directions change little)
-    w = warm[e]
-    if table or w < 0:
-        cur = pk.dir_vertex[pk.elem_dir_row[e], _dir_index(dx, dy, dz)]
-        bv = verts[cur, 0] * dx + verts[cur, 1] * dy + verts[cur, 2] * dz
-        if w >= 0:
-            wv = verts[w, 0] * dx + verts[w, 1] * dy + verts[w, 2] * dz
-            if wv > bv:
-                cur = w
-                bv = wv
-    else:
-        cur = w
-        bv = verts[cur, 0] * dx + verts[cur, 1] * dy + verts[cur, 2] * dz
+    # the support table: the support itself in most cells, else the start of a climb
+    cur = pk.dir_vertex[pk.elem_dir_row[e], _dir_index(dx, dy, dz)]
+    if cur >= 0:
+        return verts[cur, 0], verts[cur, 1], verts[cur, 2]
+    cur = -1 - cur
+    bv = verts[cur, 0] * dx + verts[cur, 1] * dy + verts[cur, 2] * dz
     adj_start = pk.adj_start
     adj = pk.adj
     while True:
@@ -214,16 +200,15 @@ def _points_support(pk, e, dx, dy, dz, warm, brute, table):
         if nxt < 0:
             break
         cur = nxt
-    warm[e] = cur
     return verts[cur, 0], verts[cur, 1], verts[cur, 2]
 
 
 @njit(**_NBI)
-def _elem_support(pk, e, dx, dy, dz, warm, brute, table):
+def _elem_support(pk, e, dx, dy, dz, brute):
     """Support point of element ``e`` in its own frame (radius of cores excluded)."""
     k = pk.elem_kind[e]
     if k == _POINTS:
-        return _points_support(pk, e, dx, dy, dz, warm, brute, table)
+        return _points_support(pk, e, dx, dy, dz, brute)
     P = pk.elem_params
     if k == _BOX:
         return (
@@ -249,20 +234,20 @@ def _elem_support(pk, e, dx, dy, dz, warm, brute, table):
 
 
 @njit(**_NBKI)
-def _body_support(pk, b, T, dx, dy, dz, warm, brute, table):
+def _body_support(pk, b, T, dx, dy, dz, brute):
     """World support point of body ``b`` (core) at pose ``T`` in world direction d."""
     bx, by, bz = _dir_to_child(T, dx, dy, dz)
     s = pk.body_elem_start[b]
     t = pk.body_elem_start[b + 1]
     if t - s == 1 and pk.elem_kind[s] == _POINTS:  # one hull, in the body frame already
-        px, py, pz = _points_support(pk, s, bx, by, bz, warm, brute, table)
+        px, py, pz = _points_support(pk, s, bx, by, bz, brute)
         return _to_parent(T, px, py, pz)
     ET = pk.elem_T
     px = py = pz = 0.0
     best = -np.inf
     for e in range(s, t):
         ex, ey, ez = _dir_to_child(ET[e], bx, by, bz)
-        qx, qy, qz = _elem_support(pk, e, ex, ey, ez, warm, brute, table)
+        qx, qy, qz = _elem_support(pk, e, ex, ey, ez, brute)
         rx, ry, rz = _to_parent(ET[e], qx, qy, qz)
         val = rx * bx + ry * by + rz * bz
         if val > best:
@@ -272,15 +257,15 @@ def _body_support(pk, b, T, dx, dy, dz, warm, brute, table):
 
 
 @njit(**_NBK)
-def _body_support_call(pk, b, T, dx, dy, dz, warm, brute):
+def _body_support_call(pk, b, T, dx, dy, dz, brute):
     """:func:`_body_support` as a call (one compiled copy for all the call sites off GJK's loop)."""
-    return _body_support(pk, b, T, dx, dy, dz, warm, brute, True)
+    return _body_support(pk, b, T, dx, dy, dz, brute)
 
 
 @njit(**_NB)
-def _support_point(pk, b, d, T, warm, brute):
+def _support_point(pk, b, d, T, brute):
     """(3,) world support point of body ``b`` (radius included) in world direction ``d``."""
-    x, y, z = _body_support_call(pk, b, T, d[0], d[1], d[2], warm, brute)
+    x, y, z = _body_support_call(pk, b, T, d[0], d[1], d[2], brute)
     r = pk.body_core_radius[b]
     out = np.empty(3)
     n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
@@ -293,23 +278,15 @@ def _support_point(pk, b, d, T, warm, brute):
 
 
 @njit(**_NB)
-def support_nb(pk, b, d, T, warm):
+def support_nb(pk, b, d, T):
     """(3,) world support point of body ``b`` (radius included) in world direction ``d``."""
-    return _support_point(pk, b, d, T, warm, False)
+    return _support_point(pk, b, d, T, False)
 
 
 @njit(**_NB)
-def support_brute_nb(pk, b, d, T, warm):
+def support_brute_nb(pk, b, d, T):
     """Like :func:`support_nb` with brute-force vertex scans (a test oracle)."""
-    return _support_point(pk, b, d, T, warm, True)
-
-
-@njit(**_NBI)
-def _reset_warm(pk, a, b, warm):
-    for e in range(pk.body_elem_start[a], pk.body_elem_start[a + 1]):
-        warm[e] = -1
-    for e in range(pk.body_elem_start[b], pk.body_elem_start[b + 1]):
-        warm[e] = -1
+    return _support_point(pk, b, d, T, True)
 
 
 @njit(**_NBI)
@@ -503,59 +480,46 @@ def _reduce(ws, n):
 
 
 @njit(**_NBKI)
-def _sup_ci(pk, a, TA, b, TB, dx, dy, dz, warm, table):
+def _sup_ci(pk, a, TA, b, TB, dx, dy, dz):
     """Support of A in d and of B in -d (the Minkowski difference's support, split), inlined."""
-    pax, pay, paz = _gjk_support(pk, a, TA, dx, dy, dz, warm, table)
-    pbx, pby, pbz = _gjk_support(pk, b, TB, -dx, -dy, -dz, warm, table)
+    pax, pay, paz = _gjk_support(pk, a, TA, dx, dy, dz)
+    pbx, pby, pbz = _gjk_support(pk, b, TB, -dx, -dy, -dz)
     return pax, pay, paz, pbx, pby, pbz
 
 
 @njit(**_NBKI)
-def _gjk_support(pk, b, T, dx, dy, dz, warm, table):
-    """:func:`_body_support` for GJK's loop: bodies of one hull or of boxes inline, others through a call.
+def _gjk_support(pk, b, T, dx, dy, dz):
+    """:func:`_body_support` for GJK's loop: a body of one hull or one box inline, others through a call.
 
     (Inlining the general body support here made the first-run compilation
     ~1.35x longer.)
     """
     s = pk.body_elem_start[b]
-    t = pk.body_elem_start[b + 1]
-    kind = pk.elem_kind
-    hull = t - s == 1 and kind[s] == _POINTS
-    if not hull:
-        for e in range(s, t):
-            if kind[e] != _BOX:
-                return _body_support_call(pk, b, T, dx, dy, dz, warm, False)
+    kind = pk.elem_kind[s]
+    if pk.body_elem_start[b + 1] - s != 1 or (kind != _POINTS and kind != _BOX):
+        return _body_support_call(pk, b, T, dx, dy, dz, False)
     bx, by, bz = _dir_to_child(T, dx, dy, dz)
-    if hull:
-        px, py, pz = _points_support(pk, s, bx, by, bz, warm, False, table)
-    else:  # boxes: the box of largest support value h.|R^T d| + t.d, then its corner
-        ET = pk.elem_T
-        P = pk.elem_params
-        be = s
-        best = -np.inf
-        for e in range(s, t):
-            ex, ey, ez = _dir_to_child(ET[e], bx, by, bz)
-            val = (P[e, 0] * abs(ex) + P[e, 1] * abs(ey) + P[e, 2] * abs(ez)
-                   + ET[e, 0, 3] * bx + ET[e, 1, 3] * by + ET[e, 2, 3] * bz)
-            if val > best:
-                best = val
-                be = e
-        ex, ey, ez = _dir_to_child(ET[be], bx, by, bz)
-        px, py, pz = _to_parent(ET[be], P[be, 0] if ex >= 0.0 else -P[be, 0],
-                                P[be, 1] if ey >= 0.0 else -P[be, 1], P[be, 2] if ez >= 0.0 else -P[be, 2])
+    if kind == _POINTS:  # in the body frame already
+        px, py, pz = _points_support(pk, s, bx, by, bz, False)
+    else:
+        ET = pk.elem_T[s]
+        P = pk.elem_params[s]
+        ex, ey, ez = _dir_to_child(ET, bx, by, bz)
+        px, py, pz = _to_parent(ET, P[0] if ex >= 0.0 else -P[0], P[1] if ey >= 0.0 else -P[1],
+                                P[2] if ez >= 0.0 else -P[2])
     return _to_parent(T, px, py, pz)
 
 
 @njit(**_NBK)
-def _sup_c(pk, a, TA, b, TB, dx, dy, dz, warm):
+def _sup_c(pk, a, TA, b, TB, dx, dy, dz):
     """:func:`_sup_ci` through calls, for EPA and the witness fix-up (rare: compile time matters more)."""
-    pax, pay, paz = _body_support_call(pk, a, TA, dx, dy, dz, warm, False)
-    pbx, pby, pbz = _body_support_call(pk, b, TB, -dx, -dy, -dz, warm, False)
+    pax, pay, paz = _body_support_call(pk, a, TA, dx, dy, dz, False)
+    pbx, pby, pbz = _body_support_call(pk, b, TB, -dx, -dy, -dz, False)
     return pax, pay, paz, pbx, pby, pbz
 
 
 @njit(**_NBK)
-def _gjk(pk, a, TA, b, TB, below, thr, ws, warm):
+def _gjk(pk, a, TA, b, TB, below, thr, ws):
     """GJK on the cores of bodies a and b (Minkowski difference C = A - B).
 
     Returns _ABOVE as soon as the lower bound exceeds ``thr`` (``np.inf``
@@ -575,7 +539,7 @@ def _gjk(pk, a, TA, b, TB, below, thr, ws, warm):
     n = 0
     best_vv = np.inf
     for it in range(GJK_MAX_ITER):
-        pax, pay, paz, pbx, pby, pbz = _sup_ci(pk, a, TA, b, TB, -vx, -vy, -vz, warm, it < GJK_TABLE_ITER)
+        pax, pay, paz, pbx, pby, pbz = _sup_ci(pk, a, TA, b, TB, -vx, -vy, -vz)
         wx, wy, wz = pax - pbx, pay - pby, paz - pbz
         if n > 0:
             vv = vx * vx + vy * vy + vz * vz
@@ -665,7 +629,7 @@ def _epa_face_oriented(V, F, FN, FD, f, i, j, k, cx, cy, cz):
 
 
 @njit(**_NBK)
-def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
+def _epa(pk, a, TA, b, TB, ws, nsimp):
     """Penetration of the cores: (depth >= 0, n_f (3), pA (3), pB (3)).
 
     n_f is the outward normal of C = A - B at its boundary point closest to
@@ -694,7 +658,7 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
             dx = s if k // 2 == 0 else 0.0
             dy = s if k // 2 == 1 else 0.0
             dz = s if k // 2 == 2 else 0.0
-            pax, pay, paz, pbx, pby, pbz = _sup_c(pk, a, TA, b, TB, dx, dy, dz, warm)
+            pax, pay, paz, pbx, pby, pbz = _sup_c(pk, a, TA, b, TB, dx, dy, dz)
             ex = pax - pbx - V[0, 0]
             ey = pay - pby - V[0, 1]
             ez = paz - pbz - V[0, 2]
@@ -723,7 +687,7 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
             ang = k * (math.pi / 3.0)
             c, s = math.cos(ang), math.sin(ang)
             dx, dy, dz = c * ux + s * u2x, c * uy + s * u2y, c * uz + s * u2z
-            pax, pay, paz, pbx, pby, pbz = _sup_c(pk, a, TA, b, TB, dx, dy, dz, warm)
+            pax, pay, paz, pbx, pby, pbz = _sup_c(pk, a, TA, b, TB, dx, dy, dz)
             ex = pax - pbx - V[0, 0]
             ey = pay - pby - V[0, 1]
             ez = paz - pbz - V[0, 2]
@@ -747,9 +711,9 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
         nz = ux * wy - uy * wx
         nn = math.sqrt(nx * nx + ny * ny + nz * nz)
         nx, ny, nz = nx / nn, ny / nn, nz / nn
-        pax, pay, paz, pbx, pby, pbz = _sup_c(pk, a, TA, b, TB, nx, ny, nz, warm)
+        pax, pay, paz, pbx, pby, pbz = _sup_c(pk, a, TA, b, TB, nx, ny, nz)
         offp = nx * (pax - pbx - V[0, 0]) + ny * (pay - pby - V[0, 1]) + nz * (paz - pbz - V[0, 2])
-        qax, qay, qaz, qbx, qby, qbz = _sup_c(pk, a, TA, b, TB, -nx, -ny, -nz, warm)
+        qax, qay, qaz, qbx, qby, qbz = _sup_c(pk, a, TA, b, TB, -nx, -ny, -nz)
         offm = -(nx * (qax - qbx - V[0, 0]) + ny * (qay - qby - V[0, 1]) + nz * (qaz - qbz - V[0, 2]))
         if offp <= EPA_DEGEN:
             return 0.0, nx, ny, nz, gax, gay, gaz, gbx, gby, gbz
@@ -799,7 +763,7 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
         b0, b1, b2 = int(F[f, 0]), int(F[f, 1]), int(F[f, 2])
         nx, ny, nz = FN[f, 0], FN[f, 1], FN[f, 2]
         bnx, bny, bnz = nx, ny, nz
-        pax, pay, paz, pbx, pby, pbz = _sup_c(pk, a, TA, b, TB, nx, ny, nz, warm)
+        pax, pay, paz, pbx, pby, pbz = _sup_c(pk, a, TA, b, TB, nx, ny, nz)
         wx, wy, wz = pax - pbx, pay - pby, paz - pbz
         gap = wx * nx + wy * ny + wz * nz - d
         if gap <= EPA_EPS_ABS + EPA_EPS_REL * d or nv >= EPA_MAX_VERTICES:
@@ -902,10 +866,9 @@ def _epa(pk, a, TA, b, TB, ws, nsimp, warm):
 
 
 @njit(**_NBK)
-def _intersect(pk, a, TA, b, TB, margin, ws, warm):
-    _reset_warm(pk, a, b, warm)
+def _intersect(pk, a, TA, b, TB, margin, ws):
     thr = margin + CONTACT_TOL + pk.body_core_radius[a] + pk.body_core_radius[b]
-    status, val, _n = _gjk(pk, a, TA, b, TB, thr, thr, ws, warm)
+    status, val, _n = _gjk(pk, a, TA, b, TB, thr, thr, ws)
     if status == _ABOVE:
         return False
     if status == _SEPARATED:
@@ -914,12 +877,11 @@ def _intersect(pk, a, TA, b, TB, margin, ws, warm):
 
 
 @njit(**_NBK)
-def _distance(pk, a, TA, b, TB, signed, cutoff, ws, warm):
+def _distance(pk, a, TA, b, TB, signed, cutoff, ws):
     """(status, d, pA xyz, pB xyz). status _ABOVE: d > cutoff (d is a lower bound)."""
-    _reset_warm(pk, a, b, warm)
     ra = pk.body_core_radius[a]
     rb = pk.body_core_radius[b]
-    status, val, n = _gjk(pk, a, TA, b, TB, -1.0, cutoff + ra + rb, ws, warm)
+    status, val, n = _gjk(pk, a, TA, b, TB, -1.0, cutoff + ra + rb, ws)
     if status == _ABOVE:
         return _ABOVE, val - ra - rb, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     if status == _SEPARATED:
@@ -938,12 +900,12 @@ def _distance(pk, a, TA, b, TB, signed, cutoff, ws, warm):
         ws[43], ws[44], ws[45] = ws[24], ws[25], ws[26]
     if not signed:
         return _OVERLAP, 0.0, ws[40], ws[41], ws[42], ws[43], ws[44], ws[45]
-    depth, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = _epa(pk, a, TA, b, TB, ws, n, warm)
+    depth, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = _epa(pk, a, TA, b, TB, ws, n)
     # EPA's barycentric witnesses may sit below a curved surface (a chord of
     # support points); put them on the surfaces: a witness that is not in its
     # body's support plane is replaced by the support point, and the other
     # one follows at the penetration vector.
-    sax, say, saz, sbx, sby, sbz = _sup_c(pk, a, TA, b, TB, nx, ny, nz, warm)
+    sax, say, saz, sbx, sby, sbz = _sup_c(pk, a, TA, b, TB, nx, ny, nz)
     ea = nx * (sax - pax) + ny * (say - pay) + nz * (saz - paz)
     eb = -(nx * (sbx - pbx) + ny * (sby - pby) + nz * (sbz - pbz))
     wtol = 1e-10 + 1e-8 * depth
@@ -961,33 +923,33 @@ def _distance(pk, a, TA, b, TB, signed, cutoff, ws, warm):
     return _OVERLAP, -depth - ra - rb, pax, pay, paz, pbx, pby, pbz
 
 
-def make_workspace(pk: PackedArrays):
-    """(ws, warm) scratch arrays for the single-pair ``*_nb`` functions."""
-    return np.zeros(WS_SIZE), -np.ones(pk.elem_kind.shape[0], dtype=np.int64)
+def make_workspace() -> np.ndarray:
+    """Scratch array ``ws`` for the single-pair ``*_nb`` functions."""
+    return np.zeros(WS_SIZE)
 
 
 @njit(**_NB)
-def intersect_nb(pk, a, TA, b, TB, margin, ws, warm):
+def intersect_nb(pk, a, TA, b, TB, margin, ws):
     """True iff distance(a, b) <= margin + CONTACT_TOL (margin >= 0)."""
-    return _intersect(pk, a, TA, b, TB, margin, ws, warm)
+    return _intersect(pk, a, TA, b, TB, margin, ws)
 
 
 @njit(**_NB)
-def gjk_distance_nb(pk, a, TA, b, TB, ws, warm):
+def gjk_distance_nb(pk, a, TA, b, TB, ws):
     """(d >= 0, pA (3,), pB (3,)): distance, 0 with some common point when overlapping."""
-    d, pA, pB = _distance_arrays(pk, a, TA, b, TB, False, ws, warm)
+    d, pA, pB = _distance_arrays(pk, a, TA, b, TB, False, ws)
     return max(d, 0.0), pA, pB
 
 
 @njit(**_NB)
-def signed_distance_nb(pk, a, TA, b, TB, ws, warm):
+def signed_distance_nb(pk, a, TA, b, TB, ws):
     """(d, pA (3,), pB (3,)): signed distance (d < 0: penetration depth -d)."""
-    return _distance_arrays(pk, a, TA, b, TB, True, ws, warm)
+    return _distance_arrays(pk, a, TA, b, TB, True, ws)
 
 
 @njit(**_NB)
-def _distance_arrays(pk, a, TA, b, TB, signed, ws, warm):
-    _st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, TA, b, TB, signed, np.inf, ws, warm)
+def _distance_arrays(pk, a, TA, b, TB, signed, ws):
+    _st, d, pax, pay, paz, pbx, pby, pbz = _distance(pk, a, TA, b, TB, signed, np.inf, ws)
     pA = np.empty(3)
     pB = np.empty(3)
     pA[0], pA[1], pA[2] = pax, pay, paz
@@ -1009,13 +971,12 @@ def all_distances_batch_nb(pk, T, pairs):
     pa = np.empty((N, P, 3))
     pb = np.empty((N, P, 3))
     ws = np.zeros(WS_SIZE)
-    warm = -np.ones(pk.elem_kind.shape[0], dtype=np.int64)
     for n in range(N):
         for p in range(P):
             a = pairs[p, 0]
             b = pairs[p, 1]
             _st, dd, pax, pay, paz, pbx, pby, pbz = _distance(
-                pk, a, T[n, a], b, T[n, b], True, np.inf, ws, warm
+                pk, a, T[n, a], b, T[n, b], True, np.inf, ws
             )
             d[n, p] = dd
             pa[n, p, 0], pa[n, p, 1], pa[n, p, 2] = pax, pay, paz
@@ -1070,34 +1031,33 @@ def support(packed: PackedBodies, body: int, direction, T_world_body) -> np.ndar
     b = _check_body(packed, body, "body")
     T = _check_pose(T_world_body, "T_world_body")
     d = np.ascontiguousarray(direction, dtype=np.float64).reshape(3)
-    _, warm = make_workspace(packed.arrays)
-    return support_nb(packed.arrays, b, d, T, warm)
+    return support_nb(packed.arrays, b, d, T)
 
 
 def gjk_distance(packed: PackedBodies, a: int, T_a, b: int, T_b):
     """(distance >= 0 [m], pA (3,), pB (3,)) between bodies a and b at world poses."""
     a, b = _check_body(packed, a, "a"), _check_body(packed, b, "b")
-    ws, warm = make_workspace(packed.arrays)
-    return gjk_distance_nb(packed.arrays, a, _check_pose(T_a, "T_a"), b, _check_pose(T_b, "T_b"), ws, warm)
+    ws = make_workspace()
+    return gjk_distance_nb(packed.arrays, a, _check_pose(T_a, "T_a"), b, _check_pose(T_b, "T_b"), ws)
 
 
 def signed_distance(packed: PackedBodies, a: int, T_a, b: int, T_b):
     """(d [m], pA (3,), pB (3,)): signed distance; d < 0 is minus the penetration depth."""
     a, b = _check_body(packed, a, "a"), _check_body(packed, b, "b")
-    ws, warm = make_workspace(packed.arrays)
+    ws = make_workspace()
     return signed_distance_nb(
-        packed.arrays, a, _check_pose(T_a, "T_a"), b, _check_pose(T_b, "T_b"), ws, warm
+        packed.arrays, a, _check_pose(T_a, "T_a"), b, _check_pose(T_b, "T_b"), ws
     )
 
 
 def intersect(packed: PackedBodies, a: int, T_a, b: int, T_b, margin: float = 0.0) -> bool:
     """True iff distance(a, b) <= margin + CONTACT_TOL."""
     a, b = _check_body(packed, a, "a"), _check_body(packed, b, "b")
-    ws, warm = make_workspace(packed.arrays)
+    ws = make_workspace()
     return bool(
         intersect_nb(
             packed.arrays, a, _check_pose(T_a, "T_a"), b, _check_pose(T_b, "T_b"),
-            _check_margin(margin), ws, warm,
+            _check_margin(margin), ws,
         )
     )
 

@@ -409,7 +409,7 @@ def test_compound_body_is_hull_of_union():
 
 
 def test_compound_of_boxes_and_posed_hull_match_coal():
-    """GJK's inline supports: a body of posed boxes (hull of their corners) and one posed hull."""
+    """A body of posed boxes (packed as one hull of their corners) and one posed hull."""
     rng = np.random.default_rng(11)
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
     for _ in range(20):
@@ -420,6 +420,7 @@ def test_compound_of_boxes_and_posed_hull_match_coal():
             pts.append((corners * half) @ E[:3, :3].T + E[:3, 3])
         raw, E = rng.normal(size=(40, 3)) * 0.1, pose(rng, 0.2)
         pb = pack_bodies([boxes, [CE.points(raw, E)]])
+        assert pb.n_elements == 2
         union = np.concatenate(pts)
         hull = raw @ E[:3, :3].T + E[:3, 3]
         ga = coal_convex(union[ConvexHull(union).vertices])
@@ -554,6 +555,9 @@ def test_pack_raises_on_bad_elements():
         pack_bodies([[CE.sphere(-1.0)]])
     with pytest.raises(ShapeError, match="ConvexElement"):
         pack_bodies([["not an element"]])
+    # bodies of several polytopes are merged into one hull: the error still names the element
+    with pytest.raises(ShapeError, match="body 1 element 2: .*non-finite"):
+        pack_bodies([[CE.sphere(0.1)], [CE.box([1, 1, 1]), CE.points(np.eye(3)), CE.points([[0, 0, np.inf]])]])
 
 
 def test_wrappers_raise_on_bad_arguments():

@@ -114,19 +114,33 @@ _CELL_CENTRES = _face_directions((np.arange(CUBE_GRID) + 0.5) / CUBE_GRID * 2.0 
 _CELL_CORNERS = _face_directions(np.linspace(-1.0, 1.0, CUBE_GRID + 1))
 
 
+def _extreme_vertices(dirs: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(argmax (D,), lead over the runner-up (D,), inf for one vertex) of ``dirs @ v.T``, in chunks of ~32 MB."""
+    best = np.empty(dirs.shape[0], dtype=np.int64)
+    lead = np.full(dirs.shape[0], np.inf)
+    step = max(1, (1 << 22) // v.shape[0])
+    for i in range(0, dirs.shape[0], step):
+        vals = dirs[i : i + step] @ v.T
+        rows = np.arange(vals.shape[0])
+        k = np.argmax(vals, axis=1)
+        best[i : i + step] = k
+        if v.shape[0] > 1:
+            top = vals[rows, k]
+            vals[rows, k] = -np.inf
+            lead[i : i + step] = top - vals.max(axis=1)
+    return best, lead
+
+
 def support_table(v: np.ndarray) -> np.ndarray:
     """(N_DIRECTIONS,) int64 support-table row (see CUBE_GRID) of hull vertices ``v`` (V, 3), local indices."""
     G = CUBE_GRID
-    vals = _CELL_CORNERS.reshape(-1, 3) @ v.T  # (corners, V)
-    best = np.argmax(vals, axis=1)
-    if v.shape[0] > 1:  # a strict maximum: ahead of the runner-up by more than rounding
-        top2 = np.partition(vals, v.shape[0] - 2, axis=1)[:, -2:]
-        best = np.where(top2[:, 1] - top2[:, 0] > 1e-9 * np.abs(v).max(), best, -1)
-    best = best.reshape(6, G + 1, G + 1)
+    best, lead = _extreme_vertices(_CELL_CORNERS.reshape(-1, 3), v)
+    # a strict maximum: ahead of the runner-up by more than rounding
+    best = np.where(lead > 1e-9 * np.abs(v).max(), best, -1).reshape(6, G + 1, G + 1)
     a = best[:, :-1, :-1]
     certain = (a >= 0) & (a == best[:, 1:, :-1]) & (a == best[:, :-1, 1:]) & (a == best[:, 1:, 1:])
-    start = np.argmax(_CELL_CENTRES @ v.T, axis=1)
-    return np.where(certain.reshape(-1), a.reshape(-1), -1 - start).astype(np.int64)
+    start, _ = _extreme_vertices(_CELL_CENTRES, v)
+    return np.where(certain.reshape(-1), a.reshape(-1), -1 - start)
 
 
 class PackedArrays(NamedTuple):

@@ -358,29 +358,49 @@ def test_hill_climbing_equals_brute_force(seed, n, flat):
         assert abs(d @ s - d @ sb) <= 1e-12 * max(1.0, abs(d @ sb))
 
 
+def check_table_cell(v, row, cell, rng) -> str:
+    """Check a direction sampled inside ``cell`` against table ``row`` of hull ``v``; the entry's kind."""
+    G = CUBE_GRID
+    c = np.linspace(-1.0, 1.0, G + 1)
+    f, i, j = cell // (G * G), (cell // G) % G, cell % G
+    k, sign = f // 2, -1.0 if f % 2 else 1.0
+    o = [a for a in range(3) if a != k]
+    w = 0.9 * rng.dirichlet(np.ones(4)) + 0.025  # inside the cell, off its edges
+    d = np.zeros(3)
+    d[k] = sign
+    d[o[0]] = w[0] * c[i] + w[1] * c[i + 1] + w[2] * c[i] + w[3] * c[i + 1]
+    d[o[1]] = w[0] * c[j] + w[1] * c[j] + w[2] * c[j + 1] + w[3] * c[j + 1]
+    assert K._dir_index(*d) == cell
+    e = int(row[cell])
+    code = -1 - e
+    candidates = [e] if e >= 0 else [code & 0xFFFF] + ([(code >> 16) - 1] if code >= 1 << 16 else [])
+    assert all(0 <= u < len(v) for u in candidates)
+    if e < 0 and len(candidates) == 1:
+        return "climb"
+    assert max(v[u] @ d for u in candidates) >= (v @ d).max() - 1e-12 * np.abs(v).max()
+    return "support" if e >= 0 else "pair"
+
+
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), n=st.integers(4, 300), flat=st.floats(1e-3, 1.0))
 def test_support_table_cells_are_exact(seed, n, flat):
-    """A table entry v >= 0 is the support of every direction in its cell (random points of
-    the cell's corner cone); an entry -1 - v names a valid start vertex."""
+    """Sampled directions inside table cells: an entry v >= 0 is their support, a pair entry holds
+    it among its two vertices, a climb entry names a valid start."""
     rng = np.random.default_rng(seed)
     v = rng.normal(size=(n, 3)) * np.array([1.0, 0.5, flat])
     row = support_table(v)
-    assert row.shape == (N_DIRECTIONS,) and row.min() >= -v.shape[0] and row.max() < v.shape[0]
-    G = CUBE_GRID
-    c = np.linspace(-1.0, 1.0, G + 1)
-    for cell in rng.choice(N_DIRECTIONS, size=200, replace=False):
-        f, i, j = cell // (G * G), (cell // G) % G, cell % G
-        k, sign = f // 2, -1.0 if f % 2 else 1.0
-        o = [a for a in range(3) if a != k]
-        w = 0.9 * rng.dirichlet(np.ones(4)) + 0.025  # inside the cell, off its edges
-        d = np.zeros(3)
-        d[k] = sign
-        d[o[0]] = w[0] * c[i] + w[1] * c[i + 1] + w[2] * c[i] + w[3] * c[i + 1]
-        d[o[1]] = w[0] * c[j] + w[1] * c[j] + w[2] * c[j + 1] + w[3] * c[j + 1]
-        assert K._dir_index(*d) == cell
-        if row[cell] >= 0:
-            assert v[row[cell]] @ d >= (v @ d).max() - 1e-12 * np.abs(v).max()
+    assert row.shape == (N_DIRECTIONS,)
+    for cell in rng.choice(N_DIRECTIONS, size=300, replace=False):
+        check_table_cell(v, row, cell, rng)
+
+
+def test_support_table_pair_cells_are_exact():
+    rng = np.random.default_rng(3)
+    v = rng.normal(size=(150, 3)) * np.array([1.0, 0.5, 0.2])
+    row = support_table(v)
+    pairs = np.flatnonzero(row < -(1 << 16))
+    assert pairs.size > 0.03 * N_DIRECTIONS
+    assert {check_table_cell(v, row, cell, rng) for cell in pairs[::4]} == {"pair"}
 
 
 def assert_body_pair_matches_coal(pb, ga, gb, TA, TB):

@@ -88,10 +88,16 @@ BRUTE_FORCE_MAX_VERTICES = 12
 #: s falls on face ``f = 2*k + (s < 0)``; the other two components divided by
 #: |d_k| (in [-1, 1], in increasing axis order) pick cell (i, j) of a
 #: ``CUBE_GRID`` x ``CUBE_GRID`` grid; the table index is
-#: ``f*CUBE_GRID**2 + i*CUBE_GRID + j``. An entry v >= 0 is the vertex that is
-#: the strict maximum at the cell's four corner directions, hence (the cell
-#: being the cone they span) the support of every direction in the cell; an
-#: entry -1 - v starts a hill climb at v, the extreme vertex at the cell centre.
+#: ``f*CUBE_GRID**2 + i*CUBE_GRID + j``. A cell is the cone spanned by its four
+#: corner directions. Entries hold local vertex indices:
+#:
+#: - v >= 0: v is the strict maximum at the four corners, hence the support
+#:   of every direction in the cell;
+#: - -1 - (u + (v + 1) * 2**16): every direction's support is u or v (checked
+#:   at the corners and where the line u.d = v.d crosses the cell's edges,
+#:   where the margin to all other vertices is least);
+#: - -1 - u: otherwise; a hill climb starts at u, the extreme vertex at the
+#:   cell centre.
 CUBE_GRID = 64
 N_DIRECTIONS = 6 * CUBE_GRID * CUBE_GRID
 
@@ -132,15 +138,49 @@ def _extreme_vertices(dirs: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 def support_table(v: np.ndarray) -> np.ndarray:
-    """(N_DIRECTIONS,) int64 support-table row (see CUBE_GRID) of hull vertices ``v`` (V, 3), local indices."""
+    """(N_DIRECTIONS,) int64 support-table row (see CUBE_GRID) of hull vertices ``v`` (V, 3)."""
     G = CUBE_GRID
+    tol = 1e-9 * np.abs(v).max()  # a strict maximum: ahead of the runner-up by more than rounding
     best, lead = _extreme_vertices(_CELL_CORNERS.reshape(-1, 3), v)
-    # a strict maximum: ahead of the runner-up by more than rounding
-    best = np.where(lead > 1e-9 * np.abs(v).max(), best, -1).reshape(6, G + 1, G + 1)
-    a = best[:, :-1, :-1]
-    certain = (a >= 0) & (a == best[:, 1:, :-1]) & (a == best[:, :-1, 1:]) & (a == best[:, 1:, 1:])
+    best = np.where(lead > tol, best, -1).reshape(6, G + 1, G + 1)
+    corner = np.stack([best[:, :-1, :-1], best[:, 1:, :-1], best[:, 1:, 1:], best[:, :-1, 1:]], -1).reshape(-1, 4)
+    lo, hi = corner.min(axis=1), corner.max(axis=1)
+    certain = (lo >= 0) & (lo == hi)
     start, _ = _extreme_vertices(_CELL_CENTRES, v)
-    return np.where(certain.reshape(-1), a.reshape(-1), -1 - start)
+    row = np.where(certain, lo, -1 - np.where(start < 1 << 16, start, 0))
+    two = (lo >= 0) & (lo != hi) & ((corner == lo[:, None]) | (corner == hi[:, None])).all(axis=1)
+    if v.shape[0] < 1 << 15 and two.any():
+        cells = np.flatnonzero(two)
+        pair = _pair_cells(v, cells, lo[cells], hi[cells], tol)
+        row[cells[pair]] = -1 - (lo[cells[pair]] + ((hi[cells[pair]] + 1) << 16))
+    return row
+
+
+def _pair_cells(v: np.ndarray, cells: np.ndarray, u: np.ndarray, w: np.ndarray, tol: float) -> np.ndarray:
+    """(M,) bool: in cell ``cells[m]``, whose corners' strict maxima are u[m] and w[m], every
+    direction's support is u[m] or w[m]: so it is where u.d = w.d crosses the cell's edges."""
+    G = CUBE_GRID
+    P = _CELL_CORNERS
+    f, i, j = cells // (G * G), (cells // G) % G, cells % G
+    quad = np.stack([P[f, i, j], P[f, i + 1, j], P[f, i + 1, j + 1], P[f, i, j + 1]], axis=1)  # (M, 4, 3)
+    n = v[u] - v[w]
+    h = np.einsum("mkc,mc->mk", quad, n)  # (M, 4): > 0 where u leads
+    h2 = np.roll(h, -1, axis=1)
+    change = (h > 0) != (h2 > 0)
+    t = np.where(change, h / np.where(change, h - h2, 1.0), 0.0)
+    cross = quad + t[..., None] * (np.roll(quad, -1, axis=1) - quad)  # corner k when no sign change
+    ok = np.ones(cells.shape[0], dtype=bool)
+    rows = np.arange(cells.shape[0])
+    step = max(1, (1 << 20) // v.shape[0])
+    for s0 in range(0, cells.shape[0], step):
+        sl = slice(s0, s0 + step)
+        vals = np.einsum("mkc,vc->mkv", cross[sl], v)  # (m, 4, V)
+        r = rows[sl] - s0
+        top = np.maximum(vals[r, :, u[sl]], vals[r, :, w[sl]])  # (m, 4)
+        vals[r, :, u[sl]] = -np.inf
+        vals[r, :, w[sl]] = -np.inf
+        ok[sl] = (vals.max(axis=2) < top - tol).all(axis=1)
+    return ok
 
 
 class PackedArrays(NamedTuple):
@@ -161,7 +201,7 @@ class PackedArrays(NamedTuple):
     elem_vert_start: np.ndarray  # (E+1,) int64 vertex range
     elem_flags: np.ndarray  # (E,) int64 FLAG_* bits
     elem_dir_row: np.ndarray  # (E,) int64 row of ``dir_vertex`` (POINTS elements; -1 otherwise)
-    dir_vertex: np.ndarray  # (H, N_DIRECTIONS) int64 support table rows (global vertices; see CUBE_GRID)
+    dir_vertex: np.ndarray  # (H, N_DIRECTIONS) int32 support table rows (local vertices; see CUBE_GRID)
     vertices: np.ndarray  # (V, 3) float64 hull vertices in the body frame [m]
     adj_start: np.ndarray  # (V+1,) int64 CSR row starts into ``adj``
     adj: np.ndarray  # (A,) int64 global vertex indices of hull-edge neighbours
@@ -423,8 +463,7 @@ def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
                 if v.shape[0] <= BRUTE_FORCE_MAX_VERTICES:
                     fl |= FLAG_BRUTE_FORCE
                 dirrow.append(len(dirv))
-                row = support_table(v)
-                dirv.append(np.where(row >= 0, row + nv, row - nv))
+                dirv.append(support_table(v))
                 verts_all.append(v)
                 adj_all.append(ad + nv)
                 adj_start_all.extend((st[1:] + adj_start_all[-1]).tolist())
@@ -553,7 +592,6 @@ def concat_packed(parts: Sequence[PackedBodies]) -> PackedBodies:
             "body_elem_start": a.body_elem_start[:-1] + ne,
             "elem_vert_start": a.elem_vert_start[:-1] + nv,
             "elem_dir_row": np.where(a.elem_dir_row >= 0, a.elem_dir_row + nh, -1),
-            "dir_vertex": np.where(a.dir_vertex >= 0, a.dir_vertex + nv, a.dir_vertex - nv),
             "adj_start": a.adj_start[:-1] + na,
             "adj": a.adj + nv,
         })

@@ -181,12 +181,19 @@ def _points_support(pk, e, dx, dy, dz, brute):
                 bv = val
                 best = i
         return verts[best, 0], verts[best, 1], verts[best, 2]
-    # the support table: the support itself in most cells, else the start of a climb
-    cur = pk.dir_vertex[pk.elem_dir_row[e], _dir_index(dx, dy, dz)]
-    if cur >= 0:
-        return verts[cur, 0], verts[cur, 1], verts[cur, 2]
-    cur = -1 - cur
+    # the support table (see fieldplan.convex.CUBE_GRID): the support, one of
+    # two candidates, or the start of a climb
+    c = pk.dir_vertex[pk.elem_dir_row[e], _dir_index(dx, dy, dz)]
+    if c >= 0:
+        return verts[s + c, 0], verts[s + c, 1], verts[s + c, 2]
+    k = -1 - c
+    cur = s + (k & 0xFFFF)
     bv = verts[cur, 0] * dx + verts[cur, 1] * dy + verts[cur, 2] * dz
+    if k >= 1 << 16:
+        o = s + (k >> 16) - 1
+        if verts[o, 0] * dx + verts[o, 1] * dy + verts[o, 2] * dz > bv:
+            cur = o
+        return verts[cur, 0], verts[cur, 1], verts[cur, 2]
     adj_start = pk.adj_start
     adj = pk.adj
     while True:

@@ -357,9 +357,9 @@ class CollisionChecker:
         q = self.kinematics.as_configuration(q)
         if self.joint_limits == "raise":
             lo, hi = self.robot.lower_limits, self.robot.upper_limits
-            bad = (q < lo - LIMIT_TOL) | (q > hi + LIMIT_TOL)
-            if bad.any():
-                idx = tuple(int(i) for i in np.argwhere(bad)[0])
+            lo_tol, hi_tol = lo - LIMIT_TOL, hi + LIMIT_TOL
+            if not ((q >= lo_tol).all() and (q <= hi_tol).all()):  # fast path: one pass each (q is finite)
+                idx = tuple(int(i) for i in np.argwhere((q < lo_tol) | (q > hi_tol))[0])
                 j = idx[-1]
                 raise JointLimitError(
                     f"q[{', '.join(map(str, idx))}] = {q[idx]:.6g} is outside the limits "

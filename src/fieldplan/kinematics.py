@@ -734,9 +734,8 @@ class Kinematics:
                 f"configuration has shape {q.shape}; expected (..., {self.n_dof}) "
                 f"with joints {list(self.joint_names)}"
             )
-        bad = ~np.isfinite(q)
-        if bad.any():
-            idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        if not np.isfinite(q).all():
+            idx = tuple(int(i) for i in np.argwhere(~np.isfinite(q))[0])
             raise ConfigurationError(
                 f"configuration value q[{', '.join(map(str, idx))}] = {q[idx]} "
                 f"for joint {self.joint_names[idx[-1]]!r} is not finite"

@@ -3,7 +3,9 @@
 A *body* is the convex hull of the union of one or more
 :class:`ConvexElement` s, each placed in the body frame by ``T_body_elem``.
 Primitives keep their exact support functions (a cylinder is a cylinder);
-point sets are reduced to their hull vertices.
+point sets are reduced to their hull vertices, and several polytopes of one
+body (hulls, boxes) to one hull. Each hull gets a support table
+(:data:`CUBE_GRID`) that answers most support queries with one lookup.
 """
 
 from __future__ import annotations

@@ -205,3 +205,20 @@ def test_reused_buffers_give_the_same_answers_as_fresh_ones(panda_cloud):
         np.testing.assert_array_equal(ch.check_batch(Q), batch.any_collision(Q, kin, pk, plan, 0.0))
         np.testing.assert_array_equal(ch.pair_distances(Q, cutoff=0.05).distances,
                                       batch.all_distances(Q, kin, pk, plan, cutoff=np.full(len(plan.pairs), 0.05))[0])
+
+
+def test_scene_change_repacks_obstacles_only():
+    """The links' hulls and support tables are packed once; a new scene packs its obstacles and
+    gives the same self distances, and the same world distances as a checker built with it."""
+    urdf, srdf = erd_path("panda_description/urdf/panda.urdf"), erd_path("panda_description/srdf/panda.srdf")
+    ch = CollisionChecker(urdf, srdf=srdf)
+    rng = np.random.default_rng(5)
+    Q = np.ascontiguousarray(rng.uniform(ch.robot.lower_limits, ch.robot.upper_limits, (30, ch.robot.n_dof)))
+    self_d = ch.pair_distances(Q, scope="self").distances
+    robot = ch._robot_packed
+    ch.set_scene(cloud_scene(50))
+    world_d = ch.pair_distances(Q).distances
+    assert ch._robot_packed is robot
+    np.testing.assert_array_equal(ch.pair_distances(Q, scope="self").distances, self_d)
+    fresh = CollisionChecker(urdf, srdf=srdf, scene=cloud_scene(50))
+    np.testing.assert_array_equal(fresh.pair_distances(Q).distances, world_d)

@@ -250,7 +250,10 @@ class CollisionChecker:
         if self._scene_version == version and hasattr(self, "_packed"):
             return
         self._scene_version = version
-        bodies = [self._geometry[n].elements for n in self.body_links]
+        if not hasattr(self, "_robot_packed"):  # once: the links' hulls and support tables
+            links = [self._geometry[n].elements for n in self.body_links]
+            self._robot_packed = pack_bodies(links) if links else None
+        bodies = []  # obstacles other than point clouds
         names = list(self.body_links)
         obstacle_T = []
         world_pairs: list[tuple[str, str]] = []
@@ -292,7 +295,8 @@ class CollisionChecker:
             world_idx = np.stack([ii, jj + n_links], axis=1)
             world_pairs = [(links[i], names[n_links + j]) for j, i in zip(jj.tolist(), ii.tolist())]
             obstacle_T = [np.eye(4)] * (len(names) - n_links)
-        parts = ([pack_bodies(bodies)] if bodies else []) + cloud_parts
+        parts = [self._robot_packed] if self._robot_packed is not None else []
+        parts += ([pack_bodies(bodies)] if bodies else []) + cloud_parts
         self._packed: PackedBodies | None = concat_packed(parts) if parts else None
         self.body_names = tuple(names)
         index = {n: i for i, n in enumerate(self.body_links)}

@@ -32,7 +32,15 @@ import numpy as np
 from numba import njit, prange
 
 from .convex import ElementKind
-from .kernels import _ABOVE, CONTACT_TOL, WS_SIZE, _distance, _intersect, support_nb
+from .kernels import (
+    _ABOVE,
+    CONTACT_TOL,
+    WS_SIZE,
+    _distance,
+    _distance_inline,
+    _intersect,
+    support_nb,
+)
 from .kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE, joint_rotation, trig_chunk
 
 __all__ = [
@@ -993,7 +1001,7 @@ def _all_range(Qt, n0, n1, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow
                         pa[n, p, c] = np.nan
                         pb[n, p, c] = np.nan
                     continue
-                _st, dd, pax, pay, paz, pbx, pby, pbz = _distance(
+                _st, dd, pax, pay, paz, pbx, pby, pbz = _distance_inline(
                     pk, a, Tw[a], b, Tw[b], True, np.inf, ws
                 )
                 d[n, p] = dd

@@ -886,6 +886,13 @@ def _intersect(pk, a, TA, b, TB, margin, ws):
 @njit(**_NBK)
 def _distance(pk, a, TA, b, TB, signed, cutoff, ws):
     """(status, d, pA xyz, pB xyz). status _ABOVE: d > cutoff (d is a lower bound)."""
+    return _distance_inline(pk, a, TA, b, TB, signed, cutoff, ws)
+
+
+@njit(**_NBKI)
+def _distance_inline(pk, a, TA, b, TB, signed, cutoff, ws):
+    """:func:`_distance` inlined, for the all-pairs loop: a call passes the ~100 words of ``pk``
+    (~7% of an all-pairs query); inlining it at every call site made compiling ~1.3x longer."""
     ra = pk.body_core_radius[a]
     rb = pk.body_core_radius[b]
     status, val, n = _gjk(pk, a, TA, b, TB, -1.0, cutoff + ra + rb, ws)

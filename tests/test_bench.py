@@ -24,3 +24,13 @@ def test_median_ratio_is_the_median_of_per_round_ratios():
 def test_bench_rounds_must_be_positive_raises_parameter_error():
     with pytest.raises(ParameterError, match="rounds"):
         run_self_collision_bench(n=10, rounds=0, peers=())
+
+
+def test_bench_reports_the_machine_ceiling_beside_the_thread_speed_ups():
+    import numba
+
+    result = run_self_collision_bench(robot="demo", n=20, rounds=1, peers=())
+    if numba.get_num_threads() > 1:
+        assert result["machine_scaling"] > 0 and "check, all threads vs 1" in result["ratios"]
+    else:
+        assert result["machine_scaling"] is None

@@ -194,6 +194,17 @@ def _fieldplan_calls(checker, Q: np.ndarray, distances: bool, parallel: bool) ->
     return calls
 
 
+def _ceiling_calls(seconds: float) -> dict[str, Callable[[], Any]]:
+    """The compute-only loop (:mod:`fieldplan.bench_loops`) sized to about ``seconds``, serial and parallel."""
+    from .bench_loops import loop_parallel, loop_serial
+
+    loop_serial(10), loop_parallel(10)  # compile (or load from cache)
+    t = time.perf_counter()
+    loop_serial(1000)
+    n = max(100, int(1000 * seconds / max(time.perf_counter() - t, 1e-9)))
+    return {"loop": lambda: loop_serial(n), "loop, threads": lambda: loop_parallel(n)}
+
+
 def run_self_collision_bench(
     *,
     robot: str = "demo",
@@ -218,7 +229,9 @@ def run_self_collision_bench(
     ``fraction_colliding``, ``rows`` (engine, configs/s of the boolean check,
     the minimum distance and all pair distances, agreement with fieldplan),
     ``ratios`` (fieldplan single-thread / coal, and all threads / one
-    thread), ``rounds`` and ``skipped`` peers with the reason.
+    thread), ``machine_scaling`` (the same speed-up of a compute-only loop
+    in the same rounds: the machine's ceiling; None on one thread),
+    ``rounds`` and ``skipped`` peers with the reason.
     """
     import numba
 
@@ -269,7 +282,8 @@ def run_self_collision_bench(
     times = interleaved_times(calls, rounds)
     if threads > 1:
         progress("threads", 0.8)
-        scaling = interleaved_times(_fieldplan_calls(checker, Q, distances, True), rounds)
+        scaling = interleaved_times({**_fieldplan_calls(checker, Q, distances, True),
+                                     **_ceiling_calls(float(np.median(times["fieldplan check"])))}, rounds)
     progress("done", 1.0)
     rate = {name: n / float(np.median(t)) for name, t in times.items()}
 
@@ -304,6 +318,7 @@ def run_self_collision_bench(
         ratios["check, all threads vs 1"] = median_ratio(scaling["check"], scaling["check, threads"])
         if distances:
             ratios["distance, all threads vs 1"] = median_ratio(scaling["distance"], scaling["distance, threads"])
+    machine = median_ratio(scaling["loop"], scaling["loop, threads"]) if threads > 1 else None
     return {
         "robot": robot,
         "urdf": str(urdf),
@@ -314,6 +329,7 @@ def run_self_collision_bench(
         "fraction_colliding": float(ours_hits.mean()),
         "rows": rows,
         "ratios": ratios,
+        "machine_scaling": machine,
         "skipped": skipped,
     }
 
@@ -343,6 +359,9 @@ def format_table(result: dict[str, Any]) -> str:
         )
     for name, ratio in result["ratios"].items():
         lines.append(f"fieldplan {name}: {ratio:.1f}x")
+    if result.get("machine_scaling") is not None:
+        lines.append(f"machine ceiling: a compute-only loop as long as the serial check, all threads vs 1: "
+                     f"{result['machine_scaling']:.1f}x")
     for name, why in result["skipped"].items():
         lines.append(f"{name}: skipped ({why})")
     return "\n".join(lines)

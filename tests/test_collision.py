@@ -241,6 +241,19 @@ def test_check_raises_joint_limit_error_outside_limits(slider):
     assert not relaxed.check_collision([2.5, 0.0])
 
 
+def test_joint_limit_check_names_the_first_bad_value_in_any_block(slider):
+    """The check runs over blocks of LIMIT_ROWS configurations; values within LIMIT_TOL pass."""
+    from fieldplan.collision import LIMIT_ROWS, LIMIT_TOL
+
+    lo, hi = slider.robot.lower_limits, slider.robot.upper_limits
+    Q = np.tile((lo + hi) / 2, (LIMIT_ROWS + 7, 1))
+    Q[LIMIT_ROWS + 3, 1] = hi[1] + 0.5 * LIMIT_TOL
+    assert slider.check_batch(Q).shape == (LIMIT_ROWS + 7,)
+    Q[LIMIT_ROWS + 5, 0] = lo[0] - 1e-6
+    with pytest.raises(JointLimitError, match=rf"q\[{LIMIT_ROWS + 5}, 0\].*'slide'"):
+        slider.check_batch(Q)
+
+
 def test_checker_raises_parameter_error_on_bad_options(slider):
     with pytest.raises(ParameterError):
         CollisionChecker(slider.robot, padding=-0.1)

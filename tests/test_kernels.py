@@ -403,6 +403,21 @@ def test_support_table_pair_cells_are_exact():
     assert {check_table_cell(v, row, cell, rng) for cell in pairs[::4]} == {"pair"}
 
 
+def test_hull_of_more_than_32767_vertices_climbs_exactly():
+    """Pair entries pack two 16-bit vertex indices: a larger hull gets none, and its supports
+    (table start, then a climb) still equal brute force."""
+    rng = np.random.default_rng(0)
+    p = rng.normal(size=(40000, 3))
+    pb = pack_bodies([[CE.points(p / np.linalg.norm(p, axis=1)[:, None])]])
+    assert pb.reports[0].n_hull_vertices > 1 << 15
+    assert not (pb.arrays.dir_vertex[0] < -(1 << 16)).any()
+    for _ in range(100):
+        d = rng.normal(size=3)
+        s = K.support_nb(pb.arrays, 0, d, np.eye(4))
+        sb = K.support_brute_nb(pb.arrays, 0, d, np.eye(4))
+        assert abs(d @ s - d @ sb) <= 1e-12
+
+
 def assert_body_pair_matches_coal(pb, ga, gb, TA, TB):
     """Bodies 0 and 1 of ``pb`` at poses TA, TB: signed distance equals coal's on
     geometries ``ga``, ``gb`` (1e-8 m apart, 1e-6 m near contact or overlapping)."""

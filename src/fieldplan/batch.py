@@ -838,6 +838,27 @@ def any_collision_nb(Q, kin, pk, plan, margin, buf):
     return out
 
 
+@njit(**_NBK)
+def _warm_caches(pk):
+    """Read the support tables and hull vertices once, a cache line at a time; returns a
+    checksum (stored, so the reads stay).
+
+    A thread of a parallel call often starts on a core whose caches hold none
+    of the ~100 KB per hull it then reads at random: one streamed pass costs
+    less than those misses (Panda check on 2 threads ~1.5-1.65x -> ~1.7-1.8x
+    beside a compute-only loop at ~1.9x).
+    """
+    t = pk.dir_vertex
+    acc = 0.0
+    for h in range(t.shape[0]):
+        for i in range(0, t.shape[1], 16):  # 16 int32 = 64 bytes
+            acc += t[h, i]
+    v = pk.vertices
+    for i in range(0, v.shape[0], 2):  # 2 rows = 48 bytes
+        acc += v[i, 0]
+    return acc
+
+
 @njit(**_NBP)
 def any_collision_par_nb(Q, kin, pk, plan, margin, nchunks):
     N = Q.shape[0]
@@ -846,6 +867,7 @@ def any_collision_par_nb(Q, kin, pk, plan, margin, nchunks):
     Qt = np.ascontiguousarray(Q.T)
     for c in prange(nchunks):
         C, S, L, Tw, cw, ow, ws = _scratch(pk, plan, kin)
+        ws[0] = _warm_caches(pk)
         _any_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, margin, out,
                    C, S, L, Tw, cw, ow, ws)
     return out
@@ -956,6 +978,7 @@ def min_distance_par_nb(Q, kin, pk, plan, nchunks):
     rmax = plan.m_world * 1.0
     for c in prange(nchunks):
         C, S, L, Tw, cw, ow, ws = _scratch(pk, plan, kin)
+        ws[0] = _warm_caches(pk)
         _nearest_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, rates, rmax, 0.0, True,
                        False, d, idx, dm, pa, pb, C, S, L, Tw, cw, ow, ws, np.empty(P), np.empty(P, np.int64))
     return d, idx, pa, pb
@@ -1032,6 +1055,7 @@ def all_distances_par_nb(Q, kin, pk, plan, cutoff, nchunks):
     Qt = np.ascontiguousarray(Q.T)
     for c in prange(nchunks):
         C, S, L, Tw, cw, ow, ws = _scratch(pk, plan, kin)
+        ws[0] = _warm_caches(pk)
         _all_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, cutoff, d, pa, pb,
                    C, S, L, Tw, cw, ow, ws)
     return d, pa, pb
@@ -1043,7 +1067,8 @@ def all_distances_par_nb(Q, kin, pk, plan, cutoff, nchunks):
 
 
 def _n_chunks() -> int:
-    return 4 * numba.get_num_threads()
+    """One chunk per thread: one set of scratch buffers and one cache warm-up each."""
+    return numba.get_num_threads()
 
 
 def buffers(kin_arrays, packed_arrays, plan: BatchPlan):

@@ -254,6 +254,20 @@ def test_joint_limit_check_names_the_first_bad_value_in_any_block(slider):
         slider.check_batch(Q)
 
 
+def test_robot_without_joints_answers_every_query(tmp_path):
+    """n_dof = 0: configurations are empty rows (the limit check and the row reshape once failed)."""
+    (tmp_path / "z.urdf").write_text(
+        '<robot name="z"><link name="base"><collision><geometry><box size="0.1 0.1 0.1"/>'
+        "</geometry></collision></link></robot>"
+    )
+    c = CollisionChecker(tmp_path / "z.urdf")
+    assert c.robot.n_dof == 0
+    assert c.check_collision([]) is False
+    assert c.check_batch(np.zeros((3, 0))).tolist() == [False] * 3
+    assert c.distance_batch(np.zeros((2, 0))).distances.shape == (2,)
+    assert c.pair_distances(np.zeros((2, 0))).distances.shape == (2, 0)
+
+
 def test_checker_raises_parameter_error_on_bad_options(slider):
     with pytest.raises(ParameterError):
         CollisionChecker(slider.robot, padding=-0.1)

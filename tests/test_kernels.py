@@ -491,9 +491,15 @@ def test_compound_primitives_support_and_bounding_sphere():
 
 
 def test_small_hulls_use_brute_force():
-    pb = pack_bodies([[CE.points(np.eye(3).tolist() + [[0, 0, 0]])]])
+    tiny, big = np.eye(3).tolist() + [[0, 0, 0]], np.random.default_rng(1).normal(size=(50, 3))
+    pb = pack_bodies([[CE.points(tiny)], [CE.points(big)]])
     assert pb.arrays.elem_flags[0] & FLAG_BRUTE_FORCE
     assert not pb.reports[0].flat
+    # scanned hulls get no support table; climbed ones do
+    assert pb.arrays.elem_dir_row.tolist() == [-1, 0] and pb.arrays.dir_vertex.shape == (1, N_DIRECTIONS)
+    T = np.eye(4)
+    for d in np.random.default_rng(2).normal(size=(20, 3)):
+        assert np.allclose(K.support_nb(pb.arrays, 0, d, T), K.support_brute_nb(pb.arrays, 0, d, T))
 
 
 # ---------------------------------------------------------------------------
@@ -590,6 +596,8 @@ def test_pack_raises_on_bad_elements():
         pack_bodies([[CE.sphere(-1.0)]])
     with pytest.raises(ShapeError, match="ConvexElement"):
         pack_bodies([["not an element"]])
+    with pytest.raises(ShapeError, match="body 0 element 1: POINTS element without vertices"):
+        pack_bodies([[CE.sphere(0.1), CE(ElementKind.POINTS, np.eye(4), np.zeros(3), None)]])
     # bodies of several polytopes are merged into one hull: the error still names the element
     with pytest.raises(ShapeError, match="body 1 element 2: .*non-finite"):
         pack_bodies([[CE.sphere(0.1)], [CE.box([1, 1, 1]), CE.points(np.eye(3)), CE.points([[0, 0, np.inf]])]])

@@ -838,16 +838,18 @@ def any_collision_nb(Q, kin, pk, plan, margin, buf):
     return out
 
 
-@njit(**_NBK)
-def _warm_caches(pk):
-    """Read the support tables and hull vertices once, a cache line at a time; returns a
-    checksum (stored, so the reads stay).
+@njit(**_NB)
+def _thread_scratch(pk, plan, kin):
+    """:func:`_scratch` for one thread of a parallel driver, its core's caches warmed first.
 
-    A thread of a parallel call often starts on a core whose caches hold none
-    of the ~100 KB per hull it then reads at random: one streamed pass costs
-    less than those misses (Panda check on 2 threads ~1.5-1.65x -> ~1.7-1.8x
-    beside a compute-only loop at ~1.9x).
+    The thread often starts on a core whose caches hold none of the ~100 KB
+    of support table per hull it then reads at random; one streamed pass
+    over the tables and hull vertices costs less than those misses (Panda
+    check on 2 threads after a serial call: 1.48-1.61x -> 1.63-1.71x, beside
+    a compute-only loop at 1.84-1.91x). The checksum goes to ``ws[0]`` (GJK
+    scratch) so that the reads are kept.
     """
+    buf = _scratch(pk, plan, kin)
     t = pk.dir_vertex
     acc = 0.0
     for h in range(t.shape[0]):
@@ -856,7 +858,8 @@ def _warm_caches(pk):
     v = pk.vertices
     for i in range(0, v.shape[0], 2):  # 2 rows = 48 bytes
         acc += v[i, 0]
-    return acc
+    buf[6][0] = acc
+    return buf
 
 
 @njit(**_NBP)
@@ -866,8 +869,7 @@ def any_collision_par_nb(Q, kin, pk, plan, margin, nchunks):
     nchunks = max(1, min(N, nchunks))
     Qt = np.ascontiguousarray(Q.T)
     for c in prange(nchunks):
-        C, S, L, Tw, cw, ow, ws = _scratch(pk, plan, kin)
-        ws[0] = _warm_caches(pk)
+        C, S, L, Tw, cw, ow, ws = _thread_scratch(pk, plan, kin)
         _any_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, margin, out,
                    C, S, L, Tw, cw, ow, ws)
     return out
@@ -977,8 +979,7 @@ def min_distance_par_nb(Q, kin, pk, plan, nchunks):
     rates = np.ones(P)
     rmax = plan.m_world * 1.0
     for c in prange(nchunks):
-        C, S, L, Tw, cw, ow, ws = _scratch(pk, plan, kin)
-        ws[0] = _warm_caches(pk)
+        C, S, L, Tw, cw, ow, ws = _thread_scratch(pk, plan, kin)
         _nearest_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, rates, rmax, 0.0, True,
                        False, d, idx, dm, pa, pb, C, S, L, Tw, cw, ow, ws, np.empty(P), np.empty(P, np.int64))
     return d, idx, pa, pb
@@ -1054,8 +1055,7 @@ def all_distances_par_nb(Q, kin, pk, plan, cutoff, nchunks):
     nchunks = max(1, min(N, nchunks))
     Qt = np.ascontiguousarray(Q.T)
     for c in prange(nchunks):
-        C, S, L, Tw, cw, ow, ws = _scratch(pk, plan, kin)
-        ws[0] = _warm_caches(pk)
+        C, S, L, Tw, cw, ow, ws = _thread_scratch(pk, plan, kin)
         _all_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, cutoff, d, pa, pb,
                    C, S, L, Tw, cw, ow, ws)
     return d, pa, pb

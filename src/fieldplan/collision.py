@@ -190,6 +190,11 @@ class CollisionChecker:
             exclude_grandparent=exclude_grandparent,
         )
         self._body_link_index = self.kinematics.link_indices(self.body_links)
+        # the links' hulls and support tables, packed once; a scene change packs its obstacles
+        links = [self._geometry[n].elements for n in self.body_links]
+        self._robot_packed: PackedBodies | None = pack_bodies(links) if links else None
+        lo, hi = self.robot.lower_limits - LIMIT_TOL, self.robot.upper_limits + LIMIT_TOL
+        self._limit_tiles = np.tile(lo, LIMIT_ROWS), np.tile(hi, LIMIT_ROWS)  # see _within_limits
         self._lock = threading.Lock()  # the serial drivers' reusable buffers serve one query at a time
         self._scene = None
         self.set_scene(scene)
@@ -252,9 +257,6 @@ class CollisionChecker:
         if self._scene_version == version and hasattr(self, "_packed"):
             return
         self._scene_version = version
-        if not hasattr(self, "_robot_packed"):  # once: the links' hulls and support tables
-            links = [self._geometry[n].elements for n in self.body_links]
-            self._robot_packed = pack_bodies(links) if links else None
         bodies = []  # obstacles other than point clouds
         names = list(self.body_links)
         obstacle_T = []
@@ -379,11 +381,10 @@ class CollisionChecker:
         Compared flat against bounds tiled over LIMIT_ROWS rows: ~3x faster than
         broadcasting (n_dof,) bounds over the rows.
         """
-        if not hasattr(self, "_limit_tiles"):
-            lo, hi = self.robot.lower_limits - LIMIT_TOL, self.robot.upper_limits + LIMIT_TOL
-            self._limit_tiles = np.tile(lo, LIMIT_ROWS), np.tile(hi, LIMIT_ROWS)
         lo_t, hi_t = self._limit_tiles
         flat = np.ascontiguousarray(q).reshape(-1)
+        if flat.size == 0:  # no joints (or no configurations)
+            return True
         for s in range(0, flat.size, lo_t.size):
             block = flat[s : s + lo_t.size]
             m = block.size
@@ -396,7 +397,8 @@ class CollisionChecker:
 
     def _as_rows(self, q: np.ndarray) -> np.ndarray:
         """(N, n_dof) writable C array (a read-only one would compile another kernel signature)."""
-        return np.require(q.reshape(-1, self.robot.n_dof), np.float64, "CW")
+        rows = int(np.prod(q.shape[:-1]))  # not -1: a robot without joints has n_dof = 0
+        return np.require(q.reshape(rows, self.robot.n_dof), np.float64, "CW")
 
     def check_batch(self, Q, *, scope: Scope = "all", parallel: bool = False) -> np.ndarray:
         """(N,) bool: does each configuration of ``Q`` (N, n_dof) collide."""

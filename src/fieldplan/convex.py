@@ -28,6 +28,10 @@ class ElementKind(enum.IntEnum):
     CAPSULE = 4  # params = (radius, half_length, 0), segment along z
 
 
+#: (8, 3) corner signs of a box: its corners are ``BOX_CORNERS * half_extents``.
+BOX_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class ConvexElement:
     """One convex piece of a body.
@@ -148,8 +152,9 @@ def support_table(v: np.ndarray) -> np.ndarray:
     corner = np.stack([best[:, :-1, :-1], best[:, 1:, :-1], best[:, 1:, 1:], best[:, :-1, 1:]], -1).reshape(-1, 4)
     lo, hi = corner.min(axis=1), corner.max(axis=1)
     certain = (lo >= 0) & (lo == hi)
-    start, _ = _extreme_vertices(_CELL_CENTRES, v)
-    row = np.where(certain, lo, -1 - np.where(start < 1 << 16, start, 0))
+    row = lo.copy()
+    start, _ = _extreme_vertices(_CELL_CENTRES[~certain], v)  # climb starts (16 bits; else vertex 0)
+    row[~certain] = -1 - np.where(start < 1 << 16, start, 0)
     two = (lo >= 0) & (lo != hi) & ((corner == lo[:, None]) | (corner == hi[:, None])).all(axis=1)
     if v.shape[0] < 1 << 15 and two.any():
         cells = np.flatnonzero(two)
@@ -160,7 +165,9 @@ def support_table(v: np.ndarray) -> np.ndarray:
 
 def _pair_cells(v: np.ndarray, cells: np.ndarray, u: np.ndarray, w: np.ndarray, tol: float) -> np.ndarray:
     """(M,) bool: in cell ``cells[m]``, whose corners' strict maxima are u[m] and w[m], every
-    direction's support is u[m] or w[m]: so it is where u.d = w.d crosses the cell's edges."""
+    direction's support is u[m] or w[m]. The lead of max(u.d, w.d) over any other vertex is
+    convex and piecewise linear over the cell, so it is least at the corners or where
+    u.d = w.d crosses the cell's edges: those (at most 4) points are checked."""
     G = CUBE_GRID
     P = _CELL_CORNERS
     f, i, j = cells // (G * G), (cells // G) % G, cells % G
@@ -202,7 +209,7 @@ class PackedArrays(NamedTuple):
     elem_radius_add: np.ndarray  # (E,) float64 radius the support adds (sphere/capsule)
     elem_vert_start: np.ndarray  # (E+1,) int64 vertex range
     elem_flags: np.ndarray  # (E,) int64 FLAG_* bits
-    elem_dir_row: np.ndarray  # (E,) int64 row of ``dir_vertex`` (POINTS elements; -1 otherwise)
+    elem_dir_row: np.ndarray  # (E,) int64 row of ``dir_vertex`` (climbed POINTS elements; -1 otherwise)
     dir_vertex: np.ndarray  # (H, N_DIRECTIONS) int32 support table rows (local vertices; see CUBE_GRID)
     vertices: np.ndarray  # (V, 3) float64 hull vertices in the body frame [m]
     adj_start: np.ndarray  # (V+1,) int64 CSR row starts into ``adj``
@@ -355,8 +362,7 @@ def _elem_max_dist(kind, R, t, params, verts, c):
     if kind == ElementKind.SPHERE:
         return float(np.linalg.norm(t - c) + r)
     if kind == ElementKind.BOX:
-        s = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
-        corners = (s * params) @ R.T + t
+        corners = (BOX_CORNERS * params) @ R.T + t
         return float(np.linalg.norm(corners - c, axis=1).max())
     a = R[:, 2]
     best = 0.0
@@ -398,9 +404,6 @@ def _check_element(b: int, i: int, el) -> None:
             raise ShapeError(f"body {b} element {i}: POINTS element has non-finite vertices")
 
 
-_BOX_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
-
-
 def _merge_polytopes(elems: list[ConvexElement]) -> list[ConvexElement]:
     """Several polytope elements (hulls, boxes) as one hull of all their vertices, in the body frame.
 
@@ -410,12 +413,14 @@ def _merge_polytopes(elems: list[ConvexElement]) -> list[ConvexElement]:
     """
     if len(elems) < 2 or any(e.kind not in (ElementKind.POINTS, ElementKind.BOX) for e in elems):
         return elems
-    pts = []
-    for e in elems:
-        T = np.asarray(e.T_body_elem, dtype=float)
-        local = e.vertices if e.kind == ElementKind.POINTS else _BOX_CORNERS * e.params
-        pts.append(np.asarray(local, dtype=float).reshape(-1, 3) @ T[:3, :3].T + T[:3, 3])
-    return [ConvexElement.points(np.concatenate(pts))]
+    return [ConvexElement.points(np.concatenate([polytope_points(e) for e in elems]))]
+
+
+def polytope_points(el: ConvexElement) -> np.ndarray:
+    """(n, 3) vertices [m] of a POINTS or BOX element (a box's 8 corners) in the body frame."""
+    local = el.vertices if el.kind == ElementKind.POINTS else BOX_CORNERS * el.params
+    T = np.asarray(el.T_body_elem, dtype=float)
+    return np.asarray(local, dtype=float).reshape(-1, 3) @ T[:3, :3].T + T[:3, 3]
 
 
 def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
@@ -464,8 +469,11 @@ def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
                 v, st, ad, fl = _reduce_points(raw)
                 if v.shape[0] <= BRUTE_FORCE_MAX_VERTICES:
                     fl |= FLAG_BRUTE_FORCE
-                dirrow.append(len(dirv))
-                dirv.append(support_table(v))
+                if fl & FLAG_BRUTE_FORCE:  # scanned, never looked up
+                    dirrow.append(-1)
+                else:
+                    dirrow.append(len(dirv))
+                    dirv.append(support_table(v))
                 verts_all.append(v)
                 adj_all.append(ad + nv)
                 adj_start_all.extend((st[1:] + adj_start_all[-1]).tolist())

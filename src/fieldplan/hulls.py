@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .convex import ConvexElement
+from .convex import ConvexElement, ElementKind, polytope_points
 from .errors import MeshError, URDFValidationError
 from .model import Box, Cylinder, GeometryElement, Link, Mesh, RobotModel, Sphere
 
@@ -101,15 +101,10 @@ def robot_geometry(model: RobotModel, load_meshes: bool = True) -> dict[str, Lin
 
 def element_points(el: ConvexElement) -> np.ndarray:
     """Surface sample (n, 3) [m] of an element in the body frame (exact corners for boxes)."""
-    from .convex import ElementKind
-
     kind, p = el.kind, el.params
-    if kind == ElementKind.POINTS:
-        local = el.vertices
-    elif kind == ElementKind.BOX:
-        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-        local = signs * p
-    elif kind == ElementKind.SPHERE:
+    if kind in (ElementKind.POINTS, ElementKind.BOX):
+        return polytope_points(el)
+    if kind == ElementKind.SPHERE:
         local = _sphere_points(p[0])
     else:  # cylinder or capsule along z
         t = np.linspace(0.0, 2 * np.pi, CIRCLE_SEGMENTS, endpoint=False)

@@ -167,6 +167,16 @@ def _dir_to_child(T, dx, dy, dz):
     )
 
 
+@njit(**_NBKI)
+def _box_corner(half, dx, dy, dz):
+    """Support point of a box of half extents ``half`` (3,) in its own frame, direction d."""
+    return (
+        half[0] if dx >= 0.0 else -half[0],
+        half[1] if dy >= 0.0 else -half[1],
+        half[2] if dz >= 0.0 else -half[2],
+    )
+
+
 @njit(**_NBI)
 def _points_support(pk, e, dx, dy, dz, brute):
     verts = pk.vertices
@@ -218,11 +228,7 @@ def _elem_support(pk, e, dx, dy, dz, brute):
         return _points_support(pk, e, dx, dy, dz, brute)
     P = pk.elem_params
     if k == _BOX:
-        return (
-            P[e, 0] if dx >= 0.0 else -P[e, 0],
-            P[e, 1] if dy >= 0.0 else -P[e, 1],
-            P[e, 2] if dz >= 0.0 else -P[e, 2],
-        )
+        return _box_corner(P[e], dx, dy, dz)
     if k == _CYLINDER:
         rn = math.sqrt(dx * dx + dy * dy)
         z = P[e, 1] if dz >= 0.0 else -P[e, 1]
@@ -510,10 +516,9 @@ def _gjk_support(pk, b, T, dx, dy, dz):
         px, py, pz = _points_support(pk, s, bx, by, bz, False)
     else:
         ET = pk.elem_T[s]
-        P = pk.elem_params[s]
         ex, ey, ez = _dir_to_child(ET, bx, by, bz)
-        px, py, pz = _to_parent(ET, P[0] if ex >= 0.0 else -P[0], P[1] if ey >= 0.0 else -P[1],
-                                P[2] if ez >= 0.0 else -P[2])
+        qx, qy, qz = _box_corner(pk.elem_params[s], ex, ey, ez)
+        px, py, pz = _to_parent(ET, qx, qy, qz)
     return _to_parent(T, px, py, pz)
 
 
@@ -545,7 +550,7 @@ def _gjk(pk, a, TA, b, TB, below, thr, ws):
         vx, vy, vz = 1.0, 0.0, 0.0
     n = 0
     best_vv = np.inf
-    for it in range(GJK_MAX_ITER):
+    for _ in range(GJK_MAX_ITER):
         pax, pay, paz, pbx, pby, pbz = _sup_ci(pk, a, TA, b, TB, -vx, -vy, -vz)
         wx, wy, wz = pax - pbx, pay - pby, paz - pbz
         if n > 0:

@@ -5,7 +5,7 @@ pairs, same random configurations, all in this process; fieldplan and coal
 run interleaved, round by round. Prints configurations per second (median
 round) and fieldplan's ratios to coal (median of the per-round ratios):
 
-    python benchmarks/self_collision.py [--n 10000] [--robot panda|ur5|demo] [--rounds 5]
+    python benchmarks/self_collision.py [--n 10000] [--robot panda|ur5|demo] [--rounds 5] [--thread-rounds 21]
 
 The same runner backs ``fieldplan bench``.
 """
@@ -23,8 +23,10 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=10000, help="number of configurations")
     ap.add_argument("--robot", choices=robot_names(), default="panda")
     ap.add_argument("--rounds", type=int, default=5, help="interleaved timing rounds")
+    ap.add_argument("--thread-rounds", type=int, default=21, help="rounds of the all-threads speed-up")
     args = ap.parse_args(argv)
-    print(format_table(run_self_collision_bench(robot=args.robot, n=args.n, rounds=args.rounds)))
+    print(format_table(run_self_collision_bench(robot=args.robot, n=args.n, rounds=args.rounds,
+                                                thread_rounds=args.thread_rounds)))
     print("targets: check >= 20x coal, min distance >= 10x, all pairs >= 3x; all threads >= 1.7x on 2 cores")
     return 0
 

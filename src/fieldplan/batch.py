@@ -42,6 +42,7 @@ from .kernels import (
     support_nb,
 )
 from .kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE, joint_rotation, trig_chunk
+from .work_sharing import BLOCK, next_block
 
 __all__ = [
     "BatchPlan",
@@ -862,16 +863,24 @@ def _thread_scratch(pk, plan, kin):
     return buf
 
 
+@njit(**_NB)
+def _workers(N, nthreads):
+    """Threads worth starting for N configurations: at most one per block (:mod:`fieldplan.work_sharing`)."""
+    return max(1, min(nthreads, (N + BLOCK - 1) // BLOCK))
+
+
 @njit(**_NBP)
-def any_collision_par_nb(Q, kin, pk, plan, margin, nchunks):
+def any_collision_par_nb(Q, kin, pk, plan, margin, nthreads):
     N = Q.shape[0]
     out = np.zeros(N, dtype=np.bool_)
-    nchunks = max(1, min(N, nchunks))
-    Qt = np.ascontiguousarray(Q.T)
-    for c in prange(nchunks):
+    ctr = np.zeros(1, dtype=np.int64)
+    for _t in prange(_workers(N, nthreads)):
         C, S, L, Tw, cw, ow, ws = _thread_scratch(pk, plan, kin)
-        _any_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, margin, out,
-                   C, S, L, Tw, cw, ow, ws)
+        Qt = np.empty((Q.shape[1], BLOCK))
+        s, e = next_block(ctr, Q, Qt)
+        while s < e:
+            _any_range(Qt, 0, e - s, kin, pk, plan, margin, out[s:e], C, S, L, Tw, cw, ow, ws)
+            s, e = next_block(ctr, Q, Qt)
     return out
 
 
@@ -966,7 +975,7 @@ def min_distance_nb(Q, kin, pk, plan, buf):
 
 
 @njit(**_NBP)
-def min_distance_par_nb(Q, kin, pk, plan, nchunks):
+def min_distance_par_nb(Q, kin, pk, plan, nthreads):
     N = Q.shape[0]
     P = plan.pairs.shape[0]
     d = np.empty(N)
@@ -974,14 +983,19 @@ def min_distance_par_nb(Q, kin, pk, plan, nchunks):
     pa = np.empty((N, 3))
     pb = np.empty((N, 3))
     dm = np.empty(N)
-    nchunks = max(1, min(N, nchunks))
-    Qt = np.ascontiguousarray(Q.T)
+    ctr = np.zeros(1, dtype=np.int64)
     rates = np.ones(P)
     rmax = plan.m_world * 1.0
-    for c in prange(nchunks):
+    for _t in prange(_workers(N, nthreads)):
         C, S, L, Tw, cw, ow, ws = _thread_scratch(pk, plan, kin)
-        _nearest_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, rates, rmax, 0.0, True,
-                       False, d, idx, dm, pa, pb, C, S, L, Tw, cw, ow, ws, np.empty(P), np.empty(P, np.int64))
+        Qt = np.empty((Q.shape[1], BLOCK))
+        key = np.empty(P)
+        cand = np.empty(P, np.int64)
+        s, e = next_block(ctr, Q, Qt)
+        while s < e:
+            _nearest_range(Qt, 0, e - s, kin, pk, plan, rates, rmax, 0.0, True, False, d[s:e], idx[s:e],
+                           dm[s:e], pa[s:e], pb[s:e], C, S, L, Tw, cw, ow, ws, key, cand)
+            s, e = next_block(ctr, Q, Qt)
     return d, idx, pa, pb
 
 
@@ -1046,18 +1060,20 @@ def all_distances_nb(Q, kin, pk, plan, cutoff, buf):
 
 
 @njit(**_NBP)
-def all_distances_par_nb(Q, kin, pk, plan, cutoff, nchunks):
+def all_distances_par_nb(Q, kin, pk, plan, cutoff, nthreads):
     N = Q.shape[0]
     P = plan.pairs.shape[0]
     d = np.empty((N, P))
     pa = np.empty((N, P, 3))
     pb = np.empty((N, P, 3))
-    nchunks = max(1, min(N, nchunks))
-    Qt = np.ascontiguousarray(Q.T)
-    for c in prange(nchunks):
+    ctr = np.zeros(1, dtype=np.int64)
+    for _t in prange(_workers(N, nthreads)):
         C, S, L, Tw, cw, ow, ws = _thread_scratch(pk, plan, kin)
-        _all_range(Qt, c * N // nchunks, (c + 1) * N // nchunks, kin, pk, plan, cutoff, d, pa, pb,
-                   C, S, L, Tw, cw, ow, ws)
+        Qt = np.empty((Q.shape[1], BLOCK))
+        s, e = next_block(ctr, Q, Qt)
+        while s < e:
+            _all_range(Qt, 0, e - s, kin, pk, plan, cutoff, d[s:e], pa[s:e], pb[s:e], C, S, L, Tw, cw, ow, ws)
+            s, e = next_block(ctr, Q, Qt)
     return d, pa, pb
 
 
@@ -1066,8 +1082,8 @@ def all_distances_par_nb(Q, kin, pk, plan, cutoff, nchunks):
 # ---------------------------------------------------------------------------
 
 
-def _n_chunks() -> int:
-    """One chunk per thread: one set of scratch buffers and one cache warm-up each."""
+def _n_threads() -> int:
+    """Threads of a parallel driver: numba's current count (each makes its own scratch once)."""
     return numba.get_num_threads()
 
 
@@ -1085,7 +1101,7 @@ def buffers(kin_arrays, packed_arrays, plan: BatchPlan):
 def any_collision(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float, parallel=False, buf=None):
     """(N,) bool: some pair within ``margin`` + CONTACT_TOL. ``buf``: from :func:`buffers` (or made here)."""
     if parallel and numba.get_num_threads() > 1:
-        return any_collision_par_nb(Q, kin_arrays, packed_arrays, plan, float(margin), _n_chunks())
+        return any_collision_par_nb(Q, kin_arrays, packed_arrays, plan, float(margin), _n_threads())
     buf = buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
     return any_collision_nb(Q, kin_arrays, packed_arrays, plan, float(margin), buf)
 
@@ -1099,7 +1115,7 @@ def pair_collisions(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float
 def min_distance(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False, buf=None):
     """d (N,), pair index (N,), pA (N, 3), pB (N, 3)."""
     if parallel and numba.get_num_threads() > 1:
-        return min_distance_par_nb(Q, kin_arrays, packed_arrays, plan, _n_chunks())
+        return min_distance_par_nb(Q, kin_arrays, packed_arrays, plan, _n_threads())
     buf = buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
     return min_distance_nb(Q, kin_arrays, packed_arrays, plan, buf)
 
@@ -1122,6 +1138,6 @@ def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False,
     """
     c = np.full(plan.pairs.shape[0], np.inf) if cutoff is None else np.array(cutoff, dtype=np.float64)  # own writable copy: one compiled signature
     if parallel and numba.get_num_threads() > 1:
-        return all_distances_par_nb(Q, kin_arrays, packed_arrays, plan, c, _n_chunks())
+        return all_distances_par_nb(Q, kin_arrays, packed_arrays, plan, c, _n_threads())
     buf = buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
     return all_distances_nb(Q, kin_arrays, packed_arrays, plan, c, buf)

@@ -213,6 +213,7 @@ def run_self_collision_bench(
     peers: Sequence[str] | None = None,
     distances: bool = True,
     rounds: int = 5,
+    thread_rounds: int = 21,
     progress: Callable[[str, float], None] | None = None,
 ) -> dict[str, Any]:
     """Time self-collision checks of fieldplan and the peers on ``n`` random configurations.
@@ -221,9 +222,10 @@ def run_self_collision_bench(
     one. fieldplan and coal run interleaved for ``rounds`` rounds
     (:func:`interleaved_times`); rates are ``n`` / median time and ratios
     the median of the per-round ratios. The all-threads speed-up comes from
-    its own interleaved rounds of serial and parallel calls, without the
-    peers' long loops in between (on a VM an idle core wakes slowly).
-    pybullet runs once.
+    ``thread_rounds`` rounds of its own, each a serial then a parallel call,
+    without the peers' long loops in between (on a VM an idle core wakes
+    slowly); they are short, so there are more of them, and a burst of load
+    from the VM's neighbours moves the median less. pybullet runs once.
 
     Returns a plain dict: ``robot``, ``n``, ``n_pairs``,
     ``fraction_colliding``, ``rows`` (engine, configs/s of the boolean check,
@@ -239,8 +241,8 @@ def run_self_collision_bench(
 
     if n < 1:
         raise ParameterError(f"n must be a positive number of configurations, got {n}")
-    if rounds < 1:
-        raise ParameterError(f"rounds must be a positive number, got {rounds}")
+    if rounds < 1 or thread_rounds < 1:
+        raise ParameterError(f"rounds and thread_rounds must be positive numbers, got {rounds}, {thread_rounds}")
     progress = progress or (lambda stage, f: None)
     urdf, srdf = robot_files(robot)
     progress("loading", 0.0)
@@ -283,7 +285,7 @@ def run_self_collision_bench(
     if threads > 1:
         progress("threads", 0.8)
         scaling = interleaved_times({**_fieldplan_calls(checker, Q, distances, True),
-                                     **_ceiling_calls(float(np.median(times["fieldplan check"])))}, rounds)
+                                     **_ceiling_calls(float(np.median(times["fieldplan check"])))}, thread_rounds)
     progress("done", 1.0)
     rate = {name: n / float(np.median(t)) for name, t in times.items()}
 
@@ -325,6 +327,7 @@ def run_self_collision_bench(
         "n": n,
         "seed": seed,
         "rounds": rounds,
+        "thread_rounds": thread_rounds if threads > 1 else 0,
         "n_pairs": len(checker.pairs("self")),
         "fraction_colliding": float(ours_hits.mean()),
         "rows": rows,
@@ -362,6 +365,7 @@ def format_table(result: dict[str, Any]) -> str:
     if result.get("machine_scaling") is not None:
         lines.append(f"machine ceiling: a compute-only loop as long as the serial check, all threads vs 1: "
                      f"{result['machine_scaling']:.1f}x")
+        lines.append(f"(all threads vs 1: median of {result['thread_rounds']} rounds of a serial then a parallel call)")
     for name, why in result["skipped"].items():
         lines.append(f"{name}: skipped ({why})")
     return "\n".join(lines)

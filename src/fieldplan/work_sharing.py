@@ -1,0 +1,59 @@
+"""Dynamic work sharing for the parallel batch drivers.
+
+Every thread claims the next block of configurations from one shared
+counter (an atomic fetch-and-add) until none are left, so a thread that
+starts late (an idle core wakes slowly on a VM) or runs on a busier core
+simply takes fewer blocks. A static split makes every call wait for its
+slowest thread instead: on the 2-core Panda check, each parallel call
+after a serial one, 1.51-1.74x against 1.87-1.91x for claimed blocks in
+the same rounds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, types
+from numba.extending import intrinsic
+
+__all__ = ["BLOCK", "next_block"]
+
+#: Configurations per claimed block: a multiple of the drivers' trig chunk.
+#: Smaller blocks share more cache lines of the output between threads (32
+#: booleans are half a line) and cost more claims; larger ones leave more
+#: work to the last thread. On the Panda check, 2 threads against 1 in the
+#: same rounds: 1.69-1.81x at 32, 1.68-1.82x at 64, 1.76-1.89x at 128,
+#: 1.74-1.84x at 256.
+BLOCK = 128
+
+
+@intrinsic
+def _fetch_add(typingctx, arr, inc):
+    """Atomically add ``inc`` to ``arr[0]`` (int64 array) and return its previous value."""
+    if not (isinstance(arr, types.Array) and arr.dtype == types.int64 and inc == types.int64):
+        return None
+
+    def codegen(context, builder, signature, args):
+        data = context.make_array(signature.args[0])(context, builder, args[0]).data
+        return builder.atomic_rmw("add", data, args[1], "monotonic")
+
+    return types.int64(arr, inc), codegen
+
+
+@njit(cache=True, nogil=True)
+def next_block(ctr, Q, Qt):
+    """Claim the next block of rows of ``Q`` (N, n_dof): (start, stop), stop == start when none is left.
+
+    ``ctr``: (1,) int64 shared by the threads, zero at the start of the call.
+
+    The block's configurations are copied as columns 0 .. stop - start of
+    ``Qt`` (n_dof, >= BLOCK), the layout the drivers' vectorised trig reads.
+    """
+    N = Q.shape[0]
+    s = _fetch_add(ctr, np.int64(BLOCK))
+    if s >= N:
+        return N, N
+    e = min(N, s + BLOCK)
+    for n in range(s, e):
+        for j in range(Q.shape[1]):
+            Qt[j, n - s] = Q[n, j]
+    return s, e

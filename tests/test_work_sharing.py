@@ -1,0 +1,81 @@
+"""Blocks claimed from a shared counter (fieldplan.work_sharing) and the parallel drivers built on them."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+from conftest import erd_path
+from numba import njit, prange
+
+from fieldplan import batch
+from fieldplan.collision import CollisionChecker
+from fieldplan.work_sharing import BLOCK, next_block
+
+
+@pytest.mark.parametrize("N", [0, 1, BLOCK - 1, BLOCK, BLOCK + 1, 5 * BLOCK + 7])
+def test_blocks_cover_every_row_once_transposed(N):
+    Q = np.random.default_rng(N).normal(size=(N, 3))
+    ctr = np.zeros(1, dtype=np.int64)
+    Qt = np.full((3, BLOCK), np.nan)
+    seen = []
+    s, e = next_block(ctr, Q, Qt)
+    while s < e:
+        assert e - s <= BLOCK and s == (seen[-1][1] if seen else 0)
+        np.testing.assert_array_equal(Qt[:, : e - s], Q[s:e].T)
+        seen.append((s, e))
+        s, e = next_block(ctr, Q, Qt)
+    assert (s, e) == (N, N)
+    assert sum(b - a for a, b in seen) == N
+    assert next_block(ctr, Q, Qt) == (N, N)  # stays exhausted
+
+
+@njit(parallel=True)
+def _claims(Q, nthreads):
+    visits = np.zeros(Q.shape[0], dtype=np.int64)
+    ctr = np.zeros(1, dtype=np.int64)
+    for _t in prange(nthreads):
+        Qt = np.empty((Q.shape[1], BLOCK))
+        s, e = next_block(ctr, Q, Qt)
+        while s < e:
+            for n in range(s, e):
+                visits[n] += 1
+            s, e = next_block(ctr, Q, Qt)
+    return visits
+
+
+def test_concurrent_claims_never_share_a_block():
+    """Every thread claims as fast as it can: a non-atomic counter would hand out some blocks twice."""
+    Q = np.zeros((BLOCK * 20000 + 5, 1))
+    for _ in range(3):
+        visits = _claims(Q, numba.get_num_threads())
+        assert visits.min() == 1 and visits.max() == 1
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return CollisionChecker(
+        erd_path("panda_description/urdf/panda.urdf"), srdf=erd_path("panda_description/srdf/panda.srdf")
+    )
+
+
+@pytest.mark.parametrize("N", [1, BLOCK + 3])
+def test_parallel_queries_equal_serial_for_any_thread_count(panda, N):
+    rng = np.random.default_rng(N)
+    Q = rng.uniform(panda.robot.lower_limits, panda.robot.upper_limits, (N, panda.robot.n_dof))
+    hit = panda.check_batch(Q, scope="self")
+    d = panda.distance_batch(Q, scope="self")
+    args = (Q, panda.kinematics.arrays, panda._packed.arrays, panda._plans["self"])
+    D, A, _ = batch.all_distances(*args)
+    before = numba.get_num_threads()
+    try:
+        for k in range(1, before + 1):
+            numba.set_num_threads(k)
+            assert np.array_equal(panda.check_batch(Q, scope="self", parallel=True), hit)
+            dp = panda.distance_batch(Q, scope="self", parallel=True)
+            assert np.array_equal(dp.distances, d.distances)
+            assert np.array_equal(dp.points_a, d.points_a)
+            Dp, Ap, _ = batch.all_distances(*args, parallel=True)
+            assert np.array_equal(Dp, D) and np.array_equal(Ap, A, equal_nan=True)
+    finally:
+        numba.set_num_threads(before)

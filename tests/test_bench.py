@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from fieldplan.bench import interleaved_times, median_ratio, run_self_collision_bench
+from fieldplan.bench import format_table, interleaved_times, median_ratio, run_self_collision_bench
 from fieldplan.errors import ParameterError
 
 
@@ -21,16 +21,20 @@ def test_median_ratio_is_the_median_of_per_round_ratios():
     assert median_ratio(slow, fast) == pytest.approx(15.0)
 
 
-def test_bench_rounds_must_be_positive_raises_parameter_error():
+@pytest.mark.parametrize("rounds", [{"rounds": 0}, {"thread_rounds": 0}])
+def test_bench_rounds_must_be_positive_raises_parameter_error(rounds):
     with pytest.raises(ParameterError, match="rounds"):
-        run_self_collision_bench(n=10, rounds=0, peers=())
+        run_self_collision_bench(n=10, peers=(), **rounds)
 
 
 def test_bench_reports_the_machine_ceiling_beside_the_thread_speed_ups():
     import numba
 
-    result = run_self_collision_bench(robot="demo", n=20, rounds=1, peers=())
+    result = run_self_collision_bench(robot="demo", n=20, rounds=1, thread_rounds=3, peers=())
+    text = format_table(result)
     if numba.get_num_threads() > 1:
         assert result["machine_scaling"] > 0 and "check, all threads vs 1" in result["ratios"]
+        assert result["thread_rounds"] == 3 and "median of 3 rounds" in text
+        assert f"all threads vs 1: {result['ratios']['check, all threads vs 1']:.2f}x" in text
     else:
-        assert result["machine_scaling"] is None
+        assert result["machine_scaling"] is None and result["thread_rounds"] == 0

@@ -241,17 +241,64 @@ def test_check_raises_joint_limit_error_outside_limits(slider):
     assert not relaxed.check_collision([2.5, 0.0])
 
 
-def test_joint_limit_check_names_the_first_bad_value_in_any_block(slider):
-    """The check runs over blocks of LIMIT_ROWS configurations; values within LIMIT_TOL pass."""
-    from fieldplan.collision import LIMIT_ROWS, LIMIT_TOL
+def _every_batch_query(checker):
+    """Each batch query of ``checker`` as a function of Q (N, n_dof), serial and on all threads."""
+    P = len(checker.pairs("all"))
+    return {
+        "check_batch": checker.check_batch,
+        "check_batch, threads": lambda Q: checker.check_batch(Q, parallel=True),
+        "distance_batch": checker.distance_batch,
+        "distance_batch, threads": lambda Q: checker.distance_batch(Q, parallel=True),
+        "pair_distances": checker.pair_distances,
+        "clearance_radius": lambda Q: checker.clearance_radius(Q, np.ones(P)),
+    }
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf, "above", "below"])
+def test_every_batch_query_names_a_bad_value_in_any_block(slider, bad):
+    """The drivers check values block by block as they copy them in; values within LIMIT_TOL pass."""
+    from fieldplan.collision import LIMIT_TOL
+    from fieldplan.work_sharing import BLOCK
 
     lo, hi = slider.robot.lower_limits, slider.robot.upper_limits
-    Q = np.tile((lo + hi) / 2, (LIMIT_ROWS + 7, 1))
-    Q[LIMIT_ROWS + 3, 1] = hi[1] + 0.5 * LIMIT_TOL
-    assert slider.check_batch(Q).shape == (LIMIT_ROWS + 7,)
-    Q[LIMIT_ROWS + 5, 0] = lo[0] - 1e-6
-    with pytest.raises(JointLimitError, match=rf"q\[{LIMIT_ROWS + 5}, 0\].*'slide'"):
-        slider.check_batch(Q)
+    Q = np.tile((lo + hi) / 2, (3 * BLOCK + 7, 1))
+    Q[BLOCK + 3, 1] = hi[1] + 0.5 * LIMIT_TOL
+    Q[2 * BLOCK + 1, 0] = lo[0] - 0.5 * LIMIT_TOL
+    n = 2 * BLOCK + 5
+    Q[n, 0] = {"above": hi[0] + 1e-6, "below": lo[0] - 1e-6}.get(bad, bad)
+    limit = isinstance(bad, str)
+    relaxed = CollisionChecker(slider.robot, joint_limits="ignore")
+    for query in _every_batch_query(slider).values():
+        good = Q.copy()
+        good[n, 0] = lo[0]
+        query(good)  # no error
+        with pytest.raises(JointLimitError if limit else ConfigurationError, match=rf"q\[{n}, 0\].*'slide'"):
+            query(Q)
+    for query in _every_batch_query(relaxed).values():
+        if limit:
+            query(Q)  # evaluated as given
+        else:
+            with pytest.raises(ConfigurationError, match=rf"q\[{n}, 0\].*not finite"):
+                query(Q)
+
+
+def test_queries_without_pairs_still_check_their_configurations(tmp_path):
+    """No pair means no driver runs: the values are checked all the same."""
+    (tmp_path / "one.urdf").write_text(
+        '<robot name="one"><link name="base"/><link name="arm"/>'
+        '<joint name="j" type="revolute"><parent link="base"/><child link="arm"/>'
+        '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>'
+    )
+    c = CollisionChecker(tmp_path / "one.urdf")
+    assert c.pairs("all") == ()
+    for query in _every_batch_query(c).values():
+        query(np.zeros((2, 1)))  # no error
+        with pytest.raises(ConfigurationError, match="not finite"):
+            query(np.array([[0.0], [np.nan]]))
+        with pytest.raises(JointLimitError, match="'j'"):
+            query(np.array([[0.0], [1.5]]))
+    with pytest.raises(JointLimitError, match="'j'"):
+        c.colliding_pairs([1.5])
 
 
 def test_robot_without_joints_answers_every_query(tmp_path):

@@ -12,35 +12,59 @@ from fieldplan import batch
 from fieldplan.collision import CollisionChecker
 from fieldplan.work_sharing import BLOCK, next_block
 
+UNBOUNDED = np.array([[-np.inf] * 3, [np.inf] * 3])
+
+
+def _blocks(Q, bounds):
+    """Every block next_block hands out, in order, with its transposed copy; and the claims at the end."""
+    claims = np.zeros(2, dtype=np.int64)
+    Qt = np.full((3, BLOCK), np.nan)
+    out = []
+    s, e = next_block(claims, Q, Qt, bounds)
+    while s < e:
+        out.append((s, e, Qt[:, : e - s].copy()))
+        s, e = next_block(claims, Q, Qt, bounds)
+    assert (s, e) == (len(Q), len(Q)) and next_block(claims, Q, Qt, bounds) == (len(Q), len(Q))  # stays exhausted
+    return out, claims
+
 
 @pytest.mark.parametrize("N", [0, 1, BLOCK - 1, BLOCK, BLOCK + 1, 5 * BLOCK + 7])
 def test_blocks_cover_every_row_once_transposed(N):
     Q = np.random.default_rng(N).normal(size=(N, 3))
-    ctr = np.zeros(1, dtype=np.int64)
-    Qt = np.full((3, BLOCK), np.nan)
-    seen = []
-    s, e = next_block(ctr, Q, Qt)
-    while s < e:
-        assert e - s <= BLOCK and s == (seen[-1][1] if seen else 0)
-        np.testing.assert_array_equal(Qt[:, : e - s], Q[s:e].T)
-        seen.append((s, e))
-        s, e = next_block(ctr, Q, Qt)
-    assert (s, e) == (N, N)
-    assert sum(b - a for a, b in seen) == N
-    assert next_block(ctr, Q, Qt) == (N, N)  # stays exhausted
+    blocks, claims = _blocks(Q, UNBOUNDED)
+    assert [(s, e) for s, e, _ in blocks] == [(s, min(N, s + BLOCK)) for s in range(0, N, BLOCK)]
+    for s, e, Qt in blocks:
+        np.testing.assert_array_equal(Qt, Q[s:e].T)
+    assert claims[1] == 0
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf, 1.5, -1.5])
+def test_a_block_with_a_bad_value_is_skipped_and_flagged(bad):
+    bounds = np.array([[-1.0, -np.inf, -1.0], [1.0, np.inf, 1.0]])
+    Q = np.zeros((3 * BLOCK + 2, 3))
+    Q[:, 1] = 1e300  # within (-inf, inf)
+    Q[BLOCK + 7, 2 if abs(bad) == 1.5 else 1] = bad
+    Q[BLOCK + 8, 0] = 1.0  # on the bound: accepted
+    blocks, claims = _blocks(Q, bounds)
+    assert [s for s, _, _ in blocks] == [0, 2 * BLOCK, 3 * BLOCK]
+    assert claims[1] == 1
+    Q[BLOCK + 7] = 0.0
+    blocks, claims = _blocks(Q, bounds)
+    assert len(blocks) == 4 and claims[1] == 0
 
 
 @njit(parallel=True)
 def _claims(Q, nthreads):
     visits = np.zeros(Q.shape[0], dtype=np.int64)
-    ctr = np.zeros(1, dtype=np.int64)
+    claims = np.zeros(2, dtype=np.int64)
+    bounds = np.zeros((2, Q.shape[1]))
     for _t in prange(nthreads):
         Qt = np.empty((Q.shape[1], BLOCK))
-        s, e = next_block(ctr, Q, Qt)
+        s, e = next_block(claims, Q, Qt, bounds)
         while s < e:
             for n in range(s, e):
                 visits[n] += 1
-            s, e = next_block(ctr, Q, Qt)
+            s, e = next_block(claims, Q, Qt, bounds)
     return visits
 
 

@@ -32,6 +32,7 @@ import numpy as np
 from numba import njit, prange
 
 from .convex import ElementKind
+from .errors import ConfigurationError
 from .kernels import (
     _ABOVE,
     CONTACT_TOL,
@@ -831,11 +832,20 @@ def _any_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws):
 
 
 @njit(**_NB)
-def any_collision_nb(Q, kin, pk, plan, margin, buf):
-    N = Q.shape[0]
-    out = np.zeros(N, dtype=np.bool_)
+def _any_blocks(Q, bounds, claims, kin, pk, plan, margin, out, buf):
+    """:func:`_any_range` over the blocks of ``Q`` this thread claims (:func:`next_block`)."""
     C, S, L, Tw, cw, ow, ws = buf
-    _any_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws)
+    Qt = np.empty((Q.shape[1], BLOCK))
+    s, e = next_block(claims, Q, Qt, bounds)
+    while s < e:
+        _any_range(Qt, 0, e - s, kin, pk, plan, margin, out[s:e], C, S, L, Tw, cw, ow, ws)
+        s, e = next_block(claims, Q, Qt, bounds)
+
+
+@njit(**_NB)
+def any_collision_nb(Q, bounds, claims, kin, pk, plan, margin, buf):
+    out = np.zeros(Q.shape[0], dtype=np.bool_)
+    _any_blocks(Q, bounds, claims, kin, pk, plan, margin, out, buf)
     return out
 
 
@@ -870,17 +880,10 @@ def _workers(N, nthreads):
 
 
 @njit(**_NBP)
-def any_collision_par_nb(Q, kin, pk, plan, margin, nthreads):
-    N = Q.shape[0]
-    out = np.zeros(N, dtype=np.bool_)
-    ctr = np.zeros(1, dtype=np.int64)
-    for _t in prange(_workers(N, nthreads)):
-        C, S, L, Tw, cw, ow, ws = _thread_scratch(pk, plan, kin)
-        Qt = np.empty((Q.shape[1], BLOCK))
-        s, e = next_block(ctr, Q, Qt)
-        while s < e:
-            _any_range(Qt, 0, e - s, kin, pk, plan, margin, out[s:e], C, S, L, Tw, cw, ow, ws)
-            s, e = next_block(ctr, Q, Qt)
+def any_collision_par_nb(Q, bounds, claims, kin, pk, plan, margin, nthreads):
+    out = np.zeros(Q.shape[0], dtype=np.bool_)
+    for _t in prange(_workers(Q.shape[0], nthreads)):
+        _any_blocks(Q, bounds, claims, kin, pk, plan, margin, out, _thread_scratch(pk, plan, kin))
     return out
 
 
@@ -907,11 +910,14 @@ def _pairs_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws
 
 
 @njit(**_NB)
-def pair_collisions_nb(Q, kin, pk, plan, margin, buf):
-    N = Q.shape[0]
-    out = np.zeros((N, plan.pairs.shape[0]), dtype=np.bool_)
+def pair_collisions_nb(Q, bounds, claims, kin, pk, plan, margin, buf):
+    out = np.zeros((Q.shape[0], plan.pairs.shape[0]), dtype=np.bool_)
     C, S, L, Tw, cw, ow, ws = buf
-    _pairs_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws)
+    Qt = np.empty((Q.shape[1], BLOCK))
+    s, e = next_block(claims, Q, Qt, bounds)
+    while s < e:
+        _pairs_range(Qt, 0, e - s, kin, pk, plan, margin, out[s:e], C, S, L, Tw, cw, ow, ws)
+        s, e = next_block(claims, Q, Qt, bounds)
     return out
 
 
@@ -960,49 +966,46 @@ def _nearest_range(Qt, n0, n1, kin, pk, plan, rates, rmax, limit, signed, stop, 
 
 
 @njit(**_NB)
-def min_distance_nb(Q, kin, pk, plan, buf):
-    N = Q.shape[0]
-    P = plan.pairs.shape[0]
-    d = np.empty(N)
-    idx = np.empty(N, dtype=np.int64)
-    pa = np.empty((N, 3))
-    pb = np.empty((N, 3))
+def _nearest_blocks(Q, bounds, claims, kin, pk, plan, rates, rmax, limit, signed, stop, d, idx, dm, pa, pb, buf):
+    """:func:`_nearest_range` over the blocks of ``Q`` this thread claims (:func:`next_block`)."""
     C, S, L, Tw, cw, ow, ws = buf
-    _nearest_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, np.ones(P), plan.m_world * 1.0, 0.0, True,
-                   False, d, idx, np.empty(N), pa, pb, C, S, L, Tw, cw, ow, ws,
-                   np.empty(P), np.empty(P, np.int64))
+    P = plan.pairs.shape[0]
+    key = np.empty(P)
+    cand = np.empty(P, np.int64)
+    Qt = np.empty((Q.shape[1], BLOCK))
+    s, e = next_block(claims, Q, Qt, bounds)
+    while s < e:
+        _nearest_range(Qt, 0, e - s, kin, pk, plan, rates, rmax, limit, signed, stop, d[s:e], idx[s:e],
+                       dm[s:e], pa[s:e], pb[s:e], C, S, L, Tw, cw, ow, ws, key, cand)
+        s, e = next_block(claims, Q, Qt, bounds)
+
+
+@njit(**_NB)
+def min_distance_nb(Q, bounds, claims, kin, pk, plan, buf):
+    N = Q.shape[0]
+    d, idx, dm = np.empty(N), np.empty(N, dtype=np.int64), np.empty(N)
+    pa, pb = np.empty((N, 3)), np.empty((N, 3))
+    _nearest_blocks(Q, bounds, claims, kin, pk, plan, np.ones(plan.pairs.shape[0]), plan.m_world * 1.0, 0.0,
+                    True, False, d, idx, dm, pa, pb, buf)
     return d, idx, pa, pb
 
 
 @njit(**_NBP)
-def min_distance_par_nb(Q, kin, pk, plan, nthreads):
+def min_distance_par_nb(Q, bounds, claims, kin, pk, plan, nthreads):
     N = Q.shape[0]
-    P = plan.pairs.shape[0]
-    d = np.empty(N)
-    idx = np.empty(N, dtype=np.int64)
-    pa = np.empty((N, 3))
-    pb = np.empty((N, 3))
-    dm = np.empty(N)
-    ctr = np.zeros(1, dtype=np.int64)
-    rates = np.ones(P)
+    d, idx, dm = np.empty(N), np.empty(N, dtype=np.int64), np.empty(N)
+    pa, pb = np.empty((N, 3)), np.empty((N, 3))
+    rates = np.ones(plan.pairs.shape[0])
     rmax = plan.m_world * 1.0
     for _t in prange(_workers(N, nthreads)):
-        C, S, L, Tw, cw, ow, ws = _thread_scratch(pk, plan, kin)
-        Qt = np.empty((Q.shape[1], BLOCK))
-        key = np.empty(P)
-        cand = np.empty(P, np.int64)
-        s, e = next_block(ctr, Q, Qt)
-        while s < e:
-            _nearest_range(Qt, 0, e - s, kin, pk, plan, rates, rmax, 0.0, True, False, d[s:e], idx[s:e],
-                           dm[s:e], pa[s:e], pb[s:e], C, S, L, Tw, cw, ow, ws, key, cand)
-            s, e = next_block(ctr, Q, Qt)
+        _nearest_blocks(Q, bounds, claims, kin, pk, plan, rates, rmax, 0.0, True, False, d, idx, dm, pa, pb,
+                        _thread_scratch(pk, plan, kin))
     return d, idx, pa, pb
 
 
 @njit(**_NB)
-def clearance_radius_nb(Q, kin, pk, plan, rates, limit, buf):
+def clearance_radius_nb(Q, bounds, claims, kin, pk, plan, rates, limit, buf):
     N = Q.shape[0]
-    P = plan.pairs.shape[0]
     radius = np.empty(N)
     dmin = np.empty(N)
     rmax = np.zeros(plan.m_world.shape[0])
@@ -1011,10 +1014,8 @@ def clearance_radius_nb(Q, kin, pk, plan, rates, limit, buf):
             p = plan.t_pair[k, m]
             if p >= 0:
                 rmax[m] = max(rmax[m], rates[p])
-    C, S, L, Tw, cw, ow, ws = buf
-    _nearest_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, rates, rmax, limit, False, True,
-                   radius, np.empty(N, np.int64), dmin, np.empty((N, 3)), np.empty((N, 3)),
-                   C, S, L, Tw, cw, ow, ws, np.empty(P), np.empty(P, np.int64))
+    _nearest_blocks(Q, bounds, claims, kin, pk, plan, rates, rmax, limit, False, True, radius,
+                    np.empty(N, np.int64), dmin, np.empty((N, 3)), np.empty((N, 3)), buf)
     return radius, dmin
 
 
@@ -1048,43 +1049,61 @@ def _all_range(Qt, n0, n1, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow
 
 
 @njit(**_NB)
-def all_distances_nb(Q, kin, pk, plan, cutoff, buf):
-    N = Q.shape[0]
-    P = plan.pairs.shape[0]
-    d = np.empty((N, P))
-    pa = np.empty((N, P, 3))
-    pb = np.empty((N, P, 3))
+def _all_blocks(Q, bounds, claims, kin, pk, plan, cutoff, d, pa, pb, buf):
+    """:func:`_all_range` over the blocks of ``Q`` this thread claims (:func:`next_block`)."""
     C, S, L, Tw, cw, ow, ws = buf
-    _all_range(np.ascontiguousarray(Q.T), 0, N, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow, ws)
+    Qt = np.empty((Q.shape[1], BLOCK))
+    s, e = next_block(claims, Q, Qt, bounds)
+    while s < e:
+        _all_range(Qt, 0, e - s, kin, pk, plan, cutoff, d[s:e], pa[s:e], pb[s:e], C, S, L, Tw, cw, ow, ws)
+        s, e = next_block(claims, Q, Qt, bounds)
+
+
+@njit(**_NB)
+def all_distances_nb(Q, bounds, claims, kin, pk, plan, cutoff, buf):
+    N, P = Q.shape[0], plan.pairs.shape[0]
+    d, pa, pb = np.empty((N, P)), np.empty((N, P, 3)), np.empty((N, P, 3))
+    _all_blocks(Q, bounds, claims, kin, pk, plan, cutoff, d, pa, pb, buf)
     return d, pa, pb
 
 
 @njit(**_NBP)
-def all_distances_par_nb(Q, kin, pk, plan, cutoff, nthreads):
-    N = Q.shape[0]
-    P = plan.pairs.shape[0]
-    d = np.empty((N, P))
-    pa = np.empty((N, P, 3))
-    pb = np.empty((N, P, 3))
-    ctr = np.zeros(1, dtype=np.int64)
+def all_distances_par_nb(Q, bounds, claims, kin, pk, plan, cutoff, nthreads):
+    N, P = Q.shape[0], plan.pairs.shape[0]
+    d, pa, pb = np.empty((N, P)), np.empty((N, P, 3)), np.empty((N, P, 3))
     for _t in prange(_workers(N, nthreads)):
-        C, S, L, Tw, cw, ow, ws = _thread_scratch(pk, plan, kin)
-        Qt = np.empty((Q.shape[1], BLOCK))
-        s, e = next_block(ctr, Q, Qt)
-        while s < e:
-            _all_range(Qt, 0, e - s, kin, pk, plan, cutoff, d[s:e], pa[s:e], pb[s:e], C, S, L, Tw, cw, ow, ws)
-            s, e = next_block(ctr, Q, Qt)
+        _all_blocks(Q, bounds, claims, kin, pk, plan, cutoff, d, pa, pb, _thread_scratch(pk, plan, kin))
     return d, pa, pb
 
 
 # ---------------------------------------------------------------------------
-# Python entry points (Q must be (N, n_dof) C-contiguous float64, finite)
+# Python entry points (Q must be (N, n_dof) C-contiguous float64)
+#
+# Every driver checks each configuration as it copies it in: a value that is
+# not finite or lies outside ``bounds`` (2, n_dof) = (lowest, highest), or
+# (-inf, inf) when None, skips its block and the call raises
+# ConfigurationError. No separate pass over Q is made.
 # ---------------------------------------------------------------------------
 
 
 def _n_threads() -> int:
     """Threads of a parallel driver: numba's current count (each makes its own scratch once)."""
     return numba.get_num_threads()
+
+
+def _claims(Q, bounds):
+    """``bounds`` as a (2, n_dof) array, and a fresh claim counter (:func:`fieldplan.work_sharing.next_block`)."""
+    if bounds is None:
+        n = Q.shape[1]
+        bounds = np.array([np.full(n, -np.inf), np.full(n, np.inf)])
+    return bounds, np.zeros(2, dtype=np.int64)
+
+
+def _checked(claims, result):
+    """``result``, unless a driver met a configuration it refused."""
+    if claims[1]:
+        raise ConfigurationError("a configuration is not finite or lies outside its joint bounds")
+    return result
 
 
 def buffers(kin_arrays, packed_arrays, plan: BatchPlan):
@@ -1098,38 +1117,52 @@ def buffers(kin_arrays, packed_arrays, plan: BatchPlan):
     return _scratch(packed_arrays, plan, kin_arrays)
 
 
-def any_collision(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float, parallel=False, buf=None):
+def _serial(buf, kin_arrays, packed_arrays, plan):
+    return buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
+
+
+def _threads(parallel: bool) -> bool:
+    return parallel and numba.get_num_threads() > 1
+
+
+def any_collision(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float, parallel=False, buf=None,
+                  bounds=None):
     """(N,) bool: some pair within ``margin`` + CONTACT_TOL. ``buf``: from :func:`buffers` (or made here)."""
-    if parallel and numba.get_num_threads() > 1:
-        return any_collision_par_nb(Q, kin_arrays, packed_arrays, plan, float(margin), _n_threads())
-    buf = buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
-    return any_collision_nb(Q, kin_arrays, packed_arrays, plan, float(margin), buf)
+    b, claims = _claims(Q, bounds)
+    args = (Q, b, claims, kin_arrays, packed_arrays, plan, float(margin))
+    if _threads(parallel):
+        return _checked(claims, any_collision_par_nb(*args, _n_threads()))
+    return _checked(claims, any_collision_nb(*args, _serial(buf, kin_arrays, packed_arrays, plan)))
 
 
-def pair_collisions(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float, buf=None):
+def pair_collisions(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float, buf=None, bounds=None):
     """(N, P) bool per pair."""
-    buf = buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
-    return pair_collisions_nb(Q, kin_arrays, packed_arrays, plan, float(margin), buf)
+    b, claims = _claims(Q, bounds)
+    return _checked(claims, pair_collisions_nb(Q, b, claims, kin_arrays, packed_arrays, plan, float(margin),
+                                               _serial(buf, kin_arrays, packed_arrays, plan)))
 
 
-def min_distance(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False, buf=None):
+def min_distance(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False, buf=None, bounds=None):
     """d (N,), pair index (N,), pA (N, 3), pB (N, 3)."""
-    if parallel and numba.get_num_threads() > 1:
-        return min_distance_par_nb(Q, kin_arrays, packed_arrays, plan, _n_threads())
-    buf = buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
-    return min_distance_nb(Q, kin_arrays, packed_arrays, plan, buf)
+    b, claims = _claims(Q, bounds)
+    args = (Q, b, claims, kin_arrays, packed_arrays, plan)
+    if _threads(parallel):
+        return _checked(claims, min_distance_par_nb(*args, _n_threads()))
+    return _checked(claims, min_distance_nb(*args, _serial(buf, kin_arrays, packed_arrays, plan)))
 
 
-def clearance_radius(Q, kin_arrays, packed_arrays, plan: BatchPlan, rates, limit: float, buf=None):
+def clearance_radius(Q, kin_arrays, packed_arrays, plan: BatchPlan, rates, limit: float, buf=None, bounds=None):
     """radius (N,) = min_p (d_p - limit) / rates_p (<= 0: collision), dmin (N,) smallest exact distance.
 
     ``rates`` (P,) > 0 [m per unit of motion], one per pair of the plan.
     """
-    buf = buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
-    return clearance_radius_nb(Q, kin_arrays, packed_arrays, plan, rates, float(limit), buf)
+    b, claims = _claims(Q, bounds)
+    return _checked(claims, clearance_radius_nb(Q, b, claims, kin_arrays, packed_arrays, plan, rates, float(limit),
+                                                _serial(buf, kin_arrays, packed_arrays, plan)))
 
 
-def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False, cutoff=None, buf=None):
+def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False, cutoff=None, buf=None,
+                  bounds=None):
     """d (N, P), pA (N, P, 3), pB (N, P, 3).
 
     ``cutoff`` (P,) [m] or None (inf): a pair whose bounding spheres are
@@ -1137,7 +1170,8 @@ def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False,
     there: d = inf, witnesses NaN.
     """
     c = np.full(plan.pairs.shape[0], np.inf) if cutoff is None else np.array(cutoff, dtype=np.float64)  # own writable copy: one compiled signature
-    if parallel and numba.get_num_threads() > 1:
-        return all_distances_par_nb(Q, kin_arrays, packed_arrays, plan, c, _n_threads())
-    buf = buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
-    return all_distances_nb(Q, kin_arrays, packed_arrays, plan, c, buf)
+    b, claims = _claims(Q, bounds)
+    args = (Q, b, claims, kin_arrays, packed_arrays, plan, c)
+    if _threads(parallel):
+        return _checked(claims, all_distances_par_nb(*args, _n_threads()))
+    return _checked(claims, all_distances_nb(*args, _serial(buf, kin_arrays, packed_arrays, plan)))

@@ -360,11 +360,11 @@ def format_table(result: dict[str, Any]) -> str:
             f"{num(r.get('distance_configs_per_s')):>25} {num(r.get('all_pairs_configs_per_s')):>22} "
             f"{100 * r['agreement']:>9.1f}%"
         )
-    for name, ratio in result["ratios"].items():
-        lines.append(f"fieldplan {name}: {ratio:.1f}x")
+    for name, ratio in result["ratios"].items():  # thread speed-ups with two decimals: their target is 1.7x
+        lines.append(f"fieldplan {name}: {ratio:.2f}x" if "threads" in name else f"fieldplan {name}: {ratio:.1f}x")
     if result.get("machine_scaling") is not None:
         lines.append(f"machine ceiling: a compute-only loop as long as the serial check, all threads vs 1: "
-                     f"{result['machine_scaling']:.1f}x")
+                     f"{result['machine_scaling']:.2f}x")
         lines.append(f"(all threads vs 1: median of {result['thread_rounds']} rounds of a serial then a parallel call)")
     for name, why in result["skipped"].items():
         lines.append(f"{name}: skipped ({why})")

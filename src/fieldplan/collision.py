@@ -40,8 +40,6 @@ log = logging.getLogger(__name__)
 CONTACT_TOL = kernels.CONTACT_TOL
 #: Joint values may exceed their limits by this much [rad or m] before they count as outside.
 LIMIT_TOL = 1e-9
-#: Configurations per block of the joint-limit check (its bounds are tiled to 2 x 32 KB x n_dof).
-LIMIT_ROWS = 4096
 
 Scope = Literal["all", "self", "world"]
 
@@ -193,8 +191,12 @@ class CollisionChecker:
         # the links' hulls and support tables, packed once; a scene change packs its obstacles
         links = [self._geometry[n].elements for n in self.body_links]
         self._robot_packed: PackedBodies | None = pack_bodies(links) if links else None
-        lo, hi = self.robot.lower_limits - LIMIT_TOL, self.robot.upper_limits + LIMIT_TOL
-        self._limit_tiles = np.tile(lo, LIMIT_ROWS), np.tile(hi, LIMIT_ROWS)  # see _within_limits
+        # (2, n_dof) bounds the batch drivers check every value against, per joint_limits rule
+        n = self.robot.n_dof
+        self._bounds = {
+            "raise": np.array([self.robot.lower_limits - LIMIT_TOL, self.robot.upper_limits + LIMIT_TOL]).reshape(2, n),
+            "ignore": np.array([np.full(n, -np.inf), np.full(n, np.inf)]).reshape(2, n),
+        }
         self._lock = threading.Lock()  # the serial drivers' reusable buffers serve one query at a time
         self._scene = None
         self.set_scene(scene)
@@ -341,7 +343,12 @@ class CollisionChecker:
             buf = self._buffers.get(key)
             if buf is None:
                 buf = self._buffers[key] = batch.buffers(self.kinematics.arrays, self._packed.arrays, self._plans[key])
-            return driver(Q, self.kinematics.arrays, self._packed.arrays, self._plans[key], *args, buf=buf, **kwargs)
+            try:
+                return driver(Q, self.kinematics.arrays, self._packed.arrays, self._plans[key], *args, buf=buf,
+                              bounds=self._bounds[self.joint_limits], **kwargs)
+            except ConfigurationError:
+                self._configuration(Q)  # raises the error that names the value
+                raise
 
     def pairs(self, scope: Scope = "all") -> tuple[tuple[str, str], ...]:
         """The checked pairs (link-link, then link-obstacle) for ``scope``."""
@@ -362,11 +369,18 @@ class CollisionChecker:
     # ------------------------------------------------------------ batch queries
 
     def _configuration(self, q) -> np.ndarray:
+        """float64 (..., n_dof) of ``q``, checked: finite, and within the limits under joint_limits='raise'.
+
+        The batch queries leave this check to their compiled drivers, which
+        make it as they copy each configuration in; this one runs when a
+        driver refused some value (to name it) or when no driver runs.
+        """
         q = self.kinematics.as_configuration(q)
         if self.joint_limits == "raise":
             lo, hi = self.robot.lower_limits, self.robot.upper_limits
-            if not self._within_limits(q):
-                idx = tuple(int(i) for i in np.argwhere((q < lo - LIMIT_TOL) | (q > hi + LIMIT_TOL))[0])
+            outside = (q < lo - LIMIT_TOL) | (q > hi + LIMIT_TOL)
+            if outside.any():
+                idx = tuple(int(i) for i in np.argwhere(outside)[0])
                 j = idx[-1]
                 raise JointLimitError(
                     f"q[{', '.join(map(str, idx))}] = {q[idx]:.6g} is outside the limits "
@@ -375,25 +389,9 @@ class CollisionChecker:
                 )
         return q
 
-    def _within_limits(self, q: np.ndarray) -> bool:
-        """Every value of finite ``q`` (..., n_dof) within its joint's limits (+- LIMIT_TOL).
-
-        Compared flat against bounds tiled over LIMIT_ROWS rows: ~3x faster than
-        broadcasting (n_dof,) bounds over the rows.
-        """
-        lo_t, hi_t = self._limit_tiles
-        flat = np.ascontiguousarray(q).reshape(-1)
-        if flat.size == 0:  # no joints (or no configurations)
-            return True
-        for s in range(0, flat.size, lo_t.size):
-            block = flat[s : s + lo_t.size]
-            m = block.size
-            if not ((block >= lo_t[:m]).all() and (block <= hi_t[:m]).all()):
-                return False
-        return True
-
     def _batch(self, Q) -> np.ndarray:
-        return self._as_rows(self._configuration(Q))
+        """(N, n_dof) rows of ``Q``, values unchecked: the driver of the query checks them."""
+        return self._as_rows(self.kinematics.as_array(Q))
 
     def _as_rows(self, q: np.ndarray) -> np.ndarray:
         """(N, n_dof) writable C array (a read-only one would compile another kernel signature)."""
@@ -404,10 +402,9 @@ class CollisionChecker:
         """(N,) bool: does each configuration of ``Q`` (N, n_dof) collide."""
         self._refresh_world()
         Q = self._batch(Q)
-        pairs = self._pair_idx[_scope(scope)]
-        out = np.zeros(len(Q), dtype=bool)
-        if len(pairs) == 0:
-            return out
+        if len(self._pair_idx[_scope(scope)]) == 0:
+            self._configuration(Q)
+            return np.zeros(len(Q), dtype=bool)
         return self._query(batch.any_collision, Q, _scope(scope), self.padding, parallel=parallel)
 
     def colliding_pairs(self, thetalist, *, scope: Scope = "all") -> list[tuple[str, str]]:
@@ -434,6 +431,8 @@ class CollisionChecker:
         pa, pb = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
         if len(pairs):
             d, k, pa, pb = self._query(batch.min_distance, Q, key, parallel=parallel)
+        else:
+            self._configuration(Q)
         return DistanceBatch(d, k, self._pairs[key], pa, pb, d <= self.padding + CONTACT_TOL)
 
     def distance(self, thetalist, *, scope: Scope = "all") -> DistanceResult:
@@ -452,7 +451,7 @@ class CollisionChecker:
         cutoff) with NaN witnesses. ``None`` evaluates every pair.
         """
         self._refresh_world()
-        q = self._configuration(Q)
+        q = self.kinematics.as_array(Q)
         single = q.ndim == 1
         Q = self._as_rows(q)
         key = _scope(scope)
@@ -464,6 +463,7 @@ class CollisionChecker:
         if P:
             d, pa, pb = self._query(batch.all_distances, Q, key, cutoff=cutoff)
         else:
+            self._configuration(Q)
             d, pa, pb = np.full((len(Q), 0), np.inf), np.full((len(Q), 0, 3), np.nan), np.full((len(Q), 0, 3), np.nan)
         if single:
             d, pa, pb = d[0], pa[0], pb[0]
@@ -486,6 +486,7 @@ class CollisionChecker:
         if rates.shape[0] != P or not np.all(np.isfinite(rates) & (rates > 0)):
             raise ShapeError(f"rates must be ({P},) finite and > 0 (one per pair of scope {key!r}), got {rates.shape}")
         if P == 0:
+            self._configuration(Q)
             return np.full(len(Q), np.inf), np.full(len(Q), np.inf)
         return self._query(batch.clearance_radius, Q, key, rates, self.padding + CONTACT_TOL)
 

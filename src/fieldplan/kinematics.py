@@ -721,7 +721,18 @@ class Kinematics:
     # ------------------------------------------------------------------ input
 
     def as_configuration(self, q) -> np.ndarray:
-        """Validated float64 array ``(..., n_dof)`` of ``q`` (array-like or dict name -> value)."""
+        """Validated float64 array ``(..., n_dof)`` of ``q`` (array-like or dict name -> value): finite values."""
+        q = self.as_array(q)
+        if not np.isfinite(q).all():
+            idx = tuple(int(i) for i in np.argwhere(~np.isfinite(q))[0])
+            raise ConfigurationError(
+                f"configuration value q[{', '.join(map(str, idx))}] = {q[idx]} "
+                f"for joint {self.joint_names[idx[-1]]!r} is not finite"
+            )
+        return q
+
+    def as_array(self, q) -> np.ndarray:
+        """float64 array ``(..., n_dof)`` of ``q`` (array-like or dict name -> value), values not yet checked."""
         if isinstance(q, Mapping):
             q = self._from_dict(q)
         else:
@@ -733,12 +744,6 @@ class Kinematics:
             raise ConfigurationError(
                 f"configuration has shape {q.shape}; expected (..., {self.n_dof}) "
                 f"with joints {list(self.joint_names)}"
-            )
-        if not np.isfinite(q).all():
-            idx = tuple(int(i) for i in np.argwhere(~np.isfinite(q))[0])
-            raise ConfigurationError(
-                f"configuration value q[{', '.join(map(str, idx))}] = {q[idx]} "
-                f"for joint {self.joint_names[idx[-1]]!r} is not finite"
             )
         return q
 

@@ -34,26 +34,38 @@ def _fetch_add(typingctx, arr, inc):
 
     def codegen(context, builder, signature, args):
         data = context.make_array(signature.args[0])(context, builder, args[0]).data
-        return builder.atomic_rmw("add", data, args[1], "monotonic")
+        return builder.atomic_rmw("add", data, args[1], "monotonic")  # on arr[0]
 
     return types.int64(arr, inc), codegen
 
 
 @njit(cache=True, nogil=True)
-def next_block(ctr, Q, Qt):
+def next_block(claims, Q, Qt, bounds):
     """Claim the next block of rows of ``Q`` (N, n_dof): (start, stop), stop == start when none is left.
 
-    ``ctr``: (1,) int64 shared by the threads, zero at the start of the call.
-
+    ``claims`` (2,) int64, shared by the threads of one call and zero at its
+    start: the first unclaimed row, and a flag set when a block was refused.
     The block's configurations are copied as columns 0 .. stop - start of
-    ``Qt`` (n_dof, >= BLOCK), the layout the drivers' vectorised trig reads.
+    ``Qt`` (n_dof, >= BLOCK), the layout the drivers' vectorised trig reads,
+    and checked on the way: a block holding a value that is not finite or
+    lies outside ``bounds`` (2, n_dof) = (lowest, highest) is skipped and
+    flagged in ``claims[1]``, so the caller can raise instead of computing
+    on it.
     """
     N = Q.shape[0]
-    s = _fetch_add(ctr, np.int64(BLOCK))
-    if s >= N:
-        return N, N
-    e = min(N, s + BLOCK)
-    for n in range(s, e):
-        for j in range(Q.shape[1]):
-            Qt[j, n - s] = Q[n, j]
-    return s, e
+    lo = bounds[0]
+    hi = bounds[1]
+    while True:
+        s = _fetch_add(claims, np.int64(BLOCK))
+        if s >= N:
+            return N, N
+        e = min(N, s + BLOCK)
+        ok = True
+        for n in range(s, e):
+            for j in range(Q.shape[1]):
+                x = Q[n, j]
+                ok &= (x >= lo[j]) & (x <= hi[j]) & (x - x == 0.0)  # x - x: NaN for inf and NaN
+                Qt[j, n - s] = x
+        if ok:
+            return s, e
+        claims[1] = 1

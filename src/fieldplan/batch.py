@@ -643,6 +643,32 @@ def _fk_soa(kin, C, S, nch, Lt, Ls):
                     Ls[i, r, n] = Lt[r, n]
 
 
+@njit(**_NB)
+def _rows(Q, bounds, claims):
+    """One thread's view of a call's configurations: (Q (N, n_dof), bounds (2, n_dof), claims (2,) shared;
+    Qt (n_dof, BLOCK), cursor (3,) = block start, block stop, next row: its own)."""
+    return Q, bounds, claims, np.empty((Q.shape[1], BLOCK)), np.zeros(3, dtype=np.int64)
+
+
+@njit(**_NBK)
+def _next_chunk(rows, kin, C, S, L):
+    """The thread's next chunk of configurations (c0, c1), c1 - c0 <= TRIG_CHUNK, with their link
+    poses in L[0] (column n - c0); a new block is claimed (:func:`next_block`) when the last one is
+    used up. c0 == c1 when no configuration is left."""
+    Q, bounds, claims, Qt, cur = rows
+    if cur[2] >= cur[1]:
+        s, e = next_block(claims, Q, Qt, bounds)
+        cur[0], cur[1], cur[2] = s, e, s
+        if s >= e:
+            return e, e
+    c0 = cur[2]
+    c1 = min(cur[1], c0 + TRIG_CHUNK)
+    cur[2] = c1
+    trig_chunk(Qt, c0 - cur[0], c1 - cur[0], kin.jtype, kin.qidx, kin.mult, kin.offset, C, S)
+    _fk_soa(kin, C, S, c1 - c0, L[1], L[0])
+    return c0, c1
+
+
 @njit(**_NBK)
 def _setup(n, j, kin, C, S, L, pk, plan, Tw, cw, ow):
     """Configuration n (column j of the chunk FK in L) -> moving poses in Tw, centres in cw."""
@@ -801,17 +827,15 @@ _SC = 64  # offset of the SAT scratch in the workspace (EPA area, unused outside
 
 
 @njit(**_NBK)
-def _any_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws):
+def _any_range(rows, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws):
     lim = margin + CONTACT_TOL
     pairs = plan.pairs
     dyn = plan.dyn
     rad = pk.body_radius
     obb = plan.obb
     sc = ws[_SC:]
-    for c0 in range(n0, n1, TRIG_CHUNK):
-        c1 = min(n1, c0 + TRIG_CHUNK)
-        trig_chunk(Qt, c0, c1, kin.jtype, kin.qidx, kin.mult, kin.offset, C, S)
-        _fk_soa(kin, C, S, c1 - c0, L[1], L[0])
+    c0, c1 = _next_chunk(rows, kin, C, S, L)
+    while c0 < c1:
         for n in range(c0, c1):
             _setup(n, n - c0, kin, C, S, L[0], pk, plan, Tw, cw, ow)
             hit = False
@@ -829,23 +853,14 @@ def _any_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws):
             if not hit and plan.t_first.shape[0] > 0:
                 hit = _world_hit(pk, plan, margin, lim, Tw, cw, ow, ws, sc, L[2])
             out[n] = hit
-
-
-@njit(**_NB)
-def _any_blocks(Q, bounds, claims, kin, pk, plan, margin, out, buf):
-    """:func:`_any_range` over the blocks of ``Q`` this thread claims (:func:`next_block`)."""
-    C, S, L, Tw, cw, ow, ws = buf
-    Qt = np.empty((Q.shape[1], BLOCK))
-    s, e = next_block(claims, Q, Qt, bounds)
-    while s < e:
-        _any_range(Qt, 0, e - s, kin, pk, plan, margin, out[s:e], C, S, L, Tw, cw, ow, ws)
-        s, e = next_block(claims, Q, Qt, bounds)
+        c0, c1 = _next_chunk(rows, kin, C, S, L)
 
 
 @njit(**_NB)
 def any_collision_nb(Q, bounds, claims, kin, pk, plan, margin, buf):
     out = np.zeros(Q.shape[0], dtype=np.bool_)
-    _any_blocks(Q, bounds, claims, kin, pk, plan, margin, out, buf)
+    C, S, L, Tw, cw, ow, ws = buf
+    _any_range(_rows(Q, bounds, claims), kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws)
     return out
 
 
@@ -883,21 +898,20 @@ def _workers(N, nthreads):
 def any_collision_par_nb(Q, bounds, claims, kin, pk, plan, margin, nthreads):
     out = np.zeros(Q.shape[0], dtype=np.bool_)
     for _t in prange(_workers(Q.shape[0], nthreads)):
-        _any_blocks(Q, bounds, claims, kin, pk, plan, margin, out, _thread_scratch(pk, plan, kin))
+        C, S, L, Tw, cw, ow, ws = _thread_scratch(pk, plan, kin)
+        _any_range(_rows(Q, bounds, claims), kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws)
     return out
 
 
 @njit(**_NBK)
-def _pairs_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws):
+def _pairs_range(rows, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws):
     lim = margin + CONTACT_TOL
     pairs = plan.pairs
     rad = pk.body_radius
     obb = plan.obb
     sc = ws[_SC:]
-    for c0 in range(n0, n1, TRIG_CHUNK):
-        c1 = min(n1, c0 + TRIG_CHUNK)
-        trig_chunk(Qt, c0, c1, kin.jtype, kin.qidx, kin.mult, kin.offset, C, S)
-        _fk_soa(kin, C, S, c1 - c0, L[1], L[0])
+    c0, c1 = _next_chunk(rows, kin, C, S, L)
+    while c0 < c1:
         for n in range(c0, c1):
             _setup(n, n - c0, kin, C, S, L[0], pk, plan, Tw, cw, ow)
             for p in range(pairs.shape[0]):
@@ -907,17 +921,14 @@ def _pairs_range(Qt, n0, n1, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws
                     out[n, p] = False
                 else:
                     out[n, p] = _intersect(pk, a, Tw[a], b, Tw[b], margin, ws)
+        c0, c1 = _next_chunk(rows, kin, C, S, L)
 
 
 @njit(**_NB)
 def pair_collisions_nb(Q, bounds, claims, kin, pk, plan, margin, buf):
     out = np.zeros((Q.shape[0], plan.pairs.shape[0]), dtype=np.bool_)
     C, S, L, Tw, cw, ow, ws = buf
-    Qt = np.empty((Q.shape[1], BLOCK))
-    s, e = next_block(claims, Q, Qt, bounds)
-    while s < e:
-        _pairs_range(Qt, 0, e - s, kin, pk, plan, margin, out[s:e], C, S, L, Tw, cw, ow, ws)
-        s, e = next_block(claims, Q, Qt, bounds)
+    _pairs_range(_rows(Q, bounds, claims), kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws)
     return out
 
 
@@ -942,14 +953,12 @@ def _sift_down(heap, key, n, i):
 
 
 @njit(**_NBK)
-def _nearest_range(Qt, n0, n1, kin, pk, plan, rates, rmax, limit, signed, stop, d_out, i_out, dm_out,
+def _nearest_range(rows, kin, pk, plan, rates, rmax, limit, signed, stop, d_out, i_out, dm_out,
                    pa_out, pb_out, C, S, L, Tw, cw, ow, ws, key, cand):
-    """:func:`_nearest` for configurations n0..n1 (witnesses to pa_out[n], pb_out[n])."""
+    """:func:`_nearest` for the configurations claimed through ``rows`` (witnesses to pa_out[n], pb_out[n])."""
     sc = ws[_SC:]
-    for c0 in range(n0, n1, TRIG_CHUNK):
-        c1 = min(n1, c0 + TRIG_CHUNK)
-        trig_chunk(Qt, c0, c1, kin.jtype, kin.qidx, kin.mult, kin.offset, C, S)
-        _fk_soa(kin, C, S, c1 - c0, L[1], L[0])
+    c0, c1 = _next_chunk(rows, kin, C, S, L)
+    while c0 < c1:
         for n in range(c0, c1):
             _setup(n, n - c0, kin, C, S, L[0], pk, plan, Tw, cw, ow)
             pa = pa_out[n]
@@ -963,43 +972,31 @@ def _nearest_range(Qt, n0, n1, kin, pk, plan, rates, rmax, limit, signed, stop, 
                 for c in range(3):
                     pa[c] = np.nan
                     pb[c] = np.nan
-
-
-@njit(**_NB)
-def _nearest_blocks(Q, bounds, claims, kin, pk, plan, rates, rmax, limit, signed, stop, d, idx, dm, pa, pb, buf):
-    """:func:`_nearest_range` over the blocks of ``Q`` this thread claims (:func:`next_block`)."""
-    C, S, L, Tw, cw, ow, ws = buf
-    P = plan.pairs.shape[0]
-    key = np.empty(P)
-    cand = np.empty(P, np.int64)
-    Qt = np.empty((Q.shape[1], BLOCK))
-    s, e = next_block(claims, Q, Qt, bounds)
-    while s < e:
-        _nearest_range(Qt, 0, e - s, kin, pk, plan, rates, rmax, limit, signed, stop, d[s:e], idx[s:e],
-                       dm[s:e], pa[s:e], pb[s:e], C, S, L, Tw, cw, ow, ws, key, cand)
-        s, e = next_block(claims, Q, Qt, bounds)
+        c0, c1 = _next_chunk(rows, kin, C, S, L)
 
 
 @njit(**_NB)
 def min_distance_nb(Q, bounds, claims, kin, pk, plan, buf):
-    N = Q.shape[0]
+    N, P = Q.shape[0], plan.pairs.shape[0]
     d, idx, dm = np.empty(N), np.empty(N, dtype=np.int64), np.empty(N)
     pa, pb = np.empty((N, 3)), np.empty((N, 3))
-    _nearest_blocks(Q, bounds, claims, kin, pk, plan, np.ones(plan.pairs.shape[0]), plan.m_world * 1.0, 0.0,
-                    True, False, d, idx, dm, pa, pb, buf)
+    C, S, L, Tw, cw, ow, ws = buf
+    _nearest_range(_rows(Q, bounds, claims), kin, pk, plan, np.ones(P), plan.m_world * 1.0, 0.0, True, False,
+                   d, idx, dm, pa, pb, C, S, L, Tw, cw, ow, ws, np.empty(P), np.empty(P, np.int64))
     return d, idx, pa, pb
 
 
 @njit(**_NBP)
 def min_distance_par_nb(Q, bounds, claims, kin, pk, plan, nthreads):
-    N = Q.shape[0]
+    N, P = Q.shape[0], plan.pairs.shape[0]
     d, idx, dm = np.empty(N), np.empty(N, dtype=np.int64), np.empty(N)
     pa, pb = np.empty((N, 3)), np.empty((N, 3))
-    rates = np.ones(plan.pairs.shape[0])
+    rates = np.ones(P)
     rmax = plan.m_world * 1.0
     for _t in prange(_workers(N, nthreads)):
-        _nearest_blocks(Q, bounds, claims, kin, pk, plan, rates, rmax, 0.0, True, False, d, idx, dm, pa, pb,
-                        _thread_scratch(pk, plan, kin))
+        C, S, L, Tw, cw, ow, ws = _thread_scratch(pk, plan, kin)
+        _nearest_range(_rows(Q, bounds, claims), kin, pk, plan, rates, rmax, 0.0, True, False,
+                       d, idx, dm, pa, pb, C, S, L, Tw, cw, ow, ws, np.empty(P), np.empty(P, np.int64))
     return d, idx, pa, pb
 
 
@@ -1014,21 +1011,22 @@ def clearance_radius_nb(Q, bounds, claims, kin, pk, plan, rates, limit, buf):
             p = plan.t_pair[k, m]
             if p >= 0:
                 rmax[m] = max(rmax[m], rates[p])
-    _nearest_blocks(Q, bounds, claims, kin, pk, plan, rates, rmax, limit, False, True, radius,
-                    np.empty(N, np.int64), dmin, np.empty((N, 3)), np.empty((N, 3)), buf)
+    P = plan.pairs.shape[0]
+    C, S, L, Tw, cw, ow, ws = buf
+    _nearest_range(_rows(Q, bounds, claims), kin, pk, plan, rates, rmax, limit, False, True, radius,
+                   np.empty(N, np.int64), dmin, np.empty((N, 3)), np.empty((N, 3)), C, S, L, Tw, cw, ow, ws,
+                   np.empty(P), np.empty(P, np.int64))
     return radius, dmin
 
 
 @njit(**_NBK)
-def _all_range(Qt, n0, n1, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow, ws):
+def _all_range(rows, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow, ws):
     """Signed distance of every pair whose bounding spheres are within cutoff[p] [m]
-    (the others: inf, NaN witnesses), configurations n0..n1."""
+    (the others: inf, NaN witnesses), for the configurations claimed through ``rows``."""
     pairs = plan.pairs
     rad = pk.body_radius
-    for c0 in range(n0, n1, TRIG_CHUNK):
-        c1 = min(n1, c0 + TRIG_CHUNK)
-        trig_chunk(Qt, c0, c1, kin.jtype, kin.qidx, kin.mult, kin.offset, C, S)
-        _fk_soa(kin, C, S, c1 - c0, L[1], L[0])
+    c0, c1 = _next_chunk(rows, kin, C, S, L)
+    while c0 < c1:
         for n in range(c0, c1):
             _setup(n, n - c0, kin, C, S, L[0], pk, plan, Tw, cw, ow)
             for p in range(pairs.shape[0]):
@@ -1046,24 +1044,15 @@ def _all_range(Qt, n0, n1, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow
                 d[n, p] = dd
                 pa[n, p, 0], pa[n, p, 1], pa[n, p, 2] = pax, pay, paz
                 pb[n, p, 0], pb[n, p, 1], pb[n, p, 2] = pbx, pby, pbz
-
-
-@njit(**_NB)
-def _all_blocks(Q, bounds, claims, kin, pk, plan, cutoff, d, pa, pb, buf):
-    """:func:`_all_range` over the blocks of ``Q`` this thread claims (:func:`next_block`)."""
-    C, S, L, Tw, cw, ow, ws = buf
-    Qt = np.empty((Q.shape[1], BLOCK))
-    s, e = next_block(claims, Q, Qt, bounds)
-    while s < e:
-        _all_range(Qt, 0, e - s, kin, pk, plan, cutoff, d[s:e], pa[s:e], pb[s:e], C, S, L, Tw, cw, ow, ws)
-        s, e = next_block(claims, Q, Qt, bounds)
+        c0, c1 = _next_chunk(rows, kin, C, S, L)
 
 
 @njit(**_NB)
 def all_distances_nb(Q, bounds, claims, kin, pk, plan, cutoff, buf):
     N, P = Q.shape[0], plan.pairs.shape[0]
     d, pa, pb = np.empty((N, P)), np.empty((N, P, 3)), np.empty((N, P, 3))
-    _all_blocks(Q, bounds, claims, kin, pk, plan, cutoff, d, pa, pb, buf)
+    C, S, L, Tw, cw, ow, ws = buf
+    _all_range(_rows(Q, bounds, claims), kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow, ws)
     return d, pa, pb
 
 
@@ -1072,7 +1061,8 @@ def all_distances_par_nb(Q, bounds, claims, kin, pk, plan, cutoff, nthreads):
     N, P = Q.shape[0], plan.pairs.shape[0]
     d, pa, pb = np.empty((N, P)), np.empty((N, P, 3)), np.empty((N, P, 3))
     for _t in prange(_workers(N, nthreads)):
-        _all_blocks(Q, bounds, claims, kin, pk, plan, cutoff, d, pa, pb, _thread_scratch(pk, plan, kin))
+        C, S, L, Tw, cw, ow, ws = _thread_scratch(pk, plan, kin)
+        _all_range(_rows(Q, bounds, claims), kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow, ws)
     return d, pa, pb
 
 

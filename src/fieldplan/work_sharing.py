@@ -39,7 +39,7 @@ def _fetch_add(typingctx, arr, inc):
     return types.int64(arr, inc), codegen
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)  # allocates nothing: no reference counting
 def next_block(claims, Q, Qt, bounds):
     """Claim the next block of rows of ``Q`` (N, n_dof): (start, stop), stop == start when none is left.
 

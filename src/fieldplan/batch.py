@@ -17,6 +17,11 @@ Pairs are split once (:func:`make_plan`) into
   with its bounding sphere, so obstacles and point-cloud spheres far from
   it cost nothing beyond the tree nodes that prune them.
 
+The parallel drivers start one worker per thread; the workers claim blocks
+of configurations from a shared counter (:mod:`fieldplan.work_sharing`), so
+a late or slowed thread takes fewer of them, and every value is checked as
+its block is copied in.
+
 The hot functions are compiled without NRT (``_nrt=False``, like the core of
 :mod:`fieldplan.kernels`): array arguments, tuple members and views cost no
 reference counting. Allocation happens only in the outer drivers.
@@ -1076,11 +1081,6 @@ def all_distances_par_nb(Q, bounds, claims, kin, pk, plan, cutoff, nthreads):
 # ---------------------------------------------------------------------------
 
 
-def _n_threads() -> int:
-    """Threads of a parallel driver: numba's current count (each makes its own scratch once)."""
-    return numba.get_num_threads()
-
-
 def _claims(Q, bounds):
     """``bounds`` as a (2, n_dof) array, and a fresh claim counter (:func:`fieldplan.work_sharing.next_block`)."""
     if bounds is None:
@@ -1108,11 +1108,14 @@ def buffers(kin_arrays, packed_arrays, plan: BatchPlan):
 
 
 def _serial(buf, kin_arrays, packed_arrays, plan):
+    """The serial drivers' buffers: ``buf``, or new ones."""
     return buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
 
 
-def _threads(parallel: bool) -> bool:
-    return parallel and numba.get_num_threads() > 1
+def _threads(parallel: bool) -> int:
+    """Threads for a parallel driver (numba's current count; each makes its own scratch), 0 for the serial one."""
+    n = numba.get_num_threads() if parallel else 1
+    return n if n > 1 else 0
 
 
 def any_collision(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float, parallel=False, buf=None,
@@ -1120,8 +1123,8 @@ def any_collision(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float, 
     """(N,) bool: some pair within ``margin`` + CONTACT_TOL. ``buf``: from :func:`buffers` (or made here)."""
     b, claims = _claims(Q, bounds)
     args = (Q, b, claims, kin_arrays, packed_arrays, plan, float(margin))
-    if _threads(parallel):
-        return _checked(claims, any_collision_par_nb(*args, _n_threads()))
+    if threads := _threads(parallel):
+        return _checked(claims, any_collision_par_nb(*args, threads))
     return _checked(claims, any_collision_nb(*args, _serial(buf, kin_arrays, packed_arrays, plan)))
 
 
@@ -1136,8 +1139,8 @@ def min_distance(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False, 
     """d (N,), pair index (N,), pA (N, 3), pB (N, 3)."""
     b, claims = _claims(Q, bounds)
     args = (Q, b, claims, kin_arrays, packed_arrays, plan)
-    if _threads(parallel):
-        return _checked(claims, min_distance_par_nb(*args, _n_threads()))
+    if threads := _threads(parallel):
+        return _checked(claims, min_distance_par_nb(*args, threads))
     return _checked(claims, min_distance_nb(*args, _serial(buf, kin_arrays, packed_arrays, plan)))
 
 
@@ -1162,6 +1165,6 @@ def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False,
     c = np.full(plan.pairs.shape[0], np.inf) if cutoff is None else np.array(cutoff, dtype=np.float64)  # own writable copy: one compiled signature
     b, claims = _claims(Q, bounds)
     args = (Q, b, claims, kin_arrays, packed_arrays, plan, c)
-    if _threads(parallel):
-        return _checked(claims, all_distances_par_nb(*args, _n_threads()))
+    if threads := _threads(parallel):
+        return _checked(claims, all_distances_par_nb(*args, threads))
     return _checked(claims, all_distances_nb(*args, _serial(buf, kin_arrays, packed_arrays, plan)))

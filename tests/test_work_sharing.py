@@ -103,3 +103,11 @@ def test_parallel_queries_equal_serial_for_any_thread_count(panda, N):
             assert np.array_equal(Dp, D) and np.array_equal(Ap, A, equal_nan=True)
     finally:
         numba.set_num_threads(before)
+
+
+def test_machine_ceiling_loop_claims_every_value_once():
+    from fieldplan.bench_loops import loop_parallel, loop_serial
+
+    ref = loop_serial(1001)
+    for k in range(1, numba.get_num_threads() + 1):
+        np.testing.assert_array_equal(loop_parallel(1001, k), ref)

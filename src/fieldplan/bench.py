@@ -196,13 +196,16 @@ def _fieldplan_calls(checker, Q: np.ndarray, distances: bool, parallel: bool) ->
 
 def _ceiling_calls(seconds: float) -> dict[str, Callable[[], Any]]:
     """The compute-only loop (:mod:`fieldplan.bench_loops`) sized to about ``seconds``, serial and parallel."""
+    import numba
+
     from .bench_loops import loop_parallel, loop_serial
 
-    loop_serial(10), loop_parallel(10)  # compile (or load from cache)
+    threads = numba.get_num_threads()
+    loop_serial(10), loop_parallel(10, threads)  # compile (or load from cache)
     t = time.perf_counter()
     loop_serial(1000)
     n = max(100, int(1000 * seconds / max(time.perf_counter() - t, 1e-9)))
-    return {"loop": lambda: loop_serial(n), "loop, threads": lambda: loop_parallel(n)}
+    return {"loop": lambda: loop_serial(n), "loop, threads": lambda: loop_parallel(n, threads)}
 
 
 def run_self_collision_bench(

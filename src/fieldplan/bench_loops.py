@@ -3,6 +3,8 @@
 The self-collision benchmark times it beside fieldplan's parallel queries, in
 the same rounds, so a thread speed-up can be read against what the machine
 gives at that moment (on a shared VM, anywhere from 1.1x to 1.9x on 2 cores).
+Its threads claim their work like fieldplan's drivers, so a core slowed by a
+neighbour lowers the ceiling only by the work that core loses.
 """
 
 from __future__ import annotations
@@ -11,6 +13,8 @@ import math
 
 import numpy as np
 from numba import njit, prange
+
+from .work_sharing import claim
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -31,9 +35,15 @@ def loop_serial(n):
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def loop_parallel(n):
-    """:func:`loop_serial` on all numba threads."""
+def loop_parallel(n, nthreads):
+    """:func:`loop_serial` on ``nthreads`` numba threads, which claim blocks of 8 values from one
+    counter as fieldplan's drivers do (:mod:`fieldplan.work_sharing`)."""
     out = np.empty(n)
-    for i in prange(n):
-        out[i] = _work(i)
+    counter = np.zeros(1, dtype=np.int64)
+    for _t in prange(nthreads):
+        s = claim(counter, np.int64(8))
+        while s < n:
+            for i in range(s, min(n, s + 8)):
+                out[i] = _work(i)
+            s = claim(counter, np.int64(8))
     return out

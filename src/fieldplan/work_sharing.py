@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import intrinsic
 
-__all__ = ["BLOCK", "next_block"]
+__all__ = ["BLOCK", "claim", "next_block"]
 
 #: Configurations per claimed block: a multiple of the drivers' trig chunk.
 #: Smaller blocks share more cache lines of the output between threads (32
@@ -27,8 +27,8 @@ BLOCK = 128
 
 
 @intrinsic
-def _fetch_add(typingctx, arr, inc):
-    """Atomically add ``inc`` to ``arr[0]`` (int64 array) and return its previous value."""
+def claim(typingctx, arr, inc):
+    """Atomically add ``inc`` to ``arr[0]`` (int64 array) and return its previous value (jitted code only)."""
     if not (isinstance(arr, types.Array) and arr.dtype == types.int64 and inc == types.int64):
         return None
 
@@ -56,7 +56,7 @@ def next_block(claims, Q, Qt, bounds):
     lo = bounds[0]
     hi = bounds[1]
     while True:
-        s = _fetch_add(claims, np.int64(BLOCK))
+        s = claim(claims, np.int64(BLOCK))
         if s >= N:
             return N, N
         e = min(N, s + BLOCK)

@@ -109,7 +109,7 @@ def test_fused_fk_matches_kinematics(panda_world):
     lo, hi = ch.robot.lower_limits, ch.robot.upper_limits
     Q = np.ascontiguousarray(rng.uniform(lo, hi, (100, ch.robot.n_dof)))
     pk, kin, plan = ch._packed.arrays, ch.kinematics.arrays, ch._plans["self"]
-    C, S, L, _Tw, _cw, _ow, _ws = batch._scratch(pk, plan, kin)
+    C, S, L, _Tw, _cw, _ow, _ws = batch._slot(batch.buffers(kin, pk, plan), 0)
     n = min(len(Q), batch.TRIG_CHUNK)
     trig_chunk(np.ascontiguousarray(Q.T), 0, n, kin.jtype, kin.qidx, kin.mult, kin.offset, C, S)
     batch._fk_soa(kin, C, S, n, L[1], L[0])

@@ -111,3 +111,14 @@ def test_machine_ceiling_loop_claims_every_value_once():
     ref = loop_serial(1001)
     for k in range(1, numba.get_num_threads() + 1):
         np.testing.assert_array_equal(loop_parallel(1001, k), ref)
+
+
+def test_thread_buffers_are_made_once_per_scope(panda):
+    """Each thread has its own slot of buffers, static bodies filled in once, reused by later calls."""
+    Q = np.tile((panda.robot.lower_limits + panda.robot.upper_limits) / 2, (3 * BLOCK, 1))
+    panda.check_batch(Q, scope="self", parallel=True)
+    buf = panda._buffers["self"]
+    assert batch.slots(buf) == max(1, batch.threads_for(True))
+    panda.distance_batch(Q, scope="self", parallel=True)
+    panda.check_batch(Q, scope="self")
+    assert panda._buffers["self"] is buf

@@ -694,30 +694,49 @@ def _setup(n, j, kin, C, S, L, pk, plan, Tw, cw, ow):
         ow[b, 15] = -1.0  # world box of a moving body: computed on demand (_obb_world)
 
 
+#: Spare rows after each thread's slot, so that no 64-byte cache line holds data of two threads
+#: (written per configuration; a shared line would bounce between the cores).
+_GAP = 8
+
+
 @njit(**_NB)
-def _scratch(pk, plan, kin):
-    """Per-thread buffers: C, S, L = (link poses, FK scratch, tree-descent stack), Tw (statics filled), cw, ow, ws."""
+def _scratch(pk, plan, kin, slots):
+    """Working buffers of ``slots`` threads, stacked on a leading axis (one slot per thread, see
+    :func:`_slot`): C, S, Lb, Lt (link poses and FK scratch), tree-descent stack, Tw (static
+    bodies' poses filled in), cw, ow (static boxes filled in), ws. Each slot ends in _GAP spare rows."""
     L = kin.order.shape[0]
-    C = np.ones((L, TRIG_CHUNK))
-    S = np.zeros((L, TRIG_CHUNK))
-    Lb = np.zeros((L, 12, TRIG_CHUNK))
-    Lt = np.zeros((12, TRIG_CHUNK))
     B = pk.body_radius.shape[0]
     Bm = plan.body_link.shape[0]
-    Tw = np.zeros((B, 4, 4))
-    cw = np.zeros((B, 3))
-    for s in range(B - Bm):
-        Tw[Bm + s] = plan.static_T[s]
-        cw[Bm + s] = plan.static_center[s]
-    for b in range(Bm):
-        Tw[b, 3, 3] = 1.0
-    ws = np.zeros(WS_SIZE)
-    # world boxes: statics copied once, moving ones per configuration
-    ow = np.zeros((B, 16))
-    for b in range(Bm, B):
-        for i in range(15):
-            ow[b, i] = plan.obb[b, i]
-    return C, S, (Lb, Lt, np.zeros(TREE_STACK, dtype=np.int64)), Tw, cw, ow, ws
+    g = _GAP
+    C = np.ones((slots, L + 1, TRIG_CHUNK))
+    S = np.zeros((slots, L + 1, TRIG_CHUNK))
+    Lb = np.zeros((slots, L + 1, 12, TRIG_CHUNK))
+    Lt = np.zeros((slots, 12 + 1, TRIG_CHUNK))
+    stack = np.zeros((slots, TREE_STACK + g), dtype=np.int64)
+    Tw = np.zeros((slots, B + 1, 4, 4))
+    cw = np.zeros((slots, B + g, 3))
+    ow = np.zeros((slots, B + 1, 16))  # world boxes: statics copied once, moving ones per configuration
+    ws = np.zeros((slots, WS_SIZE + g))
+    for t in range(slots):
+        for k in range(B - Bm):
+            Tw[t, Bm + k] = plan.static_T[k]
+            cw[t, Bm + k] = plan.static_center[k]
+        for b in range(Bm):
+            Tw[t, b, 3, 3] = 1.0
+        for b in range(Bm, B):
+            for i in range(15):
+                ow[t, b, i] = plan.obb[b, i]
+    return C, S, Lb, Lt, stack, Tw, cw, ow, ws
+
+
+@njit(**_NB)
+def _slot(buf, t):
+    """Thread ``t``'s buffers (views): C, S, L = (link poses, FK scratch, tree-descent stack), Tw, cw, ow, ws."""
+    C, S, Lb, Lt, stack, Tw, cw, ow, ws = buf
+    L = C.shape[1] - 1
+    B = Tw.shape[1] - 1
+    return (C[t, :L], S[t, :L], (Lb[t, :L], Lt[t, :12], stack[t, :TREE_STACK]), Tw[t, :B], cw[t, :B],
+            ow[t, :B], ws[t, :WS_SIZE])
 
 
 @njit(**_NBK)
@@ -864,14 +883,14 @@ def _any_range(rows, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws):
 @njit(**_NB)
 def any_collision_nb(Q, bounds, claims, kin, pk, plan, margin, buf):
     out = np.zeros(Q.shape[0], dtype=np.bool_)
-    C, S, L, Tw, cw, ow, ws = buf
+    C, S, L, Tw, cw, ow, ws = _slot(buf, 0)
     _any_range(_rows(Q, bounds, claims), kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws)
     return out
 
 
 @njit(**_NB)
-def _thread_scratch(pk, plan, kin):
-    """:func:`_scratch` for one thread of a parallel driver, its core's caches warmed first.
+def _thread_slot(pk, buf, t):
+    """:func:`_slot` ``t`` for a thread of a parallel driver, its core's caches warmed first.
 
     The thread often starts on a core whose caches hold none of the ~100 KB
     of support table per hull it then reads at random; one streamed pass
@@ -880,17 +899,17 @@ def _thread_scratch(pk, plan, kin):
     a compute-only loop at 1.84-1.91x). The checksum goes to ``ws[0]`` (GJK
     scratch) so that the reads are kept.
     """
-    buf = _scratch(pk, plan, kin)
-    t = pk.dir_vertex
+    slot = _slot(buf, t)
+    d = pk.dir_vertex
     acc = 0.0
-    for h in range(t.shape[0]):
-        for i in range(0, t.shape[1], 16):  # 16 int32 = 64 bytes
-            acc += t[h, i]
+    for h in range(d.shape[0]):
+        for i in range(0, d.shape[1], 16):  # 16 int32 = 64 bytes
+            acc += d[h, i]
     v = pk.vertices
     for i in range(0, v.shape[0], 2):  # 2 rows = 48 bytes
         acc += v[i, 0]
-    buf[6][0] = acc
-    return buf
+    slot[6][0] = acc
+    return slot
 
 
 @njit(**_NB)
@@ -900,10 +919,10 @@ def _workers(N, nthreads):
 
 
 @njit(**_NBP)
-def any_collision_par_nb(Q, bounds, claims, kin, pk, plan, margin, nthreads):
+def any_collision_par_nb(Q, bounds, claims, kin, pk, plan, margin, nthreads, buf):
     out = np.zeros(Q.shape[0], dtype=np.bool_)
     for _t in prange(_workers(Q.shape[0], nthreads)):
-        C, S, L, Tw, cw, ow, ws = _thread_scratch(pk, plan, kin)
+        C, S, L, Tw, cw, ow, ws = _thread_slot(pk, buf, _t)
         _any_range(_rows(Q, bounds, claims), kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws)
     return out
 
@@ -932,7 +951,7 @@ def _pairs_range(rows, kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws):
 @njit(**_NB)
 def pair_collisions_nb(Q, bounds, claims, kin, pk, plan, margin, buf):
     out = np.zeros((Q.shape[0], plan.pairs.shape[0]), dtype=np.bool_)
-    C, S, L, Tw, cw, ow, ws = buf
+    C, S, L, Tw, cw, ow, ws = _slot(buf, 0)
     _pairs_range(_rows(Q, bounds, claims), kin, pk, plan, margin, out, C, S, L, Tw, cw, ow, ws)
     return out
 
@@ -985,21 +1004,21 @@ def min_distance_nb(Q, bounds, claims, kin, pk, plan, buf):
     N, P = Q.shape[0], plan.pairs.shape[0]
     d, idx, dm = np.empty(N), np.empty(N, dtype=np.int64), np.empty(N)
     pa, pb = np.empty((N, 3)), np.empty((N, 3))
-    C, S, L, Tw, cw, ow, ws = buf
+    C, S, L, Tw, cw, ow, ws = _slot(buf, 0)
     _nearest_range(_rows(Q, bounds, claims), kin, pk, plan, np.ones(P), plan.m_world * 1.0, 0.0, True, False,
                    d, idx, dm, pa, pb, C, S, L, Tw, cw, ow, ws, np.empty(P), np.empty(P, np.int64))
     return d, idx, pa, pb
 
 
 @njit(**_NBP)
-def min_distance_par_nb(Q, bounds, claims, kin, pk, plan, nthreads):
+def min_distance_par_nb(Q, bounds, claims, kin, pk, plan, nthreads, buf):
     N, P = Q.shape[0], plan.pairs.shape[0]
     d, idx, dm = np.empty(N), np.empty(N, dtype=np.int64), np.empty(N)
     pa, pb = np.empty((N, 3)), np.empty((N, 3))
     rates = np.ones(P)
     rmax = plan.m_world * 1.0
     for _t in prange(_workers(N, nthreads)):
-        C, S, L, Tw, cw, ow, ws = _thread_scratch(pk, plan, kin)
+        C, S, L, Tw, cw, ow, ws = _thread_slot(pk, buf, _t)
         _nearest_range(_rows(Q, bounds, claims), kin, pk, plan, rates, rmax, 0.0, True, False,
                        d, idx, dm, pa, pb, C, S, L, Tw, cw, ow, ws, np.empty(P), np.empty(P, np.int64))
     return d, idx, pa, pb
@@ -1017,7 +1036,7 @@ def clearance_radius_nb(Q, bounds, claims, kin, pk, plan, rates, limit, buf):
             if p >= 0:
                 rmax[m] = max(rmax[m], rates[p])
     P = plan.pairs.shape[0]
-    C, S, L, Tw, cw, ow, ws = buf
+    C, S, L, Tw, cw, ow, ws = _slot(buf, 0)
     _nearest_range(_rows(Q, bounds, claims), kin, pk, plan, rates, rmax, limit, False, True, radius,
                    np.empty(N, np.int64), dmin, np.empty((N, 3)), np.empty((N, 3)), C, S, L, Tw, cw, ow, ws,
                    np.empty(P), np.empty(P, np.int64))
@@ -1056,17 +1075,17 @@ def _all_range(rows, kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow, ws):
 def all_distances_nb(Q, bounds, claims, kin, pk, plan, cutoff, buf):
     N, P = Q.shape[0], plan.pairs.shape[0]
     d, pa, pb = np.empty((N, P)), np.empty((N, P, 3)), np.empty((N, P, 3))
-    C, S, L, Tw, cw, ow, ws = buf
+    C, S, L, Tw, cw, ow, ws = _slot(buf, 0)
     _all_range(_rows(Q, bounds, claims), kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow, ws)
     return d, pa, pb
 
 
 @njit(**_NBP)
-def all_distances_par_nb(Q, bounds, claims, kin, pk, plan, cutoff, nthreads):
+def all_distances_par_nb(Q, bounds, claims, kin, pk, plan, cutoff, nthreads, buf):
     N, P = Q.shape[0], plan.pairs.shape[0]
     d, pa, pb = np.empty((N, P)), np.empty((N, P, 3)), np.empty((N, P, 3))
     for _t in prange(_workers(N, nthreads)):
-        C, S, L, Tw, cw, ow, ws = _thread_scratch(pk, plan, kin)
+        C, S, L, Tw, cw, ow, ws = _thread_slot(pk, buf, _t)
         _all_range(_rows(Q, bounds, claims), kin, pk, plan, cutoff, d, pa, pb, C, S, L, Tw, cw, ow, ws)
     return d, pa, pb
 
@@ -1096,24 +1115,29 @@ def _checked(claims, result):
     return result
 
 
-def buffers(kin_arrays, packed_arrays, plan: BatchPlan):
-    """Working buffers of the serial drivers for ``plan``, static bodies filled in.
+def buffers(kin_arrays, packed_arrays, plan: BatchPlan, threads: int = 1):
+    """Working buffers of the drivers for ``plan``, for up to ``threads`` threads, static bodies filled in.
 
-    Making them copies every static body's pose, centre and box (for a
-    point cloud of 100,000 spheres, about 30 MB), so a caller issuing many
-    small queries makes them once and passes them to every call. One set
-    serves one call at a time.
+    Making them copies every static body's pose, centre and box once per
+    thread (for a point cloud of 100,000 spheres, about 25 MB each), so a
+    caller issuing many queries makes them once and passes them to every
+    call. One set serves one call at a time.
     """
-    return _scratch(packed_arrays, plan, kin_arrays)
+    return _scratch(packed_arrays, plan, kin_arrays, max(1, threads))
 
 
-def _serial(buf, kin_arrays, packed_arrays, plan):
-    """The serial drivers' buffers: ``buf``, or new ones."""
-    return buffers(kin_arrays, packed_arrays, plan) if buf is None else buf
+def slots(buf) -> int:
+    """How many threads the buffers ``buf`` of :func:`buffers` serve."""
+    return buf[0].shape[0]
 
 
-def _threads(parallel: bool) -> int:
-    """Threads for a parallel driver (numba's current count; each makes its own scratch), 0 for the serial one."""
+def _enough(buf, threads, kin_arrays, packed_arrays, plan):
+    """``buf`` if it serves ``threads`` threads, else new buffers."""
+    return buf if buf is not None and slots(buf) >= max(1, threads) else buffers(kin_arrays, packed_arrays, plan, threads)
+
+
+def threads_for(parallel: bool) -> int:
+    """Threads of a driver call: numba's current count when ``parallel`` and more than one, else 0 (serial)."""
     n = numba.get_num_threads() if parallel else 1
     return n if n > 1 else 0
 
@@ -1123,25 +1147,29 @@ def any_collision(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float, 
     """(N,) bool: some pair within ``margin`` + CONTACT_TOL. ``buf``: from :func:`buffers` (or made here)."""
     b, claims = _claims(Q, bounds)
     args = (Q, b, claims, kin_arrays, packed_arrays, plan, float(margin))
-    if threads := _threads(parallel):
-        return _checked(claims, any_collision_par_nb(*args, threads))
-    return _checked(claims, any_collision_nb(*args, _serial(buf, kin_arrays, packed_arrays, plan)))
+    threads = threads_for(parallel)
+    buf = _enough(buf, threads, kin_arrays, packed_arrays, plan)
+    if threads:
+        return _checked(claims, any_collision_par_nb(*args, threads, buf))
+    return _checked(claims, any_collision_nb(*args, buf))
 
 
 def pair_collisions(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float, buf=None, bounds=None):
     """(N, P) bool per pair."""
     b, claims = _claims(Q, bounds)
     return _checked(claims, pair_collisions_nb(Q, b, claims, kin_arrays, packed_arrays, plan, float(margin),
-                                               _serial(buf, kin_arrays, packed_arrays, plan)))
+                                               _enough(buf, 0, kin_arrays, packed_arrays, plan)))
 
 
 def min_distance(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False, buf=None, bounds=None):
     """d (N,), pair index (N,), pA (N, 3), pB (N, 3)."""
     b, claims = _claims(Q, bounds)
     args = (Q, b, claims, kin_arrays, packed_arrays, plan)
-    if threads := _threads(parallel):
-        return _checked(claims, min_distance_par_nb(*args, threads))
-    return _checked(claims, min_distance_nb(*args, _serial(buf, kin_arrays, packed_arrays, plan)))
+    threads = threads_for(parallel)
+    buf = _enough(buf, threads, kin_arrays, packed_arrays, plan)
+    if threads:
+        return _checked(claims, min_distance_par_nb(*args, threads, buf))
+    return _checked(claims, min_distance_nb(*args, buf))
 
 
 def clearance_radius(Q, kin_arrays, packed_arrays, plan: BatchPlan, rates, limit: float, buf=None, bounds=None):
@@ -1151,7 +1179,7 @@ def clearance_radius(Q, kin_arrays, packed_arrays, plan: BatchPlan, rates, limit
     """
     b, claims = _claims(Q, bounds)
     return _checked(claims, clearance_radius_nb(Q, b, claims, kin_arrays, packed_arrays, plan, rates, float(limit),
-                                                _serial(buf, kin_arrays, packed_arrays, plan)))
+                                                _enough(buf, 0, kin_arrays, packed_arrays, plan)))
 
 
 def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False, cutoff=None, buf=None,
@@ -1165,6 +1193,8 @@ def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False,
     c = np.full(plan.pairs.shape[0], np.inf) if cutoff is None else np.array(cutoff, dtype=np.float64)  # own writable copy: one compiled signature
     b, claims = _claims(Q, bounds)
     args = (Q, b, claims, kin_arrays, packed_arrays, plan, c)
-    if threads := _threads(parallel):
-        return _checked(claims, all_distances_par_nb(*args, threads))
-    return _checked(claims, all_distances_nb(*args, _serial(buf, kin_arrays, packed_arrays, plan)))
+    threads = threads_for(parallel)
+    buf = _enough(buf, threads, kin_arrays, packed_arrays, plan)
+    if threads:
+        return _checked(claims, all_distances_par_nb(*args, threads, buf))
+    return _checked(claims, all_distances_nb(*args, buf))

@@ -335,14 +335,17 @@ class CollisionChecker:
     def _query(self, driver, Q, key: str, *args, **kwargs):
         """``driver`` (a :mod:`fieldplan.batch` entry point) on ``Q`` with the plan of scope ``key``.
 
-        The serial drivers' buffers (static bodies filled in) are made once
-        per scene and scope, not per call: with a large point cloud, making
-        them costs far more than a single-configuration query.
+        The drivers' buffers (static bodies filled in, one slot per thread)
+        are made once per scene and scope, and again only for more threads,
+        not per call: with a large point cloud, making them costs far more
+        than a query.
         """
         with self._lock:
+            threads = batch.threads_for(kwargs.get("parallel", False))
             buf = self._buffers.get(key)
-            if buf is None:
-                buf = self._buffers[key] = batch.buffers(self.kinematics.arrays, self._packed.arrays, self._plans[key])
+            if buf is None or batch.slots(buf) < max(1, threads):
+                buf = self._buffers[key] = batch.buffers(self.kinematics.arrays, self._packed.arrays,
+                                                         self._plans[key], threads)
             try:
                 return driver(Q, self.kinematics.arrays, self._packed.arrays, self._plans[key], *args, buf=buf,
                               bounds=self._bounds[self.joint_limits], **kwargs)

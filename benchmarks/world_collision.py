@@ -4,7 +4,8 @@ Panda (example-robot-data, SRDF pairs) in one scene of each MBM family, the
 full check (self + world), same shapes and configurations in this process,
 single thread; then the cost as 1, 10 and 100 extra boxes are added, and
 as a sensed point cloud (1 cm spheres on a 1 cm grid over the floor around
-the robot, plus a wall in front of it) grows from 1,000 to 100,000 points.
+the robot, plus a wall in front of it) grows from 1,000 to 100,000 points
+(with, for the cloud, fieldplan's speed-up on all threads).
 Per scene, fieldplan and coal run interleaved for three rounds; rates are
 from the median round and ratios are medians of the per-round ratios:
 
@@ -46,6 +47,23 @@ def rates(checker, Q, with_coal=True, rounds=3):
         out["rb"] = median_ratio(times["cb"], times["fb"])
         out["rd"] = median_ratio(times["cd"], times["fd"])
     return out
+
+
+def thread_speedups(checker, Q, rounds=7) -> tuple[float, float]:
+    """All numba threads against one for the boolean and the distance query: medians of per-round
+    ratios, each round a serial call then a parallel one."""
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    try:
+        calls = {
+            "b1": lambda: checker.check_batch(Q), "bN": lambda: checker.check_batch(Q, parallel=True),
+            "d1": lambda: checker.distance_batch(Q), "dN": lambda: checker.distance_batch(Q, parallel=True),
+        }
+        for fn in calls.values():
+            fn()
+        t = interleaved_times(calls, rounds)
+    finally:
+        numba.set_num_threads(1)
+    return median_ratio(t["b1"], t["bN"]), median_ratio(t["d1"], t["dN"])
 
 
 def main(argv=None) -> int:
@@ -164,6 +182,7 @@ def clouds(checker, Q) -> None:
         r = rates(checker, Q, with_coal=False)
         fb, fd = r["fb"], r["fd"]
         one = best_of(lambda: [checker.check_collision(q) for q in Q[:200]]) / 200  # one configuration per call
+        tb, td = thread_speedups(checker, Q)
         t = time.perf_counter()
         peer = CoalCloudPeer(self_peer, checker, points, 0.01)
         coal_setup = time.perf_counter() - t
@@ -175,7 +194,8 @@ def clouds(checker, Q) -> None:
         print(f"  {n:>7,} points: setup fieldplan {setup:5.2f} s, coal {coal_setup:5.2f} s, verdicts agree {agree:.1%} | "
               f"bool fieldplan {1e6 / fb:6.2f} us, coal {1e6 / cb:7.1f} us, {fb / cb:4.0f}x | "
               f"dist fieldplan {1e6 / fd:6.2f} us, coal {1e6 / cd:7.1f} us, {fd / cd:4.0f}x | "
-              f"check_collision(q) {1e6 * one:6.1f} us per call", flush=True)
+              f"check_collision(q) {1e6 * one:6.1f} us per call | "
+              f"{numba.config.NUMBA_NUM_THREADS} threads vs 1: bool {tb:.2f}x, dist {td:.2f}x", flush=True)
 
 
 if __name__ == "__main__":

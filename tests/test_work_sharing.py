@@ -118,7 +118,8 @@ def test_thread_buffers_are_made_once_per_scope(panda):
     Q = np.tile((panda.robot.lower_limits + panda.robot.upper_limits) / 2, (3 * BLOCK, 1))
     panda.check_batch(Q, scope="self", parallel=True)
     buf = panda._buffers["self"]
-    assert batch.slots(buf) == max(1, batch.threads_for(True))
+    assert batch.slots(buf) == max(1, batch.threads_for(True, len(Q)))
+    assert batch.threads_for(True, BLOCK) == 0  # one block: the serial driver
     panda.distance_batch(Q, scope="self", parallel=True)
     panda.check_batch(Q, scope="self")
     assert panda._buffers["self"] is buf

@@ -1136,9 +1136,11 @@ def _enough(buf, threads, kin_arrays, packed_arrays, plan):
     return buf if buf is not None and slots(buf) >= max(1, threads) else buffers(kin_arrays, packed_arrays, plan, threads)
 
 
-def threads_for(parallel: bool) -> int:
-    """Threads of a driver call: numba's current count when ``parallel`` and more than one, else 0 (serial)."""
-    n = numba.get_num_threads() if parallel else 1
+def threads_for(parallel: bool, n_configurations: int) -> int:
+    """Threads of a driver call: numba's current count when ``parallel``, more than one, and the
+    configurations fill more than one block; else 0 (the serial driver: one block leaves the
+    other threads idle, and starting them costs ~30 µs)."""
+    n = numba.get_num_threads() if parallel and n_configurations > BLOCK else 1
     return n if n > 1 else 0
 
 
@@ -1147,7 +1149,7 @@ def any_collision(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float, 
     """(N,) bool: some pair within ``margin`` + CONTACT_TOL. ``buf``: from :func:`buffers` (or made here)."""
     b, claims = _claims(Q, bounds)
     args = (Q, b, claims, kin_arrays, packed_arrays, plan, float(margin))
-    threads = threads_for(parallel)
+    threads = threads_for(parallel, Q.shape[0])
     buf = _enough(buf, threads, kin_arrays, packed_arrays, plan)
     if threads:
         return _checked(claims, any_collision_par_nb(*args, threads, buf))
@@ -1165,7 +1167,7 @@ def min_distance(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False, 
     """d (N,), pair index (N,), pA (N, 3), pB (N, 3)."""
     b, claims = _claims(Q, bounds)
     args = (Q, b, claims, kin_arrays, packed_arrays, plan)
-    threads = threads_for(parallel)
+    threads = threads_for(parallel, Q.shape[0])
     buf = _enough(buf, threads, kin_arrays, packed_arrays, plan)
     if threads:
         return _checked(claims, min_distance_par_nb(*args, threads, buf))
@@ -1193,7 +1195,7 @@ def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False,
     c = np.full(plan.pairs.shape[0], np.inf) if cutoff is None else np.array(cutoff, dtype=np.float64)  # own writable copy: one compiled signature
     b, claims = _claims(Q, bounds)
     args = (Q, b, claims, kin_arrays, packed_arrays, plan, c)
-    threads = threads_for(parallel)
+    threads = threads_for(parallel, Q.shape[0])
     buf = _enough(buf, threads, kin_arrays, packed_arrays, plan)
     if threads:
         return _checked(claims, all_distances_par_nb(*args, threads, buf))

@@ -341,7 +341,7 @@ class CollisionChecker:
         than a query.
         """
         with self._lock:
-            threads = batch.threads_for(kwargs.get("parallel", False))
+            threads = batch.threads_for(kwargs.get("parallel", False), len(Q))
             buf = self._buffers.get(key)
             if buf is None or batch.slots(buf) < max(1, threads):
                 buf = self._buffers[key] = batch.buffers(self.kinematics.arrays, self._packed.arrays,

@@ -83,7 +83,7 @@ def panda():
     )
 
 
-@pytest.mark.parametrize("N", [1, BLOCK + 3])
+@pytest.mark.parametrize("N", [BLOCK + 3, 5 * BLOCK + 1])
 def test_parallel_queries_equal_serial_for_any_thread_count(panda, N):
     rng = np.random.default_rng(N)
     Q = rng.uniform(panda.robot.lower_limits, panda.robot.upper_limits, (N, panda.robot.n_dof))
@@ -123,3 +123,37 @@ def test_thread_buffers_are_made_once_per_scope(panda):
     panda.distance_batch(Q, scope="self", parallel=True)
     panda.check_batch(Q, scope="self")
     assert panda._buffers["self"] is buf
+
+
+@pytest.mark.parametrize("N", [0, 1])
+def test_threaded_drivers_on_fewer_configurations_than_threads(panda, N):
+    """The threaded drivers themselves (the wrappers send so few configurations to the serial ones)."""
+    Q = np.tile((panda.robot.lower_limits + panda.robot.upper_limits) / 2, (N, 1))
+    kin, pk, plan = panda.kinematics.arrays, panda._packed.arrays, panda._plans["self"]
+    bounds = np.array([panda.robot.lower_limits, panda.robot.upper_limits])
+    buf = batch.buffers(kin, pk, plan, 2)
+    hit = batch.any_collision_par_nb(Q, bounds, np.zeros(2, np.int64), kin, pk, plan, 0.0, 2, buf)
+    d = batch.min_distance_par_nb(Q, bounds, np.zeros(2, np.int64), kin, pk, plan, 2, buf)[0]
+    D = batch.all_distances_par_nb(Q, bounds, np.zeros(2, np.int64), kin, pk, plan, np.full(len(plan.pairs), np.inf),
+                                   2, buf)[0]
+    assert np.array_equal(hit, panda.check_batch(Q, scope="self"))
+    assert np.array_equal(d, panda.distance_batch(Q, scope="self").distances)
+    assert np.array_equal(D, panda.pair_distances(Q, scope="self").distances)
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_batch_drivers_refuse_bad_values_without_a_checker(panda, parallel):
+    """Called directly, the drivers raise rather than compute on a NaN (bounds None: finiteness only)."""
+    from fieldplan.errors import ConfigurationError
+
+    Q = np.tile((panda.robot.lower_limits + panda.robot.upper_limits) / 2, (3 * BLOCK, 1))
+    args = (panda.kinematics.arrays, panda._packed.arrays, panda._plans["self"])
+    batch.min_distance(Q, *args, parallel=parallel)  # no error
+    Q[2 * BLOCK + 1, 3] = np.nan
+    for query in (lambda: batch.any_collision(Q, *args, 0.0, parallel=parallel),
+                  lambda: batch.min_distance(Q, *args, parallel=parallel),
+                  lambda: batch.all_distances(Q, *args, parallel=parallel),
+                  lambda: batch.pair_collisions(Q, *args, 0.0),
+                  lambda: batch.clearance_radius(Q, *args, np.ones(len(args[2].pairs)), 0.0)):
+        with pytest.raises(ConfigurationError, match="not finite or lies outside"):
+            query()

@@ -1100,28 +1100,13 @@ def all_distances_par_nb(Q, bounds, claims, kin, pk, plan, cutoff, nthreads, buf
 # ---------------------------------------------------------------------------
 
 
-def _claims(Q, bounds):
-    """``bounds`` as a (2, n_dof) array, and a fresh claim counter (:func:`fieldplan.work_sharing.next_block`)."""
-    if bounds is None:
-        n = Q.shape[1]
-        bounds = np.array([np.full(n, -np.inf), np.full(n, np.inf)])
-    return bounds, np.zeros(2, dtype=np.int64)
-
-
-def _checked(claims, result):
-    """``result``, unless a driver met a configuration it refused."""
-    if claims[1]:
-        raise ConfigurationError("a configuration is not finite or lies outside its joint bounds")
-    return result
-
-
 def buffers(kin_arrays, packed_arrays, plan: BatchPlan, threads: int = 1):
     """Working buffers of the drivers for ``plan``, for up to ``threads`` threads, static bodies filled in.
 
     Making them copies every static body's pose, centre and box once per
     thread (for a point cloud of 100,000 spheres, about 25 MB each), so a
     caller issuing many queries makes them once and passes them to every
-    call. One set serves one call at a time.
+    call (see :func:`ensure_buffers`). One set serves one call at a time.
     """
     return _scratch(packed_arrays, plan, kin_arrays, max(1, threads))
 
@@ -1131,9 +1116,11 @@ def slots(buf) -> int:
     return buf[0].shape[0]
 
 
-def _enough(buf, threads, kin_arrays, packed_arrays, plan):
-    """``buf`` if it serves ``threads`` threads, else new buffers."""
-    return buf if buf is not None and slots(buf) >= max(1, threads) else buffers(kin_arrays, packed_arrays, plan, threads)
+def ensure_buffers(buf, threads: int, kin_arrays, packed_arrays, plan: BatchPlan):
+    """``buf`` if it serves ``threads`` threads (None: no buffers yet), else new buffers that do."""
+    if buf is not None and slots(buf) >= max(1, threads):
+        return buf
+    return buffers(kin_arrays, packed_arrays, plan, threads)
 
 
 def threads_for(parallel: bool, n_configurations: int) -> int:
@@ -1144,34 +1131,41 @@ def threads_for(parallel: bool, n_configurations: int) -> int:
     return n if n > 1 else 0
 
 
+def _run(serial, threaded, Q, kin_arrays, packed_arrays, plan, extra, parallel, buf, bounds):
+    """One driver call: ``serial(Q, bounds, claims, kin, pk, plan, *extra, buf)``, or ``threaded``
+    with the thread count before ``buf`` when :func:`threads_for` says so (None: serial only).
+
+    ``bounds`` None checks finiteness only. Raises ConfigurationError when a
+    driver refused a configuration.
+    """
+    n_dof = Q.shape[1]
+    if bounds is None:
+        bounds = np.array([np.full(n_dof, -np.inf), np.full(n_dof, np.inf)])
+    claims = np.zeros(2, dtype=np.int64)  # next unclaimed row, refused-block flag (see next_block)
+    threads = threads_for(parallel, Q.shape[0]) if threaded is not None else 0
+    buf = ensure_buffers(buf, threads, kin_arrays, packed_arrays, plan)
+    args = (Q, bounds, claims, kin_arrays, packed_arrays, plan, *extra)
+    out = threaded(*args, threads, buf) if threads else serial(*args, buf)
+    if claims[1]:
+        raise ConfigurationError("a configuration is not finite or lies outside its joint bounds")
+    return out
+
+
 def any_collision(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float, parallel=False, buf=None,
                   bounds=None):
     """(N,) bool: some pair within ``margin`` + CONTACT_TOL. ``buf``: from :func:`buffers` (or made here)."""
-    b, claims = _claims(Q, bounds)
-    args = (Q, b, claims, kin_arrays, packed_arrays, plan, float(margin))
-    threads = threads_for(parallel, Q.shape[0])
-    buf = _enough(buf, threads, kin_arrays, packed_arrays, plan)
-    if threads:
-        return _checked(claims, any_collision_par_nb(*args, threads, buf))
-    return _checked(claims, any_collision_nb(*args, buf))
+    return _run(any_collision_nb, any_collision_par_nb, Q, kin_arrays, packed_arrays, plan, (float(margin),),
+                parallel, buf, bounds)
 
 
 def pair_collisions(Q, kin_arrays, packed_arrays, plan: BatchPlan, margin: float, buf=None, bounds=None):
     """(N, P) bool per pair."""
-    b, claims = _claims(Q, bounds)
-    return _checked(claims, pair_collisions_nb(Q, b, claims, kin_arrays, packed_arrays, plan, float(margin),
-                                               _enough(buf, 0, kin_arrays, packed_arrays, plan)))
+    return _run(pair_collisions_nb, None, Q, kin_arrays, packed_arrays, plan, (float(margin),), False, buf, bounds)
 
 
 def min_distance(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False, buf=None, bounds=None):
     """d (N,), pair index (N,), pA (N, 3), pB (N, 3)."""
-    b, claims = _claims(Q, bounds)
-    args = (Q, b, claims, kin_arrays, packed_arrays, plan)
-    threads = threads_for(parallel, Q.shape[0])
-    buf = _enough(buf, threads, kin_arrays, packed_arrays, plan)
-    if threads:
-        return _checked(claims, min_distance_par_nb(*args, threads, buf))
-    return _checked(claims, min_distance_nb(*args, buf))
+    return _run(min_distance_nb, min_distance_par_nb, Q, kin_arrays, packed_arrays, plan, (), parallel, buf, bounds)
 
 
 def clearance_radius(Q, kin_arrays, packed_arrays, plan: BatchPlan, rates, limit: float, buf=None, bounds=None):
@@ -1179,9 +1173,8 @@ def clearance_radius(Q, kin_arrays, packed_arrays, plan: BatchPlan, rates, limit
 
     ``rates`` (P,) > 0 [m per unit of motion], one per pair of the plan.
     """
-    b, claims = _claims(Q, bounds)
-    return _checked(claims, clearance_radius_nb(Q, b, claims, kin_arrays, packed_arrays, plan, rates, float(limit),
-                                                _enough(buf, 0, kin_arrays, packed_arrays, plan)))
+    return _run(clearance_radius_nb, None, Q, kin_arrays, packed_arrays, plan, (rates, float(limit)), False, buf,
+                bounds)
 
 
 def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False, cutoff=None, buf=None,
@@ -1193,10 +1186,5 @@ def all_distances(Q, kin_arrays, packed_arrays, plan: BatchPlan, parallel=False,
     there: d = inf, witnesses NaN.
     """
     c = np.full(plan.pairs.shape[0], np.inf) if cutoff is None else np.array(cutoff, dtype=np.float64)  # own writable copy: one compiled signature
-    b, claims = _claims(Q, bounds)
-    args = (Q, b, claims, kin_arrays, packed_arrays, plan, c)
-    threads = threads_for(parallel, Q.shape[0])
-    buf = _enough(buf, threads, kin_arrays, packed_arrays, plan)
-    if threads:
-        return _checked(claims, all_distances_par_nb(*args, threads, buf))
-    return _checked(claims, all_distances_nb(*args, buf))
+    return _run(all_distances_nb, all_distances_par_nb, Q, kin_arrays, packed_arrays, plan, (c,), parallel, buf,
+                bounds)

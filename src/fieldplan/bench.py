@@ -194,13 +194,10 @@ def _fieldplan_calls(checker, Q: np.ndarray, distances: bool, parallel: bool) ->
     return calls
 
 
-def _ceiling_calls(seconds: float) -> dict[str, Callable[[], Any]]:
-    """The compute-only loop (:mod:`fieldplan.bench_loops`) sized to about ``seconds``, serial and parallel."""
-    import numba
-
+def _ceiling_calls(seconds: float, threads: int) -> dict[str, Callable[[], Any]]:
+    """The compute-only loop (:mod:`fieldplan.bench_loops`) sized to about ``seconds``, serial and on ``threads``."""
     from .bench_loops import loop_parallel, loop_serial
 
-    threads = numba.get_num_threads()
     loop_serial(10), loop_parallel(10, threads)  # compile (or load from cache)
     t = time.perf_counter()
     loop_serial(1000)
@@ -288,7 +285,7 @@ def run_self_collision_bench(
     if threads > 1:
         progress("threads", 0.8)
         scaling = interleaved_times({**_fieldplan_calls(checker, Q, distances, True),
-                                     **_ceiling_calls(float(np.median(times["fieldplan check"])))}, thread_rounds)
+                                     **_ceiling_calls(float(np.median(times["fieldplan check"])), threads)}, thread_rounds)
     progress("done", 1.0)
     rate = {name: n / float(np.median(t)) for name, t in times.items()}
 

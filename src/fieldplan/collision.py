@@ -236,7 +236,7 @@ class CollisionChecker:
 
     def check_collision(self, thetalist, *, scope: Scope = "all") -> bool:
         """True when configuration ``thetalist`` (n_dof,) or dict collides (self or world)."""
-        q = self._configuration(thetalist)
+        q = self._configuration(thetalist)  # named as given: q[j], not q[0, j]
         if q.ndim != 1:
             raise ConfigurationError(f"check_collision takes one configuration, got shape {q.shape}")
         return bool(self.check_batch(q[None], scope=scope)[0])
@@ -342,10 +342,8 @@ class CollisionChecker:
         """
         with self._lock:
             threads = batch.threads_for(kwargs.get("parallel", False), len(Q))
-            buf = self._buffers.get(key)
-            if buf is None or batch.slots(buf) < max(1, threads):
-                buf = self._buffers[key] = batch.buffers(self.kinematics.arrays, self._packed.arrays,
-                                                         self._plans[key], threads)
+            buf = self._buffers[key] = batch.ensure_buffers(self._buffers.get(key), threads, self.kinematics.arrays,
+                                                            self._packed.arrays, self._plans[key])
             try:
                 return driver(Q, self.kinematics.arrays, self._packed.arrays, self._plans[key], *args, buf=buf,
                               bounds=self._bounds[self.joint_limits], **kwargs)
@@ -374,9 +372,9 @@ class CollisionChecker:
     def _configuration(self, q) -> np.ndarray:
         """float64 (..., n_dof) of ``q``, checked: finite, and within the limits under joint_limits='raise'.
 
-        The batch queries leave this check to their compiled drivers, which
-        make it as they copy each configuration in; this one runs when a
-        driver refused some value (to name it) or when no driver runs.
+        The queries leave this check to their compiled drivers, which make
+        it as they copy each configuration in; this one runs when a driver
+        refused some value (to name it) or when no driver runs (:meth:`_batch`).
         """
         q = self.kinematics.as_configuration(q)
         if self.joint_limits == "raise":
@@ -392,9 +390,13 @@ class CollisionChecker:
                 )
         return q
 
-    def _batch(self, Q) -> np.ndarray:
-        """(N, n_dof) rows of ``Q``, values unchecked: the driver of the query checks them."""
-        return self._as_rows(self.kinematics.as_array(Q))
+    def _batch(self, Q, key: str) -> np.ndarray:
+        """(N, n_dof) rows of ``Q`` for a query of scope ``key``. The query's driver checks the
+        values; a scope without pairs runs no driver, so they are checked here."""
+        q = self.kinematics.as_array(Q)
+        if len(self._pair_idx[key]) == 0:
+            self._configuration(q)
+        return self._as_rows(q)
 
     def _as_rows(self, q: np.ndarray) -> np.ndarray:
         """(N, n_dof) writable C array (a read-only one would compile another kernel signature)."""
@@ -404,11 +406,11 @@ class CollisionChecker:
     def check_batch(self, Q, *, scope: Scope = "all", parallel: bool = False) -> np.ndarray:
         """(N,) bool: does each configuration of ``Q`` (N, n_dof) collide."""
         self._refresh_world()
-        Q = self._batch(Q)
-        if len(self._pair_idx[_scope(scope)]) == 0:
-            self._configuration(Q)
+        key = _scope(scope)
+        Q = self._batch(Q, key)
+        if len(self._pair_idx[key]) == 0:
             return np.zeros(len(Q), dtype=bool)
-        return self._query(batch.any_collision, Q, _scope(scope), self.padding, parallel=parallel)
+        return self._query(batch.any_collision, Q, key, self.padding, parallel=parallel)
 
     def colliding_pairs(self, thetalist, *, scope: Scope = "all") -> list[tuple[str, str]]:
         """The pairs (names) in collision at one configuration, in pair order."""
@@ -425,8 +427,8 @@ class CollisionChecker:
     def distance_batch(self, Q, *, scope: Scope = "all", parallel: bool = False) -> DistanceBatch:
         """Minimum signed distance of each configuration of ``Q`` (N, n_dof)."""
         self._refresh_world()
-        Q = self._batch(Q)
         key = _scope(scope)
+        Q = self._batch(Q, key)
         pairs = self._pair_idx[key]
         n = len(Q)
         d = np.full(n, np.inf)
@@ -434,13 +436,11 @@ class CollisionChecker:
         pa, pb = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
         if len(pairs):
             d, k, pa, pb = self._query(batch.min_distance, Q, key, parallel=parallel)
-        else:
-            self._configuration(Q)
         return DistanceBatch(d, k, self._pairs[key], pa, pb, d <= self.padding + CONTACT_TOL)
 
     def distance(self, thetalist, *, scope: Scope = "all") -> DistanceResult:
         """Minimum signed distance [m] at one configuration, with its pair and witness points."""
-        q = self._configuration(thetalist)
+        q = self._configuration(thetalist)  # named as given: q[j], not q[0, j]
         if q.ndim != 1:
             raise ConfigurationError(f"distance takes one configuration, got shape {q.shape}")
         return self.distance_batch(q[None], scope=scope)[0]
@@ -456,8 +456,8 @@ class CollisionChecker:
         self._refresh_world()
         q = self.kinematics.as_array(Q)
         single = q.ndim == 1
-        Q = self._as_rows(q)
         key = _scope(scope)
+        Q = self._batch(q, key)
         P = len(self._pair_idx[key])
         if cutoff is not None:
             cutoff = np.broadcast_to(np.asarray(cutoff, dtype=float), (P,))
@@ -466,7 +466,6 @@ class CollisionChecker:
         if P:
             d, pa, pb = self._query(batch.all_distances, Q, key, cutoff=cutoff)
         else:
-            self._configuration(Q)
             d, pa, pb = np.full((len(Q), 0), np.inf), np.full((len(Q), 0, 3), np.nan), np.full((len(Q), 0, 3), np.nan)
         if single:
             d, pa, pb = d[0], pa[0], pb[0]
@@ -482,14 +481,13 @@ class CollisionChecker:
         evaluated exactly [m].
         """
         self._refresh_world()
-        Q = self._batch(Q)
         key = _scope(scope)
+        Q = self._batch(Q, key)
         P = len(self._pair_idx[key])
         rates = np.ascontiguousarray(rates, dtype=np.float64).reshape(-1)
         if rates.shape[0] != P or not np.all(np.isfinite(rates) & (rates > 0)):
             raise ShapeError(f"rates must be ({P},) finite and > 0 (one per pair of scope {key!r}), got {rates.shape}")
         if P == 0:
-            self._configuration(Q)
             return np.full(len(Q), np.inf), np.full(len(Q), np.inf)
         return self._query(batch.clearance_radius, Q, key, rates, self.padding + CONTACT_TOL)
 

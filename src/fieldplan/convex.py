@@ -462,7 +462,7 @@ def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
             if kind == ElementKind.POINTS:
                 # stored in the body frame (elem_T identity): the support of a
                 # body of one hull skips the element transform
-                raw = np.asarray(el.vertices, dtype=float).reshape(-1, 3) @ R.T + t
+                raw = polytope_points(el)
                 R, t = np.eye(3), np.zeros(3)
                 T = np.eye(4)
                 n_in = raw.shape[0]

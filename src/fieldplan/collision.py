@@ -197,7 +197,7 @@ class CollisionChecker:
             "raise": np.array([self.robot.lower_limits - LIMIT_TOL, self.robot.upper_limits + LIMIT_TOL]).reshape(2, n),
             "ignore": np.array([np.full(n, -np.inf), np.full(n, np.inf)]).reshape(2, n),
         }
-        self._lock = threading.Lock()  # the serial drivers' reusable buffers serve one query at a time
+        self._lock = threading.Lock()  # the drivers' reusable buffers serve one query at a time
         self._scene = None
         self.set_scene(scene)
         missing = [n for n, g in self._geometry.items() if not g.has_geometry]

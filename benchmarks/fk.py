@@ -41,8 +41,8 @@ def main(argv=None) -> int:
 
     import pinocchio as pin
 
-    from fieldplan.bench import interleaved_times, median_ratio
-    from fieldplan.urdf import load_robot
+    from fieldplan.app.bench import interleaved_times, median_ratio
+    from fieldplan.robot.urdf import load_robot
 
     path = erd_file(PANDA)
     robot = load_robot(path, resolve_meshes=False)

@@ -3,9 +3,9 @@
 Both planners use the same :class:`~fieldplan.collision.CollisionChecker`
 (exact hulls of the example-robot-data Panda, its SRDF plus each scene's
 allowed-collision matrix), the same certified motion validator
-(:func:`fieldplan.motion.segment_is_free`), one thread, and the same time
+(:func:`fieldplan.planning.motion.segment_is_free`), one thread, and the same time
 budget. Every returned path of both planners is re-validated independently
-with :func:`fieldplan.motion.path_is_free` (certified, ``bounds="pair"``:
+with :func:`fieldplan.planning.motion.path_is_free` (certified, ``bounds="pair"``:
 only the checker's public per-pair distances, independent of the compiled
 weighted loop both planners use).
 
@@ -31,14 +31,14 @@ from pathlib import Path
 import numpy as np
 
 from fieldplan.collision import CollisionChecker
-from fieldplan.motion import path_is_free, segment_is_free
-from fieldplan.moveit import (
+from fieldplan.planning.motion import path_is_free, segment_is_free
+from fieldplan.io.moveit import (
     iter_mbm_problems,
     load_allowed_collision_matrix,
     load_motion_request,
     load_planning_scene,
 )
-from fieldplan.planner import path_length, plan
+from fieldplan.planning.planner import path_length, plan
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_ARCHIVE = REPO.parent / "shared" / "benchmarks" / "mbm_panda" / "problems.tar.bz2"

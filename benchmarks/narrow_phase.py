@@ -23,9 +23,9 @@ from numba import njit
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
-from fieldplan import kernels as K
-from fieldplan.convex import ConvexElement as CE
-from fieldplan.convex import pack_bodies
+from fieldplan.collision import kernels as K
+from fieldplan.geometry.convex import ConvexElement as CE
+from fieldplan.geometry.convex import pack_bodies
 
 
 def coal_tf(T):

@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from fieldplan.bench import format_table, robot_names, run_self_collision_bench
+from fieldplan.app.bench import format_table, robot_names, run_self_collision_bench
 
 
 def main(argv=None) -> int:

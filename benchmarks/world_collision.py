@@ -23,12 +23,12 @@ import numba
 import numpy as np
 from common import MBM_ARCHIVE, best_of, random_configurations
 
-from fieldplan.bench import interleaved_times, median_ratio
+from fieldplan.app.bench import interleaved_times, median_ratio
 from fieldplan.collision import CollisionChecker
-from fieldplan.example_robots import robot_files
-from fieldplan.moveit import iter_mbm_problems, load_planning_scene
-from fieldplan.peers import CoalPeer
-from fieldplan.scene import Box, PointCloud, Scene
+from fieldplan.robot.example_robots import robot_files
+from fieldplan.io.moveit import iter_mbm_problems, load_planning_scene
+from fieldplan.app.peers import CoalPeer
+from fieldplan.geometry.scene import Box, PointCloud, Scene
 
 
 def rates(checker, Q, with_coal=True, rounds=3):

@@ -8,8 +8,8 @@ centre, so a scene box is a joint-space box grown by the radius.
 from __future__ import annotations
 
 from fieldplan.collision import CollisionChecker
-from fieldplan.scene import Box, Scene
-from fieldplan.urdf import load_robot
+from fieldplan.geometry.scene import Box, Scene
+from fieldplan.robot.urdf import load_robot
 
 AXES = ("1 0 0", "0 1 0", "0 0 1")
 

@@ -7,10 +7,10 @@ import pytest
 from conftest import erd_path
 
 from fieldplan import errors
-from fieldplan.backends import BACKENDS, load_robot_with, origin_from_matrix
+from fieldplan.robot.backends import BACKENDS, load_robot_with, origin_from_matrix
 from fieldplan.errors import OptionalDependencyError, ParameterError, URDFParseError
-from fieldplan.model import JointType, Mesh, Origin, RobotModel
-from fieldplan.urdf import load_robot
+from fieldplan.robot.model import JointType, Mesh, Origin, RobotModel
+from fieldplan.robot.urdf import load_robot
 
 PANDA = "panda_description/urdf/panda.urdf"
 ARMS = [

@@ -1,4 +1,4 @@
-"""Fused FK + collision drivers (fieldplan.batch) against FK followed by the kernels' all-pairs distances."""
+"""Fused FK + collision drivers (fieldplan.collision.batch) against FK followed by the kernels' all-pairs distances."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from conftest import cloud_scene, erd_path
 
-from fieldplan import batch, kernels
+from fieldplan.collision import batch, kernels
 from fieldplan.collision import CollisionChecker
-from fieldplan.kinematics import trig_chunk
-from fieldplan.scene import Box, Cylinder, Scene
+from fieldplan.robot.kinematics import trig_chunk
+from fieldplan.geometry.scene import Box, Cylinder, Scene
 
 
 def q(rng):

@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from fieldplan import cli
-from fieldplan.demo_data import demo_request_path, demo_scene_path, demo_srdf_path, demo_urdf_path
+from fieldplan.app import cli
+from fieldplan.data import demo_request_path, demo_scene_path, demo_srdf_path, demo_urdf_path
 
 URDF = str(demo_urdf_path())
 SRDF = str(demo_srdf_path())
@@ -519,7 +519,7 @@ def test_demo_bad_grid_is_a_usage_error(capsys, tmp_path):
 
 
 def test_run_demo_library_function_does_not_print(capsys, tmp_path):
-    from fieldplan.demo import run_demo
+    from fieldplan.app.demo import run_demo
 
     stages = []
     res = run_demo(tmp_path / "d", grid=8, max_frames=4, progress=lambda s, f: stages.append(f))

@@ -11,7 +11,7 @@ from fieldplan.collision import CollisionChecker
 pytest.importorskip("coal", reason="the coal oracle comes with pip install 'fieldplan[test]'")
 pytest.importorskip("pinocchio", reason="the pinocchio oracle comes with pip install 'fieldplan[test]'")
 
-from fieldplan.peers import CoalPeer
+from fieldplan.app.peers import CoalPeer
 
 ROBOTS = {
     "panda": ("panda_description/urdf/panda.urdf", "panda_description/srdf/panda.srdf"),

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import yaml
 
-from fieldplan.demo_data import demo_request_path, demo_scene_path, demo_srdf_path, demo_urdf_path
+from fieldplan.data import demo_request_path, demo_scene_path, demo_srdf_path, demo_urdf_path
 
 JOINTS = [f"joint{i}" for i in range(1, 8)]
 LINKS = ["base"] + [f"link{i}" for i in range(1, 8)]
@@ -82,7 +82,7 @@ def test_yourdfpy_parses_demo():
 
 def test_fieldplan_load_robot_matches_pinocchio_fk():
     pin = pytest.importorskip("pinocchio")
-    from fieldplan.urdf import load_robot
+    from fieldplan.robot.urdf import load_robot
 
     robot = load_robot(demo_urdf_path())
     assert robot.actuated_joint_names == tuple(JOINTS) and robot.root == "base"
@@ -240,8 +240,8 @@ def test_srdf_never_pairs_never_come_close(oracle):
 
 
 def test_fieldplan_moveit_loaders_read_demo_scene_and_request():
-    from fieldplan.moveit import load_motion_request, load_planning_scene
-    from fieldplan.urdf import load_robot
+    from fieldplan.io.moveit import load_motion_request, load_planning_scene
+    from fieldplan.robot.urdf import load_robot
 
     robot = load_robot(demo_urdf_path())
     scene = load_planning_scene(demo_scene_path())

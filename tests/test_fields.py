@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from fieldplan.errors import ConfigurationError, ParameterError, ShapeError
-from fieldplan.fields import (
+from fieldplan.planning.fields import (
     MIN_INFLUENCE_DISTANCE,
     RHO_MIN_FRACTION,
     PotentialField,

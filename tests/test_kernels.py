@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
-from fieldplan import kernels as K
-from fieldplan.convex import (
+from fieldplan.collision import kernels as K
+from fieldplan.geometry.convex import (
     CUBE_GRID,
     FLAG_BRUTE_FORCE,
     N_DIRECTIONS,
@@ -22,7 +22,7 @@ from fieldplan.convex import (
     pack_spheres,
     support_table,
 )
-from fieldplan.convex import ConvexElement as CE
+from fieldplan.geometry.convex import ConvexElement as CE
 from fieldplan.errors import FieldplanError, ParameterError, ShapeError
 
 coal = pytest.importorskip("coal")

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fieldplan.errors import ConfigurationError, ShapeError, URDFValidationError
-from fieldplan.kinematics import (
+from fieldplan.robot.kinematics import (
     CHUNK,
     JOINT_FIXED,
     JOINT_PRISMATIC,
@@ -24,7 +24,7 @@ from fieldplan.kinematics import (
     sincos,
     sincos_poly,
 )
-from fieldplan.model import (
+from fieldplan.robot.model import (
     Joint,
     JointLimit,
     JointType,
@@ -674,7 +674,7 @@ ERD_ROBOTS = [
 
 
 def _load(path: Path) -> RobotModel:
-    from fieldplan.urdf import load_robot
+    from fieldplan.robot.urdf import load_robot
 
     return load_robot(path, resolve_meshes=False)
 

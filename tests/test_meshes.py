@@ -11,9 +11,9 @@ import trimesh
 from conftest import erd_path
 
 from fieldplan.errors import MeshLoadError, MeshNotFoundError
-from fieldplan.meshes import clear_mesh_cache, load_mesh, load_mesh_vertices, mesh_cache_info
-from fieldplan.model import Mesh
-from fieldplan.urdf import load_robot
+from fieldplan.robot.meshes import clear_mesh_cache, load_mesh, load_mesh_vertices, mesh_cache_info
+from fieldplan.robot.model import Mesh
+from fieldplan.robot.urdf import load_robot
 
 BOX = trimesh.creation.box(extents=(1.0, 2.0, 3.0))  # corners at +-0.5, +-1, +-1.5
 
@@ -134,7 +134,7 @@ def test_unknown_format_raises_mesh_load_error(tmp_path):
 
 def test_non_mesh_geometry_raises_parameter_error():
     from fieldplan.errors import ParameterError
-    from fieldplan.model import Box
+    from fieldplan.robot.model import Box
 
     with pytest.raises(ParameterError, match="Box"):
         load_mesh_vertices(Box((1.0, 1.0, 1.0)))

@@ -7,7 +7,7 @@ import pytest
 from planning_worlds import WALL, world
 
 from fieldplan.errors import ParameterError, ShapeError
-from fieldplan.motion import motion_bounds, path_is_free, segment_is_free
+from fieldplan.planning.motion import motion_bounds, path_is_free, segment_is_free
 
 
 @pytest.fixture(scope="module")

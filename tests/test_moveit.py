@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from fieldplan.errors import SceneError
-from fieldplan.model import Joint, JointLimit, JointType, Link, Mimic, Origin, RobotModel
-from fieldplan.moveit import (
+from fieldplan.robot.model import Joint, JointLimit, JointType, Link, Mimic, Origin, RobotModel
+from fieldplan.io.moveit import (
     CONE_SEGMENTS,
     MotionRequest,
     cone_vertices,
@@ -22,7 +22,7 @@ from fieldplan.moveit import (
     load_motion_request,
     load_planning_scene,
 )
-from fieldplan.scene import Box, ConvexMesh, Cylinder, Sphere
+from fieldplan.geometry.scene import Box, ConvexMesh, Cylinder, Sphere
 
 S2 = math.sqrt(0.5)
 
@@ -651,7 +651,7 @@ def test_mbm_whole_archive_is_readable():
 
 @needs_mbm
 def test_mbm_requests_on_the_parsed_panda_urdf(erd_path, mbm_sample):
-    urdf = pytest.importorskip("fieldplan.urdf", reason="fieldplan.urdf is not available")
+    urdf = pytest.importorskip("fieldplan.robot.urdf", reason="fieldplan.robot.urdf is not available")
     robot = urdf.load_robot(erd_path("panda_description/urdf/panda.urdf"), resolve_meshes=False)
     reference = panda_like_robot()
     assert robot.actuated_joint_names == reference.actuated_joint_names

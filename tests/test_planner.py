@@ -8,8 +8,8 @@ from conftest import MBM_ARCHIVE, needs_mbm
 from planning_worlds import U_TRAP, WALL, world
 
 from fieldplan.errors import ConfigurationError, ParameterError
-from fieldplan.motion import path_is_free, segment_is_free
-from fieldplan.planner import PlanResult, PlanStatus, path_length, plan, repair_path, shortcut_path
+from fieldplan.planning.motion import path_is_free, segment_is_free
+from fieldplan.planning.planner import PlanResult, PlanStatus, path_length, plan, repair_path, shortcut_path
 
 
 @pytest.fixture(scope="module")
@@ -145,7 +145,7 @@ def test_same_seed_same_path(trap2):
 
 def test_goal_segment_checked_once_per_node(trap2, monkeypatch):
     # descent retries the goal while halving its step; each node's segment to the goal is checked once
-    from fieldplan import planner
+    from fieldplan.planning import planner
 
     goal = np.array([0.5, 0.0])
     seen = []
@@ -241,7 +241,7 @@ def test_repair_path_raises_on_bad_parameters(wall2):
 @needs_mbm
 def test_panda_mbm_problem_smoke(erd_path):
     from fieldplan.collision import CollisionChecker
-    from fieldplan.moveit import (
+    from fieldplan.io.moveit import (
         iter_mbm_problems,
         load_allowed_collision_matrix,
         load_motion_request,

@@ -12,9 +12,9 @@ pytest.importorskip("matplotlib")
 
 from conftest import CUBE_F, CUBE_V
 
-from fieldplan import plots
+from fieldplan.app import plots
 from fieldplan.errors import ShapeError
-from fieldplan.viewer import ViewMesh
+from fieldplan.app.viewer import ViewMesh
 
 
 def _check_png(path, min_std=0.03):
@@ -30,7 +30,7 @@ def _check_png(path, min_std=0.03):
 def test_plot_module_is_the_only_matplotlib_user_and_imports_lazily():
     import importlib
 
-    import fieldplan.viewer  # noqa: F401
+    import fieldplan.app.viewer  # noqa: F401
 
     importlib.reload(plots)
     src = Path(plots.__file__).read_text()
@@ -120,7 +120,7 @@ def test_importing_fieldplan_does_not_import_matplotlib():
     import subprocess
 
     code = (
-        "import sys, fieldplan, fieldplan.plots, fieldplan.viewer, fieldplan.demo_data; "
+        "import sys, fieldplan, fieldplan.app.plots, fieldplan.app.viewer, fieldplan.data; "
         "print('matplotlib' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fieldplan.convex import ElementKind
+from fieldplan.geometry.convex import ElementKind
 from fieldplan.errors import MeshLoadError, MeshNotFoundError, SceneError, ShapeError
-from fieldplan.scene import (
+from fieldplan.geometry.scene import (
     QUATERNION_NORM_TOLERANCE,
     Box,
     Capsule,

@@ -8,8 +8,8 @@ import pytest
 from conftest import erd_path
 
 from fieldplan.errors import URDFParseError, URDFValidationError
-from fieldplan.srdf import SRDF, DisabledPair, GroupState, load_srdf
-from fieldplan.urdf import load_robot
+from fieldplan.robot.srdf import SRDF, DisabledPair, GroupState, load_srdf
+from fieldplan.robot.urdf import load_robot
 
 ROBOT = load_robot(
     '<robot name="r"><link name="a"/><link name="b"/><link name="c"/>'

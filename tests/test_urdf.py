@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from conftest import erd_path
 
-from fieldplan import urdf as urdf_mod
+from fieldplan.robot import urdf as urdf_mod
 from fieldplan.errors import (
     FieldplanError,
     MeshNotFoundError,
@@ -17,8 +17,8 @@ from fieldplan.errors import (
     URDFParseError,
     URDFValidationError,
 )
-from fieldplan.model import Box, Cylinder, JointType, Mesh, Sphere
-from fieldplan.urdf import MAX_URDF_BYTES, load_robot, resolve_mesh_uri
+from fieldplan.robot.model import Box, Cylinder, JointType, Mesh, Sphere
+from fieldplan.robot.urdf import MAX_URDF_BYTES, load_robot, resolve_mesh_uri
 
 
 def robot(body: str, name: str = "r") -> str:
@@ -306,7 +306,7 @@ def test_wrong_root_element_raises_urdf_validation_error():
 
 def test_robot_without_name_warns_or_strict_error(caplog):
     text = "<robot><link name='a'/></robot>"
-    with caplog.at_level(logging.WARNING, logger="fieldplan.urdf"):
+    with caplog.at_level(logging.WARNING, logger="fieldplan.robot.urdf"):
         assert load_robot(text).name == "robot"
     assert "no 'name'" in caplog.text
     with pytest.raises(URDFValidationError, match="strict"):
@@ -418,7 +418,7 @@ def test_two_shapes_in_one_geometry_raises_urdf_validation_error():
 
 
 def test_unknown_geometry_warns_and_is_dropped(caplog):
-    with caplog.at_level(logging.WARNING, logger="fieldplan.urdf"):
+    with caplog.at_level(logging.WARNING, logger="fieldplan.robot.urdf"):
         r = load_robot(geom_robot('<capsule radius="1" length="2"/>'))
     assert r.links[0].collisions == ()
     assert "capsule" in caplog.text
@@ -431,7 +431,7 @@ def test_unknown_geometry_in_strict_mode_raises_urdf_validation_error():
 
 def test_link_with_visual_but_no_collision_in_strict_mode_raises_urdf_validation_error(caplog):
     text = robot('<link name="a"><visual><geometry><box size="1 1 1"/></geometry></visual></link>')
-    with caplog.at_level(logging.WARNING, logger="fieldplan.urdf"):
+    with caplog.at_level(logging.WARNING, logger="fieldplan.robot.urdf"):
         load_robot(text)
     assert "link 'a' has visual but no collision" in caplog.text
     with pytest.raises(URDFValidationError, match="link 'a' has visual but no collision"):

@@ -10,8 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fieldplan.errors import FieldplanError
-from fieldplan.model import RobotModel
-from fieldplan.urdf import load_robot
+from fieldplan.robot.model import RobotModel
+from fieldplan.robot.urdf import load_robot
 
 SEED = """<?xml version="1.0"?>
 <robot name="fuzz">

@@ -15,7 +15,7 @@ pytest.importorskip("plotly")
 from conftest import CUBE_F, CUBE_V
 
 from fieldplan.errors import ParameterError, ShapeError
-from fieldplan.viewer import HIGHLIGHT_COLOR, ViewMesh, write_viewer
+from fieldplan.app.viewer import HIGHLIGHT_COLOR, ViewMesh, write_viewer
 
 K = 6
 

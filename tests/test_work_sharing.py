@@ -1,4 +1,4 @@
-"""Blocks claimed from a shared counter (fieldplan.work_sharing) and the parallel drivers built on them."""
+"""Blocks claimed from a shared counter (fieldplan.collision.work_sharing) and the parallel drivers built on them."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import pytest
 from conftest import erd_path
 from numba import njit, prange
 
-from fieldplan import batch
+from fieldplan.collision import batch
 from fieldplan.collision import CollisionChecker
-from fieldplan.work_sharing import BLOCK, next_block
+from fieldplan.collision.work_sharing import BLOCK, next_block
 
 UNBOUNDED = np.array([[-np.inf] * 3, [np.inf] * 3])
 
@@ -106,7 +106,7 @@ def test_parallel_queries_equal_serial_for_any_thread_count(panda, N):
 
 
 def test_machine_ceiling_loop_claims_every_value_once():
-    from fieldplan.bench_loops import loop_parallel, loop_serial
+    from fieldplan.app.bench_loops import loop_parallel, loop_serial
 
     ref = loop_serial(1001)
     for k in range(1, numba.get_num_threads() + 1):

@@ -7,7 +7,7 @@ import pytest
 from planning_worlds import WALL, world
 
 from fieldplan.errors import ConfigurationError, ParameterError, ShapeError
-from fieldplan.workspace import WorkspaceField
+from fieldplan.planning.workspace import WorkspaceField
 
 
 @pytest.fixture(scope="module")

@@ -7,12 +7,12 @@ import pytest
 from conftest import MBM_ARCHIVE, cloud_scene, erd_path, needs_mbm
 
 from fieldplan.collision import CollisionChecker
-from fieldplan.moveit import iter_mbm_problems, load_planning_scene
+from fieldplan.io.moveit import iter_mbm_problems, load_planning_scene
 
 pytest.importorskip("coal", reason="the coal oracle comes with pip install 'fieldplan[test]'")
 pytest.importorskip("pinocchio", reason="the pinocchio oracle comes with pip install 'fieldplan[test]'")
 
-from fieldplan.peers import CoalPeer
+from fieldplan.app.peers import CoalPeer
 
 N_CONFIGS = 2000
 SCENES_PER_FAMILY = 3  # 7 families -> 21 scenes

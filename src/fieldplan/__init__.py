@@ -24,15 +24,15 @@ from .errors import (
     URDFParseError,
     URDFValidationError,
 )
-from .fields import PotentialField
-from .kinematics import Kinematics
-from .model import RobotModel
-from .moveit import load_motion_request, load_planning_scene
-from .planner import PlanResult, PlanStatus, plan, repair_path
-from .scene import Box, Capsule, ConvexMesh, Cylinder, PointCloud, Scene, Sphere
-from .srdf import load_srdf
-from .urdf import load_robot
-from .workspace import WorkspaceField
+from .planning.fields import PotentialField
+from .robot.kinematics import Kinematics
+from .robot.model import RobotModel
+from .io.moveit import load_motion_request, load_planning_scene
+from .planning.planner import PlanResult, PlanStatus, plan, repair_path
+from .geometry.scene import Box, Capsule, ConvexMesh, Cylinder, PointCloud, Scene, Sphere
+from .robot.srdf import load_srdf
+from .robot.urdf import load_robot
+from .planning.workspace import WorkspaceField
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 

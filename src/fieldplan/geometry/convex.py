@@ -19,7 +19,7 @@ import numpy as np
 
 
 class ElementKind(enum.IntEnum):
-    """Element types understood by :mod:`fieldplan.kernels`."""
+    """Element types understood by :mod:`fieldplan.collision.kernels`."""
 
     POINTS = 0  # convex hull of ``vertices``
     SPHERE = 1  # params = (radius, 0, 0)
@@ -195,7 +195,7 @@ def _pair_cells(v: np.ndarray, cells: np.ndarray, u: np.ndarray, w: np.ndarray, 
 class PackedArrays(NamedTuple):
     """The arrays of :class:`PackedBodies` in the order the kernels take them.
 
-    Numba accepts this named tuple as one argument; see :mod:`fieldplan.kernels`.
+    Numba accepts this named tuple as one argument; see :mod:`fieldplan.collision.kernels`.
     Shapes: B bodies, E elements, V vertices, A adjacency entries.
     """
 
@@ -232,7 +232,7 @@ class ElementReport:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class PackedBodies:
-    """Bodies packed into flat contiguous arrays for :mod:`fieldplan.kernels`.
+    """Bodies packed into flat contiguous arrays for :mod:`fieldplan.collision.kernels`.
 
     Build with :func:`pack_bodies`. ``arrays`` is the :class:`PackedArrays`
     tuple passed to compiled functions; ``reports`` has one
@@ -380,7 +380,7 @@ def _elem_max_dist(kind, R, t, params, verts, c):
 
 def _check_element(b: int, i: int, el) -> None:
     """Raise :class:`ShapeError` naming body ``b`` element ``i`` unless ``el`` is a valid element."""
-    from .errors import ShapeError
+    from ..errors import ShapeError
 
     if not isinstance(el, ConvexElement):
         raise ShapeError(f"body {b} element {i} is not a ConvexElement: {type(el)!r}")
@@ -433,7 +433,7 @@ def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
     encloses every element exactly. Raises :class:`ShapeError` (a
     ``ValueError``) naming the body for an empty body or a bad element.
     """
-    from .errors import ShapeError
+    from ..errors import ShapeError
 
     bodies = list(bodies)
     if not bodies:
@@ -551,7 +551,7 @@ def pack_spheres(centres, radius: float) -> PackedBodies:
     The same arrays :func:`pack_bodies` gives for n single-sphere bodies
     placed at the centres, without building n element objects.
     """
-    from .errors import ShapeError
+    from ..errors import ShapeError
 
     c = np.ascontiguousarray(centres, dtype=float).reshape(-1, 3)
     n = c.shape[0]

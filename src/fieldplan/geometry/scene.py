@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .convex import ConvexElement
-from .errors import MeshLoadError, MeshNotFoundError, SceneError, ShapeError
+from ..errors import MeshLoadError, MeshNotFoundError, SceneError, ShapeError
 
 __all__ = [
     "QUATERNION_NORM_TOLERANCE",

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .work_sharing import claim
+from ..collision.work_sharing import claim
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -37,7 +37,7 @@ def loop_serial(n):
 @njit(cache=True, nogil=True, parallel=True)
 def loop_parallel(n, nthreads):
     """:func:`loop_serial` on ``nthreads`` numba threads, which claim blocks of 8 values from one
-    counter as fieldplan's drivers do (:mod:`fieldplan.work_sharing`)."""
+    counter as fieldplan's drivers do (:mod:`fieldplan.collision.work_sharing`)."""
     out = np.empty(n)
     counter = np.zeros(1, dtype=np.int64)
     for _t in prange(nthreads):

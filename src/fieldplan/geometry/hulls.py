@@ -16,8 +16,8 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from .convex import ConvexElement, ElementKind, polytope_points
-from .errors import MeshError, URDFValidationError
-from .model import Box, Cylinder, GeometryElement, Link, Mesh, RobotModel, Sphere
+from ..errors import MeshError, URDFValidationError
+from ..robot.model import Box, Cylinder, GeometryElement, Link, Mesh, RobotModel, Sphere
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +52,7 @@ class LinkGeometry:
 
 def element_from_geometry(element: GeometryElement, load_meshes: bool = True) -> ConvexElement | None:
     """The convex element of one URDF geometry element (``None`` for a mesh when meshes are off)."""
-    from .meshes import load_mesh_vertices
+    from ..robot.meshes import load_mesh_vertices
 
     g, T = element.geometry, element.origin.matrix()
     if isinstance(g, Box):

@@ -1,4 +1,4 @@
-"""MoveIt planning-scene and motion-request files (YAML) -> :class:`~fieldplan.scene.Scene`.
+"""MoveIt planning-scene and motion-request files (YAML) -> :class:`~fieldplan.geometry.scene.Scene`.
 
 Readers:
 
@@ -31,9 +31,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .errors import SceneError, ShapeError
-from .model import RobotModel
-from .scene import (
+from ..errors import SceneError, ShapeError
+from ..robot.model import RobotModel
+from ..geometry.scene import (
     Box,
     ConvexMesh,
     Cylinder,

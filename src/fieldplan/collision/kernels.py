@@ -1,6 +1,6 @@
 """Compiled narrow phase: support functions, GJK, EPA, and the transform-based all-pairs loop.
 
-Everything here works on the arrays of :class:`fieldplan.convex.PackedArrays`
+Everything here works on the arrays of :class:`fieldplan.geometry.convex.PackedArrays`
 (the ``pk`` argument of every compiled function, a named tuple numba accepts
 as a single argument) and on world transforms of bodies. Kernels know
 nothing about robots: a *body* is the convex hull of the union of its
@@ -38,12 +38,12 @@ import math
 import numpy as np
 from numba import njit
 
-from .convex import CUBE_GRID as _CUBE_GRID
-from .convex import (
+from ..geometry.convex import CUBE_GRID as _CUBE_GRID
+from ..geometry.convex import (
     FLAG_BRUTE_FORCE,
     PackedBodies,
 )
-from .errors import ParameterError, ShapeError
+from ..errors import ParameterError, ShapeError
 
 __all__ = [
     "CONTACT_TOL",
@@ -115,7 +115,7 @@ _NBI = dict(_NB, inline="always")
 # nothing below may allocate: EPA's scratch lives in ``ws`` (see WS_SIZE).
 # GJK's loop (the hot path) inlines the support of bodies made of one hull
 # or one box (:func:`_gjk_support`, ~1.3x faster than through calls; bodies
-# of several polytopes are packed as one hull, see fieldplan.convex); other
+# of several polytopes are packed as one hull, see fieldplan.geometry.convex); other
 # bodies, EPA, the witness fix-up and support_nb share one compiled copy of
 # the general support (:func:`_body_support_call`): inlining the general
 # support in GJK made the first-run compilation ~1.35x longer, at every
@@ -131,7 +131,7 @@ _NBKI = dict(_NBK, inline="always")
 
 @njit(**_NBI)
 def _dir_index(dx, dy, dz):
-    """Cell of direction d in the cube-map support table (see fieldplan.convex)."""
+    """Cell of direction d in the cube-map support table (see fieldplan.geometry.convex)."""
     ax, ay, az = abs(dx), abs(dy), abs(dz)
     if ax >= ay and ax >= az:
         m, f, u, v = ax, 0 if dx >= 0.0 else 1, dy, dz
@@ -191,7 +191,7 @@ def _points_support(pk, e, dx, dy, dz, brute):
                 bv = val
                 best = i
         return verts[best, 0], verts[best, 1], verts[best, 2]
-    # the support table (see fieldplan.convex.CUBE_GRID): the support, one of
+    # the support table (see fieldplan.geometry.convex.CUBE_GRID): the support, one of
     # two candidates, or the start of a climb
     c = pk.dir_vertex[pk.elem_dir_row[e], _dir_index(dx, dy, dz)]
     if c >= 0:

@@ -1,6 +1,6 @@
-"""Alternative URDF loaders producing the same :class:`~fieldplan.model.RobotModel`.
+"""Alternative URDF loaders producing the same :class:`~fieldplan.robot.model.RobotModel`.
 
-``"builtin"`` is :func:`fieldplan.urdf.load_robot`. ``"urchin"`` and
+``"builtin"`` is :func:`fieldplan.robot.urdf.load_robot`. ``"urchin"`` and
 ``"pybullet"`` parse with those packages (installed through the extras
 ``fieldplan[urchin]`` / ``fieldplan[pybullet]``) and convert their result;
 they are useful as cross-checks. In every backend the document is first read
@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import FieldplanError, ParameterError, URDFValidationError, require
+from ..errors import FieldplanError, ParameterError, URDFValidationError, require
 from .model import (
     Box,
     Cylinder,
@@ -170,7 +170,7 @@ def _load_urchin(
         try:
             jt = JointType(j.joint_type)
         except ValueError:
-            from .errors import UnsupportedJointError
+            from ..errors import UnsupportedJointError
 
             raise UnsupportedJointError(
                 f"joint {j.name!r}: type {j.joint_type!r} is not supported"
@@ -329,7 +329,7 @@ def _pybullet_model(p, cid: int, body: int, src: Path | None, back: dict[str, st
                 jt = JointType.REVOLUTE if jtype == p.JOINT_REVOLUTE else JointType.PRISMATIC
                 limit = JointLimit(float(lower), float(upper), float(effort), float(velocity))
         else:
-            from .errors import UnsupportedJointError
+            from ..errors import UnsupportedJointError
 
             raise UnsupportedJointError(
                 f"joint {name!r}: pybullet joint type {jtype} is not supported"

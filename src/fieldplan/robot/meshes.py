@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MeshLoadError, MeshNotFoundError, ParameterError
+from ..errors import MeshLoadError, MeshNotFoundError, ParameterError
 from .model import Mesh
 
 __all__ = [

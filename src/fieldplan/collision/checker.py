@@ -1,8 +1,8 @@
 """The collision checker: a drop-in for ``ManipulaPy.potential_field.CollisionChecker``.
 
-One convex body per link (see :mod:`fieldplan.hulls`), active pairs from the
-allowed-collision rules (see :mod:`fieldplan.acm`), an optional scene of
-obstacles, and exact compiled convex-convex tests (see :mod:`fieldplan.kernels`).
+One convex body per link (see :mod:`fieldplan.geometry.hulls`), active pairs from the
+allowed-collision rules (see :mod:`fieldplan.geometry.acm`), an optional scene of
+obstacles, and exact compiled convex-convex tests (see :mod:`fieldplan.collision.kernels`).
 
 Collision rule: a pair collides when its signed distance is at most
 ``padding + CONTACT_TOL``; the boolean queries and the distances use the
@@ -27,12 +27,12 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from . import batch, kernels
-from .acm import PairSelection, SkippedPair, SkipReason, select_pairs
-from .convex import PackedBodies, concat_packed, pack_bodies, pack_spheres
-from .errors import ConfigurationError, JointLimitError, ParameterError, SceneError, ShapeError
-from .hulls import LinkGeometry, element_points, fine_hull, robot_geometry
-from .model import RobotModel
-from .scene import PointCloud
+from ..geometry.acm import PairSelection, SkippedPair, SkipReason, select_pairs
+from ..geometry.convex import PackedBodies, concat_packed, pack_bodies, pack_spheres
+from ..errors import ConfigurationError, JointLimitError, ParameterError, SceneError, ShapeError
+from ..geometry.hulls import LinkGeometry, element_points, fine_hull, robot_geometry
+from ..robot.model import RobotModel
+from ..geometry.scene import PointCloud
 
 log = logging.getLogger(__name__)
 
@@ -158,8 +158,8 @@ class CollisionChecker:
         exclude_grandparent: bool = False,
         joint_limits: Literal["raise", "ignore"] = "raise",
     ):
-        from .backends import load_robot_with
-        from .srdf import load_srdf
+        from ..robot.backends import load_robot_with
+        from ..robot.srdf import load_srdf
 
         if isinstance(urdf_path, RobotModel):
             self.robot = urdf_path
@@ -333,7 +333,7 @@ class CollisionChecker:
             }
 
     def _query(self, driver, Q, key: str, *args, **kwargs):
-        """``driver`` (a :mod:`fieldplan.batch` entry point) on ``Q`` with the plan of scope ``key``.
+        """``driver`` (a :mod:`fieldplan.collision.batch` entry point) on ``Q`` with the plan of scope ``key``.
 
         The drivers' buffers (static bodies filled in, one slot per thread)
         are made once per scene and scope, and again only for more threads,

@@ -87,7 +87,7 @@ def _joint_dict(text: str, what: str) -> dict[str, float]:
 
 def _configuration(robot, values: np.ndarray | None, mapping: dict | None, what: str) -> np.ndarray:
     """One configuration (n_dof,) from a value list or a name -> value mapping."""
-    from .errors import ConfigurationError
+    from ..errors import ConfigurationError
 
     if mapping is not None:
         q = robot.kinematics.as_configuration(mapping)
@@ -208,7 +208,7 @@ def _stderr_is_tty() -> bool:
 
 
 def _checker(args, scene=None, *, joint_limits: str = "raise"):
-    from .collision import CollisionChecker
+    from ..collision.checker import CollisionChecker
 
     robot = Path(args.robot)
     if not robot.is_file():
@@ -229,7 +229,7 @@ def _checker(args, scene=None, *, joint_limits: str = "raise"):
 def _scene(path):
     if path is None:
         return None
-    from .moveit import load_planning_scene
+    from ..io.moveit import load_planning_scene
 
     p = Path(path)
     if not p.is_file():
@@ -400,7 +400,7 @@ def _check_one(args, checker, q: np.ndarray, head: dict) -> int:
 
 
 def _check_many(args, checker, Q: np.ndarray, head: dict) -> int:
-    from .errors import ConfigurationError
+    from ..errors import ConfigurationError
 
     n_dof = checker.robot.n_dof
     if Q.ndim == 1 and Q.shape == (n_dof,):
@@ -522,7 +522,7 @@ def cmd_plan(args) -> int:
     checker = _checker(args, scene)
     robot = checker.robot
     if args.request is not None:
-        from .moveit import load_motion_request
+        from ..io.moveit import load_motion_request
 
         if not Path(args.request).is_file():
             raise FileNotFoundError(f"motion request file not found: {args.request}")
@@ -632,7 +632,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Run 'fieldplan COMMAND --help' for the options of a command.",
         parents=[common],
     )
-    from . import __version__
+    from .. import __version__
 
     parser.add_argument("--version", action="version", version=f"fieldplan {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
@@ -741,7 +741,7 @@ def _error(message: str) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one ``fieldplan`` command; return the exit status (0 ok, 1 failure, 2 usage)."""
-    from .errors import FieldplanError
+    from ..errors import FieldplanError
 
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv

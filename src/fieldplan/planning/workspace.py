@@ -4,7 +4,7 @@
 [rad | m]:
 
 * **attraction** to ``q_goal``: ``0.5 * xi * ||q - q_goal||^2`` (the
-  attractive part of :class:`fieldplan.fields.PotentialField`);
+  attractive part of :class:`fieldplan.planning.fields.PotentialField`);
 * **workspace repulsion** (Khatib 1986) over every checked pair of the
   collision checker (link-obstacle and active self pairs) whose clearance
   ``d = signed distance - padding`` [m] is below the pair's influence
@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ConfigurationError, ParameterError, ShapeError
+from ..errors import ConfigurationError, ParameterError, ShapeError
 from .fields import PotentialField
 
 __all__ = ["FieldEvaluation", "WorkspaceField"]

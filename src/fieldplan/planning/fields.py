@@ -46,7 +46,7 @@ import math
 
 import numpy as np
 
-from .errors import ConfigurationError, ParameterError, ShapeError
+from ..errors import ConfigurationError, ParameterError, ShapeError
 
 __all__ = [
     "MIN_INFLUENCE_DISTANCE",

@@ -1,7 +1,7 @@
 """Safe URDF parsing, validation and ``package://`` mesh resolution.
 
 :func:`load_robot` turns a URDF (path, XML string/bytes or file-like object)
-into a frozen :class:`~fieldplan.model.RobotModel`. Lengths are [m], angles
+into a frozen :class:`~fieldplan.robot.model.RobotModel`. Lengths are [m], angles
 [rad]. The document is untrusted: DTDs and entity declarations are refused
 before parsing, the parser has entities, DTD loading and network switched
 off, and documents larger than :data:`MAX_URDF_BYTES` are refused.
@@ -23,7 +23,7 @@ from urllib.parse import unquote, urlparse
 
 from lxml import etree
 
-from .errors import (
+from ..errors import (
     MeshNotFoundError,
     UnsupportedJointError,
     URDFParseError,

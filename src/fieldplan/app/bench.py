@@ -9,7 +9,7 @@ active pair list:
   :meth:`CollisionChecker.pair_distances` (serial kernels), and the first
   two again with all numba threads.
 * ``coal``: pinocchio + coal with the *same* bodies
-  (:class:`fieldplan.peers.CoalPeer`: exact primitives, hulls as
+  (:class:`fieldplan.app.peers.CoalPeer`: exact primitives, hulls as
   ``coal.Convex``), a Python loop of ``computeCollisions`` (stop at first)
   and ``computeDistances``.
 * ``pybullet``: the robot loaded by pybullet with *its own* collision shapes,
@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import FieldplanError, ParameterError
+from ..errors import FieldplanError, ParameterError
 
 __all__ = [
     "format_table",
@@ -48,13 +48,13 @@ __all__ = [
 
 def robot_files(robot: str) -> tuple[Path, Path | None]:
     """(URDF, SRDF) of a benchmark robot: ``"demo"`` (bundled) or a name of
-    :data:`fieldplan.example_robots.ROBOTS` (from example-robot-data)."""
+    :data:`fieldplan.robot.example_robots.ROBOTS` (from example-robot-data)."""
     if robot == "demo":
-        from .demo_data import demo_srdf_path, demo_urdf_path
+        from ..data import demo_srdf_path, demo_urdf_path
 
         return demo_urdf_path(), demo_srdf_path()
-    from .example_robots import ROBOTS
-    from .example_robots import robot_files as erd_files
+    from ..robot.example_robots import ROBOTS
+    from ..robot.example_robots import robot_files as erd_files
 
     if robot not in ROBOTS:
         raise ParameterError(
@@ -65,7 +65,7 @@ def robot_files(robot: str) -> tuple[Path, Path | None]:
 
 def robot_names() -> tuple[str, ...]:
     """Robots :func:`robot_files` knows: ``"demo"`` first."""
-    from .example_robots import ROBOTS
+    from ..robot.example_robots import ROBOTS
 
     return ("demo", *sorted(ROBOTS))
 
@@ -195,7 +195,7 @@ def _fieldplan_calls(checker, Q: np.ndarray, distances: bool, parallel: bool) ->
 
 
 def _ceiling_calls(seconds: float, threads: int) -> dict[str, Callable[[], Any]]:
-    """The compute-only loop (:mod:`fieldplan.bench_loops`) sized to about ``seconds``, serial and on ``threads``."""
+    """The compute-only loop (:mod:`fieldplan.app.bench_loops`) sized to about ``seconds``, serial and on ``threads``."""
     from .bench_loops import loop_parallel, loop_serial
 
     loop_serial(10), loop_parallel(10, threads)  # compile (or load from cache)
@@ -237,7 +237,7 @@ def run_self_collision_bench(
     """
     import numba
 
-    from .collision import CollisionChecker
+    from ..collision.checker import CollisionChecker
 
     if n < 1:
         raise ParameterError(f"n must be a positive number of configurations, got {n}")

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError, ShapeError, require
+from ..errors import ParameterError, ShapeError, require
 
 __all__ = ["HIGHLIGHT_COLOR", "ViewMesh", "write_viewer"]
 

@@ -13,13 +13,13 @@ __all__ = ["demo_request_path", "demo_scene_path", "demo_srdf_path", "demo_urdf_
 
 
 def _data_file(name: str) -> Path:
-    resource = files("fieldplan") / "data" / name
+    resource = files("fieldplan.data") / name
     # A regular installation (wheel or editable) keeps real files; as_file only
     # copies out of zip archives, which fieldplan is not distributed as.
     with as_file(resource) as path:
         path = Path(path)
     if not path.is_file():
-        from .errors import FieldplanError
+        from ..errors import FieldplanError
 
         raise FieldplanError(f"bundled demo file {name!r} is missing (looked at {path})")
     return path

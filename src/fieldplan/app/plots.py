@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ShapeError, require
+from ..errors import ShapeError, require
 
 __all__ = ["plot_clearance", "plot_joint_paths", "plot_landscape", "plot_snapshot"]
 
@@ -183,7 +183,7 @@ def plot_snapshot(path_png, frames_meshes, obstacles=()) -> Path:
     """3-D snapshot of the robot hulls at a few path points over the obstacles.
 
     ``frames_meshes``: list of frames, each a list of
-    :class:`fieldplan.viewer.ViewMesh` (world frame [m]); earlier frames are
+    :class:`fieldplan.app.viewer.ViewMesh` (world frame [m]); earlier frames are
     drawn fainter. ``obstacles``: list of ViewMesh.
     """
     plt = _plt()

@@ -39,8 +39,8 @@ from typing import Literal
 
 import numpy as np
 
-from .errors import ConfigurationError, ParameterError, ShapeError
-from .kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE
+from ..errors import ConfigurationError, ParameterError, ShapeError
+from ..robot.kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE
 
 __all__ = [
     "MotionBounds",
@@ -285,7 +285,7 @@ def _resolution_check(checker, a, b, resolution, scope, check_endpoints) -> Segm
 
 
 def _certified_check(checker, a, b, max_samples, scope, mode) -> SegmentCheck:
-    from .collision import CONTACT_TOL
+    from ..collision.checker import CONTACT_TOL
 
     mb = motion_bounds(checker, scope)
     dq = b - a

@@ -1,7 +1,7 @@
 """Safe SRDF parsing: disabled collision pairs, groups and named group states.
 
-Same untrusted-XML rules as :mod:`fieldplan.urdf` (no DTD/entities, no
-network, :data:`~fieldplan.urdf.MAX_URDF_BYTES` bound). Joint values are
+Same untrusted-XML rules as :mod:`fieldplan.robot.urdf` (no DTD/entities, no
+network, :data:`~fieldplan.robot.urdf.MAX_URDF_BYTES` bound). Joint values are
 [rad] or [m] as written.
 """
 
@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from .errors import URDFValidationError
+from ..errors import URDFValidationError
 from .model import RobotModel
 from .urdf import _children, _where, parse_floats, parse_xml, read_xml_source
 

@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from .convex import ElementKind
-from .errors import FieldplanError, require
-from .hulls import element_points
+from ..geometry.convex import ElementKind
+from ..errors import FieldplanError, require
+from ..geometry.hulls import element_points
 
 
 def coal_shape(elements):

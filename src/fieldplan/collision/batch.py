@@ -18,12 +18,12 @@ Pairs are split once (:func:`make_plan`) into
   it cost nothing beyond the tree nodes that prune them.
 
 The parallel drivers start one worker per thread; the workers claim blocks
-of configurations from a shared counter (:mod:`fieldplan.work_sharing`), so
+of configurations from a shared counter (:mod:`fieldplan.collision.work_sharing`), so
 a late or slowed thread takes fewer of them, and every value is checked as
 its block is copied in.
 
 The hot functions are compiled without NRT (``_nrt=False``, like the core of
-:mod:`fieldplan.kernels`): array arguments, tuple members and views cost no
+:mod:`fieldplan.collision.kernels`): array arguments, tuple members and views cost no
 reference counting. Allocation happens only in the outer drivers.
 """
 
@@ -36,8 +36,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from .convex import ElementKind
-from .errors import ConfigurationError
+from ..geometry.convex import ElementKind
+from ..errors import ConfigurationError
 from .kernels import (
     _ABOVE,
     CONTACT_TOL,
@@ -47,7 +47,7 @@ from .kernels import (
     _intersect,
     support_nb,
 )
-from .kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE, joint_rotation, trig_chunk
+from ..robot.kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE, joint_rotation, trig_chunk
 from .work_sharing import BLOCK, next_block
 
 __all__ = [
@@ -550,7 +550,7 @@ def _nearest(pk, plan, Tw, cw, ow, ws, sc, stack, rates, rmax, limit, signed, st
 def _fk_soa(kin, C, S, nch, Lt, Ls):
     """FK of a chunk of ``nch`` configurations, SIMD over configurations.
 
-    ``C``/``S`` (L, TRIG_CHUNK) revolute cos/sin from :func:`~fieldplan.kinematics.trig_chunk`;
+    ``C``/``S`` (L, TRIG_CHUNK) revolute cos/sin from :func:`~fieldplan.robot.kinematics.trig_chunk`;
     ``Lt`` (12, TRIG_CHUNK) scratch; ``Ls`` (L, 12, TRIG_CHUNK): rows 0..2 of
     T_world_link, row-major, configuration last.
     """
@@ -914,7 +914,7 @@ def _thread_slot(pk, buf, t):
 
 @njit(**_NB)
 def _workers(N, nthreads):
-    """Threads worth starting for N configurations: at most one per block (:mod:`fieldplan.work_sharing`)."""
+    """Threads worth starting for N configurations: at most one per block (:mod:`fieldplan.collision.work_sharing`)."""
     return max(1, min(nthreads, (N + BLOCK - 1) // BLOCK))
 
 

@@ -7,7 +7,7 @@
    (``START_IN_COLLISION`` / ``GOAL_IN_COLLISION``), then the straight
    segment start -> goal.
 2. **Descent** along the negative gradient of a
-   :class:`~fieldplan.workspace.WorkspaceField` with step-size control:
+   :class:`~fieldplan.planning.workspace.WorkspaceField` with step-size control:
    a step of at most ``step_size`` [rad] is accepted when the potential
    decreases and the motion is certified free; otherwise the step is halved.
    The goal is connected directly once it is within ``connect_radius``.
@@ -27,7 +27,7 @@
 5. **Smoothing** (``smoothing=True``): random vertex shortcuts followed by
    shortcuts between random points on the path, every one certified.
 
-Every path returned with ``SUCCESS`` passes :func:`fieldplan.motion.path_is_free`
+Every path returned with ``SUCCESS`` passes :func:`fieldplan.planning.motion.path_is_free`
 with the certified method; all randomness comes from
 ``numpy.random.default_rng(seed)``, so the same seed gives the same path
 (unless the wall-clock ``time_limit`` cuts a run short).
@@ -44,7 +44,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from .errors import ConfigurationError, ParameterError, ShapeError
+from ..errors import ConfigurationError, ParameterError, ShapeError
 from .motion import DEFAULT_MAX_SAMPLES, path_is_free, segment_is_free
 from .workspace import WorkspaceField
 
@@ -89,7 +89,7 @@ class PlanOptions:
     goal when this close; ``connect_every``: ... every that many steps.
     Field: ``attractive_gain``, ``repulsive_gain``, ``influence_distance``
     [m], ``limit_gain``, ``limit_margin`` [rad] (see
-    :class:`~fieldplan.workspace.WorkspaceField`).
+    :class:`~fieldplan.planning.workspace.WorkspaceField`).
     Escapes: ``escape_attempts`` failed walks before sampling takes over (or
     ``LOCAL_MINIMUM`` without sampling), ``random_walk_length`` steps of
     ``walk_step`` [rad] (default ``step_size``), ``backtrack_after``.
@@ -428,7 +428,7 @@ class _Planner:
                     np.empty((0, self.n)),
                     f"{name} is outside the joint limits: {'; '.join(bad)}",
                 )
-        from .collision import CONTACT_TOL
+        from ..collision.checker import CONTACT_TOL
 
         limit = self.checker.padding + CONTACT_TOL
         for name, q, status in (
@@ -779,7 +779,7 @@ def repair_path(
     pushed out the same way) up to ``max_subdivisions`` times. ``time_limit``
     [s] bounds the whole repair.
     """
-    from .collision import CONTACT_TOL
+    from ..collision.checker import CONTACT_TOL
 
     P = np.asarray(path, dtype=float)
     n = checker.robot.n_dof

@@ -1,7 +1,7 @@
 """The demo pipeline as a library function, and the output writers the CLI shares.
 
 :func:`run_demo` loads the bundled arm, scene and request (see
-:mod:`fieldplan.demo_data`), plans with :func:`fieldplan.planner.plan`,
+:mod:`fieldplan.data`), plans with :func:`fieldplan.planning.planner.plan`,
 checks the path and writes every artefact into one folder:
 
 ==================  ==========================================================
@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .errors import ParameterError
+from ..errors import ParameterError
 
 __all__ = [
     "DemoResult",
@@ -106,7 +106,7 @@ def _link_hull_local(checker) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 
 def link_meshes(checker, Q, *, color: str = ROBOT_COLOR, opacity: float = 1.0) -> list[list]:
-    """Robot hulls as :class:`~fieldplan.viewer.ViewMesh` frames, one frame per row of ``Q``.
+    """Robot hulls as :class:`~fieldplan.app.viewer.ViewMesh` frames, one frame per row of ``Q``.
 
     ``Q``: (K, n_dof) [rad or m]. Each frame lists the links with geometry in
     ``checker.body_links`` order, vertices in the world frame [m].
@@ -128,8 +128,8 @@ def link_meshes(checker, Q, *, color: str = ROBOT_COLOR, opacity: float = 1.0) -
 
 
 def obstacle_meshes(scene, *, color: str = OBSTACLE_COLOR, opacity: float = 0.6) -> list:
-    """One :class:`~fieldplan.viewer.ViewMesh` per convex element of every scene body (world [m])."""
-    from .hulls import element_points
+    """One :class:`~fieldplan.app.viewer.ViewMesh` per convex element of every scene body (world [m])."""
+    from ..geometry.hulls import element_points
     from .viewer import ViewMesh
 
     if scene is None:
@@ -367,7 +367,7 @@ def compute_landscape(checker, field_eval: Callable, start, goal, path, *, grid:
 class DemoResult:
     """What :func:`run_demo` did.
 
-    ``plan``: the planner's :class:`~fieldplan.planner.PlanResult`;
+    ``plan``: the planner's :class:`~fieldplan.planning.planner.PlanResult`;
     ``path``: (K, n_dof) the path written to ``path.npy``; ``clearance``: (K,)
     minimum distance [m] along it; ``certified``: every path point and the
     segments between them were checked collision-free; ``files``: artefact
@@ -404,9 +404,9 @@ def run_demo(
     ``snapshot.png``; ``time_limit``: planner budget [s] (None: its default).
     """
     from . import plots
-    from .collision import CollisionChecker
-    from .demo_data import demo_request_path, demo_scene_path, demo_srdf_path, demo_urdf_path
-    from .moveit import load_motion_request, load_planning_scene
+    from ..collision.checker import CollisionChecker
+    from ..data import demo_request_path, demo_scene_path, demo_srdf_path, demo_urdf_path
+    from ..io.moveit import load_motion_request, load_planning_scene
 
     progress = progress or _noop
     t_all = time.perf_counter()
@@ -495,8 +495,8 @@ def run_demo(
 
 
 def run_planner(checker, start, goal, *, seed: int | None = None, time_limit: float | None = None, **options):
-    """Call :func:`fieldplan.planner.plan` with the options it accepts."""
-    from .planner import plan
+    """Call :func:`fieldplan.planning.planner.plan` with the options it accepts."""
+    from ..planning.planner import plan
 
     if seed is not None:
         options.setdefault("seed", seed)
@@ -508,13 +508,13 @@ def run_planner(checker, start, goal, *, seed: int | None = None, time_limit: fl
 def certify(checker, path) -> dict[str, Any]:
     """Certified check of ``path`` (K, n_dof): every point and every straight segment between them.
 
-    Uses :func:`fieldplan.motion.path_is_free` (conservative advancement: free
+    Uses :func:`fieldplan.planning.motion.path_is_free` (conservative advancement: free
     for every ``t``, not only at samples). Returns a plain dict:
     ``collision_free``, ``first_bad_segment`` (index or None), ``certified``
     (every segment's answer is proven), ``min_distance`` [m] at the samples,
     ``n_distance_queries``.
     """
-    from .motion import path_is_free
+    from ..planning.motion import path_is_free
 
     P = np.atleast_2d(np.asarray(path, dtype=float))
     check = path_is_free(checker, P, stop_at_first=False)
@@ -553,11 +553,11 @@ def escape_points(result, path) -> np.ndarray:
 def _field_function(checker, goal) -> Callable:
     """Batched ``(N, n_dof) -> (value (N,), in_collision (N,))`` of the field the planner descends.
 
-    A :class:`~fieldplan.workspace.WorkspaceField` with the default gains of
-    :class:`fieldplan.planner.PlanOptions`.
+    A :class:`~fieldplan.planning.workspace.WorkspaceField` with the default gains of
+    :class:`fieldplan.planning.planner.PlanOptions`.
     """
-    from .planner import PlanOptions
-    from .workspace import WorkspaceField
+    from ..planning.planner import PlanOptions
+    from ..planning.workspace import WorkspaceField
 
     opt = PlanOptions()
     wf = WorkspaceField(

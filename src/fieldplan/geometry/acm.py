@@ -19,8 +19,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from itertools import combinations
 
-from .errors import URDFValidationError
-from .model import JointType, RobotModel
+from ..errors import URDFValidationError
+from ..robot.model import JointType, RobotModel
 
 
 class SkipReason(enum.Enum):

@@ -1,4 +1,4 @@
-"""Batched forward kinematics and point Jacobians of a :class:`~fieldplan.model.RobotModel`.
+"""Batched forward kinematics and point Jacobians of a :class:`~fieldplan.robot.model.RobotModel`.
 
 :class:`Kinematics` compiles the kinematic tree into flat arrays, indexed by
 link (the order of ``RobotModel.link_names``):
@@ -37,7 +37,7 @@ from numba import njit, prange, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from .errors import ConfigurationError, ParameterError, ShapeError, URDFValidationError
+from ..errors import ConfigurationError, ParameterError, ShapeError, URDFValidationError
 from .model import JointType, RobotModel
 
 __all__ = [

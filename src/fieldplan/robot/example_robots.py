@@ -6,7 +6,7 @@ import functools
 import importlib.metadata
 from pathlib import Path
 
-from .errors import OptionalDependencyError
+from ..errors import OptionalDependencyError
 
 DISTRIBUTION = "example-robot-data"
 

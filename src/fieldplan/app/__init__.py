@@ -1,0 +1,1 @@
+"""The command line, the demo, plots, the viewer and the benchmarks (never imported by the library)."""

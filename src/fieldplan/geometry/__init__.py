@@ -1,0 +1,1 @@
+"""Convex geometry: elements and packed bodies, link bodies, scenes, allowed-collision rules."""

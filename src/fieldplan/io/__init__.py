@@ -1,0 +1,1 @@
+"""MoveIt planning-scene and motion-request files, MotionBenchMaker archives."""

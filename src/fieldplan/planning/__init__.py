@@ -1,0 +1,1 @@
+"""Potential fields, certified motion checks and the planner."""

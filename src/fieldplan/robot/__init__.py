@@ -1,0 +1,1 @@
+"""Robot models: URDF/SRDF parsing, meshes, other loaders, and forward kinematics."""

@@ -27,14 +27,22 @@ def test_bench_rounds_must_be_positive_raises_parameter_error(rounds):
         run_self_collision_bench(n=10, peers=(), **rounds)
 
 
-def test_bench_reports_the_machine_ceiling_beside_the_thread_speed_ups():
-    import numba
+@pytest.mark.parametrize("threads", [1, 2])
+def test_bench_reports_the_machine_ceiling_beside_the_thread_speed_ups(threads):
+    from fieldplan import _core
 
-    result = run_self_collision_bench(robot="demo", n=20, rounds=1, thread_rounds=3, peers=())
+    before = _core.num_threads()
+    _core.set_num_threads(threads)
+    try:
+        result = run_self_collision_bench(robot="demo", n=20, rounds=1, thread_rounds=3, peers=())
+    finally:
+        _core.set_num_threads(before)
     text = format_table(result)
-    if numba.get_num_threads() > 1:
-        assert result["machine_scaling"] > 0 and "check, all threads vs 1" in result["ratios"]
+    if threads > 1:
+        ratio = result["ratios"]["check, all threads vs 1"]
         assert result["thread_rounds"] == 3 and "median of 3 rounds" in text
-        assert f"all threads vs 1: {result['ratios']['check, all threads vs 1']:.2f}x" in text
+        assert f"all threads vs 1: {ratio:.2f}x" in text
+        assert f"all threads vs 1: {result['machine_scaling']:.2f}x" in text
     else:
         assert result["machine_scaling"] is None and result["thread_rounds"] == 0
+        assert "machine ceiling" not in text and "check, all threads vs 1" not in result["ratios"]

@@ -258,7 +258,7 @@ def _every_batch_query(checker):
 def test_every_batch_query_names_a_bad_value_in_any_block(slider, bad):
     """The drivers check values block by block as they copy them in; values within LIMIT_TOL pass."""
     from fieldplan.collision import LIMIT_TOL
-    from fieldplan.collision.work_sharing import BLOCK
+    from fieldplan._core import BLOCK
 
     lo, hi = slider.robot.lower_limits, slider.robot.upper_limits
     Q = np.tile((lo + hi) / 2, (3 * BLOCK + 7, 1))

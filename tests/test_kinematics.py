@@ -10,19 +10,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fieldplan.errors import ConfigurationError, ShapeError, URDFValidationError
+from fieldplan import _core
 from fieldplan.robot.kinematics import (
-    CHUNK,
     JOINT_FIXED,
     JOINT_PRISMATIC,
     JOINT_REVOLUTE,
     STREAM_BYTES,
     Kinematics,
     UnknownLinkError,
-    fk_kernel,
-    fk_kernel_parallel,
-    fk_single,
-    sincos,
-    sincos_poly,
 )
 from fieldplan.robot.model import (
     Joint,
@@ -350,22 +345,13 @@ def test_parallel_kernel_matches_serial():
     assert_close(a[1], b[1], 0)
 
 
-def test_compiled_kernels_are_callable_with_exposed_arrays():
-    kin = Kinematics(branchy_model())
-    Q = np.ascontiguousarray(np.random.default_rng(9).uniform(-1, 1, size=(6, kin.n_dof)))
-    out = np.empty((6, kin.n_links, 4, 4))
-    fk_kernel(Q, *kin.arrays, out)
-    assert_close(out, kin.fk(Q), 0)
-    one = np.empty((kin.n_links, 4, 4))
-    fk_single(Q[2], kin.order, kin.parent, kin.T_origin, kin.axis, kin.jtype, kin.qidx, kin.mult, kin.offset, one)
-    assert_close(one, out[2], 0)
-
-
-def test_batch_across_chunk_boundaries_matches_looped():
+@pytest.mark.parametrize("parallel", [False, True])
+def test_batch_across_block_boundaries_matches_looped(parallel):
     kin = BRANCHY_KIN
-    Q = np.random.default_rng(15).uniform(-5, 5, size=(2 * CHUNK + 3, kin.n_dof))
-    T = kin.fk(Q, parallel=False)
-    for n in (0, CHUNK - 1, CHUNK, CHUNK + 1, 2 * CHUNK, 2 * CHUNK + 2):
+    B = _core.BLOCK
+    Q = np.random.default_rng(15).uniform(-5, 5, size=(2 * B + 3, kin.n_dof))
+    T = kin.fk(Q, parallel=parallel)
+    for n in (0, B - 1, B, B + 1, 2 * B, 2 * B + 2):
         assert_close(T[n], kin.fk(Q[n]), 0)
         assert_close(T[n], reference_fk_array(kin, Q[n]), 1e-13)
 
@@ -379,26 +365,28 @@ def reference_fk_array(kin, q):
     return np.stack([ref[n] for n in kin.link_names])
 
 
-def test_sincos_matches_libm_to_one_ulp():
+def test_joint_sin_and_cos_match_libm_to_one_ulp():
+    """A z joint at the origin: its pose holds cos and sin of the angle exactly as the core computes them."""
+    kin = Kinematics(make_model([J("c", C, "base", "wheel")]))
     x = np.concatenate(
         [
             np.random.default_rng(16).uniform(-100, 100, 20_000),
             np.linspace(-8, 8, 20_001),
             np.arange(-40, 41) * (np.pi / 4),  # quadrant boundaries
-            [0.0, -0.0, 1e-300, 5e5, -9.9e5],
+            [0.0, -0.0, 1e-300, 5e5, -9.9e5, 1e6, -3.3e9, 1e300],  # the last three: libm
         ]
     )
-    for xi in x:
-        s, c = sincos_poly(xi)
-        assert abs(s - np.sin(xi)) <= 4.5e-16 and abs(c - np.cos(xi)) <= 4.5e-16, xi
-    for xi in (1e6, -3.3e9, 1e300):  # libm fallback
-        assert sincos(xi) == (np.sin(xi), np.cos(xi))
+    T = kin.fk(x[:, None])[:, 1]
+    assert np.all(np.abs(T[:, 0, 0] - np.cos(x)) <= 4.5e-16)
+    assert np.all(np.abs(T[:, 1, 0] - np.sin(x)) <= 4.5e-16)
+    big = np.abs(x) >= 1e6
+    assert np.array_equal(T[big, 1, 0], np.sin(x[big])) and np.array_equal(T[big, 0, 0], np.cos(x[big]))
 
 
 def test_fk_handles_huge_angles():
     kin = Kinematics(make_model([J("c", C, "base", "wheel")]))
     for v in (1e7, -2.5e12):
-        for T in (kin.fk([v])[1], kin.fk(np.full((CHUNK + 1, 1), v))[-1, 1]):
+        for T in (kin.fk([v])[1], kin.fk(np.full((_core.BLOCK + 1, 1), v))[-1, 1]):
             assert_close(T, transform(rot_z(v)), 1e-15)
 
 
@@ -412,14 +400,12 @@ def test_z_axis_fast_path_matches_rodrigues(axis):
         ]
     )
     kin = Kinematics(model)
-    Q = np.random.default_rng(18).uniform(-4, 4, size=(CHUNK + 5, 2))
+    Q = np.random.default_rng(18).uniform(-4, 4, size=(_core.BLOCK + 5, 2))
     T = kin.fk(Q, parallel=False)
-    one = np.empty((kin.n_links, 4, 4))
-    for n in (0, 7, CHUNK + 4):
+    for n in (0, 7, _core.BLOCK + 4):
         ref = reference_fk(model, {"j1": Q[n, 0], "j2": Q[n, 1]})
         assert_close(T[n], np.stack([ref[x] for x in kin.link_names]), 1e-14)
-        fk_single(Q[n], *kin.arrays, one)
-        assert_close(one, T[n], 0)
+        assert_close(kin.fk(Q[n]), T[n], 0)
 
 
 @pytest.mark.parametrize("parallel", [False, True])
@@ -434,13 +420,9 @@ def test_large_batches_stream_the_same_poses(parallel):
     out = np.full((N, kin.n_links, 4, 4), np.nan)
     assert kin.fk(Q, parallel=parallel, out=out) is out
     assert_close(out, ref, 0)
-    kernel = fk_kernel_parallel if parallel else fk_kernel
-    out[:] = np.nan
-    kernel(Q, *kin.arrays, out)
-    assert_close(out, ref, 0)
     raw = np.full(out.size + 1, np.nan)  # rows 8 bytes off 16-byte alignment: ordinary stores
     out8 = raw[1:].reshape(out.shape)
-    kernel(Q, *kin.arrays, out8)
+    assert kin.fk(Q, parallel=parallel, out=out8) is out8
     assert_close(out8, ref, 0)
 
 

@@ -6,8 +6,8 @@ active pair list:
 
 * ``fieldplan``: :meth:`CollisionChecker.check_batch`,
   :meth:`CollisionChecker.distance_batch` and
-  :meth:`CollisionChecker.pair_distances` (serial kernels), and the first
-  two again with all numba threads.
+  :meth:`CollisionChecker.pair_distances` on one thread, and the first
+  two again on all threads (``parallel=True``).
 * ``coal``: pinocchio + coal with the *same* bodies
   (:class:`fieldplan.app.peers.CoalPeer`: exact primitives, hulls as
   ``coal.Convex``), a Python loop of ``computeCollisions`` (stop at first)
@@ -25,11 +25,13 @@ module only measures and returns plain dicts; it never prints.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import importlib.util
 import os
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -178,8 +180,8 @@ def _pybullet_check(checker, Q: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def _fieldplan_calls(checker, Q: np.ndarray, distances: bool, parallel: bool) -> dict[str, Callable[[], Any]]:
-    """fieldplan's queries on ``Q``: serial kernels (check, distance, all pairs), or with
-    ``parallel`` the check and distance on serial and parallel kernels, side by side."""
+    """fieldplan's queries on ``Q``: on one thread (check, distance, all pairs), or with
+    ``parallel`` the check and distance on one and on all threads, side by side."""
     calls = {"check": lambda: checker.check_batch(Q, scope="self")}
     if parallel:
         calls["check, threads"] = lambda: checker.check_batch(Q, scope="self", parallel=True)
@@ -189,20 +191,23 @@ def _fieldplan_calls(checker, Q: np.ndarray, distances: bool, parallel: bool) ->
             calls["distance, threads"] = lambda: checker.distance_batch(Q, scope="self", parallel=True).distances
         else:
             calls["all_pairs"] = lambda: checker.pair_distances(Q, scope="self")
-    for fn in calls.values():  # compile (or load from cache) outside the timing
+    for fn in calls.values():  # first touches of the caches outside the timing
         fn()
     return calls
 
 
-def _ceiling_calls(seconds: float, threads: int) -> dict[str, Callable[[], Any]]:
-    """The compute-only loop (:mod:`fieldplan.app.bench_loops`) sized to about ``seconds``, serial and on ``threads``."""
-    from .bench_loops import loop_parallel, loop_serial
+def _compute_loop(n: int) -> None:
+    """n rounds of PBKDF2-SHA256: compute only, no memory traffic, and without the GIL."""
+    hashlib.pbkdf2_hmac("sha256", b"fieldplan", b"machine ceiling", max(1, n))
 
-    loop_serial(10), loop_parallel(10, threads)  # compile (or load from cache)
+
+def _ceiling_calls(seconds: float, threads: int, pool: ThreadPoolExecutor) -> dict[str, Callable[[], Any]]:
+    """A compute-only loop sized to about ``seconds``, on one thread and split over ``threads``."""
     t = time.perf_counter()
-    loop_serial(1000)
-    n = max(100, int(1000 * seconds / max(time.perf_counter() - t, 1e-9)))
-    return {"loop": lambda: loop_serial(n), "loop, threads": lambda: loop_parallel(n, threads)}
+    _compute_loop(20000)
+    n = max(threads, int(20000 * seconds / max(time.perf_counter() - t, 1e-9)))
+    return {"loop": lambda: _compute_loop(n),
+            "loop, threads": lambda: list(pool.map(_compute_loop, [n // threads] * threads))}
 
 
 def run_self_collision_bench(
@@ -235,8 +240,7 @@ def run_self_collision_bench(
     in the same rounds: the machine's ceiling; None on one thread),
     ``rounds`` and ``skipped`` peers with the reason.
     """
-    import numba
-
+    from .. import _core
     from ..collision.checker import CollisionChecker
 
     if n < 1:
@@ -252,7 +256,7 @@ def run_self_collision_bench(
     Q = np.random.default_rng(seed).uniform(lo, hi, size=(n, checker.robot.n_dof))
 
     progress("fieldplan", 0.1)
-    threads = numba.get_num_threads()
+    threads = _core.num_threads()
     calls = {f"fieldplan {k}": fn for k, fn in _fieldplan_calls(checker, Q, distances, False).items()}
     ours_hits = checker.check_batch(Q, scope="self")
     ours_d = checker.distance_batch(Q, scope="self").distances if distances else None
@@ -284,8 +288,9 @@ def run_self_collision_bench(
     times = interleaved_times(calls, rounds)
     if threads > 1:
         progress("threads", 0.8)
-        scaling = interleaved_times({**_fieldplan_calls(checker, Q, distances, True),
-                                     **_ceiling_calls(float(np.median(times["fieldplan check"])), threads)}, thread_rounds)
+        with ThreadPoolExecutor(threads) as pool:
+            ceiling = _ceiling_calls(float(np.median(times["fieldplan check"])), threads, pool)
+            scaling = interleaved_times({**_fieldplan_calls(checker, Q, distances, True), **ceiling}, thread_rounds)
     progress("done", 1.0)
     rate = {name: n / float(np.median(t)) for name, t in times.items()}
 

@@ -410,7 +410,7 @@ def _check_many(args, checker, Q: np.ndarray, head: dict) -> int:
             f"--batch array has shape {Q.shape}; expected (N, {n_dof}) for joints "
             f"{list(checker.robot.actuated_joint_names)}"
         )
-    checker.check_batch(Q[:1])  # compile / warm caches outside the timing
+    checker.check_batch(Q[:1])  # warm caches outside the timing
     checker.distance_batch(Q[:1])
     chunk = 2048
     starts = range(0, len(Q), chunk)

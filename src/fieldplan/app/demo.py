@@ -427,10 +427,6 @@ def run_demo(
     start, goal = np.array(request.start), np.array(request.goal)
     t0 = tick("load", t0)
 
-    progress("compiling kernels (first run only)", 0.02)
-    checker.warm_up()
-    t0 = tick("compile", t0)
-
     progress("planning", 0.05)
     result = run_planner(
         checker, start, goal, seed=seed, time_limit=time_limit, escape_attempts=DEMO_ESCAPE_ATTEMPTS

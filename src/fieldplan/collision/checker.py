@@ -2,7 +2,10 @@
 
 One convex body per link (see :mod:`fieldplan.geometry.hulls`), active pairs from the
 allowed-collision rules (see :mod:`fieldplan.geometry.acm`), an optional scene of
-obstacles, and exact compiled convex-convex tests (see :mod:`fieldplan.collision.kernels`).
+obstacles, and exact convex-convex tests in the native core: the checker's
+state (packed bodies, pairs, obstacle tree) lives in a
+:class:`fieldplan._core.CollisionWorld` built once, and a scene change packs
+only the obstacles (or moves them in place).
 
 Collision rule: a pair collides when its signed distance is at most
 ``padding + CONTACT_TOL``; the boolean queries and the distances use the
@@ -19,25 +22,24 @@ import logging
 import threading
 from collections.abc import Iterable
 from dataclasses import dataclass
-from functools import partial
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from . import batch, kernels
+from .. import _core
+from ..errors import ConfigurationError, JointLimitError, ParameterError, SceneError, ShapeError
 from ..geometry.acm import PairSelection, SkippedPair, SkipReason, select_pairs
 from ..geometry.convex import PackedBodies, concat_packed, pack_bodies, pack_spheres
-from ..errors import ConfigurationError, JointLimitError, ParameterError, SceneError, ShapeError
 from ..geometry.hulls import LinkGeometry, element_points, fine_hull, robot_geometry
-from ..robot.model import RobotModel
 from ..geometry.scene import PointCloud
+from ..robot.model import RobotModel
 
 log = logging.getLogger(__name__)
 
 #: Distance [m] at or below ``padding + CONTACT_TOL`` counts as collision.
-CONTACT_TOL = kernels.CONTACT_TOL
+CONTACT_TOL = _core.CONTACT_TOL
 #: Joint values may exceed their limits by this much [rad or m] before they count as outside.
 LIMIT_TOL = 1e-9
 
@@ -63,10 +65,11 @@ class DistanceResult:
 
 @dataclass(frozen=True)
 class DistanceBatch:
-    """Minimum signed distances of N configurations.
+    """Minimum signed distances of a batch of configurations of shape (...,).
 
-    ``distances`` (N,) [m]; ``pair_index`` (N,) into ``pairs`` (-1: no pair);
-    ``points_a``/``points_b`` (N, 3) world witnesses [m]; ``in_collision`` (N,).
+    ``distances`` (...,) [m]; ``pair_index`` (...,) into ``pairs`` (-1: no pair);
+    ``points_a``/``points_b`` (..., 3) world witnesses [m]; ``in_collision`` (...,).
+    Arrays are read-only; ``batch[i]`` is the :class:`DistanceResult` of one configuration.
     """
 
     distances: np.ndarray
@@ -79,20 +82,22 @@ class DistanceBatch:
     def __len__(self) -> int:
         return len(self.distances)
 
-    def __getitem__(self, i: int) -> DistanceResult:
+    def __getitem__(self, i) -> DistanceResult:
+        if np.ndim(self.distances[i]) != 0:
+            raise IndexError(f"index {i!r} does not select one configuration of a batch {self.distances.shape}")
         k = int(self.pair_index[i])
         return DistanceResult(
             float(self.distances[i]),
             self.pairs[k] if k >= 0 else None,
-            self.points_a[i].copy(),
-            self.points_b[i].copy(),
+            _readonly(self.points_a[i].copy()),
+            _readonly(self.points_b[i].copy()),
             bool(self.in_collision[i]),
         )
 
 
 @dataclass(frozen=True)
 class PairDistances:
-    """Signed distance of every checked pair: ``distances`` (..., P) [m], witnesses (..., P, 3)."""
+    """Signed distance of every checked pair: ``distances`` (..., P) [m], witnesses (..., P, 3), read-only."""
 
     pairs: tuple[tuple[str, str], ...]
     distances: np.ndarray
@@ -130,6 +135,8 @@ class GeometryReport:
         if self.without_geometry:
             lines.append(f"links without geometry: {', '.join(self.without_geometry)}")
         return "\n".join(lines)
+
+
 
 
 class CollisionChecker:
@@ -187,17 +194,26 @@ class CollisionChecker:
             ignore_pairs=ignore_pairs,
             exclude_grandparent=exclude_grandparent,
         )
-        self._body_link_index = self.kinematics.link_indices(self.body_links)
-        # the links' hulls and support tables, packed once; a scene change packs its obstacles
         links = [self._geometry[n].elements for n in self.body_links]
         self._robot_packed: PackedBodies | None = pack_bodies(links) if links else None
-        # (2, n_dof) bounds the batch drivers check every value against, per joint_limits rule
+        index = {n: i for i, n in enumerate(self.body_links)}
+        self_pairs = np.array([[index[a], index[b]] for a, b in self.pair_selection.active], np.int32).reshape(-1, 2)
         n = self.robot.n_dof
-        self._bounds = {
-            "raise": np.array([self.robot.lower_limits - LIMIT_TOL, self.robot.upper_limits + LIMIT_TOL]).reshape(2, n),
-            "ignore": np.array([np.full(n, -np.inf), np.full(n, np.inf)]).reshape(2, n),
-        }
-        self._lock = threading.Lock()  # the drivers' reusable buffers serve one query at a time
+        if joint_limits == "raise":  # every value a query sees is checked against these
+            lo, hi = self.robot.lower_limits - LIMIT_TOL, self.robot.upper_limits + LIMIT_TOL
+        else:
+            lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+        self._native = _core.CollisionWorld(
+            self.kinematics.native,
+            self._robot_packed.native if self._robot_packed else _core.BodySet.concat([]),
+            self.kinematics.link_indices(self.body_links).astype(np.int32),
+            self_pairs,
+            np.asarray(lo, dtype=float).reshape(n),
+            np.asarray(hi, dtype=float).reshape(n),
+        )
+        self._lock = threading.Lock()  # one scene update at a time
+        self._obstacle_cache: dict = {}  # shape -> its packed bodies (obstacle frame)
+        self._layout = None  # what the native obstacles were built from (see _apply_scene)
         self._scene = None
         self.set_scene(scene)
         missing = [n for n, g in self._geometry.items() if not g.has_geometry]
@@ -236,17 +252,19 @@ class CollisionChecker:
 
     def check_collision(self, thetalist, *, scope: Scope = "all") -> bool:
         """True when configuration ``thetalist`` (n_dof,) or dict collides (self or world)."""
-        q = self._configuration(thetalist)  # named as given: q[j], not q[0, j]
-        if q.ndim != 1:
-            raise ConfigurationError(f"check_collision takes one configuration, got shape {q.shape}")
-        return bool(self.check_batch(q[None], scope=scope)[0])
+        self._refresh_world()
+        code = _scope_code(scope)
+        try:  # the common case: a float64 array, checked by the core
+            return self._native.check_one(thetalist, code, self.padding)
+        except (TypeError, ValueError):
+            return self._native.check_one(self._single(thetalist, "check_collision"), code, self.padding)
 
     # ------------------------------------------------------------ scene
 
     def set_scene(self, scene) -> None:
         """Use ``scene`` (a :class:`fieldplan.Scene`, or None) for every later query."""
         self._scene = scene
-        self._scene_version = None
+        self._scene_version = -1
         self._refresh_world()
 
     @property
@@ -254,107 +272,99 @@ class CollisionChecker:
         return self._scene
 
     def _refresh_world(self) -> None:
-        """(Re)pack obstacles and the pair arrays when the scene changed."""
+        """Bring the native obstacles up to date when the scene changed since the last query."""
         version = None if self._scene is None else self._scene.version
-        if self._scene_version == version and hasattr(self, "_packed"):
+        if self._scene_version == version:
             return
-        self._scene_version = version
-        bodies = []  # obstacles other than point clouds
-        names = list(self.body_links)
-        obstacle_T = []
-        world_pairs: list[tuple[str, str]] = []
-        skipped_world: list[SkippedPair] = []
-        world_idx = np.zeros((0, 2), dtype=np.int64)
-        cloud_parts = []
-        if self._scene is not None:
-            unknown = sorted({link for link, _ in self._scene.allowed} - set(self.robot.link_names))
-            if unknown:
-                raise SceneError(
-                    f"scene allows unknown link(s) {unknown} to touch obstacles; "
-                    f"links: {list(self.robot.link_names)}"
-                )
-            allowed = self._scene.allowed
-            obstacles = list(self._scene)
-            clouds = [k for k, ob in enumerate(obstacles) if isinstance(ob.shape, PointCloud)]
-            owner = []  # scene index of the obstacle each body comes from
-            for k, ob in enumerate(obstacles):
-                if k not in clouds:
-                    bodies.append(ob.elements())  # world coordinates
-                    names.append(ob.name)
-                    owner.append(np.array([k]))
-            for k in clouds:
-                ob = obstacles[k]
-                n = len(ob.shape.points)
-                if n:
-                    T = ob.pose
-                    cloud_parts.append(pack_spheres(ob.shape.points @ T[:3, :3].T + T[:3, 3], ob.shape.radius))
-                    names.extend(f"{ob.name}[{i}]" for i in range(n))
-                    owner.append(np.full(n, k))
-            n_links = len(self.body_links)
-            links = self.body_links
-            may_touch = np.array([[(link, ob.name) in allowed for link in links] for ob in obstacles], bool)
-            touch = may_touch[np.concatenate(owner)] if owner else np.zeros((0, n_links), bool)
-            skipped_world = [
-                SkippedPair(links[i], names[n_links + j], SkipReason.ALLOWED) for j, i in np.argwhere(touch).tolist()
-            ]
-            jj, ii = np.nonzero(~touch)
-            world_idx = np.stack([ii, jj + n_links], axis=1)
-            world_pairs = [(links[i], names[n_links + j]) for j, i in zip(jj.tolist(), ii.tolist())]
-            obstacle_T = [np.eye(4)] * (len(names) - n_links)
-        parts = [self._robot_packed] if self._robot_packed is not None else []
-        parts += ([pack_bodies(bodies)] if bodies else []) + cloud_parts
-        self._packed: PackedBodies | None = concat_packed(parts) if parts else None
-        self.body_names = tuple(names)
-        index = {n: i for i, n in enumerate(self.body_links)}
-        self._obstacle_T = np.array(obstacle_T, dtype=float).reshape(-1, 4, 4)
+        with self._lock:
+            if self._scene_version != version:
+                self._apply_scene()
+                self._scene_version = version
+
+    def _obstacle_bodies(self, shape) -> PackedBodies | None:
+        """The packed bodies of one obstacle shape in its own frame (None for an empty cloud), cached."""
+        packed = self._obstacle_cache.get(shape)
+        if packed is None:
+            if isinstance(shape, PointCloud):
+                if not len(shape.points):
+                    return None
+                packed = pack_spheres(shape.points, shape.radius)
+            else:
+                packed = pack_bodies([shape.elements(np.eye(4))])
+            self._obstacle_cache[shape] = packed
+        return packed
+
+    def _apply_scene(self) -> None:
+        """Hand the scene's obstacles to the core.
+
+        When only poses changed (same obstacles, shapes and allowed pairs), the
+        moved obstacles are updated in place; otherwise the obstacles (never the
+        links) are packed again, their shapes' bodies taken from a cache.
+        """
+        scene = self._scene
+        obstacles = list(scene) if scene is not None else []
+        allowed = scene.allowed if scene is not None else frozenset()
+        layout = (tuple((ob.name, ob.shape) for ob in obstacles), allowed)
+        if layout == self._layout:
+            for ob, (begin, end), old in zip(obstacles, self._obstacle_ranges, self._obstacle_poses):
+                if ob.pose is not old and not np.array_equal(ob.pose, old):
+                    self._native.move_obstacle(begin, end, ob.pose)
+            self._obstacle_poses = [ob.pose for ob in obstacles]
+            return
+        unknown = sorted({link for link, _ in allowed} - set(self.robot.link_names))
+        if unknown:
+            raise SceneError(
+                f"scene allows unknown link(s) {unknown} to touch obstacles; links: {list(self.robot.link_names)}"
+            )
+        self._obstacle_cache = {ob.shape: self._obstacle_cache[ob.shape] for ob in obstacles
+                                if ob.shape in self._obstacle_cache}
+        links = self.body_links
+        parts, poses, names, ranges = [], [], [], []
+        free_i, free_s, allowed_i, allowed_s = [], [], [], []
+        total = 0
+        for ob in obstacles:
+            packed = self._obstacle_bodies(ob.shape)
+            count = packed.n_bodies if packed is not None else 0
+            ranges.append((total, total + count))
+            if count:
+                parts.append(packed)
+                poses.append(np.broadcast_to(ob.pose, (count, 4, 4)))
+                names.extend([f"{ob.name}[{i}]" for i in range(count)] if isinstance(ob.shape, PointCloud) else [ob.name])
+                touch = np.array([(link, ob.name) in allowed for link in links], dtype=bool)
+                bodies = np.arange(total, total + count)
+                for keep, (ii, ss) in ((~touch, (free_i, free_s)), (touch, (allowed_i, allowed_s))):
+                    k = np.flatnonzero(keep)
+                    ii.append(np.tile(k, count))
+                    ss.append(np.repeat(bodies, k.size))
+            total += count
+        cat = (lambda a: np.concatenate(a)) if parts else (lambda a: np.zeros(0, dtype=np.int64))
+        wi, ws, ai, as_ = cat(free_i), cat(free_s), cat(allowed_i), cat(allowed_s)
+        statics = concat_packed(parts).native if parts else _core.BodySet.concat([])
+        self._native.set_obstacles(
+            statics,
+            np.concatenate(poses) if poses else np.zeros((0, 4, 4)),
+            np.stack([wi, ws], axis=1).astype(np.int32).reshape(-1, 2),
+        )
+        obstacle_names = np.array(names, dtype=object)
+        link_names = np.array(links, dtype=object)
+        self.body_names = tuple(links) + tuple(names)
         self._pairs = {
             "self": self.pair_selection.active,
-            "world": tuple(world_pairs),
+            "world": tuple(zip(link_names[wi].tolist(), obstacle_names[ws].tolist())),
         }
         self._pairs["all"] = self._pairs["self"] + self._pairs["world"]
-        self_idx = [[index[a], index[b]] for a, b in self._pairs["self"]]
-        self._pair_idx = {
-            "self": np.array(self_idx, dtype=np.int64).reshape(-1, 2),
-            "world": np.asarray(world_idx, dtype=np.int64).reshape(-1, 2),
-        }
-        self._pair_idx["all"] = np.concatenate([self._pair_idx["self"], self._pair_idx["world"]])
-        self._skipped_world = tuple(skipped_world)
-        self._plans = {}
-        self._buffers = {}
-        if self._packed is not None:
-            links, arrays = self._body_link_index, self._packed.arrays
-            boxes = batch.body_boxes(arrays, len(links), self._obstacle_T)
-            make = partial(batch.make_plan, arrays, links, self._obstacle_T, obb=boxes)
-            world = make(self._pair_idx["world"])
-            self._plans = {
-                "self": make(self._pair_idx["self"]),
-                "world": world,
-                "all": make(self._pair_idx["all"], tree_from=world),  # the same static bodies: one tree
-            }
-
-    def _query(self, driver, Q, key: str, *args, **kwargs):
-        """``driver`` (a :mod:`fieldplan.collision.batch` entry point) on ``Q`` with the plan of scope ``key``.
-
-        The drivers' buffers (static bodies filled in, one slot per thread)
-        are made once per scene and scope, and again only for more threads,
-        not per call: with a large point cloud, making them costs far more
-        than a query.
-        """
-        with self._lock:
-            threads = batch.threads_for(kwargs.get("parallel", False), len(Q))
-            buf = self._buffers[key] = batch.ensure_buffers(self._buffers.get(key), threads, self.kinematics.arrays,
-                                                            self._packed.arrays, self._plans[key])
-            try:
-                return driver(Q, self.kinematics.arrays, self._packed.arrays, self._plans[key], *args, buf=buf,
-                              bounds=self._bounds[self.joint_limits], **kwargs)
-            except ConfigurationError:
-                self._configuration(Q)  # raises the error that names the value
-                raise
+        self._skipped_world = tuple(
+            SkippedPair(a, b, SkipReason.ALLOWED) for a, b in zip(link_names[ai].tolist(), obstacle_names[as_].tolist())
+        )
+        self._layout = layout
+        self._obstacle_ranges = ranges
+        self._obstacle_poses = [ob.pose for ob in obstacles]
 
     def pairs(self, scope: Scope = "all") -> tuple[tuple[str, str], ...]:
         """The checked pairs (link-link, then link-obstacle) for ``scope``."""
         self._refresh_world()
-        return self._pairs[_scope(scope)]
+        _scope_code(scope)
+        return self._pairs[scope]
 
     def report(self) -> GeometryReport:
         """Per-link geometry, unprotected links and the pair selection with reasons."""
@@ -367,14 +377,13 @@ class CollisionChecker:
             self.pair_selection.skipped + self._skipped_world,
         )
 
-    # ------------------------------------------------------------ batch queries
+    # ------------------------------------------------------------ configurations
 
     def _configuration(self, q) -> np.ndarray:
         """float64 (..., n_dof) of ``q``, checked: finite, and within the limits under joint_limits='raise'.
 
-        The queries leave this check to their compiled drivers, which make
-        it as they copy each configuration in; this one runs when a driver
-        refused some value (to name it) or when no driver runs (:meth:`_batch`).
+        The core checks every value it is given; this check runs when it
+        refused one, to raise an error that names the value and its joint.
         """
         q = self.kinematics.as_configuration(q)
         if self.joint_limits == "raise":
@@ -390,63 +399,78 @@ class CollisionChecker:
                 )
         return q
 
-    def _batch(self, Q, key: str) -> np.ndarray:
-        """(N, n_dof) rows of ``Q`` for a query of scope ``key``. The query's driver checks the
-        values; a scope without pairs runs no driver, so they are checked here."""
-        q = self.kinematics.as_array(Q)
-        if len(self._pair_idx[key]) == 0:
-            self._configuration(q)
-        return self._as_rows(q)
+    def _single(self, q, query: str) -> np.ndarray:
+        """(n_dof,) float64 C array of one configuration, checked (raises naming the bad value)."""
+        q = self._configuration(q)
+        if q.ndim != 1:
+            raise ConfigurationError(f"{query} takes one configuration, got shape {q.shape}")
+        return np.ascontiguousarray(q, dtype=np.float64)
 
-    def _as_rows(self, q: np.ndarray) -> np.ndarray:
-        """(N, n_dof) writable C array (a read-only one would compile another kernel signature)."""
-        rows = int(np.prod(q.shape[:-1]))  # not -1: a robot without joints has n_dof = 0
-        return np.require(q.reshape(rows, self.robot.n_dof), np.float64, "CW")
+    def _batch(self, Q) -> tuple[np.ndarray, tuple[int, ...]]:
+        """(N, n_dof) C rows of ``Q`` (..., n_dof) and its leading shape (values not yet checked)."""
+        q = self.kinematics.as_array(Q)
+        lead = q.shape[:-1]
+        rows = int(np.prod(lead))  # not -1: a robot without joints has n_dof = 0
+        return np.ascontiguousarray(q.reshape(rows, self.robot.n_dof), dtype=np.float64), lead
+
+    def _call(self, query, rows: np.ndarray, *args):
+        """A native batch query on ``rows``; a refused value is named by :meth:`_configuration`."""
+        try:
+            return query(rows, *args)
+        except _core.RefusedConfiguration as exc:
+            self._configuration(rows)
+            raise ConfigurationError(str(exc)) from None
+
+    @staticmethod
+    def _threads(parallel: bool) -> int:
+        return _core.num_threads() if parallel else 1
+
+    # ------------------------------------------------------------ queries
 
     def check_batch(self, Q, *, scope: Scope = "all", parallel: bool = False) -> np.ndarray:
-        """(N,) bool: does each configuration of ``Q`` (N, n_dof) collide."""
+        """(...,) bool: does each configuration of ``Q`` (..., n_dof) collide.
+
+        ``parallel``: share the configurations among all threads (same answers).
+        """
         self._refresh_world()
-        key = _scope(scope)
-        Q = self._batch(Q, key)
-        if len(self._pair_idx[key]) == 0:
-            return np.zeros(len(Q), dtype=bool)
-        return self._query(batch.any_collision, Q, key, self.padding, parallel=parallel)
+        code = _scope_code(scope)
+        rows, lead = self._batch(Q)
+        hit = self._call(self._native.check, rows, code, self.padding, self._threads(parallel))
+        return hit.reshape(lead)
 
     def colliding_pairs(self, thetalist, *, scope: Scope = "all") -> list[tuple[str, str]]:
         """The pairs (names) in collision at one configuration, in pair order."""
         self._refresh_world()
-        q = self._configuration(thetalist)
-        if q.ndim != 1:
-            raise ConfigurationError(f"colliding_pairs takes one configuration, got shape {q.shape}")
-        key = _scope(scope)
-        if not self._pairs[key]:
-            return []
-        hit = self._query(batch.pair_collisions, self._as_rows(q), key, self.padding)[0]
-        return [p for p, h in zip(self._pairs[key], hit) if h]
+        code = _scope_code(scope)
+        q = self._single(thetalist, "colliding_pairs")
+        hit = self._native.pair_collisions(q[None], code, self.padding)[0]
+        return [p for p, h in zip(self._pairs[scope], hit) if h]
 
     def distance_batch(self, Q, *, scope: Scope = "all", parallel: bool = False) -> DistanceBatch:
-        """Minimum signed distance of each configuration of ``Q`` (N, n_dof)."""
+        """Minimum signed distance of each configuration of ``Q`` (..., n_dof)."""
         self._refresh_world()
-        key = _scope(scope)
-        Q = self._batch(Q, key)
-        pairs = self._pair_idx[key]
-        n = len(Q)
-        d = np.full(n, np.inf)
-        k = np.full(n, -1, dtype=np.int64)
-        pa, pb = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
-        if len(pairs):
-            d, k, pa, pb = self._query(batch.min_distance, Q, key, parallel=parallel)
-        return DistanceBatch(d, k, self._pairs[key], pa, pb, d <= self.padding + CONTACT_TOL)
+        code = _scope_code(scope)
+        rows, lead = self._batch(Q)
+        d, k, pa, pb = self._call(self._native.min_distance, rows, code, self._threads(parallel))
+        d = d.reshape(lead)
+        return DistanceBatch(
+            _readonly(d), _readonly(k.reshape(lead)), self._pairs[scope], _readonly(pa.reshape(lead + (3,))),
+            _readonly(pb.reshape(lead + (3,))), _readonly(d <= self.padding + CONTACT_TOL),
+        )
 
     def distance(self, thetalist, *, scope: Scope = "all") -> DistanceResult:
         """Minimum signed distance [m] at one configuration, with its pair and witness points."""
-        q = self._configuration(thetalist)  # named as given: q[j], not q[0, j]
-        if q.ndim != 1:
-            raise ConfigurationError(f"distance takes one configuration, got shape {q.shape}")
-        return self.distance_batch(q[None], scope=scope)[0]
+        self._refresh_world()
+        code = _scope_code(scope)
+        try:  # the common case: a float64 array, checked by the core
+            d, k, pa, pb = self._native.distance_one(thetalist, code)
+        except (TypeError, ValueError):
+            d, k, pa, pb = self._native.distance_one(self._single(thetalist, "distance"), code)
+        pa.flags.writeable = pb.flags.writeable = False
+        return DistanceResult(d, self._pairs[scope][k] if k >= 0 else None, pa, pb, d <= self.padding + CONTACT_TOL)
 
-    def pair_distances(self, Q, *, scope: Scope = "all", cutoff=None) -> PairDistances:
-        """Signed distance of every checked pair at ``Q`` (n_dof,) or (N, n_dof).
+    def pair_distances(self, Q, *, scope: Scope = "all", cutoff=None, parallel: bool = False) -> PairDistances:
+        """Signed distance of every checked pair at ``Q`` (..., n_dof): distances (..., P) [m].
 
         ``cutoff`` [m], a scalar or one value per pair: in a configuration
         where a pair's bounding spheres are farther apart than it, the pair
@@ -454,79 +478,67 @@ class CollisionChecker:
         cutoff) with NaN witnesses. ``None`` evaluates every pair.
         """
         self._refresh_world()
-        q = self.kinematics.as_array(Q)
-        single = q.ndim == 1
-        key = _scope(scope)
-        Q = self._batch(q, key)
-        P = len(self._pair_idx[key])
+        code = _scope_code(scope)
+        rows, lead = self._batch(Q)
+        P = len(self._pairs[scope])
         if cutoff is not None:
-            cutoff = np.broadcast_to(np.asarray(cutoff, dtype=float), (P,))
+            cutoff = np.ascontiguousarray(np.broadcast_to(np.asarray(cutoff, dtype=float), (P,)))
             if np.isnan(cutoff).any():
                 raise ParameterError("cutoff must not be NaN")
-        if P:
-            d, pa, pb = self._query(batch.all_distances, Q, key, cutoff=cutoff)
-        else:
-            d, pa, pb = np.full((len(Q), 0), np.inf), np.full((len(Q), 0, 3), np.nan), np.full((len(Q), 0, 3), np.nan)
-        if single:
-            d, pa, pb = d[0], pa[0], pb[0]
-        return PairDistances(self._pairs[key], d, pa, pb, d <= self.padding + CONTACT_TOL)
+        d, pa, pb = self._call(self._native.all_distances, rows, code, cutoff, self._threads(parallel))
+        d = d.reshape(lead + (P,))
+        return PairDistances(
+            self._pairs[scope], _readonly(d), _readonly(pa.reshape(lead + (P, 3))),
+            _readonly(pb.reshape(lead + (P, 3))), _readonly(d <= self.padding + CONTACT_TOL),
+        )
 
     def clearance_radius(self, Q, rates, *, scope: Scope = "all") -> tuple[np.ndarray, np.ndarray]:
         """How far each configuration is certified free along a motion.
 
-        ``Q`` (N, n_dof); ``rates`` (P,) > 0 [m per unit of motion]: a bound on
+        ``Q`` (..., n_dof); ``rates`` (P,) > 0 [m per unit of motion]: a bound on
         how fast each pair of ``pairs(scope)`` can approach. Returns
-        ``radius`` (N,) = ``min_p (d_p - padding - CONTACT_TOL) / rates_p``
-        (<= 0 means in collision) and ``dmin`` (N,), the smallest distance
+        ``radius`` (...,) = ``min_p (d_p - padding - CONTACT_TOL) / rates_p``
+        (<= 0 means in collision) and ``dmin`` (...,), the smallest distance
         evaluated exactly [m].
         """
         self._refresh_world()
-        key = _scope(scope)
-        Q = self._batch(Q, key)
-        P = len(self._pair_idx[key])
+        code = _scope_code(scope)
+        rows, lead = self._batch(Q)
+        P = len(self._pairs[scope])
         rates = np.ascontiguousarray(rates, dtype=np.float64).reshape(-1)
         if rates.shape[0] != P or not np.all(np.isfinite(rates) & (rates > 0)):
-            raise ShapeError(f"rates must be ({P},) finite and > 0 (one per pair of scope {key!r}), got {rates.shape}")
-        if P == 0:
-            return np.full(len(Q), np.inf), np.full(len(Q), np.inf)
-        return self._query(batch.clearance_radius, Q, key, rates, self.padding + CONTACT_TOL)
+            raise ShapeError(
+                f"rates must be ({P},) finite and > 0 (one per pair of scope {scope!r}), got {rates.shape}"
+            )
+        radius, dmin = self._call(self._native.clearance, rows, code, rates, self.padding + CONTACT_TOL)
+        return radius.reshape(lead), dmin.reshape(lead)
 
     def body_spheres(self) -> dict[str, tuple[np.ndarray, float]]:
         """Link name -> (centre (3,) in the link frame [m], radius [m]) of a sphere enclosing its body."""
-        self._refresh_world()
-        a = self._packed.arrays if self._packed is not None else None
-        return {n: (a.body_center[b].copy(), float(a.body_radius[b])) for b, n in enumerate(self.body_links)}
+        p = self._robot_packed
+        return {n: (p.body_center[b].copy(), float(p.body_radius[b])) for b, n in enumerate(self.body_links)}
 
     def warm_up(self) -> float:
-        """Compile (or load from numba's cache) the queries the planner uses; returns the time [s].
+        """Nothing to prepare: the queries are compiled ahead of time. Returns 0.0 [s].
 
-        Those are :meth:`distance_batch`, :meth:`pair_distances`,
-        :meth:`clearance_radius`, forward kinematics and the point
-        Jacobians. The first call in a fresh install compiles them (about a
-        minute on 2 cores); later calls and later processes take
-        milliseconds. :func:`fieldplan.plan` calls it before its time budget
-        starts. Other queries compile on their first use.
+        Kept for code written against versions that compiled on first use.
         """
-        import time
-
-        t0 = time.perf_counter()
-        lo, hi = self.robot.lower_limits, self.robot.upper_limits
-        q = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)[None]
-        self.distance_batch(q)
-        self.pair_distances(q, cutoff=0.1)
-        P = len(self.pairs("all"))
-        if P:
-            self.clearance_radius(q, np.ones(P))
-        self.kinematics.fk(q)
-        if self.body_links:
-            self.kinematics.points_and_jacobians(q, [self.body_links[0]], np.zeros((1, 3)))
-        return time.perf_counter() - t0
+        return 0.0
 
 
-def _scope(scope: str) -> str:
-    if scope not in ("all", "self", "world"):
+_SCOPES = {"all": 0, "self": 1, "world": 2}
+
+
+def _scope_code(scope) -> int:
+    code = _SCOPES.get(scope) if isinstance(scope, str) else None
+    if code is None:
         raise ParameterError(f"scope must be 'all', 'self' or 'world', got {scope!r}")
-    return scope
+    return code
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
 
 
 __all__ = [

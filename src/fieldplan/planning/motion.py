@@ -23,11 +23,13 @@ frame, radius ``R_l``). A prismatic joint moves every point of its subtree at
 speed ``|mult_k|`` [m/m]. Mimic joints add to the column of their leader.
 
 The segment is covered by certified intervals: samples are evaluated in
-batches (one :meth:`~fieldplan.collision.CollisionChecker.pair_distances`
-call per round), and every uncovered gap gets a new sample at its middle.
-A sample in collision ends the check (``free=False``); a gap that cannot be
-closed within ``max_samples`` (a grazing contact) also gives ``free=False``
-with ``certified=False``, since freedom could not be proven.
+rounds, and every uncovered gap gets a new sample at its middle. A sample
+in collision ends the check (``free=False``); a gap that cannot be closed
+within ``max_samples`` (a grazing contact) also gives ``free=False`` with
+``certified=False``, since freedom could not be proven. The default
+``bounds="weighted"`` check runs whole in the native core
+(``cpp/motion.hpp``); ``"pair"`` and ``"min"`` build the same cover from the
+public distance queries.
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ import numpy as np
 
 from ..errors import ConfigurationError, ParameterError, ShapeError
 from ..robot.kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE
+
+_SCOPES = {"all": 0, "self": 1, "world": 2}
 
 __all__ = [
     "MotionBounds",
@@ -143,11 +147,15 @@ def _scene_version(checker):
 
 
 def motion_bounds(checker, scope: str = "all") -> MotionBounds:
-    """The (cached) :class:`MotionBounds` of ``checker`` for ``scope``."""
+    """The (cached) :class:`MotionBounds` of ``checker`` for ``scope``.
+
+    The first call for a checker also hands its link rates to the native core.
+    """
     per = _BOUNDS_CACHE.get(checker)
     if per is None:
         per = {}
         _BOUNDS_CACHE[checker] = per
+        checker._native.set_link_rates(_link_rates(checker.kinematics, checker.robot, _body_spheres(checker)))
     mb = per.get(scope)
     if (
         mb is None
@@ -288,9 +296,17 @@ def _certified_check(checker, a, b, max_samples, scope, mode) -> SegmentCheck:
     from ..collision.checker import CONTACT_TOL
 
     mb = motion_bounds(checker, scope)
+    limit = checker.padding + CONTACT_TOL
+    if mode == "weighted":
+        checker._refresh_world()
+        try:
+            free, t, n, certified, min_d, rounds = checker._native.segment(a, b, _SCOPES[scope], limit, max_samples)
+        except ValueError:  # a refused endpoint: name it
+            checker._configuration(np.stack([a, b]))
+            raise
+        return SegmentCheck(free, None if math.isnan(t) else t, n, 0, certified, min_d, rounds)
     dq = b - a
     rates = mb.rates(dq)  # (P,)
-    limit = checker.padding + CONTACT_TOL
     P = rates.shape[0]
     if P == 0:
         return SegmentCheck(True, None, 0, 0, certified=True, min_distance=math.inf)
@@ -308,10 +324,7 @@ def _certified_check(checker, a, b, max_samples, scope, mode) -> SegmentCheck:
         rounds += 1
         Q = a + t_new[:, None] * dq
         n_queries += len(t_new)
-        if mode == "weighted":
-            rad, dmin = checker.clearance_radius(Q, np.maximum(rates, STATIC_RATE), scope=scope)
-            rad = rad * RADIUS_SAFETY
-        elif mode == "pair":
+        if mode == "pair":
             d = checker.pair_distances(Q, scope=scope).distances  # (k, P)
             dmin = d.min(axis=1)
             with np.errstate(divide="ignore"):

@@ -194,7 +194,7 @@ class PlanResult:
     ``iterations``, ``n_collision_queries``, ``n_distance_queries``
     (configurations evaluated), ``local_minima_met``,
     ``local_minima_escaped``; ``local_minima`` (M, n_dof): the distinct
-    minima met, where the random-walk escapes started; ``wall_time`` [s] (after :meth:`CollisionChecker.warm_up`, so one-time compilation is excluded); ``used_sampling``: the
+    minima met, where the random-walk escapes started; ``wall_time`` [s]; ``used_sampling``: the
     RRT-Connect bridge found the path; ``message``: human-readable reason.
     """
 
@@ -367,7 +367,6 @@ def plan(checker, start, goal, **options) -> PlanResult:
     opt = PlanOptions(**options).validated()
     q_start = _as_vector(checker, start, "start")
     q_goal = _as_vector(checker, goal, "goal")
-    checker.warm_up()  # one-time compilation is not planning time
     return _Planner(checker, q_start, q_goal, opt).run()
 
 

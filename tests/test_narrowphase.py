@@ -1,4 +1,4 @@
-"""Narrow/broad phase kernels against closed forms and the coal library."""
+"""The native narrow phase (supports, support tables, GJK/EPA) against closed forms, brute force and coal."""
 
 from __future__ import annotations
 
@@ -11,19 +11,17 @@ from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
-from fieldplan.collision import kernels as K
+from fieldplan.errors import FieldplanError, ParameterError, ShapeError
+from fieldplan.geometry import narrowphase as K
 from fieldplan.geometry.convex import (
     CUBE_GRID,
-    FLAG_BRUTE_FORCE,
     N_DIRECTIONS,
     ElementKind,
     concat_packed,
     pack_bodies,
     pack_spheres,
-    support_table,
 )
 from fieldplan.geometry.convex import ConvexElement as CE
-from fieldplan.errors import FieldplanError, ParameterError, ShapeError
 
 coal = pytest.importorskip("coal")
 
@@ -353,13 +351,26 @@ def test_hill_climbing_equals_brute_force(seed, n, flat):
     T = pose(rng)
     for _ in range(50):
         d = rng.normal(size=3)
-        s = K.support_nb(pb.arrays, 0, d, T)
-        sb = K.support_brute_nb(pb.arrays, 0, d, T)
+        s = K.support(pb, 0, d, T)
+        sb = K.support(pb, 0, d, T, brute=True)
         assert abs(d @ s - d @ sb) <= 1e-12 * max(1.0, abs(d @ sb))
 
 
-def check_table_cell(v, row, cell, rng) -> str:
-    """Check a direction sampled inside ``cell`` against table ``row`` of hull ``v``; the entry's kind."""
+def direction_cell(d) -> int:
+    """The table cell of direction d, by the layout documented in cpp/support_table.hpp."""
+    G = CUBE_GRID
+    k = int(np.argmax(np.abs(d)))  # ties: the first axis, as the core
+    m = abs(d[k])
+    f = 2 * k + (d[k] < 0)
+    u, v = (d[a] for a in range(3) if a != k)
+    i = min(G - 1, int((u + m) * (0.5 * G / m)))
+    j = min(G - 1, int((v + m) * (0.5 * G / m)))
+    return (f * G + i) * G + j
+
+
+def check_table_cell(pb, v, row, cell, rng) -> str:
+    """Check a direction sampled inside ``cell`` against table ``row`` of hull ``v`` (body 0 of ``pb``);
+    the entry's kind."""
     G = CUBE_GRID
     c = np.linspace(-1.0, 1.0, G + 1)
     f, i, j = cell // (G * G), (cell // G) % G, cell % G
@@ -370,7 +381,9 @@ def check_table_cell(v, row, cell, rng) -> str:
     d[k] = sign
     d[o[0]] = w[0] * c[i] + w[1] * c[i + 1] + w[2] * c[i] + w[3] * c[i + 1]
     d[o[1]] = w[0] * c[j] + w[1] * c[j] + w[2] * c[j + 1] + w[3] * c[j + 1]
-    assert K._dir_index(*d) == cell
+    assert direction_cell(d) == cell
+    # the support through the table (and, for climb entries, the climb) is exact
+    assert d @ K.support(pb, 0, d, np.eye(4)) >= (v @ d).max() - 1e-12 * np.abs(v).max()
     e = int(row[cell])
     code = -1 - e
     candidates = [e] if e >= 0 else [code & 0xFFFF] + ([(code >> 16) - 1] if code >= 1 << 16 else [])
@@ -387,20 +400,47 @@ def test_support_table_cells_are_exact(seed, n, flat):
     """Sampled directions inside table cells: an entry v >= 0 is their support, a pair entry holds
     it among its two vertices, a climb entry names a valid start."""
     rng = np.random.default_rng(seed)
-    v = rng.normal(size=(n, 3)) * np.array([1.0, 0.5, flat])
-    row = support_table(v)
+    pb, v, row = hull_with_table(rng.normal(size=(n, 3)) * np.array([1.0, 0.5, flat]))
     assert row.shape == (N_DIRECTIONS,)
     for cell in rng.choice(N_DIRECTIONS, size=300, replace=False):
-        check_table_cell(v, row, cell, rng)
+        check_table_cell(pb, v, row, cell, rng)
+
+
+def hull_with_table(points):
+    """(packed body, its hull vertices in table order, its support table) of a point set of > 12 hull vertices."""
+    points = np.asarray(points, dtype=float)
+    if len(ConvexHull(points).vertices) <= 12:  # scanned, no table: take a rounder cloud
+        points = np.concatenate([points, np.random.default_rng(0).normal(size=(40, 3)) * np.abs(points).max()])
+    pb = pack_bodies([[CE.points(points)]])
+    return pb, pb.native.vertices(0), pb.support_table(0)
 
 
 def test_support_table_pair_cells_are_exact():
     rng = np.random.default_rng(3)
-    v = rng.normal(size=(150, 3)) * np.array([1.0, 0.5, 0.2])
-    row = support_table(v)
+    pb, v, row = hull_with_table(rng.normal(size=(150, 3)) * np.array([1.0, 0.5, 0.2]))
     pairs = np.flatnonzero(row < -(1 << 16))
     assert pairs.size > 0.03 * N_DIRECTIONS
-    assert {check_table_cell(v, row, cell, rng) for cell in pairs[::4]} == {"pair"}
+    assert {check_table_cell(pb, v, row, cell, rng) for cell in pairs[::4]} == {"pair"}
+
+
+def test_support_table_entries_name_strict_maxima_at_their_corners():
+    """Entry v >= 0: v beats every other hull vertex at the cell's four corner directions."""
+    rng = np.random.default_rng(8)
+    _, v, row = hull_with_table(rng.normal(size=(200, 3)) * np.array([1.0, 0.7, 0.3]))
+    G = CUBE_GRID
+    c = np.linspace(-1.0, 1.0, G + 1)
+    certain = np.flatnonzero(row >= 0)
+    assert certain.size > 0.6 * N_DIRECTIONS
+    for cell in rng.choice(certain, size=400, replace=False):
+        f, i, j = cell // (G * G), (cell // G) % G, cell % G
+        k, sign = f // 2, -1.0 if f % 2 else 1.0
+        o = [a for a in range(3) if a != k]
+        for a, b in ((i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)):
+            d = np.zeros(3)
+            d[k], d[o[0]], d[o[1]] = sign, c[a], c[b]
+            vals = v @ d
+            best = int(row[cell])
+            assert vals[best] > np.delete(vals, best).max()
 
 
 def test_hull_of_more_than_32767_vertices_climbs_exactly():
@@ -410,11 +450,11 @@ def test_hull_of_more_than_32767_vertices_climbs_exactly():
     p = rng.normal(size=(40000, 3))
     pb = pack_bodies([[CE.points(p / np.linalg.norm(p, axis=1)[:, None])]])
     assert pb.reports[0].n_hull_vertices > 1 << 15
-    assert not (pb.arrays.dir_vertex[0] < -(1 << 16)).any()
+    assert not (pb.support_table(0) < -(1 << 16)).any()
     for _ in range(100):
         d = rng.normal(size=3)
-        s = K.support_nb(pb.arrays, 0, d, np.eye(4))
-        sb = K.support_brute_nb(pb.arrays, 0, d, np.eye(4))
+        s = K.support(pb, 0, d, np.eye(4))
+        sb = K.support(pb, 0, d, np.eye(4), brute=True)
         assert abs(d @ s - d @ sb) <= 1e-12
 
 
@@ -472,7 +512,7 @@ def test_compound_primitives_support_and_bounding_sphere():
         CE.capsule(0.05, 0.4, pose(rng, 0.3)),
     ]
     pb = pack_bodies([body, [CE.capsule(0.1, 0.2), CE.sphere(0.1, translation(0, 0, 0.3))]])
-    assert pb.arrays.body_core_radius[1] == pytest.approx(0.1)
+    assert pb.body_core_radius[1] == pytest.approx(0.1)
     for b in range(2):
         c, r = pb.body_center[b], pb.body_radius[b]
         for _ in range(300):
@@ -493,17 +533,17 @@ def test_compound_primitives_support_and_bounding_sphere():
 def test_small_hulls_use_brute_force():
     tiny, big = np.eye(3).tolist() + [[0, 0, 0]], np.random.default_rng(1).normal(size=(50, 3))
     pb = pack_bodies([[CE.points(tiny)], [CE.points(big)]])
-    assert pb.arrays.elem_flags[0] & FLAG_BRUTE_FORCE
+    assert pb.reports[0].brute_force and not pb.reports[1].brute_force
     assert not pb.reports[0].flat
     # scanned hulls get no support table; climbed ones do
-    assert pb.arrays.elem_dir_row.tolist() == [-1, 0] and pb.arrays.dir_vertex.shape == (1, N_DIRECTIONS)
+    assert pb.support_table(0).shape == (0,) and pb.support_table(1).shape == (N_DIRECTIONS,)
     T = np.eye(4)
     for d in np.random.default_rng(2).normal(size=(20, 3)):
-        assert np.allclose(K.support_nb(pb.arrays, 0, d, T), K.support_brute_nb(pb.arrays, 0, d, T))
+        assert np.allclose(K.support(pb, 0, d, T), K.support(pb, 0, d, T, brute=True))
 
 
 # ---------------------------------------------------------------------------
-# batch drivers
+# many bodies
 # ---------------------------------------------------------------------------
 
 
@@ -525,52 +565,41 @@ def _poses(rng, N, B, spread=0.6):
     return T
 
 
-def test_batches_equal_looped():
+def test_intersect_agrees_with_signed_distance():
     rng = np.random.default_rng(7)
     pb, _ = _scene(rng)
     B = pb.n_bodies
-    pairs = np.array([(i, j) for i in range(B) for j in range(i + 1, B)], dtype=np.int64)
     T = _poses(rng, 50, B)
     margin = 0.02
-    d_all, pa_all, pb_all = K.all_distances_batch(pb, T, pairs)
-    hits = 0
+    hits = total = 0
     for n in range(T.shape[0]):
-        for p, (a, b) in enumerate(pairs):
-            d, pA, pB = K.signed_distance(pb, a, T[n, a], b, T[n, b])
-            assert d == pytest.approx(d_all[n, p], abs=1e-12)
-            np.testing.assert_allclose(pa_all[n, p], pA, atol=1e-12)
-            np.testing.assert_allclose(pb_all[n, p], pB, atol=1e-12)
-            hit = K.intersect(pb, a, T[n, a], b, T[n, b], margin)
-            hits += hit
-            if abs(d - margin) > 1e-7:
-                assert hit == (d <= margin)
-    assert 0 < hits < d_all.size
+        for a in range(B):
+            for b in range(a + 1, B):
+                d, pA, pB = K.signed_distance(pb, a, T[n, a], b, T[n, b])
+                assert np.linalg.norm(pA - pB) == pytest.approx(abs(d), abs=1e-7)
+                hit = K.intersect(pb, a, T[n, a], b, T[n, b], margin)
+                hits += hit
+                total += 1
+                if abs(d - margin) > 1e-7:
+                    assert hit == (d <= margin)
+    assert 0 < hits < total
 
 
-def test_batch_against_coal():
+def test_many_pairs_against_coal():
     rng = np.random.default_rng(9)
     pb, geoms = _scene(rng, 5)
     B = pb.n_bodies
-    pairs = np.array([(i, j) for i in range(B) for j in range(i + 1, B)], dtype=np.int64)
+    pairs = [(i, j) for i in range(B) for j in range(i + 1, B)]
     T = _poses(rng, 30, B)
-    d_all, _, _ = K.all_distances_batch(pb, T, pairs)
     for n in range(T.shape[0]):
+        d = [K.signed_distance(pb, a, T[n, a], b, T[n, b])[0] for a, b in pairs]
         dc = [coal_signed(geoms[a], T[n, a], geoms[b], T[n, b])[0] for a, b in pairs]
         dc = [x if x > 1e-6 else coal_penetration(geoms[a], T[n, a], geoms[b], T[n, b])
               for x, (a, b) in zip(dc, pairs)]
-        assert d_all[n].min() == pytest.approx(min(dc), abs=1e-6)
+        assert min(d) == pytest.approx(min(dc), abs=1e-6)
         for p, (a, b) in enumerate(pairs):
             if abs(dc[p]) > 1e-6:
                 assert K.intersect(pb, a, T[n, a], b, T[n, b]) == (dc[p] < 0)
-
-
-def test_empty_pairs_and_empty_batch():
-    pb = pack_bodies([[CE.sphere(0.1)], [CE.sphere(0.1)]])
-    T = np.tile(np.eye(4), (3, 2, 1, 1))
-    none = np.zeros((0, 2), dtype=np.int64)
-    d, pa, _ = K.all_distances_batch(pb, T, none)
-    assert d.shape == (3, 0) and pa.shape == (3, 0, 3)
-    assert K.all_distances_batch(pb, T[:0], [[0, 1]])[0].shape == (0, 1)
 
 
 # ---------------------------------------------------------------------------
@@ -611,23 +640,25 @@ def test_wrappers_raise_on_bad_arguments():
         K.intersect(pb, 0, np.eye(3), 1, np.eye(4))
     with pytest.raises(ParameterError, match="margin"):
         K.intersect(pb, 0, np.eye(4), 1, np.eye(4), margin=-1.0)
-    with pytest.raises(ShapeError, match=r"\(N, 2, 4, 4\)"):
-        K.all_distances_batch(pb, np.zeros((3, 3, 4, 4)), [[0, 1]])
-    with pytest.raises(ShapeError, match="pairs"):
-        K.all_distances_batch(pb, np.tile(np.eye(4), (1, 2, 1, 1)), [[0, 2]])
     with pytest.raises(ShapeError, match="non-finite"):
         K.gjk_distance(pb, 0, np.full((4, 4), np.nan), 1, np.eye(4))
+    with pytest.raises(ShapeError, match="direction"):
+        K.support(pb, 0, [np.nan, 0, 0], np.eye(4))
 
 
-def test_element_kind_values_are_the_kernel_codes():
+def test_element_kind_values_are_the_core_codes():
     assert [int(k) for k in ElementKind] == [0, 1, 2, 3, 4]
 
 
-def _same_arrays(a, b):
-    for name in a._fields:
+def _same_bodies(a, b):
+    """Same bounds, and the same supports in random directions, body by body."""
+    for name in ("body_center", "body_radius", "body_core_radius", "body_box"):
         x, y = getattr(a, name), getattr(b, name)
-        assert x.dtype == y.dtype and x.shape == y.shape, name
+        assert x.shape == y.shape, name
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-15, err_msg=name)  # centres: (lo + hi) / 2
+    for d in np.random.default_rng(1).normal(size=(30, 3)):
+        for body in range(a.n_bodies):
+            assert np.array_equal(K.support(a, body, d, np.eye(4)), K.support(b, body, d, np.eye(4)))
 
 
 def test_pack_spheres_equals_packing_sphere_elements():
@@ -640,7 +671,7 @@ def test_pack_spheres_equals_packing_sphere_elements():
         bodies.append([CE.sphere(0.03, T)])
     ref = pack_bodies(bodies)
     got = pack_spheres(c, 0.03)
-    _same_arrays(got.arrays, ref.arrays)
+    _same_bodies(got, ref)
     assert [astuple(r) for r in got.reports] == [astuple(r) for r in ref.reports]
 
 
@@ -653,15 +684,13 @@ def test_concat_packed_equals_packing_everything_at_once():
     parts = [[mesh, ball], [compound], [flat, mesh]]
     ref = pack_bodies([b for part in parts for b in part])
     got = concat_packed([pack_bodies(part) for part in parts])
-    _same_arrays(got.arrays, ref.arrays)
+    _same_bodies(got, ref)
     assert [astuple(r) for r in got.reports] == [astuple(r) for r in ref.reports]
-    # and the kernels read the concatenation the same way
-    T = np.broadcast_to(np.eye(4), (1, 5, 4, 4)).copy()
-    T[0, :, :3, 3] = rng.normal(size=(5, 3)) * 2
-    pairs = np.array([[0, 1], [0, 2], [2, 3], [3, 4], [1, 4]])
-    np.testing.assert_allclose(
-        K.all_distances_batch(got, T, pairs)[0], K.all_distances_batch(ref, T, pairs)[0], atol=1e-12
-    )
+    # and the distances read the concatenation the same way
+    T = np.broadcast_to(np.eye(4), (5, 4, 4)).copy()
+    T[:, :3, 3] = rng.normal(size=(5, 3)) * 2
+    for a, b in [[0, 1], [0, 2], [2, 3], [3, 4], [1, 4]]:
+        assert K.signed_distance(got, a, T[a], b, T[b])[0] == K.signed_distance(ref, a, T[a], b, T[b])[0]
 
 
 def test_pack_spheres_rejects_bad_input():

@@ -1,0 +1,510 @@
+// The Python module fieldplan._core: the only file that knows Python.
+//
+// Arrays come in as C-contiguous float64 / int32 (nanobind converts other
+// dtypes and layouts); the Python layer checks shapes and values and words the
+// errors. Batch calls release the GIL while they compute.
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/optional.h>
+#include <nanobind/stl/pair.h>
+#include <nanobind/stl/tuple.h>
+#include <nanobind/stl/vector.h>
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <numeric>
+#include <shared_mutex>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "batch.hpp"
+#include "convex.hpp"
+#include "distance.hpp"
+#include "kinematics.hpp"
+#include "motion.hpp"
+#include "queries.hpp"
+#include "threads.hpp"
+#include "world.hpp"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+using namespace fieldplan;
+
+namespace {
+
+using InF = nb::ndarray<const double, nb::c_contig, nb::device::cpu>;
+using InI = nb::ndarray<const int32_t, nb::c_contig, nb::device::cpu>;
+using OutF = nb::ndarray<double, nb::c_contig, nb::device::cpu>;
+
+template <class T>
+using Numpy = nb::ndarray<nb::numpy, T>;
+
+// An output array filled in C++ and handed to numpy, which then owns it.
+template <class T>
+class Output {
+ public:
+  explicit Output(std::vector<size_t> shape)
+      : shape_(std::move(shape)),
+        data_(new T[std::accumulate(shape_.begin(), shape_.end(), size_t{1}, std::multiplies<size_t>())]) {}
+  T* data() { return data_.get(); }
+  Numpy<T> to_numpy() {
+    T* p = data_.get();
+    nb::capsule owner(p, [](void* q) noexcept { delete[] static_cast<T*>(q); });
+    data_.release();  // owned by the capsule from here on
+    return Numpy<T>(p, shape_.size(), shape_.data(), owner);
+  }
+
+ private:
+  std::vector<size_t> shape_;
+  std::unique_ptr<T[]> data_;
+};
+
+void expect(bool ok, const std::string& what) {
+  if (!ok) throw std::invalid_argument(what);
+}
+
+template <class A>
+std::string shape_of(const A& a) {
+  std::string s = "(";
+  for (size_t i = 0; i < a.ndim(); ++i) s += (i ? ", " : "") + std::to_string(a.shape(i));
+  return s + (a.ndim() == 1 ? ",)" : ")");
+}
+
+template <class A>
+void expect_shape(const A& a, std::initializer_list<int64_t> shape, const char* name) {
+  bool ok = a.ndim() == shape.size();
+  size_t i = 0;
+  for (int64_t s : shape) ok = ok && (s < 0 || static_cast<int64_t>(a.shape(i++)) == s);
+  expect(ok, std::string(name) + " has shape " + shape_of(a));
+}
+
+std::vector<Pose> poses_of(const InF& a, const char* name) {
+  expect(a.ndim() == 3 && a.shape(1) >= 3 && a.shape(2) == 4, std::string(name) + " must be (n, 4, 4)");
+  std::vector<Pose> out(a.shape(0));
+  const size_t stride = a.shape(1) * 4;
+  for (size_t i = 0; i < out.size(); ++i) out[i] = pose_from_rows(a.data() + i * stride);
+  return out;
+}
+
+Pose pose_of(const InF& a, const char* name) {
+  expect(a.ndim() == 2 && (a.shape(0) == 4 || a.shape(0) == 3) && a.shape(1) == 4, std::string(name) + " must be (4, 4)");
+  return pose_from_rows(a.data());
+}
+
+std::vector<Vec3> points_of(const InF& a, const char* name) {
+  expect(a.ndim() == 2 && a.shape(1) == 3, std::string(name) + " must be (n, 3)");
+  std::vector<Vec3> out(a.shape(0));
+  for (size_t i = 0; i < out.size(); ++i) out[i] = {a.data()[3 * i], a.data()[3 * i + 1], a.data()[3 * i + 2]};
+  return out;
+}
+
+std::vector<int32_t> ints_of(const InI& a) { return std::vector<int32_t>(a.data(), a.data() + a.size()); }
+std::vector<double> doubles_of(const InF& a) { return std::vector<double>(a.data(), a.data() + a.size()); }
+
+std::vector<BodyPair> pairs_of(const InI& a, const char* name) {
+  expect(a.size() == 0 || (a.ndim() == 2 && a.shape(1) == 2), std::string(name) + " must be (n, 2)");
+  std::vector<BodyPair> out(a.size() / 2);
+  for (size_t i = 0; i < out.size(); ++i) out[i] = {a.data()[2 * i], a.data()[2 * i + 1]};
+  return out;
+}
+
+Numpy<double> vec3(Vec3 v) {
+  Output<double> o({3});
+  o.data()[0] = v.x, o.data()[1] = v.y, o.data()[2] = v.z;
+  return o.to_numpy();
+}
+
+// ---------------------------------------------------------------- kinematics
+
+KinematicTree make_tree(const InI& order, const InI& parent, const InI& kind, const InI& qidx, const InF& origin,
+                        const InF& axis, const InF& mult, const InF& offset, int n_dof) {
+  KinematicTree k;
+  k.n_links = static_cast<int>(order.size());
+  k.n_dof = n_dof;
+  k.order = ints_of(order);
+  k.parent = ints_of(parent);
+  k.kind = ints_of(kind);
+  k.qidx = ints_of(qidx);
+  k.origin = poses_of(origin, "origin");
+  k.axis = points_of(axis, "axis");
+  k.mult = doubles_of(mult);
+  k.offset = doubles_of(offset);
+  k.validate();
+  return k;
+}
+
+void fk(const KinematicTree& k, const InF& Q, OutF out, int threads, bool stream) {
+  const int64_t N = Q.ndim() == 2 ? static_cast<int64_t>(Q.shape(0)) : -1;
+  expect_shape(Q, {N, k.n_dof}, "Q");
+  expect_shape(out, {N, k.n_links, 4, 4}, "out");
+  const bool aligned = reinterpret_cast<uintptr_t>(out.data()) % 16 == 0;
+  const double* q = Q.data();
+  double* o = out.data();
+  nb::gil_scoped_release release;
+  parallel_blocks(N, threads, [&](int64_t begin, int64_t end) {
+    std::vector<Pose> T(k.n_links);
+    for (int64_t r = begin; r < end; ++r)
+      forward_matrices(k, q + r * k.n_dof, T.data(), o + r * 16 * k.n_links, stream && aligned);
+    if (stream && aligned) stream_fence();
+  });
+}
+
+nb::tuple points_and_jacobians(const KinematicTree& k, const InF& Q, const InI& links, const InF& points, int threads) {
+  const int64_t N = Q.ndim() == 2 ? static_cast<int64_t>(Q.shape(0)) : -1;
+  expect_shape(Q, {N, k.n_dof}, "Q");
+  const int K = static_cast<int>(links.size());
+  expect(points.ndim() == 3 && (points.shape(0) == 1 || static_cast<int64_t>(points.shape(0)) == N) &&
+             points.shape(1) == static_cast<size_t>(K) && points.shape(2) == 3,
+         "points must be (1 | N, K, 3)");
+  for (int i = 0; i < K; ++i) expect(links.data()[i] >= 0 && links.data()[i] < k.n_links, "link index out of range");
+  Output<double> pos({static_cast<size_t>(N), static_cast<size_t>(K), 3});
+  Output<double> jac({static_cast<size_t>(N), static_cast<size_t>(K), 3, static_cast<size_t>(k.n_dof)});
+  const bool shared = points.shape(0) == 1;
+  const double *q = Q.data(), *pts = points.data();
+  const int32_t* lk = links.data();
+  double *po = pos.data(), *jo = jac.data();
+  {
+    nb::gil_scoped_release release;
+    parallel_blocks(N, threads, [&](int64_t begin, int64_t end) {
+      std::vector<Pose> T(k.n_links);
+      for (int64_t r = begin; r < end; ++r) {
+        k.forward(q + r * k.n_dof, T.data());
+        k.point_jacobians(T.data(), lk, pts + (shared ? 0 : r * 3 * K), K, po + r * 3 * K, jo + r * 3 * K * k.n_dof);
+      }
+    });
+  }
+  return nb::make_tuple(pos.to_numpy(), jac.to_numpy());
+}
+
+// ---------------------------------------------------------------- bodies
+
+BodySet make_bodies(const InI& body_elem_start, const InI& kind, const InI& flags, const InF& T, const InF& params,
+                    const InI& vert_start, const InF& vertices, const InI& adj_start, const InI& adj) {
+  BodySetInput in;
+  in.body_elem_start = ints_of(body_elem_start);
+  in.kind = ints_of(kind);
+  in.flags = ints_of(flags);
+  in.T = poses_of(T, "T");
+  in.params = doubles_of(params);
+  in.vert_start = ints_of(vert_start);
+  in.vertices = points_of(vertices, "vertices");
+  in.adj_start = ints_of(adj_start);
+  in.adj = ints_of(adj);
+  nb::gil_scoped_release release;
+  return build_bodies(in);
+}
+
+void check_body(const BodySet& s, int b) {
+  if (b < 0 || b >= s.size()) throw nb::index_error(("body " + std::to_string(b) + " out of range").c_str());
+}
+
+Numpy<double> body_support(const BodySet& s, int b, const InF& d, const InF& T, bool brute) {
+  check_body(s, b);
+  expect(d.size() == 3, "direction must have 3 values");
+  return vec3(s.support_with_radius(b, pose_of(T, "T"), {d.data()[0], d.data()[1], d.data()[2]}, brute));
+}
+
+nb::tuple pair_distance(const BodySet& sa, int a, const InF& Ta, const BodySet& sb, int b, const InF& Tb, bool signed_distance) {
+  check_body(sa, a);
+  check_body(sb, b);
+  const Pose pa = pose_of(Ta, "T_a"), pb = pose_of(Tb, "T_b");
+  PairScratch m;
+  const DistanceResult r = distance({&sa, a, &pa}, {&sb, b, &pb}, signed_distance, std::numeric_limits<double>::infinity(), m);
+  return nb::make_tuple(signed_distance ? r.distance : std::max(r.distance, 0.0), vec3(r.pa), vec3(r.pb));
+}
+
+bool pair_intersect(const BodySet& sa, int a, const InF& Ta, const BodySet& sb, int b, const InF& Tb, double margin) {
+  check_body(sa, a);
+  check_body(sb, b);
+  const Pose pa = pose_of(Ta, "T_a"), pb = pose_of(Tb, "T_b");
+  PairScratch m;
+  return intersect({&sa, a, &pa}, {&sb, b, &pb}, margin, m);
+}
+
+// Per-body arrays for the Python side: centres (B, 3), radii, core radii, boxes (B, 15).
+nb::tuple body_bounds(const BodySet& s) {
+  const size_t B = s.bodies.size();
+  Output<double> centre({B, 3}), radius({B}), core({B}), box({B, 15});
+  for (size_t b = 0; b < B; ++b) {
+    const Body& body = s.bodies[b];
+    centre.data()[3 * b] = body.centre.x, centre.data()[3 * b + 1] = body.centre.y, centre.data()[3 * b + 2] = body.centre.z;
+    radius.data()[b] = body.radius;
+    core.data()[b] = body.core_radius;
+    double* o = box.data() + 15 * b;
+    for (int i = 0; i < 9; ++i) o[i] = body.box.R[i];
+    o[9] = body.box.centre.x, o[10] = body.box.centre.y, o[11] = body.box.centre.z;
+    o[12] = body.box.half.x, o[13] = body.box.half.y, o[14] = body.box.half.z;
+  }
+  return nb::make_tuple(centre.to_numpy(), radius.to_numpy(), core.to_numpy(), box.to_numpy());
+}
+
+// Support-table row of element e (kDirections entries), or an empty array when it has none.
+Numpy<int32_t> element_table(const BodySet& s, int e) {
+  expect(e >= 0 && e < static_cast<int>(s.elements.size()), "element out of range");
+  const int t = s.elements[e].table;
+  Output<int32_t> o({t < 0 ? size_t{0} : size_t{kDirections}});
+  if (t >= 0) std::copy_n(s.tables.begin() + static_cast<size_t>(t) * kDirections, kDirections, o.data());
+  return o.to_numpy();
+}
+
+// Hull vertices (n, 3) of element e, body frame (empty for primitives).
+Numpy<double> element_vertices(const BodySet& s, int e) {
+  expect(e >= 0 && e < static_cast<int>(s.elements.size()), "element out of range");
+  const Element& el = s.elements[e];
+  const size_t n = static_cast<size_t>(el.vert_end - el.vert_begin);
+  Output<double> o({n, 3});
+  for (size_t i = 0; i < n; ++i) {
+    const Vec3 v = s.vertices[el.vert_begin + i];
+    o.data()[3 * i] = v.x, o.data()[3 * i + 1] = v.y, o.data()[3 * i + 2] = v.z;
+  }
+  return o.to_numpy();
+}
+
+// ---------------------------------------------------------------- world
+
+struct WorldHandle {
+  std::shared_ptr<CollisionWorld> world;
+  std::vector<double> lo, hi;  // per-joint bounds every configuration must lie within
+
+  JointBounds bounds() const { return {lo.data(), hi.data()}; }
+  int n_dof() const { return world->kin.n_dof; }
+
+  int64_t rows(const InF& Q) const {
+    expect(Q.ndim() == 2 && static_cast<int>(Q.shape(1)) == n_dof(), "Q must be (N, n_dof), got " + shape_of(Q));
+    return static_cast<int64_t>(Q.shape(0));
+  }
+  void check_one(const InF& q) const {
+    expect(q.ndim() == 1 && static_cast<int>(q.shape(0)) == n_dof(), "q must be (n_dof,), got " + shape_of(q));
+    const int bad = bounds().first_bad(q.data(), n_dof());
+    if (bad >= 0) throw RefusedConfiguration(0, bad);
+  }
+};
+
+Scope scope_of(int s) {
+  expect(s >= 0 && s <= 2, "scope must be 0 (all), 1 (self) or 2 (world)");
+  return static_cast<Scope>(s);
+}
+
+WorldHandle make_world(const KinematicTree& k, const BodySet& robot, const InI& body_link, const InI& self_pairs,
+                       const InF& lo, const InF& hi) {
+  expect(lo.size() == static_cast<size_t>(k.n_dof) && hi.size() == lo.size(), "bounds must have n_dof values");
+  return {std::make_shared<CollisionWorld>(k, robot, ints_of(body_link), pairs_of(self_pairs, "self_pairs")), doubles_of(lo),
+          doubles_of(hi)};
+}
+
+void set_obstacles(WorldHandle& h, const BodySet& bodies, const InF& poses, const InI& pairs) {
+  std::vector<Pose> p = poses.size() ? poses_of(poses, "poses") : std::vector<Pose>();
+  std::vector<BodyPair> wp = pairs_of(pairs, "world_pairs");
+  BodySet copy = bodies;
+  nb::gil_scoped_release release;
+  h.world->set_obstacles(std::move(copy), std::move(p), std::move(wp));
+}
+
+void move_obstacle(WorldHandle& h, int begin, int end, const InF& pose) {
+  const Pose p = pose_of(pose, "pose");
+  nb::gil_scoped_release release;
+  h.world->move_obstacle(begin, end, p);
+}
+
+void set_link_rates(WorldHandle& h, const InF& rates) {
+  expect_shape(rates, {h.n_dof(), h.world->kin.n_links}, "link rates");
+  std::vector<double> r = doubles_of(rates);
+  nb::gil_scoped_release release;
+  h.world->set_link_rates(std::move(r));
+}
+
+bool check_one(const WorldHandle& h, const InF& q, int scope, double margin) {
+  h.check_one(q);
+  const CollisionWorld& w = *h.world;
+  std::shared_lock<std::shared_mutex> lock(w.mutex);
+  QueryScratch& s = thread_scratch(w);
+  return PosedWorld(w, s, q.data()).any_collision(scope_of(scope), margin);
+}
+
+Numpy<bool> check(const WorldHandle& h, const InF& Q, int scope, double margin, int threads) {
+  const int64_t N = h.rows(Q);
+  const Scope sc = scope_of(scope);
+  Output<bool> out({static_cast<size_t>(N)});
+  bool* o = out.data();
+  {
+    nb::gil_scoped_release release;
+    std::shared_lock<std::shared_mutex> lock(h.world->mutex);
+    for_each_configuration(*h.world, Q.data(), N, h.bounds(), threads,
+                           [&](PosedWorld& pw, int64_t r) { o[r] = pw.any_collision(sc, margin); });
+  }
+  return out.to_numpy();
+}
+
+Numpy<bool> pair_collisions(const WorldHandle& h, const InF& Q, int scope, double margin) {
+  const int64_t N = h.rows(Q);
+  const Scope sc = scope_of(scope);
+  const size_t P = h.world->n_pairs(sc);
+  Output<bool> out({static_cast<size_t>(N), P});
+  bool* o = out.data();
+  {
+    nb::gil_scoped_release release;
+    std::shared_lock<std::shared_mutex> lock(h.world->mutex);
+    for_each_configuration(*h.world, Q.data(), N, h.bounds(), 1,
+                           [&](PosedWorld& pw, int64_t r) { pw.pair_collisions(sc, margin, o + r * P); });
+  }
+  return out.to_numpy();
+}
+
+nb::tuple distance_one(const WorldHandle& h, const InF& q, int scope) {
+  h.check_one(q);
+  const CollisionWorld& w = *h.world;
+  const Scope sc = scope_of(scope);
+  Nearest n;
+  {
+    std::shared_lock<std::shared_mutex> lock(w.mutex);
+    QueryScratch& s = thread_scratch(w);
+    n = PosedWorld(w, s, q.data()).nearest(sc, w.unit_rates.data(), w.unit_rmax.data(), 0.0, true, false);
+  }
+  if (n.pair < 0) n.pa = n.pb = {std::nan(""), std::nan(""), std::nan("")};
+  return nb::make_tuple(n.score, n.pair, vec3(n.pa), vec3(n.pb));
+}
+
+nb::tuple min_distance(const WorldHandle& h, const InF& Q, int scope, int threads) {
+  const int64_t N = h.rows(Q);
+  const Scope sc = scope_of(scope);
+  const size_t n = static_cast<size_t>(N);
+  Output<double> d({n}), pa({n, 3}), pb({n, 3});
+  Output<int64_t> idx({n});
+  double *od = d.data(), *opa = pa.data(), *opb = pb.data();
+  int64_t* oi = idx.data();
+  {
+    nb::gil_scoped_release release;
+    std::shared_lock<std::shared_mutex> lock(h.world->mutex);
+    const CollisionWorld& w = *h.world;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    for_each_configuration(*h.world, Q.data(), N, h.bounds(), threads, [&](PosedWorld& pw, int64_t r) {
+      const Nearest nr = pw.nearest(sc, w.unit_rates.data(), w.unit_rmax.data(), 0.0, true, false);
+      od[r] = nr.score;
+      oi[r] = nr.pair;
+      const Vec3 a = nr.pair >= 0 ? nr.pa : Vec3{nan, nan, nan}, b = nr.pair >= 0 ? nr.pb : Vec3{nan, nan, nan};
+      opa[3 * r] = a.x, opa[3 * r + 1] = a.y, opa[3 * r + 2] = a.z;
+      opb[3 * r] = b.x, opb[3 * r + 1] = b.y, opb[3 * r + 2] = b.z;
+    });
+  }
+  return nb::make_tuple(d.to_numpy(), idx.to_numpy(), pa.to_numpy(), pb.to_numpy());
+}
+
+nb::tuple clearance(const WorldHandle& h, const InF& Q, int scope, const InF& rates, double limit) {
+  const int64_t N = h.rows(Q);
+  const Scope sc = scope_of(scope);
+  expect(rates.size() == static_cast<size_t>(h.world->n_pairs(sc)), "rates must have one value per pair");
+  Output<double> radius({static_cast<size_t>(N)}), dmin({static_cast<size_t>(N)});
+  double *orad = radius.data(), *odm = dmin.data();
+  {
+    nb::gil_scoped_release release;
+    std::shared_lock<std::shared_mutex> lock(h.world->mutex);
+    std::vector<double> rmax;
+    world_rate_bounds(*h.world, sc, rates.data(), rmax);
+    for_each_configuration(*h.world, Q.data(), N, h.bounds(), 1, [&](PosedWorld& pw, int64_t r) {
+      const Nearest nr = pw.nearest(sc, rates.data(), rmax.data(), limit, false, true);
+      orad[r] = nr.score;
+      odm[r] = nr.smallest;
+    });
+  }
+  return nb::make_tuple(radius.to_numpy(), dmin.to_numpy());
+}
+
+nb::tuple all_distances(const WorldHandle& h, const InF& Q, int scope, std::optional<InF> cutoff, int threads) {
+  const int64_t N = h.rows(Q);
+  const Scope sc = scope_of(scope);
+  const size_t P = h.world->n_pairs(sc), n = static_cast<size_t>(N);
+  if (cutoff) expect(cutoff->size() == P, "cutoff must have one value per pair");
+  const double* cut = cutoff ? cutoff->data() : nullptr;
+  Output<double> d({n, P}), pa({n, P, 3}), pb({n, P, 3});
+  double *od = d.data(), *opa = pa.data(), *opb = pb.data();
+  {
+    nb::gil_scoped_release release;
+    std::shared_lock<std::shared_mutex> lock(h.world->mutex);
+    for_each_configuration(*h.world, Q.data(), N, h.bounds(), threads, [&](PosedWorld& pw, int64_t r) {
+      pw.all_distances(sc, cut, od + r * P, opa + r * 3 * P, opb + r * 3 * P);
+    });
+  }
+  return nb::make_tuple(d.to_numpy(), pa.to_numpy(), pb.to_numpy());
+}
+
+nb::tuple segment(const WorldHandle& h, const InF& q0, const InF& q1, int scope, double limit, int64_t max_samples) {
+  h.check_one(q0);
+  h.check_one(q1);
+  SegmentResult r;
+  {
+    nb::gil_scoped_release release;
+    std::shared_lock<std::shared_mutex> lock(h.world->mutex);
+    r = segment_free(*h.world, scope_of(scope), q0.data(), q1.data(), limit, max_samples);
+  }
+  return nb::make_tuple(r.free, r.t_collision, r.n_queries, r.certified, r.min_distance, r.rounds);
+}
+
+}  // namespace
+
+NB_MODULE(_core, m) {
+  m.doc() = "fieldplan's compiled core: kinematics, convex bodies, GJK/EPA, collision queries, motion checks.";
+
+  nb::exception<RefusedConfiguration>(m, "RefusedConfiguration", PyExc_ValueError);
+
+  m.attr("CONTACT_TOL") = kContactTol;
+  m.attr("BLOCK") = kBlock;
+  m.attr("CUBE_GRID") = kCubeGrid;
+  m.attr("TREE_LEAF") = kTreeLeaf;
+  m.attr("GJK_EPS_ABS") = kGjkEpsAbs;
+  m.attr("GJK_EPS_REL") = kGjkEpsRel;
+  m.attr("EPA_EPS_ABS") = kEpaEpsAbs;
+  m.attr("EPA_EPS_REL") = kEpaEpsRel;
+
+  m.def("num_threads", [] { return ThreadPool::instance().size(); }, "Threads a parallel query uses.");
+  m.def("set_num_threads", [](int n) {
+    expect(n >= 1, "the thread count must be >= 1");
+    nb::gil_scoped_release release;
+    ThreadPool::instance().resize(n);
+  }, "n"_a);
+
+  nb::class_<KinematicTree>(m, "KinematicTree")
+      .def(nb::new_(&make_tree), "order"_a, "parent"_a, "kind"_a, "qidx"_a, "origin"_a, "axis"_a, "mult"_a,
+           "offset"_a, "n_dof"_a)
+      .def_ro("n_links", &KinematicTree::n_links)
+      .def_ro("n_dof", &KinematicTree::n_dof)
+      .def("fk", &fk, "Q"_a, "out"_a, "threads"_a, "stream"_a)
+      .def("points_and_jacobians", &points_and_jacobians, "Q"_a, "links"_a, "points"_a, "threads"_a);
+
+  nb::class_<BodySet>(m, "BodySet")
+      .def(nb::new_(&make_bodies), "body_elem_start"_a, "kind"_a, "flags"_a, "T"_a, "params"_a, "vert_start"_a,
+           "vertices"_a, "adj_start"_a, "adj"_a)
+      .def_static("spheres", [](const InF& c, double r) { return sphere_bodies(points_of(c, "centres"), r); },
+                  "centres"_a, "radius"_a)
+      .def_static("concat", [](const std::vector<const BodySet*>& parts) { return concat_bodies(parts); }, "parts"_a)
+      .def("__len__", &BodySet::size)
+      .def_prop_ro("n_elements", [](const BodySet& s) { return s.elements.size(); })
+      .def("bounds", &body_bounds)
+      .def("element_table", &element_table, "element"_a)
+      .def("vertices", &element_vertices, "element"_a)
+      .def("support", &body_support, "body"_a, "direction"_a, "T"_a, "brute"_a = false);
+
+  m.def("signed_distance", [](const BodySet& sa, int a, const InF& Ta, const BodySet& sb, int b, const InF& Tb) {
+    return pair_distance(sa, a, Ta, sb, b, Tb, true);
+  });
+  m.def("gjk_distance", [](const BodySet& sa, int a, const InF& Ta, const BodySet& sb, int b, const InF& Tb) {
+    return pair_distance(sa, a, Ta, sb, b, Tb, false);
+  });
+  m.def("intersect", &pair_intersect);
+
+  nb::class_<WorldHandle>(m, "CollisionWorld")
+      .def(nb::new_(&make_world), "kinematics"_a, "robot"_a, "body_link"_a, "self_pairs"_a, "lower"_a, "upper"_a)
+      .def("set_obstacles", &set_obstacles, "bodies"_a, "poses"_a, "world_pairs"_a)
+      .def("move_obstacle", &move_obstacle, "begin"_a, "end"_a, "pose"_a)
+      .def("set_link_rates", &set_link_rates, "rates"_a)
+      .def("n_pairs", [](const WorldHandle& h, int scope) { return h.world->n_pairs(scope_of(scope)); })
+      .def("check_one", &check_one, "q"_a, "scope"_a, "margin"_a)
+      .def("check", &check, "Q"_a, "scope"_a, "margin"_a, "threads"_a)
+      .def("pair_collisions", &pair_collisions, "Q"_a, "scope"_a, "margin"_a)
+      .def("distance_one", &distance_one, "q"_a, "scope"_a)
+      .def("min_distance", &min_distance, "Q"_a, "scope"_a, "threads"_a)
+      .def("clearance", &clearance, "Q"_a, "scope"_a, "rates"_a, "limit"_a)
+      .def("all_distances", &all_distances, "Q"_a, "scope"_a, "cutoff"_a.none(), "threads"_a)
+      .def("segment", &segment, "q0"_a, "q1"_a, "scope"_a, "limit"_a, "max_samples"_a);
+}

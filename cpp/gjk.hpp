@@ -1,0 +1,232 @@
+// GJK on the cores of two posed bodies (the Minkowski difference C = A - B).
+//
+// The loop stops when the duality gap |v| - v.w/|v| (an upper bound of the
+// distance error) is below kGjkEpsAbs + kGjkEpsRel |v|, as soon as a lower
+// bound exceeds `above` (kAbove), or as soon as the distance is proven at
+// most `below` (kBelow; below < 0 disables it).
+#pragma once
+
+#include <cmath>
+#include <limits>
+
+#include "convex.hpp"
+
+namespace fieldplan {
+
+constexpr double kGjkEpsAbs = 1e-12;
+constexpr double kGjkEpsRel = 1e-10;
+constexpr int kGjkMaxIterations = 128;
+constexpr double kGjkZero = 1e-12;  // a core distance below this counts as touching (EPA decides)
+
+// One posed body: the set holding it, its index there, and its world pose.
+struct PosedBody {
+  const BodySet* set;
+  int index;
+  const Pose* pose;
+  Vec3 support(Vec3 d) const { return set->support(index, *pose, d); }
+  Vec3 centre() const { return set->world_centre(index, *pose); }
+  double core_radius() const { return set->bodies[index].core_radius; }
+};
+
+// Support of A in d and of B in -d: the Minkowski difference's support, split.
+struct SupportPair {
+  Vec3 a, b;
+  Vec3 w() const { return a - b; }
+};
+inline SupportPair support_pair(const PosedBody& A, const PosedBody& B, Vec3 d) { return {A.support(d), B.support(-d)}; }
+
+struct Simplex {
+  Vec3 w[4], a[4], b[4];  // C, A and B points of each vertex
+  double lambda[4] = {0, 0, 0, 0};
+  int n = 0;
+};
+
+enum class GjkStatus { kSeparated, kOverlap, kBelow, kAbove };
+
+struct GjkResult {
+  GjkStatus status;
+  double value;  // kSeparated: core distance; kBelow: an upper bound; kAbove: a lower bound
+  Vec3 pa, pb;   // core witnesses of the closest simplex point (kSeparated, kBelow)
+};
+
+namespace gjk_detail {
+
+struct Closest {
+  int mask;  // bit i: vertex i is in the support set
+  double l[3];
+  Vec3 v;
+};
+
+// Closest point to the origin on segment ab.
+inline Closest segment(Vec3 a, Vec3 b) {
+  const Vec3 u = b - a;
+  double t = -dot(a, u);
+  if (t <= 0.0) return {1, {1.0, 0.0, 0.0}, a};
+  const double den = norm2(u);
+  if (t >= den) return {2, {0.0, 1.0, 0.0}, b};
+  t = t / den;
+  return {3, {1.0 - t, t, 0.0}, a + t * u};
+}
+
+// Closest point to the origin on triangle abc (Voronoi regions); a zero-area
+// triangle falls back to the best of its edges.
+inline Closest triangle(Vec3 a, Vec3 b, Vec3 c) {
+  const Vec3 ab = b - a, ac = c - a;
+  const double d1 = -dot(ab, a), d2 = -dot(ac, a);
+  if (d1 <= 0.0 && d2 <= 0.0) return {1, {1.0, 0.0, 0.0}, a};
+  const double d3 = -dot(ab, b), d4 = -dot(ac, b);
+  if (d3 >= 0.0 && d4 <= d3) return {2, {0.0, 1.0, 0.0}, b};
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) {
+    const double t = d1 / (d1 - d3);
+    return {3, {1.0 - t, t, 0.0}, a + t * ab};
+  }
+  const double d5 = -dot(ab, c), d6 = -dot(ac, c);
+  if (d6 >= 0.0 && d5 <= d6) return {4, {0.0, 0.0, 1.0}, c};
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) {
+    const double t = d2 / (d2 - d6);
+    return {5, {1.0 - t, 0.0, t}, a + t * ac};
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0) {
+    const double t = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return {6, {0.0, 1.0 - t, t}, b + t * (c - b)};
+  }
+  const Vec3 n = cross(ab, ac);
+  const double nn = norm2(n);
+  const double den = va + vb + vc;
+  const double scale = norm2(ab) * norm2(ac);
+  if (nn <= 1e-24 * scale || den <= 0.0) {
+    const Closest e1 = segment(a, b), e2 = segment(a, c), e3 = segment(b, c);
+    const double q1 = norm2(e1.v), q2 = norm2(e2.v), q3 = norm2(e3.v);
+    if (q1 <= q2 && q1 <= q3) return {e1.mask, {e1.l[0], e1.l[1], 0.0}, e1.v};
+    if (q2 <= q3) return {(e2.mask & 1) | ((e2.mask & 2) << 1), {e2.l[0], 0.0, e2.l[1]}, e2.v};
+    return {e3.mask << 1, {0.0, e3.l[0], e3.l[1]}, e3.v};
+  }
+  const double lb = vb / den, lc = vc / den;
+  const double t = dot(n, a) / nn;
+  return {7, {1.0 - lb - lc, lb, lc}, t * n};
+}
+
+struct TetraBest {
+  double q = std::numeric_limits<double>::infinity();
+  int mask = 0;
+  double lambda[4] = {0, 0, 0, 0};
+  Vec3 v;
+};
+
+// Face (i, j, k) of the tetrahedron s.w, opposite vertex o: true when the origin is outside it;
+// then the face's closest point replaces `best` when nearer.
+inline bool tetra_face(const Simplex& s, int i, int j, int k, int o, TetraBest& best) {
+  const Vec3 a = s.w[i], b = s.w[j], c = s.w[k], op = s.w[o];
+  const Vec3 n = cross(b - a, c - a);
+  const double sp = -dot(n, a);
+  const double sd = dot(n, op - a);
+  const double nn = norm2(n);
+  const double ll = norm2(op - a);
+  const bool degenerate = sd * sd <= 1e-20 * nn * ll;
+  if (!(degenerate || sp * sd < 0.0)) return false;
+  const Closest t = triangle(a, b, c);
+  const double q = norm2(t.v);
+  if (q < best.q) {
+    best.q = q;
+    best.mask = 0;
+    for (double& l : best.lambda) l = 0.0;
+    const int idx[3] = {i, j, k};
+    for (int m = 0; m < 3; ++m)
+      if (t.mask & (1 << m)) {
+        best.mask |= 1 << idx[m];
+        best.lambda[idx[m]] = t.l[m];
+      }
+    best.v = t.v;
+  }
+  return true;
+}
+
+// Closest point of the simplex to the origin; keeps only its support set (compacted in place,
+// lambdas set). Returns false when the origin is inside the tetrahedron.
+inline bool reduce(Simplex& s, Vec3& v) {
+  const int n = s.n;
+  if (n == 1) {
+    s.lambda[0] = 1.0;
+    v = s.w[0];
+    return true;
+  }
+  int mask;
+  double lam[4] = {0, 0, 0, 0};
+  if (n == 2) {
+    const Closest c = segment(s.w[0], s.w[1]);
+    mask = c.mask, lam[0] = c.l[0], lam[1] = c.l[1], v = c.v;
+  } else if (n == 3) {
+    const Closest c = triangle(s.w[0], s.w[1], s.w[2]);
+    mask = c.mask, lam[0] = c.l[0], lam[1] = c.l[1], lam[2] = c.l[2], v = c.v;
+  } else {
+    TetraBest best;
+    bool outside = false;
+    outside |= tetra_face(s, 0, 1, 2, 3, best);
+    outside |= tetra_face(s, 0, 3, 1, 2, best);
+    outside |= tetra_face(s, 0, 2, 3, 1, best);
+    outside |= tetra_face(s, 1, 3, 2, 0, best);
+    if (!outside) return false;
+    mask = best.mask;
+    for (int i = 0; i < 4; ++i) lam[i] = best.lambda[i];
+    v = best.v;
+  }
+  int k = 0;
+  for (int i = 0; i < n; ++i) {
+    if (!(mask & (1 << i))) continue;
+    if (k != i) {
+      s.w[k] = s.w[i];
+      s.a[k] = s.a[i];
+      s.b[k] = s.b[i];
+    }
+    s.lambda[k] = lam[i];
+    ++k;
+  }
+  s.n = k;
+  return true;
+}
+
+}  // namespace gjk_detail
+
+// GJK between the cores of A and B; `s` receives the final simplex (the input of EPA on overlap).
+inline GjkResult gjk(const PosedBody& A, const PosedBody& B, double below, double above, Simplex& s) {
+  Vec3 v = A.centre() - B.centre();
+  if (norm2(v) < 1e-30) v = {1.0, 0.0, 0.0};
+  s.n = 0;
+  double best_vv = std::numeric_limits<double>::infinity();
+  Vec3 pa, pb;
+  for (int it = 0; it < kGjkMaxIterations; ++it) {
+    const SupportPair sp = support_pair(A, B, -v);
+    const Vec3 w = sp.w();
+    if (s.n > 0) {
+      const double vv = norm2(v), vw = dot(v, w), vn = std::sqrt(vv);
+      if (vw > above * vn) return {GjkStatus::kAbove, vw / vn, pa, pb};  // lower bound vw/|v| > above
+      if (vv - vw <= vn * (kGjkEpsAbs + kGjkEpsRel * vn)) break;
+      bool duplicate = false;
+      for (int i = 0; i < s.n; ++i) duplicate |= norm2(w - s.w[i]) <= 1e-30;
+      if (duplicate) break;
+    }
+    s.w[s.n] = w;
+    s.a[s.n] = sp.a;
+    s.b[s.n] = sp.b;
+    ++s.n;
+    Vec3 nv;
+    if (!gjk_detail::reduce(s, nv)) return {GjkStatus::kOverlap, 0.0, pa, pb};
+    const double nvv = norm2(nv);
+    if (nvv >= best_vv) break;  // no progress: the numerical floor
+    best_vv = nvv;
+    v = nv;
+    pa = {}, pb = {};
+    for (int i = 0; i < s.n; ++i) {
+      pa = pa + s.lambda[i] * s.a[i];
+      pb = pb + s.lambda[i] * s.b[i];
+    }
+    if (below >= 0.0 && nvv <= below * below) return {GjkStatus::kBelow, std::sqrt(nvv), pa, pb};
+    if (nvv <= kGjkZero * kGjkZero) return {GjkStatus::kOverlap, 0.0, pa, pb};
+  }
+  return {GjkStatus::kSeparated, std::sqrt(best_vv), pa, pb};
+}
+
+}  // namespace fieldplan

@@ -1,0 +1,220 @@
+#include "queries.hpp"
+
+namespace fieldplan {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Boxes sqrt(g2) apart hold only bodies farther apart than thr (which may be < 0); overlapping
+// boxes (g2 = 0) bound nothing for penetrating bodies.
+bool far_apart(double g2, double thr) { return g2 > 0.0 && (thr <= 0.0 || g2 > thr * thr); }
+
+// Boxes sqrt(g2) apart hold only pairs with (d - limit) >= reach.
+bool prunes(double g2, double limit, double reach) { return g2 > 0.0 && std::sqrt(g2) - limit - kBoundSlack >= reach; }
+
+// Restores the min-heap order of heap[0..n) (entries index key) below position i.
+void sift_down(int32_t* heap, const double* key, int n, int i) {
+  for (;;) {
+    int c = 2 * i + 1;
+    if (c >= n) return;
+    if (c + 1 < n && key[heap[c + 1]] < key[heap[c]]) ++c;
+    if (key[heap[c]] >= key[heap[i]]) return;
+    std::swap(heap[i], heap[c]);
+    i = c;
+  }
+}
+
+}  // namespace
+
+QueryScratch& thread_scratch(const CollisionWorld& w) {
+  thread_local QueryScratch scratch;
+  scratch.fit(w);
+  return scratch;
+}
+
+bool PosedWorld::world_hit(double margin, double lim) {
+  const ObstacleTree& tree = w_.tree;
+  const int Bm = w_.robot.size();
+  const double thr = lim + kBoundSlack;
+  for (int m = Bm - 1; m >= 0; --m) {  // distal links first: they hit most
+    if (!w_.has_world[m]) continue;
+    const Vec3 c = s_.body_centre[m];
+    const double r = robot_radius(m);
+    if (far_apart(gap2(tree.box[0], aabb_of_sphere(c, r)), thr)) continue;
+    const WorldBox& box = robot_box(m);
+    const Aabb mb = aabb_of(box);
+    int32_t* stack = s_.stack;
+    stack[0] = 0;
+    int sp = 1;
+    while (sp > 0) {
+      const int i = stack[--sp];
+      if (far_apart(gap2(tree.box[i], mb), thr)) continue;
+      if (!tree.is_leaf(i)) {
+        stack[sp++] = 2 * i + 1;
+        stack[sp++] = 2 * i + 2;
+        continue;
+      }
+      for (int k = tree.first[i]; k < tree.last[i]; ++k) {
+        if (w_.item_pair[static_cast<size_t>(k) * Bm + m] < 0) continue;
+        const int s = tree.item[k];
+        const Vec3 cs = w_.static_centre[s];
+        const double rs = w_.static_radius[s];
+        if (spheres_apart(c, r, cs, rs, thr)) continue;
+        if (box_sphere_gap(box, cs, rs) > thr) continue;
+        if (box_gap(box, w_.static_box[s], thr) > thr) continue;
+        if (intersect(robot_body(m), static_body(s), margin, s_.pair)) return true;
+      }
+    }
+  }
+  return false;
+}
+
+double PosedWorld::try_pair(Scope scope, int p, const double* rates, double limit, bool signed_distance, Nearest& n,
+                            Vec3& normal, double& h) {
+  h = kInf;
+  const BodyPair bp = w_.pair(scope, p);
+  const bool world = w_.is_world(scope, p);
+  const double cutoff = limit + n.score * rates[p];
+  if (cutoff < kInf) {
+    const WorldBox& other = world ? w_.static_box[bp.b] : robot_box(bp.b);
+    if (box_gap(robot_box(bp.a), other, cutoff + kBoundSlack) - kBoundSlack >= cutoff) return kInf;
+  }
+  const DistanceResult r =
+      distance(robot_body(bp.a), world ? static_body(bp.b) : robot_body(bp.b), signed_distance, cutoff, s_.pair);
+  if (r.status == DistanceStatus::kAbove) return kInf;
+  const double d = r.distance;
+  n.smallest = std::min(n.smallest, d);
+  const double score = (d - limit) / rates[p];
+  if (score < n.score) {
+    n.score = score;
+    n.pair = p;
+    n.pa = r.pa;
+    n.pb = r.pb;
+  }
+  if (d > 0.0) {
+    normal = {(r.pb.x - r.pa.x) / d, (r.pb.y - r.pa.y) / d, (r.pb.z - r.pa.z) / d};
+    h = dot(normal, r.pa);
+  }
+  return d;
+}
+
+void PosedWorld::world_nearest(Scope scope, const double* rates, const double* rmax, double limit,
+                               bool signed_distance, bool stop, Nearest& n, bool& hit) {
+  const ObstacleTree& tree = w_.tree;
+  const int Bm = w_.robot.size();
+  const int offset = w_.n_self(scope);
+  for (int m = 0; m < Bm; ++m) {
+    const double rm = rmax[m];
+    if (rm <= 0.0) continue;
+    const Vec3 c = s_.body_centre[m];
+    const double r = robot_radius(m);
+    if (prunes(gap2(tree.box[0], aabb_of_sphere(c, r)), limit, n.score * rm)) continue;
+    const WorldBox& box = robot_box(m);
+    const Aabb mb = aabb_of(box);
+    // each separated result of m gives a plane normal . x = h supporting m: nodes and bodies
+    // beyond it by the cutoff are skipped
+    Vec3 normal;
+    double h = kInf;
+    int32_t* stack = s_.stack;
+    stack[0] = 0;
+    int sp = 1;
+    while (sp > 0) {
+      const int i = stack[--sp];
+      const double reach = limit + n.score * rm;  // no pair of m under node i can score below n.score beyond this
+      const Aabb& nb = tree.box[i];
+      if (prunes(gap2(nb, mb), limit, n.score * rm)) continue;
+      if (h < kInf) {
+        const double lo_n = (dot(normal, nb.lo + nb.hi) - std::fabs(normal.x) * (nb.hi.x - nb.lo.x) -
+                             std::fabs(normal.y) * (nb.hi.y - nb.lo.y) - std::fabs(normal.z) * (nb.hi.z - nb.lo.z)) *
+                            0.5;
+        if (lo_n - h - kBoundSlack >= reach) continue;
+      }
+      if (!tree.is_leaf(i)) {
+        int c0 = 2 * i + 1, c1 = c0 + 1;
+        if (gap2(tree.box[c0], mb) > gap2(tree.box[c1], mb)) std::swap(c0, c1);
+        stack[sp++] = c1;  // the nearer child is popped first
+        stack[sp++] = c0;
+        continue;
+      }
+      for (int k = tree.first[i]; k < tree.last[i]; ++k) {
+        const int pw = w_.item_pair[static_cast<size_t>(k) * Bm + m];
+        if (pw < 0) continue;
+        const int s = tree.item[k];
+        const Vec3 cs = w_.static_centre[s];
+        const double rs = w_.static_radius[s];
+        const double reach_k = limit + n.score * rm;  // rm >= rates[p]
+        if (sphere_gap(c, r, cs, rs) >= reach_k) continue;
+        if (h < kInf && dot(normal, cs) - rs - h - kBoundSlack >= reach_k) continue;
+        if (box_sphere_gap(box, cs, rs) - kBoundSlack >= reach_k) continue;
+        Vec3 pn;
+        double ph;
+        const double d = try_pair(scope, offset + pw, rates, limit, signed_distance, n, pn, ph);
+        if (stop && d <= limit) {
+          hit = true;
+          return;
+        }
+        if (ph < kInf) normal = pn, h = ph;  // pairs are (robot, static): the plane supports m
+      }
+    }
+  }
+}
+
+Nearest PosedWorld::nearest(Scope scope, const double* rates, const double* rmax, double limit, bool signed_distance,
+                            bool stop) {
+  Nearest n;
+  const int ns = w_.n_self(scope);
+  double* key = s_.key.data();
+  int q0 = -1;
+  for (int p = 0; p < ns; ++p) {
+    const BodyPair bp = w_.self_pairs[p];
+    key[p] = (sphere_gap(s_.body_centre[bp.a], robot_radius(bp.a), s_.body_centre[bp.b], robot_radius(bp.b)) - limit) /
+             rates[p];
+    if (q0 < 0 || key[p] < key[q0]) q0 = p;
+  }
+  Vec3 pn;
+  double ph;
+  if (q0 >= 0) {  // the self pair of lowest sphere bound first: a good bound for the rest
+    const double d = try_pair(scope, q0, rates, limit, signed_distance, n, pn, ph);
+    if (stop && d <= limit) return n;
+  }
+  if (w_.n_world(scope) > 0 && !w_.tree.empty()) {
+    bool hit = false;
+    world_nearest(scope, rates, rmax, limit, signed_distance, stop, n, hit);
+    if (hit) return n;
+  }
+  int32_t* heap = s_.heap.data();
+  int nc = 0;
+  for (int p = 0; p < ns; ++p)
+    if (p != q0 && key[p] < n.score) heap[nc++] = p;
+  for (int k = nc / 2 - 1; k >= 0; --k) sift_down(heap, key, nc, k);
+  while (nc > 0) {
+    const int p = heap[0];
+    if (key[p] >= n.score) break;
+    heap[0] = heap[--nc];
+    sift_down(heap, key, nc, 0);
+    const double d = try_pair(scope, p, rates, limit, signed_distance, n, pn, ph);
+    if (stop && d <= limit) break;
+  }
+  return n;
+}
+
+void PosedWorld::all_distances(Scope scope, const double* cutoff, double* d, double* pa, double* pb) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (int p = 0; p < w_.n_pairs(scope); ++p) {
+    const BodyPair bp = w_.pair(scope, p);
+    const bool world = w_.is_world(scope, p);
+    const Vec3 cb = world ? w_.static_centre[bp.b] : s_.body_centre[bp.b];
+    const double rb = world ? w_.static_radius[bp.b] : robot_radius(bp.b);
+    if (cutoff && cutoff[p] < kInf && spheres_apart(s_.body_centre[bp.a], robot_radius(bp.a), cb, rb, cutoff[p])) {
+      d[p] = kInf;
+      for (int c = 0; c < 3; ++c) pa[3 * p + c] = pb[3 * p + c] = nan;
+      continue;
+    }
+    const DistanceResult r = distance(robot_body(bp.a), world ? static_body(bp.b) : robot_body(bp.b), true, kInf, s_.pair);
+    d[p] = r.distance;
+    pa[3 * p] = r.pa.x, pa[3 * p + 1] = r.pa.y, pa[3 * p + 2] = r.pa.z;
+    pb[3 * p] = r.pb.x, pb[3 * p + 1] = r.pb.y, pb[3 * p + 2] = r.pb.z;
+  }
+}
+
+}  // namespace fieldplan

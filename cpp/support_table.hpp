@@ -1,0 +1,51 @@
+// Support tables: a cube map of directions per hull that answers most
+// support queries with one lookup.
+//
+// A direction d with dominant axis k and sign s falls on face f = 2k + (s < 0);
+// its other two components divided by |d_k| (in [-1, 1], in increasing axis
+// order) pick cell (i, j) of a kCubeGrid x kCubeGrid grid; the entry index is
+// f * kCubeGrid^2 + i * kCubeGrid + j. A cell is the cone spanned by its four
+// corner directions. Entries hold local vertex indices:
+//   v >= 0                    v is the strict maximum at the four corners, hence the
+//                             support of every direction in the cell;
+//   -1 - (u + (w + 1) 2^16)   every direction's support is u or w (checked at the
+//                             corners and where u.d = w.d crosses the cell's edges,
+//                             where the lead over all other vertices is least);
+//   -1 - u                    otherwise: a hill climb starts at u, the extreme vertex
+//                             at the cell centre.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "math.hpp"
+
+namespace fieldplan {
+
+constexpr int kCubeGrid = 64;
+constexpr int kDirections = 6 * kCubeGrid * kCubeGrid;
+
+inline int direction_cell(Vec3 d) {
+  const double ax = std::fabs(d.x), ay = std::fabs(d.y), az = std::fabs(d.z);
+  double m, u, v;
+  int f;
+  if (ax >= ay && ax >= az) {
+    m = ax, f = d.x >= 0.0 ? 0 : 1, u = d.y, v = d.z;
+  } else if (ay >= az) {
+    m = ay, f = d.y >= 0.0 ? 2 : 3, u = d.x, v = d.z;
+  } else {
+    m = az, f = d.z >= 0.0 ? 4 : 5, u = d.x, v = d.y;
+  }
+  if (!(m > 0.0)) return 0;
+  const double h = 0.5 * kCubeGrid / m;
+  const int i = std::min(kCubeGrid - 1, static_cast<int>((u + m) * h));
+  const int j = std::min(kCubeGrid - 1, static_cast<int>((v + m) * h));
+  return (f * kCubeGrid + i) * kCubeGrid + j;
+}
+
+// The table row (kDirections entries) of hull vertices v (n >= 1).
+std::vector<int32_t> support_table(const std::vector<Vec3>& v);
+
+}  // namespace fieldplan

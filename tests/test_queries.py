@@ -1,0 +1,221 @@
+"""The checker's native queries (broad phase, obstacle tree, nearest-pair search) against a reference
+without them: FK, then one narrow-phase call per pair."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import cloud_scene, erd_path
+
+from fieldplan.collision import CONTACT_TOL, CollisionChecker
+from fieldplan.geometry import narrowphase
+from fieldplan.geometry.convex import ConvexElement, pack_bodies
+from fieldplan.geometry.scene import Box, Cylinder, PointCloud, Scene
+
+
+def q(rng):
+    v = rng.normal(size=4)
+    return v / np.linalg.norm(v)
+
+
+def reference_distances(ch, Q, scope):
+    """(N, P) signed distances of the pairs of ``scope``: link poses by FK, every pair by the narrow
+    phase on bodies packed afresh (obstacles in the world frame), no bounds and no tree."""
+    links = list(ch.body_links)
+    bodies = [list(ch._geometry[n].elements) for n in links]
+    names = list(links)
+    for ob in ch.scene or ():
+        if isinstance(ob.shape, PointCloud):
+            pts = ob.shape.points @ ob.pose[:3, :3].T + ob.pose[:3, 3]
+            for i, p in enumerate(pts):
+                T = np.eye(4)
+                T[:3, 3] = p
+                bodies.append([ConvexElement.sphere(ob.shape.radius, T)])
+                names.append(f"{ob.name}[{i}]")
+        else:
+            bodies.append(ob.elements())
+            names.append(ob.name)
+    packed = pack_bodies(bodies)
+    index = {n: i for i, n in enumerate(names)}
+    link_of = dict(zip(links, ch.kinematics.link_indices(links)))
+    T = ch.kinematics.fk(Q)
+    pairs = ch.pairs(scope)
+    D = np.empty((len(Q), len(pairs)))
+    for n in range(len(Q)):
+        for p, (a, b) in enumerate(pairs):
+            Tb = T[n, link_of[b]] if b in link_of else np.eye(4)
+            D[n, p] = narrowphase.signed_distance(packed, index[a], T[n, link_of[a]], index[b], Tb)[0]
+    return D
+
+
+def uniform(ch, rng, n):
+    return np.ascontiguousarray(rng.uniform(ch.robot.lower_limits, ch.robot.upper_limits, (n, ch.robot.n_dof)))
+
+
+@pytest.fixture(scope="module")
+def panda_world():
+    ch = CollisionChecker(
+        erd_path("panda_description/urdf/panda.urdf"),
+        srdf=erd_path("panda_description/srdf/panda.srdf"),
+    )
+    rng = np.random.default_rng(3)
+    scene = Scene()
+    # boxes and cylinders around the robot plus far-away ones (never near)
+    for i in range(12):
+        p = rng.uniform(-0.7, 0.7, 3) + np.array([0.0, 0.0, 0.4])
+        scene.add(f"box{i}", Box(tuple(rng.uniform(0.05, 0.3, 3))), position=p, quaternion=q(rng))
+    for i in range(4):
+        p = rng.uniform(-0.6, 0.6, 3) + np.array([0.0, 0.0, 0.4])
+        scene.add(f"cyl{i}", Cylinder(rng.uniform(0.03, 0.1), rng.uniform(0.1, 0.5)), position=p, quaternion=q(rng))
+    for i in range(30):
+        p = rng.uniform(-1, 1, 3) * 5.0 + np.array([8.0, 0.0, 0.0])
+        scene.add(f"far{i}", Box((0.2, 0.2, 0.2)), position=p)
+    ch.set_scene(scene)
+    return ch
+
+
+def assert_queries_match_reference(ch, Q, scope, D0):
+    for margin in (0.0, 0.02):
+        ref = D0 <= margin + CONTACT_TOL
+        clear = np.abs(D0 - margin) > 1e-7  # the boolean test and the distances may differ only at contact
+        ch.padding = margin
+        try:
+            pairs = ch.pairs(scope)
+            hits = np.array([np.isin(np.arange(len(pairs)), [pairs.index(h) for h in ch.colliding_pairs(q, scope=scope)])
+                             for q in Q])
+            assert np.array_equal(hits[clear], ref[clear])
+            rows = clear.all(axis=1)
+            for parallel in (False, True):
+                anyc = ch.check_batch(Q, scope=scope, parallel=parallel)
+                assert np.array_equal(anyc[rows], ref.any(axis=1)[rows])
+            assert ref.any() and not ref.all()  # both verdicts exercised
+        finally:
+            ch.padding = 0.0
+    d0 = D0.min(axis=1)
+    for parallel in (False, True):
+        b = ch.distance_batch(Q, scope=scope, parallel=parallel)
+        np.testing.assert_allclose(b.distances, d0, atol=1e-9)
+        np.testing.assert_allclose(D0[np.arange(len(Q)), b.pair_index], b.distances, atol=1e-9)
+        np.testing.assert_allclose(np.linalg.norm(b.points_a - b.points_b, axis=1), np.abs(b.distances), atol=1e-7)
+        pd = ch.pair_distances(Q, scope=scope, parallel=parallel)
+        np.testing.assert_allclose(pd.distances, D0, atol=1e-9)
+        gap = np.abs(np.linalg.norm(pd.points_a - pd.points_b, axis=-1) - np.abs(pd.distances))
+        assert gap.max() <= 1e-7
+
+
+@pytest.mark.parametrize("scope", ["self", "world", "all"])
+def test_queries_match_the_reference(panda_world, scope):
+    ch = panda_world
+    Q = uniform(ch, np.random.default_rng(11), 300)
+    assert_queries_match_reference(ch, Q, scope, reference_distances(ch, Q, scope))
+
+
+@pytest.fixture(scope="module")
+def panda_cloud():
+    ch = CollisionChecker(
+        erd_path("panda_description/urdf/panda.urdf"),
+        srdf=erd_path("panda_description/srdf/panda.srdf"),
+    )
+    ch.set_scene(cloud_scene(300))
+    return ch
+
+
+@pytest.mark.parametrize("scope", ["world", "all"])
+def test_point_cloud_queries_match_the_reference(panda_cloud, scope):
+    ch = panda_cloud
+    assert len(ch.pairs("world")) == (150 + 1 + 150 + 50) * len(ch.body_links)
+    Q = uniform(ch, np.random.default_rng(12), 60)
+    D0 = reference_distances(ch, Q, scope)
+    assert (D0.min(axis=1) <= 0).mean() > 0.05
+    assert_queries_match_reference(ch, Q, scope, D0)
+
+
+def test_point_cloud_pairs_name_their_points(panda_cloud):
+    ch = panda_cloud
+    q = np.array([0, 1.6, 0, -0.3, 0, 1.6, 0.785, 0.02])  # reaching down onto the table points
+    hits = ch.colliding_pairs(q, scope="world")
+    assert any(b.startswith("table_pts[") for _, b in hits)
+    assert {b.split("[")[0] for _, b in hits} <= set(ch.scene.names)
+    r = ch.distance(q, scope="world")
+    assert r.in_collision and r.pair in hits
+    scene = ch.scene.copy()
+    for link in ch.body_links:
+        scene.allow(link, "table_pts")
+    ch2 = CollisionChecker(ch.robot, srdf=erd_path("panda_description/srdf/panda.srdf"), scene=scene)
+    hits2 = ch2.colliding_pairs(q, scope="world")
+    assert hits2 == [h for h in hits if not h[1].startswith("table_pts[")]
+    assert not ch2.distance(q, scope="world").pair[1].startswith("table_pts[")
+
+
+@pytest.mark.parametrize("scope", ["all", "world"])
+def test_clearance_radius_is_the_weighted_minimum_with_obstacles(panda_cloud, scope):
+    ch = panda_cloud  # a box and point clouds: the tree path of the nearest-pair search
+    rng = np.random.default_rng(13)
+    Q = uniform(ch, rng, 150)
+    d = ch.pair_distances(Q, scope=scope).distances
+    for pad in (0.0, 0.02):
+        ch.padding = pad
+        try:
+            rates = rng.uniform(0.05, 3.0, d.shape[1])
+            radius, dmin = ch.clearance_radius(Q, rates, scope=scope)
+        finally:
+            ch.padding = 0.0
+        expected = ((d - pad - CONTACT_TOL) / rates).min(axis=1)
+        free = expected > 0
+        assert free.any() and not free.all()
+        np.testing.assert_allclose(radius[free], expected[free], atol=1e-9)
+        assert np.all(radius[~free] <= 0)
+        assert np.all(dmin >= d.min(axis=1) - 1e-9)
+
+
+def test_repeated_queries_answer_as_a_fresh_checker(panda_cloud):
+    """Per-thread working memory is reused by every query: nothing of one may leak into the next."""
+    ch = panda_cloud
+    fresh = CollisionChecker(ch.robot, srdf=erd_path("panda_description/srdf/panda.srdf"), scene=ch.scene)
+    rng = np.random.default_rng(21)
+    for _ in range(3):
+        Q = uniform(ch, rng, 40)
+        d, d0 = ch.distance_batch(Q), fresh.distance_batch(Q)
+        np.testing.assert_array_equal(d.distances, d0.distances)
+        np.testing.assert_array_equal(d.pair_index, d0.pair_index)
+        np.testing.assert_array_equal(ch.check_batch(Q), fresh.check_batch(Q))
+        np.testing.assert_array_equal(ch.pair_distances(Q, cutoff=0.05).distances,
+                                      fresh.pair_distances(Q, cutoff=0.05).distances)
+
+
+def test_scene_change_repacks_obstacles_only():
+    """The links' hulls and support tables are packed once; a new scene packs its obstacles and
+    gives the same self distances, and the same world distances as a checker built with it."""
+    urdf, srdf = erd_path("panda_description/urdf/panda.urdf"), erd_path("panda_description/srdf/panda.srdf")
+    ch = CollisionChecker(urdf, srdf=srdf)
+    Q = uniform(ch, np.random.default_rng(5), 30)
+    self_d = ch.pair_distances(Q, scope="self").distances
+    robot = ch._robot_packed
+    ch.set_scene(cloud_scene(50))
+    world_d = ch.pair_distances(Q).distances
+    assert ch._robot_packed is robot
+    np.testing.assert_array_equal(ch.pair_distances(Q, scope="self").distances, self_d)
+    fresh = CollisionChecker(urdf, srdf=srdf, scene=cloud_scene(50))
+    np.testing.assert_array_equal(fresh.pair_distances(Q).distances, world_d)
+
+
+def test_moving_obstacles_updates_them_in_place():
+    """Scene.move changes poses only: the obstacles are not packed again, and every query answers as
+    a checker built on the moved scene (the tree refits around the moved bodies)."""
+    urdf, srdf = erd_path("panda_description/urdf/panda.urdf"), erd_path("panda_description/srdf/panda.srdf")
+    scene = cloud_scene(200)
+    scene.add("ball", Box((0.1, 0.1, 0.1)), position=(0.4, 0.0, 0.5))
+    ch = CollisionChecker(urdf, srdf=srdf, scene=scene)
+    rng = np.random.default_rng(6)
+    Q = uniform(ch, rng, 200)
+    ch.check_batch(Q)
+    cache = dict(ch._obstacle_cache)
+    for step in range(4):
+        scene.move("ball", position=(0.4 - 0.2 * step, 0.1 * step, 0.5))
+        scene.move("wall_pts", position=(0.55 + 0.05 * step, 0.0, 0.0))
+        fresh = CollisionChecker(urdf, srdf=srdf, scene=scene.copy())
+        np.testing.assert_array_equal(ch.check_batch(Q), fresh.check_batch(Q))
+        np.testing.assert_array_equal(ch.distance_batch(Q).distances, fresh.distance_batch(Q).distances)
+        np.testing.assert_array_equal(ch.pair_distances(Q[:20]).distances, fresh.pair_distances(Q[:20]).distances)
+        assert all(ch._obstacle_cache[s] is p for s, p in cache.items())
+    assert ch.check_batch(Q).any()

@@ -15,16 +15,19 @@ find_package(Python 3.10 REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(nanobind CONFIG REQUIRED)
 
 # The core: C++17, no Python. Baseline ISA (a wheel runs on any x86-64 / arm64 machine);
-# no FMA contraction, so results do not depend on the instruction set.
+# no FMA contraction, so results do not depend on the instruction set; errno is never read.
 add_library(fieldplan_core STATIC
+  cpp/batch.cpp
   cpp/convex.cpp
+  cpp/kinematics.cpp
+  cpp/motion.cpp
   cpp/queries.cpp
   cpp/support_table.cpp
   cpp/threads.cpp
 )
 target_include_directories(fieldplan_core PUBLIC cpp)
 set_target_properties(fieldplan_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_compile_options(fieldplan_core PUBLIC -ffp-contract=off)
+target_compile_options(fieldplan_core PUBLIC -ffp-contract=off -fno-math-errno)
 
 set(FIELDPLAN_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wold-style-cast -Wcast-align
     -Wunused -Woverloaded-virtual -Wnull-dereference -Wdouble-promotion -Wformat=2)
@@ -42,7 +45,8 @@ if(FIELDPLAN_SANITIZE)
   target_link_options(fieldplan_core PUBLIC -fsanitize=address,undefined)
 endif()
 
-nanobind_add_module(_core NB_STATIC cpp/bindings.cpp)
+# NOMINSIZE: nanobind would build the bindings with -Os.
+nanobind_add_module(_core NB_STATIC NOMINSIZE cpp/bindings.cpp)
 target_link_libraries(_core PRIVATE fieldplan_core)
 target_compile_options(_core PRIVATE -Wall -Wextra)  # the strict set trips over nanobind and Python headers
 if(FIELDPLAN_WERROR)

@@ -1,18 +1,17 @@
 """Batched forward kinematics: fieldplan vs pinocchio, Panda, one thread, same process.
 
-fieldplan: one ``Kinematics.fk(Q)`` call on N configurations (serial kernel).
+fieldplan: one ``Kinematics.fk(Q)`` call on N configurations (one thread).
 pinocchio: the usual Python loop of ``forwardKinematics`` + ``updateFramePlacements``.
 The cases run interleaved, round by round; prints configurations per second
 (median round) and the ratio to pinocchio (median of the per-round ratios).
 
-    NUMBA_NUM_THREADS=1 /work/venv/bin/python benchmarks/fk.py [--n-ours 100000] [--n-pin 10000] [--rounds 7]
+    python benchmarks/fk.py [--n-ours 100000] [--n-pin 10000] [--rounds 7]
 """
 
 from __future__ import annotations
 
 import os
 
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # before numba is imported
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse
@@ -65,7 +64,7 @@ def main(argv=None) -> int:
 
     Q_pin = [to_pin(q) for q in Q[: args.n_pin]]  # conversion not timed
 
-    # warm up (JIT / caches) and check agreement on a few configurations
+    # first touches of the caches, and agreement on a few configurations
     T = kin.fk(Q[:100], parallel=False)
     frame_ids = [pm.getFrameId(n, pin.BODY) for n in kin.link_names]
     worst = 0.0
@@ -94,14 +93,14 @@ def main(argv=None) -> int:
         (f"fieldplan fk(out=buf), {args.n_ours}", args.n_ours,
          lambda: kin.fk(Q, parallel=False, out=buf)),
     ]
-    for _, _, fn in cases:  # warm-up (JIT already compiled or loaded from cache)
+    for _, _, fn in cases:  # first touches outside the timing
         fn()
     run_pin()
     calls = {"pinocchio": run_pin, **{label: fn for label, _, fn in cases}}
     times = interleaved_times(calls, args.rounds)
     rate_pin = args.n_pin / np.median(times["pinocchio"])
     print(f"robot: {robot.name} ({kin.n_links} links, {kin.n_dof} dof), "
-          f"NUMBA_NUM_THREADS={os.environ['NUMBA_NUM_THREADS']}, max |T - T_pin| = {worst:.1e}, "
+          f"one thread, max |T - T_pin| = {worst:.1e}, "
           f"median of {args.rounds} interleaved rounds")
     print(f"{'pinocchio fk+frames loop, ' + str(args.n_pin) + ' configs':42s} {rate_pin:14,.0f} configs/s")
     for label, n, _ in cases:

@@ -1,15 +1,13 @@
-"""Narrow phase speed: fieldplan kernels vs coal on the same random pairs, same process.
+"""Narrow phase speed: fieldplan vs coal on the same random pairs, one call per pair from Python.
 
 Run: python benchmarks/narrow_phase.py [--pairs 400] [--repeat 5]
 
-Two numbers per shape pair:
-* per-call time through each library's Python entry point (ours:
-  ``kernels.signed_distance`` / ``kernels.intersect``; coal:
-  ``coal.distance`` / ``coal.collide``), i.e. what a Python loop pays;
-* in-kernel time per pair for ours (a compiled batch over the same pairs),
-  the cost the batch drivers pay.
-Also a synthetic "robot" check: 8 bodies of ~60-vertex hulls, 28 pairs,
-full boolean self-collision and minimum distance per configuration.
+Per shape pair, the time of a Python loop of single-pair calls: fieldplan's
+public ``narrowphase.signed_distance`` / ``narrowphase.intersect`` (with
+their argument checks) and the core's own entry points (``_core``), against
+``coal.distance`` / ``coal.collide``. Whole-robot queries, where the
+per-call overhead is paid once per batch:
+benchmarks/self_collision.py and benchmarks/world_collision.py.
 """
 
 from __future__ import annotations
@@ -19,11 +17,11 @@ import time
 
 import coal
 import numpy as np
-from numba import njit
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
-from fieldplan.collision import kernels as K
+from fieldplan import _core
+from fieldplan.geometry import narrowphase
 from fieldplan.geometry.convex import ConvexElement as CE
 from fieldplan.geometry.convex import pack_bodies
 
@@ -69,15 +67,6 @@ def timeit(f, repeat):
     return best
 
 
-@njit(cache=True)
-def _intersect_loop(pk, T, ws):
-    """Boolean test of bodies 0 and 1 at every pose pair of ``T`` (N, 2, 4, 4), compiled."""
-    hits = 0
-    for n in range(T.shape[0]):
-        hits += K.intersect_nb(pk, 0, T[n, 0], 1, T[n, 1], 0.0, ws)
-    return hits
-
-
 def bench_kind(ka, kb, n, repeat, rng):
     ea, ga = shape(rng, ka)
     eb, gb = shape(rng, kb)
@@ -88,41 +77,18 @@ def bench_kind(ka, kb, n, repeat, rng):
     tA = [coal_tf(t) for t in TA]
     tB = [coal_tf(t) for t in TB]
     dreq, creq = coal.DistanceRequest(), coal.CollisionRequest()
-
-    def coal_dist():
-        for i in range(n):
-            coal.distance(ga, tA[i], gb, tB[i], dreq, coal.DistanceResult())
-
-    def coal_coll():
-        for i in range(n):
-            coal.collide(ga, tA[i], gb, tB[i], creq, coal.CollisionResult())
-
-    pk = pb.arrays
-    ws = K.make_workspace()
-
-    def our_dist_py():
-        for i in range(n):
-            K.signed_distance_nb(pk, 0, TA[i], 1, TB[i], ws)
-
-    def our_coll_py():
-        for i in range(n):
-            K.intersect_nb(pk, 0, TA[i], 1, TB[i], 0.0, ws)
-
-    T = np.stack([TA, TB], axis=1)
-    pairs = np.array([[0, 1]], dtype=np.int64)
-    K.all_distances_batch(pb, T[:2], pairs)
-    _intersect_loop(pk, T[:2], ws)
-    our_dist_py()
-    our_coll_py()
-    t = {
-        "coal.distance": timeit(coal_dist, repeat) / n,
-        "coal.collide": timeit(coal_coll, repeat) / n,
-        "ours distance (py call)": timeit(our_dist_py, repeat) / n,
-        "ours intersect (py call)": timeit(our_coll_py, repeat) / n,
-        "ours distance (kernel)": timeit(lambda: K.all_distances_batch_nb(pk, T, pairs), repeat) / n,
-        "ours intersect (kernel)": timeit(lambda: _intersect_loop(pk, T, ws), repeat) / n,
+    s = pb.native
+    loops = {
+        "coal.distance": lambda: [coal.distance(ga, tA[i], gb, tB[i], dreq, coal.DistanceResult()) for i in range(n)],
+        "coal.collide": lambda: [coal.collide(ga, tA[i], gb, tB[i], creq, coal.CollisionResult()) for i in range(n)],
+        "distance": lambda: [narrowphase.signed_distance(pb, 0, TA[i], 1, TB[i]) for i in range(n)],
+        "intersect": lambda: [narrowphase.intersect(pb, 0, TA[i], 1, TB[i]) for i in range(n)],
+        "core distance": lambda: [_core.signed_distance(s, 0, TA[i], s, 1, TB[i]) for i in range(n)],
+        "core intersect": lambda: [_core.intersect(s, 0, TA[i], s, 1, TB[i], 0.0) for i in range(n)],
     }
-    return t
+    for f in loops.values():
+        f()
+    return {k: timeit(f, repeat) / n for k, f in loops.items()}
 
 
 def main(argv=None):
@@ -132,19 +98,17 @@ def main(argv=None):
     args = ap.parse_args(argv)
     rng = np.random.default_rng(0)
     kinds = ["box", "sphere", "cylinder", "capsule", "points"]
-    print(f"{'pair':<20} {'coal dist':>10} {'ours(py)':>9} {'ours(k)':>8} {'ratio':>6} |"
-          f" {'coal coll':>10} {'ours(py)':>9} {'ours(k)':>8} {'ratio':>6}   [us/call; ratio = coal/ours(k)]")
+    print(f"{'pair':<20} {'coal dist':>10} {'ours':>7} {'core':>7} {'ratio':>6} |"
+          f" {'coal coll':>10} {'ours':>7} {'core':>7} {'ratio':>6}   [us per call; ratio = coal / core]")
     for i, ka in enumerate(kinds):
         for kb in kinds[i:]:
             t = bench_kind(ka, kb, args.pairs, args.repeat, rng)
             us = {k: v * 1e6 for k, v in t.items()}
             print(
-                f"{ka + '-' + kb:<20} {us['coal.distance']:10.2f} {us['ours distance (py call)']:9.2f} "
-                f"{us['ours distance (kernel)']:8.3f} {t['coal.distance'] / t['ours distance (kernel)']:6.1f} |"
-                f" {us['coal.collide']:10.2f} {us['ours intersect (py call)']:9.2f} "
-                f"{us['ours intersect (kernel)']:8.3f} {t['coal.collide'] / t['ours intersect (kernel)']:6.1f}"
+                f"{ka + '-' + kb:<20} {us['coal.distance']:10.2f} {us['distance']:7.2f} {us['core distance']:7.2f} "
+                f"{t['coal.distance'] / t['core distance']:6.1f} | {us['coal.collide']:10.2f} {us['intersect']:7.2f} "
+                f"{us['core intersect']:7.2f} {t['coal.collide'] / t['core intersect']:6.1f}"
             )
-    print("whole-robot batches: benchmarks/self_collision.py and benchmarks/world_collision.py")
 
 
 if __name__ == "__main__":

@@ -19,10 +19,10 @@ import sys
 import time
 from pathlib import Path
 
-import numba
 import numpy as np
 from common import MBM_ARCHIVE, best_of, random_configurations
 
+from fieldplan import _core
 from fieldplan.app.bench import interleaved_times, median_ratio
 from fieldplan.collision import CollisionChecker
 from fieldplan.robot.example_robots import robot_files
@@ -50,19 +50,15 @@ def rates(checker, Q, with_coal=True, rounds=3):
 
 
 def thread_speedups(checker, Q, rounds=7) -> tuple[float, float]:
-    """All numba threads against one for the boolean and the distance query: medians of per-round
+    """All threads against one for the boolean and the distance query: medians of per-round
     ratios, each round a serial call then a parallel one."""
-    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-    try:
-        calls = {
-            "b1": lambda: checker.check_batch(Q), "bN": lambda: checker.check_batch(Q, parallel=True),
-            "d1": lambda: checker.distance_batch(Q), "dN": lambda: checker.distance_batch(Q, parallel=True),
-        }
-        for fn in calls.values():
-            fn()
-        t = interleaved_times(calls, rounds)
-    finally:
-        numba.set_num_threads(1)
+    calls = {
+        "b1": lambda: checker.check_batch(Q), "bN": lambda: checker.check_batch(Q, parallel=True),
+        "d1": lambda: checker.distance_batch(Q), "dN": lambda: checker.distance_batch(Q, parallel=True),
+    }
+    for fn in calls.values():
+        fn()
+    t = interleaved_times(calls, rounds)
     return median_ratio(t["b1"], t["bN"]), median_ratio(t["d1"], t["dN"])
 
 
@@ -72,7 +68,6 @@ def main(argv=None) -> int:
     ap.add_argument("--archive", type=Path, default=MBM_ARCHIVE, help="MBM problems.tar.bz2")
     ap.add_argument("--no-clouds", action="store_true", help="skip the point-cloud part")
     args = ap.parse_args(argv)
-    numba.set_num_threads(1)
 
     urdf, srdf = robot_files("panda")
     checker = CollisionChecker(urdf, srdf=srdf)
@@ -195,7 +190,7 @@ def clouds(checker, Q) -> None:
               f"bool fieldplan {1e6 / fb:6.2f} us, coal {1e6 / cb:7.1f} us, {fb / cb:4.0f}x | "
               f"dist fieldplan {1e6 / fd:6.2f} us, coal {1e6 / cd:7.1f} us, {fd / cd:4.0f}x | "
               f"check_collision(q) {1e6 * one:6.1f} us per call | "
-              f"{numba.config.NUMBA_NUM_THREADS} threads vs 1: bool {tb:.2f}x, dist {td:.2f}x", flush=True)
+              f"{_core.num_threads()} threads vs 1: bool {tb:.2f}x, dist {td:.2f}x", flush=True)
 
 
 if __name__ == "__main__":

@@ -1,16 +1,14 @@
-// Runs a per-configuration query over N configurations, on one thread or on
-// the pool, checking every configuration as its block is claimed.
+// Queries over many configurations, on one thread or on the pool, every configuration
+// checked as its block is claimed; and the single-configuration entry points.
 #pragma once
 
-#include <cmath>
 #include <cstdint>
-#include <limits>
-#include <mutex>
 #include <stdexcept>
 #include <string>
 
+#include "kinematics.hpp"
 #include "queries.hpp"
-#include "threads.hpp"
+#include "world.hpp"
 
 namespace fieldplan {
 
@@ -40,29 +38,32 @@ struct JointBounds {
   }
 };
 
-// f(PosedWorld&, row) for every row of Q (N, n_dof), on `threads` threads (<= 1: the caller).
-// Throws RefusedConfiguration naming the first bad value found (its block is skipped).
-template <class F>
-void for_each_configuration(const CollisionWorld& w, const double* Q, int64_t N, JointBounds bounds, int threads, F&& f) {
-  const int n = w.kin.n_dof;
-  std::mutex refused_mutex;
-  int64_t refused_row = -1;
-  int refused_col = -1;
-  parallel_blocks(N, threads, [&](int64_t begin, int64_t end) {
-    for (int64_t r = begin; r < end; ++r) {
-      const int bad = bounds.first_bad(Q + r * n, n);
-      if (bad < 0) continue;
-      std::lock_guard<std::mutex> lock(refused_mutex);
-      if (refused_row < 0 || r < refused_row) refused_row = r, refused_col = bad;
-      return;  // the call raises: the block is skipped
-    }
-    QueryScratch& s = thread_scratch(w);
-    for (int64_t r = begin; r < end; ++r) {
-      PosedWorld pw(w, s, Q + r * n);
-      f(pw, r);
-    }
-  });
-  if (refused_row >= 0) throw RefusedConfiguration(refused_row, refused_col);
-}
+// Each function reads Q (N, n_dof) row-major and throws RefusedConfiguration naming the first bad
+// value; `threads` <= 1 runs on the caller.
+
+// hit (N,): some pair of the scope within margin + kContactTol.
+void check_batch(const CollisionWorld& w, JointBounds b, const double* Q, int64_t N, Scope scope, double margin,
+                 int threads, bool* hit);
+// hit (N, P): each pair of the scope.
+void pair_collision_batch(const CollisionWorld& w, JointBounds b, const double* Q, int64_t N, Scope scope,
+                          double margin, bool* hit);
+// Least signed distance d (N,), its pair (N,; -1: none) and witnesses pa, pb (N, 3; NaN without a pair).
+void min_distance_batch(const CollisionWorld& w, JointBounds b, const double* Q, int64_t N, Scope scope, int threads,
+                        double* d, int64_t* pair, double* pa, double* pb);
+// radius (N,) = min_p (d_p - limit) / rates[p] and the smallest distance evaluated exactly (N,).
+void clearance_batch(const CollisionWorld& w, JointBounds b, const double* Q, int64_t N, Scope scope,
+                     const double* rates, double limit, double* radius, double* dmin);
+// Every pair's signed distance d (N, P) and witnesses (N, P, 3); cutoff (P,) or nullptr (see PosedWorld).
+void all_distances_batch(const CollisionWorld& w, JointBounds b, const double* Q, int64_t N, Scope scope,
+                         const double* cutoff, int threads, double* d, double* pa, double* pb);
+
+bool check_one(const CollisionWorld& w, JointBounds b, const double* q, Scope scope, double margin);
+Nearest distance_one(const CollisionWorld& w, JointBounds b, const double* q, Scope scope);
+
+// Link poses out (N, n_links, 4, 4); `stream`: non-temporal stores (out 16-byte aligned).
+void fk_batch(const KinematicTree& k, const double* Q, int64_t N, int threads, bool stream, double* out);
+// World points pos (N, K, 3) and Jacobians jac (N, K, 3, n_dof) of points (M, K, 3), M = 1 or N, on links (K,).
+void point_jacobian_batch(const KinematicTree& k, const double* Q, int64_t N, const int32_t* links, int K,
+                          const double* points, bool shared_points, int threads, double* pos, double* jac);
 
 }  // namespace fieldplan

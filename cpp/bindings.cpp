@@ -140,15 +140,8 @@ void fk(const KinematicTree& k, const InF& Q, OutF out, int threads, bool stream
   expect_shape(Q, {N, k.n_dof}, "Q");
   expect_shape(out, {N, k.n_links, 4, 4}, "out");
   const bool aligned = reinterpret_cast<uintptr_t>(out.data()) % 16 == 0;
-  const double* q = Q.data();
-  double* o = out.data();
   nb::gil_scoped_release release;
-  parallel_blocks(N, threads, [&](int64_t begin, int64_t end) {
-    std::vector<Pose> T(k.n_links);
-    for (int64_t r = begin; r < end; ++r)
-      forward_matrices(k, q + r * k.n_dof, T.data(), o + r * 16 * k.n_links, stream && aligned);
-    if (stream && aligned) stream_fence();
-  });
+  fk_batch(k, Q.data(), N, threads, stream && aligned, out.data());
 }
 
 nb::tuple points_and_jacobians(const KinematicTree& k, const InF& Q, const InI& links, const InF& points, int threads) {
@@ -161,19 +154,10 @@ nb::tuple points_and_jacobians(const KinematicTree& k, const InF& Q, const InI& 
   for (int i = 0; i < K; ++i) expect(links.data()[i] >= 0 && links.data()[i] < k.n_links, "link index out of range");
   Output<double> pos({static_cast<size_t>(N), static_cast<size_t>(K), 3});
   Output<double> jac({static_cast<size_t>(N), static_cast<size_t>(K), 3, static_cast<size_t>(k.n_dof)});
-  const bool shared = points.shape(0) == 1;
-  const double *q = Q.data(), *pts = points.data();
-  const int32_t* lk = links.data();
-  double *po = pos.data(), *jo = jac.data();
   {
     nb::gil_scoped_release release;
-    parallel_blocks(N, threads, [&](int64_t begin, int64_t end) {
-      std::vector<Pose> T(k.n_links);
-      for (int64_t r = begin; r < end; ++r) {
-        k.forward(q + r * k.n_dof, T.data());
-        k.point_jacobians(T.data(), lk, pts + (shared ? 0 : r * 3 * K), K, po + r * 3 * K, jo + r * 3 * K * k.n_dof);
-      }
-    });
+    point_jacobian_batch(k, Q.data(), N, links.data(), K, points.data(), points.shape(0) == 1, threads, pos.data(),
+                         jac.data());
   }
   return nb::make_tuple(pos.to_numpy(), jac.to_numpy());
 }
@@ -275,10 +259,8 @@ struct WorldHandle {
     expect(Q.ndim() == 2 && static_cast<int>(Q.shape(1)) == n_dof(), "Q must be (N, n_dof), got " + shape_of(Q));
     return static_cast<int64_t>(Q.shape(0));
   }
-  void check_one(const InF& q) const {
+  void check_shape(const InF& q) const {
     expect(q.ndim() == 1 && static_cast<int>(q.shape(0)) == n_dof(), "q must be (n_dof,), got " + shape_of(q));
-    const int bad = bounds().first_bad(q.data(), n_dof());
-    if (bad >= 0) throw RefusedConfiguration(0, bad);
   }
 };
 
@@ -315,80 +297,49 @@ void set_link_rates(WorldHandle& h, const InF& rates) {
   h.world->set_link_rates(std::move(r));
 }
 
-bool check_one(const WorldHandle& h, const InF& q, int scope, double margin) {
-  h.check_one(q);
-  const CollisionWorld& w = *h.world;
-  std::shared_lock<std::shared_mutex> lock(w.mutex);
-  QueryScratch& s = thread_scratch(w);
-  return PosedWorld(w, s, q.data()).any_collision(scope_of(scope), margin);
+bool check_one_binding(const WorldHandle& h, const InF& q, int scope, double margin) {
+  h.check_shape(q);
+  return check_one(*h.world, h.bounds(), q.data(), scope_of(scope), margin);
 }
 
 Numpy<bool> check(const WorldHandle& h, const InF& Q, int scope, double margin, int threads) {
   const int64_t N = h.rows(Q);
-  const Scope sc = scope_of(scope);
-  Output<bool> out({static_cast<size_t>(N)});
-  bool* o = out.data();
+  Output<bool> hit({static_cast<size_t>(N)});
   {
     nb::gil_scoped_release release;
-    std::shared_lock<std::shared_mutex> lock(h.world->mutex);
-    for_each_configuration(*h.world, Q.data(), N, h.bounds(), threads,
-                           [&](PosedWorld& pw, int64_t r) { o[r] = pw.any_collision(sc, margin); });
+    check_batch(*h.world, h.bounds(), Q.data(), N, scope_of(scope), margin, threads, hit.data());
   }
-  return out.to_numpy();
+  return hit.to_numpy();
 }
 
 Numpy<bool> pair_collisions(const WorldHandle& h, const InF& Q, int scope, double margin) {
   const int64_t N = h.rows(Q);
   const Scope sc = scope_of(scope);
-  const size_t P = h.world->n_pairs(sc);
-  Output<bool> out({static_cast<size_t>(N), P});
-  bool* o = out.data();
+  Output<bool> hit({static_cast<size_t>(N), static_cast<size_t>(h.world->n_pairs(sc))});
   {
     nb::gil_scoped_release release;
-    std::shared_lock<std::shared_mutex> lock(h.world->mutex);
-    for_each_configuration(*h.world, Q.data(), N, h.bounds(), 1,
-                           [&](PosedWorld& pw, int64_t r) { pw.pair_collisions(sc, margin, o + r * P); });
+    pair_collision_batch(*h.world, h.bounds(), Q.data(), N, sc, margin, hit.data());
   }
-  return out.to_numpy();
+  return hit.to_numpy();
 }
 
-nb::tuple distance_one(const WorldHandle& h, const InF& q, int scope) {
-  h.check_one(q);
-  const CollisionWorld& w = *h.world;
-  const Scope sc = scope_of(scope);
-  Nearest n;
-  {
-    std::shared_lock<std::shared_mutex> lock(w.mutex);
-    QueryScratch& s = thread_scratch(w);
-    n = PosedWorld(w, s, q.data()).nearest(sc, w.unit_rates.data(), w.unit_rmax.data(), 0.0, true, false);
-  }
-  if (n.pair < 0) n.pa = n.pb = {std::nan(""), std::nan(""), std::nan("")};
+nb::tuple distance_one_binding(const WorldHandle& h, const InF& q, int scope) {
+  h.check_shape(q);
+  const Nearest n = distance_one(*h.world, h.bounds(), q.data(), scope_of(scope));
   return nb::make_tuple(n.score, n.pair, vec3(n.pa), vec3(n.pb));
 }
 
 nb::tuple min_distance(const WorldHandle& h, const InF& Q, int scope, int threads) {
   const int64_t N = h.rows(Q);
-  const Scope sc = scope_of(scope);
   const size_t n = static_cast<size_t>(N);
   Output<double> d({n}), pa({n, 3}), pb({n, 3});
-  Output<int64_t> idx({n});
-  double *od = d.data(), *opa = pa.data(), *opb = pb.data();
-  int64_t* oi = idx.data();
+  Output<int64_t> pair({n});
   {
     nb::gil_scoped_release release;
-    std::shared_lock<std::shared_mutex> lock(h.world->mutex);
-    const CollisionWorld& w = *h.world;
-    const double nan = std::numeric_limits<double>::quiet_NaN();
-    for_each_configuration(*h.world, Q.data(), N, h.bounds(), threads, [&](PosedWorld& pw, int64_t r) {
-      const Nearest nr = pw.nearest(sc, w.unit_rates.data(), w.unit_rmax.data(), 0.0, true, false);
-      od[r] = nr.score;
-      oi[r] = nr.pair;
-      const Vec3 a = nr.pair >= 0 ? nr.pa : Vec3{nan, nan, nan}, b = nr.pair >= 0 ? nr.pb : Vec3{nan, nan, nan};
-      opa[3 * r] = a.x, opa[3 * r + 1] = a.y, opa[3 * r + 2] = a.z;
-      opb[3 * r] = b.x, opb[3 * r + 1] = b.y, opb[3 * r + 2] = b.z;
-    });
+    min_distance_batch(*h.world, h.bounds(), Q.data(), N, scope_of(scope), threads, d.data(), pair.data(), pa.data(),
+                       pb.data());
   }
-  return nb::make_tuple(d.to_numpy(), idx.to_numpy(), pa.to_numpy(), pb.to_numpy());
+  return nb::make_tuple(d.to_numpy(), pair.to_numpy(), pa.to_numpy(), pb.to_numpy());
 }
 
 nb::tuple clearance(const WorldHandle& h, const InF& Q, int scope, const InF& rates, double limit) {
@@ -396,17 +347,9 @@ nb::tuple clearance(const WorldHandle& h, const InF& Q, int scope, const InF& ra
   const Scope sc = scope_of(scope);
   expect(rates.size() == static_cast<size_t>(h.world->n_pairs(sc)), "rates must have one value per pair");
   Output<double> radius({static_cast<size_t>(N)}), dmin({static_cast<size_t>(N)});
-  double *orad = radius.data(), *odm = dmin.data();
   {
     nb::gil_scoped_release release;
-    std::shared_lock<std::shared_mutex> lock(h.world->mutex);
-    std::vector<double> rmax;
-    world_rate_bounds(*h.world, sc, rates.data(), rmax);
-    for_each_configuration(*h.world, Q.data(), N, h.bounds(), 1, [&](PosedWorld& pw, int64_t r) {
-      const Nearest nr = pw.nearest(sc, rates.data(), rmax.data(), limit, false, true);
-      orad[r] = nr.score;
-      odm[r] = nr.smallest;
-    });
+    clearance_batch(*h.world, h.bounds(), Q.data(), N, sc, rates.data(), limit, radius.data(), dmin.data());
   }
   return nb::make_tuple(radius.to_numpy(), dmin.to_numpy());
 }
@@ -416,26 +359,25 @@ nb::tuple all_distances(const WorldHandle& h, const InF& Q, int scope, std::opti
   const Scope sc = scope_of(scope);
   const size_t P = h.world->n_pairs(sc), n = static_cast<size_t>(N);
   if (cutoff) expect(cutoff->size() == P, "cutoff must have one value per pair");
-  const double* cut = cutoff ? cutoff->data() : nullptr;
   Output<double> d({n, P}), pa({n, P, 3}), pb({n, P, 3});
-  double *od = d.data(), *opa = pa.data(), *opb = pb.data();
   {
     nb::gil_scoped_release release;
-    std::shared_lock<std::shared_mutex> lock(h.world->mutex);
-    for_each_configuration(*h.world, Q.data(), N, h.bounds(), threads, [&](PosedWorld& pw, int64_t r) {
-      pw.all_distances(sc, cut, od + r * P, opa + r * 3 * P, opb + r * 3 * P);
-    });
+    all_distances_batch(*h.world, h.bounds(), Q.data(), N, sc, cutoff ? cutoff->data() : nullptr, threads, d.data(),
+                        pa.data(), pb.data());
   }
   return nb::make_tuple(d.to_numpy(), pa.to_numpy(), pb.to_numpy());
 }
 
 nb::tuple segment(const WorldHandle& h, const InF& q0, const InF& q1, int scope, double limit, int64_t max_samples) {
-  h.check_one(q0);
-  h.check_one(q1);
+  h.check_shape(q0);
+  h.check_shape(q1);
+  for (const InF* q : {&q0, &q1}) {
+    const int bad = h.bounds().first_bad(q->data(), h.n_dof());
+    if (bad >= 0) throw RefusedConfiguration(q == &q0 ? 0 : 1, bad);
+  }
   SegmentResult r;
   {
     nb::gil_scoped_release release;
-    std::shared_lock<std::shared_mutex> lock(h.world->mutex);
     r = segment_free(*h.world, scope_of(scope), q0.data(), q1.data(), limit, max_samples);
   }
   return nb::make_tuple(r.free, r.t_collision, r.n_queries, r.certified, r.min_distance, r.rounds);
@@ -499,10 +441,10 @@ NB_MODULE(_core, m) {
       .def("move_obstacle", &move_obstacle, "begin"_a, "end"_a, "pose"_a)
       .def("set_link_rates", &set_link_rates, "rates"_a)
       .def("n_pairs", [](const WorldHandle& h, int scope) { return h.world->n_pairs(scope_of(scope)); })
-      .def("check_one", &check_one, "q"_a, "scope"_a, "margin"_a)
+      .def("check_one", &check_one_binding, "q"_a, "scope"_a, "margin"_a)
       .def("check", &check, "Q"_a, "scope"_a, "margin"_a, "threads"_a)
       .def("pair_collisions", &pair_collisions, "Q"_a, "scope"_a, "margin"_a)
-      .def("distance_one", &distance_one, "q"_a, "scope"_a)
+      .def("distance_one", &distance_one_binding, "q"_a, "scope"_a)
       .def("min_distance", &min_distance, "Q"_a, "scope"_a, "threads"_a)
       .def("clearance", &clearance, "Q"_a, "scope"_a, "rates"_a, "limit"_a)
       .def("all_distances", &all_distances, "Q"_a, "scope"_a, "cutoff"_a.none(), "threads"_a)

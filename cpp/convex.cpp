@@ -260,8 +260,14 @@ BodySet build_bodies(const BodySetInput& in) {
         for (int j = in.adj_start[i]; j < in.adj_start[i + 1]; ++j)
           require(in.adj[j] >= e.vert_begin && in.adj[j] < e.vert_end, "an edge leaves its hull");
       if (!(e.flags & kBruteForce)) {
+        require(e.vert_end - e.vert_begin >= 2, "a hull of one vertex needs no table");
         const std::vector<Vec3> hull(s.vertices.begin() + e.vert_begin, s.vertices.begin() + e.vert_end);
-        const std::vector<int32_t> row = support_table(hull);
+        std::vector<int32_t> start, adj;  // the hull's edge graph in local indices
+        for (int i = e.vert_begin; i <= e.vert_end; ++i) start.push_back(in.adj_start[i] - in.adj_start[e.vert_begin]);
+        for (int j = in.adj_start[e.vert_begin]; j < in.adj_start[e.vert_end]; ++j) adj.push_back(in.adj[j] - e.vert_begin);
+        for (size_t i = 0; i + 1 < start.size(); ++i)
+          require(start[i + 1] > start[i], "a hull vertex without edges (its support would not be found)");
+        const std::vector<int32_t> row = support_table(hull, start, adj);
         e.table = static_cast<int32_t>(s.tables.size() / kDirections);
         s.tables.insert(s.tables.end(), row.begin(), row.end());
       }

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "math.hpp"
+#include "trig.hpp"
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -23,46 +24,48 @@ namespace fieldplan {
 
 enum JointKind : int32_t { kFixed = 0, kRevolute = 1, kPrismatic = 2 };
 
-// (sin x, cos x) to about 1 ulp: Cody-Waite reduction to [-pi/4, pi/4] and
-// Taylor polynomials, branch-free for |x| < 1e6 (libm beyond).
-inline void sincos(double x, double& s, double& c) {
-  constexpr double kPio2Hi = 1.57079632673412561417e+00;  // first 33 bits of pi/2
-  constexpr double kPio2Lo = 6.07710050650619224932e-11;  // pi/2 - kPio2Hi
-  constexpr double kTwoOverPi = 6.36619772367581382433e-01;
-  if (!(std::fabs(x) < 1.0e6)) {  // keeps n * kPio2Hi exact below
-    s = std::sin(x);
-    c = std::cos(x);
+// The 12 entries of origin o moved along unit axis a by v (prismatic joint).
+inline void prismatic_local(const Pose& o, Vec3 a, double v, double* l) {
+  for (int e = 0; e < 12; ++e) l[e] = o.m[e];
+  l[3] = o.m[3] + o.m[0] * (a.x * v) + o.m[1] * (a.y * v) + o.m[2] * (a.z * v);
+  l[7] = o.m[7] + o.m[4] * (a.x * v) + o.m[5] * (a.y * v) + o.m[6] * (a.z * v);
+  l[11] = o.m[11] + o.m[8] * (a.x * v) + o.m[9] * (a.y * v) + o.m[10] * (a.z * v);
+}
+
+// The 12 entries of origin o rotated about unit axis a by the angle of sine s, cosine c.
+inline void revolute_local(const Pose& o, Vec3 a, double s, double c, double* l) {
+  for (int e = 0; e < 12; ++e) l[e] = o.m[e];
+  if (a.x == 0.0 && a.y == 0.0) {  // most URDF axes: (0, 0, +-1) only mixes columns 0 and 1
+    const double sz = a.z * s;
+    for (int r = 0; r < 3; ++r) {
+      const double o0 = o.m[4 * r], o1 = o.m[4 * r + 1];
+      l[4 * r] = o0 * c + o1 * sz;
+      l[4 * r + 1] = o1 * c - o0 * sz;
+    }
     return;
   }
-  const double n = std::floor(x * kTwoOverPi + 0.5);
-  const double r = (x - n * kPio2Hi) - n * kPio2Lo;
-  const double z = r * r;
-  const double sp =
-      r + r * z *
-              (-1.0 / 6.0 +
-               z * (1.0 / 120.0 +
-                    z * (-1.0 / 5040.0 +
-                         z * (1.0 / 362880.0 +
-                              z * (-1.0 / 39916800.0 +
-                                   z * (1.0 / 6227020800.0 +
-                                        z * (-1.0 / 1307674368000.0 + z * (1.0 / 355687428096000.0))))))));
-  const double cp =
-      1.0 - 0.5 * z +
-      z * z *
-          (1.0 / 24.0 +
-           z * (-1.0 / 720.0 +
-                z * (1.0 / 40320.0 +
-                     z * (-1.0 / 3628800.0 +
-                          z * (1.0 / 479001600.0 + z * (-1.0 / 87178291200.0 + z * (1.0 / 20922789888000.0)))))));
-  const double quadrant = n - 4.0 * std::floor(n * 0.25);  // 0..3
-  const bool odd = quadrant == 1.0 || quadrant == 3.0;
-  double ss = odd ? cp : sp;
-  double cc = odd ? sp : cp;
-  if (quadrant >= 2.0) ss = -ss;
-  if (quadrant == 1.0 || quadrant == 2.0) cc = -cc;
-  s = ss;
-  c = cc;
+  // Rodrigues: R = c I + s [a]x + (1 - c) a a^T
+  const double t = 1.0 - c;
+  const double R[9] = {t * a.x * a.x + c,       t * a.x * a.y - s * a.z, t * a.x * a.z + s * a.y,
+                       t * a.x * a.y + s * a.z, t * a.y * a.y + c,       t * a.y * a.z - s * a.x,
+                       t * a.x * a.z - s * a.y, t * a.y * a.z + s * a.x, t * a.z * a.z + c};
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k) l[4 * r + k] = o.m[4 * r] * R[k] + o.m[4 * r + 1] * R[3 + k] + o.m[4 * r + 2] * R[6 + k];
 }
+
+// Poses of L configurations at once, entry-major: m[e][j] is entry e of configuration j.
+template <int L>
+struct PoseLanes {
+  double m[12][L];
+  Pose lane(int j) const {
+    Pose p;
+    for (int e = 0; e < 12; ++e) p.m[e] = m[e][j];
+    return p;
+  }
+};
+
+// Configurations a batch query poses together.
+constexpr int kLanes = 8;
 
 struct KinematicTree {
   int n_links = 0;
@@ -92,52 +95,14 @@ struct KinematicTree {
     }
   }
 
-  // The joint's motion composed onto its origin: T_parent_link of link i at joint value v.
-  Pose local(int i, const double* q) const {
-    const Pose& o = origin[i];
-    if (kind[i] == kFixed) return o;
-    const double v = mult[i] * q[qidx[i]] + offset[i];
-    Pose l = o;
-    const Vec3 a = axis[i];
-    if (kind[i] == kPrismatic) {
-      l.m[3] = o.m[3] + o.m[0] * (a.x * v) + o.m[1] * (a.y * v) + o.m[2] * (a.z * v);
-      l.m[7] = o.m[7] + o.m[4] * (a.x * v) + o.m[5] * (a.y * v) + o.m[6] * (a.z * v);
-      l.m[11] = o.m[11] + o.m[8] * (a.x * v) + o.m[9] * (a.y * v) + o.m[10] * (a.z * v);
-      return l;
-    }
-    double s, c;
-    sincos(v, s, c);
-    if (a.x == 0.0 && a.y == 0.0) {  // most URDF axes: (0, 0, +-1) only mixes columns 0 and 1
-      s *= a.z;
-      for (int r = 0; r < 3; ++r) {
-        const double o0 = o.m[4 * r], o1 = o.m[4 * r + 1];
-        l.m[4 * r] = o0 * c + o1 * s;
-        l.m[4 * r + 1] = o1 * c - o0 * s;
-      }
-      return l;
-    }
-    // Rodrigues: R = c I + s [a]x + (1 - c) a a^T
-    const double t = 1.0 - c;
-    const double R[9] = {t * a.x * a.x + c,       t * a.x * a.y - s * a.z, t * a.x * a.z + s * a.y,
-                         t * a.x * a.y + s * a.z, t * a.y * a.y + c,       t * a.y * a.z - s * a.x,
-                         t * a.x * a.z - s * a.y, t * a.y * a.z + s * a.x, t * a.z * a.z + c};
-    for (int r = 0; r < 3; ++r)
-      for (int k = 0; k < 3; ++k)
-        l.m[4 * r + k] = o.m[4 * r] * R[k] + o.m[4 * r + 1] * R[3 + k] + o.m[4 * r + 2] * R[6 + k];
-    return l;
-  }
-
-  // World poses T_world_link of every link at q (n_dof) into T (n_links).
-  void forward(const double* q, Pose* T) const {
-    for (int k = 0; k < n_links; ++k) {
-      const int i = order[k];
-      const int p = parent[i];
-      T[i] = p >= 0 ? compose(T[p], local(i, q)) : local(i, q);
-    }
-  }
+  // World poses of `count` (1..L) configurations, rows of Q (stride n_dof), into T (n_links); the
+  // lanes past count repeat the last configuration. One configuration gets the same bits whatever
+  // the lanes beside it, (the loops over lanes vectorise).
+  void forward_lanes(const double* Q, int count, PoseLanes<kLanes>* T) const;
+  void forward_lanes(const double* q, int count, PoseLanes<1>* T) const;
 
   // Positions (K, 3) and Jacobians (K, 3, n_dof) d pos / d q (world frame) of
-  // points pts (K, 3) fixed in links[k], from the poses T of forward().
+  // points pts (K, 3) fixed in links[k], from the link poses T (n_links).
   void point_jacobians(const Pose* T, const int32_t* links, const double* pts, int K, double* pos,
                        double* jac) const {
     for (int k = 0; k < K; ++k) {
@@ -163,13 +128,13 @@ struct KinematicTree {
   }
 };
 
-// The world poses of q as (n_links, 4, 4) row-major matrices in out, computed in T (n_links).
-// `stream` writes with non-temporal stores (out 16-byte aligned): for outputs far larger than
-// the caches, which are then not filled with them; call stream_fence() before reading them.
-inline void forward_matrices(const KinematicTree& k, const double* q, Pose* T, double* out, bool stream) {
-  k.forward(q, T);
-  for (int i = 0; i < k.n_links; ++i) {
-    const double* m = T[i].m;
+// Configuration `lane` of link poses T (n_links) as (n_links, 4, 4) row-major matrices in out.
+// `stream` writes with non-temporal stores (out 16-byte aligned): for outputs far larger than the
+// caches, which are then not filled with them; call stream_fence() before they are read.
+inline void write_matrices(const PoseLanes<kLanes>* T, int n_links, int lane, double* out, bool stream) {
+  for (int i = 0; i < n_links; ++i) {
+    double m[12];
+    for (int e = 0; e < 12; ++e) m[e] = T[i].m[e][lane];
     double* o = out + 16 * static_cast<size_t>(i);
 #if defined(__SSE2__)
     if (stream) {

@@ -32,13 +32,70 @@ QueryScratch& thread_scratch(const CollisionWorld& w) {
   return scratch;
 }
 
+namespace {
+
+// World centres out (3, kLanes) of a body centred at c in links T; as Pose::apply.
+template <int L>
+inline void place_centre(const PoseLanes<L>& __restrict T, Vec3 c, double* __restrict out) {
+  for (int r = 0; r < 3; ++r) {
+    const double *a0 = T.m[4 * r], *a1 = T.m[4 * r + 1], *a2 = T.m[4 * r + 2], *a3 = T.m[4 * r + 3];
+    double* o = out + r * kLanes;
+    for (int j = 0; j < L; ++j) o[j] = a0[j] * c.x + a1[j] * c.y + a2[j] * c.z + a3[j];
+  }
+}
+
+// Sphere gaps of two bodies of centres ca, cb (3, kLanes); as sphere_gap().
+template <int L>
+inline void sphere_gaps(const double* __restrict ca, const double* __restrict cb, double ra, double rb,
+                        double* __restrict gap) {
+  for (int j = 0; j < L; ++j) {
+    const double dx = ca[j] - cb[j], dy = ca[kLanes + j] - cb[kLanes + j], dz = ca[2 * kLanes + j] - cb[2 * kLanes + j];
+    gap[j] = std::sqrt(dx * dx + dy * dy + dz * dz) - ra - rb;
+  }
+}
+
+template <int L>
+inline __attribute__((always_inline)) void place_bodies(const CollisionWorld& w, QueryScratch& s,
+                                                        const PoseLanes<L>* links) {
+  const int Bm = w.robot.size();
+  for (int m = 0; m < Bm; ++m)
+    place_centre<L>(links[w.body_link[m]], w.robot.bodies[m].centre, &s.centre[static_cast<size_t>(m) * 3 * kLanes]);
+  const int Ps = static_cast<int>(w.self_pairs.size());
+  for (int p = 0; p < Ps; ++p) {
+    const BodyPair bp = w.self_pairs[p];
+    sphere_gaps<L>(&s.centre[static_cast<size_t>(bp.a) * 3 * kLanes], &s.centre[static_cast<size_t>(bp.b) * 3 * kLanes],
+                   w.robot.bodies[bp.a].radius, w.robot.bodies[bp.b].radius, &s.self_gap[static_cast<size_t>(p) * kLanes]);
+  }
+}
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__SANITIZE_ADDRESS__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+void place_chunk(const CollisionWorld& w, QueryScratch& s) {
+  place_bodies<kLanes>(w, s, s.links.data());
+}
+
+}  // namespace
+
+template <>
+void pose_chunk<kLanes>(const CollisionWorld& w, QueryScratch& s, const double* Q, int count) {
+  w.kin.forward_lanes(Q, count, s.links.data());
+  place_chunk(w, s);
+}
+
+template <>
+void pose_chunk<1>(const CollisionWorld& w, QueryScratch& s, const double* q, int count) {
+  w.kin.forward_lanes(q, count, s.link.data());
+  place_bodies<1>(w, s, s.link.data());
+}
+
 bool PosedWorld::world_hit(double margin, double lim) {
   const ObstacleTree& tree = w_.tree;
   const int Bm = w_.robot.size();
   const double thr = lim + kBoundSlack;
   for (int m = Bm - 1; m >= 0; --m) {  // distal links first: they hit most
     if (!w_.has_world[m]) continue;
-    const Vec3 c = s_.body_centre[m];
+    const Vec3 c = centre(m);
     const double r = robot_radius(m);
     if (far_apart(gap2(tree.box[0], aabb_of_sphere(c, r)), thr)) continue;
     const WorldBox& box = robot_box(m);
@@ -106,7 +163,7 @@ void PosedWorld::world_nearest(Scope scope, const double* rates, const double* r
   for (int m = 0; m < Bm; ++m) {
     const double rm = rmax[m];
     if (rm <= 0.0) continue;
-    const Vec3 c = s_.body_centre[m];
+    const Vec3 c = centre(m);
     const double r = robot_radius(m);
     if (prunes(gap2(tree.box[0], aabb_of_sphere(c, r)), limit, n.score * rm)) continue;
     const WorldBox& box = robot_box(m);
@@ -166,9 +223,7 @@ Nearest PosedWorld::nearest(Scope scope, const double* rates, const double* rmax
   double* key = s_.key.data();
   int q0 = -1;
   for (int p = 0; p < ns; ++p) {
-    const BodyPair bp = w_.self_pairs[p];
-    key[p] = (sphere_gap(s_.body_centre[bp.a], robot_radius(bp.a), s_.body_centre[bp.b], robot_radius(bp.b)) - limit) /
-             rates[p];
+    key[p] = (self_gap(p) - limit) / rates[p];
     if (q0 < 0 || key[p] < key[q0]) q0 = p;
   }
   Vec3 pn;
@@ -203,9 +258,10 @@ void PosedWorld::all_distances(Scope scope, const double* cutoff, double* d, dou
   for (int p = 0; p < w_.n_pairs(scope); ++p) {
     const BodyPair bp = w_.pair(scope, p);
     const bool world = w_.is_world(scope, p);
-    const Vec3 cb = world ? w_.static_centre[bp.b] : s_.body_centre[bp.b];
-    const double rb = world ? w_.static_radius[bp.b] : robot_radius(bp.b);
-    if (cutoff && cutoff[p] < kInf && spheres_apart(s_.body_centre[bp.a], robot_radius(bp.a), cb, rb, cutoff[p])) {
+    const bool apart = world ? spheres_apart(centre(bp.a), robot_radius(bp.a), w_.static_centre[bp.b],
+                                             w_.static_radius[bp.b], cutoff ? cutoff[p] : kInf)
+                             : self_gap(p) > (cutoff ? cutoff[p] : kInf);
+    if (cutoff && cutoff[p] < kInf && apart) {
       d[p] = kInf;
       for (int c = 0; c < 3; ++c) pa[3 * p + c] = pb[3 * p + c] = nan;
       continue;

@@ -19,29 +19,43 @@ namespace fieldplan {
 
 // Per-thread working memory (sized on first use for each world shape).
 struct QueryScratch {
-  std::vector<Pose> link_pose, body_pose;
-  std::vector<Vec3> body_centre;
+  // the posed chunk (see pose_chunk): link poses, robot body centres (Bm, 3, kLanes) and the
+  // bounding-sphere gaps of the self pairs (Ps, kLanes), lane j for configuration j
+  std::vector<PoseLanes<kLanes>> links;
+  std::vector<PoseLanes<1>> link;  // a chunk of one configuration
+  std::vector<double> centre, self_gap;
+  // the configuration being queried: body poses and boxes, made when first needed
+  std::vector<Pose> body_pose;
   std::vector<WorldBox> body_box;
-  std::vector<char> box_ready;
+  std::vector<char> pose_ready, box_ready;
   std::vector<double> key;
   std::vector<int32_t> heap;
   int32_t stack[kTreeStack];
   PairScratch pair;
 
   void fit(const CollisionWorld& w) {
-    const size_t Bm = w.robot.bodies.size();
-    link_pose.resize(w.kin.n_links);
+    const size_t Bm = w.robot.bodies.size(), Ps = w.self_pairs.size();
+    links.resize(w.kin.n_links);
+    link.resize(w.kin.n_links);
+    centre.resize(Bm * 3 * kLanes);
+    self_gap.resize(Ps * kLanes);
     body_pose.resize(Bm);
-    body_centre.resize(Bm);
     body_box.resize(Bm);
+    pose_ready.resize(Bm);
     box_ready.resize(Bm);
-    key.resize(w.self_pairs.size());
-    heap.resize(w.self_pairs.size());
+    key.resize(Ps);
+    heap.resize(Ps);
   }
 };
 
 // The calling thread's scratch, fitted to w.
 QueryScratch& thread_scratch(const CollisionWorld& w);
+
+// Poses the robot at `count` configurations, rows of Q: link poses, body centres and self-pair
+// sphere gaps for all of them at once (L = kLanes), or for one (L = 1, count = 1). Then
+// PosedWorld(w, s, j) queries configuration j.
+template <int L>
+void pose_chunk(const CollisionWorld& w, QueryScratch& s, const double* Q, int count);
 
 // The result of a nearest-pair search: the lowest score (d_p - limit) / rate_p over the pairs,
 // the pair realising it (-1: none), the smallest distance evaluated exactly and the witnesses.
@@ -54,25 +68,18 @@ struct Nearest {
 
 class PosedWorld {
  public:
-  // Poses the robot of w at q (n_dof values, assumed valid).
-  PosedWorld(const CollisionWorld& w, QueryScratch& s, const double* q) : w_(w), s_(s) {
-    w.kin.forward(q, s.link_pose.data());
-    const auto& bodies = w.robot.bodies;
-    for (size_t m = 0; m < bodies.size(); ++m) {
-      s.body_pose[m] = s.link_pose[w.body_link[m]];
-      s.body_centre[m] = s.body_pose[m].apply(bodies[m].centre);
-      s.box_ready[m] = 0;
-    }
+  // Configuration `lane` of the chunk posed last by pose_chunk<L> on s.
+  PosedWorld(const CollisionWorld& w, QueryScratch& s, int lanes, int lane) : w_(w), s_(s), lanes_(lanes), lane_(lane) {
+    std::fill(s.pose_ready.begin(), s.pose_ready.end(), 0);
+    std::fill(s.box_ready.begin(), s.box_ready.end(), 0);
   }
-
-  const Pose* link_poses() const { return s_.link_pose.data(); }
 
   // Some pair of the scope within margin + kContactTol?
   bool any_collision(Scope scope, double margin) {
     const double lim = margin + kContactTol;
     for (int p = 0; p < w_.n_self(scope); ++p) {
+      if (self_culled(p, lim)) continue;
       const BodyPair bp = w_.self_pairs[p];
-      if (self_culled(bp, lim)) continue;
       if (intersect(robot_body(bp.a), robot_body(bp.b), margin, s_.pair)) return true;
     }
     return w_.n_world(scope) > 0 && !w_.tree.empty() && world_hit(margin, lim);
@@ -86,7 +93,7 @@ class PosedWorld {
       if (w_.is_world(scope, p)) {
         out[p] = !world_culled(bp.a, bp.b, lim) && intersect(robot_body(bp.a), static_body(bp.b), margin, s_.pair);
       } else {
-        out[p] = !self_culled(bp, lim) && intersect(robot_body(bp.a), robot_body(bp.b), margin, s_.pair);
+        out[p] = !self_culled(p, lim) && intersect(robot_body(bp.a), robot_body(bp.b), margin, s_.pair);
       }
     }
   }
@@ -100,25 +107,41 @@ class PosedWorld {
   void all_distances(Scope scope, const double* cutoff, double* d, double* pa, double* pb);
 
  private:
-  PosedBody robot_body(int m) const { return {&w_.robot, m, &s_.body_pose[m]}; }
+  Vec3 centre(int m) const {
+    const double* c = &s_.centre[static_cast<size_t>(m) * 3 * kLanes + lane_];
+    return {c[0], c[kLanes], c[2 * kLanes]};
+  }
+  double self_gap(int p) const { return s_.self_gap[static_cast<size_t>(p) * kLanes + lane_]; }
+
+  const Pose& body_pose(int m) {
+    if (!s_.pose_ready[m]) {
+      const int l = w_.body_link[m];
+      s_.body_pose[m] = lanes_ == 1 ? s_.link[l].lane(0) : s_.links[l].lane(lane_);
+      s_.pose_ready[m] = 1;
+    }
+    return s_.body_pose[m];
+  }
+
+  PosedBody robot_body(int m) { return {&w_.robot, m, &body_pose(m)}; }
   PosedBody static_body(int s) const { return {&w_.statics, s, &w_.static_pose[s]}; }
   double robot_radius(int m) const { return w_.robot.bodies[m].radius; }
 
   const WorldBox& robot_box(int m) {
     if (!s_.box_ready[m]) {
-      s_.body_box[m] = world_box(w_.robot.bodies[m].box, s_.body_pose[m]);
+      s_.body_box[m] = world_box(w_.robot.bodies[m].box, body_pose(m));
       s_.box_ready[m] = 1;
     }
     return s_.body_box[m];
   }
 
-  bool self_culled(BodyPair bp, double lim) {
-    if (spheres_apart(s_.body_centre[bp.a], robot_radius(bp.a), s_.body_centre[bp.b], robot_radius(bp.b), lim)) return true;
+  bool self_culled(int p, double lim) {
+    if (self_gap(p) > lim) return true;
+    const BodyPair bp = w_.self_pairs[p];
     return box_gap(robot_box(bp.a), robot_box(bp.b), lim + kBoundSlack) > lim + kBoundSlack;
   }
 
   bool world_culled(int m, int s, double lim) {
-    if (spheres_apart(s_.body_centre[m], robot_radius(m), w_.static_centre[s], w_.static_radius[s], lim)) return true;
+    if (spheres_apart(centre(m), robot_radius(m), w_.static_centre[s], w_.static_radius[s], lim)) return true;
     return box_gap(robot_box(m), w_.static_box[s], lim + kBoundSlack) > lim + kBoundSlack;
   }
 
@@ -135,6 +158,7 @@ class PosedWorld {
 
   const CollisionWorld& w_;
   QueryScratch& s_;
+  int lanes_, lane_;
 };
 
 }  // namespace fieldplan

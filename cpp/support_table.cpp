@@ -16,42 +16,51 @@ Vec3 face_direction(int f, double a, double b) {
   return {a, b, s};
 }
 
-// The vertices as three coordinate arrays, for dot products that vectorise.
-struct Columns {
-  std::vector<double> x, y, z;
-  explicit Columns(const std::vector<Vec3>& v) : x(v.size()), y(v.size()), z(v.size()) {
-    for (size_t i = 0; i < v.size(); ++i) x[i] = v[i].x, y[i] = v[i].y, z[i] = v[i].z;
-  }
-  size_t size() const { return x.size(); }
-  void values(Vec3 d, std::vector<double>& out) const {
-    const size_t n = size();
-    out.resize(n);
-    for (size_t i = 0; i < n; ++i) out[i] = x[i] * d.x + y[i] * d.y + z[i] * d.z;
-  }
-};
+// Extreme vertices of a convex hull by hill climbing over its edge graph. On a convex polytope a
+// vertex that is not the maximum in a direction has a neighbour above it, so the climb ends at the
+// maximum, and the runner-up is a neighbour of the maximum (its only way up leads there).
+class Climber {
+ public:
+  Climber(const std::vector<Vec3>& v, const std::vector<int32_t>& start, const std::vector<int32_t>& adj)
+      : v_(v), start_(start), adj_(adj) {}
 
-struct Extreme {
-  int best;
-  double lead;  // over the runner-up; inf for a single vertex
-};
+  // A vertex of largest v.d, found from `from`.
+  int top(Vec3 d, int from) const {
+    int cur = from;
+    double best = dot(v_[cur], d);
+    for (;;) {
+      int next = -1;
+      for (int j = start_[cur]; j < start_[cur + 1]; ++j) {
+        const double val = dot(v_[adj_[j]], d);
+        if (val > best) best = val, next = adj_[j];
+      }
+      if (next < 0) return cur;
+      cur = next;
+    }
+  }
 
-// The first maximum of vals, and its lead over every other entry.
-Extreme extreme(const std::vector<double>& vals) {
-  int best = 0;
-  for (size_t i = 1; i < vals.size(); ++i)
-    if (vals[i] > vals[best]) best = static_cast<int>(i);
-  double second = -kInf;
-  for (size_t i = 0; i < vals.size(); ++i)
-    if (static_cast<int>(i) != best) second = std::max(second, vals[i]);
-  return {best, vals.size() > 1 ? vals[best] - second : kInf};
-}
+  // The largest v.d over the neighbours of u other than `skip` (-inf without any).
+  double neighbours(Vec3 d, int u, int skip) const {
+    double best = -kInf;
+    for (int j = start_[u]; j < start_[u + 1]; ++j)
+      if (adj_[j] != skip) best = std::max(best, dot(v_[adj_[j]], d));
+    return best;
+  }
+
+  double value(int u, Vec3 d) const { return dot(v_[u], d); }
+
+ private:
+  const std::vector<Vec3>& v_;
+  const std::vector<int32_t>& start_;
+  const std::vector<int32_t>& adj_;
+};
 
 // In the cell of corner directions q[0..3] whose corners' strict maxima are u and w, is every
 // direction's support u or w? The lead of max(u.d, w.d) over any other vertex is convex and
 // piecewise linear over the cell, so it is least at the corners or where u.d = w.d crosses the
-// cell's edges: those (at most four) points are checked.
-bool is_pair_cell(const Columns& cols, const std::vector<Vec3>& v, const Vec3 q[4], int u, int w, double tol,
-                  std::vector<double>& vals) {
+// cell's edges: those (at most four) points are checked. When u or w is the top there, the best
+// other vertex neighbours one of them.
+bool is_pair_cell(const Climber& hull, const std::vector<Vec3>& v, const Vec3 q[4], int u, int w, double tol) {
   const Vec3 n = v[u] - v[w];
   double h[4];
   for (int k = 0; k < 4; ++k) h[k] = dot(q[k], n);
@@ -60,11 +69,10 @@ bool is_pair_cell(const Columns& cols, const std::vector<Vec3>& v, const Vec3 q[
     const bool change = (h[k] > 0.0) != (h2 > 0.0);
     const double t = change ? h[k] / (h[k] - h2) : 0.0;
     const Vec3 x = q[k] + t * (q[(k + 1) % 4] - q[k]);
-    cols.values(x, vals);
-    const double top = std::max(vals[u], vals[w]);
-    double others = -kInf;
-    for (size_t i = 0; i < vals.size(); ++i)
-      if (static_cast<int>(i) != u && static_cast<int>(i) != w) others = std::max(others, vals[i]);
+    const int g = hull.top(x, u);
+    if (g != u && g != w) return false;  // another vertex is the top: it leads u and w
+    const double top = std::max(hull.value(u, x), hull.value(w, x));
+    const double others = std::max(hull.neighbours(x, u, w), hull.neighbours(x, w, u));
     if (!(others < top - tol)) return false;
   }
   return true;
@@ -72,22 +80,25 @@ bool is_pair_cell(const Columns& cols, const std::vector<Vec3>& v, const Vec3 q[
 
 }  // namespace
 
-std::vector<int32_t> support_table(const std::vector<Vec3>& v) {
+std::vector<int32_t> support_table(const std::vector<Vec3>& v, const std::vector<int32_t>& adj_start,
+                                   const std::vector<int32_t>& adj) {
   constexpr int G = kCubeGrid;
-  const Columns cols(v);
+  const Climber hull(v, adj_start, adj);
   double extent = 0.0;
   for (const Vec3& p : v) extent = std::max({extent, std::fabs(p.x), std::fabs(p.y), std::fabs(p.z)});
   const double tol = 1e-9 * extent;  // a strict maximum is ahead of the runner-up by more than rounding
   const double step = 2.0 / G;
-  std::vector<double> vals;
-  // strict maximum at every cell corner (-1: none)
+  // strict maximum at every cell corner (-1: none); the climbs sweep the grid, each starting
+  // where the previous one ended
   std::vector<int> corner(6 * (G + 1) * (G + 1));
+  int from = 0;
   for (int f = 0; f < 6; ++f)
     for (int i = 0; i <= G; ++i)
       for (int j = 0; j <= G; ++j) {
-        cols.values(face_direction(f, -1.0 + i * step, -1.0 + j * step), vals);
-        const Extreme e = extreme(vals);
-        corner[(f * (G + 1) + i) * (G + 1) + j] = e.lead > tol ? e.best : -1;
+        const Vec3 d = face_direction(f, -1.0 + i * step, -1.0 + j * step);
+        from = hull.top(d, from);
+        const double lead = hull.value(from, d) - hull.neighbours(d, from, -1);
+        corner[(f * (G + 1) + i) * (G + 1) + j] = lead > tol ? from : -1;
       }
   const bool pairs_fit = v.size() < (1u << 15);
   std::vector<int32_t> row(kDirections);
@@ -104,9 +115,8 @@ std::vector<int32_t> support_table(const std::vector<Vec3>& v) {
           entry = lo;
           continue;
         }
-        cols.values(face_direction(f, -1.0 + (i + 0.5) * step, -1.0 + (j + 0.5) * step), vals);
-        const int start = extreme(vals).best;
-        entry = -1 - (start < (1 << 16) ? start : 0);  // climbs start at vertex 0 beyond 16 bits
+        from = hull.top(face_direction(f, -1.0 + (i + 0.5) * step, -1.0 + (j + 0.5) * step), lo >= 0 ? lo : from);
+        entry = -1 - (from < (1 << 16) ? from : 0);  // climbs start at vertex 0 beyond 16 bits
         bool two = lo >= 0 && pairs_fit;
         for (int k = 0; k < 4; ++k) two = two && (ids[k] == lo || ids[k] == hi);
         if (!two) continue;
@@ -114,7 +124,7 @@ std::vector<int32_t> support_table(const std::vector<Vec3>& v) {
                            face_direction(f, -1.0 + (i + 1) * step, -1.0 + j * step),
                            face_direction(f, -1.0 + (i + 1) * step, -1.0 + (j + 1) * step),
                            face_direction(f, -1.0 + i * step, -1.0 + (j + 1) * step)};
-        if (is_pair_cell(cols, v, q, lo, hi, tol, vals)) entry = -1 - (lo + ((hi + 1) << 16));
+        if (is_pair_cell(hull, v, q, lo, hi, tol)) entry = -1 - (lo + ((hi + 1) << 16));
       }
   return row;
 }

@@ -45,7 +45,9 @@ inline int direction_cell(Vec3 d) {
   return (f * kCubeGrid + i) * kCubeGrid + j;
 }
 
-// The table row (kDirections entries) of hull vertices v (n >= 1).
-std::vector<int32_t> support_table(const std::vector<Vec3>& v);
+// The table row (kDirections entries) of a hull: vertices v (n >= 2) and their edge graph, CSR
+// over local indices (adj[adj_start[i] .. adj_start[i + 1]) are the neighbours of vertex i).
+std::vector<int32_t> support_table(const std::vector<Vec3>& v, const std::vector<int32_t>& adj_start,
+                                   const std::vector<int32_t>& adj);
 
 }  // namespace fieldplan

@@ -49,14 +49,19 @@ class Output {
       : shape_(std::move(shape)),
         data_(new T[std::accumulate(shape_.begin(), shape_.end(), size_t{1}, std::multiplies<size_t>())]) {}
   T* data() { return data_.get(); }
-  Numpy<T> to_numpy() {
+  Numpy<T> to_numpy() { return handed_over<T>(); }
+  // Read-only, for frozen results.
+  Numpy<const T> to_frozen() { return handed_over<const T>(); }
+
+ private:
+  template <class U>
+  Numpy<U> handed_over() {
     T* p = data_.get();
     nb::capsule owner(p, [](void* q) noexcept { delete[] static_cast<T*>(q); });
     data_.release();  // owned by the capsule from here on
-    return Numpy<T>(p, shape_.size(), shape_.data(), owner);
+    return Numpy<U>(p, shape_.size(), shape_.data(), owner);
   }
 
- private:
   std::vector<size_t> shape_;
   std::unique_ptr<T[]> data_;
 };
@@ -114,6 +119,13 @@ Numpy<double> vec3(Vec3 v) {
   Output<double> o({3});
   o.data()[0] = v.x, o.data()[1] = v.y, o.data()[2] = v.z;
   return o.to_numpy();
+}
+
+// A read-only (3,) array, for frozen results.
+Numpy<const double> frozen_vec3(Vec3 v) {
+  Output<double> o({3});
+  o.data()[0] = v.x, o.data()[1] = v.y, o.data()[2] = v.z;
+  return o.to_frozen();
 }
 
 // ---------------------------------------------------------------- kinematics
@@ -326,7 +338,7 @@ Numpy<bool> pair_collisions(const WorldHandle& h, const InF& Q, int scope, doubl
 nb::tuple distance_one_binding(const WorldHandle& h, const InF& q, int scope) {
   h.check_shape(q);
   const Nearest n = distance_one(*h.world, h.bounds(), q.data(), scope_of(scope));
-  return nb::make_tuple(n.score, n.pair, vec3(n.pa), vec3(n.pb));
+  return nb::make_tuple(n.score, n.pair, frozen_vec3(n.pa), frozen_vec3(n.pb));
 }
 
 nb::tuple min_distance(const WorldHandle& h, const InF& Q, int scope, int threads) {

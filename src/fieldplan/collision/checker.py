@@ -46,7 +46,7 @@ LIMIT_TOL = 1e-9
 Scope = Literal["all", "self", "world"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class DistanceResult:
     """Minimum signed distance [m] of one configuration (negative: penetration depth).
 
@@ -63,7 +63,7 @@ class DistanceResult:
     in_collision: bool
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class DistanceBatch:
     """Minimum signed distances of a batch of configurations of shape (...,).
 
@@ -95,7 +95,7 @@ class DistanceBatch:
         )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class PairDistances:
     """Signed distance of every checked pair: ``distances`` (..., P) [m], witnesses (..., P, 3), read-only."""
 
@@ -303,6 +303,8 @@ class CollisionChecker:
         """
         scene = self._scene
         obstacles = list(scene) if scene is not None else []
+        # point clouds after the other obstacles: pairs list link-shape pairs, then link-point pairs
+        obstacles.sort(key=lambda ob: isinstance(ob.shape, PointCloud))
         allowed = scene.allowed if scene is not None else frozenset()
         layout = (tuple((ob.name, ob.shape) for ob in obstacles), allowed)
         if layout == self._layout:
@@ -466,7 +468,6 @@ class CollisionChecker:
             d, k, pa, pb = self._native.distance_one(thetalist, code)
         except (TypeError, ValueError):
             d, k, pa, pb = self._native.distance_one(self._single(thetalist, "distance"), code)
-        pa.flags.writeable = pb.flags.writeable = False
         return DistanceResult(d, self._pairs[scope][k] if k >= 0 else None, pa, pb, d <= self.padding + CONTACT_TOL)
 
     def pair_distances(self, Q, *, scope: Scope = "all", cutoff=None, parallel: bool = False) -> PairDistances:

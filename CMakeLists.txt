@@ -19,8 +19,10 @@ find_package(nanobind CONFIG REQUIRED)
 add_library(fieldplan_core STATIC
   cpp/batch.cpp
   cpp/convex.cpp
+  cpp/field.cpp
   cpp/kinematics.cpp
   cpp/motion.cpp
+  cpp/planner.cpp
   cpp/queries.cpp
   cpp/support_table.cpp
   cpp/threads.cpp

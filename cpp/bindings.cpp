@@ -7,10 +7,13 @@
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/pair.h>
+#include <nanobind/stl/string.h>
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
 
+#include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <numeric>
@@ -22,8 +25,10 @@
 #include "batch.hpp"
 #include "convex.hpp"
 #include "distance.hpp"
+#include "field.hpp"
 #include "kinematics.hpp"
 #include "motion.hpp"
+#include "planner.hpp"
 #include "queries.hpp"
 #include "threads.hpp"
 #include "world.hpp"
@@ -380,19 +385,164 @@ nb::tuple all_distances(const WorldHandle& h, const InF& Q, int scope, std::opti
   return nb::make_tuple(d.to_numpy(), pa.to_numpy(), pb.to_numpy());
 }
 
-nb::tuple segment(const WorldHandle& h, const InF& q0, const InF& q1, int scope, double limit, int64_t max_samples) {
+void check_rows(const WorldHandle& h, const double* Q, int64_t K) {
+  for (int64_t k = 0; k < K; ++k) {
+    const int bad = h.bounds().first_bad(Q + k * h.n_dof(), h.n_dof());
+    if (bad >= 0) throw RefusedConfiguration(k, bad);
+  }
+}
+
+nb::tuple segment(const WorldHandle& h, const InF& q0, const InF& q1, int scope, double padding, int64_t max_samples) {
   h.check_shape(q0);
   h.check_shape(q1);
-  for (const InF* q : {&q0, &q1}) {
-    const int bad = h.bounds().first_bad(q->data(), h.n_dof());
-    if (bad >= 0) throw RefusedConfiguration(q == &q0 ? 0 : 1, bad);
-  }
+  check_rows(h, q0.data(), 1);
+  check_rows(h, q1.data(), 1);
   SegmentResult r;
   {
     nb::gil_scoped_release release;
-    r = segment_free(*h.world, scope_of(scope), q0.data(), q1.data(), limit, max_samples);
+    r = segment_free(*h.world, scope_of(scope), q0.data(), q1.data(), padding, max_samples);
   }
-  return nb::make_tuple(r.free, r.t_collision, r.n_queries, r.certified, r.min_distance, r.rounds);
+  return nb::make_tuple(r.free, r.t_collision, r.n_distance, r.n_boolean, r.certified, r.min_distance, r.depth);
+}
+
+// Certified clearance bounds of a path (K, n_dof): (lower, upper, n_distance, n_boolean).
+nb::tuple clearance_of_path(const WorldHandle& h, const InF& path, int scope, double padding, double tol,
+                            int64_t max_samples) {
+  const int64_t K = h.rows(path);
+  expect(K >= 1, "a path needs a waypoint");
+  check_rows(h, path.data(), K);
+  ClearanceBounds c;
+  {
+    nb::gil_scoped_release release;
+    std::shared_lock<std::shared_mutex> lock(h.world->mutex);
+    SegmentChecker checker(*h.world, scope_of(scope), padding, max_samples);
+    c = path_clearance(checker, *h.world, scope_of(scope), path.data(), static_cast<int>(K), tol);
+  }
+  return nb::make_tuple(c.lower, c.upper, c.n_distance, c.n_boolean);
+}
+
+// ---------------------------------------------------------------- field and planner
+
+std::vector<Vec3> centroids_of(const WorldHandle& h, const InF& c) {
+  expect(c.ndim() == 2 && c.shape(1) == 3 && static_cast<int>(c.shape(0)) == h.world->robot.size(),
+         "centroids must be (robot bodies, 3)");
+  return points_of(c, "centroids");
+}
+
+std::vector<char> movable_of(const WorldHandle& h, const InI& m) {
+  expect(m.size() == 0 || static_cast<int>(m.size()) == h.n_dof(), "movable must have n_dof entries");
+  return std::vector<char>(m.data(), m.data() + m.size());
+}
+
+struct FieldHandle {
+  std::shared_ptr<CollisionWorld> world;
+  Field field;
+};
+
+FieldHandle make_field_binding(const WorldHandle& h, int scope, double padding, const InF& goal, const FieldGains& gains,
+                               const InF& lower, const InF& upper, const InF& centroids, const InI& movable) {
+  h.check_shape(goal);
+  expect(lower.size() == static_cast<size_t>(h.n_dof()) && upper.size() == lower.size(), "limits must have n_dof values");
+  std::vector<Vec3> c = centroids_of(h, centroids);
+  std::vector<char> m = movable_of(h, movable);
+  nb::gil_scoped_release release;
+  std::shared_lock<std::shared_mutex> lock(h.world->mutex);
+  return {h.world, make_field(*h.world, scope_of(scope), padding, goal.data(), gains, lower.data(), upper.data(), c, m)};
+}
+
+// Values (N,) and gradients (N, n_dof) at Q (N, n_dof).
+nb::tuple evaluate_field_binding(const FieldHandle& f, const InF& Q, bool repulsion_only) {
+  const int n = f.world->kin.n_dof;
+  expect(Q.ndim() == 2 && static_cast<int>(Q.shape(1)) == n, "Q must be (N, n_dof)");
+  const size_t N = Q.shape(0);
+  Output<double> value({N}), grad({N, static_cast<size_t>(n)});
+  {
+    nb::gil_scoped_release release;
+    std::shared_lock<std::shared_mutex> lock(f.world->mutex);
+    QueryScratch& s = thread_scratch(*f.world);
+    for (size_t r = 0; r < N; ++r)
+      value.data()[r] = evaluate_field(*f.world, f.field, Q.data() + r * n, grad.data() + r * n, s, repulsion_only);
+  }
+  return nb::make_tuple(value.to_numpy(), grad.to_numpy());
+}
+
+nb::dict outcome_dict(const PlanOutcome& o, int n) {
+  nb::dict d;
+  auto rows = [n](const std::vector<double>& v) {
+    Output<double> a({v.size() / static_cast<size_t>(std::max(n, 1)), static_cast<size_t>(n)});
+    std::copy(v.begin(), v.end(), a.data());
+    return a.to_frozen();
+  };
+  d["status"] = static_cast<int>(o.status);
+  d["path"] = rows(o.path);
+  d["raw_length"] = o.raw_length;
+  d["clearance_lower"] = o.clearance_lower;
+  d["clearance_upper"] = o.clearance_upper;
+  d["iterations"] = o.iterations;
+  d["n_boolean"] = o.n_boolean;
+  d["n_distance"] = o.n_distance;
+  d["wall_time"] = o.wall_time;
+  d["minima_met"] = o.minima_met;
+  d["minima_escaped"] = o.minima_escaped;
+  d["minima"] = rows(o.minima);
+  d["used_sampling"] = o.used_sampling;
+  d["out_of_time"] = o.out_of_time;
+  d["how"] = o.how;
+  d["collision_pair"] = o.collision_pair;
+  d["collision_distance"] = o.collision_distance;
+  return d;
+}
+
+struct Problem {
+  std::vector<double> start, goal;
+  PlanOptions options;
+};
+
+// Plans the problems (starts, goals (M, n_dof), seeds (M,)) on `threads` threads; outcomes in
+// input order, each as planning it alone would give.
+nb::list plan_batch(const WorldHandle& h, int scope, double padding, const InF& starts, const InF& goals,
+                    const std::vector<uint64_t>& seeds, const InF& lower, const InF& upper, const InI& movable,
+                    const InF& centroids, const PlanOptions& options, int threads) {
+  const int64_t M = h.rows(starts);
+  expect(h.rows(goals) == M && static_cast<int64_t>(seeds.size()) == M, "one goal and one seed per start");
+  check_rows(h, starts.data(), M);
+  check_rows(h, goals.data(), M);
+  expect(lower.size() == static_cast<size_t>(h.n_dof()) && upper.size() == lower.size(), "limits must have n_dof values");
+  const std::vector<Vec3> c = centroids_of(h, centroids);
+  const std::vector<char> m = movable_of(h, movable);
+  const int n = h.n_dof();
+  std::vector<PlanOutcome> out(M);
+  {
+    nb::gil_scoped_release release;
+    std::atomic<int64_t> next{0};
+    const std::function<void(int)> work = [&](int) {
+      for (int64_t k; (k = next.fetch_add(1)) < M;) {
+        PlanOptions o = options;
+        o.seed = seeds[k];
+        out[k] = plan(*h.world, scope_of(scope), padding, starts.data() + k * n, goals.data() + k * n, lower.data(),
+                      upper.data(), m, c, o);
+      }
+    };
+    ThreadPool::instance().run(std::max(1, std::min<int>(threads, static_cast<int>(M))), work);
+  }
+  nb::list result;
+  for (const PlanOutcome& o : out) result.append(outcome_dict(o, n));
+  return result;
+}
+
+Numpy<double> shortcut_binding(const WorldHandle& h, const InF& path, int scope, double padding, int attempts,
+                               double min_gain, uint64_t seed, int64_t max_samples, double time_limit) {
+  const int64_t K = h.rows(path);
+  check_rows(h, path.data(), K);
+  const int n = h.n_dof();
+  std::vector<double> P(path.data(), path.data() + K * n), out;
+  {
+    nb::gil_scoped_release release;
+    out = shortcut_path(*h.world, scope_of(scope), padding, P, attempts, min_gain, seed, max_samples, time_limit);
+  }
+  Output<double> a({out.size() / static_cast<size_t>(std::max(n, 1)), static_cast<size_t>(n)});
+  std::copy(out.begin(), out.end(), a.data());
+  return a.to_numpy();
 }
 
 }  // namespace
@@ -460,5 +610,50 @@ NB_MODULE(_core, m) {
       .def("min_distance", &min_distance, "Q"_a, "scope"_a, "threads"_a)
       .def("clearance", &clearance, "Q"_a, "scope"_a, "rates"_a, "limit"_a)
       .def("all_distances", &all_distances, "Q"_a, "scope"_a, "cutoff"_a.none(), "threads"_a)
-      .def("segment", &segment, "q0"_a, "q1"_a, "scope"_a, "limit"_a, "max_samples"_a);
+      .def("segment", &segment, "q0"_a, "q1"_a, "scope"_a, "padding"_a, "max_samples"_a)
+      .def("path_clearance", &clearance_of_path, "path"_a, "scope"_a, "padding"_a, "tol"_a, "max_samples"_a)
+      .def("shortcut", &shortcut_binding, "path"_a, "scope"_a, "padding"_a, "attempts"_a, "min_gain"_a, "seed"_a,
+           "max_samples"_a, "time_limit"_a)
+      .def("plan", &plan_batch, "scope"_a, "padding"_a, "starts"_a, "goals"_a, "seeds"_a, "lower"_a, "upper"_a,
+           "movable"_a, "centroids"_a, "options"_a, "threads"_a);
+
+  nb::class_<FieldGains>(m, "FieldGains")
+      .def(nb::init<>())
+      .def_rw("attractive", &FieldGains::attractive)
+      .def_rw("repulsive", &FieldGains::repulsive)
+      .def_rw("influence", &FieldGains::influence)
+      .def_rw("floor", &FieldGains::floor)
+      .def_rw("limit", &FieldGains::limit)
+      .def_rw("limit_margin", &FieldGains::limit_margin)
+      .def_rw("goal_relief", &FieldGains::goal_relief);
+
+  nb::class_<FieldHandle>(m, "Field")
+      .def(nb::new_(&make_field_binding), "world"_a, "scope"_a, "padding"_a, "goal"_a, "gains"_a, "lower"_a,
+           "upper"_a, "centroids"_a, "movable"_a)
+      .def("evaluate", &evaluate_field_binding, "Q"_a, "repulsion_only"_a = false)
+      .def_prop_ro("influence", [](const FieldHandle& f) { return f.field.influence; })
+      .def_prop_ro("margin_lo", [](const FieldHandle& f) { return f.field.margin_lo; })
+      .def_prop_ro("margin_hi", [](const FieldHandle& f) { return f.field.margin_hi; });
+
+  nb::class_<PlanOptions>(m, "PlanOptions")
+      .def(nb::init<>())
+      .def_rw("step_size", &PlanOptions::step_size)
+      .def_rw("min_step", &PlanOptions::min_step)
+      .def_rw("max_iterations", &PlanOptions::max_iterations)
+      .def_rw("time_limit", &PlanOptions::time_limit)
+      .def_rw("smoothing", &PlanOptions::smoothing)
+      .def_rw("shortcut_attempts", &PlanOptions::shortcut_attempts)
+      .def_rw("field", &PlanOptions::field)
+      .def_rw("stall_window", &PlanOptions::stall_window)
+      .def_rw("connect_radius", &PlanOptions::connect_radius)
+      .def_rw("connect_every", &PlanOptions::connect_every)
+      .def_rw("escape_attempts", &PlanOptions::escape_attempts)
+      .def_rw("random_walk_length", &PlanOptions::random_walk_length)
+      .def_rw("walk_step", &PlanOptions::walk_step)
+      .def_rw("backtrack_after", &PlanOptions::backtrack_after)
+      .def_rw("sampling", &PlanOptions::sampling)
+      .def_rw("rrt_range", &PlanOptions::rrt_range)
+      .def_rw("sampling_bounds", &PlanOptions::sampling_bounds)
+      .def_rw("max_samples", &PlanOptions::max_samples)
+      .def_rw("clearance_tol", &PlanOptions::clearance_tol);
 }

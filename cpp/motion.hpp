@@ -1,19 +1,19 @@
 // Certified validation of straight joint-space motions by conservative advancement.
 //
-// Along q(t) = a + t (b - a), t in [0, 1], pair p's distance shrinks at most at
-// rate M_p = sum_i (r[i, la] + r[i, lb]) |b_i - a_i| per unit t, with r the link
-// rates of the world (n_dof, n_links; obstacles add 0). A sample at t whose
-// clearance is c_p = d_p - limit for every pair certifies the open interval
-// |t' - t| < min_p c_p / M_p. Samples are placed in the middle of every gap the
-// certified intervals leave, round by round, until [0, 1] is covered, a sample
-// collides, or the sample budget is spent (then the motion is not certified).
+// Along q(t) = a + t (b - a), t in [0, 1], pair p's distance shrinks at most at rate
+// M_p = sum_i (r[i, la] + r[i, lb]) |b_i - a_i| per unit t, with r the link rates of the world
+// (n_dof, n_links; obstacles add 0). So a configuration q(t) whose pairs are all farther than
+// padding + rho M_p (a boolean check of geometry padded by rho M_p) certifies the interval
+// |t' - t| <= rho, and one whose exact clearances are c_p certifies |t' - t| < min_p c_p / M_p.
+//
+// A segment is covered by halving: the middle of an interval is checked with the padding that
+// would certify the whole interval; only when that fails is its exact clearance computed, and
+// the parts it does not certify are halved in turn. The check stops at the first collision, and
+// gives up (not certified) when the sample budget is spent.
 #pragma once
 
-#include <algorithm>
-#include <cmath>
 #include <cstdint>
 #include <limits>
-#include <utility>
 #include <vector>
 
 #include "queries.hpp"
@@ -27,11 +27,12 @@ constexpr double kRadiusSafety = 1.0 - 1e-9;
 
 struct SegmentResult {
   bool free = true;
-  double t_collision = std::numeric_limits<double>::quiet_NaN();  // smallest sampled t found colliding
-  int64_t n_queries = 0;                                          // configurations evaluated
+  double t_collision = std::numeric_limits<double>::quiet_NaN();  // a sampled t found colliding
+  int64_t n_distance = 0;                                          // exact clearance evaluations
+  int64_t n_boolean = 0;                                           // padded boolean checks
   bool certified = true;  // false: the sample budget ran out before [0, 1] was covered
-  double min_distance = std::numeric_limits<double>::infinity();  // smallest distance evaluated at the samples
-  int rounds = 0;
+  double min_distance = std::numeric_limits<double>::infinity();  // least distance evaluated exactly
+  int depth = 0;                                                   // deepest halving
 };
 
 // Rates M_p (n_pairs(scope)) of the pairs along dq (n_dof).
@@ -40,9 +41,47 @@ void pair_rates(const CollisionWorld& w, Scope scope, const double* dq, double* 
 // Largest rate of each robot body's world pairs (0: none), for the tree descent.
 void world_rate_bounds(const CollisionWorld& w, Scope scope, const double* rates, std::vector<double>& rmax);
 
-// Is the motion a -> b (n_dof each, valid configurations) free of every pair of the scope with
-// distance above `limit`? At most max_samples configurations are evaluated.
-SegmentResult segment_free(const CollisionWorld& w, Scope scope, const double* a, const double* b, double limit,
+// The motion checks of one world and scope; holds its working memory (one per thread). The
+// caller holds the world's lock.
+class SegmentChecker {
+ public:
+  SegmentChecker(const CollisionWorld& w, Scope scope, double padding, int64_t max_samples);
+
+  // Is the motion a -> b (n_dof each, valid configurations) free, every pair farther than
+  // padding + kContactTol all along?
+  SegmentResult check(const double* a, const double* b);
+
+  // The same at another padding [m] (>= 0), e.g. to certify a clearance.
+  SegmentResult check(const double* a, const double* b, double padding);
+
+ private:
+  const CollisionWorld& w_;
+  Scope scope_;
+  double padding_;
+  int64_t max_samples_;
+  std::vector<double> dq_, q_, rates_, rmax_, self_extra_, body_extra_, body_rate_;
+  struct Span {
+    double t0, t1;
+    int depth;
+  };
+  std::vector<Span> stack_;
+};
+
+// Locking entry point for one segment.
+SegmentResult segment_free(const CollisionWorld& w, Scope scope, const double* a, const double* b, double padding,
                            int64_t max_samples);
+
+// Certified bounds [m] of the least clearance (signed distance) along a path of K waypoints
+// (K, n_dof): the path stays farther than `lower` from every pair, and comes within `upper` of
+// one. Refined until upper - lower <= tol. `known` is a clearance the path is already certified
+// at (e.g. the padding of the checks that built it), or -inf; `lower` is -inf when the path is
+// not certified free at padding 0.
+struct ClearanceBounds {
+  double lower = -std::numeric_limits<double>::infinity();
+  double upper = std::numeric_limits<double>::infinity();
+  int64_t n_distance = 0, n_boolean = 0;
+};
+ClearanceBounds path_clearance(SegmentChecker& checker, const CollisionWorld& w, Scope scope, const double* path,
+                               int K, double tol, double known = -std::numeric_limits<double>::infinity());
 
 }  // namespace fieldplan

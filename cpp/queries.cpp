@@ -89,12 +89,13 @@ void pose_chunk<1>(const CollisionWorld& w, QueryScratch& s, const double* q, in
   place_bodies<1>(w, s, s.link.data());
 }
 
-bool PosedWorld::world_hit(double margin, double lim) {
+bool PosedWorld::world_hit(double base_margin, const double* body_extra) {
   const ObstacleTree& tree = w_.tree;
   const int Bm = w_.robot.size();
-  const double thr = lim + kBoundSlack;
   for (int m = Bm - 1; m >= 0; --m) {  // distal links first: they hit most
     if (!w_.has_world[m]) continue;
+    const double margin = body_extra ? base_margin + body_extra[m] : base_margin;
+    const double thr = margin + kContactTol + kBoundSlack;
     const Vec3 c = centre(m);
     const double r = robot_radius(m);
     if (far_apart(gap2(tree.box[0], aabb_of_sphere(c, r)), thr)) continue;

@@ -74,15 +74,17 @@ class PosedWorld {
     std::fill(s.box_ready.begin(), s.box_ready.end(), 0);
   }
 
-  // Some pair of the scope within margin + kContactTol?
-  bool any_collision(Scope scope, double margin) {
-    const double lim = margin + kContactTol;
+  // Some pair of the scope within its margin + kContactTol? Pair margins are `margin` plus, when
+  // given, self_extra[p] for self pair p and body_extra[m] for the world pairs of robot body m.
+  bool any_collision(Scope scope, double margin, const double* self_extra = nullptr,
+                     const double* body_extra = nullptr) {
     for (int p = 0; p < w_.n_self(scope); ++p) {
-      if (self_culled(p, lim)) continue;
+      const double m = self_extra ? margin + self_extra[p] : margin;
+      if (self_culled(p, m + kContactTol)) continue;
       const BodyPair bp = w_.self_pairs[p];
-      if (intersect(robot_body(bp.a), robot_body(bp.b), margin, s_.pair)) return true;
+      if (intersect(robot_body(bp.a), robot_body(bp.b), m, s_.pair)) return true;
     }
-    return w_.n_world(scope) > 0 && !w_.tree.empty() && world_hit(margin, lim);
+    return w_.n_world(scope) > 0 && !w_.tree.empty() && world_hit(margin, body_extra);
   }
 
   // out[p] (n_pairs(scope) entries): pair p within margin + kContactTol.
@@ -102,6 +104,21 @@ class PosedWorld {
   // of each body's world pairs (0: none). `stop`: end at the first pair with d <= limit.
   Nearest nearest(Scope scope, const double* rates, const double* rmax, double limit, bool signed_distance, bool stop);
 
+  // Signed distance of pair p of the scope, or kAbove once it is surely above `cutoff` [m].
+  DistanceResult pair_distance(Scope scope, int p, double cutoff) {
+    const BodyPair bp = w_.pair(scope, p);
+    if (w_.is_world(scope, p)) {
+      if (spheres_apart(centre(bp.a), robot_radius(bp.a), w_.static_centre[bp.b], w_.static_radius[bp.b], cutoff))
+        return {DistanceStatus::kAbove, cutoff, {}, {}};
+      return distance(robot_body(bp.a), static_body(bp.b), true, cutoff, s_.pair);
+    }
+    if (self_gap(p) > cutoff) return {DistanceStatus::kAbove, cutoff, {}, {}};
+    return distance(robot_body(bp.a), robot_body(bp.b), true, cutoff, s_.pair);
+  }
+
+  // World pose of link l in this configuration.
+  Pose link_pose(int l) const { return lanes_ == 1 ? s_.link[l].lane(0) : s_.links[l].lane(lane_); }
+
   // Signed distance and witnesses of every pair of the scope; a pair whose bounding spheres are
   // farther apart than cutoff[p] (nullptr: none) gets inf and NaN witnesses instead.
   void all_distances(Scope scope, const double* cutoff, double* d, double* pa, double* pb);
@@ -115,8 +132,7 @@ class PosedWorld {
 
   const Pose& body_pose(int m) {
     if (!s_.pose_ready[m]) {
-      const int l = w_.body_link[m];
-      s_.body_pose[m] = lanes_ == 1 ? s_.link[l].lane(0) : s_.links[l].lane(lane_);
+      s_.body_pose[m] = link_pose(w_.body_link[m]);
       s_.pose_ready[m] = 1;
     }
     return s_.body_pose[m];
@@ -145,7 +161,7 @@ class PosedWorld {
     return box_gap(robot_box(m), w_.static_box[s], lim + kBoundSlack) > lim + kBoundSlack;
   }
 
-  bool world_hit(double margin, double lim);
+  bool world_hit(double margin, const double* body_extra);
 
   // Evaluates pair p (a, b) of the scope if it may score below n.score; returns the distance
   // (inf when skipped) and, when the bodies are apart, the plane normal . x = h through a's

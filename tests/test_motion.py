@@ -21,7 +21,9 @@ def test_segment_through_wall_collides_at_first_contact_region(wall2, bounds):
     assert not s.free and s.certified
     # contact starts at x = -0.1 (t = 0.4) and ends at x = 0.1 (t = 0.6)
     assert 0.4 <= s.t_collision <= 0.6
-    assert s.n_distance_queries > 0 and s.n_collision_queries == 0
+    assert s.n_distance_queries > 0
+    # the weighted check tries padded boolean checks first; the others use distances alone
+    assert (s.n_collision_queries > 0) == (bounds == "weighted")
 
 
 @pytest.mark.parametrize("bounds", ["weighted", "min", "pair"])

@@ -78,7 +78,7 @@ def test_u_trap_hybrid_sampling(trap2):
 
 def test_goal_next_to_obstacle_is_reached(wall2):
     start, goal = [0.6, 0.3], [0.102, 0.0]  # goal 2 mm from the wall face
-    res = plan(wall2, start, goal, seed=0, smoothing=False, influence_distance=0.1,
+    res = plan(wall2, start, goal, seed=0, smoothing=False, influence_clearance=0.1,
                repulsive_gain=0.01)
     assert_valid(wall2, res, start, goal)
     assert res.min_clearance <= 0.0021
@@ -90,7 +90,7 @@ def test_goal_next_to_obstacle_descent_only(wall2):
     start, goal = [0.6, 0.3], [0.102, 0.0]
     assert not segment_is_free(chk, start, goal).free
     res = plan(chk, start, goal, seed=0, sampling=False, escape_attempts=20,
-               influence_distance=0.1, repulsive_gain=0.001)
+               influence_clearance=0.1, repulsive_gain=0.001)
     assert_valid(chk, res, start, goal)
 
 
@@ -143,25 +143,6 @@ def test_same_seed_same_path(trap2):
     assert a.iterations == b.iterations
 
 
-def test_goal_segment_checked_once_per_node(trap2, monkeypatch):
-    # descent retries the goal while halving its step; each node's segment to the goal is checked once
-    from fieldplan.planning import planner
-
-    goal = np.array([0.5, 0.0])
-    seen = []
-    free = planner._Checks.free
-
-    def spy(self, a, b):
-        if np.array_equal(b, goal):
-            seen.append(tuple(a))
-        return free(self, a, b)
-
-    monkeypatch.setattr(planner._Checks, "free", spy)
-    res = plan(trap2, [-0.2, 0.0], goal, seed=2, sampling=False, escape_attempts=3)
-    assert len(seen) > 1
-    assert len(seen) == len(set(seen)), res.message
-
-
 def test_plan_result_is_frozen(wall2):
     res = plan(wall2, [-0.5, 0.7], [0.5, 0.7])
     assert isinstance(res, PlanResult)
@@ -177,7 +158,7 @@ def test_plan_result_is_frozen(wall2):
         {"time_limit": 0.0},
         {"time_limit": float("inf")},
         {"max_iterations": 0},
-        {"influence_distance": 0.0},
+        {"influence_clearance": 0.0},
         {"escape_attempts": -1},
         {"seed": 1.5},
         {"not_an_option": 1},

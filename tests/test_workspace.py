@@ -34,7 +34,7 @@ def test_attraction_only_far_from_obstacles(wall2):
 def test_repulsion_matches_closed_form(wall2):
     # sphere r = 0.05 at x = -0.15: clearance to the wall face x = -0.05 is 0.05 m
     eta, rho0 = 0.01, 0.1
-    f = WorkspaceField(wall2, [-0.8, 0.0], repulsive_gain=eta, influence_distance=rho0,
+    f = WorkspaceField(wall2, [-0.8, 0.0], repulsive_gain=eta, influence_clearance=rho0,
                        attractive_gain=0.0, limit_gain=0.0)
     q = np.array([-0.15, 0.1])
     d = 0.05
@@ -55,7 +55,7 @@ def test_repulsion_matches_closed_form(wall2):
     ],
 )
 def test_gradient_matches_finite_differences_2d(wall2, q):
-    f = WorkspaceField(wall2, [0.5, 0.0], repulsive_gain=0.01, influence_distance=0.2,
+    f = WorkspaceField(wall2, [0.5, 0.0], repulsive_gain=0.01, influence_clearance=0.2,
                        limit_gain=0.01, limit_margin=0.1)
     q = np.array(q)
     np.testing.assert_allclose(f.gradient(q), fd_gradient(f, q), rtol=1e-5, atol=1e-5)
@@ -63,7 +63,7 @@ def test_gradient_matches_finite_differences_2d(wall2, q):
 
 def test_gradient_matches_finite_differences_3d_two_obstacles():
     chk = world([("a", (0.2, 0.2, 0.2), (0.3, 0.0, 0.0)), ("b", (0.1, 0.4, 0.1), (-0.3, 0.2, 0.1))], dof=3)
-    f = WorkspaceField(chk, [0.0, -0.6, 0.0], repulsive_gain=0.02, influence_distance=0.25)
+    f = WorkspaceField(chk, [0.0, -0.6, 0.0], repulsive_gain=0.02, influence_clearance=0.25)
     rng = np.random.default_rng(3)
     tested = 0
     while tested < 6:
@@ -77,7 +77,7 @@ def test_gradient_matches_finite_differences_3d_two_obstacles():
 
 
 def test_batched_equals_looped(wall2):
-    f = WorkspaceField(wall2, [0.5, 0.0], repulsive_gain=0.01, influence_distance=0.2)
+    f = WorkspaceField(wall2, [0.5, 0.0], repulsive_gain=0.01, influence_clearance=0.2)
     Q = np.random.default_rng(0).uniform(-0.9, 0.9, (7, 2))
     ev = f.evaluate(Q)
     for k, q in enumerate(Q):
@@ -99,7 +99,7 @@ def test_finite_in_contact_and_deep_penetration(wall2):
 
 def test_goal_next_to_obstacle_is_the_minimum(wall2):
     goal = np.array([0.11, 0.0])  # 1 cm clearance from the wall face at x = 0.05
-    f = WorkspaceField(wall2, goal, repulsive_gain=0.01, influence_distance=0.1)
+    f = WorkspaceField(wall2, goal, repulsive_gain=0.01, influence_clearance=0.1)
     assert f.value(goal) == pytest.approx(0.0)
     np.testing.assert_allclose(f.gradient(goal), 0.0, atol=1e-12)
     # a configuration farther away but still in the influence region is not repelled past it
@@ -108,7 +108,7 @@ def test_goal_next_to_obstacle_is_the_minimum(wall2):
     # closer than the goal: repelled
     assert f.repulsion_gradient(goal - [0.005, 0.0])[0] < 0
     # without relief the goal sits on a slope
-    plain = WorkspaceField(wall2, goal, repulsive_gain=0.01, influence_distance=0.1, goal_relief=False)
+    plain = WorkspaceField(wall2, goal, repulsive_gain=0.01, influence_clearance=0.1, goal_relief=False)
     assert plain.gradient(goal)[0] < -1.0
 
 
@@ -121,8 +121,8 @@ def test_goal_at_joint_limit_is_not_repelled(wall2):
 @pytest.mark.parametrize(
     "kw",
     [
-        {"influence_distance": 0.0},
-        {"influence_distance": -1.0},
+        {"influence_clearance": 0.0},
+        {"influence_clearance": -1.0},
         {"limit_margin": 0.0},
         {"repulsive_gain": -1.0},
         {"attractive_gain": float("nan")},

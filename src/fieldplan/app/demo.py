@@ -561,7 +561,7 @@ def _field_function(checker, goal) -> Callable:
         goal,
         attractive_gain=opt.attractive_gain,
         repulsive_gain=opt.repulsive_gain,
-        influence_distance=opt.influence_distance,
+        influence_clearance=opt.influence_clearance,
         limit_gain=opt.limit_gain,
         limit_margin=opt.limit_margin,
     )

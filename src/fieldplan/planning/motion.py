@@ -22,14 +22,23 @@ rigid offsets between consecutive joint origins from ``k`` down to link
 frame, radius ``R_l``). A prismatic joint moves every point of its subtree at
 speed ``|mult_k|`` [m/m]. Mimic joints add to the column of their leader.
 
-The segment is covered by certified intervals: samples are evaluated in
-rounds, and every uncovered gap gets a new sample at its middle. A sample
-in collision ends the check (``free=False``); a gap that cannot be closed
-within ``max_samples`` (a grazing contact) also gives ``free=False`` with
-``certified=False``, since freedom could not be proven. The default
-``bounds="weighted"`` check runs whole in the native core
-(``cpp/motion.hpp``); ``"pair"`` and ``"min"`` build the same cover from the
-public distance queries.
+The default ``bounds="weighted"`` check runs whole in the native core
+(``cpp/motion.hpp``) and mostly without distances: the middle of an interval
+of half-width ``rho`` is checked with every pair's padding grown by
+``rho * M_p`` (a boolean query, several times cheaper than a distance); when
+that passes, the whole interval is certified. Only when it fails is the
+middle's exact clearance computed; it certifies ``|t' - t| < c_p / M_p``, and
+the parts it leaves are halved in turn. A sample in collision ends the check
+(``free=False``); a gap that cannot be closed within ``max_samples``
+evaluations (a grazing contact) also gives ``free=False`` with
+``certified=False``, since freedom could not be proven. ``"pair"`` and
+``"min"`` build a cover from exact distances alone, through the public
+distance queries (independent validators).
+
+:func:`path_clearance` certifies the least clearance along a whole path: a
+path checked free at padding ``c`` keeps every distance above ``c``, so the
+certified clearance is raised until it is within ``tol`` of the least distance
+the checks saw.
 """
 
 from __future__ import annotations
@@ -46,11 +55,20 @@ from ..robot.kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE
 
 _SCOPES = {"all": 0, "self": 1, "world": 2}
 
+
+def native_scope(scope: str) -> int:
+    """The core's code of a scope name (validated)."""
+    if scope not in _SCOPES:
+        raise ParameterError(f"scope must be 'all', 'self' or 'world', got {scope!r}")
+    return _SCOPES[scope]
+
 __all__ = [
     "MotionBounds",
     "PathCheck",
     "SegmentCheck",
+    "PathClearance",
     "motion_bounds",
+    "path_clearance",
     "path_is_free",
     "segment_is_free",
 ]
@@ -69,14 +87,17 @@ class SegmentCheck:
 
     ``free``: the whole segment is collision-free (certified for
     ``method="certified"``, at the samples only for ``"resolution"``);
-    ``t_collision``: the smallest sampled parameter in ``[0, 1]`` found in
-    collision, ``None`` when none was found; ``certified``: True when the
+    ``t_collision``: a sampled parameter in ``[0, 1]`` found in collision
+    (the certified check stops at the first it finds; ``"resolution"`` reports
+    the smallest), ``None`` when none was found; ``certified``: True when the
     answer is proven (a collision was found, or the segment was covered),
     False when the sample cap stopped a certified check or for
-    ``"resolution"``; ``min_distance`` [m]: smallest signed distance seen
-    at the samples (``inf`` without pairs); ``n_distance_queries`` /
-    ``n_collision_queries``: configurations evaluated; ``rounds``: batched
-    rounds used.
+    ``"resolution"``; ``min_distance`` [m]: the smallest signed distance
+    evaluated exactly (``inf`` when none was needed, or without pairs);
+    ``n_distance_queries`` / ``n_collision_queries``: configurations whose
+    exact clearance / padded boolean check was evaluated; ``rounds``: the
+    deepest halving (certified, ``bounds="weighted"``) or the batched rounds
+    of the other bounds.
     """
 
     free: bool
@@ -300,11 +321,13 @@ def _certified_check(checker, a, b, max_samples, scope, mode) -> SegmentCheck:
     if mode == "weighted":
         checker._refresh_world()
         try:
-            free, t, n, certified, min_d, rounds = checker._native.segment(a, b, _SCOPES[scope], limit, max_samples)
+            free, t, n_dist, n_bool, certified, min_d, depth = checker._native.segment(
+                a, b, _SCOPES[scope], checker.padding, max_samples
+            )
         except ValueError:  # a refused endpoint: name it
             checker._configuration(np.stack([a, b]))
             raise
-        return SegmentCheck(free, None if math.isnan(t) else t, n, 0, certified, min_d, rounds)
+        return SegmentCheck(free, None if math.isnan(t) else t, n_dist, n_bool, certified, min_d, depth)
     dq = b - a
     rates = mb.rates(dq)  # (P,)
     P = rates.shape[0]
@@ -418,3 +441,47 @@ def path_is_free(
         sum(s.n_distance_queries for s in segs),
         sum(s.n_collision_queries for s in segs),
     )
+
+
+@dataclass(frozen=True, slots=True)
+class PathClearance:
+    """Certified bounds [m] of the least signed distance along a path.
+
+    ``lower``: every checked pair stays farther than this all along the path
+    (-inf when the path is not certified free); ``upper``: some pair comes
+    this close (a distance evaluated on the path); ``upper - lower <= tol``
+    unless a grazing pass ran out of samples. ``n_distance_queries`` /
+    ``n_collision_queries``: configurations evaluated.
+    """
+
+    lower: float
+    upper: float
+    n_distance_queries: int
+    n_collision_queries: int
+
+
+def path_clearance(checker, path, *, tol: float = 1e-4, scope: str = "all",
+                   max_samples: int = DEFAULT_MAX_SAMPLES) -> PathClearance:
+    """Certified least clearance along ``path`` (K, n_dof), K >= 1, to within ``tol`` [m].
+
+    Not only at waypoints or samples: the path is certified free at padding
+    ``lower`` (see the module docstring), and ``upper`` is a distance seen on it.
+    """
+    try:
+        P = np.ascontiguousarray(path, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"path must be a (K, n_dof) array, got {path!r}") from exc
+    n = checker.robot.n_dof
+    if P.ndim != 2 or P.shape[1] != n or P.shape[0] < 1:
+        raise ShapeError(f"path must have shape (K >= 1, {n}), got {P.shape}")
+    if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
+        raise ParameterError(f"tol must be a positive distance [m], got {tol!r}")
+    motion_bounds(checker, scope)
+    checker._refresh_world()
+    try:
+        lower, upper, nd, nb = checker._native.path_clearance(P, native_scope(scope), checker.padding, float(tol),
+                                                              int(max_samples))
+    except ValueError:  # a refused waypoint: name it
+        checker._configuration(P)
+        raise
+    return PathClearance(float(lower), float(upper), int(nd), int(nb))

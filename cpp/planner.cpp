@@ -1,0 +1,501 @@
+#include "planner.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <shared_mutex>
+
+namespace fieldplan {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+using Clock = std::chrono::steady_clock;
+
+double distance_between(const double* a, const double* b, int n) {
+  double s = 0.0;
+  for (int i = 0; i < n; ++i) s += (a[i] - b[i]) * (a[i] - b[i]);
+  return std::sqrt(s);
+}
+
+double path_length(const std::vector<double>& path, int n) {
+  double len = 0.0;
+  for (size_t k = n; k < path.size(); k += n) len += distance_between(&path[k - n], &path[k], n);
+  return len;
+}
+
+// Drops consecutive duplicate waypoints (keeps two when all are equal).
+std::vector<double> resample(const std::vector<double>& path, int n) {
+  const size_t K = path.size() / n;
+  std::vector<double> out(path.begin(), path.begin() + n);
+  for (size_t k = 1; k < K; ++k)
+    if (!std::equal(path.begin() + k * n, path.begin() + (k + 1) * n, out.end() - n))
+      out.insert(out.end(), path.begin() + k * n, path.begin() + (k + 1) * n);
+  if (out.size() == static_cast<size_t>(n) && K > 1) out.insert(out.end(), path.end() - n, path.end());
+  return out;
+}
+
+// Nodes (configurations) with parent links; brute-force nearest neighbour.
+class Tree {
+ public:
+  Tree(const double* root, int n) : n_(n) { add(root, -1); }
+  int add(const double* q, int parent) {
+    q_.insert(q_.end(), q, q + n_);
+    parent_.push_back(parent);
+    goal_tried_.push_back(0);
+    return size() - 1;
+  }
+  int size() const { return static_cast<int>(parent_.size()); }
+  const double* at(int i) const { return &q_[static_cast<size_t>(i) * n_]; }
+  int nearest(const double* q) const {
+    int best = 0;
+    double bd = kInf;
+    for (int i = 0; i < size(); ++i) {
+      double d = 0.0;
+      for (int j = 0; j < n_; ++j) d += (at(i)[j] - q[j]) * (at(i)[j] - q[j]);
+      if (d < bd) bd = d, best = i;
+    }
+    return best;
+  }
+  // Configurations from the root to node i.
+  std::vector<double> branch(int i) const {
+    std::vector<int> chain;
+    for (; i >= 0; i = parent_[i]) chain.push_back(i);
+    std::vector<double> out;
+    for (auto it = chain.rbegin(); it != chain.rend(); ++it) out.insert(out.end(), at(*it), at(*it) + n_);
+    return out;
+  }
+  // Whether node i's straight segment to the goal was tried (each node is tried once).
+  bool tried(int i) const { return goal_tried_[i]; }
+  void mark_tried(int i) { goal_tried_[i] = 1; }
+
+ private:
+  int n_;
+  std::vector<double> q_;
+  std::vector<int> parent_;
+  std::vector<char> goal_tried_;
+};
+
+class Budget {
+ public:
+  Budget(double seconds, int64_t max_iterations)
+      : start_(Clock::now()),
+        deadline_(start_ + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds))),
+        max_(max_iterations) {}
+  // Counts one iteration; true when the budget is spent.
+  bool tick() {
+    ++iterations;
+    return out();
+  }
+  bool out() const { return iterations >= max_ || late(); }
+  bool late() const { return Clock::now() >= deadline_; }
+  double elapsed() const { return std::chrono::duration<double>(Clock::now() - start_).count(); }
+  int64_t iterations = 0;
+
+ private:
+  Clock::time_point start_, deadline_;
+  int64_t max_;
+};
+
+// Certified segment checks with counters.
+class Checks {
+ public:
+  Checks(const CollisionWorld& w, Scope scope, double padding, int64_t max_samples)
+      : checker(w, scope, padding, max_samples) {}
+  bool free(const double* a, const double* b) {
+    const SegmentResult r = checker.check(a, b);
+    n_boolean += r.n_boolean;
+    n_distance += r.n_distance;
+    return r.free;
+  }
+  SegmentChecker checker;
+  int64_t n_boolean = 0, n_distance = 0;
+};
+
+std::vector<double> shortcut(Checks& checks, std::vector<double> P, int n, int attempts, double min_gain, Random& rng,
+                             const Budget* budget) {
+  auto late = [&] { return budget && budget->late(); };
+  auto K = [&] { return static_cast<int>(P.size() / n); };
+  auto at = [&](int k) { return &P[static_cast<size_t>(k) * n]; };
+  auto erase = [&](int i, int j) { P.erase(P.begin() + static_cast<size_t>(i + 1) * n, P.begin() + static_cast<size_t>(j) * n); };
+  // greedy pass from the start: jump to the farthest directly reachable of two candidates
+  for (int i = 0; i < K() - 2 && !late(); ++i)
+    for (int j : {K() - 1, (i + K() - 1) / 2 + 1})
+      if (j > i + 1 && checks.free(at(i), at(j))) {
+        erase(i, j);
+        break;
+      }
+  auto two = [&](int m, int& i, int& j) {  // two distinct indices of 0..m-1, in order
+    i = static_cast<int>(rng.below(m));
+    j = static_cast<int>(rng.below(m - 1));
+    if (j >= i) ++j;
+    if (i > j) std::swap(i, j);
+  };
+  for (int a = 0; a < attempts && K() > 2 && !late(); ++a) {
+    int i, j;
+    two(K(), i, j);
+    if (j - i >= 2 && checks.free(at(i), at(j))) erase(i, j);
+  }
+  std::vector<double> qa(n), qb(n);
+  for (int a = 0; a < attempts && K() > 2 && !late(); ++a) {
+    int s0, s1;
+    two(K() - 1, s0, s1);
+    const double t0 = rng.uniform(), t1 = rng.uniform();
+    for (int d = 0; d < n; ++d) {
+      qa[d] = at(s0)[d] + t0 * (at(s0 + 1)[d] - at(s0)[d]);
+      qb[d] = at(s1)[d] + t1 * (at(s1 + 1)[d] - at(s1)[d]);
+    }
+    double old = distance_between(qa.data(), at(s0 + 1), n) + distance_between(at(s1), qb.data(), n);
+    for (int k = s0 + 1; k < s1; ++k) old += distance_between(at(k), at(k + 1), n);
+    if (distance_between(qa.data(), qb.data(), n) >= old - 1e-12 - min_gain * path_length(P, n)) continue;
+    if (!checks.free(qa.data(), qb.data())) continue;
+    std::vector<double> next(P.begin(), P.begin() + static_cast<size_t>(s0 + 1) * n);
+    next.insert(next.end(), qa.begin(), qa.end());
+    next.insert(next.end(), qb.begin(), qb.end());
+    next.insert(next.end(), P.begin() + static_cast<size_t>(s1 + 1) * n, P.end());
+    P.swap(next);
+  }
+  return resample(P, n);
+}
+
+class Planner {
+ public:
+  Planner(const CollisionWorld& w, Scope scope, double padding, const double* start, const double* goal,
+          const double* lower, const double* upper, const std::vector<char>& movable, const std::vector<Vec3>& centroid,
+          const PlanOptions& o)
+      : w_(w),
+        scope_(scope),
+        padding_(padding),
+        n_(w.kin.n_dof),
+        start_(start, start + n_),
+        goal_(goal, goal + n_),
+        lo_(lower, lower + n_),
+        hi_(upper, upper + n_),
+        movable_(movable.empty() ? std::vector<char>(n_, 1) : movable),
+        centroid_(centroid),
+        o_(o),
+        budget_(o.time_limit, o.max_iterations),
+        checks_(w, scope, padding, o.max_samples),
+        rng_(o.seed),
+        tree_(start, n_) {}
+
+  PlanOutcome run() {
+    PlanOutcome out;
+    const double limit = padding_ + kContactTol;
+    QueryScratch& s = thread_scratch(w_);
+    for (int which = 0; which < 2; ++which) {  // start, then goal
+      pose_chunk<1>(w_, s, which ? goal_.data() : start_.data(), 1);
+      const Nearest nr = PosedWorld(w_, s, 1, 0).nearest(scope_, w_.unit_rates.data(), w_.unit_rmax.data(), 0.0, true, false);
+      ++checks_.n_distance;
+      if (nr.score <= limit) {
+        out.status = which ? PlanStatus::kGoalInCollision : PlanStatus::kStartInCollision;
+        out.collision_pair = nr.pair;
+        out.collision_distance = nr.score;
+        return finish_counts(out);
+      }
+    }
+    if (start_ == goal_ || checks_.free(start_.data(), goal_.data())) {
+      std::vector<double> path = start_;
+      path.insert(path.end(), goal_.begin(), goal_.end());
+      out.how = "straight";
+      return success(out, path);
+    }
+    field_ = make_field(w_, scope_, padding_, goal_.data(), o_.field, lo_.data(), hi_.data(), centroid_, movable_);
+    tree_.mark_tried(0);  // the start's segment to the goal was checked above
+    std::vector<double> path;
+    if (field_search(path)) {
+      out.how = "descent";
+      return success(out, path);
+    }
+    if (o_.sampling && !budget_.out() && rrt_connect(path)) {
+      out.used_sampling = true;
+      out.how = "sampling";
+      return success(out, path);
+    }
+    out.status = budget_.out() ? PlanStatus::kBudgetExhausted : PlanStatus::kLocalMinimum;
+    out.out_of_time = budget_.late();
+    out.path = tree_.branch(tree_.nearest(goal_.data()));
+    return finish_counts(out);
+  }
+
+ private:
+  double field(const double* q, double* grad) { return evaluate_field(w_, field_, q, grad, thread_scratch(w_)); }
+
+  void clip(double* q) const {
+    for (int i = 0; i < n_; ++i) q[i] = std::min(std::max(q[i], lo_[i]), hi_[i]);
+  }
+
+  PlanOutcome& finish_counts(PlanOutcome& out) {
+    out.iterations = budget_.iterations;
+    out.n_boolean = checks_.n_boolean;
+    out.n_distance = checks_.n_distance;
+    out.minima_met = minima_met_;
+    out.minima_escaped = minima_escaped_;
+    out.minima = minima_points_;
+    out.wall_time = budget_.elapsed();
+    return out;
+  }
+
+  PlanOutcome& success(PlanOutcome& out, const std::vector<double>& path) {
+    std::vector<double> raw = resample(path, n_);
+    out.raw_length = path_length(raw, n_);
+    out.path = raw;
+    if (o_.smoothing && raw.size() > 2 * static_cast<size_t>(n_))
+      out.path = shortcut(checks_, raw, n_, o_.shortcut_attempts, 0.01, rng_, &budget_);
+    // every edge was certified when it was made, and a shortcut's pieces are sub-segments of
+    // certified edges: the path is free at the checks' padding
+    const ClearanceBounds c = path_clearance(checks_.checker, w_, scope_, out.path.data(),
+                                             static_cast<int>(out.path.size() / n_), o_.clearance_tol, padding_);
+    checks_.n_boolean += c.n_boolean;
+    checks_.n_distance += c.n_distance;
+    out.clearance_lower = c.lower;
+    out.clearance_upper = c.upper;
+    out.status = PlanStatus::kSuccess;
+    return finish_counts(out);
+  }
+
+  // The path through node i when its straight segment to the goal is free (each node tried once).
+  bool try_goal(int i, std::vector<double>& path) {
+    if (tree_.tried(i)) return false;
+    tree_.mark_tried(i);
+    if (!checks_.free(tree_.at(i), goal_.data())) return false;
+    path = tree_.branch(tree_.add(goal_.data(), i));
+    return true;
+  }
+
+  enum class Descent { kGoal, kMinimum, kBudget };
+
+  // Descends from node i; on kMinimum, i is the node where descent stopped.
+  Descent descend(int& i, std::vector<double>& path) {
+    std::vector<double> q(tree_.at(i), tree_.at(i) + n_), g(n_), q_new(n_), g_new(n_);
+    double U = field(q.data(), g.data());
+    double alpha = o_.step_size;
+    std::vector<std::vector<double>> trail = {q};
+    for (int steps = 0;;) {
+      if (budget_.tick()) return Descent::kBudget;
+      if (distance_between(q.data(), goal_.data(), n_) <= o_.connect_radius && steps % o_.connect_every == 0 &&
+          try_goal(i, path))
+        return Descent::kGoal;
+      double gn = 0.0;
+      for (double x : g) gn += x * x;
+      gn = std::sqrt(gn);
+      if (gn <= 1e-12) return Descent::kMinimum;
+      const double step = std::min(alpha, o_.step_size);
+      for (int d = 0; d < n_; ++d) q_new[d] = q[d] - (step / gn) * g[d];
+      clip(q_new.data());
+      const double U_new = field(q_new.data(), g_new.data());
+      if (U_new < U && checks_.free(q.data(), q_new.data())) {
+        i = tree_.add(q_new.data(), i);
+        q.swap(q_new);
+        g.swap(g_new);
+        U = U_new;
+        alpha = std::min(o_.step_size, alpha * 2.0);
+        ++steps;
+        trail.push_back(q);
+        const size_t w = o_.stall_window;
+        if (trail.size() > w &&
+            distance_between(trail.back().data(), trail[trail.size() - 1 - w].data(), n_) < 0.5 * o_.step_size)
+          return Descent::kMinimum;  // no net progress: an oscillation
+      } else {
+        alpha *= 0.5;
+        if (alpha < o_.min_step) return Descent::kMinimum;
+      }
+    }
+  }
+
+  // A certified random walk of `length` steps from node i; returns the last node.
+  int random_walk(int i, int length) {
+    std::vector<double> d(n_), q_new(n_);
+    for (int k = 0; k < length; ++k) {
+      if (budget_.tick()) break;
+      const double* q = tree_.at(i);
+      for (int attempt = 0; attempt < 4; ++attempt) {
+        double len = 0.0;
+        for (int j = 0; j < n_; ++j) {
+          d[j] = movable_[j] ? rng_.normal() : 0.0;
+          len += d[j] * d[j];
+        }
+        const double scale = o_.walk_step / std::max(std::sqrt(len), 1e-12);
+        for (int j = 0; j < n_; ++j) q_new[j] = q[j] + d[j] * scale;
+        clip(q_new.data());
+        if (checks_.free(q, q_new.data())) {
+          i = tree_.add(q_new.data(), i);
+          break;
+        }
+      }
+    }
+    return i;
+  }
+
+  // Descent with random-walk escapes: a path, or false (trapped or out of budget).
+  bool field_search(std::vector<double>& path) {
+    struct Minimum {
+      int node;
+      double U;
+    };
+    std::vector<Minimum> minima;
+    std::vector<double> g(n_);
+    double best_U = kInf;
+    int failures = 0, consecutive = 0, node = 0;
+    for (;;) {
+      int m = node;
+      const Descent kind = descend(m, path);
+      if (kind == Descent::kGoal) {
+        if (!minima.empty()) ++minima_escaped_;
+        return true;
+      }
+      if (kind == Descent::kBudget) return false;
+      const double U = field(tree_.at(m), g.data());
+      bool distinct = true;
+      for (const Minimum& k : minima) distinct = distinct && distance_between(tree_.at(m), tree_.at(k.node), n_) >= o_.step_size;
+      if (distinct) {
+        ++minima_met_;
+        minima_points_.insert(minima_points_.end(), tree_.at(m), tree_.at(m) + n_);
+      }
+      if (!minima.empty()) {
+        if (distinct && U < best_U - 1e-9) {
+          ++minima_escaped_;
+          consecutive = 0;
+        } else {
+          ++failures;
+          ++consecutive;
+        }
+      }
+      minima.push_back({m, U});
+      best_U = std::min(best_U, U);
+      if (try_goal(m, path)) {  // the goal may be reachable straight from a minimum
+        ++minima_escaped_;
+        return true;
+      }
+      if (failures >= o_.escape_attempts) return false;
+      int base;
+      if (consecutive >= o_.backtrack_after) {  // back to an earlier minimum, or the start
+        const int64_t pick = rng_.below(static_cast<int64_t>(minima.size()) + 1);
+        base = pick == 0 ? 0 : minima[pick - 1].node;
+        consecutive = 0;
+      } else {
+        base = std::min_element(minima.begin(), minima.end(), [](const Minimum& a, const Minimum& b) { return a.U < b.U; })->node;
+      }
+      // walks get longer while they keep falling back into known minima
+      node = random_walk(base, o_.random_walk_length * (1 << std::min(failures, 5)));
+      if (budget_.out()) return false;
+    }
+  }
+
+  void sample(double* q) {
+    for (int i = 0; i < n_; ++i) {
+      if (!movable_[i]) {
+        q[i] = start_[i];
+        continue;
+      }
+      const double lo = std::isfinite(lo_[i]) ? lo_[i] : start_[i] - o_.sampling_bounds;
+      const double hi = std::isfinite(hi_[i]) ? hi_[i] : start_[i] + o_.sampling_bounds;
+      q[i] = lo + rng_.uniform() * (hi - lo);
+    }
+  }
+
+  double rrt_range() const {
+    if (o_.rrt_range > 0.0) return o_.rrt_range;
+    double s = 0.0;
+    for (int i = 0; i < n_; ++i) {
+      if (!movable_[i]) continue;
+      const double lo = std::isfinite(lo_[i]) ? lo_[i] : -o_.sampling_bounds;
+      const double hi = std::isfinite(hi_[i]) ? hi_[i] : o_.sampling_bounds;
+      s += (hi - lo) * (hi - lo);
+    }
+    return 0.2 * std::sqrt(s);
+  }
+
+  enum class Extend { kReached, kAdvanced, kTrapped };
+
+  // One RRT step of tree t towards target; j: the new (or reached) node.
+  Extend extend(Tree& t, const double* target, double step, int& j) {
+    const int i = t.nearest(target);
+    const double* q = t.at(i);
+    const double dist = distance_between(q, target, n_);
+    if (dist == 0.0) {
+      j = i;
+      return Extend::kReached;
+    }
+    std::vector<double> q_new(target, target + n_);
+    const bool reached = dist <= step;
+    if (!reached)
+      for (int d = 0; d < n_; ++d) q_new[d] = q[d] + (target[d] - q[d]) * (step / dist);
+    if (!checks_.free(q, q_new.data())) return Extend::kTrapped;
+    j = t.add(q_new.data(), i);
+    return reached ? Extend::kReached : Extend::kAdvanced;
+  }
+
+  Extend connect(Tree& t, const double* target, double step, int& j) {
+    for (;;) {
+      if (budget_.tick()) return Extend::kTrapped;
+      const Extend e = extend(t, target, step, j);
+      if (e != Extend::kAdvanced) return e;
+    }
+  }
+
+  // Bidirectional RRT-Connect between the explored tree and a tree grown from the goal.
+  bool rrt_connect(std::vector<double>& path) {
+    const double step = rrt_range();
+    Tree goal_tree(goal_.data(), n_);
+    Tree* ta = &tree_;
+    Tree* tb = &goal_tree;
+    bool a_is_start = true;
+    std::vector<double> q_rand(n_);
+    while (!budget_.tick()) {
+      sample(q_rand.data());
+      int j = -1;
+      if (extend(*ta, q_rand.data(), step, j) != Extend::kTrapped) {
+        int k = -1;
+        const std::vector<double> q_new(ta->at(j), ta->at(j) + n_);
+        if (connect(*tb, q_new.data(), step, k) == Extend::kReached) {
+          std::vector<double> pa = ta->branch(j), pb = tb->branch(k);
+          if (!a_is_start) std::swap(pa, pb);
+          path = pa;  // then pb reversed, without its last node (= pa's)
+          for (size_t r = pb.size() / n_ - 1; r-- > 0;) path.insert(path.end(), pb.begin() + r * n_, pb.begin() + (r + 1) * n_);
+          return true;
+        }
+      }
+      std::swap(ta, tb);
+      a_is_start = !a_is_start;
+    }
+    return false;
+  }
+
+  const CollisionWorld& w_;
+  Scope scope_;
+  double padding_;
+  int n_;
+  std::vector<double> start_, goal_, lo_, hi_;
+  std::vector<char> movable_;
+  std::vector<Vec3> centroid_;
+  PlanOptions o_;
+  Budget budget_;
+  Checks checks_;
+  Random rng_;
+  Tree tree_;
+  Field field_;
+  int minima_met_ = 0, minima_escaped_ = 0;
+  std::vector<double> minima_points_;
+};
+
+}  // namespace
+
+PlanOutcome plan(const CollisionWorld& w, Scope scope, double padding, const double* start, const double* goal,
+                 const double* lower, const double* upper, const std::vector<char>& movable,
+                 const std::vector<Vec3>& centroid, const PlanOptions& options) {
+  std::shared_lock<std::shared_mutex> lock(w.mutex);
+  return Planner(w, scope, padding, start, goal, lower, upper, movable, centroid, options).run();
+}
+
+std::vector<double> shortcut_path(const CollisionWorld& w, Scope scope, double padding, const std::vector<double>& path,
+                                  int attempts, double min_gain, uint64_t seed, int64_t max_samples,
+                                  double time_limit) {
+  std::shared_lock<std::shared_mutex> lock(w.mutex);
+  Checks checks(w, scope, padding, max_samples);
+  Random rng(seed);
+  const Budget budget(time_limit, std::numeric_limits<int64_t>::max());
+  return shortcut(checks, path, w.kin.n_dof, attempts, min_gain, rng, &budget);
+}
+
+}  // namespace fieldplan

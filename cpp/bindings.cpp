@@ -307,11 +307,11 @@ void move_obstacle(WorldHandle& h, int begin, int end, const InF& pose) {
   h.world->move_obstacle(begin, end, p);
 }
 
-void set_link_rates(WorldHandle& h, const InF& rates) {
-  expect_shape(rates, {h.n_dof(), h.world->kin.n_links}, "link rates");
-  std::vector<double> r = doubles_of(rates);
+void set_reach(WorldHandle& h, const InF& reach) {
+  expect_shape(reach, {h.world->kin.n_links, h.world->kin.n_links}, "reach");
+  std::vector<double> r = doubles_of(reach);
   nb::gil_scoped_release release;
-  h.world->set_link_rates(std::move(r));
+  h.world->set_reach(std::move(r));
 }
 
 bool check_one_binding(const WorldHandle& h, const InF& q, int scope, double margin) {
@@ -601,7 +601,7 @@ NB_MODULE(_core, m) {
       .def(nb::new_(&make_world), "kinematics"_a, "robot"_a, "body_link"_a, "self_pairs"_a, "lower"_a, "upper"_a)
       .def("set_obstacles", &set_obstacles, "bodies"_a, "poses"_a, "world_pairs"_a)
       .def("move_obstacle", &move_obstacle, "begin"_a, "end"_a, "pose"_a)
-      .def("set_link_rates", &set_link_rates, "rates"_a)
+      .def("set_reach", &set_reach, "reach"_a)
       .def("n_pairs", [](const WorldHandle& h, int scope) { return h.world->n_pairs(scope_of(scope)); })
       .def("check_one", &check_one_binding, "q"_a, "scope"_a, "margin"_a)
       .def("check", &check, "Q"_a, "scope"_a, "margin"_a, "threads"_a)

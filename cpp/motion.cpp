@@ -6,22 +6,6 @@
 
 namespace fieldplan {
 
-void pair_rates(const CollisionWorld& w, Scope scope, const double* dq, double* rates) {
-  const int n = w.kin.n_dof, L = w.kin.n_links;
-  for (int p = 0; p < w.n_pairs(scope); ++p) {
-    const BodyPair bp = w.pair(scope, p);
-    const int la = w.body_link[bp.a];
-    const int lb = w.is_world(scope, p) ? -1 : w.body_link[bp.b];
-    double r = 0.0;
-    for (int i = 0; i < n; ++i) {
-      double ri = w.link_rates[static_cast<size_t>(i) * L + la];
-      if (lb >= 0) ri += w.link_rates[static_cast<size_t>(i) * L + lb];
-      r += ri * std::fabs(dq[i]);
-    }
-    rates[p] = r;
-  }
-}
-
 void world_rate_bounds(const CollisionWorld& w, Scope scope, const double* rates, std::vector<double>& rmax) {
   rmax.assign(w.robot.bodies.size(), 0.0);
   const int offset = w.n_self(scope);
@@ -36,52 +20,101 @@ SegmentChecker::SegmentChecker(const CollisionWorld& w, Scope scope, double padd
 
 SegmentResult SegmentChecker::check(const double* a, const double* b) { return check(a, b, padding_); }
 
+void SegmentChecker::segment_body_rates(const double* a, const double* b) {
+  const KinematicTree& k = w_.kin;
+  const int L = k.n_links, Bm = w_.robot.size();
+  const double* reach = w_.reach.data();
+  ends_.resize(2 * static_cast<size_t>(L));
+  k.forward_lanes(a, 1, ends_.data());
+  k.forward_lanes(b, 1, ends_.data() + L);
+  // joint k's own speed |mult_k dq_k| (rad or m per unit t)
+  speed_.resize(L);
+  for (int j = 0; j < L; ++j) speed_[j] = k.kind[j] == kFixed ? 0.0 : std::fabs(k.mult[j] * dq_[k.qidx[j]]);
+  body_rate_.assign(Bm, 0.0);
+  for (int m = 0; m < Bm; ++m) {
+    const int l = w_.body_link[m];
+    const Body& body = w_.robot.bodies[m];
+    const Vec3 ca = ends_[l].lane(0).apply(body.centre), cb = ends_[L + l].lane(0).apply(body.centre);
+    double rate = 0.0;
+    // relative: how fast l's points can move away from joint k's origin (joints below k only)
+    double below = 0.0;
+    for (int j = l; j >= 0; j = k.parent[j]) {
+      if (k.kind[j] == kRevolute) {
+        const double global = reach[static_cast<size_t>(j) * L + l];
+        const double da = norm(ca - ends_[j].lane(0).translation()) + body.radius;
+        const double db = norm(cb - ends_[L + j].lane(0).translation()) + body.radius;
+        // |p - o_j| grows from da at t = 0 (and db at t = 1) at most at rate `below`
+        rate += speed_[j] * std::min(global, 0.5 * (da + db + below));
+        below += speed_[j] * global;
+      } else if (k.kind[j] == kPrismatic) {
+        rate += speed_[j];
+        below += speed_[j];
+      }
+    }
+    body_rate_[m] = rate;
+  }
+}
+
 SegmentResult SegmentChecker::check(const double* a, const double* b, double padding) {
   SegmentResult out;
   const int P = w_.n_pairs(scope_);
   if (P == 0) return out;
-  const int n = w_.kin.n_dof, L = w_.kin.n_links, Bm = w_.robot.size();
+  const int n = w_.kin.n_dof, Bm = w_.robot.size();
   dq_.resize(n), q_.resize(n), rates_.resize(P), self_extra_.resize(w_.n_self(scope_)), body_extra_.resize(Bm);
   for (int i = 0; i < n; ++i) dq_[i] = b[i] - a[i];
-  pair_rates(w_, scope_, dq_.data(), rates_.data());
-  // a world pair moves with its link alone: one rate per robot body
-  body_rate_.assign(Bm, 0.0);
-  for (int m = 0; m < Bm; ++m)
-    for (int i = 0; i < n; ++i) body_rate_[m] += w_.link_rates[static_cast<size_t>(i) * L + w_.body_link[m]] * std::fabs(dq_[i]);
-  for (double& r : rates_) r = std::max(r, kStaticRate);
+  segment_body_rates(a, b);
+  for (int p = 0; p < P; ++p) {  // a pair approaches at most as fast as its two bodies move
+    const BodyPair bp = w_.pair(scope_, p);
+    rates_[p] = std::max(body_rate_[bp.a] + (w_.is_world(scope_, p) ? 0.0 : body_rate_[bp.b]), kStaticRate);
+  }
   world_rate_bounds(w_, scope_, rates_.data(), rmax_);
   const double limit = padding + kContactTol;
   QueryScratch& s = thread_scratch(w_);
-  stack_.assign(1, {0.0, 1.0, 0});
+  auto pose = [&](double t) {
+    for (int i = 0; i < n; ++i) q_[i] = a[i] + t * dq_[i];
+    pose_chunk<1>(w_, s, q_.data(), 1);
+    return PosedWorld(w_, s, 1, 0);
+  };
+  auto spent = [&] { return out.n_boolean + out.n_distance >= max_samples_; };
+  // the exact clearance radius at t (the weighted minimum); false when t collides
+  auto radius = [&](double t, double& r) {
+    ++out.n_distance;
+    const Nearest nr = pose(t).nearest(scope_, rates_.data(), rmax_.data(), limit, false, true);
+    out.min_distance = std::min(out.min_distance, nr.smallest);
+    if (nr.smallest <= limit) {
+      out.free = false;
+      out.t_collision = t;
+      return false;
+    }
+    r = nr.score * kRadiusSafety;  // certifies (t - r, t + r)
+    return true;
+  };
+  // Cover [0, 1] by halving. A span is first checked at its middle with the padding that would
+  // certify all of it (a boolean query); that is tried only when the span is not much longer
+  // than the exact radius found at its parent (else it would fail). Otherwise, or when it fails,
+  // the middle's exact radius is computed and the parts it leaves are halved in turn.
+  stack_.assign(1, {0.0, 1.0, std::numeric_limits<double>::infinity(), 0});
   while (!stack_.empty()) {
     const Span span = stack_.back();
     stack_.pop_back();
     out.depth = std::max(out.depth, span.depth);
-    if (out.n_boolean + out.n_distance >= max_samples_) {
+    if (spent()) {
       out.free = false;
       out.certified = false;
       return out;
     }
     const double t = 0.5 * (span.t0 + span.t1);
-    const double rho = 0.5 * (span.t1 - span.t0) * (1.0 + 1e-9);  // the interval, endpoints included
-    for (int i = 0; i < n; ++i) q_[i] = a[i] + t * dq_[i];
-    pose_chunk<1>(w_, s, q_.data(), 1);
-    PosedWorld pw(w_, s, 1, 0);
-    for (size_t p = 0; p < self_extra_.size(); ++p) self_extra_[p] = rho * rates_[p];
-    for (int m = 0; m < Bm; ++m) body_extra_[m] = rho * body_rate_[m];
-    ++out.n_boolean;
-    if (!pw.any_collision(scope_, padding, self_extra_.data(), body_extra_.data())) continue;  // span certified
-    ++out.n_distance;
-    const Nearest nr = pw.nearest(scope_, rates_.data(), rmax_.data(), limit, false, true);
-    out.min_distance = std::min(out.min_distance, nr.smallest);
-    if (nr.smallest <= limit) {
-      out.free = false;
-      out.t_collision = t;
-      return out;
+    const double rho = 0.5 * (span.t1 - span.t0) * (1.0 + 1e-9);  // the span, endpoints included
+    if (rho <= 2.0 * span.hint) {
+      for (size_t p = 0; p < self_extra_.size(); ++p) self_extra_[p] = rho * rates_[p];
+      for (int m = 0; m < Bm; ++m) body_extra_[m] = rho * body_rate_[m];
+      ++out.n_boolean;
+      if (!pose(t).any_collision(scope_, padding, self_extra_.data(), body_extra_.data())) continue;
     }
-    const double r = nr.score * kRadiusSafety;  // certifies (t - r, t + r)
-    if (t + r < span.t1) stack_.push_back({t + r, span.t1, span.depth + 1});
-    if (t - r > span.t0) stack_.push_back({span.t0, t - r, span.depth + 1});
+    double r;
+    if (!radius(t, r)) return out;
+    if (t + r < span.t1) stack_.push_back({t + r, span.t1, r, span.depth + 1});
+    if (t - r > span.t0) stack_.push_back({span.t0, t - r, r, span.depth + 1});
   }
   return out;
 }

@@ -1,15 +1,20 @@
 // Certified validation of straight joint-space motions by conservative advancement.
 //
-// Along q(t) = a + t (b - a), t in [0, 1], pair p's distance shrinks at most at rate
-// M_p = sum_i (r[i, la] + r[i, lb]) |b_i - a_i| per unit t, with r the link rates of the world
-// (n_dof, n_links; obstacles add 0). So a configuration q(t) whose pairs are all farther than
+// Along q(t) = a + t (b - a), t in [0, 1], no point of link l's body moves faster than
+// M_l = sum over its joints k of |dq_k| (|p - o_k| for revolute k; 1 for prismatic k) per unit t,
+// with o_k the origin of joint k (on its axis). |p - o_k| is bounded by the world's reach table
+// over all configurations, and along the segment by (D_a + D_b + V) / 2, where D_a, D_b bound it
+// at the two ends (bounding sphere) and V bounds how fast the joints below k can change it. Pair
+// p's distance shrinks at most at M_p = M_la + M_lb (obstacles add 0). So a configuration q(t)
+// whose pairs are all farther than
 // padding + rho M_p (a boolean check of geometry padded by rho M_p) certifies the interval
 // |t' - t| <= rho, and one whose exact clearances are c_p certifies |t' - t| < min_p c_p / M_p.
 //
-// A segment is covered by halving: the middle of an interval is checked with the padding that
-// would certify the whole interval; only when that fails is its exact clearance computed, and
-// the parts it does not certify are halved in turn. The check stops at the first collision, and
-// gives up (not certified) when the sample budget is spent.
+// A segment is covered by halving: the middle of a span is checked with the padding that would
+// certify the whole span (a boolean query, tried when the span is not much longer than the
+// radius found around it); when that fails its exact clearance is computed, and the parts it does
+// not certify are halved in turn. The check stops at the first collision, and gives up (not
+// certified) when the sample budget is spent.
 #pragma once
 
 #include <cstdint>
@@ -35,9 +40,6 @@ struct SegmentResult {
   int depth = 0;                                                   // deepest halving
 };
 
-// Rates M_p (n_pairs(scope)) of the pairs along dq (n_dof).
-void pair_rates(const CollisionWorld& w, Scope scope, const double* dq, double* rates);
-
 // Largest rate of each robot body's world pairs (0: none), for the tree descent.
 void world_rate_bounds(const CollisionWorld& w, Scope scope, const double* rates, std::vector<double>& rmax);
 
@@ -55,13 +57,18 @@ class SegmentChecker {
   SegmentResult check(const double* a, const double* b, double padding);
 
  private:
+  // M_l of every robot body along a -> b (dq_ set) into body_rate_.
+  void segment_body_rates(const double* a, const double* b);
+
   const CollisionWorld& w_;
   Scope scope_;
   double padding_;
   int64_t max_samples_;
-  std::vector<double> dq_, q_, rates_, rmax_, self_extra_, body_extra_, body_rate_;
+  std::vector<double> dq_, q_, rates_, rmax_, self_extra_, body_extra_, body_rate_, speed_;
+  std::vector<PoseLanes<1>> ends_;
   struct Span {
     double t0, t1;
+    double hint;  // the exact radius found next to the span (inf: none yet)
     int depth;
   };
   std::vector<Span> stack_;

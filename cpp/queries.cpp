@@ -161,7 +161,7 @@ void PosedWorld::world_nearest(Scope scope, const double* rates, const double* r
   const ObstacleTree& tree = w_.tree;
   const int Bm = w_.robot.size();
   const int offset = w_.n_self(scope);
-  for (int m = 0; m < Bm; ++m) {
+  for (int m = Bm - 1; m >= 0; --m) {  // distal links first: they come nearest most often
     const double rm = rmax[m];
     if (rm <= 0.0) continue;
     const Vec3 c = centre(m);

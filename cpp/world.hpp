@@ -3,6 +3,7 @@
 // change replaces the obstacles or moves some of them in place.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <mutex>
 #include <shared_mutex>
@@ -38,6 +39,7 @@ class CollisionWorld {
       if (p.a < 0 || p.b < 0 || p.a >= robot.size() || p.b >= robot.size() || p.a == p.b)
         throw std::invalid_argument("self pair outside the robot bodies");
     link_rates.assign(static_cast<size_t>(kin.n_dof) * kin.n_links, 0.0);
+    reach.assign(static_cast<size_t>(kin.n_links) * kin.n_links, 0.0);
     set_obstacles(BodySet(), {}, {});
   }
 
@@ -82,12 +84,23 @@ class CollisionWorld {
     tree.refit(moved, static_centre, static_radius);
   }
 
-  // (n_dof, n_links) row-major bounds on how fast any point of a link's body moves per unit of
-  // each joint (see motion.hpp).
-  void set_link_rates(std::vector<double> rates) {
+  // (n_links, n_links) row-major: reach[k][l] bounds the distance [m] from the origin of link k's
+  // joint to any point of link l's body over all configurations (0 unless k is l or an ancestor).
+  // Sets the link rates: link_rates[i][l] bounds how fast any point of link l's body moves per unit
+  // of joint i (see motion.hpp).
+  void set_reach(std::vector<double> r) {
     std::unique_lock<std::shared_mutex> lock(mutex);
-    if (rates.size() != static_cast<size_t>(kin.n_dof) * kin.n_links) throw std::invalid_argument("link rates must be (n_dof, n_links)");
-    link_rates = std::move(rates);
+    const size_t L = kin.n_links;
+    if (r.size() != L * L) throw std::invalid_argument("reach must be (n_links, n_links)");
+    reach = std::move(r);
+    link_rates.assign(static_cast<size_t>(kin.n_dof) * L, 0.0);
+    for (size_t l = 0; l < L; ++l)
+      for (int k = static_cast<int>(l); k >= 0; k = kin.parent[k]) {
+        const double rk = reach[k * L + l];
+        if (kin.kind[k] == kFixed || !(rk > 0.0)) continue;
+        link_rates[static_cast<size_t>(kin.qidx[k]) * L + l] +=
+            std::fabs(kin.mult[k]) * (kin.kind[k] == kRevolute ? rk : 1.0);
+      }
   }
 
   int n_self(Scope scope) const { return scope == kScopeWorld ? 0 : static_cast<int>(self_pairs.size()); }
@@ -117,7 +130,7 @@ class CollisionWorld {
   // Rates of a nearest-distance search: 1 for every pair (and robot body with world pairs).
   std::vector<double> unit_rates, unit_rmax;
 
-  std::vector<double> link_rates;
+  std::vector<double> reach, link_rates;
 
   // Queries hold it shared, updates exclusively (queries run without the GIL).
   mutable std::shared_mutex mutex;

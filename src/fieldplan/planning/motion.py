@@ -143,7 +143,7 @@ class MotionBounds:
         self.scope = scope
         kin = checker.kinematics
         robot = checker.robot
-        self.link_rates = _link_rates(kin, robot, _body_spheres(checker))
+        self.link_rates = _link_rates(kin, _reach(kin, robot, _body_spheres(checker)))
         index = robot.link_index
         self.pairs = checker.pairs(scope)
         rates = np.zeros((len(self.pairs), kin.n_dof))
@@ -176,7 +176,7 @@ def motion_bounds(checker, scope: str = "all") -> MotionBounds:
     if per is None:
         per = {}
         _BOUNDS_CACHE[checker] = per
-        checker._native.set_link_rates(_link_rates(checker.kinematics, checker.robot, _body_spheres(checker)))
+        checker._native.set_reach(_reach(checker.kinematics, checker.robot, _body_spheres(checker)))
     mb = per.get(scope)
     if (
         mb is None
@@ -193,9 +193,10 @@ def _body_spheres(checker) -> dict[str, float]:
     return {n: float(np.linalg.norm(c) + r) for n, (c, r) in checker.body_spheres().items()}
 
 
-def _link_rates(kin, robot, reach: dict[str, float]) -> np.ndarray:
-    """(n_dof, n_links) motion bounds (see :class:`MotionBounds`)."""
-    L, n = kin.n_links, kin.n_dof
+def _reach(kin, robot, body_reach: dict[str, float]) -> np.ndarray:
+    """(n_links, n_links) bound [m] on the distance from the origin of link k's joint to any point of
+    link l's body, over all configurations (0 unless k is l or an ancestor of l)."""
+    L = kin.n_links
     parent, jtype, qidx, mult = kin.parent, kin.jtype, kin.qidx, kin.mult
     offset = kin.offset
     lo, hi = robot.lower_limits, robot.upper_limits
@@ -215,8 +216,8 @@ def _link_rates(kin, robot, reach: dict[str, float]) -> np.ndarray:
                 )
             h += travel
         hop[k] = h
-    rates = np.zeros((n, L))
-    for name, R in reach.items():
+    reach = np.zeros((L, L))
+    for name, R in body_reach.items():
         if name not in robot.link_index:
             continue
         l = robot.link_index[name]
@@ -224,13 +225,24 @@ def _link_rates(kin, robot, reach: dict[str, float]) -> np.ndarray:
         dist = R
         k = l
         while k >= 0:
-            jt = jtype[k]
-            if jt == JOINT_REVOLUTE:
-                rates[qidx[k], l] += abs(mult[k]) * dist
-            elif jt == JOINT_PRISMATIC:
-                rates[qidx[k], l] += abs(mult[k])
+            reach[k, l] = dist
             dist += hop[k]
             k = parent[k]
+    return reach
+
+
+def _link_rates(kin, reach: np.ndarray) -> np.ndarray:
+    """(n_dof, n_links) motion bounds (see :class:`MotionBounds`) from the reach table of :func:`_reach`."""
+    rates = np.zeros((kin.n_dof, kin.n_links))
+    for l in range(kin.n_links):
+        k = l
+        while k >= 0:
+            jt = kin.jtype[k]
+            if jt == JOINT_REVOLUTE and reach[k, l] > 0:
+                rates[kin.qidx[k], l] += abs(kin.mult[k]) * reach[k, l]
+            elif jt == JOINT_PRISMATIC and reach[k, l] > 0:
+                rates[kin.qidx[k], l] += abs(kin.mult[k])
+            k = kin.parent[k]
     return rates
 
 

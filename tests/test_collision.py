@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import logging
-
 import numpy as np
 import pytest
 from conftest import erd_path
@@ -13,7 +11,10 @@ from fieldplan.geometry.acm import SkipReason
 from fieldplan.collision import CONTACT_TOL, CollisionChecker
 from fieldplan.errors import (
     ConfigurationError,
+    FieldplanError,
+    FieldplanWarning,
     JointLimitError,
+    MissingFileError,
     ParameterError,
     URDFValidationError,
 )
@@ -118,19 +119,20 @@ def test_robot_without_geometry_has_no_hulls_and_never_collides():
     assert c.report().without_geometry == ("a", "b")
 
 
-def test_missing_urdf_raises():
-    with pytest.raises(FileNotFoundError):
+def test_missing_urdf_raises_a_fieldplan_file_not_found_error():
+    with pytest.raises(MissingFileError, match="/nonexistent/robot.urdf") as info:
         CollisionChecker("/nonexistent/robot.urdf")
+    assert isinstance(info.value, FileNotFoundError) and isinstance(info.value, FieldplanError)
 
 
-def test_visual_geometry_is_a_logged_fallback(caplog):
+def test_visual_geometry_is_a_warned_fallback():
     urdf = SLIDER.replace(
         '<link name="b"><collision><geometry><sphere radius="0.1"/></geometry></collision></link>',
         '<link name="b"><visual><geometry><sphere radius="0.1"/></geometry></visual></link>',
     )
-    with caplog.at_level(logging.WARNING):
-        c = CollisionChecker(load_robot(urdf))
-    assert "visual" in caplog.text
+    robot = load_robot(urdf)
+    with pytest.warns(FieldplanWarning, match="link 'b' has no collision geometry; its visual"):
+        c = CollisionChecker(robot)
     assert {g.link: g.source for g in c.report().links}["b"] == "visual"
 
 
@@ -185,10 +187,25 @@ def test_ignore_pairs_raises_on_unknown_link(slider):
         CollisionChecker(slider.robot, ignore_pairs=[("a", "nope")])
 
 
-def test_srdf_raises_on_unknown_link(slider):
-    srdf = '<robot name="slider"><disable_collisions link1="a" link2="ghost" reason="Never"/></robot>'
-    with pytest.raises(URDFValidationError, match="ghost"):
-        CollisionChecker(slider.robot, srdf=srdf)
+def test_srdf_entry_naming_an_unknown_link_is_skipped_or_raises_when_strict(slider):
+    srdf = (
+        '<robot name="slider"><disable_collisions link1="a" link2="ghost" reason="Never"/>'
+        '<disable_collisions link1="a" link2="b" reason="Never"/></robot>'
+    )
+    with pytest.warns(FieldplanWarning, match="'ghost'.*entry skipped"):
+        c = CollisionChecker(slider.robot, srdf=srdf)
+    assert c.pairs("self") == () and c.pair_selection.reason("a", "b").reason is SkipReason.SRDF
+    with pytest.raises(URDFValidationError, match="strict.*ghost"):
+        CollisionChecker(slider.robot, srdf=srdf, strict=True)
+
+
+def test_strict_checker_refuses_unknown_urdf_markup(tmp_path):
+    urdf = tmp_path / "slider.urdf"
+    urdf.write_text(SLIDER.replace('<limit lower="-1"', '<limit lowr="-1"'))
+    with pytest.warns(FieldplanWarning, match="line 8: unknown attribute 'lowr' in <limit> of <joint name='slide'>"):
+        CollisionChecker(urdf)
+    with pytest.raises(URDFValidationError, match="'lowr'.*strict"):
+        CollisionChecker(urdf, strict=True)
 
 
 # ---------------------------------------------------------------- queries and errors

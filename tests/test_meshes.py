@@ -167,3 +167,41 @@ def test_kinova_dae_meshes_load():
     for m in meshes:
         assert m.path.suffix == ".dae"
         assert load_mesh_vertices(m).shape[1] == 3
+
+
+def test_mirrored_mesh_is_the_reflection_with_outward_faces(tmp_path):
+    """A negative scale factor reflects the vertices; the triangles are re-wound to face outwards."""
+    wedge = trimesh.Trimesh(  # a tetrahedron off the origin: its reflection is a different solid
+        vertices=[[0.1, 0.0, 0.0], [0.5, 0.0, 0.0], [0.1, 0.3, 0.0], [0.1, 0.0, 0.2]],
+        faces=[[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+    )
+    assert wedge.is_volume
+    f = tmp_path / "wedge.stl"
+    wedge.export(f)
+    v, faces = load_mesh(mesh_at(f, (-1.0, 1.0, 1.0)))
+    assert same_point_set(v, wedge.vertices * [-1, 1, 1])
+    mirrored = trimesh.Trimesh(v, faces, process=False)
+    assert mirrored.volume == pytest.approx(wedge.volume)  # > 0: the faces still point outwards
+    v2, faces2 = load_mesh(mesh_at(f, (-1.0, -1.0, 1.0)))  # two reflections: a rotation, same winding
+    assert trimesh.Trimesh(v2, faces2, process=False).volume == pytest.approx(wedge.volume)
+
+
+def test_mirrored_mesh_link_hull_is_the_mirrored_hull(tmp_path):
+    from fieldplan.collision import CollisionChecker
+
+    f = tmp_path / "wedge.stl"
+    trimesh.Trimesh(
+        vertices=[[0.1, 0.0, 0.0], [0.5, 0.0, 0.0], [0.1, 0.3, 0.0], [0.1, 0.0, 0.2]],
+        faces=[[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+    ).export(f)
+    urdf = tmp_path / "r.urdf"
+    link = '<link name="{n}"><collision><geometry><mesh filename="wedge.stl" scale="{s}"/></geometry></collision></link>'
+    urdf.write_text(
+        '<robot name="r">' + link.format(n="left", s="1 1 1") + link.format(n="right", s="-1 1 1")
+        + '<joint name="j" type="fixed"><parent link="left"/><child link="right"/></joint></robot>'
+    )
+    c = CollisionChecker(urdf)
+    left, right = c.convex_hulls["left"], c.convex_hulls["right"]
+    assert same_point_set(right.points[right.vertices], left.points[left.vertices] * [-1, 1, 1])
+    assert right.volume == pytest.approx(left.volume)
+    assert right.points[:, 0].max() < 0 < left.points[:, 0].min()  # the mirror image lies at x < 0

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import io
+import warnings
 
 import pytest
 from conftest import erd_path
 
-from fieldplan.errors import URDFParseError, URDFValidationError
-from fieldplan.robot.srdf import SRDF, DisabledPair, GroupState, load_srdf
+from fieldplan.errors import FieldplanWarning, MissingFileError, URDFParseError, URDFValidationError
+from fieldplan.robot.srdf import SRDF, DisabledPair, EndEffector, GroupState, load_srdf
 from fieldplan.robot.urdf import load_robot
 
 ROBOT = load_robot(
@@ -59,33 +60,69 @@ def test_sources_path_and_file_object(tmp_path):
     assert load_srdf(str(f)).disabled_pairs == load_srdf(io.StringIO(text)).disabled_pairs
 
 
-def test_unknown_links_raise_urdf_validation_error_listing_all():
+def test_unknown_disable_collisions_link_is_skipped_with_a_warning():
+    text = srdf(
+        '<disable_collisions link1="a" link2="b" reason="Adjacent"/>'
+        '<disable_collisions link1="a" link2="ghost1" reason="Never"/>'
+    )
+    assert len(load_srdf(text).disabled_pairs) == 2  # nothing to match without a robot
+    with pytest.warns(FieldplanWarning, match=r"line 1: <disable_collisions link1='a' link2='ghost1'> "
+                      r"names link\(s\) \['ghost1'\] that robot 'r' lacks; entry skipped"):
+        s = load_srdf(text, ROBOT)
+    assert s.disabled_pairs == (DisabledPair("a", "b", "Adjacent"),)
+    assert len(s.mismatches) == 1 and "ghost1" in s.mismatches[0]
+
+
+def test_unknown_disable_collisions_links_raise_when_strict_listing_all():
     text = srdf(
         '<disable_collisions link1="a" link2="ghost1" reason="Never"/>'
         '<disable_collisions link1="ghost2" link2="b" reason="Never"/>'
     )
-    load_srdf(text)  # fine without a robot
-    with pytest.raises(URDFValidationError, match=r"unknown links \['ghost1', 'ghost2'\]"):
-        load_srdf(text, ROBOT)
+    with pytest.raises(URDFValidationError, match=r"2 <disable_collisions>.*strict.*ghost1.*ghost2"):
+        load_srdf(text, ROBOT, strict=True)
 
 
-def test_unknown_group_state_joints_raise_urdf_validation_error():
+@pytest.mark.parametrize(
+    "element, needle",
+    [
+        ('<group name="arm"><chain base_link="base" tip_link="c"/></group>',
+         r"<group name='arm'> names link\(s\) \['base'\]"),
+        ('<group name="arm"><link name="zz"/><joint name="jz"/></group>',
+         r"<group name='arm'> names link\(s\) \['zz'\] and joint\(s\) \['jz'\]"),
+        ('<group_state name="s" group="g"><joint name="j1" value="0"/><joint name="root_joint" value="1"/>'
+         "</group_state>", r"<group_state name='s'> names joint\(s\) \['root_joint'\]"),
+        ('<end_effector name="hand" parent_link="wrist" group="g"/>',
+         r"<end_effector name='hand'> names link\(s\) \['wrist'\]"),
+        ('<virtual_joint name="world" type="floating" parent_frame="w" child_link="base"/>',
+         r"<virtual_joint name='world'> names link\(s\) \['base'\]"),
+    ],
+)
+def test_unused_parts_naming_unknown_names_warn_even_when_strict(element, needle):
+    text = srdf(element + '<disable_collisions link1="a" link2="c" reason="Never"/>')
+    for strict in (False, True):
+        with pytest.warns(FieldplanWarning, match=needle + ".*not used by collision checking"):
+            s = load_srdf(text, ROBOT, strict=strict)
+        assert s.disabled_pairs == (DisabledPair("a", "c", "Never"),)
+
+
+def test_group_state_of_a_declared_virtual_joint_does_not_warn():
     text = srdf(
-        '<group_state name="s" group="g"><joint name="j1" value="0"/><joint name="jx" value="1"/>'
-        '<joint name="jy" value="1"/></group_state>'
+        '<virtual_joint name="root_joint" type="floating" parent_frame="world" child_link="a"/>'
+        '<group_state name="s" group="g"><joint name="root_joint" value="0 0 1 0 0 0 1"/></group_state>'
     )
-    with pytest.raises(URDFValidationError, match=r"unknown joints \['jx', 'jy'\]"):
-        load_srdf(text, ROBOT)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert load_srdf(text, ROBOT).mismatches == ()
 
 
-def test_unknown_links_and_joints_are_reported_together():
-    text = srdf(
-        '<disable_collisions link1="zz" link2="b"/><group_state name="s" group="g"><joint name="jx" value="1"/></group_state>'
-    )
-    with pytest.raises(
-        URDFValidationError, match=r"unknown links \['zz'\]; unknown joints \['jx'\]"
-    ):
-        load_srdf(text, ROBOT)
+def test_end_effectors_are_read():
+    s = load_srdf(srdf('<end_effector name="hand" parent_link="c" group="g" parent_group="arm"/>'))
+    assert s.end_effectors == (EndEffector("hand", "c", "g", "arm"),)
+
+
+def test_missing_srdf_file_raises_missing_file_error(tmp_path):
+    with pytest.raises(MissingFileError, match="none.srdf"):
+        load_srdf(tmp_path / "none.srdf")
 
 
 def test_non_finite_group_state_value_raises_urdf_validation_error():
@@ -147,7 +184,9 @@ def test_panda_srdf_matches_panda_urdf():
     assert default.joint_values["panda_joint4"] == pytest.approx(-2.35619)
 
 
-def test_srdf_of_another_robot_raises_urdf_validation_error():
+def test_srdf_of_another_robot_keeps_no_pair_and_raises_when_strict():
     robot = load_robot(erd_path("ur_description/urdf/ur5_robot.urdf"))
-    with pytest.raises(URDFValidationError, match="unknown links.*panda_hand"):
-        load_srdf(erd_path("panda_description/srdf/panda.srdf"), robot)
+    with pytest.warns(FieldplanWarning, match="panda_link0"):
+        assert load_srdf(erd_path("panda_description/srdf/panda.srdf"), robot).disabled_pairs == ()
+    with pytest.raises(URDFValidationError, match="panda_hand"):
+        load_srdf(erd_path("panda_description/srdf/panda.srdf"), robot, strict=True)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import io
-import logging
+import warnings
 
 import numpy as np
 import pytest
@@ -12,7 +12,9 @@ from conftest import erd_path
 from fieldplan.robot import urdf as urdf_mod
 from fieldplan.errors import (
     FieldplanError,
+    FieldplanWarning,
     MeshNotFoundError,
+    MissingFileError,
     UnsupportedJointError,
     URDFParseError,
     URDFValidationError,
@@ -219,7 +221,8 @@ def test_mimic_on_fixed_joint_is_ignored_or_strict_error():
         + joint("j1")
         + joint("j2", "fixed", parent="b", child="c", extra='<mimic joint="j1"/>')
     )
-    assert load_robot(robot(body)).joint["j2"].mimic is None
+    with pytest.warns(FieldplanWarning, match="'j2'.*fixed joint cannot move"):
+        assert load_robot(robot(body)).joint["j2"].mimic is None
     with pytest.raises(URDFValidationError, match="'j2'.*fixed.*strict"):
         load_robot(robot(body), strict=True)
 
@@ -304,11 +307,10 @@ def test_wrong_root_element_raises_urdf_validation_error():
         load_robot("<sdf/>")
 
 
-def test_robot_without_name_warns_or_strict_error(caplog):
+def test_robot_without_name_warns_or_strict_error():
     text = "<robot><link name='a'/></robot>"
-    with caplog.at_level(logging.WARNING, logger="fieldplan.robot.urdf"):
+    with pytest.warns(FieldplanWarning, match="no 'name'"):
         assert load_robot(text).name == "robot"
-    assert "no 'name'" in caplog.text
     with pytest.raises(URDFValidationError, match="strict"):
         load_robot(text, strict=True)
 
@@ -371,13 +373,22 @@ def test_non_finite_number_raises_urdf_validation_error(template, bad):
         ('<sphere radius="-1"/>', "radius"),
         ('<cylinder radius="-0.1" length="1"/>', "radius"),
         ('<cylinder radius="0.1" length="0"/>', "length"),
-        ('<mesh filename="m.stl" scale="1 0 1"/>', "scale"),
-        ('<mesh filename="m.stl" scale="-1 1 1"/>', "scale"),
     ],
 )
 def test_non_positive_size_raises_urdf_validation_error(geometry, attr):
     with pytest.raises(URDFValidationError, match=f"link 'a'.*'{attr}' must be > 0"):
         load_robot(geom_robot(geometry), resolve_meshes=False)
+
+
+@pytest.mark.parametrize("scale", ["1 0 1", "0"])
+def test_zero_mesh_scale_raises_urdf_validation_error(scale):
+    with pytest.raises(URDFValidationError, match="link 'a'.*'scale' must be non-zero"):
+        load_robot(geom_robot(f'<mesh filename="m.stl" scale="{scale}"/>'), resolve_meshes=False)
+
+
+def test_negative_mesh_scale_mirrors():
+    r = load_robot(geom_robot('<mesh filename="m.stl" scale="1 -1 0.5"/>'), resolve_meshes=False)
+    assert r.links[0].collisions[0].geometry.scale == (1.0, -1.0, 0.5)
 
 
 def test_malformed_xyz_raises_urdf_validation_error_naming_attribute_and_element():
@@ -417,11 +428,10 @@ def test_two_shapes_in_one_geometry_raises_urdf_validation_error():
 # --------------------------------------------------------------------------- strict mode
 
 
-def test_unknown_geometry_warns_and_is_dropped(caplog):
-    with caplog.at_level(logging.WARNING, logger="fieldplan.robot.urdf"):
+def test_unknown_geometry_warns_and_is_dropped():
+    with pytest.warns(FieldplanWarning, match="capsule"):
         r = load_robot(geom_robot('<capsule radius="1" length="2"/>'))
     assert r.links[0].collisions == ()
-    assert "capsule" in caplog.text
 
 
 def test_unknown_geometry_in_strict_mode_raises_urdf_validation_error():
@@ -429,18 +439,18 @@ def test_unknown_geometry_in_strict_mode_raises_urdf_validation_error():
         load_robot(geom_robot('<capsule radius="1" length="2"/>'), strict=True)
 
 
-def test_link_with_visual_but_no_collision_in_strict_mode_raises_urdf_validation_error(caplog):
+def test_link_with_visual_but_no_collision_in_strict_mode_raises_urdf_validation_error():
     text = robot('<link name="a"><visual><geometry><box size="1 1 1"/></geometry></visual></link>')
-    with caplog.at_level(logging.WARNING, logger="fieldplan.robot.urdf"):
+    with pytest.warns(FieldplanWarning, match="link 'a' has visual but no collision"):
         load_robot(text)
-    assert "link 'a' has visual but no collision" in caplog.text
     with pytest.raises(URDFValidationError, match="link 'a' has visual but no collision"):
         load_robot(text, strict=True)
 
 
 def test_element_without_geometry_in_strict_mode_raises_urdf_validation_error():
     text = robot('<link name="a"><collision><origin xyz="0 0 0"/></collision></link>')
-    assert load_robot(text).links[0].collisions == ()
+    with pytest.warns(FieldplanWarning, match="no <geometry>"):
+        assert load_robot(text).links[0].collisions == ()
     with pytest.raises(URDFValidationError, match="no <geometry>"):
         load_robot(text, strict=True)
 
@@ -624,9 +634,15 @@ def test_not_xml_raises_urdf_parse_error():
         load_robot("<robot name='x'><link name='a'></robot>")
 
 
-def test_missing_file_raises_urdf_parse_error(tmp_path):
-    with pytest.raises(URDFParseError, match="cannot read"):
+def test_missing_file_raises_missing_file_error(tmp_path):
+    with pytest.raises(MissingFileError, match="none.urdf") as info:
         load_robot(tmp_path / "none.urdf")
+    assert isinstance(info.value, FileNotFoundError) and isinstance(info.value, FieldplanError)
+
+
+def test_unreadable_path_raises_urdf_parse_error(tmp_path):
+    with pytest.raises(URDFParseError, match="cannot read"):
+        load_robot(tmp_path)  # a folder
 
 
 def test_billion_laughs_raises_urdf_parse_error():
@@ -781,5 +797,75 @@ def test_panda_mesh_found_by_ancestor_search(monkeypatch):
 
 
 def test_all_errors_are_fieldplan_errors():
-    for exc in (URDFParseError, URDFValidationError, UnsupportedJointError, MeshNotFoundError):
+    for exc in (
+        URDFParseError, URDFValidationError, UnsupportedJointError, MeshNotFoundError, MissingFileError
+    ):
         assert issubclass(exc, FieldplanError)
+
+
+# --------------------------------------------------------------------------- unknown markup
+
+
+@pytest.mark.parametrize(
+    "body, needle",
+    [
+        (TWO + joint(extra='<orgin xyz="0 0 1"/><limit lower="-1" upper="1"/>'),
+         r"line 3: unknown element <orgin> in <joint name='j'> \(ignored\); valid: \['axis'"),
+        (TWO + joint(extra='<limit lowr="-1" upper="1"/>'),
+         r"line 3: unknown attribute 'lowr' in <limit> of <joint name='j'> \(ignored\); "
+         r"valid: \['effort', 'lower', 'upper', 'velocity'\]"),
+        ('<link name="a"/><link name="b">\n<colision><geometry><box size="1 1 1"/></geometry></colision></link>'
+         + joint(), r"line 4: unknown element <colision> in <link name='b'>"),
+        ('<link name="a"/><link name="b"><visual><geometry><sphere radius="1" radus="2"/></geometry>'
+         "</visual></link>" + joint(), r"unknown attribute 'radus' in <sphere> of <link name='b'>"),
+        (TWO + joint(extra='<limit lower="-1" upper="1"><lower>2</lower></limit>'),
+         r"unknown element <lower> in <limit> of <joint name='j'> \(ignored\); valid: \[\]"),
+    ],
+)
+def test_unknown_markup_inside_links_and_joints_warns_or_raises_when_strict(body, needle):
+    with pytest.warns(FieldplanWarning, match=needle):
+        load_robot(robot(body))
+    with pytest.raises(URDFValidationError, match=needle + ".*strict mode"):
+        load_robot(robot(body), strict=True)
+
+
+def test_misspelt_limit_attribute_leaves_its_default_and_says_so():
+    with pytest.warns(FieldplanWarning, match="lowr"):
+        r = load_robot(robot(TWO + joint(extra='<limit lowr="-1" upper="1"/>')))
+    assert r.joint["j"].limit.lower == 0.0  # what the warning is about
+
+
+def test_extensions_namespaces_and_top_level_tags_pass_silently():
+    body = (
+        '<link name="a" xmlns:x="urn:x"><contact><lateral_friction value="1"/></contact>'
+        '<collision><geometry><box size="1 1 1"/></geometry><material name="m"/></collision>'
+        '<x:extra/></link><link name="b"/>'
+        + joint(extra='<limit lower="-1" upper="1" current="3"/><dynamics damping="1" mu_coulomb="0"/>')
+        + '<gazebo reference="a"><mu1>0.2</mu1></gazebo><transmission name="t"/>'
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_robot(robot(body), strict=True)
+
+
+def test_missing_visual_mesh_beside_collision_geometry_warns_and_keeps_no_path(tmp_path):
+    (tmp_path / "c.stl").write_bytes(b"solid x\nendsolid x\n")
+    text = robot(
+        '<link name="a"><visual><geometry><mesh filename="missing.stl"/></geometry></visual>'
+        '<collision><geometry><mesh filename="c.stl"/></geometry></collision></link>'
+    )
+    urdf = tmp_path / "r.urdf"
+    urdf.write_text(text)
+    with pytest.warns(FieldplanWarning, match=r"link 'a' <visual> #0.*missing.stl.*collision geometry stands in"):
+        r = load_robot(urdf)
+    assert r.link["a"].visuals[0].geometry.path is None
+    assert r.link["a"].collisions[0].geometry.path == (tmp_path / "c.stl").resolve()
+    with pytest.raises(URDFValidationError, match="missing.stl.*strict"):
+        load_robot(urdf, strict=True)
+
+
+def test_missing_visual_mesh_of_a_link_without_collision_geometry_raises(tmp_path):
+    urdf = tmp_path / "r.urdf"
+    urdf.write_text(robot('<link name="a"><visual><geometry><mesh filename="missing.stl"/></geometry></visual></link>'))
+    with pytest.raises(MeshNotFoundError, match="link 'a'.*missing.stl"):
+        load_robot(urdf)

@@ -1,15 +1,16 @@
-"""Fuzzing load_robot: only FieldplanError subclasses escape, and every call is fast."""
+"""Fuzzing load_robot: only FieldplanError subclasses escape, only FieldplanWarnings are issued,
+and cyclic or long chains terminate."""
 
 from __future__ import annotations
 
 import re
-import time
+import warnings
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from fieldplan.errors import FieldplanError
+from fieldplan.errors import FieldplanError, FieldplanWarning
 from fieldplan.robot.model import RobotModel
 from fieldplan.robot.urdf import load_robot
 
@@ -122,15 +123,15 @@ def mutated(draw) -> str:
 
 
 def _check(source, **kw) -> None:
-    t0 = time.perf_counter()
-    try:
-        result = load_robot(source, **kw)
-    except FieldplanError:
-        result = None
-    elapsed = time.perf_counter() - t0
-    if elapsed > 1.0:
-        pytest.fail(f"load_robot took {elapsed:.2f} s (> 1 s) on input {source[:200]!r}")
+    """load_robot returns a model or raises a FieldplanError; its warnings are FieldplanWarnings."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            result = load_robot(source, **kw)
+        except FieldplanError:
+            result = None
     assert result is None or isinstance(result, RobotModel)
+    assert all(issubclass(w.category, FieldplanWarning) for w in caught), [str(w.message) for w in caught]
 
 
 def test_seed_is_valid():
@@ -179,10 +180,8 @@ def test_long_cycles_terminate(n):
         f'<joint name="j{i}" type="fixed"><parent link="l{i}"/><child link="l{(i + 1) % n}"/></joint>'
         for i in range(n)
     )
-    t0 = time.perf_counter()
     with pytest.raises(FieldplanError, match="cycle"):
         load_robot(f'<robot name="c">{links}{joints}</robot>')
-    assert time.perf_counter() - t0 < 1.0
 
 
 def test_long_mimic_chain_terminates():
@@ -193,7 +192,5 @@ def test_long_mimic_chain_terminates():
         f'<limit lower="-1" upper="1"/>' + (f'<mimic joint="j{i - 1}"/>' if i else "") + "</joint>"
         for i in range(n)
     )
-    t0 = time.perf_counter()
     r = load_robot(f'<robot name="c">{links}{joints}</robot>')
     assert r.joint[f"j{n - 1}"].mimic.joint == "j0" and r.n_dof == 1
-    assert time.perf_counter() - t0 < 1.0

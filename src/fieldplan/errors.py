@@ -2,13 +2,33 @@
 
 Errors are raised at the boundary where bad input enters (a file, a
 configuration, a parameter) and their messages name the offending element.
+Problems that do not stop a load (an unknown URDF attribute, an SRDF entry
+naming a link the robot lacks) are reported as :class:`FieldplanWarning`
+through :mod:`warnings`; ``strict=True`` turns them into errors.
 """
 
 from __future__ import annotations
 
+import importlib
+import warnings
+from types import ModuleType
+
 
 class FieldplanError(Exception):
     """Root of all fieldplan errors."""
+
+
+class FieldplanWarning(UserWarning):
+    """Input fieldplan accepted but had to skip or reinterpret (the message names the element)."""
+
+
+def warn(message: str, stacklevel: int = 3) -> None:
+    """Issue ``message`` as a :class:`FieldplanWarning` (shown once per message and call site)."""
+    warnings.warn(message, FieldplanWarning, stacklevel=stacklevel)
+
+
+class MissingFileError(FieldplanError, FileNotFoundError):
+    """A file named by the caller does not exist (also a built-in ``FileNotFoundError``)."""
 
 
 class URDFError(FieldplanError):
@@ -63,10 +83,8 @@ class OptionalDependencyError(FieldplanError, ImportError):
     """An optional package is missing; the message names the extra to install."""
 
 
-def require(module: str, extra: str):
+def require(module: str, extra: str) -> ModuleType:
     """Import and return ``module``, or raise naming ``pip install fieldplan[extra]``."""
-    import importlib
-
     try:
         return importlib.import_module(module)
     except ImportError as exc:

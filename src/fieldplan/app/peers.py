@@ -6,6 +6,12 @@ frame (a primitive when the body is one primitive, else a ``coal.Convex`` of
 the body's hull), every obstacle a shape on the universe, and exactly the
 checker's active pairs become pinocchio collision pairs. Requires the
 ``test`` extra (``pin`` and ``coal``).
+
+A body of several elements at least one of which is round (a sphere,
+cylinder or capsule beside a box, say) has no exact coal shape: coal gets the
+hull of sampled surface points, which lies inside the true body. Such bodies
+are listed in :attr:`CoalPeer.sampled_bodies`; coal's distances to them are
+upper bounds of the true ones.
 """
 
 from __future__ import annotations
@@ -16,6 +22,14 @@ from scipy.spatial import ConvexHull
 from ..geometry.convex import ElementKind
 from ..errors import FieldplanError, require
 from ..geometry.hulls import element_points
+
+
+_POLYTOPES = (ElementKind.POINTS, ElementKind.BOX)
+
+
+def is_exact_in_coal(elements) -> bool:
+    """True when :func:`coal_shape` gives coal the body itself, not a sampled hull of it."""
+    return len(elements) == 1 or all(e.kind in _POLYTOPES for e in elements)
 
 
 def coal_shape(elements):
@@ -44,7 +58,8 @@ class CoalPeer:
 
     ``gjk_tolerance``/``epa_tolerance``: coal's distance tolerances; the
     defaults (1e-6) stop GJK up to ~1e-6 m above the true distance, so the
-    oracle tests tighten them.
+    oracle tests tighten them. ``sampled_bodies``: the bodies coal holds as a
+    sampled hull (see the module docstring).
     """
 
     def __init__(self, checker, scope: str = "all", *, gjk_tolerance=None, epa_tolerance=None):
@@ -57,6 +72,9 @@ class CoalPeer:
         self.geom = pin.GeometryModel()
         index = {}
         packed_elements = {n: checker._geometry[n].elements for n in checker.body_links}
+        self.sampled_bodies: frozenset[str] = frozenset(
+            n for n, elements in packed_elements.items() if not is_exact_in_coal(elements)
+        )
         for name, elements in packed_elements.items():
             fid = self.model.getFrameId(name)
             frame = self.model.frames[fid]
@@ -66,10 +84,14 @@ class CoalPeer:
                 pin.GeometryObject(name, frame.parentJoint, fid, placement, shape)
             )
         if checker.scene is not None:
+            sampled = set(self.sampled_bodies)
             for name, elements in checker.scene.to_bodies():
+                if not is_exact_in_coal(elements):
+                    sampled.add(name)
                 shape, T = coal_shape(elements)
                 placement = pin.SE3(T[:3, :3].copy(), T[:3, 3].copy())
                 index[name] = self.geom.addGeometryObject(pin.GeometryObject(name, 0, 0, placement, shape))
+            self.sampled_bodies = frozenset(sampled)
         self.pairs = checker.pairs(scope)
         for a, b in self.pairs:
             self.geom.addCollisionPair(pin.CollisionPair(index[a], index[b]))

@@ -29,7 +29,14 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from .. import _core
-from ..errors import ConfigurationError, JointLimitError, ParameterError, SceneError, ShapeError
+from ..errors import (
+    ConfigurationError,
+    JointLimitError,
+    MissingFileError,
+    ParameterError,
+    SceneError,
+    ShapeError,
+)
 from ..geometry.acm import PairSelection, SkippedPair, SkipReason, select_pairs
 from ..geometry.convex import PackedBodies, concat_packed, pack_bodies, pack_spheres
 from ..geometry.hulls import LinkGeometry, element_points, fine_hull, robot_geometry
@@ -148,7 +155,10 @@ class CollisionChecker:
     without geometry); ``srdf``: SRDF file or text whose ``disable_collisions``
     are honoured; ``ignore_pairs``: extra ``(link, link)`` pairs to skip;
     ``padding``: safety margin [m]; ``scene``: a :class:`fieldplan.Scene`;
-    ``exclude_grandparent``: also skip links two joints apart.
+    ``exclude_grandparent``: also skip links two joints apart; ``strict``:
+    URDF and SRDF problems that otherwise warn are errors (see
+    :func:`~fieldplan.robot.urdf.load_robot`, :func:`~fieldplan.robot.srdf.load_srdf`).
+    A missing URDF file raises :class:`~fieldplan.errors.MissingFileError`.
     """
 
     def __init__(
@@ -164,6 +174,7 @@ class CollisionChecker:
         scene=None,
         exclude_grandparent: bool = False,
         joint_limits: Literal["raise", "ignore"] = "raise",
+        strict: bool = False,
     ):
         from ..robot.backends import load_robot_with
         from ..robot.srdf import load_srdf
@@ -172,8 +183,8 @@ class CollisionChecker:
             self.robot = urdf_path
         else:
             if not Path(urdf_path).is_file():
-                raise FileNotFoundError(f"URDF file not found: {urdf_path}")
-            self.robot = load_robot_with(backend, urdf_path, package_dirs=package_dirs)
+                raise MissingFileError(f"URDF file not found: {urdf_path}")
+            self.robot = load_robot_with(backend, urdf_path, package_dirs, strict)
         if not np.isfinite(padding) or padding < 0:
             raise ParameterError(f"padding must be a finite distance >= 0 m, got {padding!r}")
         if joint_limits not in ("raise", "ignore"):
@@ -182,7 +193,7 @@ class CollisionChecker:
         self.joint_limits = joint_limits
         self.load_meshes = load_meshes
         self.kinematics = self.robot.kinematics
-        self.srdf = load_srdf(srdf, self.robot) if srdf is not None else None
+        self.srdf = load_srdf(srdf, self.robot, strict=strict) if srdf is not None else None
         self._geometry = robot_geometry(self.robot, load_meshes)
         self.convex_hulls: dict[str, ConvexHull] = self._create_convex_hulls()
         self.body_links: tuple[str, ...] = tuple(n for n, g in self._geometry.items() if g.has_geometry)

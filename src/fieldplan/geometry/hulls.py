@@ -9,17 +9,15 @@ Primitives stay exact for the narrow phase; ``link_hull`` gives the fine
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from .convex import ConvexElement, ElementKind, polytope_points
-from ..errors import MeshError, URDFValidationError
+from ..errors import MeshError, URDFValidationError, warn
 from ..robot.model import Box, Cylinder, GeometryElement, Link, Mesh, RobotModel, Sphere
 
-log = logging.getLogger(__name__)
 
 #: Points per circle used to sample round primitives for the fine hull.
 CIRCLE_SEGMENTS = 32
@@ -73,7 +71,7 @@ def link_geometry(link: Link, load_meshes: bool = True) -> LinkGeometry:
     source, chosen = "collision", link.collisions
     if not chosen and link.visuals:
         source, chosen = "visual", link.visuals
-        log.warning("link %r has no collision geometry; using its visual geometry", link.name)
+        warn(f"link {link.name!r} has no collision geometry; its visual geometry is checked instead")
     elements, kinds, skipped = [], [], []
     for k, el in enumerate(chosen):
         conv = element_from_geometry(el, load_meshes)

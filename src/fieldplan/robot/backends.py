@@ -31,10 +31,11 @@ import math
 import os
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from ..errors import FieldplanError, ParameterError, URDFValidationError, require
+from ..errors import FieldplanError, ParameterError, URDFValidationError, require, warn
 from .model import (
     Box,
     Cylinder,
@@ -50,6 +51,7 @@ from .model import (
     RobotModel,
     Sphere,
 )
+from .urdf_schema import unknown_markup
 from .urdf import (
     PackageDirs,
     _PackageFinder,
@@ -64,8 +66,14 @@ __all__ = ["BACKENDS", "load_robot_with"]
 BACKENDS = ("builtin", "urchin", "pybullet")
 
 
-def load_robot_with(backend: str, path, package_dirs: PackageDirs = None) -> RobotModel:
+def load_robot_with(
+    backend: str, path: Any, package_dirs: PackageDirs = None, strict: bool = False
+) -> RobotModel:
     """Load the URDF file ``path`` with ``backend`` (one of :data:`BACKENDS`).
+
+    ``strict``: see :func:`~fieldplan.robot.urdf.load_robot`; the other
+    backends apply its check of unknown elements and attributes (warnings, or
+    :class:`URDFValidationError` when strict) and otherwise parse as they do.
 
     Raises :class:`ParameterError` for an unknown backend,
     :class:`~fieldplan.errors.OptionalDependencyError` when its package is
@@ -74,11 +82,14 @@ def load_robot_with(backend: str, path, package_dirs: PackageDirs = None) -> Rob
     if backend not in BACKENDS:
         raise ParameterError(f"unknown URDF backend {backend!r}; valid backends: {list(BACKENDS)}")
     if backend == "builtin":
-        return load_robot(path, package_dirs)
+        return load_robot(path, package_dirs, strict)
     data, src = read_xml_source(path, "URDF")
-    parse_xml(
-        data, f"URDF {str(src)!r}" if src else "URDF"
-    )  # vet before a third-party parser sees it
+    what = f"URDF {str(src)!r}" if src else "URDF"
+    root = parse_xml(data, what)  # vet before a third-party parser sees it
+    for message in unknown_markup(root, what):
+        if strict:
+            raise URDFValidationError(message + " (strict mode)")
+        warn(message)
     base_dir = src.parent if src else None
     finder = _PackageFinder(package_dirs, base_dir)
     if backend == "urchin":

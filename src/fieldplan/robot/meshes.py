@@ -4,6 +4,8 @@ Vertices are returned in the mesh file's own frame with the file's internal
 node transforms (e.g. COLLADA ``<node><matrix>``) applied and then the URDF
 ``scale`` per axis; the ``<origin>`` of the geometry element is *not* applied
 (callers place the element). Units are whatever the file holds, normally [m].
+A scale with an odd number of negative factors mirrors the mesh; its triangles
+are then re-wound so that they keep facing outwards.
 
 Loads are cached (LRU) by resolved path, scale, file size and modification
 time, so repeated loads are free; returned arrays are read-only.
@@ -83,6 +85,8 @@ def _load(
     if not np.all(np.isfinite(V)):
         raise MeshLoadError(f"mesh file {path!r} holds non-finite vertex coordinates")
     F = np.concatenate(faces) if faces else np.empty((0, 3), dtype=np.int64)
+    if np.prod(np.sign(scale)) < 0:
+        F = np.ascontiguousarray(F[:, ::-1])
     V.flags.writeable = False
     F.flags.writeable = False
     log.debug("loaded mesh %s: %d vertices, %d faces", path, len(V), len(F))

@@ -12,7 +12,6 @@ Actuated joints (the order of every ``q``) are the joints that are neither
 
 from __future__ import annotations
 
-import logging
 import math
 import os
 import re
@@ -25,10 +24,13 @@ from lxml import etree
 
 from ..errors import (
     MeshNotFoundError,
+    MissingFileError,
     UnsupportedJointError,
     URDFParseError,
     URDFValidationError,
+    warn,
 )
+from .urdf_schema import unknown_markup
 from .model import (
     Box,
     Cylinder,
@@ -54,7 +56,6 @@ __all__ = [
     "resolve_mesh_uri",
 ]
 
-log = logging.getLogger(__name__)
 
 #: Largest URDF/SRDF document accepted, in bytes (16 MiB). Larger -> URDFParseError.
 MAX_URDF_BYTES = 16 * 1024 * 1024
@@ -91,8 +92,9 @@ _BOMS = (
 def read_xml_source(source: Any, what: str = "URDF") -> tuple[bytes, Path | None]:
     """Raw bytes of ``source`` (path, XML str/bytes, or file-like) and its file path, if any.
 
-    Raises :class:`URDFParseError` when the document exceeds :data:`MAX_URDF_BYTES`
-    and :class:`FileNotFoundError`-like problems as :class:`URDFParseError`.
+    Raises :class:`~fieldplan.errors.MissingFileError` when the path does not exist, and
+    :class:`URDFParseError` when the document exceeds :data:`MAX_URDF_BYTES` or
+    cannot be read.
     """
     if hasattr(source, "read"):
         data = source.read(MAX_URDF_BYTES + 1)
@@ -122,10 +124,14 @@ def read_xml_source(source: Any, what: str = "URDF") -> tuple[bytes, Path | None
         )
     path = Path(source)
     try:
+        if not path.exists():
+            raise MissingFileError(f"{what} file not found: {str(path)[:200]!r}")
         size = path.stat().st_size
         _check_size(size, what + f" {str(path)!r}")
         with open(path, "rb") as fh:
             data = fh.read(MAX_URDF_BYTES + 1)
+    except MissingFileError:
+        raise
     except (OSError, ValueError) as exc:  # ValueError: embedded NUL in the path
         reason = getattr(exc, "strerror", None) or exc
         raise URDFParseError(f"cannot read {what} file {str(path)[:200]!r}: {reason}") from exc
@@ -440,9 +446,10 @@ class _Builder:
         self.base_dir = base_dir
 
     def warn(self, msg: str) -> None:
+        """A :class:`~fieldplan.errors.FieldplanWarning`, or an error in strict mode."""
         if self.strict:
             raise URDFValidationError(msg + " (strict mode)")
-        log.warning("%s", msg)
+        warn(msg, stacklevel=4)
 
     # -- geometry -----------------------------------------------------------
 
@@ -454,7 +461,8 @@ class _Builder:
         w = _where(el, where)
         return Origin(_vec3_attr(el, "xyz", w), _vec3_attr(el, "rpy", w))
 
-    def shape(self, el, where: str, link: str) -> Geometry:
+    def shape(self, el, where: str, link: str, mesh_optional: bool = False) -> Geometry:
+        """The shape of ``el``; ``mesh_optional``: an unresolvable mesh warns (path None)."""
         w = _where(el, where)
         if el.tag == "box":
             if el.get("size") is None:
@@ -480,13 +488,24 @@ class _Builder:
             scale = parse_floats(el.get("scale"), (1, 3), "scale", w)
             if len(scale) == 1:
                 scale = scale * 3
-            _positive(scale, "scale", w)
+            if 0.0 in scale:  # a negative factor mirrors the mesh; zero flattens it
+                raise URDFValidationError(f"{w}: attribute 'scale' must be non-zero, got {scale}")
         path = None
         if self.resolve_meshes:
-            path = resolve_mesh_uri(filename.strip(), self.base_dir, link=link, _finder=self.finder)
+            try:
+                path = resolve_mesh_uri(
+                    filename.strip(), self.base_dir, link=link, _finder=self.finder
+                )
+            except MeshNotFoundError as exc:
+                if not mesh_optional:
+                    raise
+                found = " ".join(str(exc).removeprefix(f"link {link!r}: ").split())
+                self.warn(f"{where}: {found}; the link's collision geometry stands in for it")
         return Mesh(filename, scale, path)  # type: ignore[arg-type]
 
-    def element(self, el, kind: str, index: int, link: str) -> GeometryElement | None:
+    def element(
+        self, el, kind: str, index: int, link: str, mesh_optional: bool = False
+    ) -> GeometryElement | None:
         where = f"link {link!r} <{kind}> #{index}"
         origin = self.origin(el, where)
         geoms = _children(el, "geometry")
@@ -508,15 +527,18 @@ class _Builder:
             raise URDFValidationError(
                 f"{where}: <geometry> holds {len(known)} shapes; expected one"
             )
-        return GeometryElement(self.shape(known[0], where, link), origin, el.get("name"))
+        shape = self.shape(known[0], where, link, mesh_optional)
+        return GeometryElement(shape, origin, el.get("name"))
 
     def link(self, el) -> Link:
         name = _name(el, _where(el, "robot"))
-        out = {}
-        for kind in ("visual", "collision"):
+        out: dict[str, tuple[GeometryElement, ...]] = {}
+        # Collision first: a visual mesh that cannot be found is only a warning when
+        # collision geometry exists, since collision checking never reads visuals.
+        for kind in ("collision", "visual"):
             items = []
             for i, sub in enumerate(_children(el, kind)):
-                g = self.element(sub, kind, i, name)
+                g = self.element(sub, kind, i, name, kind == "visual" and bool(out["collision"]))
                 if g is not None:
                     items.append(g)
             out[kind] = tuple(items)
@@ -708,31 +730,37 @@ def load_robot(
 
     ``resolve_meshes=False`` skips all filesystem checks (``Mesh.path`` is None).
 
-    ``strict``: unresolvable meshes and invalid robots are errors in every mode.
-    With ``strict=True`` the conditions that are otherwise only logged as
-    warnings are also :class:`URDFValidationError`: an unknown geometry tag
-    (e.g. ``<capsule>``), a ``<visual>``/``<collision>`` without usable
-    geometry, and a link that has visual but no collision geometry.
+    Mesh ``scale`` factors may be negative (a mirrored part); zero is an error.
+
+    ``strict``: invalid robots and unresolvable collision meshes are errors in
+    every mode. These are :class:`~fieldplan.errors.FieldplanWarning` by
+    default and :class:`URDFValidationError` with ``strict=True``: an element
+    or attribute URDF does not define inside a ``<link>`` or ``<joint>`` (see
+    :mod:`fieldplan.robot.urdf_schema`; the message names it and its line), an
+    unknown geometry tag (e.g. ``<capsule>``), a ``<visual>``/``<collision>``
+    without usable geometry, a link that has visual but no collision geometry,
+    a visual mesh that cannot be found on a link with collision geometry (it
+    is kept with ``path=None``), and a ``<robot>`` without a name.
 
     Raises :class:`URDFParseError` (unreadable, too large, not XML, DTD/entity
     declarations), :class:`URDFValidationError` (invalid robot; the message names
     the element), :class:`UnsupportedJointError` (floating/planar) and
-    :class:`MeshNotFoundError`.
+    :class:`MeshNotFoundError`; a missing file raises
+    :class:`~fieldplan.errors.MissingFileError`.
     """
     data, path = read_xml_source(source, "URDF")
     what = f"URDF {str(path)!r}" if path else "URDF"
     root = parse_xml(data, what)
     if root.tag != "robot":
         raise URDFValidationError(f"{what}: root element is <{root.tag}>, expected <robot>")
-    name = root.get("name") or ""
-    if not name.strip():
-        builder_warn = f"{what} <robot> has no 'name' attribute"
-        if strict:
-            raise URDFValidationError(builder_warn + " (strict mode)")
-        log.warning("%s", builder_warn)
-        name = path.stem if path else "robot"
     base_dir = path.parent if path else None
     builder = _Builder(strict, resolve_meshes, _PackageFinder(package_dirs, base_dir), base_dir)
+    name = root.get("name") or ""
+    if not name.strip():
+        builder.warn(f"{what} <robot> has no 'name' attribute")
+        name = path.stem if path else "robot"
+    for message in unknown_markup(root, what):
+        builder.warn(message)
     links = [builder.link(el) for el in _children(root, "link")]
     joints = [builder.joint(el) for el in _children(root, "joint")]
     root_link = _check_tree(links, joints)

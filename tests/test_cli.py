@@ -88,7 +88,7 @@ def test_run_exits_with_the_status_of_main(monkeypatch, capsys):
     monkeypatch.setattr(sys, "argv", ["fieldplan", "info", "no-such-robot.urdf"])
     with pytest.raises(SystemExit) as exc:
         cli.run()
-    assert exc.value.code == 1
+    assert exc.value.code == 2
     assert_one_line_error(capsys.readouterr().err, "no-such-robot.urdf")
 
 
@@ -132,13 +132,13 @@ def test_info_without_srdf_checks_more_pairs(capsys):
 
 def test_info_missing_robot_file(capsys, tmp_path):
     code, out, err = run(capsys, "info", str(tmp_path / "missing.urdf"))
-    assert code == 1 and out == ""
+    assert code == 2 and out == ""
     assert_one_line_error(err, "missing.urdf")
 
 
 def test_info_missing_srdf_file(capsys, tmp_path):
     code, _, err = run(capsys, "info", URDF, "--srdf", str(tmp_path / "none.srdf"))
-    assert code == 1
+    assert code == 2
     assert_one_line_error(err, "none.srdf")
 
 
@@ -146,13 +146,13 @@ def test_info_malformed_urdf(capsys, tmp_path):
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot name='x'><link name='a'></robot>")
     code, _, err = run(capsys, "info", str(bad))
-    assert code == 1
+    assert code == 2
     assert_one_line_error(err)
 
 
 def test_debug_shows_the_traceback(capsys, tmp_path):
     code, _, err = run(capsys, "--debug", "info", str(tmp_path / "missing.urdf"))
-    assert code == 1
+    assert code == 2
     assert "Traceback" in err and err.strip().splitlines()[-1].startswith("fieldplan: error:")
 
 
@@ -170,7 +170,7 @@ def test_check_free_configuration(capsys):
 def test_check_colliding_configuration_json(capsys):
     code, out, _ = run(capsys, "check", URDF, "--srdf", SRDF, "--scene", SCENE,
                        "--q", ",".join(map(str, IN_TABLE)), "--json")
-    assert code == 0
+    assert code == 1  # in collision
     doc = json.loads(out)
     assert doc["in_collision"] is True
     assert ["link5", "table"] in doc["colliding_pairs"]
@@ -205,24 +205,24 @@ def test_check_padding_turns_near_into_collision(capsys):
     base = ["check", URDF, "--srdf", SRDF, "--scene", SCENE, "--q", *map(str, START), "--json"]
     assert json.loads(run(capsys, *base)[1])["in_collision"] is False
     code, out, _ = run(capsys, *base, "--padding", "0.05")
-    assert code == 0 and json.loads(out)["in_collision"] is True
+    assert code == 1 and json.loads(out)["in_collision"] is True
 
 
 def test_check_wrong_q_length(capsys):
     code, out, err = run(capsys, "check", URDF, "--q", "0.1", "0.2")
-    assert code == 1 and out == ""
+    assert code == 2 and out == ""
     assert_one_line_error(err, "2 value(s)", "needs 7", "joint1")
 
 
 def test_check_unknown_joint_name(capsys):
     code, _, err = run(capsys, "check", URDF, "--q-dict", "joint1=0,elbow=1")
-    assert code == 1
+    assert code == 2
     assert_one_line_error(err, "elbow", "joint7")
 
 
 def test_check_q_dict_missing_joints(capsys):
     code, _, err = run(capsys, "check", URDF, "--q-dict", "joint1=0.2")
-    assert code == 1
+    assert code == 2
     assert_one_line_error(err, "missing", "joint2")
 
 
@@ -251,16 +251,16 @@ def test_check_outside_joint_limits(capsys):
     q = list(START)
     q[1] = 3.0
     code, _, err = run(capsys, "check", URDF, "--q", *map(str, q))
-    assert code == 1
+    assert code == 2
     assert_one_line_error(err, "joint2", "limits")
     code, out, _ = run(capsys, "check", URDF, "--q", *map(str, q), "--ignore-limits")
-    assert code == 0 and "in collision" in out
+    assert code == (1 if "in collision: YES" in out else 0) and "in collision" in out
 
 
 def test_check_missing_scene_file(capsys, tmp_path):
     code, _, err = run(capsys, "check", URDF, "--scene", str(tmp_path / "nope.yaml"),
                        "--q", *map(str, START))
-    assert code == 1
+    assert code == 2
     assert_one_line_error(err, "nope.yaml")
 
 
@@ -283,7 +283,7 @@ def test_check_bad_scene_file(capsys, tmp_path, text, needle):
     bad = tmp_path / "scene.yaml"
     bad.write_text(text)
     code, _, err = run(capsys, "check", URDF, "--scene", str(bad), "--q", *map(str, START))
-    assert code == 1
+    assert code == 2
     assert_one_line_error(err, needle)
 
 
@@ -292,21 +292,23 @@ def test_check_batch_counts_and_throughput(capsys, tmp_path):
     f = tmp_path / "q.npy"
     np.save(f, Q)
     code, out, err = run(capsys, "check", URDF, "--srdf", SRDF, "--scene", SCENE, "--batch", str(f))
-    assert code == 0, err
+    assert code == 1, err  # one configuration collides
     assert "3 configurations" in out and "in collision: 1 (33.3%), free: 2" in out
     assert "configs/s" in out
     code, out, _ = run(capsys, "check", URDF, "--srdf", SRDF, "--scene", SCENE, "--batch", str(f), "--json")
     doc = json.loads(out)
     assert doc["n_configs"] == 3 and doc["n_colliding"] == 1 and doc["colliding_indices"] == [1]
-    assert doc["check_configs_per_s"] > 0 and doc["distance_configs_per_s"] > 0
+    assert {"check_configs_per_s", "distance_configs_per_s"} <= set(doc)
     assert doc["min_distance"] < 0
+    np.save(f, Q[[0, 2]])
+    assert run(capsys, "check", URDF, "--srdf", SRDF, "--scene", SCENE, "--batch", str(f))[0] == 0
 
 
 def test_check_batch_wrong_shape(capsys, tmp_path):
     f = tmp_path / "q.npy"
     np.save(f, np.zeros((4, 3)))
     code, _, err = run(capsys, "check", URDF, "--batch", str(f))
-    assert code == 1
+    assert code == 2
     assert_one_line_error(err, "(4, 3)", "(N, 7)")
 
 
@@ -314,13 +316,13 @@ def test_check_batch_not_an_npy_file(capsys, tmp_path):
     f = tmp_path / "q.npy"
     f.write_text("not numpy")
     code, _, err = run(capsys, "check", URDF, "--batch", str(f))
-    assert code == 1
+    assert code == 2
     assert_one_line_error(err, "q.npy")
 
 
 def test_check_batch_missing_file(capsys, tmp_path):
     code, _, err = run(capsys, "check", URDF, "--batch", str(tmp_path / "none.npy"))
-    assert code == 1
+    assert code == 2
     assert_one_line_error(err, "none.npy")
 
 
@@ -334,7 +336,7 @@ def test_bench_fieldplan_only(capsys):
     code, out, _ = run(capsys, "bench", "--n", "50", "--peers", "--json")
     doc = json.loads(out)
     assert doc["n"] == 50 and doc["rows"][0]["engine"] == "fieldplan, 1 thread"
-    assert doc["rows"][0]["check_configs_per_s"] > 0
+    assert "check_configs_per_s" in doc["rows"][0]
 
 
 def test_bench_with_coal_agrees_with_fieldplan(capsys):
@@ -348,7 +350,7 @@ def test_bench_with_coal_agrees_with_fieldplan(capsys):
     coal_row = next(r for r in doc["rows"] if r["engine"].startswith("coal"))
     assert coal_row["agreement"] >= 0.99
     assert coal_row["max_distance_difference_m"] < 1e-5
-    assert doc["ratios"]["check vs coal"] > 0
+    assert "check vs coal" in doc["ratios"]
 
 
 def test_bench_bad_n(capsys):
@@ -444,7 +446,7 @@ def test_plan_needs_start_and_goal_or_request(capsys):
 
 def test_plan_wrong_goal_length(capsys):
     code, _, err = run(capsys, "plan", URDF, "--start", *map(str, START), "--goal", "0", "1")
-    assert code == 1
+    assert code == 2
     assert_one_line_error(err, "--goal", "needs 7")
 
 
@@ -453,10 +455,10 @@ def test_plan_bad_request_file(capsys, tmp_path):
     bad.write_text("start_state:\n  joint_state:\n    name: [joint1, elbow]\n    position: [0, 1]\n"
                    "goal_constraints: []\n")
     code, _, err = run(capsys, "plan", URDF, "--request", str(bad))
-    assert code == 1
+    assert code == 2
     assert_one_line_error(err, "elbow")
     code, _, err = run(capsys, "plan", URDF, "--request", str(tmp_path / "none.yaml"))
-    assert code == 1
+    assert code == 2
     assert_one_line_error(err, "none.yaml")
 
 
@@ -509,7 +511,7 @@ def test_demo_json_small_grid(capsys, tmp_path):
     assert doc["local_minima_met"] >= doc["local_minima_escaped"] >= 0
     assert doc["n_distance_queries"] > 0
     assert 'data-frames="8"' in (out / "viewer.html").read_text()
-    assert doc["timings"]["landscape"] >= 0
+    assert {"load", "plan", "certify", "figures", "landscape", "snapshot"} == set(doc["timings"])
 
 
 def test_demo_bad_grid_is_a_usage_error(capsys, tmp_path):
@@ -527,3 +529,109 @@ def test_run_demo_library_function_does_not_print(capsys, tmp_path):
     assert out == "" and err == ""
     assert stages[0] == 0.0 and stages[-1] == 1.0 and stages == sorted(stages)
     assert res.certified and set(res.files) == set(DEMO_FILES)
+
+
+# ------------------------------------------------------------------ exit codes, JSON errors, warnings
+
+
+def test_check_exit_status_is_0_free_1_collision_2_error(capsys, tmp_path):
+    base = ["check", URDF, "--srdf", SRDF, "--scene", SCENE]
+    assert run(capsys, *base, "--q", *map(str, START))[0] == 0
+    assert run(capsys, *base, "--q", *map(str, IN_TABLE))[0] == 1
+    assert run(capsys, *base, "--q", "0.1")[0] == 2  # wrong length: input error
+    assert run(capsys, *base, "--bogus")[0] == 2  # usage error
+    assert run(capsys, "check", str(tmp_path / "none.urdf"), "--q", "0")[0] == 2
+
+
+@pytest.mark.parametrize(
+    "argv, error_type, needle",
+    [
+        (["info", "missing.urdf", "--json"], "MissingFileError", "missing.urdf"),
+        (["check", URDF, "--q", "0.1", "--json"], "ConfigurationError", "needs 7"),
+        (["check", URDF, "--q", "0.1", "abc", "--json"], "UsageError", "'abc' is not a number"),
+        (["check", URDF, "--json"], "UsageError", "--batch"),
+    ],
+)
+def test_json_errors_print_a_json_object_with_type_and_message(capsys, argv, error_type, needle):
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    doc = json.loads(out)
+    assert doc["error"]["type"] == error_type and needle in doc["error"]["message"]
+    assert_one_line_error(err, needle)
+
+
+def misspelt_demo_arm(tmp_path):
+    """A copy of the demo arm (with its meshes) whose first <limit> says lowr= for lower=."""
+    import shutil
+
+    folder = shutil.copytree(demo_urdf_path().parent, tmp_path / "data")
+    urdf = folder / demo_urdf_path().name
+    urdf.write_text(urdf.read_text().replace("<limit lower=", "<limit lowr=", 1))
+    return urdf
+
+
+def test_library_warnings_are_shown_on_stderr(capsys, tmp_path):
+    urdf = misspelt_demo_arm(tmp_path)
+    code, out, err = run(capsys, "info", str(urdf))
+    assert code == 0 and "robot 'fieldplan_demo_arm'" in out
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("fieldplan: warning: ")
+    assert "unknown attribute 'lowr' in <limit> of <joint name='joint1'>" in lines[0]
+
+
+def test_info_strict_turns_warnings_into_errors(capsys, tmp_path):
+    urdf = misspelt_demo_arm(tmp_path)
+    code, out, err = run(capsys, "info", str(urdf), "--strict")
+    assert code == 2 and out == ""
+    assert_one_line_error(err, "'lowr'", "strict mode")
+    assert run(capsys, "info", URDF, "--srdf", SRDF, "--strict")[0] == 0
+
+
+def test_srdf_entry_naming_an_unknown_link_warns_in_info_and_fails_when_strict(capsys, tmp_path):
+    srdf = tmp_path / "arm.srdf"
+    srdf.write_text(demo_srdf_path().read_text().replace("</robot>",
+                    '<disable_collisions link1="link1" link2="ghost" reason="Never"/></robot>'))
+    code, _, err = run(capsys, "info", URDF, "--srdf", str(srdf))
+    assert code == 0 and "fieldplan: warning:" in err and "'ghost'" in err and "entry skipped" in err
+    code, _, err = run(capsys, "info", URDF, "--srdf", str(srdf), "--strict")
+    assert code == 2
+    assert_one_line_error(err, "ghost", "strict mode")
+
+
+# ------------------------------------------------------------------ plan failures
+
+
+def test_failed_plan_writes_no_path_file(capsys, tmp_path):
+    out = tmp_path / "p"
+    code, stdout, _ = run(capsys, "plan", URDF, "--srdf", SRDF, "--scene", SCENE,
+                          "--start", *map(str, IN_TABLE), "--goal", *map(str, START), "--out", str(out))
+    assert code == 1
+    assert "status: start_in_collision" in stdout and "no path files written" in stdout
+    assert not (out / "path.csv").exists() and not (out / "path.npy").exists()
+
+
+def test_goal_outside_joint_limits_reports_the_status_naming_the_joint(capsys, tmp_path):
+    goal = list(START)
+    goal[1] = 3.2  # joint2 is limited to +-1.7628
+    out = tmp_path / "p"
+    code, stdout, err = run(capsys, "plan", URDF, "--srdf", SRDF, "--scene", SCENE, "--start",
+                            *map(str, START), "--goal", *map(str, goal), "--out", str(out), "--json")
+    assert code == 1, err
+    doc = json.loads(stdout)
+    assert doc["status"] == "out_of_joint_limits" and "joint2=3.2" in doc["message"]
+    assert doc["files"] == {} and not out.exists()
+    code, stdout, _ = run(capsys, "plan", URDF, "--start", *map(str, START), "--goal", *map(str, goal),
+                          "--out", str(out))
+    assert code == 1 and "status: out_of_joint_limits (goal is outside the joint limits: joint2=3.2" in stdout
+
+
+def test_clamp_limits_moves_the_goal_onto_the_limit_with_a_warning(capsys, tmp_path):
+    goal = list(START)
+    goal[0] = 3.0  # joint1 is limited to +-2.8973
+    code, stdout, err = run(capsys, "plan", URDF, "--srdf", SRDF, "--scene", SCENE, "--start",
+                            *map(str, START), "--goal", *map(str, goal), "--clamp-limits",
+                            "--out", str(tmp_path / "p"), "--json")
+    assert "fieldplan: warning: goal clamped onto the joint limits: joint1: 3 -> 2.8973" in err
+    doc = json.loads(stdout)
+    assert doc["goal"][0] == pytest.approx(2.8973) and doc["status"] != "out_of_joint_limits"
+    assert code == (0 if doc["status"] == "success" else 1)

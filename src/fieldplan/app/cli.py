@@ -4,21 +4,29 @@ Split for testing: :func:`parse_args` builds the namespace, :func:`main`
 runs one command and returns the exit status, :func:`run` is the console
 entry point (``sys.exit(main())``).
 
-Exit status: 0 success, 1 a failure (bad file, bad configuration, planner
-error), 2 a usage error (unknown option, unparsable number). Errors print one
-line ``fieldplan: error: ...`` to stderr; ``--debug`` adds the traceback.
-This is the only fieldplan module that prints.
+Exit status, as grep and diff use it: 0 the answer is yes (``check``: no
+collision; ``plan``/``demo``: a path was found), 1 the answer is no
+(``check``: a configuration collides; ``plan``/``demo``: no path), 2 no
+answer: a usage error (unknown option, unparsable number) or an error of the
+input (missing or invalid file, bad configuration). Errors print one line
+``fieldplan: error: ...`` to stderr (with ``--json`` also a JSON object
+``{"error": {"type": ..., "message": ...}}`` on stdout); ``--debug`` adds the
+traceback. The library's warnings are shown on stderr as
+``fieldplan: warning: ...``. This is the only fieldplan module that prints.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import sys
 import time
 import traceback
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -26,9 +34,12 @@ import numpy as np
 
 PROG = "fieldplan"
 
+#: Exit status: the answer is yes (no collision, a path found).
 EXIT_OK = 0
-EXIT_FAILURE = 1
-EXIT_USAGE = 2
+#: Exit status: the answer is no (a collision, no path).
+EXIT_NO = 1
+#: Exit status: no answer (usage error, or an error of the input).
+EXIT_ERROR = 2
 
 
 class UsageError(Exception):
@@ -207,22 +218,29 @@ def _stderr_is_tty() -> bool:
         return False
 
 
+def _existing(path, what: str) -> Path:
+    """``path`` as a Path, or :class:`~fieldplan.errors.MissingFileError` naming ``what``."""
+    from ..errors import MissingFileError
+
+    p = Path(path)
+    if not p.is_file():
+        raise MissingFileError(f"{what} file not found: {p}")
+    return p
+
+
 def _checker(args, scene=None, *, joint_limits: str = "raise"):
     from ..collision.checker import CollisionChecker
 
-    robot = Path(args.robot)
-    if not robot.is_file():
-        raise FileNotFoundError(f"URDF file not found: {robot}")
+    robot = _existing(args.robot, "URDF")
     srdf = getattr(args, "srdf", None)
-    if srdf is not None and not Path(srdf).is_file():
-        raise FileNotFoundError(f"SRDF file not found: {srdf}")
     return CollisionChecker(
         robot,
         package_dirs=getattr(args, "package_dir", None) or None,
-        srdf=srdf,
+        srdf=None if srdf is None else _existing(srdf, "SRDF"),
         padding=getattr(args, "padding", 0.0) or 0.0,
         scene=scene,
         joint_limits=joint_limits,
+        strict=getattr(args, "strict", False),
     )
 
 
@@ -231,10 +249,7 @@ def _scene(path):
         return None
     from ..io.moveit import load_planning_scene
 
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"scene file not found: {p}")
-    return load_planning_scene(p)
+    return load_planning_scene(_existing(path, "scene"))
 
 
 # ------------------------------------------------------------------ info
@@ -363,15 +378,15 @@ def cmd_check(args) -> int:
 
 
 def _load_batch(path) -> np.ndarray:
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"batch file not found: {p}")
+    from ..errors import ConfigurationError
+
+    p = _existing(path, "batch")
     try:
         Q = np.load(p, allow_pickle=False)
     except (OSError, ValueError) as exc:
-        raise ValueError(f"cannot read {p} as a .npy array: {exc}") from None
+        raise ConfigurationError(f"cannot read {p} as a .npy array: {exc}") from None
     if not np.issubdtype(Q.dtype, np.number):
-        raise ValueError(f"{p} holds {Q.dtype} data, expected numbers")
+        raise ConfigurationError(f"{p} holds {Q.dtype} data, expected numbers")
     return np.asarray(Q, dtype=float)
 
 
@@ -381,9 +396,10 @@ def _check_one(args, checker, q: np.ndarray, head: dict) -> int:
     d = checker.distance(q)
     doc = {**head, "q": q, "in_collision": hit, "colliding_pairs": [list(p) for p in pairs],
            "min_distance": _distance_doc(d)}
+    status = EXIT_NO if hit else EXIT_OK
     if args.json:
         _print_json(doc)
-        return EXIT_OK
+        return status
     scene = f"{head['n_obstacles']} obstacles from {head['scene']}" if head["scene"] else "no scene"
     print(f"robot {head['robot']!r}, {len(q)} joints, {scene}, padding {checker.padding:.4f} m, "
           f"{head['n_pairs']} pairs checked")
@@ -396,7 +412,7 @@ def _check_one(args, checker, q: np.ndarray, head: dict) -> int:
     if d.pair:
         print(f"  witness on {d.pair[0]}: {_fmt_vec(d.point_a)} m (world)")
         print(f"  witness on {d.pair[1]}: {_fmt_vec(d.point_b)} m (world)")
-    return EXIT_OK
+    return status
 
 
 def _check_many(args, checker, Q: np.ndarray, head: dict) -> int:
@@ -445,9 +461,10 @@ def _check_many(args, checker, Q: np.ndarray, head: dict) -> int:
         "distance_configs_per_s": n / t_dist if t_dist > 0 else None,
         "colliding_indices": np.flatnonzero(hits)[:100],
     }
+    status = EXIT_NO if hits.any() else EXIT_OK
     if args.json:
         _print_json(doc)
-        return EXIT_OK
+        return status
     print(f"robot {head['robot']!r}, {n} configurations from {args.batch}, "
           f"{head['n_obstacles']} obstacles, padding {checker.padding:.4f} m, {head['n_pairs']} pairs")
     pct = 100.0 * doc["fraction_colliding"]
@@ -457,7 +474,7 @@ def _check_many(args, checker, Q: np.ndarray, head: dict) -> int:
     if doc["check_configs_per_s"]:
         print(f"throughput: check_batch {doc['check_configs_per_s']:,.0f} configs/s, "
               f"distance_batch {doc['distance_configs_per_s']:,.0f} configs/s")
-    return EXIT_OK
+    return status
 
 
 # ------------------------------------------------------------------ plan / demo
@@ -508,6 +525,33 @@ def _plan_succeeded(result) -> bool:
     return _status_name(status) in ("success", "succeeded", "solved", "reached")
 
 
+def _clamped(robot, q: np.ndarray, what: str) -> np.ndarray:
+    """``q`` moved onto the joint limits it exceeds, with a warning naming each joint moved."""
+    from ..errors import warn
+
+    lo, hi = robot.lower_limits, robot.upper_limits
+    out = np.clip(q, lo, hi)
+    moved = [f"{n}: {a:.6g} -> {b:.6g}" for n, a, b in zip(robot.actuated_joint_names, q, out) if a != b]
+    if moved:
+        warn(f"{what} clamped onto the joint limits: {', '.join(moved)}")
+    return out
+
+
+def _plan_endpoints(args, robot) -> tuple[np.ndarray, np.ndarray]:
+    """Start and goal (n_dof,) from --request or --start/--goal, clamped with --clamp-limits."""
+    if args.request is not None:
+        from ..io.moveit import load_motion_request
+
+        req = load_motion_request(_existing(args.request, "motion request"), robot)
+        start, goal = np.array(req.start), np.array(req.goal)
+    else:
+        start = _configuration(robot, _floats(args.start, "--start"), None, "--start")
+        goal = _configuration(robot, _floats(args.goal, "--goal"), None, "--goal")
+    if args.clamp_limits:
+        start, goal = _clamped(robot, start, "start"), _clamped(robot, goal, "goal")
+    return start, goal
+
+
 def cmd_plan(args) -> int:
     from .demo import certify, run_planner, write_path_outputs
 
@@ -515,44 +559,38 @@ def cmd_plan(args) -> int:
         raise UsageError("give --request or --start/--goal, not both")
     if args.request is None and (args.start is None or args.goal is None):
         raise UsageError("give --start and --goal, or --request REQUEST.yaml")
-    start_v, goal_v = _floats(args.start, "--start"), _floats(args.goal, "--goal")
     if args.time_limit is not None and not args.time_limit > 0:
         raise UsageError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
-    scene = _scene(args.scene)
-    checker = _checker(args, scene)
+    checker = _checker(args, _scene(args.scene))
     robot = checker.robot
-    if args.request is not None:
-        from ..io.moveit import load_motion_request
-
-        if not Path(args.request).is_file():
-            raise FileNotFoundError(f"motion request file not found: {args.request}")
-        req = load_motion_request(args.request, robot)
-        start, goal = np.array(req.start), np.array(req.goal)
-    else:
-        start = _configuration(robot, start_v, None, "--start")
-        goal = _configuration(robot, goal_v, None, "--goal")
+    start, goal = _plan_endpoints(args, robot)
     out = Path(args.out)
+    cert: dict | None = None
+    files: dict[str, Path] = {}
     with Progress("plan", total=1.0) as bar:
         bar.update_to(0.0, "planning")
         result = run_planner(checker, start, goal, seed=args.seed, time_limit=args.time_limit)
+        ok = _plan_succeeded(result)
         path = np.atleast_2d(np.asarray(result.path, dtype=float))
-        if path.size == 0:
-            path = np.stack([start, goal])
-        bar.update_to(0.6, "certifying")
-        cert = certify(checker, path)
-        bar.update_to(0.7, "writing outputs")
-        written = write_path_outputs(out, checker, path, title=f"fieldplan: {robot.name}",
-                                     progress=lambda s, f: bar.update_to(0.7 + 0.3 * f, s))
-    ok = _plan_succeeded(result)
+        if ok:  # a failed plan's path is not a path to the goal: nothing is written
+            bar.update_to(0.6, "certifying")
+            cert = certify(checker, path)
+            bar.update_to(0.7, "writing outputs")
+            files = write_path_outputs(out, checker, path, title=f"fieldplan: {robot.name}",
+                                       progress=lambda s, f: bar.update_to(0.7 + 0.3 * f, s))["files"]
     if args.json:
         doc = _plan_doc(result, path=path)
-        doc.update(certified=cert["collision_free"], certificate=cert, files=written["files"],
-                   start=start, goal=goal, joint_names=list(robot.actuated_joint_names))
+        doc.update(certified=None if cert is None else cert["collision_free"], certificate=cert,
+                   files=files, start=start, goal=goal, joint_names=list(robot.actuated_joint_names))
         _print_json(doc)
     else:
-        _print_plan_summary(result, {"certified collision-free": _yes(cert["collision_free"])})
-        print(f"wrote {', '.join(sorted(written['files']))} into {out}")
-    return EXIT_OK if ok else EXIT_FAILURE
+        if ok:
+            _print_plan_summary(result, {"certified collision-free": _yes(cert["collision_free"])})
+            print(f"wrote {', '.join(sorted(files))} into {out}")
+        else:
+            _print_plan_summary(result)
+            print("no path files written (the plan failed)")
+    return EXIT_OK if ok else EXIT_NO
 
 
 def _yes(flag: bool) -> str:
@@ -583,7 +621,7 @@ def cmd_demo(args) -> int:
         print(f"total demo time: {res.wall_time:.2f} s ("
               + ", ".join(f"{k} {v:.2f} s" for k, v in res.timings.items()) + ")")
         print(f"wrote {len(res.files)} files into {Path(args.out)}: {', '.join(sorted(res.files))}")
-    return EXIT_OK if ok else EXIT_FAILURE
+    return EXIT_OK if ok else EXIT_NO
 
 
 # ------------------------------------------------------------------ bench
@@ -616,6 +654,9 @@ def _common() -> argparse.ArgumentParser:
 
 def _robot_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("robot", metavar="ROBOT.urdf", help="URDF file of the robot")
+    p.add_argument("--strict", action="store_true",
+                   help="treat URDF/SRDF problems that otherwise only warn as errors (unknown "
+                        "elements or attributes, SRDF entries naming links the robot lacks)")
     p.add_argument("--srdf", metavar="FILE", help="SRDF whose <disable_collisions> pairs are not checked")
     p.add_argument("--package-dir", metavar="DIR", action="append", default=[],
                    help="folder holding ROS packages (or a package itself) for package:// "
@@ -666,7 +707,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Is a configuration in collision (self and scene), which pairs "
                                    "collide, and the minimum signed distance [m] with its pair and "
                                    "witness points (world frame, m). With --batch: counts and "
-                                   "throughput over many configurations.")
+                                   "throughput over many configurations.",
+                       epilog="Exit status: 0 no collision, 1 in collision (with --batch: at least "
+                              "one configuration), 2 usage or input error.")
     _robot_options(p)
     g = p.add_argument_group("configuration (one of)")
     g.add_argument("--q", nargs="+", metavar="V",
@@ -685,9 +728,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("plan", parents=[common], help="plan a path with the potential-field planner",
-                       description="Plan a collision-free joint-space path, print the result and "
-                                   "write path.npy, path.csv, joints.png, clearance.png and "
-                                   "viewer.html into --out. Exit status 1 when no path was found.")
+                       description="Plan a collision-free joint-space path, print the result and, "
+                                   "when a path was found, write path.npy, path.csv, joints.png, "
+                                   "clearance.png and viewer.html into --out. A start or goal "
+                                   "outside the joint limits gives the status out_of_joint_limits "
+                                   "naming the joint.",
+                       epilog="Exit status: 0 a path was found, 1 no path (the status says why; "
+                              "nothing is written), 2 usage or input error.")
     _robot_options(p)
     p.add_argument("--scene", metavar="SCENE.yaml", help="MoveIt planning-scene YAML of obstacles")
     p.add_argument("--start", nargs="+", metavar="V", help="start configuration [rad], like --q of check")
@@ -695,6 +742,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--request", metavar="REQUEST.yaml",
                    help="MoveIt motion-plan request YAML with start state and joint goal "
                         "(instead of --start/--goal)")
+    p.add_argument("--clamp-limits", action="store_true",
+                   help="move a start or goal that lies outside the joint limits onto the "
+                        "nearest limit (a warning names each joint moved) instead of failing "
+                        "with out_of_joint_limits; a path outside the limits is never planned")
     p.add_argument("--out", metavar="DIR", default="fieldplan-plan",
                    help="output folder (default: ./fieldplan-plan)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the planner (default 0)")
@@ -739,42 +790,74 @@ def _error(message: str) -> None:
     print(f"{PROG}: error: {text}", file=sys.stderr)
 
 
+@contextmanager
+def _library_warnings_on_stderr() -> Iterator[None]:
+    """Show the library's warnings and log records (WARNING and up) on stderr, each one."""
+    from ..errors import FieldplanWarning
+
+    class _Format(logging.Formatter):
+        def format(self, record: logging.LogRecord) -> str:
+            return f"{PROG}: {record.levelname.lower()}: {record.getMessage()}"
+
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setLevel(logging.WARNING)
+    handler.setFormatter(_Format())
+    logger = logging.getLogger("fieldplan")
+    logger.addHandler(handler)
+    with warnings.catch_warnings():  # restores the filters and showwarning on exit
+        warnings.simplefilter("always", FieldplanWarning)
+        default_show = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, FieldplanWarning):
+                print(f"{PROG}: warning: {message}", file=sys.stderr)
+            else:
+                default_show(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        try:
+            yield
+        finally:
+            logger.removeHandler(handler)
+
+
+def _report(exc: BaseException, *, debug: bool, as_json: bool) -> None:
+    """One ``fieldplan: error: ...`` line on stderr; with ``--json`` also a JSON object on stdout."""
+    if debug:
+        traceback.print_exc()
+    message = " ".join(_describe(exc).split()) or type(exc).__name__
+    _error(message)
+    if as_json:
+        print(json.dumps({"error": {"type": type(exc).__name__, "message": message}}, indent=2))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run one ``fieldplan`` command; return the exit status (0 ok, 1 failure, 2 usage)."""
+    """Run one ``fieldplan`` command; return the exit status (0 yes, 1 no, 2 error)."""
     from ..errors import FieldplanError
 
     argv = list(sys.argv[1:] if argv is None else argv)
-    debug = "--debug" in argv
-    try:
-        args = parse_args(argv)
-    except UsageError as exc:
-        _error(str(exc))
-        return EXIT_USAGE
-    except SystemExit as exc:  # --help / --version
-        return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE
-    try:
-        return int(args.func(args))
-    except UsageError as exc:
-        if debug:
-            traceback.print_exc()
-        _error(str(exc))
-        return EXIT_USAGE
-    except BrokenPipeError:  # e.g. `fieldplan info ... --json | head`: stop quietly
-        import os
-
+    debug, as_json = "--debug" in argv, "--json" in argv
+    with _library_warnings_on_stderr():
         try:
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        except (OSError, ValueError):
-            pass
-        return EXIT_FAILURE
-    except (FieldplanError, FileNotFoundError, ValueError, OSError, ImportError) as exc:
-        if debug:
-            traceback.print_exc()
-        _error(_describe(exc))
-        return EXIT_FAILURE
-    except KeyboardInterrupt:
-        _error("interrupted")
-        return 130
+            args = parse_args(argv)
+            return int(args.func(args))
+        except SystemExit as exc:  # --help / --version
+            return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_ERROR
+        except BrokenPipeError:  # e.g. `fieldplan info ... --json | head`: stop quietly
+            import os
+
+            try:
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            except (OSError, ValueError):
+                pass
+            return EXIT_ERROR
+        except (UsageError, FieldplanError, OSError, ValueError, ImportError) as exc:
+            # OSError, ValueError: what numpy, yaml or the file system raise past the library
+            _report(exc, debug=debug, as_json=as_json)
+            return EXIT_ERROR
+        except KeyboardInterrupt:
+            _error("interrupted")
+            return 130
 
 
 def _describe(exc: BaseException) -> str:

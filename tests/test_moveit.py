@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fieldplan.errors import SceneError
+from fieldplan.errors import MissingFileError, SceneError
 from fieldplan.robot.model import Joint, JointLimit, JointType, Link, Mimic, Origin, RobotModel
 from fieldplan.io.moveit import (
     CONE_SEGMENTS,
@@ -377,7 +377,7 @@ def test_near_unit_quaternion_in_file_is_normalised(tmp_path):
 
 
 def test_file_errors(tmp_path):
-    with pytest.raises(SceneError, match="not found"):
+    with pytest.raises(MissingFileError, match="not found.*missing.yaml"):
         load_planning_scene(tmp_path / "missing.yaml")
     with pytest.raises(SceneError, match="not valid YAML"):
         load_planning_scene(write(tmp_path, "world: [unclosed\n"))
@@ -661,3 +661,75 @@ def test_mbm_requests_on_the_parsed_panda_urdf(erd_path, mbm_sample):
         np.testing.assert_array_equal(req.start, ref.start)
         np.testing.assert_array_equal(req.goal, ref.goal)
         assert req.clamped == ("panda_finger_joint1",)
+
+
+# ---------------------------------------------------------------- unknown keys
+
+
+@pytest.mark.parametrize(
+    "doc, key, message",
+    [
+        ({"world": {"colision_objects": [{"id": "t", "primitives": [BOX], "primitive_poses": [ID_POSE]}]}},
+         "colision_objects", "PlanningSceneWorld"),
+        ({"wrld": {}}, "wrld", "PlanningScene"),
+        (_one_object(primitives=[BOX], primitive_poses=[ID_POSE], primitve_poses=[]),
+         "primitve_poses", "CollisionObject"),
+        (_one_object(primitives=[{**BOX, "dimension": [1]}], primitive_poses=[ID_POSE]),
+         "dimension", "SolidPrimitive"),
+        (_one_object(primitives=[BOX], primitive_poses=[{"position": [0, 0, 0], "orientaton": [0, 0, 0, 1]}]),
+         "orientaton", "Pose"),
+        (_one_object(primitives=[BOX], primitive_poses=[{"position": {"x": 0, "y": 0, "zz": 0}}]),
+         "zz", "Point"),
+        (_one_object(meshes=[{"vertices": [[0, 0, 0]], "triangle": []}], mesh_poses=[ID_POSE]),
+         "triangle", "Mesh"),
+    ],
+)
+def test_unknown_scene_key_raises_scene_error_naming_it_and_the_valid_ones(doc, key, message):
+    with pytest.raises(SceneError, match=rf"unknown key '{key}' \(a {message} has: .*\)"):
+        load_planning_scene(doc)
+
+
+def test_mistyped_collision_objects_in_a_file_is_an_error_not_an_empty_scene(tmp_path):
+    path = write(tmp_path, """
+        world:
+          colision_objects:
+            - id: box
+              primitives: [{type: box, dimensions: [1, 1, 1]}]
+              primitive_poses: [{position: [0, 0, 0], orientation: [0, 0, 0, 1]}]
+        """)
+    with pytest.raises(SceneError, match="'colision_objects'.*collision_objects, octomap"):
+        load_planning_scene(path)
+
+
+def test_unknown_acm_key_raises_scene_error():
+    with pytest.raises(SceneError, match="unknown key 'entry_value'.*entry_names"):
+        load_allowed_collision_matrix({"allowed_collision_matrix": {"entry_names": [], "entry_value": []}})
+
+
+def test_unknown_motion_request_keys_raise_scene_error():
+    robot = toy_robot()
+    good = _request(["j1", "j2", "j3"], [0, 0, 0], [("j1", 0.5)])
+    load_motion_request(good, robot)
+    for bad, key in (
+        ({**good, "goal_constraint": []}, "goal_constraint"),
+        ({**good, "start_state": {"joint_states": {}}}, "joint_states"),
+        ({**good, "goal_constraints": [{"joint_constraints": [{"joint_name": "j1", "postion": 1}]}]}, "postion"),
+    ):
+        with pytest.raises(SceneError, match=f"unknown key '{key}'"):
+            load_motion_request(bad, robot)
+
+
+def test_octomap_and_extra_goal_sets_are_ignored_with_a_warning():
+    from fieldplan.errors import FieldplanWarning
+
+    with pytest.warns(FieldplanWarning, match="octomap is not supported"):
+        assert len(load_planning_scene({"world": {"octomap": {"octomap": {"data": [1]}}}})) == 0
+    request = _request(["j1", "j2", "j3"], [0, 0, 0], [("j1", 0.5)])
+    request["goal_constraints"] = request["goal_constraints"] * 2
+    with pytest.warns(FieldplanWarning, match="2 goal constraint sets; only the first"):
+        load_motion_request(request, toy_robot())
+
+
+def test_missing_scene_file_is_a_fieldplan_file_not_found_error(tmp_path):
+    with pytest.raises(FileNotFoundError, match="missing.yaml"):
+        load_planning_scene(tmp_path / "missing.yaml")

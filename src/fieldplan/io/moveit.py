@@ -14,12 +14,14 @@ Readers:
 Every function accepts a path or an already-parsed mapping. Documents are
 read with ``yaml.safe_load`` (no object construction) and files above
 :data:`MAX_FILE_BYTES` are refused. Every error is a
-:class:`~fieldplan.errors.SceneError` naming the object and the index.
+:class:`~fieldplan.errors.SceneError` naming the object and the index. A key
+the MoveIt message does not define (``colision_objects``, say) is an error
+naming the key and the valid ones (:data:`MESSAGE_KEYS`), in every mapping
+these readers interpret.
 """
 
 from __future__ import annotations
 
-import logging
 import math
 import os
 import re
@@ -31,7 +33,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import SceneError, ShapeError
+from ..errors import MissingFileError, SceneError, ShapeError, warn
 from ..robot.model import RobotModel
 from ..geometry.scene import (
     Box,
@@ -45,6 +47,7 @@ from ..geometry.scene import (
 __all__ = [
     "CONE_SEGMENTS",
     "MAX_FILE_BYTES",
+    "MESSAGE_KEYS",
     "MBMProblem",
     "MotionRequest",
     "cone_vertices",
@@ -54,8 +57,6 @@ __all__ = [
     "load_planning_scene",
 ]
 
-log = logging.getLogger(__name__)
-
 #: Largest YAML file read [bytes].
 MAX_FILE_BYTES = 64 * 1024 * 1024
 
@@ -63,6 +64,61 @@ MAX_FILE_BYTES = 64 * 1024 * 1024
 CONE_SEGMENTS = 64
 
 _PRIMITIVE_NAMES = {1: "box", 2: "sphere", 3: "cylinder", 4: "cone"}
+
+#: The fields of the MoveIt messages these readers interpret (ROS 1 and ROS 2 spellings).
+MESSAGE_KEYS: Mapping[str, frozenset[str]] = {
+    "PlanningScene": frozenset({
+        "name", "robot_state", "robot_model_name", "fixed_frame_transforms",
+        "allowed_collision_matrix", "link_padding", "link_scale", "object_colors", "world",
+        "is_diff",
+    }),
+    "PlanningSceneWorld": frozenset({"collision_objects", "octomap"}),
+    "CollisionObject": frozenset({
+        "header", "pose", "id", "type", "primitives", "primitive_poses", "meshes", "mesh_poses",
+        "planes", "plane_poses", "subframe_names", "subframe_poses", "operation",
+    }),
+    "SolidPrimitive": frozenset({"type", "dimensions"}),
+    "Mesh": frozenset({"triangles", "vertices"}),
+    "MeshTriangle": frozenset({"vertex_indices"}),
+    "Pose": frozenset({"position", "orientation"}),
+    "Point": frozenset({"x", "y", "z"}),
+    "Quaternion": frozenset({"x", "y", "z", "w"}),
+    "AllowedCollisionMatrix": frozenset({
+        "entry_names", "entry_values", "default_entry_names", "default_entry_values",
+    }),
+    "AllowedCollisionEntry": frozenset({"enabled"}),
+    "MotionPlanRequest": frozenset({
+        "workspace_parameters", "start_state", "goal_constraints", "path_constraints",
+        "trajectory_constraints", "reference_trajectories", "pipeline_id", "planner_id",
+        "group_name", "num_planning_attempts", "allowed_planning_time",
+        "max_velocity_scaling_factor", "max_acceleration_scaling_factor",
+        "cartesian_speed_end_effector_link", "cartesian_speed_limited_link",
+        "max_cartesian_speed",
+    }),
+    "RobotState": frozenset({
+        "joint_state", "multi_dof_joint_state", "attached_collision_objects", "is_diff",
+    }),
+    "JointState": frozenset({"header", "name", "position", "velocity", "effort"}),
+    "Constraints": frozenset({
+        "name", "joint_constraints", "position_constraints", "orientation_constraints",
+        "visibility_constraints",
+    }),
+    "JointConstraint": frozenset({
+        "joint_name", "position", "tolerance_above", "tolerance_below", "weight",
+    }),
+}
+
+
+def _check_keys(mapping, message: str, where: str) -> None:
+    """Raise :class:`SceneError` naming the first key of ``mapping`` that ``message`` does not define."""
+    if not isinstance(mapping, Mapping):
+        return  # the caller reports a wrong type
+    valid = MESSAGE_KEYS[message]
+    for key in mapping:
+        if key not in valid:
+            raise SceneError(
+                f"{where}: unknown key {key!r} (a {message} has: {', '.join(sorted(valid))})"
+            )
 _DIMENSION_COUNT = {"box": 3, "sphere": 1, "cylinder": 2, "cone": 2}
 
 
@@ -86,7 +142,7 @@ def _read_document(source, kind: str) -> Mapping:
         raise SceneError(f"{kind} must be a path or a mapping, got {type(source).__name__}")
     path = Path(source)
     if not path.is_file():
-        raise SceneError(f"{kind} file not found: {path}")
+        raise MissingFileError(f"{kind} file not found: {path}")
     size = path.stat().st_size
     if size > MAX_FILE_BYTES:
         raise SceneError(f"{kind} file {path} is {size} bytes, above the {MAX_FILE_BYTES} limit")
@@ -142,6 +198,9 @@ def _pose(value, where: str) -> np.ndarray:
         return np.eye(4)
     if not isinstance(value, Mapping):
         raise SceneError(f"{where}: a pose must be a mapping with position/orientation")
+    _check_keys(value, "Pose", where)
+    _check_keys(value.get("position"), "Point", f"{where}.position")
+    _check_keys(value.get("orientation"), "Quaternion", f"{where}.orientation")
     p = _numbers(value.get("position", [0, 0, 0]), 3, "xyz", f"{where}.position")
     q = _numbers(value.get("orientation", [0, 0, 0, 1]), 4, "xyzw", f"{where}.orientation")
     try:
@@ -167,6 +226,7 @@ def cone_vertices(height: float, radius: float, segments: int = CONE_SEGMENTS) -
 
 def _primitive_shape(prim, where: str):
     kind = _require(prim, "type", where)
+    _check_keys(prim, "SolidPrimitive", where)
     if isinstance(kind, int) and not isinstance(kind, bool):
         kind = _PRIMITIVE_NAMES.get(kind, kind)
     if isinstance(kind, str):
@@ -196,10 +256,12 @@ def _primitive_shape(prim, where: str):
 
 def _mesh_shape(mesh, where: str) -> ConvexMesh:
     raw = _as_list(_require(mesh, "vertices", where), f"{where}.vertices")
+    _check_keys(mesh, "Mesh", where)
     if not raw:
         raise SceneError(f"{where}: mesh has no vertices")
     verts = np.array([_numbers(v, 3, "xyz", f"{where}.vertices[{i}]") for i, v in enumerate(raw)])
     for t, tri in enumerate(_as_list(mesh.get("triangles"), f"{where}.triangles")):
+        _check_keys(tri, "MeshTriangle", f"{where}.triangles[{t}]")
         idx = tri.get("vertex_indices") if isinstance(tri, Mapping) else tri
         if not isinstance(idx, (list, tuple)) or len(idx) != 3:
             raise SceneError(f"{where}.triangles[{t}]: expected 3 vertex indices, got {idx!r}")
@@ -219,6 +281,7 @@ def _object_shapes(obj, i: int) -> tuple[str, list[tuple[object, np.ndarray]]]:
     if not isinstance(oid, str) or not oid:
         raise SceneError(f"{where}: id must be a non-empty string, got {oid!r}")
     where = f"collision object {oid!r} (collision_objects[{i}])"
+    _check_keys(obj, "CollisionObject", where)
     if obj.get("operation") not in _ADD_OPERATIONS:
         raise SceneError(f"{where}: only the ADD operation is supported, got {obj['operation']!r}")
     if _as_list(obj.get("planes"), f"{where}.planes"):
@@ -265,13 +328,15 @@ def load_planning_scene(source) -> Scene:
     ``world.octomap`` is ignored with a warning.
     """
     doc = _read_document(source, "planning scene")
+    _check_keys(doc, "PlanningScene", "planning scene")
     world = _require(doc, "world", "planning scene")
     if world is None:
         world = {}
     if not isinstance(world, Mapping):
         raise SceneError("planning scene: 'world' must be a mapping")
+    _check_keys(world, "PlanningSceneWorld", "planning scene world")
     if world.get("octomap"):
-        log.warning("planning scene: world.octomap is not supported and was ignored")
+        warn("planning scene: world.octomap is not supported and was ignored", stacklevel=2)
     scene = Scene()
     for i, obj in enumerate(_as_list(world.get("collision_objects"), "world.collision_objects")):
         oid, shapes = _object_shapes(obj, i)
@@ -296,10 +361,12 @@ def load_allowed_collision_matrix(source) -> frozenset[tuple[str, str]]:
     ``default_entry_names`` set to true are not supported and raise.
     """
     doc = _read_document(source, "planning scene")
+    _check_keys(doc, "PlanningScene", "planning scene")
     acm = doc.get("allowed_collision_matrix")
     if acm is None:
         return frozenset()
     where = "allowed_collision_matrix"
+    _check_keys(acm, "AllowedCollisionMatrix", where)
     names = _as_list(_require(acm, "entry_names", where), f"{where}.entry_names")
     rows = _as_list(_require(acm, "entry_values", where), f"{where}.entry_values")
     if not all(isinstance(n, str) and n for n in names) or len(set(names)) != len(names):
@@ -308,6 +375,7 @@ def load_allowed_collision_matrix(source) -> frozenset[tuple[str, str]]:
         raise SceneError(f"{where}: {len(names)} entry_names but {len(rows)} entry_values")
     matrix = []
     for i, row in enumerate(rows):
+        _check_keys(row, "AllowedCollisionEntry", f"{where}.entry_values[{i}]")
         vals = row.get("enabled") if isinstance(row, Mapping) else row
         vals = _as_list(vals, f"{where}.entry_values[{i}]")
         if len(vals) != len(names) or not all(isinstance(v, bool) for v in vals):
@@ -407,9 +475,13 @@ def load_motion_request(source, robot: RobotModel, *, clamp: bool = False) -> Mo
     ``clamp=True`` moved onto the nearest limit.
     """
     doc = _read_document(source, "motion request")
+    _check_keys(doc, "MotionPlanRequest", "motion request")
     names_order = robot.actuated_joint_names
-    js = _require(_require(doc, "start_state", "motion request"), "joint_state", "start_state")
+    state = _require(doc, "start_state", "motion request")
+    _check_keys(state, "RobotState", "start_state")
+    js = _require(state, "joint_state", "start_state")
     where = "start_state.joint_state"
+    _check_keys(js, "JointState", where)
     s_names = _as_list(_require(js, "name", where), f"{where}.name")
     s_vals = _as_list(_require(js, "position", where), f"{where}.position")
     start_map, ignored = _joint_values(s_names, s_vals, robot, where)
@@ -421,14 +493,16 @@ def load_motion_request(source, robot: RobotModel, *, clamp: bool = False) -> Mo
     if not goals:
         raise SceneError("motion request: goal_constraints is empty")
     if len(goals) > 1:
-        log.warning("motion request: %d goal constraint sets; only the first is used", len(goals))
+        warn(f"motion request: {len(goals)} goal constraint sets; only the first is used", stacklevel=2)
     where = "goal_constraints[0]"
+    _check_keys(goals[0], "Constraints", where)
     jcs = _as_list(_require(goals[0], "joint_constraints", where), f"{where}.joint_constraints")
     if not jcs:
         raise SceneError(f"{where}: no joint_constraints (only joint-space goals are supported)")
     g_names, g_vals = [], []
     for k, jc in enumerate(jcs):
         w = f"{where}.joint_constraints[{k}]"
+        _check_keys(jc, "JointConstraint", w)
         g_names.append(_require(jc, "joint_name", w))
         g_vals.append(_require(jc, "position", w))
     goal_map, g_ignored = _joint_values(g_names, g_vals, robot, f"{where}.joint_constraints")

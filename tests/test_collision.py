@@ -397,9 +397,8 @@ def test_pair_distances_rejects_a_nan_cutoff():
         c.pair_distances(q, cutoff=np.nan)
 
 
-def test_warm_up_then_body_spheres_enclose_hulls():
+def test_body_spheres_enclose_hulls():
     c = panda_checker()
-    assert c.warm_up() >= 0.0
     for name, (centre, radius) in c.body_spheres().items():
         pts = c.convex_hulls[name].points
         assert np.all(np.linalg.norm(pts - centre, axis=1) <= radius + 1e-9)

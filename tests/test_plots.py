@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,14 +26,18 @@ def _check_png(path, min_std=0.03):
     return img
 
 
-def test_plot_module_is_the_only_matplotlib_user_and_imports_lazily():
-    import importlib
+def test_plots_import_matplotlib_only_when_a_figure_is_drawn(tmp_path):
+    import subprocess
 
-    import fieldplan.app.viewer  # noqa: F401
-
-    importlib.reload(plots)
-    src = Path(plots.__file__).read_text()
-    assert "\nimport matplotlib" not in src and "\nfrom matplotlib" not in src
+    code = (
+        "import sys, fieldplan.app.plots as plots\n"
+        "before = 'matplotlib' in sys.modules\n"
+        f"plots.plot_clearance({str(tmp_path / 'c.png')!r}, [0.0, 1.0], [0.1, 0.2])\n"
+        "print(before, 'matplotlib' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False True"
+    assert (tmp_path / "c.png").is_file()
 
 
 def test_plot_landscape(tmp_path):

@@ -26,10 +26,42 @@ def test_seed_signatures_are_drop_in():
         ("backend", "builtin"),
         ("load_meshes", True),
     ]
-    for method in ("compute_attractive_potential", "compute_repulsive_potential", "compute_gradient"):
-        assert callable(getattr(PotentialField, method))
-    for method in ("check_collision", "_create_convex_hulls", "_transform_convex_hull"):
-        assert callable(getattr(CollisionChecker, method))
+    seed_methods = {
+        (PotentialField, "compute_attractive_potential"): ["q", "q_goal"],
+        (PotentialField, "compute_repulsive_potential"): ["q", "obstacles"],
+        (PotentialField, "compute_gradient"): ["q", "q_goal", "obstacles"],
+        (CollisionChecker, "check_collision"): ["thetalist"],
+        (CollisionChecker, "_create_convex_hulls"): [],
+        (CollisionChecker, "_transform_convex_hull"): ["convex_hull", "transform"],
+    }
+    for (cls, method), names in seed_methods.items():
+        params = inspect.signature(getattr(cls, method)).parameters.values()
+        positional = [p.name for p in params if p.kind is p.POSITIONAL_OR_KEYWORD and p.name != "self"]
+        assert positional == names, (cls.__name__, method, positional)
+
+
+def test_names_users_need_are_exported():
+    from fieldplan.planning.motion import path_is_free, segment_is_free
+    from fieldplan.planning.planner import PlanOptions, RepairResult
+
+    assert fieldplan.PlanOptions is PlanOptions and fieldplan.RepairResult is RepairResult
+    assert fieldplan.path_is_free is path_is_free and fieldplan.segment_is_free is segment_is_free
+    assert {"PlanOptions", "RepairResult", "path_is_free", "segment_is_free"} <= set(fieldplan.__all__)
+
+
+def test_every_exported_error_derives_from_fieldplan_error():
+    errors = [getattr(fieldplan, n) for n in fieldplan.__all__ if n.endswith("Error")]
+    assert len(errors) >= 15
+    assert all(issubclass(e, fieldplan.FieldplanError) for e in errors)
+    assert issubclass(fieldplan.MissingFileError, FileNotFoundError)
+    assert issubclass(fieldplan.FieldplanWarning, UserWarning)
+
+
+def test_the_package_is_marked_typed():
+    """PEP 561: ``py.typed`` ships beside the modules (CI runs this on the installed wheel)."""
+    from importlib.resources import files
+
+    assert files("fieldplan").joinpath("py.typed").is_file()
 
 
 def test_import_does_not_load_plotting():

@@ -11,10 +11,12 @@ from .collision import CollisionChecker, DistanceBatch, DistanceResult, PairDist
 from .errors import (
     ConfigurationError,
     FieldplanError,
+    FieldplanWarning,
     JointLimitError,
     MeshError,
     MeshLoadError,
     MeshNotFoundError,
+    MissingFileError,
     OptionalDependencyError,
     ParameterError,
     SceneError,
@@ -28,7 +30,8 @@ from .planning.fields import PotentialField
 from .robot.kinematics import Kinematics
 from .robot.model import RobotModel
 from .io.moveit import load_motion_request, load_planning_scene
-from .planning.planner import PlanResult, PlanStatus, plan, repair_path
+from .planning.motion import path_is_free, segment_is_free
+from .planning.planner import PlanOptions, PlanResult, PlanStatus, RepairResult, plan, repair_path
 from .geometry.scene import Box, Capsule, ConvexMesh, Cylinder, PointCloud, Scene, Sphere
 from .robot.srdf import load_srdf
 from .robot.urdf import load_robot
@@ -46,18 +49,22 @@ __all__ = [
     "DistanceBatch",
     "DistanceResult",
     "FieldplanError",
+    "FieldplanWarning",
     "JointLimitError",
     "Kinematics",
     "MeshError",
     "MeshLoadError",
     "MeshNotFoundError",
+    "MissingFileError",
     "OptionalDependencyError",
     "PairDistances",
     "ParameterError",
+    "PlanOptions",
     "PlanResult",
     "PlanStatus",
     "PointCloud",
     "PotentialField",
+    "RepairResult",
     "RobotModel",
     "Scene",
     "SceneError",
@@ -72,7 +79,9 @@ __all__ = [
     "load_planning_scene",
     "load_robot",
     "load_srdf",
+    "path_is_free",
     "plan",
     "repair_path",
+    "segment_is_free",
 ]
 __version__ = "0.1.0"

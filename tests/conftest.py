@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fieldplan.geometry.scene import Box, PointCloud, Scene
 from fieldplan.robot.example_robots import DISTRIBUTION as ERD_DIST
 from fieldplan.robot.example_robots import robots_dir as erd_robots_dir
-from fieldplan.geometry.scene import Box, PointCloud, Scene
 
 
 def erd_path(rel: str) -> Path:

@@ -7,8 +7,8 @@ import pytest
 from conftest import erd_path
 
 from fieldplan import errors
-from fieldplan.robot.backends import BACKENDS, load_robot_with, origin_from_matrix
 from fieldplan.errors import OptionalDependencyError, ParameterError, URDFParseError
+from fieldplan.robot.backends import BACKENDS, load_robot_with, origin_from_matrix
 from fieldplan.robot.model import JointType, Mesh, Origin, RobotModel
 from fieldplan.robot.urdf import load_robot
 

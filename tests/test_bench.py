@@ -3,7 +3,12 @@
 import numpy as np
 import pytest
 
-from fieldplan.app.bench import format_table, interleaved_times, median_ratio, run_self_collision_bench
+from fieldplan.app.bench import (
+    format_table,
+    interleaved_times,
+    median_ratio,
+    run_self_collision_bench,
+)
 from fieldplan.errors import ParameterError
 
 

@@ -7,7 +7,6 @@ import pytest
 from conftest import erd_path
 from scipy.spatial import ConvexHull
 
-from fieldplan.geometry.acm import SkipReason
 from fieldplan.collision import CONTACT_TOL, CollisionChecker
 from fieldplan.errors import (
     ConfigurationError,
@@ -18,6 +17,7 @@ from fieldplan.errors import (
     ParameterError,
     URDFValidationError,
 )
+from fieldplan.geometry.acm import SkipReason
 from fieldplan.robot.urdf import load_robot
 
 # Two boxes on a slider: link "b" slides along x towards the fixed link "a".
@@ -274,8 +274,8 @@ def _every_batch_query(checker):
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf, "above", "below"])
 def test_every_batch_query_names_a_bad_value_in_any_block(slider, bad):
     """The drivers check values block by block as they copy them in; values within LIMIT_TOL pass."""
-    from fieldplan.collision import LIMIT_TOL
     from fieldplan._core import BLOCK
+    from fieldplan.collision import LIMIT_TOL
 
     lo, hi = slider.robot.lower_limits, slider.robot.upper_limits
     Q = np.tile((lo + hi) / 2, (3 * BLOCK + 7, 1))

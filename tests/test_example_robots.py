@@ -4,16 +4,16 @@ on a dozen of them (quadrupeds, humanoids, two-armed robots, a hand) coal agrees
 from __future__ import annotations
 
 import warnings
-from xml.etree import ElementTree
 from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 import pytest
 
 from fieldplan.collision import CollisionChecker
 from fieldplan.collision.checker import CONTACT_TOL
-from fieldplan.geometry.convex import ElementKind
 from fieldplan.errors import FieldplanWarning, MeshNotFoundError, URDFValidationError
+from fieldplan.geometry.convex import ElementKind
 from fieldplan.geometry.hulls import robot_geometry
 from fieldplan.robot.example_robots import DISTRIBUTION, robots_dir
 

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fieldplan.errors import ConfigurationError, ShapeError, URDFValidationError
 from fieldplan import _core
+from fieldplan.errors import ConfigurationError, ShapeError, URDFValidationError
 from fieldplan.robot.kinematics import (
     JOINT_FIXED,
     JOINT_PRISMATIC,

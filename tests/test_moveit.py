@@ -10,9 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import MBM_ARCHIVE, needs_mbm
 
 from fieldplan.errors import MissingFileError, SceneError
-from fieldplan.robot.model import Joint, JointLimit, JointType, Link, Mimic, Origin, RobotModel
+from fieldplan.geometry.scene import Box, ConvexMesh, Cylinder, Sphere
 from fieldplan.io.moveit import (
     CONE_SEGMENTS,
     MotionRequest,
@@ -22,7 +23,7 @@ from fieldplan.io.moveit import (
     load_motion_request,
     load_planning_scene,
 )
-from fieldplan.geometry.scene import Box, ConvexMesh, Cylinder, Sphere
+from fieldplan.robot.model import Joint, JointLimit, JointType, Link, Mimic, Origin, RobotModel
 
 S2 = math.sqrt(0.5)
 
@@ -580,8 +581,6 @@ def test_iter_mbm_problems_missing_request_raises(tmp_path):
 
 # ------------------------------------------------ real MBM Panda problems
 
-
-from conftest import MBM_ARCHIVE, needs_mbm
 
 # Obstacles per scene in each family (one primitive per collision object).
 MBM_OBJECTS = {

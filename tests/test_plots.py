@@ -12,8 +12,8 @@ pytest.importorskip("matplotlib")
 from conftest import CUBE_F, CUBE_V
 
 from fieldplan.app import plots
-from fieldplan.errors import ShapeError
 from fieldplan.app.viewer import ViewMesh
+from fieldplan.errors import ShapeError
 
 
 def _check_png(path, min_std=0.03):

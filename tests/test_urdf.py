@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 from conftest import erd_path
 
-from fieldplan.robot import urdf as urdf_mod
 from fieldplan.errors import (
     FieldplanError,
     FieldplanWarning,
@@ -19,6 +18,7 @@ from fieldplan.errors import (
     URDFParseError,
     URDFValidationError,
 )
+from fieldplan.robot import urdf as urdf_mod
 from fieldplan.robot.model import Box, Cylinder, JointType, Mesh, Sphere
 from fieldplan.robot.urdf import MAX_URDF_BYTES, load_robot, resolve_mesh_uri
 

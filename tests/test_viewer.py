@@ -14,8 +14,8 @@ pytest.importorskip("plotly")
 
 from conftest import CUBE_F, CUBE_V
 
-from fieldplan.errors import ParameterError, ShapeError
 from fieldplan.app.viewer import HIGHLIGHT_COLOR, ViewMesh, write_viewer
+from fieldplan.errors import ParameterError, ShapeError
 
 K = 6
 

@@ -26,16 +26,16 @@ from .errors import (
     URDFParseError,
     URDFValidationError,
 )
-from .planning.fields import PotentialField
-from .robot.kinematics import Kinematics
-from .robot.model import RobotModel
+from .geometry.scene import Box, Capsule, ConvexMesh, Cylinder, PointCloud, Scene, Sphere
 from .io.moveit import load_motion_request, load_planning_scene
+from .planning.fields import PotentialField
 from .planning.motion import path_is_free, segment_is_free
 from .planning.planner import PlanOptions, PlanResult, PlanStatus, RepairResult, plan, repair_path
-from .geometry.scene import Box, Capsule, ConvexMesh, Cylinder, PointCloud, Scene, Sphere
+from .planning.workspace import WorkspaceField
+from .robot.kinematics import Kinematics
+from .robot.model import RobotModel
 from .robot.srdf import load_srdf
 from .robot.urdf import load_robot
-from .planning.workspace import WorkspaceField
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 

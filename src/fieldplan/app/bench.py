@@ -309,7 +309,7 @@ def run_self_collision_bench(
         row = {"engine": "coal+pinocchio (same bodies)", "check_configs_per_s": rate["coal check"],
                "agreement": agreement["coal"]}
         ratios["check vs coal"] = median_ratio(times["coal check"], times["fieldplan check"])
-        if distances:
+        if ours_d is not None and coal_d is not None:
             row["distance_configs_per_s"] = row["all_pairs_configs_per_s"] = rate["coal distance"]
             free = np.isfinite(ours_d) & (ours_d > 0) & (coal_d > 0)
             row["max_distance_difference_m"] = (

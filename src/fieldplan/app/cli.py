@@ -28,7 +28,7 @@ import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -102,6 +102,8 @@ def _configuration(robot, values: np.ndarray | None, mapping: dict | None, what:
 
     if mapping is not None:
         q = robot.kinematics.as_configuration(mapping)
+    elif values is None:
+        raise UsageError(f"{what} needs joint values")
     else:
         if values.shape != (robot.n_dof,):
             raise ConfigurationError(
@@ -228,7 +230,7 @@ def _existing(path, what: str) -> Path:
     return p
 
 
-def _checker(args, scene=None, *, joint_limits: str = "raise"):
+def _checker(args, scene=None, *, joint_limits: Literal["raise", "ignore"] = "raise"):
     from ..collision.checker import CollisionChecker
 
     robot = _existing(args.robot, "URDF")
@@ -501,7 +503,9 @@ def _status_name(status) -> str:
 
 
 def _print_plan_summary(result, extra: dict | None = None) -> None:
-    get = lambda name, default=None: getattr(result, name, default)
+    def get(name: str, default: Any = None) -> Any:
+        return getattr(result, name, default)
+
     print(f"status: {_status_name(get('status'))}" + (f" ({get('message')})" if get("message") else ""))
     if get("wall_time") is not None:
         print(f"planning time: {get('wall_time'):.3f} s, {get('iterations')} iterations")
@@ -584,7 +588,7 @@ def cmd_plan(args) -> int:
                    files=files, start=start, goal=goal, joint_names=list(robot.actuated_joint_names))
         _print_json(doc)
     else:
-        if ok:
+        if cert is not None:
             _print_plan_summary(result, {"certified collision-free": _yes(cert["collision_free"])})
             print(f"wrote {', '.join(sorted(files))} into {out}")
         else:
@@ -645,8 +649,8 @@ def cmd_bench(args) -> int:
 # ------------------------------------------------------------------ parser
 
 
-def _common() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(add_help=False)
+def _common() -> _Parser:
+    p = _Parser(add_help=False)
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                    help="show the full traceback on errors")
     return p

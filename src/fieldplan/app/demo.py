@@ -403,10 +403,10 @@ def run_demo(
     ``max_frames``: viewer frames; ``snapshots``: robot poses drawn in
     ``snapshot.png``; ``time_limit``: planner budget [s] (None: its default).
     """
-    from . import plots
     from ..collision.checker import CollisionChecker
     from ..data import demo_request_path, demo_scene_path, demo_srdf_path, demo_urdf_path
     from ..io.moveit import load_motion_request, load_planning_scene
+    from . import plots
 
     progress = progress or _noop
     t_all = time.perf_counter()

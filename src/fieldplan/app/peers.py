@@ -19,10 +19,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from ..geometry.convex import ElementKind
 from ..errors import FieldplanError, require
+from ..geometry.convex import ElementKind
 from ..geometry.hulls import element_points
-
 
 _POLYTOPES = (ElementKind.POINTS, ElementKind.BOX)
 

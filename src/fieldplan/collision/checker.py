@@ -22,8 +22,9 @@ import logging
 import threading
 from collections.abc import Iterable
 from dataclasses import dataclass
+from os import PathLike
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
@@ -40,8 +41,9 @@ from ..errors import (
 from ..geometry.acm import PairSelection, SkippedPair, SkipReason, select_pairs
 from ..geometry.convex import PackedBodies, concat_packed, pack_bodies, pack_spheres
 from ..geometry.hulls import LinkGeometry, element_points, fine_hull, robot_geometry
-from ..geometry.scene import PointCloud
+from ..geometry.scene import PointCloud, Scene
 from ..robot.model import RobotModel
+from ..robot.urdf import PackageDirs
 
 log = logging.getLogger(__name__)
 
@@ -163,15 +165,15 @@ class CollisionChecker:
 
     def __init__(
         self,
-        urdf_path,
+        urdf_path: str | PathLike | RobotModel,
         backend: str = "builtin",
         load_meshes: bool = True,
         *,
-        package_dirs=None,
-        srdf=None,
+        package_dirs: PackageDirs = None,
+        srdf: Any = None,
         ignore_pairs: Iterable[tuple[str, str]] = (),
         padding: float = 0.0,
-        scene=None,
+        scene: Scene | None = None,
         exclude_grandparent: bool = False,
         joint_limits: Literal["raise", "ignore"] = "raise",
         strict: bool = False,

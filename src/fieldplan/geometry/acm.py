@@ -99,10 +99,11 @@ def select_pairs(
     ``(link1, link2)`` given by the user. Both are validated against the model.
     """
     geo = set(has_geometry)
-    srdf_pairs, ignore_pairs = list(srdf_pairs), [tuple(p) for p in ignore_pairs]
-    for p in ignore_pairs:
+    srdf_pairs, given = list(srdf_pairs), [tuple(p) for p in ignore_pairs]
+    for p in given:
         if len(p) != 2:
             raise URDFValidationError(f"ignore_pairs entry {p!r} is not a pair of link names")
+    ignore_pairs = [(p[0], p[1]) for p in given]
     _check_names([(a, b) for a, b, _ in srdf_pairs], model.link_names, "SRDF disable_collisions")
     _check_names(ignore_pairs, model.link_names, "ignore_pairs")
 

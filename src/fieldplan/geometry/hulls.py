@@ -14,10 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .convex import ConvexElement, ElementKind, polytope_points
 from ..errors import MeshError, URDFValidationError, warn
 from ..robot.model import Box, Cylinder, GeometryElement, Link, Mesh, RobotModel, Sphere
-
+from .convex import ConvexElement, ElementKind, polytope_points
 
 #: Points per circle used to sample round primitives for the fine hull.
 CIRCLE_SEGMENTS = 32
@@ -76,8 +75,9 @@ def link_geometry(link: Link, load_meshes: bool = True) -> LinkGeometry:
     for k, el in enumerate(chosen):
         conv = element_from_geometry(el, load_meshes)
         label = type(el.geometry).__name__.lower()
-        if conv is None:
-            skipped.append(f"{source}[{k}] {label} {el.geometry.filename!r}: meshes not loaded")
+        if conv is None:  # only a mesh, with meshes off
+            name = getattr(el.geometry, "filename", "")
+            skipped.append(f"{source}[{k}] {label} {name!r}: meshes not loaded")
             continue
         elements.append(conv)
         kinds.append(label)

@@ -26,7 +26,7 @@ import math
 import os
 import re
 import tarfile
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -34,15 +34,16 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import MissingFileError, SceneError, ShapeError, warn
-from ..robot.model import RobotModel
 from ..geometry.scene import (
     Box,
     ConvexMesh,
     Cylinder,
     Scene,
+    Shape,
     Sphere,
     pose_from_position_quaternion,
 )
+from ..robot.model import RobotModel
 
 __all__ = [
     "CONE_SEGMENTS",
@@ -62,6 +63,9 @@ MAX_FILE_BYTES = 64 * 1024 * 1024
 
 #: Sides of the polygon standing for a MoveIt cone (circumscribed: it contains the cone).
 CONE_SEGMENTS = 64
+
+#: What the readers take: a YAML file path, or the document already parsed.
+Source = str | os.PathLike | Mapping
 
 _PRIMITIVE_NAMES = {1: "box", 2: "sphere", 3: "cylinder", 4: "cone"}
 
@@ -135,7 +139,7 @@ def _load_yaml_text(text: str, origin: str):
         raise SceneError(f"{origin}: not valid YAML: {exc}") from exc
 
 
-def _read_document(source, kind: str) -> Mapping:
+def _read_document(source: Source, kind: str) -> Mapping:
     if isinstance(source, Mapping):
         return source
     if not isinstance(source, (str, os.PathLike)):
@@ -243,7 +247,7 @@ def _primitive_shape(prim, where: str):
         raise SceneError(f"{where}: a {kind} needs {n} dimension(s), got {count}")
     d = _numbers(dims, n, [str(i) for i in range(n)], f"{where}.dimensions")
     if kind == "box":
-        return Box(tuple(d))
+        return Box((d[0], d[1], d[2]))
     if kind == "sphere":
         return Sphere(d[0])
     if kind == "cylinder":  # MoveIt order: [height, radius]
@@ -275,7 +279,7 @@ def _mesh_shape(mesh, where: str) -> ConvexMesh:
 _ADD_OPERATIONS = (None, 0, "add", "ADD", b"\x00")
 
 
-def _object_shapes(obj, i: int) -> tuple[str, list[tuple[object, np.ndarray]]]:
+def _object_shapes(obj, i: int) -> tuple[str, list[tuple[Shape, np.ndarray]]]:
     where = f"collision_objects[{i}]"
     oid = _require(obj, "id", where)
     if not isinstance(oid, str) or not oid:
@@ -287,7 +291,7 @@ def _object_shapes(obj, i: int) -> tuple[str, list[tuple[object, np.ndarray]]]:
     if _as_list(obj.get("planes"), f"{where}.planes"):
         raise SceneError(f"{where}: planes are not supported (unbounded)")
     T_world_object = _pose(obj.get("pose"), f"{where}.pose")
-    out: list[tuple[object, np.ndarray]] = []
+    out: list[tuple[Shape, np.ndarray]] = []
     for list_key, pose_key, builder in (
         ("primitives", "primitive_poses", _primitive_shape),
         ("meshes", "mesh_poses", _mesh_shape),
@@ -315,7 +319,7 @@ def _object_shapes(obj, i: int) -> tuple[str, list[tuple[object, np.ndarray]]]:
     return oid, out
 
 
-def load_planning_scene(source) -> Scene:
+def load_planning_scene(source: Source) -> Scene:
     """Obstacles of a MoveIt planning scene.
 
     ``source``: path of a YAML ``PlanningScene`` or the parsed mapping. Each
@@ -351,7 +355,7 @@ def load_planning_scene(source) -> Scene:
     return scene
 
 
-def load_allowed_collision_matrix(source) -> frozenset[tuple[str, str]]:
+def load_allowed_collision_matrix(source: Source) -> frozenset[tuple[str, str]]:
     """Pairs ``(a, b)`` (``a < b``) that a planning scene's ACM allows to collide.
 
     Rows of ``entry_values`` may be plain lists of booleans or
@@ -460,7 +464,9 @@ def _joint_values(names, values, robot: RobotModel, where: str) -> tuple[dict, l
     return out, ignored
 
 
-def load_motion_request(source, robot: RobotModel, *, clamp: bool = False) -> MotionRequest:
+def load_motion_request(
+    source: Source, robot: RobotModel, *, clamp: bool = False
+) -> MotionRequest:
     """Start state and joint-space goal of a MoveIt ``MotionPlanRequest``.
 
     ``source``: path or parsed mapping. The start comes from
@@ -542,7 +548,7 @@ class MBMProblem(NamedTuple):
     and the parsed ``scene`` and ``request`` documents."""
 
     family: str
-    index: int
+    index: int  # type: ignore[assignment]  # shadows tuple.index; kept: callers read .index
     scene: dict
     request: dict
 
@@ -550,7 +556,11 @@ class MBMProblem(NamedTuple):
 _MBM_MEMBER = re.compile(r"(?:^|/)([A-Za-z0-9_]+?)(?:_panda)?/(scene|request)(\d+)\.yaml$")
 
 
-def iter_mbm_problems(archive_path, families=None, limit=None) -> Iterator[MBMProblem]:
+def iter_mbm_problems(
+    archive_path: str | os.PathLike,
+    families: str | Iterable[str] | None = None,
+    limit: int | None = None,
+) -> Iterator[MBMProblem]:
     """Yield MotionBenchMaker problems from their tar archive, without extracting to disk.
 
     ``archive_path``: e.g. ``shared/benchmarks/mbm_panda/problems.tar.bz2``

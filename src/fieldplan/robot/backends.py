@@ -51,7 +51,6 @@ from .model import (
     RobotModel,
     Sphere,
 )
-from .urdf_schema import unknown_markup
 from .urdf import (
     PackageDirs,
     _PackageFinder,
@@ -60,6 +59,7 @@ from .urdf import (
     read_xml_source,
     resolve_mesh_uri,
 )
+from .urdf_schema import unknown_markup
 
 __all__ = ["BACKENDS", "load_robot_with"]
 
@@ -127,11 +127,11 @@ def _quat_matrix(pos, quat_xyzw) -> np.ndarray:
 
 
 def _mesh(uri: str, scale, base_dir: Path | None, finder: _PackageFinder, link: str) -> Mesh:
-    scale = tuple(float(s) for s in (scale if scale is not None else (1.0, 1.0, 1.0)))
-    if len(scale) == 1:
-        scale = scale * 3
+    s = [float(v) for v in (scale if scale is not None else (1.0, 1.0, 1.0))]
+    if len(s) == 1:
+        s = s * 3
     path = resolve_mesh_uri(uri, base_dir, link=link, _finder=finder)
-    return Mesh(uri, scale, path)  # type: ignore[arg-type]
+    return Mesh(uri, (s[0], s[1], s[2]), path)
 
 
 # --------------------------------------------------------------------------- urchin
@@ -174,7 +174,8 @@ def _load_urchin(
         return tuple(out)
 
     links = tuple(
-        Link(l.name, elements(l.visuals, l.name), elements(l.collisions, l.name)) for l in u.links
+        Link(ul.name, elements(ul.visuals, ul.name), elements(ul.collisions, ul.name))
+        for ul in u.links
     )
     joints = []
     for j in u.joints:
@@ -294,9 +295,8 @@ def _pybullet_model(p, cid: int, body: int, src: Path | None, back: dict[str, st
             path = filename.decode("utf-8", "replace")
             if not os.path.isfile(path):
                 return None
-            return Mesh(
-                back.get(path, path), tuple(float(v) for v in dims[:3]), Path(path).resolve()
-            )  # type: ignore[arg-type]
+            sx, sy, sz = (float(v) for v in dims[:3])
+            return Mesh(back.get(path, path), (sx, sy, sz), Path(path).resolve())
         return None  # capsules/planes: not URDF shapes fieldplan models
 
     collisions: dict[int, list[GeometryElement]] = {i: [] for i in range(-1, n)}

@@ -6,7 +6,7 @@ import functools
 import importlib.metadata
 from pathlib import Path
 
-from ..errors import OptionalDependencyError
+from ..errors import OptionalDependencyError, ParameterError
 
 DISTRIBUTION = "example-robot-data"
 
@@ -29,7 +29,7 @@ def robots_dir() -> Path | None:
         if "robots" in parts:
             i = parts.index("robots")
             if i > 0 and parts[i - 1] == DISTRIBUTION:
-                folder = Path(dist.locate_file(Path(*parts[: i + 1])))
+                folder = Path(str(dist.locate_file(Path(*parts[: i + 1]))))
                 if folder.is_dir():
                     return folder.resolve()
     return None
@@ -43,5 +43,6 @@ def robot_files(name: str) -> tuple[Path, Path]:
             f"{DISTRIBUTION!r} is not installed; install it with: pip install 'fieldplan[test]'"
         )
     if name not in ROBOTS:
-        raise KeyError(f"unknown example robot {name!r}; known: {sorted(ROBOTS)}")
-    return tuple(root / p for p in ROBOTS[name])
+        raise ParameterError(f"unknown example robot {name!r}; known: {sorted(ROBOTS)}")
+    urdf, srdf = ROBOTS[name]
+    return root / urdf, root / srdf

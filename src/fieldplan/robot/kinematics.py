@@ -269,7 +269,7 @@ class Kinematics:
         if not values:
             return np.zeros(0)
         try:
-            values = np.broadcast_arrays(*values)
+            values = list(np.broadcast_arrays(*values))
         except ValueError:
             shapes = {n: v.shape for n, v in zip(self.joint_names, values)}
             raise ConfigurationError(f"joint value shapes do not broadcast: {shapes}") from None

@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -63,7 +64,7 @@ def _load(
     import trimesh
 
     try:
-        scene = trimesh.load(path, force="scene")
+        scene: Any = trimesh.load(path, force="scene")  # a trimesh.Scene
     except Exception as exc:  # trimesh raises many types for bad files
         raise MeshLoadError(f"cannot read mesh file {path!r}: {type(exc).__name__}: {exc}") from exc
     verts, faces, offset = [], [], 0

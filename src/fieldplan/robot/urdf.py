@@ -30,7 +30,6 @@ from ..errors import (
     URDFValidationError,
     warn,
 )
-from .urdf_schema import unknown_markup
 from .model import (
     Box,
     Cylinder,
@@ -46,6 +45,7 @@ from .model import (
     RobotModel,
     Sphere,
 )
+from .urdf_schema import unknown_markup
 
 __all__ = [
     "MAX_URDF_BYTES",
@@ -390,7 +390,7 @@ def resolve_mesh_uri(
 
     m = _SCHEME_RE.match(uri)
     scheme = m.group(1).lower() if m else ""
-    if scheme == "package":
+    if m is not None and scheme == "package":
         rest = uri[m.end() :].lstrip("/")  # tolerate "package:///name/..."
         name, _, rel = rest.partition("/")
         if not name or not rel:
@@ -610,7 +610,7 @@ class _Builder:
             if jt is JointType.FIXED:
                 self.warn(f"{w}: a fixed joint cannot move, its <mimic> is ignored")
                 mimic = None
-        return Joint(name, jt, links["parent"], links["child"], origin, axis, limit, mimic)  # type: ignore[arg-type]
+        return Joint(name, jt, links["parent"], links["child"], origin, axis, limit, mimic)
 
 
 def _resolve_mimics(joints: list[Joint]) -> list[Joint]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -128,3 +129,101 @@ def test_importing_fieldplan_does_not_import_matplotlib():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+# ------------------------------------------------------------- what the figures say
+
+
+@pytest.fixture
+def drawn(monkeypatch):
+    """The matplotlib figures the plot functions save, kept open for inspection."""
+    figures = []
+
+    def keep(fig, path):
+        figures.append(fig)
+        fig.canvas.draw()
+        out = Path(path)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(out, dpi=50)
+        return out
+
+    monkeypatch.setattr(plots, "_save", keep)
+    yield figures
+    import matplotlib.pyplot as plt
+
+    for fig in figures:
+        plt.close(fig)
+
+
+def _legend_labels(ax):
+    legend = ax.get_legend()
+    return [t.get_text() for t in legend.get_texts()] if legend else []
+
+
+def test_landscape_names_its_colour_scale_notes_the_slice_and_marks_only_minima_met(tmp_path, drawn):
+    X, Y = np.linspace(0, 1, 20), np.linspace(0, 1, 15)
+    V = np.add.outer(Y, X)
+    mask = np.zeros_like(V, bool)
+    mask[5:8, 5:8] = True
+    path = [[0.1, 0.1], [0.9, 0.9]]
+    plots.plot_landscape(tmp_path / "a.png", X, Y, V, mask, path, [[0.5, 0.2], [0.3, 0.4]],
+                         note="shading: the 2-D slice only")
+    plots.plot_landscape(tmp_path / "b.png", X, Y, V, mask, path, ())
+    with_minima, without = drawn
+    main, colour_bar = with_minima.axes
+    assert colour_bar.get_ylabel() == "log10(1 + U)"
+    assert "local minima met (2, projected)" in _legend_labels(main)
+    assert [t.get_text() for t in with_minima.texts] == ["shading: the 2-D slice only"]
+    assert not any("minima" in label for label in _legend_labels(without.axes[0]))
+    assert without.texts == []
+
+
+def test_joint_plot_has_units_and_marks_waypoints(tmp_path, drawn):
+    s = np.linspace(0, 2, 21)
+    q = np.c_[np.sin(s), 0.01 * s]
+    plots.plot_joint_paths(tmp_path / "j.png", q, ["shoulder", "slide"], [-2, 0], [2, 0.05],
+                           s=s, waypoint_s=[0.0, 1.2, 2.0], units=["rad", "m"])
+    (fig,) = drawn
+    first, second = fig.axes[:2]
+    assert first.get_ylabel() == "shoulder [rad]" and second.get_ylabel() == "slide [m]"
+    assert second.get_xlabel() == "arc length s [rad] (joint space)"
+    dots = [ln for ln in first.get_lines() if ln.get_marker() == "o"]
+    assert len(dots) == 1 and np.allclose(dots[0].get_xdata(), [0.0, 1.2, 2.0])
+    assert np.allclose(dots[0].get_ydata(), np.interp([0.0, 1.2, 2.0], s, q[:, 0]))
+
+
+def test_clearance_plot_has_units_and_marks_waypoints(tmp_path, drawn):
+    s = np.linspace(0, 3, 31)
+    plots.plot_clearance(tmp_path / "c.png", s, 0.05 + 0.01 * np.cos(s), 0.01, waypoint_s=[0, 1.5, 3])
+    (fig,) = drawn
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "arc length s [rad] (joint space)" and ax.get_ylabel() == "minimum distance [m]"
+    assert sum(ln.get_marker() == "o" for ln in ax.get_lines()) == 1
+    assert "waypoint" in _legend_labels(ax)
+
+
+def test_snapshot_colours_start_and_goal_and_numbers_the_poses_in_order(tmp_path, drawn):
+    from matplotlib.colors import to_rgba
+
+    frames = [[ViewMesh("l1", CUBE_V + [0.3 * k, 0, 0], CUBE_F)] for k in range(4)]
+    plots.plot_snapshot(tmp_path / "s.png", frames, [ViewMesh("bin", CUBE_V * 2, CUBE_F, "#c8a165")])
+    (fig,) = drawn
+    ax = fig.axes[0]
+    assert _legend_labels(ax) == ["1: start", "2-3: poses in path order", "4: goal"]
+    handles = ax.get_legend().legend_handles
+    assert to_rgba(handles[0].get_color()) == to_rgba(plots.START_COLOR)
+    assert to_rgba(handles[-1].get_color()) == to_rgba(plots.GOAL_COLOR)
+    numbers = [t.get_text() for t in ax.texts]
+    assert numbers == ["1", "2", "3", "4"]
+    xs = [t._x for t in ax.texts]  # the numbers follow the poses along +x
+    assert xs == sorted(xs)
+
+
+def test_feature_edges_of_a_triangulated_cube_are_its_twelve_edges():
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(CUBE_V)  # qhull splits each square face in two, winding them freely
+    edges = plots.feature_edges(CUBE_V, hull.simplices)
+    assert edges.shape == (12, 2, 3)
+    lengths = np.linalg.norm(edges[:, 1] - edges[:, 0], axis=1)
+    assert np.allclose(lengths, 0.2)  # no face diagonal (0.28 m)

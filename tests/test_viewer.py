@@ -161,3 +161,39 @@ def test_viewer_hash_moves_robot_to_frame(viewer, tmp_path):
     v3 = np.array(at3["vertex"].split(","), float)
     np.testing.assert_allclose(v0, [0.0, 0.0, 0.1])
     np.testing.assert_allclose(v3, [0.3, 0.0, 0.1])  # link1 moved 0.1 m per frame in x
+    assert at0["ranges"] == at3["ranges"]  # the axes stay put while the robot moves
+    lo, hi = np.array([r.split(",") for r in at3["ranges"].split(";")], float).T
+    every = np.concatenate([m.vertices for f in _frames() for m in f] + [m.vertices for m in _obstacles()])
+    assert np.all(every >= lo) and np.all(every <= hi)
+
+
+def _layout_scene(text: str) -> dict:
+    """The viewer's own layout.scene (the one with an aspect mode), parsed from the embedded JSON."""
+    import json
+
+    key = text.index('"aspectmode":')
+    depth, start = 0, key
+    while depth >= 0:  # back to the brace that opens the scene
+        start -= 1
+        depth += {"}": 1, "{": -1}.get(text[start], 0)
+    depth, end = 0, start
+    for end, ch in enumerate(text[start:], start):
+        depth += {"{": 1, "}": -1}.get(ch, 0)
+        if depth == 0:
+            break
+    return json.loads(text[start : end + 1])
+
+
+def test_viewer_axes_span_every_frame_and_do_not_rescale(viewer):
+    scene = _layout_scene(viewer.read_text(encoding="utf-8"))
+    assert scene["aspectmode"] == "manual"
+    every = np.concatenate([m.vertices for f in _frames() for m in f] + [m.vertices for m in _obstacles()])
+    for k, axis in enumerate(("xaxis", "yaxis", "zaxis")):
+        lo, hi = scene[axis]["range"]
+        assert scene[axis]["autorange"] is False
+        assert lo <= every[:, k].min() and every[:, k].max() <= hi
+
+
+def test_viewer_prints_its_notes_under_the_title(tmp_path):
+    out = write_viewer(tmp_path / "v.html", _frames(2), notes=["red: closer than 20 mm <to> x"])
+    assert "red: closer than 20 mm &lt;to&gt; x" in out.read_text()

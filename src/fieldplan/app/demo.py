@@ -32,6 +32,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from ..errors import ParameterError
+from ..robot.model import JointType, Mesh
 
 __all__ = [
     "DemoResult",
@@ -47,6 +48,7 @@ __all__ = [
     "run_demo",
     "save_path_files",
     "subsample_indices",
+    "unresolved_visuals",
     "write_path_outputs",
 ]
 
@@ -58,6 +60,11 @@ NEAR_DISTANCE = 0.02
 MAX_VIEWER_FRAMES = 60
 #: Grid points per axis of the landscape slice.
 LANDSCAPE_GRID = 60
+#: What the landscape's shading is, printed on the figure.
+LANDSCAPE_NOTE = (
+    "Shading and red collision cells are the 2-D slice only; the path and the minima are "
+    "projected onto it from the full joint space, so they may cross cells red in the slice."
+)
 
 ROBOT_COLOR = "#8a9bb0"
 OBSTACLE_COLOR = "#c8a165"
@@ -157,19 +164,41 @@ def min_clearance(checker, Q) -> np.ndarray:
     return d.min(axis=1) if d.shape[1] else np.full(len(Q), np.inf)
 
 
-def near_links(checker, Q, threshold: float = NEAR_DISTANCE) -> list[set[str]]:
-    """Per row of ``Q`` (K, n_dof): the links whose closest checked pair is below ``threshold`` [m]."""
+def near_links(checker, Q, threshold: float = NEAR_DISTANCE, rest=None) -> list[set[str]]:
+    """Per row of ``Q`` (K, n_dof): the links drawn red in the viewer.
+
+    A link is red when it is closer than ``threshold`` [m] to an obstacle, or
+    closer than ``threshold`` to another link it is checked against (a
+    non-adjacent link) *and* closer to it than at ``rest`` (n_dof,), by default
+    the first row: links that sit that close by design (a finger beside the
+    palm) are not red for it.
+    """
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
-    pd = checker.pair_distances(Q)
+    rest = Q[0] if rest is None else np.asarray(rest, dtype=float)
+    world = checker.pair_distances(Q, scope="world")
+    own = checker.pair_distances(Q, scope="self")
+    at_rest = checker.pair_distances(rest, scope="self").distances
     links = set(checker.body_links)
     out = []
     for k in range(len(Q)):
         near: set[str] = set()
-        for (a, b), d in zip(pd.pairs, pd.distances[k]):
+        for (a, b), d in zip(world.pairs, world.distances[k]):
             if d < threshold:
                 near.update(n for n in (a, b) if n in links)
+        closer = (own.distances[k] < threshold) & (own.distances[k] < at_rest - 1e-9)
+        for (a, b), hit in zip(own.pairs, closer):
+            if hit:
+                near.update((a, b))
         out.append(near)
     return out
+
+
+def unresolved_visuals(robot) -> list[str]:
+    """Links with a visual mesh that could not be found (loaded beside collision geometry)."""
+    return [
+        link.name for link in robot.links
+        if any(isinstance(v.geometry, Mesh) and v.geometry.path is None for v in link.visuals)
+    ]
 
 
 # ------------------------------------------------------------------ path files
@@ -232,22 +261,33 @@ def write_path_outputs(
     robot = checker.robot
     files = save_path_files(out, P, robot.actuated_joint_names)
     dense = densify(P, max_step)
+    s, waypoint_s = path_arclength(dense), path_arclength(P)
+    units = ["m" if j.type is JointType.PRISMATIC else "rad" for j in robot.actuated_joints]
     files["joints.png"] = plots.plot_joint_paths(
-        out / "joints.png", dense, robot.actuated_joint_names, robot.lower_limits, robot.upper_limits
+        out / "joints.png", dense, robot.actuated_joint_names, robot.lower_limits,
+        robot.upper_limits, s=s, waypoint_s=waypoint_s, units=units,
     )
     progress("joints.png", 0.2)
     clearance = min_clearance(checker, dense)
     files["clearance.png"] = plots.plot_clearance(
-        out / "clearance.png", path_arclength(dense),
-        np.where(np.isfinite(clearance), clearance, np.nan), checker.padding,
+        out / "clearance.png", s, np.where(np.isfinite(clearance), clearance, np.nan),
+        checker.padding, waypoint_s=waypoint_s,
     )
     progress("clearance.png", 0.4)
     idx = subsample_indices(len(dense), max_frames)
     frames = link_meshes(checker, dense[idx])
     highlight = near_links(checker, dense[idx], near)
+    notes = [
+        f"red: a link closer than {near * 1000:.0f} mm to an obstacle, or to a non-adjacent link "
+        "closer than at the start of the path",
+        "links are drawn as the convex hulls the checker uses (from their collision geometry)",
+    ]
+    no_visual = unresolved_visuals(robot)
+    if no_visual:
+        notes.append(f"visual mesh not found for {', '.join(no_visual)}: collision geometry shown")
     files["viewer.html"] = write_viewer(
         out / "viewer.html", frames, title=title, obstacles=obstacle_meshes(checker.scene),
-        highlight=highlight,
+        highlight=highlight, notes=notes,
     )
     progress("viewer.html", 1.0)
     return {"files": files, "clearance": clearance, "s": path_arclength(dense), "frames": len(idx)}
@@ -454,14 +494,15 @@ def run_demo(
     progress("landscape", 0.6)
     field_eval = _field_function(checker, goal)
     land = compute_landscape(checker, field_eval, start, goal, path, grid=grid, progress=sub(0.6, 0.9))
-    escapes = escape_points(result, path)
+    minima = minima_points(result, path)
     # Colliding cells are shaded red anyway; leaving their (huge) values out and
     # showing log10(1 + U) keeps the free-space structure visible.
     shown = np.where(land.collision, np.nan, np.log10(1.0 + np.maximum(land.values, 0.0)))
     files["landscape.png"] = plots.plot_landscape(
         out / "landscape.png", land.a, land.b, shown, land.collision, land.path_ab,
-        land.project(escapes) if len(escapes) else (), axis_labels=land.labels,
-        title="log10(1 + workspace potential), joint-space slice through start and goal",
+        land.project(minima) if len(minima) else (), axis_labels=land.labels,
+        title="workspace potential U on a joint-space slice through start and goal",
+        value_label="log10(1 + U)", note=LANDSCAPE_NOTE,
     )
     t0 = tick("landscape", t0)
 
@@ -539,8 +580,8 @@ def densify(path, max_step: float = 0.02) -> np.ndarray:
     return np.concatenate(rows)
 
 
-def escape_points(result, path) -> np.ndarray:
-    """(M, n_dof) local minima the planner met and escaped from by random walks."""
+def minima_points(result, path) -> np.ndarray:
+    """(M, n_dof) the distinct local minima the planner met (where its random-walk escapes began)."""
     if result.local_minima is None:
         return np.zeros((0, path.shape[1]))
     return np.asarray(result.local_minima, dtype=float).reshape(-1, path.shape[1])

@@ -14,7 +14,15 @@ import numpy as np
 
 from ..errors import ShapeError, require
 
-__all__ = ["plot_clearance", "plot_joint_paths", "plot_landscape", "plot_snapshot"]
+__all__ = [
+    "GOAL_COLOR",
+    "START_COLOR",
+    "feature_edges",
+    "plot_clearance",
+    "plot_joint_paths",
+    "plot_landscape",
+    "plot_snapshot",
+]
 
 _DPI = 110
 
@@ -48,16 +56,21 @@ def plot_landscape(
     values,
     collision_mask,
     path_xy,
-    escapes_xy=(),
+    minima_xy=(),
     axis_labels: tuple[str, str] = ("q1 [rad]", "q2 [rad]"),
     title: str = "potential landscape",
+    *,
+    value_label: str = "log10(1 + U)",
+    note: str | None = None,
 ) -> Path:
     """Contour plot of a field over a 2-D slice with the path drawn on it.
 
     ``X``: (a,) and ``Y``: (b,) grid coordinates; ``values``: (b, a) field
-    values; ``collision_mask``: (b, a) bool, shaded where in collision;
-    ``path_xy``: (K, 2) path in the slice (start and goal marked);
-    ``escapes_xy``: (M, 2) points where the planner escaped a local minimum.
+    values, named ``value_label`` on the colour bar; ``collision_mask``: (b, a)
+    bool, shaded where in collision; ``path_xy``: (K, 2) path in the slice
+    (start and goal marked); ``minima_xy``: (M, 2) the local minima the planner
+    met (no marker and no legend entry when M = 0); ``note``: text printed
+    under the axes (e.g. that the shading shows the slice only).
     """
     plt = _plt()
     X = _array(X, "X", 1)
@@ -72,9 +85,9 @@ def plot_landscape(
     P = _array(path_xy, "path_xy", 2, 2)
     if len(P) == 0:
         raise ShapeError("path_xy must hold at least one point, got shape (0, 2)")
-    E = np.asarray(escapes_xy, dtype=float).reshape(-1, 2)
+    E = np.asarray(minima_xy, dtype=float).reshape(-1, 2)
 
-    fig, ax = plt.subplots(figsize=(7.0, 5.6))
+    fig, ax = plt.subplots(figsize=(7.0, 6.0))
     finite = np.isfinite(V)
     Vp = np.where(finite, V, np.nan)
     if finite.any():
@@ -82,32 +95,54 @@ def plot_landscape(
         levels = np.linspace(lo, hi if hi > lo else lo + 1.0, 25)
         cs = ax.contourf(X, Y, np.clip(Vp, levels[0], levels[-1]), levels=levels, cmap="viridis")
         ax.contour(X, Y, Vp, levels=levels[::3], colors="k", linewidths=0.4, alpha=0.5)
-        fig.colorbar(cs, ax=ax, label="potential")
+        fig.colorbar(cs, ax=ax, label=value_label)
     if mask.any():
         ax.contourf(X, Y, mask.astype(float), levels=[0.5, 1.5], colors=["#e0301e"], alpha=0.75)
         ax.contour(X, Y, mask.astype(float), levels=[0.5], colors=["#8b0000"], linewidths=1.0)
     ax.plot(P[:, 0], P[:, 1], "-", color="white", lw=2.4)
-    ax.plot(P[:, 0], P[:, 1], "-", color="#ff7f0e", lw=1.4, label="path")
+    ax.plot(P[:, 0], P[:, 1], "-", color="#ff7f0e", lw=1.4, label="path (projected)")
     ax.plot(*P[0], "o", color="#2ca02c", ms=9, mec="k", label="start")
     ax.plot(*P[-1], "*", color="#ffd700", ms=15, mec="k", label="goal")
     if len(E):
-        ax.plot(E[:, 0], E[:, 1], "X", color="#e377c2", ms=9, mec="k", label="local minimum (escape start)")
-    ax.plot([], [], "s", color="#e0301e", alpha=0.75, label="collision")
+        ax.plot(E[:, 0], E[:, 1], "X", color="#e377c2", ms=9, mec="k",
+                label=f"local minima met ({len(E)}, projected)")
+    if mask.any():
+        ax.plot([], [], "s", color="#e0301e", alpha=0.75, label="collision (in this slice)")
     ax.set_xlim(X.min(), X.max())
     ax.set_ylim(Y.min(), Y.max())
     ax.set_xlabel(axis_labels[0])
     ax.set_ylabel(axis_labels[1])
-    ax.set_title(title)
+    ax.set_title(title, fontsize=10)
     ax.legend(loc="best", fontsize=8, framealpha=0.85)
-    fig.tight_layout()
+    if note:
+        fig.text(0.01, 0.01, note, fontsize=7.5, ha="left", va="bottom", wrap=True)
+    fig.tight_layout(rect=(0, 0.05 if note else 0, 1, 1))
     return _save(fig, path)
 
 
-def plot_joint_paths(path_png, path, joint_names: Sequence[str], lower, upper) -> Path:
-    """Joint positions along a path with their limits.
+def _waypoint_lines(ax, waypoint_s) -> None:
+    for k, s in enumerate(waypoint_s):
+        ax.axvline(s, color="#7f7f7f", ls=":", lw=0.8, label="waypoint" if k == 0 else None)
+
+
+def plot_joint_paths(
+    path_png,
+    path,
+    joint_names: Sequence[str],
+    lower,
+    upper,
+    *,
+    s=None,
+    waypoint_s=(),
+    units: Sequence[str] | None = None,
+) -> Path:
+    """Joint positions along a path with their limits and the path's waypoints.
 
     ``path``: (K, n_dof) [rad or m]; ``joint_names``: n_dof names;
-    ``lower``/``upper``: (n_dof,) limits (``±inf`` draws no line).
+    ``lower``/``upper``: (n_dof,) limits (``±inf`` draws no line); ``s``: (K,)
+    joint-space arc length [rad] of each row (default: the row index);
+    ``waypoint_s``: arc lengths of the waypoints, marked on every curve;
+    ``units``: per joint, "rad" (default) or "m".
     """
     plt = _plt()
     Q = _array(path, "path", 2)
@@ -119,45 +154,63 @@ def plot_joint_paths(path_png, path, joint_names: Sequence[str], lower, upper) -
             f"path has {n} joints but joint_names has {len(joint_names)}, "
             f"lower {lo.shape}, upper {hi.shape}"
         )
+    S = np.arange(len(Q), dtype=float) if s is None else _array(s, "s", 1)
+    if S.shape != (len(Q),):
+        raise ShapeError(f"s must have shape ({len(Q)},), got {S.shape}")
+    W = np.asarray(waypoint_s, dtype=float).reshape(-1)
+    unit = list(units) if units is not None else ["rad"] * n
+    if len(unit) != n:
+        raise ShapeError(f"units has {len(unit)} entries for {n} joints")
     ncol = 2 if n > 3 else 1
     nrow = int(np.ceil(n / ncol))
     fig, axes = plt.subplots(
-        nrow, ncol, figsize=(8.0, 1.7 * nrow + 0.6), sharex=True, squeeze=False
+        nrow, ncol, figsize=(8.0, 1.7 * nrow + 0.9), sharex=True, squeeze=False
     )
-    s = np.arange(len(Q))
     for j, ax in enumerate(axes.flat):
         if j >= n:
             ax.set_visible(False)
             continue
-        ax.plot(s, Q[:, j], color="#1f77b4", lw=1.5)
+        ax.plot(S, Q[:, j], color="#1f77b4", lw=1.5)
+        if len(W):
+            ax.plot(W, np.interp(W, S, Q[:, j]), "o", color="#1f77b4", ms=4, mec="k", mew=0.5)
+        _waypoint_lines(ax, W)
         for lim in (lo[j], hi[j]):
             if np.isfinite(lim):
                 ax.axhline(lim, color="#d62728", ls="--", lw=1.0)
         if np.isfinite(lo[j]) and np.isfinite(hi[j]):
             pad = 0.05 * (hi[j] - lo[j])
             ax.set_ylim(lo[j] - pad, hi[j] + pad)
-        ax.set_ylabel(joint_names[j], fontsize=8)
+        ax.set_ylabel(f"{joint_names[j]} [{unit[j]}]", fontsize=8)
         ax.grid(alpha=0.3)
+    xlabel = "path point" if s is None else "arc length s [rad] (joint space)"
     for ax in axes[-1]:
-        ax.set_xlabel("path point")
-    fig.suptitle("joint positions (dashed: limits)")
+        ax.set_xlabel(xlabel)
+    if n % ncol:  # the empty last cell: the x label goes on the axes above it
+        axes[-2][-1].set_xlabel(xlabel)
+        axes[-2][-1].xaxis.set_tick_params(labelbottom=True)
+    fig.suptitle("joint positions (dashed: limits; dots: waypoints)")
     fig.tight_layout()
     return _save(fig, path_png)
 
 
-def plot_clearance(path_png, s, clearance, padding: float = 0.0) -> Path:
-    """Clearance along the path with the padding line.
+def plot_clearance(path_png, s, clearance, padding: float = 0.0, *, waypoint_s=()) -> Path:
+    """Minimum distance along the path with the padding line and the waypoints.
 
-    ``s``: (K,) path parameter (e.g. arc length [rad]); ``clearance``: (K,)
-    minimum distance [m] (negative = penetration); ``padding``: [m].
+    ``s``: (K,) joint-space arc length [rad]; ``clearance``: (K,) minimum
+    signed distance [m] (negative = penetration); ``padding``: [m];
+    ``waypoint_s``: arc lengths [rad] of the path's waypoints, marked.
     """
     plt = _plt()
     S = _array(s, "s", 1)
     C = _array(clearance, "clearance", 1)
     if S.shape != C.shape:
         raise ShapeError(f"s {S.shape} and clearance {C.shape} must have the same shape")
-    fig, ax = plt.subplots(figsize=(7.0, 3.6))
-    ax.plot(S, C, color="#1f77b4", lw=1.6, label="clearance")
+    W = np.asarray(waypoint_s, dtype=float).reshape(-1)
+    fig, ax = plt.subplots(figsize=(7.0, 3.8))
+    ax.plot(S, C, color="#1f77b4", lw=1.6, label="minimum distance")
+    if len(W):
+        ax.plot(W, np.interp(W, S, C), "o", color="#1f77b4", ms=5, mec="k", mew=0.5)
+    _waypoint_lines(ax, W)
     ax.fill_between(
         S,
         C,
@@ -170,21 +223,57 @@ def plot_clearance(path_png, s, clearance, padding: float = 0.0) -> Path:
     )
     ax.axhline(padding, color="#ff7f0e", ls="--", lw=1.2, label=f"padding {padding:.3f} m")
     ax.axhline(0.0, color="k", lw=0.8)
-    ax.set_xlabel("path parameter s")
-    ax.set_ylabel("clearance [m]")
-    ax.set_title("clearance along the path")
+    ax.set_xlabel("arc length s [rad] (joint space)")
+    ax.set_ylabel("minimum distance [m]")
+    ax.set_title("clearance along the path (all checked pairs)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
     return _save(fig, path_png)
 
 
-def plot_snapshot(path_png, frames_meshes, obstacles=()) -> Path:
+def feature_edges(vertices: np.ndarray, faces: np.ndarray, angle: float = 1e-3) -> np.ndarray:
+    """(E, 2, 3) segments where the faces of a triangle mesh meet at more than ``angle`` [rad].
+
+    These are a polytope's true edges: the diagonals that split its flat faces into
+    triangles are left out. Edges with a single face (an open mesh's border) are kept.
+    """
+    V, F = np.asarray(vertices, float), np.asarray(faces, np.int64).reshape(-1, 3)
+    if not len(F):
+        return np.zeros((0, 2, 3))
+    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    faces_of: dict[tuple[int, int], list[int]] = {}
+    for f, tri in enumerate(F.tolist()):
+        for a, b in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
+            faces_of.setdefault((min(a, b), max(a, b)), []).append(f)
+    keep = [
+        e for e, fs in faces_of.items()
+        # |cos|: hull triangles need not be wound consistently
+        if len(fs) != 2 or np.arccos(min(abs(float(n[fs[0]] @ n[fs[1]])), 1.0)) > angle
+    ]
+    return V[np.array(keep, dtype=np.int64).reshape(-1, 2)]
+
+
+#: Colours of the first and last pose in :func:`plot_snapshot` (intermediate poses blend them).
+START_COLOR, GOAL_COLOR = "#2ca02c", "#1f5fbf"
+
+
+def plot_snapshot(
+    path_png,
+    frames_meshes,
+    obstacles=(),
+    *,
+    view: tuple[float, float] = (38.0, 20.0),
+) -> Path:
     """3-D snapshot of the robot hulls at a few path points over the obstacles.
 
-    ``frames_meshes``: list of frames, each a list of
-    :class:`fieldplan.app.viewer.ViewMesh` (world frame [m]); earlier frames are
-    drawn fainter. ``obstacles``: list of ViewMesh.
+    ``frames_meshes``: list of frames in path order, each a list of
+    :class:`fieldplan.app.viewer.ViewMesh` (world frame [m]): the first is
+    drawn in :data:`START_COLOR`, the last in :data:`GOAL_COLOR`, the ones
+    between in blends of the two and numbered at their last mesh.
+    ``obstacles``: list of ViewMesh, drawn translucent with their edges.
+    ``view``: camera (elevation, azimuth) [deg].
     """
     plt = _plt()
     art3d = require("mpl_toolkits.mplot3d.art3d", "plot")
@@ -192,27 +281,43 @@ def plot_snapshot(path_png, frames_meshes, obstacles=()) -> Path:
     frames = [list(f) for f in frames_meshes]
     if not frames or not any(frames):
         raise ShapeError("frames_meshes must hold at least one non-empty frame")
-    fig = plt.figure(figsize=(7.0, 6.0))
+    colors_mod = require("matplotlib.colors", "plot")
+    to_rgba = colors_mod.to_rgba
+    fig = plt.figure(figsize=(7.0, 6.2))
     ax = fig.add_subplot(projection="3d")
     pts, tris, colors = [], [], []
-    to_rgba = require("matplotlib.colors", "plot").to_rgba
 
-    def add(mesh, alpha):
+    def add(mesh, rgba):
         if len(mesh.faces):
             tris.append(mesh.vertices[mesh.faces])
-            colors.extend([to_rgba(mesh.color, alpha)] * len(mesh.faces))
+            colors.extend([rgba] * len(mesh.faces))
         pts.append(mesh.vertices)
 
-    for m in obstacles:
-        add(m, 0.35 * m.opacity)
+    for m in obstacles:  # translucent, outlined: the bin's walls and its open top show
+        add(m, to_rgba(m.color, 0.2 * m.opacity))
+    outlines = [seg for m in obstacles for seg in feature_edges(m.vertices, m.faces)]
+    if outlines:
+        ax.add_collection3d(art3d.Line3DCollection(outlines, colors="#6b4e25", linewidths=0.6))
     K = len(frames)
+    a, b = np.array(to_rgba(START_COLOR)), np.array(to_rgba(GOAL_COLOR))
     for k, frame in enumerate(frames):
-        alpha = 0.25 + 0.75 * (k + 1) / K
+        t = k / (K - 1) if K > 1 else 1.0
+        rgba = (1 - t) * a + t * b
+        rgba[3] = 1.0 if k in (0, K - 1) else 0.45
         for m in frame:
-            add(m, alpha * m.opacity)
+            add(m, tuple(rgba * [1, 1, 1, m.opacity]))
     if tris:  # one collection, so mplot3d depth-sorts all faces together
         poly = art3d.Poly3DCollection(np.concatenate(tris), facecolors=colors, edgecolor="none")
         ax.add_collection3d(poly)
+    placed: list[np.ndarray] = []
+    for k, frame in enumerate(frames):
+        if frame:  # the number sits just above the last mesh (the arm's tip), clear of the others
+            v = frame[-1].vertices
+            at = v.mean(axis=0) + [0.0, 0.0, 0.5 * np.ptp(v[:, 2]) + 0.03]
+            while any(np.linalg.norm(at - q) < 0.04 for q in placed):
+                at = at + [0.0, 0.0, 0.05]
+            placed.append(at)
+            ax.text(*at, str(k + 1), fontsize=10, fontweight="bold", color="k", zorder=10)
     P = np.concatenate(pts)
     lo, hi = P.min(axis=0), P.max(axis=0)
     c, r = 0.5 * (lo + hi), 0.5 * max(float((hi - lo).max()), 1e-3)
@@ -220,9 +325,17 @@ def plot_snapshot(path_png, frames_meshes, obstacles=()) -> Path:
     ax.set_ylim(c[1] - r, c[1] + r)
     ax.set_zlim(c[2] - r, c[2] + r)
     ax.set_box_aspect((1, 1, 1))
+    ax.view_init(elev=view[0], azim=view[1])
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.set_title(f"robot at {K} path points")
+    handles = [plt.Line2D([], [], marker="s", ls="", ms=9, color=START_COLOR, label="1: start"),
+               plt.Line2D([], [], marker="s", ls="", ms=9, color=GOAL_COLOR, label=f"{K}: goal")]
+    if K > 2:
+        mid = tuple(0.5 * (a + b) * [1, 1, 1, 0.45])
+        handles.insert(1, plt.Line2D([], [], marker="s", ls="", ms=9, color=mid,
+                                     label=f"2-{K - 1}: poses in path order"))
+    ax.legend(handles=handles, loc="upper left", fontsize=8)
+    ax.set_title(f"robot at {K} path points (numbered in order)")
     fig.tight_layout()
     return _save(fig, path_png)

@@ -6,10 +6,11 @@ obstacles are drawn in every frame. The written file embeds plotly.js, so
 it needs no network and no server.
 
 Embedded JavaScript hook (for tests and scripting): the element
-``<div id="fieldplan-status">`` carries ``data-frame`` (current frame index)
-and ``data-vertex`` (first vertex ``x,y,z`` of the first robot mesh as
-drawn); ``window.fieldplanGoto(k)`` jumps to frame ``k``; opening the file
-with the URL hash ``#frame=k`` starts at frame ``k``.
+``<div id="fieldplan-status">`` carries ``data-frame`` (current frame index),
+``data-vertex`` (first vertex ``x,y,z`` of the first robot mesh as drawn) and
+``data-ranges`` (the x, y and z axis ranges as drawn, ``lo,hi;lo,hi;lo,hi``);
+``window.fieldplanGoto(k)`` jumps to frame ``k``; opening the file with the
+URL hash ``#frame=k`` starts at frame ``k``.
 """
 
 from __future__ import annotations
@@ -141,6 +142,14 @@ def _check_highlight(highlight, n_frames: int, names: set[str]) -> list[set[str]
     return hl
 
 
+def _bounds(frames: list[list[ViewMesh]], obstacles: list[ViewMesh]) -> tuple[np.ndarray, np.ndarray]:
+    """(3,) lower and upper corners [m] of a box around every frame and obstacle, 5 % padded."""
+    pts = np.concatenate([m.vertices for frame in frames for m in frame] + [m.vertices for m in obstacles])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    pad = 0.05 * max(float((hi - lo).max()), 1e-3)
+    return np.round(lo - pad, _DECIMALS), np.round(hi + pad, _DECIMALS)
+
+
 _HOOK_JS = """
 (function () {
   var gd = document.getElementById('%(plot)s');
@@ -153,6 +162,8 @@ _HOOK_JS = """
     var tr = gd.data[robot0];
     status.setAttribute('data-frame', String(k));
     status.setAttribute('data-vertex', [tr.x[0], tr.y[0], tr.z[0]].join(','));
+    var sc = gd._fullLayout.scene;
+    status.setAttribute('data-ranges', [sc.xaxis.range, sc.yaxis.range, sc.zaxis.range].join(';'));
     status.setAttribute('data-ready', '1');
   }
   gd.on('plotly_animatingframe', function (ev) {
@@ -180,13 +191,16 @@ def write_viewer(
     title: str = "fieldplan",
     obstacles: Iterable[ViewMesh] = (),
     highlight: Sequence[Iterable[str]] | None = None,
+    notes: Sequence[str] = (),
 ) -> Path:
     """Write one self-contained, offline HTML file animating the robot; return its path.
 
     ``frames``: K frames, each the same list of robot meshes (same names, same
     order) at one path point. ``obstacles``: meshes drawn in every frame.
     ``highlight``: optional K sets of mesh names drawn in red at that frame
-    (colliding or near). A slider and play/pause buttons move the robot.
+    (colliding or near); ``notes``: lines printed under the title (say what
+    red means). The axes span every frame and obstacle and stay fixed while
+    the animation plays. A slider and play/pause buttons move the robot.
     """
     go = require("plotly.graph_objects", "plot")
     pio = require("plotly.io", "plot")
@@ -252,15 +266,20 @@ def write_viewer(
     }
     pause = {"label": "Pause", "method": "animate", "args": [[None], anim]}
     fig = go.Figure(data=traces, frames=plot_frames)
+    lo, hi = _bounds(frames, obstacles)
+    span = np.maximum(hi - lo, 1e-3)
+    ratio = span / span.max()
     fig.update_layout(
-        title=title,
+        title={"text": html.escape(title) + "".join(
+            f"<br><span style='font-size:12px'>{html.escape(n)}</span>" for n in notes)},
         scene={
-            "aspectmode": "data",
-            "xaxis_title": "x [m]",
-            "yaxis_title": "y [m]",
-            "zaxis_title": "z [m]",
+            "aspectmode": "manual",
+            "aspectratio": {"x": ratio[0], "y": ratio[1], "z": ratio[2]},
+            "xaxis": {"title": "x [m]", "range": [lo[0], hi[0]], "autorange": False},
+            "yaxis": {"title": "y [m]", "range": [lo[1], hi[1]], "autorange": False},
+            "zaxis": {"title": "z [m]", "range": [lo[2], hi[2]], "autorange": False},
         },
-        margin={"l": 0, "r": 0, "t": 40, "b": 0},
+        margin={"l": 0, "r": 0, "t": 40 + 18 * len(notes), "b": 0},
         sliders=[slider],
         updatemenus=[
             {

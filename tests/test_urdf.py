@@ -810,16 +810,16 @@ def test_all_errors_are_fieldplan_errors():
     "body, needle",
     [
         (TWO + joint(extra='<orgin xyz="0 0 1"/><limit lower="-1" upper="1"/>'),
-         r"line 3: unknown element <orgin> in <joint name='j'> \(ignored\); valid: \['axis'"),
+         r"line 3: unknown element <orgin> in <joint name='j'> \(valid: \['axis'"),
         (TWO + joint(extra='<limit lowr="-1" upper="1"/>'),
-         r"line 3: unknown attribute 'lowr' in <limit> of <joint name='j'> \(ignored\); "
-         r"valid: \['effort', 'lower', 'upper', 'velocity'\]"),
+         r"line 3: unknown attribute 'lowr' in <limit> of <joint name='j'> "
+         r"\(valid: \['effort', 'lower', 'upper', 'velocity'\]\)"),
         ('<link name="a"/><link name="b">\n<colision><geometry><box size="1 1 1"/></geometry></colision></link>'
          + joint(), r"line 4: unknown element <colision> in <link name='b'>"),
         ('<link name="a"/><link name="b"><visual><geometry><sphere radius="1" radus="2"/></geometry>'
          "</visual></link>" + joint(), r"unknown attribute 'radus' in <sphere> of <link name='b'>"),
         (TWO + joint(extra='<limit lower="-1" upper="1"><lower>2</lower></limit>'),
-         r"unknown element <lower> in <limit> of <joint name='j'> \(ignored\); valid: \[\]"),
+         r"unknown element <lower> in <limit> of <joint name='j'> \(valid: \[\]\)"),
     ],
 )
 def test_unknown_markup_inside_links_and_joints_warns_or_raises_when_strict(body, needle):

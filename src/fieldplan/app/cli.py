@@ -510,11 +510,12 @@ def _print_plan_summary(result, extra: dict | None = None) -> None:
     if get("wall_time") is not None:
         print(f"planning time: {get('wall_time'):.3f} s, {get('iterations')} iterations")
     raw, smooth = get("raw_path_length"), get("path_length")
-    if raw is not None and smooth is not None:
-        print(f"path length: {raw:.4f} rad before smoothing, {smooth:.4f} rad after "
-              f"({len(np.asarray(result.path))} points)")
-    if get("min_clearance") is not None:
-        print(f"minimum clearance: {_fmt_dist(get('min_clearance'))}")
+    if _plan_succeeded(result):  # a failed plan has no path to measure
+        if raw is not None and smooth is not None:
+            print(f"path length: {raw:.4f} rad before smoothing, {smooth:.4f} rad after "
+                  f"({len(np.asarray(result.path))} points)")
+        if get("min_clearance") is not None:
+            print(f"minimum clearance: {_fmt_dist(get('min_clearance'))}")
     print(f"local minima: met {get('local_minima_met')}, escaped {get('local_minima_escaped')}")
     print(f"queries: {get('n_collision_queries')} collision, {get('n_distance_queries')} distance")
     for k, v in (extra or {}).items():

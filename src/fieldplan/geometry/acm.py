@@ -114,7 +114,8 @@ def select_pairs(
         if key not in skip and a != b:
             skip[key] = SkippedPair(a, b, reason, detail)
 
-    gparent = {n: geometric_parent(model, n, geo) for n in geo}
+    ordered = [n for n in model.link_names if n in geo]  # document order: reports are reproducible
+    gparent = {n: geometric_parent(model, n, geo) for n in ordered}
     for child, parent in gparent.items():
         if parent is not None:
             mark(parent, child, SkipReason.ADJACENT)
@@ -128,7 +129,6 @@ def select_pairs(
     for a, b in ignore_pairs:
         mark(a, b, SkipReason.USER)
 
-    ordered = [n for n in model.link_names if n in geo]
     active = tuple((a, b) for a, b in combinations(ordered, 2) if frozenset((a, b)) not in skip)
     kept = tuple(s for s in skip.values() if s.a in geo and s.b in geo)
     return PairSelection(active, kept)

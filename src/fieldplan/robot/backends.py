@@ -89,7 +89,7 @@ def load_robot_with(
     for message in unknown_markup(root, what):
         if strict:
             raise URDFValidationError(message + " (strict mode)")
-        warn(message)
+        warn(message + "; ignored")
     base_dir = src.parent if src else None
     finder = _PackageFinder(package_dirs, base_dir)
     if backend == "urchin":

@@ -445,11 +445,11 @@ class _Builder:
         self.finder = finder
         self.base_dir = base_dir
 
-    def warn(self, msg: str) -> None:
-        """A :class:`~fieldplan.errors.FieldplanWarning`, or an error in strict mode."""
+    def warn(self, msg: str, effect: str = "") -> None:
+        """A :class:`~fieldplan.errors.FieldplanWarning` (``msg; effect``), or an error in strict mode."""
         if self.strict:
             raise URDFValidationError(msg + " (strict mode)")
-        warn(msg, stacklevel=4)
+        warn(f"{msg}; {effect}" if effect else msg, stacklevel=4)
 
     # -- geometry -----------------------------------------------------------
 
@@ -760,7 +760,7 @@ def load_robot(
         builder.warn(f"{what} <robot> has no 'name' attribute")
         name = path.stem if path else "robot"
     for message in unknown_markup(root, what):
-        builder.warn(message)
+        builder.warn(message, "ignored")
     links = [builder.link(el) for el in _children(root, "link")]
     joints = [builder.joint(el) for el in _children(root, "joint")]
     root_link = _check_tree(links, joints)

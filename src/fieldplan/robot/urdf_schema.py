@@ -119,8 +119,8 @@ def _check(el: etree._Element, owner: str, what: str) -> Iterator[str]:
     for attr in el.attrib:
         if _plain(attr) and attr not in accepted:
             yield (
-                f"{what} line {el.sourceline}: unknown attribute {attr!r} in {held} (ignored); "
-                f"valid: {sorted(valid_attrs)}"
+                f"{what} line {el.sourceline}: unknown attribute {attr!r} in {held} "
+                f"(valid: {sorted(valid_attrs)})"
             )
     valid_children = CHILDREN.get(el.tag, frozenset())
     extensions = EXTENSION_CHILDREN.get(el.tag, frozenset())
@@ -132,5 +132,5 @@ def _check(el: etree._Element, owner: str, what: str) -> Iterator[str]:
         else:
             yield (
                 f"{what} line {child.sourceline}: unknown element <{child.tag}> in {held} "
-                f"(ignored); valid: {sorted(valid_children)}"
+                f"(valid: {sorted(valid_children)})"
             )

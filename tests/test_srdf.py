@@ -186,7 +186,11 @@ def test_panda_srdf_matches_panda_urdf():
 
 def test_srdf_of_another_robot_keeps_no_pair_and_raises_when_strict():
     robot = load_robot(erd_path("ur_description/urdf/ur5_robot.urdf"))
-    with pytest.warns(FieldplanWarning, match="panda_link0"):
-        assert load_srdf(erd_path("panda_description/srdf/panda.srdf"), robot).disabled_pairs == ()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        s = load_srdf(erd_path("panda_description/srdf/panda.srdf"), robot)
+    assert s.disabled_pairs == ()
+    assert [str(w.message) for w in caught] == list(s.mismatches)
+    assert sum("panda_link0" in m and m.endswith("entry skipped") for m in s.mismatches) == 4
     with pytest.raises(URDFValidationError, match="panda_hand"):
         load_srdf(erd_path("panda_description/srdf/panda.srdf"), robot, strict=True)

@@ -402,3 +402,13 @@ def test_body_spheres_enclose_hulls():
     for name, (centre, radius) in c.body_spheres().items():
         pts = c.convex_hulls[name].points
         assert np.all(np.linalg.norm(pts - centre, axis=1) <= radius + 1e-9)
+
+
+def test_indexing_a_batch_by_less_than_one_configuration_raises_batch_index_error(slider):
+    from fieldplan.errors import BatchIndexError
+
+    batch = slider.distance_batch(np.zeros((2, 3, 2)))
+    assert batch[1, 2].distance == batch.distances[1, 2]
+    with pytest.raises(BatchIndexError, match=r"does not select one configuration.*\(2, 3\)") as info:
+        batch[0]
+    assert isinstance(info.value, IndexError)

@@ -9,6 +9,7 @@ import logging
 
 from .collision import CollisionChecker, DistanceBatch, DistanceResult, PairDistances
 from .errors import (
+    BatchIndexError,
     ConfigurationError,
     FieldplanError,
     FieldplanWarning,
@@ -40,6 +41,7 @@ from .robot.urdf import load_robot
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
+    "BatchIndexError",
     "Box",
     "Capsule",
     "CollisionChecker",

@@ -71,6 +71,10 @@ class ShapeError(FieldplanError, ValueError):
     """Array arguments have incompatible shapes (the message names both)."""
 
 
+class BatchIndexError(FieldplanError, IndexError):
+    """An index into a batch result does not select one configuration (also an ``IndexError``)."""
+
+
 class ParameterError(FieldplanError, ValueError):
     """A numeric parameter is out of its valid range (e.g. non-positive step)."""
 

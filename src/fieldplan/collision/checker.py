@@ -31,6 +31,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from .. import _core
 from ..errors import (
+    BatchIndexError,
     ConfigurationError,
     JointLimitError,
     MissingFileError,
@@ -93,7 +94,7 @@ class DistanceBatch:
 
     def __getitem__(self, i) -> DistanceResult:
         if np.ndim(self.distances[i]) != 0:
-            raise IndexError(f"index {i!r} does not select one configuration of a batch {self.distances.shape}")
+            raise BatchIndexError(f"index {i!r} does not select one configuration of a batch {self.distances.shape}")
         k = int(self.pair_index[i])
         return DistanceResult(
             float(self.distances[i]),

@@ -9,12 +9,15 @@ import logging
 
 from .collision import CollisionChecker, DistanceBatch, DistanceResult, PairDistances
 from .errors import (
+    BatchIndexError,
     ConfigurationError,
     FieldplanError,
+    FieldplanWarning,
     JointLimitError,
     MeshError,
     MeshLoadError,
     MeshNotFoundError,
+    MissingFileError,
     OptionalDependencyError,
     ParameterError,
     SceneError,
@@ -24,19 +27,21 @@ from .errors import (
     URDFParseError,
     URDFValidationError,
 )
+from .geometry.scene import Box, Capsule, ConvexMesh, Cylinder, PointCloud, Scene, Sphere
+from .io.moveit import load_motion_request, load_planning_scene
 from .planning.fields import PotentialField
+from .planning.motion import path_is_free, segment_is_free
+from .planning.planner import PlanOptions, PlanResult, PlanStatus, RepairResult, plan, repair_path
+from .planning.workspace import WorkspaceField
 from .robot.kinematics import Kinematics
 from .robot.model import RobotModel
-from .io.moveit import load_motion_request, load_planning_scene
-from .planning.planner import PlanResult, PlanStatus, plan, repair_path
-from .geometry.scene import Box, Capsule, ConvexMesh, Cylinder, PointCloud, Scene, Sphere
 from .robot.srdf import load_srdf
 from .robot.urdf import load_robot
-from .planning.workspace import WorkspaceField
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
+    "BatchIndexError",
     "Box",
     "Capsule",
     "CollisionChecker",
@@ -46,18 +51,22 @@ __all__ = [
     "DistanceBatch",
     "DistanceResult",
     "FieldplanError",
+    "FieldplanWarning",
     "JointLimitError",
     "Kinematics",
     "MeshError",
     "MeshLoadError",
     "MeshNotFoundError",
+    "MissingFileError",
     "OptionalDependencyError",
     "PairDistances",
     "ParameterError",
+    "PlanOptions",
     "PlanResult",
     "PlanStatus",
     "PointCloud",
     "PotentialField",
+    "RepairResult",
     "RobotModel",
     "Scene",
     "SceneError",
@@ -72,7 +81,9 @@ __all__ = [
     "load_planning_scene",
     "load_robot",
     "load_srdf",
+    "path_is_free",
     "plan",
     "repair_path",
+    "segment_is_free",
 ]
 __version__ = "0.1.0"

@@ -99,10 +99,11 @@ def select_pairs(
     ``(link1, link2)`` given by the user. Both are validated against the model.
     """
     geo = set(has_geometry)
-    srdf_pairs, ignore_pairs = list(srdf_pairs), [tuple(p) for p in ignore_pairs]
-    for p in ignore_pairs:
+    srdf_pairs, given = list(srdf_pairs), [tuple(p) for p in ignore_pairs]
+    for p in given:
         if len(p) != 2:
             raise URDFValidationError(f"ignore_pairs entry {p!r} is not a pair of link names")
+    ignore_pairs = [(p[0], p[1]) for p in given]
     _check_names([(a, b) for a, b, _ in srdf_pairs], model.link_names, "SRDF disable_collisions")
     _check_names(ignore_pairs, model.link_names, "ignore_pairs")
 
@@ -113,7 +114,8 @@ def select_pairs(
         if key not in skip and a != b:
             skip[key] = SkippedPair(a, b, reason, detail)
 
-    gparent = {n: geometric_parent(model, n, geo) for n in geo}
+    ordered = [n for n in model.link_names if n in geo]  # document order: reports are reproducible
+    gparent = {n: geometric_parent(model, n, geo) for n in ordered}
     for child, parent in gparent.items():
         if parent is not None:
             mark(parent, child, SkipReason.ADJACENT)
@@ -127,7 +129,6 @@ def select_pairs(
     for a, b in ignore_pairs:
         mark(a, b, SkipReason.USER)
 
-    ordered = [n for n in model.link_names if n in geo]
     active = tuple((a, b) for a, b in combinations(ordered, 2) if frozenset((a, b)) not in skip)
     kept = tuple(s for s in skip.values() if s.a in geo and s.b in geo)
     return PairSelection(active, kept)

@@ -31,10 +31,11 @@ import math
 import os
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from ..errors import FieldplanError, ParameterError, URDFValidationError, require
+from ..errors import FieldplanError, ParameterError, URDFValidationError, require, warn
 from .model import (
     Box,
     Cylinder,
@@ -58,14 +59,21 @@ from .urdf import (
     read_xml_source,
     resolve_mesh_uri,
 )
+from .urdf_schema import unknown_markup
 
 __all__ = ["BACKENDS", "load_robot_with"]
 
 BACKENDS = ("builtin", "urchin", "pybullet")
 
 
-def load_robot_with(backend: str, path, package_dirs: PackageDirs = None) -> RobotModel:
+def load_robot_with(
+    backend: str, path: Any, package_dirs: PackageDirs = None, strict: bool = False
+) -> RobotModel:
     """Load the URDF file ``path`` with ``backend`` (one of :data:`BACKENDS`).
+
+    ``strict``: see :func:`~fieldplan.robot.urdf.load_robot`; the other
+    backends apply its check of unknown elements and attributes (warnings, or
+    :class:`URDFValidationError` when strict) and otherwise parse as they do.
 
     Raises :class:`ParameterError` for an unknown backend,
     :class:`~fieldplan.errors.OptionalDependencyError` when its package is
@@ -74,11 +82,14 @@ def load_robot_with(backend: str, path, package_dirs: PackageDirs = None) -> Rob
     if backend not in BACKENDS:
         raise ParameterError(f"unknown URDF backend {backend!r}; valid backends: {list(BACKENDS)}")
     if backend == "builtin":
-        return load_robot(path, package_dirs)
+        return load_robot(path, package_dirs, strict)
     data, src = read_xml_source(path, "URDF")
-    parse_xml(
-        data, f"URDF {str(src)!r}" if src else "URDF"
-    )  # vet before a third-party parser sees it
+    what = f"URDF {str(src)!r}" if src else "URDF"
+    root = parse_xml(data, what)  # vet before a third-party parser sees it
+    for message in unknown_markup(root, what):
+        if strict:
+            raise URDFValidationError(message + " (strict mode)")
+        warn(message + "; ignored")
     base_dir = src.parent if src else None
     finder = _PackageFinder(package_dirs, base_dir)
     if backend == "urchin":
@@ -116,11 +127,11 @@ def _quat_matrix(pos, quat_xyzw) -> np.ndarray:
 
 
 def _mesh(uri: str, scale, base_dir: Path | None, finder: _PackageFinder, link: str) -> Mesh:
-    scale = tuple(float(s) for s in (scale if scale is not None else (1.0, 1.0, 1.0)))
-    if len(scale) == 1:
-        scale = scale * 3
+    s = [float(v) for v in (scale if scale is not None else (1.0, 1.0, 1.0))]
+    if len(s) == 1:
+        s = s * 3
     path = resolve_mesh_uri(uri, base_dir, link=link, _finder=finder)
-    return Mesh(uri, scale, path)  # type: ignore[arg-type]
+    return Mesh(uri, (s[0], s[1], s[2]), path)
 
 
 # --------------------------------------------------------------------------- urchin
@@ -163,7 +174,8 @@ def _load_urchin(
         return tuple(out)
 
     links = tuple(
-        Link(l.name, elements(l.visuals, l.name), elements(l.collisions, l.name)) for l in u.links
+        Link(ul.name, elements(ul.visuals, ul.name), elements(ul.collisions, ul.name))
+        for ul in u.links
     )
     joints = []
     for j in u.joints:
@@ -283,9 +295,8 @@ def _pybullet_model(p, cid: int, body: int, src: Path | None, back: dict[str, st
             path = filename.decode("utf-8", "replace")
             if not os.path.isfile(path):
                 return None
-            return Mesh(
-                back.get(path, path), tuple(float(v) for v in dims[:3]), Path(path).resolve()
-            )  # type: ignore[arg-type]
+            sx, sy, sz = (float(v) for v in dims[:3])
+            return Mesh(back.get(path, path), (sx, sy, sz), Path(path).resolve())
         return None  # capsules/planes: not URDF shapes fieldplan models
 
     collisions: dict[int, list[GeometryElement]] = {i: [] for i in range(-1, n)}

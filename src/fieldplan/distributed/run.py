@@ -1,0 +1,177 @@
+"""Running a job: resolve it, open its dataset, run the missing chunks, seal the manifest.
+
+:func:`run_job` runs serially in this process without a client, and on a Dask
+cluster with one; both call the same :func:`~fieldplan.distributed.work.run_chunk`,
+so they write the same rows. Chunks already in the dataset are skipped, so
+rerunning an interrupted job runs only what is missing.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from .. import __version__
+from ..errors import require
+from .errors import ChunkFailedError, DatasetError, DatasetMismatchError
+from .jobs import job_to_dict
+from .resolve import ResolvedJob, resolve_job
+from .schema import label_schema, plan_schema
+from .store import DatasetStore
+from .work import ChunkSummary, run_chunk
+
+#: Format of the manifest written by this version.
+FORMAT = "fieldplan-dataset"
+FORMAT_VERSION = 1
+
+#: Tries of a chunk whose task raised (a worker that dies is handled by the scheduler itself).
+RETRIES = 2
+
+
+@dataclass(frozen=True)
+class JobReport:
+    """What one call of :func:`run_job` did.
+
+    ``skipped``: chunks already in the dataset; ``ran``: chunks this run sent
+    out; ``written``: those its tasks published (a retried chunk found already
+    written is in ``ran`` but not ``written``); ``rows``: rows of the whole
+    dataset; ``seconds``: wall time of the run [s] (resolution included);
+    ``compute_seconds``: sum of the tasks' computation [s]; ``workers``: the
+    addresses that ran chunks; ``summaries``: one per chunk run, in index order.
+    """
+
+    out: str
+    fingerprint: str
+    n_chunks: int
+    skipped: tuple[int, ...]
+    ran: tuple[int, ...]
+    written: tuple[int, ...]
+    rows: int
+    seconds: float
+    compute_seconds: float
+    workers: tuple[str, ...]
+    summaries: tuple[ChunkSummary, ...]
+
+
+def _manifest(resolved: ResolvedJob, complete: bool) -> dict:
+    n_dof = len(resolved.joint_names)
+    schema = label_schema(n_dof) if resolved.kind == "label" else plan_schema(n_dof)
+    return {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "fieldplan": __version__,
+        "kind": resolved.kind,
+        "fingerprint": resolved.fingerprint,
+        "job": job_to_dict(resolved.job),
+        "joint_names": list(resolved.joint_names),
+        "columns": {f.name: str(f.type) for f in schema},
+        "run_dependent_columns": ["wall_time"] if resolved.kind == "plan" else [],
+        "n_rows": resolved.n_rows,
+        "chunks": resolved.chunk_entries(),
+        "complete": complete,
+    }
+
+
+def open_dataset(store: DatasetStore, resolved: ResolvedJob) -> None:
+    """Write the manifest of a new dataset, or check that an existing one is this job's."""
+    doc = store.read_manifest()
+    if doc is None:
+        if store.present_chunks():
+            raise DatasetError(f"{store.url} holds chunk files but no manifest: not a dataset to resume")
+        store.write_manifest(_manifest(resolved, complete=False))
+        return
+    if doc.get("fingerprint") != resolved.fingerprint:
+        raise DatasetMismatchError(
+            f"{store.url} holds the dataset of another job (fingerprint {str(doc.get('fingerprint'))[:12]}, "
+            f"this job {resolved.fingerprint[:12]}; its job: {doc.get('job')!r:.300}); "
+            f"write to a new folder"
+        )
+
+
+def _task_key(resolved: ResolvedJob, index: int) -> str:
+    # the same chunk of the same job gets the same key: a scheduler never holds it twice
+    return f"fieldplan-{resolved.kind}-{resolved.fingerprint[:16]}-{index:06d}"
+
+
+def run_job(job, out, *, client=None, progress: Callable[[int, int], None] | None = None,
+            retries: int = RETRIES) -> JobReport:
+    """Run ``job`` (a job or a :class:`ResolvedJob`) into the dataset at ``out``.
+
+    ``out``: local folder or fsspec URL, reachable by every worker.
+    ``client``: a :class:`distributed.Client` (see :func:`connect`), or None to
+    run serially here. ``progress(done, total)`` is called with chunk counts
+    (chunks already present count as done) after each chunk. Everything that
+    can be checked is checked before the first task is sent; a chunk that
+    raises is retried ``retries`` times, then :class:`ChunkFailedError`
+    (chunks already written stay: rerun to resume). An interruption (e.g.
+    ``KeyboardInterrupt``) cancels the chunks not started and re-raises.
+    """
+    t0 = time.perf_counter()
+    resolved = job if isinstance(job, ResolvedJob) else resolve_job(job)
+    store = DatasetStore(out)
+    open_dataset(store, resolved)
+    present = store.present_chunks()
+    pending = [c for c in resolved.chunks if c.index not in present]
+    total = len(resolved.chunks)
+    done = total - len(pending)
+    if progress is not None:
+        progress(done, total)
+    summaries = []
+    if client is None:
+        for chunk in pending:
+            summaries.append(run_chunk(chunk, store.url))
+            done += 1
+            if progress is not None:
+                progress(done, total)
+    else:
+        summaries = _run_on_cluster(client, resolved, pending, store.url, retries, progress, done, total)
+    missing = sorted(set(range(total)) - store.present_chunks())
+    if missing:
+        raise DatasetError(f"{store.url}: chunks {missing[:10]} missing after the run")
+    store.remove_temporaries()
+    store.write_manifest(_manifest(resolved, complete=True))
+    summaries.sort(key=lambda s: s.index)
+    return JobReport(
+        out=store.url,
+        fingerprint=resolved.fingerprint,
+        n_chunks=total,
+        skipped=tuple(sorted(present & set(range(total)))),
+        ran=tuple(c.index for c in pending),
+        written=tuple(s.index for s in summaries if s.written),
+        rows=resolved.n_rows,
+        seconds=time.perf_counter() - t0,
+        compute_seconds=sum(s.seconds for s in summaries),
+        workers=tuple(sorted({s.worker for s in summaries})),
+        summaries=tuple(summaries),
+    )
+
+
+def _run_on_cluster(client, resolved, pending, url, retries, progress, done, total) -> list[ChunkSummary]:
+    distributed = require("distributed", "distributed")
+    futures = {
+        client.submit(run_chunk, chunk, url, key=_task_key(resolved, chunk.index), retries=retries,
+                      pure=False): chunk
+        for chunk in pending
+    }
+    summaries = []
+    try:
+        for future in distributed.as_completed(futures):
+            chunk = futures[future]
+            try:
+                summary = future.result()
+            except Exception as exc:
+                raise ChunkFailedError(
+                    f"chunk {chunk.index} ({resolved.chunk_entries()[chunk.index]['scenes'][:3]}) failed "
+                    f"after {retries} retries: {type(exc).__name__}: {exc}; chunks already written stay, "
+                    f"rerun the job to resume"
+                ) from exc
+            summaries.append(summary)
+            done += 1
+            if progress is not None:
+                progress(done, total)
+    finally:
+        unfinished = [f for f in futures if not f.done()]
+        if unfinished:
+            client.cancel(unfinished)
+    return summaries

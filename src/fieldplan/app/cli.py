@@ -1,4 +1,4 @@
-"""The ``fieldplan`` command line: ``demo``, ``info``, ``check``, ``plan``, ``bench``.
+"""The ``fieldplan`` command line: ``demo``, ``info``, ``check``, ``plan``, ``bench``, ``batch``.
 
 Split for testing: :func:`parse_args` builds the namespace, :func:`main`
 runs one command and returns the exit status, :func:`run` is the console
@@ -720,6 +720,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="random seed of the configurations")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=cmd_bench)
+
+    from .batch_cli import add_batch_parser
+
+    add_batch_parser(sub, common)
     return parser
 
 
@@ -728,7 +732,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = build_parser()
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
     if getattr(args, "command", None) is None:
-        raise UsageError("a command is required: demo, info, check, plan or bench (see 'fieldplan --help')")
+        raise UsageError("a command is required: demo, info, check, plan, bench or batch (see 'fieldplan --help')")
     if not hasattr(args, "debug"):
         args.debug = False
     return args

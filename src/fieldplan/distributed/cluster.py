@@ -21,13 +21,13 @@ CONNECT_TIMEOUT = 10.0
 
 @contextmanager
 def connect(scheduler: str | None = None, *, workers: int | None = None, threads_per_worker: int = 1,
-            timeout: float = CONNECT_TIMEOUT, dashboard: bool = True) -> Iterator:
+            timeout: float = CONNECT_TIMEOUT, dashboard_address: str = ":8787") -> Iterator:
     """Yield a :class:`distributed.Client`; close it (and a cluster it started) on exit.
 
     ``scheduler``: address such as ``"tcp://10.0.0.5:8786"``; None starts a
     ``LocalCluster`` of ``workers`` processes (default: the number of cores)
-    with ``threads_per_worker`` threads each, and its dashboard when
-    ``dashboard`` (``client.dashboard_link``). Raises
+    with ``threads_per_worker`` threads each, and its dashboard at
+    ``dashboard_address`` (``":0"``: any free port; see ``client.dashboard_link``). Raises
     :class:`SchedulerUnreachableError` when no scheduler answers within
     ``timeout`` [s], :class:`JobSpecError` for a malformed address or count.
     """
@@ -49,6 +49,6 @@ def connect(scheduler: str | None = None, *, workers: int | None = None, threads
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise JobSpecError(f"{name} must be a positive integer, got {value!r}")
     cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=threads_per_worker, processes=True,
-                                       dashboard_address=":8787" if dashboard else None)
+                                       dashboard_address=dashboard_address)
     with cluster, distributed.Client(cluster) as client:
         yield client

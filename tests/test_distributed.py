@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import signal
 import socket
+import sys
 import time
 from pathlib import Path
 
@@ -325,3 +326,18 @@ def test_job_round_trips_through_its_manifest(panda):
 def test_label_job_raises_on_bad_counts(panda, bad):
     with pytest.raises(JobSpecError):
         LabelJob(panda, **bad)
+
+
+@pytest.mark.parametrize("module", ["pyarrow", "distributed", "fsspec"])
+def test_missing_extra_raises_import_error_naming_it(module, panda, tmp_path, monkeypatch):
+    from fieldplan.errors import OptionalDependencyError
+
+    monkeypatch.setitem(sys.modules, module, None)  # import of it now fails
+    monkeypatch.setitem(sys.modules, f"{module}.parquet", None)
+    with pytest.raises(OptionalDependencyError, match=r"fieldplan\[distributed\]") as info:
+        if module == "distributed":
+            with connect(workers=1):
+                pass
+        else:
+            run_job(LabelJob(panda, n=10), tmp_path)
+    assert isinstance(info.value, ImportError)

@@ -132,6 +132,14 @@ def _robot_checker(robot: RobotSpec):
                             padding=robot.padding)
 
 
+def _absolute(robot: RobotSpec) -> RobotSpec:
+    """``robot`` with absolute paths, as the workers get it (their working folder may differ)."""
+    return RobotSpec(str(Path(robot.urdf).resolve()),
+                     srdf=None if robot.srdf is None else str(Path(robot.srdf).resolve()),
+                     package_dirs=tuple(str(Path(d).resolve()) for d in robot.package_dirs),
+                     padding=robot.padding)
+
+
 def _file_digest(path: str | None) -> str | None:
     return None if path is None else hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
@@ -329,11 +337,12 @@ def resolve_job(job) -> ResolvedJob:
     kind = job_kind(job)
     checker = _robot_checker(job.robot)
     robot = checker.robot
+    spec = _absolute(job.robot)
     if kind == "label":
         chunks = []
         for scene in _label_scenes(job.scenes, robot.link_names):
             for first in range(0, job.n, job.chunk_size):
-                chunks.append(LabelChunk(len(chunks), job.robot, scene, first,
+                chunks.append(LabelChunk(len(chunks), spec, scene, first,
                                          min(job.chunk_size, job.n - first), job.seed))
         items = [[c.index, c.scene.key, c.scene.digest, c.first, c.count] for c in chunks]
     else:
@@ -341,7 +350,7 @@ def resolve_job(job) -> ResolvedJob:
         problems = _plan_problems(job, robot)
         if not problems:
             raise JobSpecError(f"the plan job selects no problem from {job.problems}")
-        chunks = [PlanChunk(i, job.robot, tuple(problems[s:s + job.chunk_size]), options)
+        chunks = [PlanChunk(i, spec, tuple(problems[s:s + job.chunk_size]), options)
                   for i, s in enumerate(range(0, len(problems), job.chunk_size))]
         items = [[c.index, [[p.key, p.scene.digest, p.start, p.goal, p.seed] for p in c.problems]]
                  for c in chunks]

@@ -52,6 +52,8 @@ class DatasetStore:
         from fsspec.implementations.local import LocalFileSystem
 
         self.local = isinstance(self.fs, LocalFileSystem)
+        if self.local:  # workers get the absolute path: their working folder may differ
+            self.url = self.root
 
     def _full(self, rel: str) -> str:
         return f"{self.root}/{rel}"

@@ -70,6 +70,7 @@ def scene_files(tmp_path_factory) -> tuple[str, ...]:
     for p in iter_mbm_problems(MBM_ARCHIVE, families=["box", "table_pick"], limit=1):
         path = folder / f"{p.family}_{p.index:04d}.yaml"
         path.write_text(yaml.safe_dump(p.scene))
+        (folder / f"{p.family}_{p.index:04d}_request.yaml").write_text(yaml.safe_dump(p.request))
         out.append(str(path))
     return tuple(out)
 
@@ -200,6 +201,25 @@ def test_cli_batch_label_on_a_scheduler(panda, scene_files, client, tmp_path, ca
     run_job(LabelJob(panda, SceneFiles(scene_files[:1]), n=2000, chunk_size=500, seed=9), tmp_path / "api")
     assert compare_datasets(tmp_path / "api", out) == []
     assert main(args) == 0 and "4 already present, 0 run" in capsys.readouterr().out
+
+
+def test_cli_batch_plan_of_scene_files_on_a_scheduler(panda, scene_files, client, tmp_path):
+    out = tmp_path / "plans"
+    request = scene_files[0].replace(".yaml", "_request.yaml")
+    args = ["batch", "plan", scene_files[0], "--request", request, "--robot", panda.urdf, "--srdf", panda.srdf,
+            "--out", str(out), "--scheduler", client.scheduler.address, "--time-limit", "600",
+            "--max-iterations", "5000"]
+    assert main(args) == 0
+    (row,) = read_dataset(out).to_pylist()
+    assert row["problem"] == "box_0001/box_0001_request" and row["status"] == "success"
+
+
+@pytest.mark.parametrize("extra", [["--families", "box"], ["--keys", "box/0001"]])
+def test_cli_batch_archive_selection_on_yaml_is_a_usage_error(extra, panda, scene_files, tmp_path, capsys):
+    args = ["batch", "label", panda.urdf, "--scenes", scene_files[0], "--n", "5", "--out", str(tmp_path / "x")]
+    assert main(args + extra) == 2 and "MBM archive" in capsys.readouterr().err
+    assert main(["batch", "plan", scene_files[0], "--robot", panda.urdf, "--out", str(tmp_path / "x")]) == 2
+    assert not (tmp_path / "x").exists()
 
 
 async def _kill_if_executing(record: str, dask_worker=None):

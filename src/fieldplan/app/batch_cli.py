@@ -47,6 +47,11 @@ def _archive_source(args, paths: list[str], what: str):
                       limit=args.limit, keys=tuple(args.keys) if args.keys else None)
 
 
+def _chunking(args) -> dict:
+    """``chunk_size`` when given; otherwise the job's own default."""
+    return {} if args.chunk_size is None else {"chunk_size": args.chunk_size}
+
+
 def _plan_job(args):
     from ..distributed import PlanJob, RequestFiles
 
@@ -57,9 +62,8 @@ def _plan_job(args):
         problems = RequestFiles(tuple(args.source), tuple(args.request))
     elif args.request:
         raise UsageError("--request goes with scene files; an MBM archive holds its own requests")
-    return PlanJob(_robot_spec(args, args.robot), problems, seed=args.seed,
-                   chunk_size=args.chunk_size or 4, time_limit=args.time_limit,
-                   max_iterations=args.max_iterations)
+    return PlanJob(_robot_spec(args, args.robot), problems, seed=args.seed, time_limit=args.time_limit,
+                   max_iterations=args.max_iterations, **_chunking(args))
 
 
 def _label_job(args):
@@ -70,8 +74,7 @@ def _label_job(args):
         if not args.scenes and (args.families or args.limit is not None or args.keys):
             raise UsageError("--families, --limit and --keys need an MBM archive as --scenes")
         scenes = SceneFiles(tuple(args.scenes))
-    return LabelJob(_robot_spec(args, args.robot), scenes, n=args.n, seed=args.seed,
-                    chunk_size=args.chunk_size or 20_000)
+    return LabelJob(_robot_spec(args, args.robot), scenes, n=args.n, seed=args.seed, **_chunking(args))
 
 
 def _dashboard(client) -> str:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from ..errors import require
 from .errors import DatasetError, IncompleteDatasetError
 from .schema import RUN_DEPENDENT_COLUMNS
-from .store import DatasetStore
+from .store import MANIFEST, DatasetStore
 
 
 @dataclass(frozen=True)
@@ -32,7 +32,7 @@ class DatasetStatus:
 def _manifest(store: DatasetStore) -> dict:
     doc = store.read_manifest()
     if doc is None:
-        raise DatasetError(f"{store.url} has no {'manifest.json'}: not a fieldplan dataset")
+        raise DatasetError(f"{store.url} has no {MANIFEST}: not a fieldplan dataset")
     return doc
 
 

@@ -19,6 +19,10 @@ compute-only task (PBKDF2, no memory traffic) split into as many tasks as the
 job has chunks; its speed-up is what this machine gave 2 processes at that
 moment, whatever fieldplan does.
 
+*Plain processes*: in the same rounds, a ``multiprocessing`` pool of as many
+processes as workers runs the same chunks (:func:`chunk_table`, no Dask, no
+files): the speed-up the work itself gets from a second process.
+
 *Per-task overhead*: the round trip of trivial tasks through the same cluster
 (submit, run, result), divided by the number of tasks and multiplied by the
 workers (time a worker spends per task outside the task's own work), set
@@ -28,6 +32,7 @@ against the mean chunk's computation time.
 import argparse
 import contextlib
 import hashlib
+import multiprocessing
 import shutil
 import statistics
 import sys
@@ -48,6 +53,7 @@ from fieldplan.distributed import (
     resolve_job,
     run_job,
 )
+from fieldplan.distributed.work import chunk_table
 from fieldplan.robot.example_robots import robot_files
 
 MBM_ARCHIVE = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "mbm_panda" / "problems.tar.bz2"
@@ -56,6 +62,10 @@ NOOP_TASKS = 2000
 
 def _noop(i: int) -> int:
     return i
+
+
+def _rows(chunk) -> int:
+    return chunk_table(chunk).num_rows
 
 
 def _compute(n: int) -> None:
@@ -123,7 +133,7 @@ def main(argv=None) -> int:
           f"(resolved on the client in {resolve_s:.1f} s: archive, scenes, robot)")
     scratch = Path(tempfile.mkdtemp(prefix="fieldplan-bench-"))
     serial = None
-    cold, warm, ceiling, reports, started, overhead = {}, {}, {}, {}, {}, {}
+    cold, warm, ceiling, plain, reports, started, overhead = {}, {}, {}, {}, {}, {}, {}
     try:
         if args.serial:
             serial, _ = timed_run(resolved, None, scratch, "serial")
@@ -135,6 +145,9 @@ def main(argv=None) -> int:
                 started[n] = time.perf_counter() - t
             for n, client in clients.items():
                 cold[n], reports[n] = timed_run(resolved, client, scratch, f"cold{n}")
+            pools = {n: stack.enter_context(multiprocessing.get_context("spawn").Pool(n)) for n in args.workers}
+            for n, pool in pools.items():
+                pool.map(_rows, resolved.chunks[:n], chunksize=1)  # each process builds its checker
             loop_n = _loop_rounds(reports[args.workers[0]])
             for r in range(args.rounds):
                 order = list(clients) if r % 2 == 0 else list(clients)[::-1]
@@ -143,6 +156,9 @@ def main(argv=None) -> int:
                     t = time.perf_counter()
                     clients[n].gather(clients[n].map(_compute, [loop_n] * len(resolved.chunks), pure=False))
                     ceiling.setdefault(n, []).append(time.perf_counter() - t)
+                    t = time.perf_counter()
+                    pools[n].map(_rows, resolved.chunks, chunksize=1)
+                    plain.setdefault(n, []).append(time.perf_counter() - t)
             for n, client in clients.items():
                 overhead[n] = task_overhead(client)
     finally:
@@ -150,7 +166,7 @@ def main(argv=None) -> int:
 
     base = args.workers[0]
     print(f"{'run':<10} {'cluster s':>9} {'cold s':>7} {'speed-up':>8} {'warm s':>7} {'speed-up':>8} "
-          f"{'ceiling':>7} {'rows/s warm':>11} {'chunk s':>7} {'overhead/task':>13} {'share':>6}")
+          f"{'ceiling':>7} {'processes':>9} {'rows/s warm':>11} {'chunk s':>7} {'overhead/task':>13} {'share':>6}")
     if serial is not None:
         print(f"{'serial':<10} {'-':>9} {serial:7.2f} {cold[base] / serial:7.2f}x")
     for n in args.workers:
@@ -159,13 +175,15 @@ def main(argv=None) -> int:
             w = statistics.median(warm[n])
             ratio = statistics.median(b / x for b, x in zip(warm[base], warm[n]))
             ceil = statistics.median(b / x for b, x in zip(ceiling[base], ceiling[n]))
-            warm_cols = f"{w:7.2f} {ratio:7.2f}x {ceil:6.2f}x {resolved.n_rows / w:11,.0f}"
+            procs = statistics.median(b / x for b, x in zip(plain[base], plain[n]))
+            warm_cols = f"{w:7.2f} {ratio:7.2f}x {ceil:6.2f}x {procs:8.2f}x {resolved.n_rows / w:11,.0f}"
         else:
-            warm_cols = f"{'-':>7} {'-':>8} {'-':>7} {'-':>11}"
+            warm_cols = f"{'-':>7} {'-':>8} {'-':>7} {'-':>9} {'-':>11}"
         print(f"{n} worker{'s' if n > 1 else ' ':<3}  {started[n]:9.1f} {cold[n]:7.2f} {cold[base] / cold[n]:7.2f}x "
               f"{warm_cols} {chunk_s:7.3f} {overhead[n] * 1e3:10.2f} ms {overhead[n] / chunk_s:6.2%}")
     print(f"cold: fresh workers, each building its checker; warm: median of {args.rounds} runs on warm workers, "
           f"speed-up = median of the per-round ratios; ceiling: compute-only tasks, same rounds; "
+          f"processes: the same chunks in a plain process pool, same rounds; "
           f"chunk s: mean computation per chunk (cold run); share: per-task overhead / chunk s.")
     return 0
 

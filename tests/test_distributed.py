@@ -222,6 +222,24 @@ def test_cli_batch_archive_selection_on_yaml_is_a_usage_error(extra, panda, scen
     assert not (tmp_path / "x").exists()
 
 
+def test_chunk_failing_on_the_workers_raises_chunk_failed_and_resumes(panda, client, tmp_path):
+    import shutil
+
+    from fieldplan.distributed import ChunkFailedError
+
+    srdf = tmp_path / "panda.srdf"
+    shutil.copy(panda.srdf, srdf)
+    job = resolve_job(LabelJob(RobotSpec(panda.urdf, srdf=srdf), n=40, chunk_size=10))
+    srdf.unlink()  # gone after the client's checks: every worker's checker build now fails
+    with pytest.raises(ChunkFailedError, match="failed after 0 retries") as info:
+        run_job(job, tmp_path / "out", client=client, retries=0)
+    assert isinstance(info.value, FieldplanError)
+    assert not dataset_status(tmp_path / "out").complete
+    shutil.copy(panda.srdf, srdf)  # the cause fixed, a rerun completes the dataset
+    assert run_job(job, tmp_path / "out", client=client).written != ()
+    assert dataset_status(tmp_path / "out").complete
+
+
 async def _kill_if_executing(record: str, dask_worker=None):
     """Run inside a worker process (on its event loop, hence async): if it is executing a chunk,
     note the chunk and die at once."""
@@ -251,7 +269,7 @@ def test_killed_worker_costs_only_its_chunks(panda, scene_files, client, tmp_pat
     report = run_job(job, tmp_path / "dask", client=client, progress=kill_one)
     assert record.exists(), "no worker was killed: the test would prove nothing"
     killed_address, *killed_keys = record.read_text().split("\n")
-    killed = {int(k.rsplit("-", 1)[1]) for k in killed_keys}
+    killed = {int(k.rsplit("-", 1)[1]) for k in killed_keys}  # keys end in the chunk index
     by_index = {s.index: s for s in report.summaries}
     assert killed and all(by_index[i].worker != killed_address for i in killed)  # re-run elsewhere
 

@@ -9,6 +9,7 @@ rerunning an interrupted job runs only what is missing.
 from __future__ import annotations
 
 import time
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -89,9 +90,10 @@ def open_dataset(store: DatasetStore, resolved: ResolvedJob) -> None:
         )
 
 
-def _task_key(resolved: ResolvedJob, index: int) -> str:
-    # the same chunk of the same job gets the same key: a scheduler never holds it twice
-    return f"fieldplan-{resolved.kind}-{resolved.fingerprint[:16]}-{index:06d}"
+def _task_key(resolved: ResolvedJob, index: int, run: str) -> str:
+    # unique per run: a scheduler still holding a failed task of an earlier run under the same key
+    # would hand its error back instead of running the chunk again
+    return f"fieldplan-{resolved.kind}-{resolved.fingerprint[:12]}-{run}-{index:06d}"
 
 
 def run_job(job, out, *, client=None, progress: Callable[[int, int], None] | None = None,
@@ -149,8 +151,9 @@ def run_job(job, out, *, client=None, progress: Callable[[int, int], None] | Non
 
 def _run_on_cluster(client, resolved, pending, url, retries, progress, done, total) -> list[ChunkSummary]:
     distributed = require("distributed", "distributed")
+    run = uuid.uuid4().hex[:8]
     futures = {
-        client.submit(run_chunk, chunk, url, key=_task_key(resolved, chunk.index), retries=retries,
+        client.submit(run_chunk, chunk, url, key=_task_key(resolved, chunk.index, run), retries=retries,
                       pure=False): chunk
         for chunk in pending
     }

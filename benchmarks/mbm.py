@@ -31,13 +31,13 @@ from pathlib import Path
 import numpy as np
 
 from fieldplan.collision import CollisionChecker
-from fieldplan.planning.motion import path_is_free, segment_is_free
 from fieldplan.io.moveit import (
     iter_mbm_problems,
     load_allowed_collision_matrix,
     load_motion_request,
     load_planning_scene,
 )
+from fieldplan.planning.motion import path_is_free, segment_is_free
 from fieldplan.planning.planner import path_length, plan
 
 REPO = Path(__file__).resolve().parents[1]

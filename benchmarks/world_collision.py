@@ -24,11 +24,11 @@ from common import MBM_ARCHIVE, best_of, random_configurations
 
 from fieldplan import _core
 from fieldplan.app.bench import interleaved_times, median_ratio
-from fieldplan.collision import CollisionChecker
-from fieldplan.robot.example_robots import robot_files
-from fieldplan.io.moveit import iter_mbm_problems, load_planning_scene
 from fieldplan.app.peers import CoalPeer
+from fieldplan.collision import CollisionChecker
 from fieldplan.geometry.scene import Box, PointCloud, Scene
+from fieldplan.io.moveit import iter_mbm_problems, load_planning_scene
+from fieldplan.robot.example_robots import robot_files
 
 
 def rates(checker, Q, with_coal=True, rounds=3):

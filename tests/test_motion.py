@@ -81,11 +81,11 @@ def test_revolute_bound_covers_true_point_speed(erd_path):
     rng = np.random.default_rng(0)
     Q = rng.uniform(chk.robot.lower_limits, chk.robot.upper_limits, (20, chk.robot.n_dof))
     for name, hull in chk.convex_hulls.items():
-        l = kin.link_index(name)
+        link = kin.link_index(name)
         pts = hull.points[hull.vertices]
-        J = kin.point_jacobians(Q, [l] * len(pts), pts)  # (N, K, 3, n)
+        J = kin.point_jacobians(Q, [link] * len(pts), pts)  # (N, K, 3, n)
         speed = np.linalg.norm(J, axis=2).max(axis=(0, 1))  # (n,) per joint
-        assert np.all(speed <= mb.link_rates[:, l] + 1e-12), name
+        assert np.all(speed <= mb.link_rates[:, link] + 1e-12), name
 
 
 def test_bound_certifies_no_false_free_on_random_segments():

@@ -9,7 +9,14 @@ from planning_worlds import U_TRAP, WALL, world
 
 from fieldplan.errors import ConfigurationError, ParameterError
 from fieldplan.planning.motion import path_is_free, segment_is_free
-from fieldplan.planning.planner import PlanResult, PlanStatus, path_length, plan, repair_path, shortcut_path
+from fieldplan.planning.planner import (
+    PlanResult,
+    PlanStatus,
+    path_length,
+    plan,
+    repair_path,
+    shortcut_path,
+)
 
 
 @pytest.fixture(scope="module")

@@ -42,7 +42,7 @@ from ..errors import (
 from ..geometry.acm import PairSelection, SkippedPair, SkipReason, select_pairs
 from ..geometry.convex import PackedBodies, concat_packed, pack_bodies, pack_spheres
 from ..geometry.hulls import LinkGeometry, element_points, fine_hull, robot_geometry
-from ..geometry.scene import PointCloud, Scene
+from ..geometry.scene import Obstacle, PointCloud, Scene
 from ..robot.model import RobotModel
 from ..robot.urdf import PackageDirs
 
@@ -227,7 +227,9 @@ class CollisionChecker:
         )
         self._lock = threading.Lock()  # one scene update at a time
         self._obstacle_cache: dict = {}  # shape -> its packed bodies (obstacle frame)
-        self._layout = None  # what the native obstacles were built from (see _apply_scene)
+        self._layout: tuple | None = None  # what the native obstacles were built from (see _apply_scene)
+        self._obstacle_ranges: list[tuple[int, int]] = []  # body range of each obstacle, in layout order
+        self._obstacle_poses: list[np.ndarray] = []
         self._scene = None
         self.set_scene(scene)
         missing = [n for n, g in self._geometry.items() if not g.has_geometry]
@@ -278,7 +280,7 @@ class CollisionChecker:
     def set_scene(self, scene) -> None:
         """Use ``scene`` (a :class:`fieldplan.Scene`, or None) for every later query."""
         self._scene = scene
-        self._scene_version = -1
+        self._scene_version: int | None = -1
         self._refresh_world()
 
     @property
@@ -316,10 +318,10 @@ class CollisionChecker:
         links) are packed again, their shapes' bodies taken from a cache.
         """
         scene = self._scene
-        obstacles = list(scene) if scene is not None else []
+        obstacles: list[Obstacle] = list(scene) if scene is not None else []
         # point clouds after the other obstacles: pairs list link-shape pairs, then link-point pairs
         obstacles.sort(key=lambda ob: isinstance(ob.shape, PointCloud))
-        allowed = scene.allowed if scene is not None else frozenset()
+        allowed: frozenset[tuple[str, str]] = scene.allowed if scene is not None else frozenset()
         layout = (tuple((ob.name, ob.shape) for ob in obstacles), allowed)
         if layout == self._layout:
             for ob, (begin, end), old in zip(obstacles, self._obstacle_ranges, self._obstacle_poses):
@@ -335,14 +337,20 @@ class CollisionChecker:
         self._obstacle_cache = {ob.shape: self._obstacle_cache[ob.shape] for ob in obstacles
                                 if ob.shape in self._obstacle_cache}
         links = self.body_links
-        parts, poses, names, ranges = [], [], [], []
-        free_i, free_s, allowed_i, allowed_s = [], [], [], []
+        parts: list[PackedBodies] = []
+        poses: list[np.ndarray] = []
+        names: list[str] = []
+        ranges: list[tuple[int, int]] = []
+        free_i: list[np.ndarray] = []
+        free_s: list[np.ndarray] = []
+        allowed_i: list[np.ndarray] = []
+        allowed_s: list[np.ndarray] = []
         total = 0
         for ob in obstacles:
             packed = self._obstacle_bodies(ob.shape)
             count = packed.n_bodies if packed is not None else 0
             ranges.append((total, total + count))
-            if count:
+            if packed is not None and count:
                 parts.append(packed)
                 poses.append(np.broadcast_to(ob.pose, (count, 4, 4)))
                 names.extend([f"{ob.name}[{i}]" for i in range(count)] if isinstance(ob.shape, PointCloud) else [ob.name])
@@ -531,6 +539,8 @@ class CollisionChecker:
     def body_spheres(self) -> dict[str, tuple[np.ndarray, float]]:
         """Link name -> (centre (3,) in the link frame [m], radius [m]) of a sphere enclosing its body."""
         p = self._robot_packed
+        if p is None:
+            return {}
         return {n: (p.body_center[b].copy(), float(p.body_radius[b])) for b, n in enumerate(self.body_links)}
 
     def warm_up(self) -> float:

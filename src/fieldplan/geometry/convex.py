@@ -345,7 +345,7 @@ def concat_packed(parts: Sequence[PackedBodies]) -> PackedBodies:
     parts = list(parts)
     if len(parts) == 1:
         return parts[0]
-    reports = []
+    reports: list[ElementReport] = []
     base = 0
     for p in parts:
         reports.extend(dataclasses.replace(r, body=r.body + base) for r in p.reports)

@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .convex import ConvexElement
 from ..errors import MeshLoadError, MeshNotFoundError, SceneError, ShapeError
+from .convex import ConvexElement
 
 __all__ = [
     "QUATERNION_NORM_TOLERANCE",
@@ -436,7 +436,7 @@ class Scene:
 
     def allowed_body_pairs(self) -> frozenset[tuple[str, str]]:
         """:attr:`allowed` expanded to the body names of :meth:`to_bodies`."""
-        out = set()
+        out: set[tuple[str, str]] = set()
         for link, obstacle in self._allowed:
             ob = self._obstacles[obstacle]
             if isinstance(ob.shape, PointCloud):

@@ -220,12 +220,12 @@ def _reach(kin, robot, body_reach: dict[str, float]) -> np.ndarray:
     for name, R in body_reach.items():
         if name not in robot.link_index:
             continue
-        l = robot.link_index[name]
-        # walk up from link l; dist = bound on ||p - o_k|| for the current ancestor k
+        link = robot.link_index[name]
+        # walk up from the link; dist = bound on ||p - o_k|| for the current ancestor k
         dist = R
-        k = l
+        k = link
         while k >= 0:
-            reach[k, l] = dist
+            reach[k, link] = dist
             dist += hop[k]
             k = parent[k]
     return reach
@@ -234,14 +234,14 @@ def _reach(kin, robot, body_reach: dict[str, float]) -> np.ndarray:
 def _link_rates(kin, reach: np.ndarray) -> np.ndarray:
     """(n_dof, n_links) motion bounds (see :class:`MotionBounds`) from the reach table of :func:`_reach`."""
     rates = np.zeros((kin.n_dof, kin.n_links))
-    for l in range(kin.n_links):
-        k = l
+    for link in range(kin.n_links):
+        k = link
         while k >= 0:
             jt = kin.jtype[k]
-            if jt == JOINT_REVOLUTE and reach[k, l] > 0:
-                rates[kin.qidx[k], l] += abs(kin.mult[k]) * reach[k, l]
-            elif jt == JOINT_PRISMATIC and reach[k, l] > 0:
-                rates[kin.qidx[k], l] += abs(kin.mult[k])
+            if jt == JOINT_REVOLUTE and reach[k, link] > 0:
+                rates[kin.qidx[k], link] += abs(kin.mult[k]) * reach[k, link]
+            elif jt == JOINT_PRISMATIC and reach[k, link] > 0:
+                rates[kin.qidx[k], link] += abs(kin.mult[k])
             k = kin.parent[k]
     return rates
 

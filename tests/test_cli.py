@@ -427,6 +427,29 @@ def test_plan_with_start_and_goal_prints_summary(capsys, tmp_path):
     assert "certified collision-free: yes" in out
 
 
+def test_plan_group_holds_the_other_joints(capsys, tmp_path):
+    goal = list(START)
+    goal[0] = 0.2
+    out = tmp_path / "p"
+    code, _, err = run(capsys, "plan", URDF, "--srdf", SRDF, "--scene", SCENE, "--group", "joint1,joint2",
+                       "--start", *map(str, START), "--goal", *map(str, goal), "--out", str(out))
+    assert code == 0, err
+    P = np.load(out / "path.npy")
+    assert np.array_equal(P[:, 2:], np.broadcast_to(np.asarray(START)[2:], P[:, 2:].shape))
+    code, _, err = run(capsys, "plan", URDF, "--srdf", SRDF, "--scene", SCENE, "--group", "joint2",
+                       "--start", *map(str, START), "--goal", *map(str, goal), "--out", str(out))
+    assert code == 2 and "outside group" in err and "joint1" in err
+
+
+def test_plan_request_group_needs_the_srdf(capsys, tmp_path):
+    code, _, err = run(capsys, "plan", URDF, "--scene", SCENE, "--request", REQUEST,
+                       "--out", str(tmp_path / "p"), "--time-limit", "5")
+    assert code == 0 and "group 'arm' needs --srdf" in err
+    code, _, err = run(capsys, "plan", URDF, "--srdf", SRDF, "--scene", SCENE, "--request", REQUEST,
+                       "--group", "hand", "--out", str(tmp_path / "p"))
+    assert code == 2 and "unknown planning group 'hand'" in err
+
+
 def test_plan_start_in_collision_exits_1_with_status(capsys, tmp_path):
     code, out, _ = run(capsys, "plan", URDF, "--srdf", SRDF, "--scene", SCENE,
                        "--start", *map(str, IN_TABLE), "--goal", *map(str, START),

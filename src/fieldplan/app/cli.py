@@ -542,19 +542,35 @@ def _clamped(robot, q: np.ndarray, what: str) -> np.ndarray:
     return out
 
 
-def _plan_endpoints(args, robot) -> tuple[np.ndarray, np.ndarray]:
-    """Start and goal (n_dof,) from --request or --start/--goal, clamped with --clamp-limits."""
+def _plan_endpoints(args, robot, srdf) -> tuple[np.ndarray, np.ndarray, str | list[str] | None]:
+    """Start and goal (n_dof,) from --request or --start/--goal, clamped with --clamp-limits,
+    and the planning group: --group (a name, or joint names with commas), else the request's."""
+    group: str | list[str] | None = None
     if args.request is not None:
         from ..io.moveit import load_motion_request
 
         req = load_motion_request(_existing(args.request, "motion request"), robot)
         start, goal = np.array(req.start), np.array(req.goal)
+        group = req.group_name
+        if group is not None and srdf is None:
+            from ..errors import FieldplanWarning
+
+            warnings.warn(f"the request's group {group!r} needs --srdf to be resolved; "
+                          "planning with every actuated joint", FieldplanWarning, stacklevel=2)
+            group = None
     else:
         start = _configuration(robot, _floats(args.start, "--start"), None, "--start")
         goal = _configuration(robot, _floats(args.goal, "--goal"), None, "--goal")
+    if args.group is not None:
+        names = [n.strip() for n in args.group.split(",") if n.strip()]
+        if not names:
+            raise UsageError(f"--group needs a planning group name or joint names, got {args.group!r}")
+        groups = {g.name for g in srdf.groups} if srdf is not None else set()
+        one_joint = len(names) == 1 and names[0] not in groups and names[0] in robot.actuated_joint_names
+        group = names if "," in args.group or one_joint else names[0]
     if args.clamp_limits:
         start, goal = _clamped(robot, start, "start"), _clamped(robot, goal, "goal")
-    return start, goal
+    return start, goal, group
 
 
 def cmd_plan(args) -> int:
@@ -568,13 +584,13 @@ def cmd_plan(args) -> int:
         raise UsageError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
     checker = _checker(args, _scene(args.scene))
     robot = checker.robot
-    start, goal = _plan_endpoints(args, robot)
+    start, goal, group = _plan_endpoints(args, robot, checker.srdf)
     out = Path(args.out)
     cert: dict | None = None
     files: dict[str, Path] = {}
     with Progress("plan", total=1.0) as bar:
         bar.update_to(0.0, "planning")
-        result = run_planner(checker, start, goal, seed=args.seed, time_limit=args.time_limit)
+        result = run_planner(checker, start, goal, seed=args.seed, time_limit=args.time_limit, group=group)
         ok = _plan_succeeded(result)
         path = np.atleast_2d(np.asarray(result.path, dtype=float))
         if ok:  # a failed plan's path is not a path to the goal: nothing is written
@@ -747,6 +763,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--request", metavar="REQUEST.yaml",
                    help="MoveIt motion-plan request YAML with start state and joint goal "
                         "(instead of --start/--goal)")
+    p.add_argument("--group", metavar="NAME",
+                   help="plan for this SRDF planning group, or these (comma-separated) joints, "
+                        "holding the others at their start values (default: the request's "
+                        "group_name, else every actuated joint)")
     p.add_argument("--clamp-limits", action="store_true",
                    help="move a start or goal that lies outside the joint limits onto the "
                         "nearest limit (a warning names each joint moved) instead of failing "

@@ -472,7 +472,8 @@ def run_demo(
 
     progress("planning", 0.05)
     result = run_planner(
-        checker, start, goal, seed=seed, time_limit=time_limit, escape_attempts=DEMO_ESCAPE_ATTEMPTS
+        checker, start, goal, seed=seed, time_limit=time_limit, escape_attempts=DEMO_ESCAPE_ATTEMPTS,
+        group=request.group_name,
     )
     t0 = tick("plan", t0)
     path = np.atleast_2d(np.asarray(result.path, dtype=float))

@@ -18,7 +18,13 @@ void world_rate_bounds(const CollisionWorld& w, Scope scope, const double* rates
 SegmentChecker::SegmentChecker(const CollisionWorld& w, Scope scope, double padding, int64_t max_samples)
     : w_(w), scope_(scope), padding_(padding), max_samples_(max_samples) {}
 
-SegmentResult SegmentChecker::check(const double* a, const double* b) { return check(a, b, padding_); }
+SegmentResult SegmentChecker::check(const double* a, const double* b, bool b_free) {
+  return cover(a, b, padding_, b_free, nullptr);
+}
+
+SegmentResult SegmentChecker::certify(const double* a, const double* b, Lowering& low) {
+  return cover(a, b, low.level, true, &low);
+}
 
 void SegmentChecker::segment_body_rates(const double* a, const double* b) {
   const KinematicTree& k = w_.kin;
@@ -55,11 +61,24 @@ void SegmentChecker::segment_body_rates(const double* a, const double* b) {
   }
 }
 
-SegmentResult SegmentChecker::check(const double* a, const double* b, double padding) {
+SegmentResult SegmentChecker::cover(const double* a, const double* b, double padding, bool b_free, Lowering* low) {
   SegmentResult out;
   const int P = w_.n_pairs(scope_);
   if (P == 0) return out;
   const int n = w_.kin.n_dof, Bm = w_.robot.size();
+  QueryScratch& s = thread_scratch(w_);
+  auto pose = [&](const double* q) {
+    pose_chunk<1>(w_, s, q, 1);
+    return PosedWorld(w_, s, 1, 0);
+  };
+  if (!b_free) {
+    ++out.n_boolean;
+    if (pose(b).any_collision(scope_, padding)) {
+      out.free = false;
+      out.t_collision = 1.0;
+      return out;
+    }
+  }
   dq_.resize(n), q_.resize(n), rates_.resize(P), self_extra_.resize(w_.n_self(scope_)), body_extra_.resize(Bm);
   for (int i = 0; i < n; ++i) dq_[i] = b[i] - a[i];
   segment_body_rates(a, b);
@@ -68,26 +87,31 @@ SegmentResult SegmentChecker::check(const double* a, const double* b, double pad
     rates_[p] = std::max(body_rate_[bp.a] + (w_.is_world(scope_, p) ? 0.0 : body_rate_[bp.b]), kStaticRate);
   }
   world_rate_bounds(w_, scope_, rates_.data(), rmax_);
-  const double limit = padding + kContactTol;
-  QueryScratch& s = thread_scratch(w_);
-  auto pose = [&](double t) {
+  auto at = [&](double t) {
     for (int i = 0; i < n; ++i) q_[i] = a[i] + t * dq_[i];
-    pose_chunk<1>(w_, s, q_.data(), 1);
-    return PosedWorld(w_, s, 1, 0);
+    return pose(q_.data());
   };
   auto spent = [&] { return out.n_boolean + out.n_distance >= max_samples_; };
   // the exact clearance radius at t (the weighted minimum); false when t collides
   auto radius = [&](double t, double& r) {
-    ++out.n_distance;
-    const Nearest nr = pose(t).nearest(scope_, rates_.data(), rmax_.data(), limit, false, true);
-    out.min_distance = std::min(out.min_distance, nr.smallest);
-    if (nr.smallest <= limit) {
-      out.free = false;
-      out.t_collision = t;
-      return false;
+    PosedWorld posed = at(t);
+    for (;;) {
+      ++out.n_distance;
+      const double limit = padding + kContactTol;
+      const Nearest nr = posed.nearest(scope_, rates_.data(), rmax_.data(), limit, false, true);
+      out.min_distance = std::min(out.min_distance, nr.smallest);
+      if (low) low->upper = std::min(low->upper, nr.smallest);
+      if (nr.smallest > limit) {
+        r = nr.score * kRadiusSafety;  // certifies (t - r, t + r)
+        return true;
+      }
+      if (!low || nr.smallest <= low->floor + kContactTol) {
+        out.free = false;
+        out.t_collision = t;
+        return false;
+      }
+      padding = low->level = std::max(low->floor, low->upper - low->tol);
     }
-    r = nr.score * kRadiusSafety;  // certifies (t - r, t + r)
-    return true;
   };
   // Cover [0, 1] by halving. A span is first checked at its middle with the padding that would
   // certify all of it (a boolean query); that is tried only when the span is not much longer
@@ -109,12 +133,12 @@ SegmentResult SegmentChecker::check(const double* a, const double* b, double pad
       for (size_t p = 0; p < self_extra_.size(); ++p) self_extra_[p] = rho * rates_[p];
       for (int m = 0; m < Bm; ++m) body_extra_[m] = rho * body_rate_[m];
       ++out.n_boolean;
-      if (!pose(t).any_collision(scope_, padding, self_extra_.data(), body_extra_.data())) continue;
+      if (!at(t).any_collision(scope_, padding, self_extra_.data(), body_extra_.data())) continue;
     }
     double r;
     if (!radius(t, r)) return out;
-    if (t + r < span.t1) stack_.push_back({t + r, span.t1, r, span.depth + 1});
     if (t - r > span.t0) stack_.push_back({span.t0, t - r, r, span.depth + 1});
+    if (t + r < span.t1) stack_.push_back({t + r, span.t1, r, span.depth + 1});
   }
   return out;
 }
@@ -138,48 +162,50 @@ ClearanceBounds path_clearance(SegmentChecker& checker, const CollisionWorld& w,
                                                                     0.0, true, false).score);
     ++out.n_distance;
   }
-  // Certify the path at padding c = upper - tol: a check that passes proves every distance > c;
-  // one that fails at a sample lowers `upper` to that sample's distance; one that runs out of
-  // samples (a grazing pass) backs c off towards the certified level.
-  auto certified = [&](double c, double& seen) {
-    seen = std::numeric_limits<double>::infinity();
-    for (int k = 0; k + 1 < std::max(K, 2); ++k) {
-      const double* a = path + static_cast<size_t>(k) * n;
-      const double* b = K > 1 ? a + n : a;
-      const SegmentResult r = checker.check(a, b, c);
+  const int segments = std::max(K - 1, 1);
+  auto segment = [&](int k, const double*& a, const double*& b) {
+    a = path + static_cast<size_t>(k) * n;
+    b = K > 1 ? a + n : a;
+  };
+  if (!(known >= 0.0)) {  // free at all? (the distances it meets also lower the upper bound)
+    if (out.upper <= 0.0) return out;
+    SegmentChecker::Lowering low{0.0, out.upper, 0.0, 0.0};
+    for (int k = 0; k < segments; ++k) {
+      const double *a, *b;
+      segment(k, a, b);
+      const SegmentResult r = checker.certify(a, b, low);
       out.n_distance += r.n_distance;
       out.n_boolean += r.n_boolean;
-      seen = std::min(seen, r.min_distance);
-      if (!r.free) return false;
+      out.upper = std::min(out.upper, r.min_distance);
+      if (!r.free) return out;
     }
-    return true;
-  };
-  double seen = std::numeric_limits<double>::infinity();
-  double c = std::max(0.0, out.upper - tol);
-  if (known >= 0.0) {
+    known = 0.0;
+  }
+  if (out.upper - tol <= known) {  // already as precise as asked
     out.lower = known;
-  } else {
-    if (out.upper <= 0.0 || !certified(0.0, seen)) {  // not free: no certified clearance
-      out.upper = std::min(out.upper, seen);
-      return out;
-    }
-    out.lower = 0.0;
+    return out;
   }
-  out.upper = std::min(out.upper, seen);
-  for (int it = 0; it < 40 && out.upper - out.lower > tol; ++it) {
-    c = std::max(c, out.lower + 0.25 * (out.upper - out.lower));
-    c = std::min(c, out.upper - 0.5 * tol);
-    if (certified(c, seen)) {
-      out.lower = c;
-      c = out.upper - tol;
-    } else if (seen < out.upper) {
-      out.upper = seen;
-      c = out.upper - tol;
-    } else {
-      c = 0.5 * (out.lower + c);
+  // One pass at a level just below the least distance seen; a closer sample lowers it. A
+  // segment whose sample budget runs out (a long grazing pass) is certified again at a level
+  // halfway down to the known one.
+  SegmentChecker::Lowering low{std::max(known, out.upper - tol), out.upper, tol, known};
+  for (int k = 0; k < segments; ++k) {
+    const double *a, *b;
+    segment(k, a, b);
+    for (;;) {
+      const SegmentResult r = checker.certify(a, b, low);
+      out.n_distance += r.n_distance;
+      out.n_boolean += r.n_boolean;
+      if (r.free) break;
+      low.level = known + 0.5 * (low.level - known);
+      if (low.level - known <= kContactTol) {
+        low.level = known;
+        break;
+      }
     }
-    out.upper = std::min(out.upper, seen);
   }
+  out.lower = low.level;
+  out.upper = std::min(out.upper, low.upper);
   return out;
 }
 

@@ -13,8 +13,10 @@
 // A segment is covered by halving: the middle of a span is checked with the padding that would
 // certify the whole span (a boolean query, tried when the span is not much longer than the
 // radius found around it); when that fails its exact clearance is computed, and the parts it does
-// not certify are halved in turn. The check stops at the first collision, and gives up (not
-// certified) when the sample budget is spent.
+// not certify are halved in turn, the part towards b first. The end b, unless known free, is
+// checked first: motions that end in collision (most trapped tree extensions) cost one boolean
+// query. The check stops at the first collision, and gives up (not certified) when the sample
+// budget is spent.
 #pragma once
 
 #include <cstdint>
@@ -50,13 +52,21 @@ class SegmentChecker {
   SegmentChecker(const CollisionWorld& w, Scope scope, double padding, int64_t max_samples);
 
   // Is the motion a -> b (n_dof each, valid configurations) free, every pair farther than
-  // padding + kContactTol all along?
-  SegmentResult check(const double* a, const double* b);
+  // padding + kContactTol all along? `b_free`: b is known free (skips the early check of b).
+  SegmentResult check(const double* a, const double* b, bool b_free = false);
 
-  // The same at another padding [m] (>= 0), e.g. to certify a clearance.
-  SegmentResult check(const double* a, const double* b, double padding);
+  // A level that drops while a motion is certified at it (see path_clearance): a sample within
+  // `level` lowers `upper` to its distance and `level` to upper - tol, never below `floor`, at
+  // which the motion is known free.
+  struct Lowering {
+    double level, upper, tol, floor;
+  };
+  // Certifies the motion a -> b at low.level, lowering it as it goes.
+  SegmentResult certify(const double* a, const double* b, Lowering& low);
 
  private:
+  SegmentResult cover(const double* a, const double* b, double padding, bool b_free, Lowering* low);
+
   // M_l of every robot body along a -> b (dq_ set) into body_rate_.
   void segment_body_rates(const double* a, const double* b);
 
@@ -80,9 +90,10 @@ SegmentResult segment_free(const CollisionWorld& w, Scope scope, const double* a
 
 // Certified bounds [m] of the least clearance (signed distance) along a path of K waypoints
 // (K, n_dof): the path stays farther than `lower` from every pair, and comes within `upper` of
-// one. Refined until upper - lower <= tol. `known` is a clearance the path is already certified
-// at (e.g. the padding of the checks that built it), or -inf; `lower` is -inf when the path is
-// not certified free at padding 0.
+// one, upper - lower <= tol (unless a segment's sample budget runs out). `known` is a clearance
+// the path is already certified at (e.g. the padding of the checks that built it), or -inf;
+// `lower` is -inf when the path is not certified free at padding 0. One pass certifies the path
+// at upper - tol while every sample that comes closer lowers upper (see SegmentChecker::certify).
 struct ClearanceBounds {
   double lower = -std::numeric_limits<double>::infinity();
   double upper = std::numeric_limits<double>::infinity();

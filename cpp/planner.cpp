@@ -102,8 +102,9 @@ class Checks {
  public:
   Checks(const CollisionWorld& w, Scope scope, double padding, int64_t max_samples)
       : checker(w, scope, padding, max_samples) {}
-  bool free(const double* a, const double* b) {
-    const SegmentResult r = checker.check(a, b);
+  // `b_free`: b is known free (on a certified path, or the goal).
+  bool free(const double* a, const double* b, bool b_free = false) {
+    const SegmentResult r = checker.check(a, b, b_free);
     n_boolean += r.n_boolean;
     n_distance += r.n_distance;
     return r.free;
@@ -121,7 +122,7 @@ std::vector<double> shortcut(Checks& checks, std::vector<double> P, int n, int a
   // greedy pass from the start: jump to the farthest directly reachable of two candidates
   for (int i = 0; i < K() - 2 && !late(); ++i)
     for (int j : {K() - 1, (i + K() - 1) / 2 + 1})
-      if (j > i + 1 && checks.free(at(i), at(j))) {
+      if (j > i + 1 && checks.free(at(i), at(j), true)) {
         erase(i, j);
         break;
       }
@@ -134,7 +135,7 @@ std::vector<double> shortcut(Checks& checks, std::vector<double> P, int n, int a
   for (int a = 0; a < attempts && K() > 2 && !late(); ++a) {
     int i, j;
     two(K(), i, j);
-    if (j - i >= 2 && checks.free(at(i), at(j))) erase(i, j);
+    if (j - i >= 2 && checks.free(at(i), at(j), true)) erase(i, j);
   }
   std::vector<double> qa(n), qb(n);
   for (int a = 0; a < attempts && K() > 2 && !late(); ++a) {
@@ -148,7 +149,7 @@ std::vector<double> shortcut(Checks& checks, std::vector<double> P, int n, int a
     double old = distance_between(qa.data(), at(s0 + 1), n) + distance_between(at(s1), qb.data(), n);
     for (int k = s0 + 1; k < s1; ++k) old += distance_between(at(k), at(k + 1), n);
     if (distance_between(qa.data(), qb.data(), n) >= old - 1e-12 - min_gain * path_length(P, n)) continue;
-    if (!checks.free(qa.data(), qb.data())) continue;
+    if (!checks.free(qa.data(), qb.data(), true)) continue;
     std::vector<double> next(P.begin(), P.begin() + static_cast<size_t>(s0 + 1) * n);
     next.insert(next.end(), qa.begin(), qa.end());
     next.insert(next.end(), qb.begin(), qb.end());
@@ -194,7 +195,7 @@ class Planner {
         return finish_counts(out);
       }
     }
-    if (start_ == goal_ || checks_.free(start_.data(), goal_.data())) {
+    if (start_ == goal_ || checks_.free(start_.data(), goal_.data(), true)) {
       std::vector<double> path = start_;
       path.insert(path.end(), goal_.begin(), goal_.end());
       out.how = "straight";
@@ -258,7 +259,7 @@ class Planner {
   bool try_goal(int i, std::vector<double>& path) {
     if (tree_.tried(i)) return false;
     tree_.mark_tried(i);
-    if (!checks_.free(tree_.at(i), goal_.data())) return false;
+    if (!checks_.free(tree_.at(i), goal_.data(), true)) return false;
     path = tree_.branch(tree_.add(goal_.data(), i));
     return true;
   }
@@ -403,7 +404,9 @@ class Planner {
       const double hi = std::isfinite(hi_[i]) ? hi_[i] : o_.sampling_bounds;
       s += (hi - lo) * (hi - lo);
     }
-    return 0.2 * std::sqrt(s);
+    // Short edges: a certified check costs about length x rate / clearance, and long edges in
+    // clutter mostly end in collision (OMPL's default is 0.2 of the diagonal).
+    return 0.04 * std::sqrt(s);
   }
 
   enum class Extend { kReached, kAdvanced, kTrapped };

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import erd_path
 from planning_worlds import WALL, world
 
+from fieldplan.collision import CollisionChecker
+from fieldplan.geometry.scene import Box, Scene
+
 from fieldplan.errors import ParameterError, ShapeError
-from fieldplan.planning.motion import motion_bounds, path_is_free, segment_is_free
+from fieldplan.planning.motion import motion_bounds, path_clearance, path_is_free, segment_is_free
 
 
 @pytest.fixture(scope="module")
@@ -134,3 +138,56 @@ def test_errors(wall2):
 def test_sample_cap_gives_uncertified_not_free(wall2):
     s = segment_is_free(wall2, [-0.5, 0.5501], [0.5, 0.5501], max_samples=20)
     assert not s.free and not s.certified and s.t_collision is None
+
+
+# ------------------------------------------------------------------ certified path clearance
+
+
+def _dense_min(checker, P, samples=4001):
+    """Least distance at `samples` evenly spaced points of every segment: at least the true minimum."""
+    t = np.linspace(0.0, 1.0, samples)[:, None]
+    return min(float(checker.distance_batch(a + t * (b - a)).distances.min()) for a, b in zip(P[:-1], P[1:]))
+
+
+def test_path_clearance_of_a_pass_above_the_wall(wall2):
+    # 1 cm above the wall top along the first segment, then away from it
+    c = path_clearance(wall2, [[-0.5, 0.56], [0.5, 0.56], [0.5, 0.9]], tol=1e-4)
+    assert 0.01 - 1e-4 <= c.lower <= 0.01 <= c.upper <= c.lower + 1e-4
+    assert c.n_distance_queries > 0
+
+
+def test_path_clearance_of_a_colliding_path_is_minus_infinity(wall2):
+    c = path_clearance(wall2, [[-0.5, 0.0], [0.5, 0.0]])
+    assert c.lower == -np.inf and c.upper <= 0.0
+
+
+@pytest.fixture(scope="module")
+def panda_boxes():
+    scene = Scene()
+    scene.add("table", Box((1.0, 1.0, 0.05)), position=(0.5, 0.0, -0.03))
+    scene.add("post", Box((0.08, 0.08, 0.6)), position=(0.45, 0.25, 0.3))
+    scene.add("shelf", Box((0.3, 0.5, 0.02)), position=(0.5, -0.2, 0.55))
+    return CollisionChecker(erd_path("panda_description/urdf/panda.urdf"),
+                            srdf=erd_path("panda_description/srdf/panda.srdf"), scene=scene)
+
+
+def test_path_clearance_brackets_the_dense_minimum_on_panda_paths(panda_boxes):
+    chk = panda_boxes
+    rng = np.random.default_rng(5)
+    lo, hi = chk.robot.lower_limits, chk.robot.upper_limits
+    tol, checked = 1e-4, 0
+    while checked < 6:
+        q0 = rng.uniform(lo, hi)
+        P = np.clip(q0 + np.cumsum(rng.normal(0.0, 0.15, (3, chk.robot.n_dof)), axis=0), lo, hi)
+        P = np.vstack([q0, P])
+        dense = _dense_min(chk, P)
+        c = path_clearance(chk, P, tol=tol)
+        if not path_is_free(chk, P).free:
+            assert c.lower == -np.inf
+            continue
+        checked += 1
+        # certified: never above the true minimum (hence below every sample), and within tol of a
+        # distance that occurs on the path; the dense grid is within 0.5 mm of the true minimum
+        assert c.lower <= dense
+        assert c.lower <= c.upper <= c.lower + tol
+        assert dense - c.lower <= tol + 5e-4

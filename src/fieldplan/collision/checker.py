@@ -200,6 +200,11 @@ class CollisionChecker:
         self._geometry = robot_geometry(self.robot, load_meshes)
         self.convex_hulls: dict[str, ConvexHull] = self._create_convex_hulls()
         self.body_links: tuple[str, ...] = tuple(n for n, g in self._geometry.items() if g.has_geometry)
+        #: (B, 3) centroid [m] of each body's hull vertices in its link frame (``body_links`` order).
+        self.body_centroids: np.ndarray = np.array(
+            [self.convex_hulls[n].points[self.convex_hulls[n].vertices].mean(axis=0) for n in self.body_links]
+        ).reshape(-1, 3)
+        self.body_centroids.flags.writeable = False
         srdf_pairs = [(p.link1, p.link2, p.reason) for p in self.srdf.disabled_pairs] if self.srdf else []
         self.pair_selection: PairSelection = select_pairs(
             self.robot,

@@ -29,7 +29,7 @@
 
 Every path returned with ``SUCCESS`` passes :func:`fieldplan.planning.motion.path_is_free`
 with the certified method, and its ``min_clearance`` is certified over the
-whole path (to ``CLEARANCE_TOL``). The whole loop runs in the native core
+whole path (to ``clearance_tol``). The whole loop runs in the native core
 (``cpp/planner.cpp``); Python validates the inputs and builds the
 :class:`PlanResult`. All randomness comes from the seed, so the same seed
 gives the same path (unless the wall-clock ``time_limit`` cuts a run short).
@@ -71,8 +71,9 @@ __all__ = [
     "shortcut_path",
 ]
 
-#: Precision [m] of ``PlanResult.min_clearance``: the certified bound is within this of the true minimum.
-CLEARANCE_TOL = 1e-4
+#: Default precision [m] of ``PlanResult.min_clearance`` (option ``clearance_tol``): the certified
+#: bound is within this of the true minimum; a finer one costs more checks near the closest approach.
+CLEARANCE_TOL = 5e-4
 
 #: Joint values may exceed their limits by this much [rad or m] (as the checker).
 LIMIT_TOL = 1e-9
@@ -106,11 +107,12 @@ class PlanOptions:
     Escapes: ``escape_attempts`` failed walks before sampling takes over (or
     ``LOCAL_MINIMUM`` without sampling), ``random_walk_length`` steps of
     ``walk_step`` [rad] (default ``step_size``), ``backtrack_after``.
-    Sampling: ``sampling`` (bool), ``rrt_range`` [rad] (default 0.2 x the
-    joint-space diagonal, as OMPL), ``sampling_bounds``: half-width [rad] of
+    Sampling: ``sampling`` (bool), ``rrt_range`` [rad] (default 0.04 x the
+    diagonal of the moving joints' box; OMPL uses 0.2), ``sampling_bounds``: half-width [rad] of
     the sampling box for unlimited joints.
     Smoothing: ``smoothing`` (bool), ``shortcut_attempts``.
-    Checks: ``max_samples`` per certified segment check.
+    Checks: ``max_samples`` per certified segment check; ``clearance_tol`` [m]: precision of
+    ``PlanResult.min_clearance`` (default ``CLEARANCE_TOL``).
     ``seed``: int or None (a fresh random seed). ``group``: an SRDF planning group name or a
     sequence of joint names that may move (None: every actuated joint).
     """
@@ -138,6 +140,7 @@ class PlanOptions:
     rrt_range: float | None = None
     sampling_bounds: float = math.pi
     max_samples: int = DEFAULT_MAX_SAMPLES
+    clearance_tol: float = CLEARANCE_TOL
     group: str | Sequence[str] | None = None
 
     def validated(self) -> PlanOptions:
@@ -173,6 +176,7 @@ class PlanOptions:
             "connect_radius": pos("connect_radius"),
             "sampling_bounds": pos("sampling_bounds"),
             "max_samples": pos("max_samples", True),
+            "clearance_tol": pos("clearance_tol"),
             "influence_clearance": pos("influence_clearance"),
             "limit_margin": pos("limit_margin"),
             "escape_attempts": nonneg_int("escape_attempts"),
@@ -205,13 +209,14 @@ class PlanResult:
     ``path_length`` / ``raw_path_length`` [rad]: joint-space length of
     ``path`` / of the path before smoothing. ``min_clearance`` [m]: a
     certified lower bound of the least signed distance anywhere along a
-    successful ``path`` (not only at samples), within ``CLEARANCE_TOL`` of the
+    successful ``path`` (not only at samples), within ``clearance_tol`` of the
     true minimum, which is at most ``clearance_upper`` (both ``nan``
     otherwise). Counters: ``iterations``, ``n_collision_queries`` (padded
     boolean checks), ``n_distance_queries`` (exact clearance evaluations),
     ``local_minima_met``,
     ``local_minima_escaped``; ``local_minima`` (M, n_dof): the distinct
-    minima met, where the random-walk escapes started; ``wall_time`` [s]; ``used_sampling``: the
+    minima met, where the random-walk escapes started; ``wall_time`` [s]: the whole :func:`plan`
+    call (:func:`plan_many`: the problem's own time in the core); ``used_sampling``: the
     RRT-Connect bridge found the path; ``message``: human-readable reason.
     """
 
@@ -309,7 +314,7 @@ def _native_options(opt: PlanOptions) -> _core.PlanOptions:
                  "walk_step", "backtrack_after", "sampling", "sampling_bounds", "max_samples"):
         setattr(o, name, getattr(opt, name))
     o.rrt_range = 0.0 if opt.rrt_range is None else opt.rrt_range
-    o.clearance_tol = CLEARANCE_TOL
+    o.clearance_tol = opt.clearance_tol
     o.field = _core.FieldGains()
     o.field.attractive, o.field.repulsive = opt.attractive_gain, opt.repulsive_gain
     o.field.influence, o.field.floor = opt.influence_clearance, 0.05 * opt.influence_clearance
@@ -421,12 +426,11 @@ def plan(checker, start, goal, **options) -> PlanResult:
     :class:`ParameterError` listing the valid ones). Returns a
     :class:`PlanResult`; never raises for planning failures.
     """
+    began = time.perf_counter()
     opt = _options(options)
     problems = _Problems(checker, [start], [goal], opt)
-    refused = problems.refusal(0, checker.padding)
-    if refused is not None:
-        return refused
-    return problems.run([0], [_seed(opt.seed)], 1)[0]
+    result = problems.refusal(0, checker.padding) or problems.run([0], [_seed(opt.seed)], 1)[0]
+    return replace(result, wall_time=time.perf_counter() - began)
 
 
 def plan_many(checker, starts, goals, *, threads: int | None = None, seeds=None, **options) -> list[PlanResult]:

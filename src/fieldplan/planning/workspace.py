@@ -77,10 +77,7 @@ def _real(value, name: str, *, positive: bool = False, nonneg: bool = False) -> 
 def body_centroids(checker) -> np.ndarray:
     """(B, 3) centroid [m] of each link body's hull vertices in its link frame (``checker.body_links`` order):
     the side a touching pair's repulsion pushes away from."""
-    if not checker.body_links:
-        return np.zeros((0, 3))
-    return np.array([checker.convex_hulls[n].points[checker.convex_hulls[n].vertices].mean(axis=0)
-                     for n in checker.body_links])
+    return checker.body_centroids
 
 
 class WorkspaceField:

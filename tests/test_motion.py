@@ -8,9 +8,8 @@ from conftest import erd_path
 from planning_worlds import WALL, world
 
 from fieldplan.collision import CollisionChecker
-from fieldplan.geometry.scene import Box, Scene
-
 from fieldplan.errors import ParameterError, ShapeError
+from fieldplan.geometry.scene import Box, Scene
 from fieldplan.planning.motion import motion_bounds, path_clearance, path_is_free, segment_is_free
 
 

@@ -1,18 +1,28 @@
 """MotionBenchMaker Panda problems: fieldplan ``plan()`` against OMPL RRTConnect.
 
-Both planners use the same :class:`~fieldplan.collision.CollisionChecker`
-(exact hulls of the example-robot-data Panda, its SRDF plus each scene's
-allowed-collision matrix), the same certified motion validator
-(:func:`fieldplan.planning.motion.segment_is_free`), one thread, and the same time
-budget. Every returned path of both planners is re-validated independently
-with :func:`fieldplan.planning.motion.path_is_free` (certified, ``bounds="pair"``:
-only the checker's public per-pair distances, independent of the compiled
-weighted loop both planners use).
+Both planners see the same robot and scene (exact hulls of the
+example-robot-data Panda, its SRDF plus each scene's allowed-collision
+matrix), one thread and the same time budget. OMPL's validity checker is
+fieldplan's native single-configuration check (``check_collision``), its
+motion validator the certified ``segment_is_free``, and its path is
+simplified by OMPL's simplifier inside the budget. ``--planners ompl-discrete``
+adds OMPL with its own discrete motion validator (samples 1% of the space's
+extent apart), the way OMPL is usually run.
+
+Every returned path of every planner is checked twice, independently of the
+planner that made it:
+
+* dense: pinocchio + coal on the same hulls, at configurations so close that
+  neither any joint moves more than 1 mrad nor (by fieldplan's motion bound)
+  any point of a link more than 1 mm between two of them;
+* certified: fieldplan's ``path_is_free(..., bounds="pair")``, which uses only
+  the checker's public per-pair distances.
 
 Usage::
 
     python benchmarks/mbm.py --limit 3                # 3 problems per family
-    python benchmarks/mbm.py --families box cage --time-limit 5 --planners fieldplan
+    python benchmarks/mbm.py                          # all 700
+    python benchmarks/mbm.py --families box cage --planners fieldplan --verbose
 
 A problem whose start or goal collides with the exact hulls is *invalid*
 (counted, not planned). Start/goal finger values are clamped to the URDF
@@ -30,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fieldplan.app.peers import CoalPeer
 from fieldplan.collision import CollisionChecker
 from fieldplan.io.moveit import (
     iter_mbm_problems,
@@ -37,12 +48,15 @@ from fieldplan.io.moveit import (
     load_motion_request,
     load_planning_scene,
 )
-from fieldplan.planning.motion import path_is_free, segment_is_free
+from fieldplan.planning.motion import motion_bounds, path_is_free, segment_is_free
 from fieldplan.planning.planner import path_length, plan
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_ARCHIVE = REPO.parent / "shared" / "benchmarks" / "mbm_panda" / "problems.tar.bz2"
-PLANNERS = ("fieldplan", "ompl")
+PLANNERS = ("fieldplan", "ompl", "ompl-discrete")
+#: Dense re-validation: largest joint step [rad] and largest link displacement bound [m] between samples.
+DENSE_JOINT_STEP = 1e-3
+DENSE_LINK_STEP = 1e-3
 
 
 def panda_paths() -> tuple[Path, Path]:
@@ -62,8 +76,9 @@ def parse_args(argv):
     p.add_argument("--families", nargs="*", default=None)
     p.add_argument("--limit", type=int, default=None, help="problems per family")
     p.add_argument("--time-limit", type=float, default=10.0, help="budget per problem [s]")
-    p.add_argument("--planners", nargs="*", default=list(PLANNERS), choices=PLANNERS)
+    p.add_argument("--planners", nargs="*", default=["fieldplan", "ompl"], choices=PLANNERS)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-dense", action="store_true", help="skip the dense coal re-validation")
     p.add_argument("--verbose", action="store_true", help="one line per problem and planner")
     return p.parse_args(argv)
 
@@ -71,8 +86,9 @@ def parse_args(argv):
 # --------------------------------------------------------------------------- OMPL
 
 
-def ompl_plan(checker, start, goal, time_limit: float, seed: int):
-    """RRTConnect with our validity and certified motion checks; (path|None, raw, time)."""
+def ompl_plan(checker, start, goal, time_limit: float, seed: int, certified: bool = True):
+    """RRTConnect with the native validity check and, when ``certified``, the certified motion
+    check; (path | None, raw path, seconds, status)."""
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -101,18 +117,17 @@ def ompl_plan(checker, start, goal, time_limit: float, seed: int):
 
     ss.setStateValidityChecker(valid)
     si = ss.getSpaceInformation()
-    mv = Certified(si)
-    si.setMotionValidator(mv)
+    if certified:
+        mv = Certified(si)
+        si.setMotionValidator(mv)
     a, b = space.allocState(), space.allocState()
     for i in range(n):
         a[i], b[i] = float(start[i]), float(goal[i])
     ss.setStartAndGoalStates(a, b)
-    planner = og.RRTConnect(si)
-    ss.setPlanner(planner)
+    ss.setPlanner(og.RRTConnect(si))
     t0 = time.perf_counter()
     status = ss.solve(time_limit)
-    solved = ss.haveExactSolutionPath()
-    if not solved:
+    if not ss.haveExactSolutionPath():
         return None, None, time.perf_counter() - t0, str(status)
     raw = ss.getSolutionPath()
     raw_path = np.array([to_np(raw.getState(k)) for k in range(raw.getStateCount())])
@@ -123,6 +138,40 @@ def ompl_plan(checker, start, goal, time_limit: float, seed: int):
     return path, raw_path, time.perf_counter() - t0, str(status)
 
 
+# --------------------------------------------------------------------------- validation
+
+
+def dense_samples(checker, path: np.ndarray) -> np.ndarray:
+    """(S, n_dof) configurations along ``path``: consecutive ones differ by at most
+    DENSE_JOINT_STEP in every joint, and no link point moves more than DENSE_LINK_STEP
+    (fieldplan's motion bound) between them; the waypoints are included."""
+    rates = motion_bounds(checker).link_rates  # (n_dof, n_links)
+    out = [path[:1]]
+    for a, b in zip(path[:-1], path[1:]):
+        dq = np.abs(b - a)
+        reach = float((rates.T @ dq).max()) if rates.size else 0.0
+        steps = max(1, math.ceil(max(dq.max() / DENSE_JOINT_STEP, reach / DENSE_LINK_STEP)))
+        t = np.arange(1, steps + 1)[:, None] / steps
+        out.append(a + t * (b - a))
+    return np.concatenate(out)
+
+
+def coal_collides(peer: CoalPeer, Q: np.ndarray) -> int:
+    """How many configurations of Q pinocchio + coal find in collision."""
+    return sum(peer.in_collision(peer.configuration(q)) for q in Q)
+
+
+def validate(checker, peer, path, start, goal, dense: bool) -> dict:
+    """Independent checks of a returned path: ends, certified (public pair distances), dense coal."""
+    ends = bool(np.allclose(path[0], start) and np.allclose(path[-1], goal))
+    certified = path_is_free(checker, path, bounds="pair").free
+    n_dense = hits = 0
+    if dense:
+        Q = dense_samples(checker, path)
+        n_dense, hits = len(Q), coal_collides(peer, Q)
+    return {"ends": ends, "certified": certified, "dense_samples": n_dense, "dense_hits": hits}
+
+
 # --------------------------------------------------------------------------- main
 
 
@@ -131,6 +180,20 @@ def _stats(values):
     if v.size == 0:
         return math.nan, math.nan
     return float(np.median(v)), float(np.percentile(v, 95))
+
+
+def run_planner(name, checker, req, args):
+    """(ok, path | None, raw length, seconds, why) of one planner on one request."""
+    if name == "fieldplan":
+        t0 = time.perf_counter()
+        res = plan(checker, req.start, req.goal, time_limit=args.time_limit, seed=args.seed)
+        t = time.perf_counter() - t0
+        ok = res.success
+        return ok, res.path if ok else None, res.raw_path_length, t, res.status.name
+    path, raw, t, why = ompl_plan(checker, req.start, req.goal, args.time_limit, args.seed,
+                                  certified=name == "ompl")
+    ok = path is not None
+    return ok, path, path_length(raw) if ok else math.nan, t, why
 
 
 def main(argv=None) -> int:
@@ -164,35 +227,15 @@ def main(argv=None) -> int:
                 bar.update()
             continue
         row["invalid"] = False
+        peer = None if args.no_dense else CoalPeer(checker)
         for name in args.planners:
-            if name == "fieldplan":
-                res = plan(checker, req.start, req.goal, time_limit=args.time_limit, seed=args.seed)
-                ok = res.success
-                path = res.path if ok else None
-                raw_len = res.raw_path_length
-                t = res.wall_time
-                why = res.status.name
-            else:
-                path, raw, t, why = ompl_plan(checker, req.start, req.goal, args.time_limit, args.seed)
-                ok = path is not None
-                raw_len = path_length(raw) if ok else math.nan
-            valid = None
-            if ok:
-                valid = path_is_free(checker, path, bounds="pair").free
-                ends = np.allclose(path[0], req.start) and np.allclose(path[-1], req.goal)
-                valid = valid and ends
-            row[name] = {
-                "ok": ok, "time": t, "raw": raw_len, "length": path_length(path) if ok else math.nan,
-                "valid": valid, "why": why,
-            }
+            ok, path, raw_len, t, why = run_planner(name, checker, req, args)
+            check = validate(checker, peer, path, req.start, req.goal, not args.no_dense) if ok else None
+            row[name] = {"ok": ok, "time": t, "raw": raw_len, "length": path_length(path) if ok else math.nan,
+                         "check": check, "why": why}
             if args.verbose:
-                print(
-                    f"{pr.family:18s} {pr.index:4d} {name:9s} {'ok ' if ok else 'FAIL'} "
-                    f"{t:7.3f}s len {row[name]['length']:.2f} (raw {raw_len:.2f}) "
-                    f"valid={valid} {why}",
-                    file=sys.stderr,
-                    flush=True,
-                )
+                print(f"{pr.family:18s} {pr.index:4d} {name:13s} {'ok ' if ok else 'FAIL'} {1e3 * t:9.2f} ms "
+                      f"len {row[name]['length']:.2f} (raw {raw_len:.2f}) {check} {why}", file=sys.stderr, flush=True)
         rows.append(row)
         if bar:
             bar.update()
@@ -204,33 +247,36 @@ def main(argv=None) -> int:
 
 def report(rows, args) -> None:
     families = sorted({r["family"] for r in rows})
-    print(
-        f"MotionBenchMaker Panda: {len(rows)} problems, time limit {args.time_limit} s, "
-        f"seed {args.seed}, exact hulls, certified motion checks"
-    )
-    header = (
-        f"{'family':18s} {'planner':9s} {'invalid':>7s} {'solved':>9s} {'rate':>6s} "
-        f"{'median s':>9s} {'p95 s':>8s} {'raw len':>8s} {'len':>7s} {'colliding':>9s}"
-    )
-    print(header)
+    print(f"MotionBenchMaker Panda: {len(rows)} problems, time limit {args.time_limit} s, seed {args.seed}, "
+          f"exact hulls, one thread")
+    print(f"{'family':18s} {'planner':13s} {'invalid':>7s} {'solved':>9s} {'rate':>6s} {'median ms':>10s} "
+          f"{'p95 ms':>9s} {'>1 s':>5s} {'raw len':>8s} {'len':>6s} {'bad ends':>8s} {'uncertified':>11s} "
+          f"{'dense hits':>10s}")
     for fam in families + ["ALL"]:
         sub = [r for r in rows if fam == "ALL" or r["family"] == fam]
         valid = [r for r in sub if not r["invalid"]]
-        invalid = len(sub) - len(valid)
         for name in args.planners:
             res = [r[name] for r in valid]
             solved = [x for x in res if x["ok"]]
             med, p95 = _stats([x["time"] for x in res])
+            slow = sum(1 for x in res if x["time"] > 1.0)
             raw = np.nanmedian([x["raw"] for x in solved]) if solved else math.nan
             ln = np.nanmedian([x["length"] for x in solved]) if solved else math.nan
-            bad = sum(1 for x in solved if not x["valid"])
+            ends = sum(1 for x in solved if not x["check"]["ends"])
+            uncert = sum(1 for x in solved if not x["check"]["certified"])
+            hits = sum(1 for x in solved if x["check"]["dense_hits"] > 0)
             rate = 100.0 * len(solved) / len(valid) if valid else math.nan
-            print(
-                f"{fam:18s} {name:9s} {invalid:7d} {len(solved):4d}/{len(valid):<4d} {rate:5.1f}% "
-                f"{med:9.3f} {p95:8.3f} {raw:8.2f} {ln:7.2f} {bad:9d}"
-            )
-    print("times: wall clock per problem including smoothing; failures count at their full time.")
+            dense = "-" if args.no_dense else str(hits)
+            print(f"{fam:18s} {name:13s} {len(sub) - len(valid):7d} {len(solved):4d}/{len(valid):<4d} {rate:5.1f}% "
+                  f"{1e3 * med:10.2f} {1e3 * p95:9.1f} {slow:5d} {raw:8.2f} {ln:6.2f} {ends:8d} {uncert:11d} "
+                  f"{dense:>10s}")
+    samples = [x["check"]["dense_samples"] for r in rows if not r["invalid"] for n in args.planners
+               for x in [r[n]] if x["ok"]]
+    print("times: wall clock of the whole call per problem, smoothing included; failures count at their full time.")
     print("len: median joint-space path length [rad] of solved problems (raw: before smoothing).")
+    print("uncertified: solved paths path_is_free(bounds='pair') rejects; dense hits: solved paths with a")
+    print(f"configuration in collision for pinocchio + coal ({int(np.median(samples)) if samples else 0} dense "
+          f"samples per path, median).")
 
 
 if __name__ == "__main__":

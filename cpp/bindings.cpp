@@ -405,6 +405,23 @@ nb::tuple segment(const WorldHandle& h, const InF& q0, const InF& q1, int scope,
   return nb::make_tuple(r.free, r.t_collision, r.n_distance, r.n_boolean, r.certified, r.min_distance, r.depth);
 }
 
+// (B,) speed bound [m per unit t] of every robot body along q0 -> q1 (see SegmentChecker).
+Numpy<double> segment_body_rates(const WorldHandle& h, const InF& q0, const InF& q1) {
+  h.check_shape(q0);
+  h.check_shape(q1);
+  check_rows(h, q0.data(), 1);
+  check_rows(h, q1.data(), 1);
+  Output<double> out({h.world->robot.bodies.size()});
+  {
+    nb::gil_scoped_release release;
+    std::shared_lock<std::shared_mutex> lock(h.world->mutex);
+    SegmentChecker checker(*h.world, kScopeAll, 0.0, 1);
+    const std::vector<double>& rates = checker.body_rates(q0.data(), q1.data());
+    std::copy(rates.begin(), rates.end(), out.data());
+  }
+  return out.to_numpy();
+}
+
 // Certified clearance bounds of a path (K, n_dof): (lower, upper, n_distance, n_boolean).
 nb::tuple clearance_of_path(const WorldHandle& h, const InF& path, int scope, double padding, double tol,
                             int64_t max_samples) {
@@ -611,6 +628,7 @@ NB_MODULE(_core, m) {
       .def("clearance", &clearance, "Q"_a, "scope"_a, "rates"_a, "limit"_a)
       .def("all_distances", &all_distances, "Q"_a, "scope"_a, "cutoff"_a.none(), "threads"_a)
       .def("segment", &segment, "q0"_a, "q1"_a, "scope"_a, "padding"_a, "max_samples"_a)
+      .def("segment_body_rates", &segment_body_rates, "q0"_a, "q1"_a)
       .def("path_clearance", &clearance_of_path, "path"_a, "scope"_a, "padding"_a, "tol"_a, "max_samples"_a)
       .def("shortcut", &shortcut_binding, "path"_a, "scope"_a, "padding"_a, "attempts"_a, "min_gain"_a, "seed"_a,
            "max_samples"_a, "time_limit"_a)

@@ -53,10 +53,11 @@ Field make_field(const CollisionWorld& w, Scope scope, double padding, const dou
   const int P = w.n_pairs(scope);
   f.influence.assign(P, gains.influence);
   if (gains.goal_relief && P > 0) {
-    std::vector<double> d(P), pa(3 * P), pb(3 * P);
+    // only pairs that may lie within the influence at the goal matter (the others give inf)
+    std::vector<double> d(P), pa(3 * P), pb(3 * P), cutoff(P, gains.influence + padding);
     QueryScratch& s = thread_scratch(w);
     pose_chunk<1>(w, s, goal, 1);
-    PosedWorld(w, s, 1, 0).all_distances(scope, nullptr, d.data(), pa.data(), pb.data());
+    PosedWorld(w, s, 1, 0).all_distances(scope, cutoff.data(), d.data(), pa.data(), pb.data());
     for (int p = 0; p < P; ++p) {
       f.influence[p] = std::min(f.influence[p], d[p] - padding);
       if (f.influence[p] <= gains.floor) f.influence[p] = 0.0;  // the goal touches it: no repulsion

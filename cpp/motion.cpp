@@ -26,8 +26,21 @@ SegmentResult SegmentChecker::certify(const double* a, const double* b, Lowering
   return cover(a, b, low.level, true, &low);
 }
 
-void SegmentChecker::segment_body_rates(const double* a, const double* b) {
+namespace {
+
+// Distance [m] of point c from the axis (unit, in frame T) through T's origin.
+double axis_distance(const Vec3& c, const Pose& T, const Vec3& axis) {
+  const Vec3 r = c - T.translation(), u = T.rotate(axis);
+  const double along = dot(r, u);
+  return std::sqrt(std::max(0.0, dot(r, r) - along * along));
+}
+
+}  // namespace
+
+const std::vector<double>& SegmentChecker::body_rates(const double* a, const double* b) {
   const KinematicTree& k = w_.kin;
+  dq_.resize(k.n_dof);
+  for (int i = 0; i < k.n_dof; ++i) dq_[i] = b[i] - a[i];
   const int L = k.n_links, Bm = w_.robot.size();
   const double* reach = w_.reach.data();
   ends_.resize(2 * static_cast<size_t>(L));
@@ -47,9 +60,11 @@ void SegmentChecker::segment_body_rates(const double* a, const double* b) {
     for (int j = l; j >= 0; j = k.parent[j]) {
       if (k.kind[j] == kRevolute) {
         const double global = reach[static_cast<size_t>(j) * L + l];
-        const double da = norm(ca - ends_[j].lane(0).translation()) + body.radius;
-        const double db = norm(cb - ends_[L + j].lane(0).translation()) + body.radius;
-        // |p - o_j| grows from da at t = 0 (and db at t = 1) at most at rate `below`
+        // a point's speed from joint j is |dq_j| times its distance to j's axis, which only
+        // the joints between j and the body change: from da at t = 0 (db at t = 1) at most
+        // at rate `below`
+        const double da = axis_distance(ca, ends_[j].lane(0), k.axis[j]) + body.radius;
+        const double db = axis_distance(cb, ends_[L + j].lane(0), k.axis[j]) + body.radius;
         rate += speed_[j] * std::min(global, 0.5 * (da + db + below));
         below += speed_[j] * global;
       } else if (k.kind[j] == kPrismatic) {
@@ -59,6 +74,7 @@ void SegmentChecker::segment_body_rates(const double* a, const double* b) {
     }
     body_rate_[m] = rate;
   }
+  return body_rate_;
 }
 
 SegmentResult SegmentChecker::cover(const double* a, const double* b, double padding, bool b_free, Lowering* low) {
@@ -79,9 +95,8 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
       return out;
     }
   }
-  dq_.resize(n), q_.resize(n), rates_.resize(P), self_extra_.resize(w_.n_self(scope_)), body_extra_.resize(Bm);
-  for (int i = 0; i < n; ++i) dq_[i] = b[i] - a[i];
-  segment_body_rates(a, b);
+  q_.resize(n), rates_.resize(P), self_extra_.resize(w_.n_self(scope_)), body_extra_.resize(Bm);
+  body_rates(a, b);
   for (int p = 0; p < P; ++p) {  // a pair approaches at most as fast as its two bodies move
     const BodyPair bp = w_.pair(scope_, p);
     rates_[p] = std::max(body_rate_[bp.a] + (w_.is_world(scope_, p) ? 0.0 : body_rate_[bp.b]), kStaticRate);

@@ -64,11 +64,11 @@ class SegmentChecker {
   // Certifies the motion a -> b at low.level, lowering it as it goes.
   SegmentResult certify(const double* a, const double* b, Lowering& low);
 
+  // M_l [m per unit t] of every robot body along a -> b: no point of the body moves faster.
+  const std::vector<double>& body_rates(const double* a, const double* b);
+
  private:
   SegmentResult cover(const double* a, const double* b, double padding, bool b_free, Lowering* low);
-
-  // M_l of every robot body along a -> b (dq_ set) into body_rate_.
-  void segment_body_rates(const double* a, const double* b);
 
   const CollisionWorld& w_;
   Scope scope_;

@@ -91,6 +91,28 @@ def test_revolute_bound_covers_true_point_speed(erd_path):
         assert np.all(speed <= mb.link_rates[:, link] + 1e-12), name
 
 
+def test_segment_body_rates_cover_true_point_speeds(panda_boxes):
+    # the per-segment bound of each body (FK at both ends, distances to the joint axes) against
+    # the speed |J(q(t)) dq| of its hull vertices, densely along random short and long segments
+    chk = panda_boxes
+    kin = chk.kinematics
+    rng = np.random.default_rng(2)
+    lo, hi = chk.robot.lower_limits, chk.robot.upper_limits
+    t = np.linspace(0.0, 1.0, 201)[:, None]
+    for scale in (0.05, 0.5, 3.0):
+        for _ in range(4):
+            a = rng.uniform(lo, hi)
+            b = np.clip(a + rng.normal(0.0, scale, a.shape), lo, hi)
+            rates = chk._native.segment_body_rates(a, b)
+            Q = a + t * (b - a)
+            for m, name in enumerate(chk.body_links):
+                hull = chk.convex_hulls[name]
+                pts = hull.points[hull.vertices]
+                J = kin.point_jacobians(Q, [kin.link_index(name)] * len(pts), pts)  # (N, K, 3, n)
+                speed = np.linalg.norm(J @ (b - a), axis=2).max()
+                assert speed <= rates[m] * (1 + 1e-9) + 1e-12, (name, scale, speed, rates[m])
+
+
 def test_bound_certifies_no_false_free_on_random_segments():
     # random short segments among boxes: certified free => dense samples free
     chk = world([("a", (0.3, 0.3, 0.3), (0.2, 0.1, 0.0)), ("b", (0.1, 0.6, 0.2), (-0.4, -0.2, 0.0))], dof=3)

@@ -45,6 +45,7 @@ from ..geometry.hulls import LinkGeometry, element_points, fine_hull, robot_geom
 from ..geometry.scene import Obstacle, PointCloud, Scene
 from ..robot.model import RobotModel
 from ..robot.urdf import PackageDirs
+from .reach import link_reach
 
 log = logging.getLogger(__name__)
 
@@ -230,6 +231,8 @@ class CollisionChecker:
             np.asarray(lo, dtype=float).reshape(n),
             np.asarray(hi, dtype=float).reshape(n),
         )
+        # the speed bounds of certified motion checks, made with the world so no check runs without
+        self._native.set_reach(link_reach(self.kinematics, self.robot, self.body_spheres()))
         self._lock = threading.Lock()  # one scene update at a time
         self._obstacle_cache: dict = {}  # shape -> its packed bodies (obstacle frame)
         self._layout: tuple | None = None  # what the native obstacles were built from (see _apply_scene)

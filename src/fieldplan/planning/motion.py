@@ -15,12 +15,13 @@ rate ``M_p = sum_i (r[i, a] + r[i, b]) |dq_i|`` (obstacles are static: rate 0).
 How the bound is built (:class:`MotionBounds`): a revolute joint ``k`` moves
 a point ``p`` at speed ``|mult_k| * dist(p, axis_k) <= |mult_k| * ||p - o_k||``
 with ``o_k`` the origin of the joint (= child link) frame, which lies on the
-axis. ``||p - o_k||`` is bounded over all configurations by the sum of the
-rigid offsets between consecutive joint origins from ``k`` down to link
-``l`` (prismatic joints on the way add their largest travel), plus
-``||c_l|| + R_l`` of the link's bounding sphere (centre ``c_l`` in the link
-frame, radius ``R_l``). A prismatic joint moves every point of its subtree at
-speed ``|mult_k|`` [m/m]. Mimic joints add to the column of their leader.
+axis. ``||p - o_k||`` is bounded over all configurations by the checker's
+reach table (:mod:`fieldplan.collision.reach`). A prismatic joint moves every
+point of its subtree at speed ``|mult_k|`` [m/m]. Mimic joints add to the
+column of their leader. The native check tightens this per segment: the
+distance of a body from each joint axis is taken from FK at both ends of the
+segment, plus how fast the joints between the axis and the body can change
+it.
 
 The default ``bounds="weighted"`` check runs whole in the native core
 (``cpp/motion.hpp``) and mostly without distances: the middle of an interval
@@ -36,9 +37,9 @@ evaluations (a grazing contact) also gives ``free=False`` with
 distance queries (independent validators).
 
 :func:`path_clearance` certifies the least clearance along a whole path: a
-path checked free at padding ``c`` keeps every distance above ``c``, so the
-certified clearance is raised until it is within ``tol`` of the least distance
-the checks saw.
+path checked free at padding ``c`` keeps every distance above ``c``; one pass
+certifies it at ``tol`` below the least distance seen so far, and each sample
+that comes closer lowers that level.
 """
 
 from __future__ import annotations
@@ -50,6 +51,7 @@ from typing import Literal
 
 import numpy as np
 
+from ..collision.reach import link_reach, prismatic_travel
 from ..errors import ConfigurationError, ParameterError, ShapeError
 from ..robot.kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE
 
@@ -143,7 +145,12 @@ class MotionBounds:
         self.scope = scope
         kin = checker.kinematics
         robot = checker.robot
-        self.link_rates = _link_rates(kin, _reach(kin, robot, _body_spheres(checker)))
+        travel = prismatic_travel(kin, robot)
+        unbounded = [robot.actuated_joint_names[kin.qidx[k]] for k in range(kin.n_links) if not np.isfinite(travel[k])]
+        if unbounded:
+            raise ParameterError(f"prismatic joint(s) {unbounded} have no finite limits: "
+                                 "certified motion checks need bounded travel")
+        self.link_rates = _link_rates(kin, link_reach(kin, robot, checker.body_spheres()))
         index = robot.link_index
         self.pairs = checker.pairs(scope)
         rates = np.zeros((len(self.pairs), kin.n_dof))
@@ -170,13 +177,11 @@ def _scene_version(checker):
 def motion_bounds(checker, scope: str = "all") -> MotionBounds:
     """The (cached) :class:`MotionBounds` of ``checker`` for ``scope``.
 
-    The first call for a checker also hands its link rates to the native core.
     """
     per = _BOUNDS_CACHE.get(checker)
     if per is None:
         per = {}
         _BOUNDS_CACHE[checker] = per
-        checker._native.set_reach(_reach(checker.kinematics, checker.robot, _body_spheres(checker)))
     mb = per.get(scope)
     if (
         mb is None
@@ -186,49 +191,6 @@ def motion_bounds(checker, scope: str = "all") -> MotionBounds:
         mb = MotionBounds(checker, scope)
         per[scope] = mb
     return mb
-
-
-def _body_spheres(checker) -> dict[str, float]:
-    """Link name -> bound on ``||p||`` [m] over the link's collision body (link frame): ``||c|| + R``."""
-    return {n: float(np.linalg.norm(c) + r) for n, (c, r) in checker.body_spheres().items()}
-
-
-def _reach(kin, robot, body_reach: dict[str, float]) -> np.ndarray:
-    """(n_links, n_links) bound [m] on the distance from the origin of link k's joint to any point of
-    link l's body, over all configurations (0 unless k is l or an ancestor of l)."""
-    L = kin.n_links
-    parent, jtype, qidx, mult = kin.parent, kin.jtype, kin.qidx, kin.mult
-    offset = kin.offset
-    lo, hi = robot.lower_limits, robot.upper_limits
-    # bound on the distance between the origins of link k and of its parent
-    hop = np.zeros(L)
-    for k in range(L):
-        if parent[k] < 0:
-            continue
-        h = float(np.linalg.norm(kin.T_origin[k, :3, 3]))
-        if jtype[k] == JOINT_PRISMATIC:
-            i = qidx[k]
-            travel = max(abs(lo[i]), abs(hi[i])) * abs(mult[k]) + abs(offset[k])
-            if not math.isfinite(travel):
-                raise ParameterError(
-                    f"prismatic joint {robot.actuated_joint_names[i]!r} has no finite limits: "
-                    "certified motion checks need bounded travel"
-                )
-            h += travel
-        hop[k] = h
-    reach = np.zeros((L, L))
-    for name, R in body_reach.items():
-        if name not in robot.link_index:
-            continue
-        link = robot.link_index[name]
-        # walk up from the link; dist = bound on ||p - o_k|| for the current ancestor k
-        dist = R
-        k = link
-        while k >= 0:
-            reach[k, link] = dist
-            dist += hop[k]
-            k = parent[k]
-    return reach
 
 
 def _link_rates(kin, reach: np.ndarray) -> np.ndarray:

@@ -26,7 +26,12 @@ from mbm import panda_paths
 from fieldplan import _core
 from fieldplan.app.bench import _ceiling_calls, interleaved_times, median_ratio
 from fieldplan.collision import CollisionChecker
-from fieldplan.io.moveit import iter_mbm_problems, load_allowed_collision_matrix, load_motion_request, load_planning_scene
+from fieldplan.io.moveit import (
+    iter_mbm_problems,
+    load_allowed_collision_matrix,
+    load_motion_request,
+    load_planning_scene,
+)
 from fieldplan.planning.planner import plan_many
 
 

@@ -7,6 +7,8 @@ centre, so a scene box is a joint-space box grown by the radius.
 
 from __future__ import annotations
 
+import numpy as np
+
 from fieldplan.collision import CollisionChecker
 from fieldplan.geometry.scene import Box, Scene
 from fieldplan.robot.urdf import load_robot
@@ -51,3 +53,30 @@ U_TRAP = [
     ("top", (0.5, 0.05, 0.5), (-0.225, 0.4, 0.0)),
     ("bottom", (0.5, 0.05, 0.5), (-0.225, -0.4, 0.0)),
 ]
+
+
+def exact_distances(checker, Q) -> np.ndarray:
+    """(N,) signed distance [m] of the point robot's sphere at each row of Q (N, dof) to the
+    nearest box of the scene, in closed form (boxes of ``world`` are axis-aligned): an oracle
+    independent of the checker's geometry code."""
+    Q = np.atleast_2d(np.asarray(Q, dtype=float))
+    (_, radius), = checker.body_spheres().values()
+    p = np.zeros((len(Q), 3))
+    p[:, : Q.shape[1]] = Q
+    best = np.full(len(Q), np.inf)
+    for ob in checker.scene:
+        half = np.asarray(ob.shape.size) / 2
+        d = np.abs(p - ob.pose[:3, 3]) - half
+        outside = np.linalg.norm(np.maximum(d, 0.0), axis=1)
+        inside = np.minimum(d.max(axis=1), 0.0)
+        best = np.minimum(best, outside + inside - radius)
+    return best
+
+
+def dense_path(path, step: float = 1e-3) -> np.ndarray:
+    """Configurations along ``path`` (K, dof), at most ``step`` apart in every joint."""
+    out = [path[:1]]
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(1, int(np.ceil(np.abs(b - a).max() / step)))
+        out.append(a + (np.arange(1, n + 1)[:, None] / n) * (b - a))
+    return np.concatenate(out)

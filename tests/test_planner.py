@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import MBM_ARCHIVE, needs_mbm
-from planning_worlds import U_TRAP, WALL, world
+from planning_worlds import U_TRAP, WALL, dense_path, exact_distances, world
 
 from fieldplan.errors import ConfigurationError, ParameterError
 from fieldplan.planning.motion import path_is_free, segment_is_free
@@ -38,7 +38,14 @@ def assert_valid(checker, res, start, goal):
     assert res.path_length == pytest.approx(path_length(res.path))
     assert res.path_length <= res.raw_path_length + 1e-9
     assert res.min_clearance > checker.padding
-    assert res.n_distance_queries > 0 and res.wall_time > 0
+    assert res.n_distance_queries > 0
+    # independent: closed-form distances every millimetre along the path (the joints are the
+    # sphere's coordinates); the certified clearance lies below all of them, and within its
+    # tolerance plus the sampling gap of their minimum
+    d = exact_distances(checker, dense_path(res.path))
+    assert d.min() > checker.padding
+    assert res.min_clearance <= d.min() + 1e-9
+    assert d.min() - res.min_clearance <= 5e-4 + 1e-3
 
 
 def test_straight_line_when_free(wall2):
@@ -248,3 +255,108 @@ def test_panda_mbm_problem_smoke(erd_path):
     assert res.status is PlanStatus.SUCCESS, res.message
     assert path_is_free(chk, res.path).free
     np.testing.assert_allclose(res.path[[0, -1]], [req.start, req.goal])
+
+
+def test_closed_form_oracle_agrees_with_the_checker(trap2):
+    Q = np.random.default_rng(0).uniform(-1.0, 1.0, (500, 2))
+    np.testing.assert_allclose(exact_distances(trap2, Q), trap2.distance_batch(Q).distances, atol=1e-12)
+
+
+# ------------------------------------------------------------------ groups and plan_many
+
+
+@pytest.fixture(scope="module")
+def demo():
+    from fieldplan.collision import CollisionChecker
+    from fieldplan.data import demo_request_path, demo_scene_path, demo_srdf_path, demo_urdf_path
+    from fieldplan.io.moveit import load_motion_request, load_planning_scene
+
+    chk = CollisionChecker(demo_urdf_path(), srdf=demo_srdf_path(), scene=load_planning_scene(demo_scene_path()))
+    req = load_motion_request(demo_request_path(), chk.robot)
+    return chk, np.array(req.start), np.array(req.goal)
+
+
+def assert_dense_free_in_coal(checker, path):
+    """pinocchio + coal find no collision at configurations 1 mrad apart along the path."""
+    from fieldplan.app.peers import CoalPeer
+
+    peer = CoalPeer(checker)
+    Q = dense_path(np.asarray(path))
+    assert not any(peer.in_collision(peer.configuration(q)) for q in Q)
+
+
+def test_demo_plan_is_free_for_coal_densely(demo):
+    chk, start, goal = demo
+    res = plan(chk, start, goal, seed=0)
+    assert res.success, res.message
+    assert_dense_free_in_coal(chk, res.path)
+
+
+def test_group_of_joint_names_holds_the_other_joints(demo):
+    chk, start, goal = demo  # start and goal differ only in joint1
+    res = plan(chk, start, goal, seed=0, group=["joint1", "joint2", "joint3"])
+    assert res.success, res.message
+    np.testing.assert_array_equal(res.path[:, 3:], np.broadcast_to(start[3:], res.path[:, 3:].shape))
+    assert_dense_free_in_coal(chk, res.path)
+
+
+def test_srdf_group_holds_the_panda_fingers(erd_path):
+    from fieldplan.collision import CollisionChecker
+    from fieldplan.geometry.scene import Box, Scene
+
+    scene = Scene()
+    scene.add("pillar", Box((0.1, 0.1, 1.0)), position=(0.45, 0.0, 0.5))
+    chk = CollisionChecker(erd_path("panda_description/urdf/panda.urdf"),
+                           srdf=erd_path("panda_description/srdf/panda.srdf"), scene=scene)
+    names = chk.robot.actuated_joint_names
+    fingers = [i for i, n in enumerate(names) if "finger" in n]
+    start = np.array([0.8, 0.3, 0.0, -1.8, 0.0, 2.0, 0.8, 0.02])[: len(names)]
+    goal = start.copy()
+    goal[0] = -0.8
+    assert not segment_is_free(chk, start, goal).free  # the pillar is in the way
+    res = plan(chk, start, goal, seed=1, group="arm")
+    assert res.success, res.message
+    assert fingers and np.all(res.path[:, fingers] == start[fingers])
+    assert_dense_free_in_coal(chk, res.path)
+
+
+def test_group_errors(demo):
+    chk, start, goal = demo
+    with pytest.raises(ConfigurationError, match="joint1"):
+        plan(chk, start, goal, group=["joint2"])
+    with pytest.raises(ParameterError, match="unknown planning group 'hand'"):
+        plan(chk, start, goal, group="hand")
+
+
+def test_plan_many_is_plan_one_by_one(demo):
+    from fieldplan.planning.planner import plan_many
+
+    chk, start, goal = demo
+    outside = goal.copy()
+    outside[1] = 10.0
+    starts = np.array([start, goal, start, start])
+    goals = np.array([goal, start, outside, start + 0.05])
+    seeds = [3, 4, 5, 6]
+    alone = [plan(chk, s, g, seed=k) for s, g, k in zip(starts, goals, seeds)]
+    for threads in (1, 2):
+        many = plan_many(chk, starts, goals, threads=threads, seeds=seeds)
+        assert [r.status for r in many] == [r.status for r in alone]
+        for a, b in zip(many, alone):
+            np.testing.assert_array_equal(a.path, b.path)
+            assert (a.iterations, a.n_collision_queries) == (b.iterations, b.n_collision_queries)
+            assert a.min_clearance == b.min_clearance or (np.isnan(a.min_clearance) and np.isnan(b.min_clearance))
+    assert alone[2].status is PlanStatus.OUT_OF_JOINT_LIMITS and "joint2" in alone[2].message
+    assert alone[0].success and alone[1].success and alone[3].success
+
+
+def test_plan_many_errors(demo):
+    from fieldplan.errors import ShapeError
+    from fieldplan.planning.planner import plan_many
+
+    chk, start, goal = demo
+    with pytest.raises(ParameterError, match="threads"):
+        plan_many(chk, [start], [goal], threads=0)
+    with pytest.raises(ShapeError, match="seeds"):
+        plan_many(chk, [start, start], [goal, goal], seeds=[1])
+    with pytest.raises(ShapeError):
+        plan_many(chk, [start], [goal, goal])

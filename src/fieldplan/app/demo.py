@@ -160,7 +160,7 @@ def min_clearance(checker, Q) -> np.ndarray:
 
     Same values as ``checker.distance_batch(Q).distances``, computed from
     :meth:`~fieldplan.collision.CollisionChecker.pair_distances`, the query
-    the planner and the certified path check already use (one compiled kernel).
+    the certified path check uses.
     """
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
     d = np.asarray(checker.pair_distances(Q).distances).reshape(len(Q), -1)
@@ -613,8 +613,7 @@ def _field_function(checker, goal) -> Callable:
 
     def evaluate(Q):
         values = np.asarray(wf.value(Q), dtype=float).reshape(len(Q))
-        # The collision rule of the checker, from the same compiled query the
-        # planner uses (no extra kernel to compile on a first run).
+        # The checker's own collision rule, from its per-pair query.
         hits = np.asarray(checker.pair_distances(Q).in_collision).reshape(len(Q), -1).any(axis=1)
         return values, hits
 

@@ -247,9 +247,8 @@ def segment_is_free(
     resolution)`` + 1 evenly spaced samples ([rad or m]); fast but blind to
     thin obstacles between samples. ``bounds`` chooses how a sample's radius
     is computed: ``"weighted"`` (default) ``min_p (d_p - limit) / M_p`` with
-    each pair's own rate, evaluated by a compiled loop that skips pairs whose
-    bounding spheres cannot matter (falls back to ``"pair"`` when the
-    checker's packed arrays are not reachable); ``"pair"`` the same from
+    each pair's own rate, in the native core, which skips pairs whose bounding
+    spheres cannot matter and tries padded boolean checks first; ``"pair"`` the same from
     :meth:`pair_distances` (every pair exact); ``"min"`` the minimum
     distance over all pairs divided by the fastest pair's rate (reports the
     true minimum distance, but tiny radii when a slow pair is the closest).

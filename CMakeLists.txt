@@ -20,10 +20,12 @@ add_library(fieldplan_core STATIC
   cpp/batch.cpp
   cpp/convex.cpp
   cpp/field.cpp
+  cpp/inverse_kinematics.cpp
   cpp/kinematics.cpp
   cpp/motion.cpp
   cpp/planner.cpp
   cpp/queries.cpp
+  cpp/reactive.cpp
   cpp/support_table.cpp
   cpp/threads.cpp
 )

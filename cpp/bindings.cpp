@@ -26,10 +26,12 @@
 #include "convex.hpp"
 #include "distance.hpp"
 #include "field.hpp"
+#include "inverse_kinematics.hpp"
 #include "kinematics.hpp"
 #include "motion.hpp"
 #include "planner.hpp"
 #include "queries.hpp"
+#include "reactive.hpp"
 #include "threads.hpp"
 #include "world.hpp"
 
@@ -293,12 +295,13 @@ WorldHandle make_world(const KinematicTree& k, const BodySet& robot, const InI& 
           doubles_of(hi)};
 }
 
-void set_obstacles(WorldHandle& h, const BodySet& bodies, const InF& poses, const InI& pairs) {
+void set_obstacles(WorldHandle& h, const BodySet& bodies, const InF& poses, const InI& pairs, const InF& speeds) {
   std::vector<Pose> p = poses.size() ? poses_of(poses, "poses") : std::vector<Pose>();
   std::vector<BodyPair> wp = pairs_of(pairs, "world_pairs");
+  std::vector<double> v = doubles_of(speeds);
   BodySet copy = bodies;
   nb::gil_scoped_release release;
-  h.world->set_obstacles(std::move(copy), std::move(p), std::move(wp));
+  h.world->set_obstacles(std::move(copy), std::move(p), std::move(wp), std::move(v));
 }
 
 void move_obstacle(WorldHandle& h, int begin, int end, const InF& pose) {
@@ -392,15 +395,21 @@ void check_rows(const WorldHandle& h, const double* Q, int64_t K) {
   }
 }
 
-nb::tuple segment(const WorldHandle& h, const InF& q0, const InF& q1, int scope, double padding, int64_t max_samples) {
+// `horizon` [s]: obstacles grown by their speed bound times it (see CollisionWorld).
+nb::tuple segment(const WorldHandle& h, const InF& q0, const InF& q1, int scope, double padding, int64_t max_samples,
+                  double horizon) {
   h.check_shape(q0);
   h.check_shape(q1);
   check_rows(h, q0.data(), 1);
   check_rows(h, q1.data(), 1);
+  expect(horizon >= 0.0 && std::isfinite(horizon), "horizon must be a finite time >= 0 s");
   SegmentResult r;
   {
     nb::gil_scoped_release release;
-    r = segment_free(*h.world, scope_of(scope), q0.data(), q1.data(), padding, max_samples);
+    std::shared_lock<std::shared_mutex> lock(h.world->mutex);
+    SegmentChecker checker(*h.world, scope_of(scope), padding, max_samples);
+    checker.set_horizon(horizon);
+    r = checker.check(q0.data(), q1.data());
   }
   return nb::make_tuple(r.free, r.t_collision, r.n_distance, r.n_boolean, r.certified, r.min_distance, r.depth);
 }
@@ -562,6 +571,89 @@ Numpy<double> shortcut_binding(const WorldHandle& h, const InF& path, int scope,
   return a.to_numpy();
 }
 
+// ---------------------------------------------------------------- reactive controller
+
+struct ControllerHandle {
+  std::shared_ptr<CollisionWorld> world;
+  std::unique_ptr<ReactiveController> controller;
+};
+
+ReactiveGoal joint_goal(const WorldHandle& h, const InF& q, double tolerance) {
+  h.check_shape(q);
+  ReactiveGoal g;
+  g.q = doubles_of(q);
+  g.joint_tolerance = tolerance;
+  return g;
+}
+
+LinkGoal link_goal(const WorldHandle& h, int link, const InF& pose, bool orientation, double position_tolerance,
+                   double orientation_tolerance) {
+  expect(link >= 0 && link < h.world->kin.n_links, "goal link out of range");
+  LinkGoal g;
+  g.link = link;
+  g.pose = pose_of(pose, "pose");
+  g.orientation = orientation;
+  g.position_tolerance = position_tolerance;
+  g.orientation_tolerance = orientation_tolerance;
+  return g;
+}
+
+ReactiveGoal pose_goal(const WorldHandle& h, int link, const InF& pose, bool orientation, double position_tolerance,
+                       double orientation_tolerance) {
+  ReactiveGoal g;
+  g.is_pose = true;
+  g.pose = link_goal(h, link, pose, orientation, position_tolerance, orientation_tolerance);
+  return g;
+}
+
+// (q, reached): damped least squares from q0 toward the link pose, within [lower, upper].
+nb::tuple solve_pose_binding(const WorldHandle& h, int link, const InF& pose, bool orientation,
+                             double position_tolerance, double orientation_tolerance, const InF& q0, const InF& lower,
+                             const InF& upper) {
+  const LinkGoal g = link_goal(h, link, pose, orientation, position_tolerance, orientation_tolerance);
+  h.check_shape(q0);
+  expect(lower.size() == static_cast<size_t>(h.n_dof()) && upper.size() == lower.size(), "limits must have n_dof values");
+  PoseSolution r;
+  {
+    nb::gil_scoped_release release;
+    r = solve_pose(*h.world, g, q0.data(), lower.data(), upper.data(), {});
+  }
+  Output<double> q({static_cast<size_t>(h.n_dof())});
+  std::copy(r.q.begin(), r.q.end(), q.data());
+  return nb::make_tuple(q.to_numpy(), r.reached);
+}
+
+ControllerHandle make_controller(const WorldHandle& h, const ReactiveOptions& options, const ReactiveGoal& goal,
+                                 const InF& lower, const InF& upper, const InF& max_velocity,
+                                 const InF& max_acceleration, const InF& rest, const InI& movable) {
+  ReactiveOptions o = options;
+  o.lower = doubles_of(lower);
+  o.upper = doubles_of(upper);
+  o.max_velocity = doubles_of(max_velocity);
+  o.max_acceleration = doubles_of(max_acceleration);
+  o.rest = doubles_of(rest);
+  o.movable = movable_of(h, movable);
+  return {h.world, std::make_unique<ReactiveController>(h.world, std::move(o), goal)};
+}
+
+// (q, velocity, status, clearance, pair, distance, position_error, orientation_error, joint_error,
+// blend, n_boolean, n_distance) of the step from q over dt.
+nb::tuple controller_step(ControllerHandle& c, const InF& q, double dt) {
+  const int n = c.world->kin.n_dof;
+  expect(q.ndim() == 1 && static_cast<int>(q.shape(0)) == n, "q must be (n_dof,), got " + shape_of(q));
+  ReactiveStep r;
+  {
+    nb::gil_scoped_release release;
+    r = c.controller->step(q.data(), dt);
+  }
+  Output<double> next({static_cast<size_t>(n)}), velocity({static_cast<size_t>(n)});
+  std::copy(r.q.begin(), r.q.end(), next.data());
+  std::copy(r.velocity.begin(), r.velocity.end(), velocity.data());
+  return nb::make_tuple(next.to_frozen(), velocity.to_frozen(), static_cast<int>(r.status), r.clearance, r.pair,
+                        r.distance, r.position_error, r.orientation_error, r.joint_error, r.blend, r.n_boolean,
+                        r.n_distance);
+}
+
 }  // namespace
 
 NB_MODULE(_core, m) {
@@ -616,7 +708,7 @@ NB_MODULE(_core, m) {
 
   nb::class_<WorldHandle>(m, "CollisionWorld")
       .def(nb::new_(&make_world), "kinematics"_a, "robot"_a, "body_link"_a, "self_pairs"_a, "lower"_a, "upper"_a)
-      .def("set_obstacles", &set_obstacles, "bodies"_a, "poses"_a, "world_pairs"_a)
+      .def("set_obstacles", &set_obstacles, "bodies"_a, "poses"_a, "world_pairs"_a, "speeds"_a)
       .def("move_obstacle", &move_obstacle, "begin"_a, "end"_a, "pose"_a)
       .def("set_reach", &set_reach, "reach"_a)
       .def("n_pairs", [](const WorldHandle& h, int scope) { return h.world->n_pairs(scope_of(scope)); })
@@ -627,13 +719,45 @@ NB_MODULE(_core, m) {
       .def("min_distance", &min_distance, "Q"_a, "scope"_a, "threads"_a)
       .def("clearance", &clearance, "Q"_a, "scope"_a, "rates"_a, "limit"_a)
       .def("all_distances", &all_distances, "Q"_a, "scope"_a, "cutoff"_a.none(), "threads"_a)
-      .def("segment", &segment, "q0"_a, "q1"_a, "scope"_a, "padding"_a, "max_samples"_a)
+      .def("segment", &segment, "q0"_a, "q1"_a, "scope"_a, "padding"_a, "max_samples"_a, "horizon"_a = 0.0)
       .def("segment_body_rates", &segment_body_rates, "q0"_a, "q1"_a)
       .def("path_clearance", &clearance_of_path, "path"_a, "scope"_a, "padding"_a, "tol"_a, "max_samples"_a)
       .def("shortcut", &shortcut_binding, "path"_a, "scope"_a, "padding"_a, "attempts"_a, "min_gain"_a, "seed"_a,
            "max_samples"_a, "time_limit"_a)
       .def("plan", &plan_batch, "scope"_a, "padding"_a, "starts"_a, "goals"_a, "seeds"_a, "lower"_a, "upper"_a,
            "movable"_a, "centroids"_a, "options"_a, "threads"_a);
+
+  nb::class_<ReactiveGoal>(m, "ReactiveGoal");
+  m.def("joint_goal", &joint_goal, "world"_a, "q"_a, "tolerance"_a);
+  m.def("pose_goal", &pose_goal, "world"_a, "link"_a, "pose"_a, "orientation"_a, "position_tolerance"_a,
+        "orientation_tolerance"_a);
+  m.def("solve_pose", &solve_pose_binding, "world"_a, "link"_a, "pose"_a, "orientation"_a, "position_tolerance"_a,
+        "orientation_tolerance"_a, "q0"_a, "lower"_a, "upper"_a);
+
+  nb::class_<ReactiveOptions>(m, "ReactiveOptions")
+      .def(nb::init<>())
+      .def_prop_rw(
+          "scope", [](const ReactiveOptions& o) { return static_cast<int>(o.scope); },
+          [](ReactiveOptions& o, int s) { o.scope = scope_of(s); })
+      .def_rw("padding", &ReactiveOptions::padding)
+      .def_rw("gain", &ReactiveOptions::gain)
+      .def_rw("approach_speed", &ReactiveOptions::approach_speed)
+      .def_rw("influence", &ReactiveOptions::influence)
+      .def_rw("safety_distance", &ReactiveOptions::safety_distance)
+      .def_rw("anticipation", &ReactiveOptions::anticipation)
+      .def_rw("damping", &ReactiveOptions::damping)
+      .def_rw("null_gain", &ReactiveOptions::null_gain)
+      .def_rw("stall_speed", &ReactiveOptions::stall_speed)
+      .def_rw("stall_time", &ReactiveOptions::stall_time)
+      .def_rw("max_samples", &ReactiveOptions::max_samples);
+
+  nb::class_<ControllerHandle>(m, "ReactiveController")
+      .def(nb::new_(&make_controller), "world"_a, "options"_a, "goal"_a, "lower"_a, "upper"_a, "max_velocity"_a,
+           "max_acceleration"_a, "rest"_a, "movable"_a)
+      .def("step", &controller_step, "q"_a, "dt"_a)
+      .def("set_goal", [](ControllerHandle& c, const ReactiveGoal& g) { c.controller->set_goal(g); }, "goal"_a)
+      .def("reset", [](ControllerHandle& c) { c.controller->reset(); })
+      .def_prop_ro("velocity", [](const ControllerHandle& c) { return c.controller->velocity(); });
 
   nb::class_<FieldGains>(m, "FieldGains")
       .def(nb::init<>())

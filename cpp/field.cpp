@@ -1,5 +1,7 @@
 #include "field.hpp"
 
+#include "jacobian.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -23,19 +25,6 @@ Bump bump(double d, double rho, double eps, double gain) {
   const double value = 0.5 * gain * g * g;
   const double slope = -gain * g / (de * de);
   return {d < eps ? value + slope * (d - eps) : value, slope};
-}
-
-// grad += scale * u . d p / d q for the world point p fixed on link l (at the poses of pw).
-void add_point_gradient(const CollisionWorld& w, const PosedWorld& pw, int l, Vec3 p, Vec3 u, double scale,
-                        double* grad) {
-  const KinematicTree& k = w.kin;
-  for (int j = l; j >= 0; j = k.parent[j]) {
-    if (k.kind[j] == kFixed) continue;
-    const Pose T = pw.link_pose(j);
-    const Vec3 a = T.rotate(k.axis[j]);
-    const Vec3 v = k.kind[j] == kRevolute ? cross(a, p - T.translation()) : a;
-    grad[k.qidx[j]] += scale * k.mult[j] * dot(u, v);
-  }
 }
 
 }  // namespace
@@ -122,8 +111,8 @@ double evaluate_field(const CollisionWorld& w, const Field& f, const double* q, 
       const double lv = norm(v);
       u = lv > 0.0 ? (1.0 / lv) * v : Vec3{};
     }
-    add_point_gradient(w, pw, la, r.pa, u, -b.slope, grad);
-    if (!world) add_point_gradient(w, pw, w.body_link[bp.b], r.pb, u, b.slope, grad);
+    add_jacobian_transpose(w.kin, pw, la, r.pa, u, -b.slope, grad);
+    if (!world) add_jacobian_transpose(w.kin, pw, w.body_link[bp.b], r.pb, u, b.slope, grad);
   }
   if (!repulsion_only && g.limit > 0.0) {
     for (int i = 0; i < n; ++i) {

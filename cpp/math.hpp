@@ -1,6 +1,7 @@
 // Small fixed-size vector and rigid-transform algebra (double precision).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 
 namespace fieldplan {
@@ -62,6 +63,40 @@ inline Pose pose_from_rows(const double* rows) {
   Pose p;
   for (int i = 0; i < 12; ++i) p.m[i] = rows[i];
   return p;
+}
+
+// The rotation vector (axis times angle [rad], angle in [0, pi]) of the rotation that takes the
+// orientation of `from` to that of `to`, in the parent frame: log(R_to R_from^T).
+inline Vec3 rotation_between(const Pose& from, const Pose& to) {
+  double R[9];
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c)
+      R[3 * r + c] = to.m[4 * r] * from.m[4 * c] + to.m[4 * r + 1] * from.m[4 * c + 1] + to.m[4 * r + 2] * from.m[4 * c + 2];
+  // unit quaternion (w, v) of R, from its largest component (stable for every angle)
+  const double tr = R[0] + R[4] + R[8];
+  double w, x, y, z;
+  if (tr >= R[0] && tr >= R[4] && tr >= R[8]) {
+    w = 0.5 * std::sqrt(std::max(0.0, 1.0 + tr));
+    const double f = 0.25 / w;
+    x = (R[7] - R[5]) * f, y = (R[2] - R[6]) * f, z = (R[3] - R[1]) * f;
+  } else if (R[0] >= R[4] && R[0] >= R[8]) {
+    x = 0.5 * std::sqrt(std::max(0.0, 1.0 + R[0] - R[4] - R[8]));
+    const double f = 0.25 / x;
+    w = (R[7] - R[5]) * f, y = (R[1] + R[3]) * f, z = (R[2] + R[6]) * f;
+  } else if (R[4] >= R[8]) {
+    y = 0.5 * std::sqrt(std::max(0.0, 1.0 - R[0] + R[4] - R[8]));
+    const double f = 0.25 / y;
+    w = (R[2] - R[6]) * f, x = (R[1] + R[3]) * f, z = (R[5] + R[7]) * f;
+  } else {
+    z = 0.5 * std::sqrt(std::max(0.0, 1.0 - R[0] - R[4] + R[8]));
+    const double f = 0.25 / z;
+    w = (R[3] - R[1]) * f, x = (R[2] + R[6]) * f, y = (R[5] + R[7]) * f;
+  }
+  if (w < 0.0) w = -w, x = -x, y = -y, z = -z;
+  const double s = std::sqrt(x * x + y * y + z * z);
+  if (s < 1e-300) return {2.0 * x, 2.0 * y, 2.0 * z};
+  const double k = 2.0 * std::atan2(s, w) / s;
+  return {k * x, k * y, k * z};
 }
 
 }  // namespace fieldplan

@@ -83,13 +83,16 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
   if (P == 0) return out;
   const int n = w_.kin.n_dof, Bm = w_.robot.size();
   QueryScratch& s = thread_scratch(w_);
-  auto pose = [&](const double* q) {
+  // obstacles grown for the time until motion parameter `until` (see set_horizon)
+  auto pose = [&](const double* q, double until) {
     pose_chunk<1>(w_, s, q, 1);
-    return PosedWorld(w_, s, 1, 0);
+    PosedWorld posed(w_, s, 1, 0);
+    posed.set_horizon(horizon_ * until);
+    return posed;
   };
   if (!b_free) {
     ++out.n_boolean;
-    if (pose(b).any_collision(scope_, padding)) {
+    if (pose(b, 1.0).any_collision(scope_, padding)) {
       out.free = false;
       out.t_collision = 1.0;
       return out;
@@ -102,14 +105,18 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
     rates_[p] = std::max(body_rate_[bp.a] + (w_.is_world(scope_, p) ? 0.0 : body_rate_[bp.b]), kStaticRate);
   }
   world_rate_bounds(w_, scope_, rates_.data(), rmax_);
-  auto at = [&](double t) {
+  // q(t), with the obstacles grown as at `until` >= t: what it certifies holds up to there
+  auto at = [&](double t, double until) {
     for (int i = 0; i < n; ++i) q_[i] = a[i] + t * dq_[i];
-    return pose(q_.data());
+    return pose(q_.data(), until);
   };
   auto spent = [&] { return out.n_boolean + out.n_distance >= max_samples_; };
-  // the exact clearance radius at t (the weighted minimum); false when t collides
-  auto radius = [&](double t, double& r) {
-    PosedWorld posed = at(t);
+  // The exact clearance radius at t (the weighted minimum), obstacles grown as at `until`: 1,
+  // certifying (t - r, t + r) up to `until`; 0 when t collides; 2 when only the growth until
+  // `until` collides (t is free at its own time: the span is split there).
+  enum Found { kCollides = 0, kRadius = 1, kSplit = 2 };
+  auto radius = [&](double t, double until, double& r) {
+    PosedWorld posed = at(t, until);
     for (;;) {
       ++out.n_distance;
       const double limit = padding + kContactTol;
@@ -118,12 +125,17 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
       if (low) low->upper = std::min(low->upper, nr.smallest);
       if (nr.smallest > limit) {
         r = nr.score * kRadiusSafety;  // certifies (t - r, t + r)
-        return true;
+        return kRadius;
+      }
+      if (horizon_ > 0.0 && until > t) {
+        ++out.n_boolean;
+        if (!at(t, t).any_collision(scope_, padding)) return kSplit;
+        until = t;
       }
       if (!low || nr.smallest <= low->floor + kContactTol) {
         out.free = false;
         out.t_collision = t;
-        return false;
+        return kCollides;
       }
       padding = low->level = std::max(low->floor, low->upper - low->tol);
     }
@@ -148,21 +160,20 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
       for (size_t p = 0; p < self_extra_.size(); ++p) self_extra_[p] = rho * rates_[p];
       for (int m = 0; m < Bm; ++m) body_extra_[m] = rho * body_rate_[m];
       ++out.n_boolean;
-      if (!at(t).any_collision(scope_, padding, self_extra_.data(), body_extra_.data())) continue;
+      if (!at(t, span.t1).any_collision(scope_, padding, self_extra_.data(), body_extra_.data())) continue;
     }
-    double r;
-    if (!radius(t, r)) return out;
+    double r;  // certifies (t - r, t + r) within the span
+    const int found = radius(t, span.t1, r);
+    if (found == kCollides) return out;
+    if (found == kSplit) {
+      stack_.push_back({t, span.t1, 0.0, span.depth + 1});
+      stack_.push_back({span.t0, t, 0.0, span.depth + 1});
+      continue;
+    }
     if (t - r > span.t0) stack_.push_back({span.t0, t - r, r, span.depth + 1});
     if (t + r < span.t1) stack_.push_back({t + r, span.t1, r, span.depth + 1});
   }
   return out;
-}
-
-SegmentResult segment_free(const CollisionWorld& w, Scope scope, const double* a, const double* b, double padding,
-                           int64_t max_samples) {
-  std::shared_lock<std::shared_mutex> lock(w.mutex);
-  SegmentChecker checker(w, scope, padding, max_samples);
-  return checker.check(a, b);
 }
 
 ClearanceBounds path_clearance(SegmentChecker& checker, const CollisionWorld& w, Scope scope, const double* path,

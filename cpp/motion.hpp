@@ -67,6 +67,11 @@ class SegmentChecker {
   // M_l [m per unit t] of every robot body along a -> b: no point of the body moves faster.
   const std::vector<double>& body_rates(const double* a, const double* b);
 
+  // Later checks see every obstacle grown by its speed bound times the time elapsed, taken as at
+  // most `seconds` x t at t along the motion (see CollisionWorld): a motion certified so stays
+  // free of obstacles that move meanwhile, if it reaches t no later than that.
+  void set_horizon(double seconds) { horizon_ = seconds; }
+
  private:
   SegmentResult cover(const double* a, const double* b, double padding, bool b_free, Lowering* low);
 
@@ -74,6 +79,7 @@ class SegmentChecker {
   Scope scope_;
   double padding_;
   int64_t max_samples_;
+  double horizon_ = 0.0;
   std::vector<double> dq_, q_, rates_, rmax_, self_extra_, body_extra_, body_rate_, speed_;
   std::vector<PoseLanes<1>> ends_;
   struct Span {
@@ -83,10 +89,6 @@ class SegmentChecker {
   };
   std::vector<Span> stack_;
 };
-
-// Locking entry point for one segment.
-SegmentResult segment_free(const CollisionWorld& w, Scope scope, const double* a, const double* b, double padding,
-                           int64_t max_samples);
 
 // Certified bounds [m] of the least clearance (signed distance) along a path of K waypoints
 // (K, n_dof): the path stays farther than `lower` from every pair, and comes within `upper` of

@@ -96,9 +96,10 @@ bool PosedWorld::world_hit(double base_margin, const double* body_extra) {
     if (!w_.has_world[m]) continue;
     const double margin = body_extra ? base_margin + body_extra[m] : base_margin;
     const double thr = margin + kContactTol + kBoundSlack;
+    const double node_thr = thr + grown_max();
     const Vec3 c = centre(m);
     const double r = robot_radius(m);
-    if (far_apart(gap2(tree.box[0], aabb_of_sphere(c, r)), thr)) continue;
+    if (far_apart(gap2(tree.box[0], aabb_of_sphere(c, r)), node_thr)) continue;
     const WorldBox& box = robot_box(m);
     const Aabb mb = aabb_of(box);
     int32_t* stack = s_.stack;
@@ -106,7 +107,7 @@ bool PosedWorld::world_hit(double base_margin, const double* body_extra) {
     int sp = 1;
     while (sp > 0) {
       const int i = stack[--sp];
-      if (far_apart(gap2(tree.box[i], mb), thr)) continue;
+      if (far_apart(gap2(tree.box[i], mb), node_thr)) continue;
       if (!tree.is_leaf(i)) {
         stack[sp++] = 2 * i + 1;
         stack[sp++] = 2 * i + 2;
@@ -115,24 +116,25 @@ bool PosedWorld::world_hit(double base_margin, const double* body_extra) {
       for (int k = tree.first[i]; k < tree.last[i]; ++k) {
         if (w_.item_pair[static_cast<size_t>(k) * Bm + m] < 0) continue;
         const int s = tree.item[k];
+        const double g = grown(s);
         const Vec3 cs = w_.static_centre[s];
-        const double rs = w_.static_radius[s];
+        const double rs = w_.static_radius[s] + g;
         if (spheres_apart(c, r, cs, rs, thr)) continue;
         if (box_sphere_gap(box, cs, rs) > thr) continue;
-        if (box_gap(box, w_.static_box[s], thr) > thr) continue;
-        if (intersect(robot_body(m), static_body(s), margin, s_.pair)) return true;
+        if (box_gap(box, w_.static_box[s], thr + g) > thr + g) continue;
+        if (intersect(robot_body(m), static_body(s), margin + g, s_.pair)) return true;
       }
     }
   }
   return false;
 }
 
-double PosedWorld::try_pair(Scope scope, int p, const double* rates, double limit, bool signed_distance, Nearest& n,
-                            Vec3& normal, double& h) {
+double PosedWorld::try_pair(Scope scope, int p, const double* rates, double limit, double grow,
+                            bool signed_distance, Nearest& n, Vec3& normal, double& h) {
   h = kInf;
   const BodyPair bp = w_.pair(scope, p);
   const bool world = w_.is_world(scope, p);
-  const double cutoff = limit + n.score * rates[p];
+  const double cutoff = limit + grow + n.score * rates[p];  // of the true distance
   if (cutoff < kInf) {
     const WorldBox& other = world ? w_.static_box[bp.b] : robot_box(bp.b);
     if (box_gap(robot_box(bp.a), other, cutoff + kBoundSlack) - kBoundSlack >= cutoff) return kInf;
@@ -140,7 +142,7 @@ double PosedWorld::try_pair(Scope scope, int p, const double* rates, double limi
   const DistanceResult r =
       distance(robot_body(bp.a), world ? static_body(bp.b) : robot_body(bp.b), signed_distance, cutoff, s_.pair);
   if (r.status == DistanceStatus::kAbove) return kInf;
-  const double d = r.distance;
+  const double d = r.distance - grow;
   n.smallest = std::min(n.smallest, d);
   const double score = (d - limit) / rates[p];
   if (score < n.score) {
@@ -149,24 +151,28 @@ double PosedWorld::try_pair(Scope scope, int p, const double* rates, double limi
     n.pa = r.pa;
     n.pb = r.pb;
   }
-  if (d > 0.0) {
-    normal = {(r.pb.x - r.pa.x) / d, (r.pb.y - r.pa.y) / d, (r.pb.z - r.pa.z) / d};
+  if (r.distance > 0.0) {
+    const double len = r.distance;
+    normal = {(r.pb.x - r.pa.x) / len, (r.pb.y - r.pa.y) / len, (r.pb.z - r.pa.z) / len};
     h = dot(normal, r.pa);
   }
   return d;
 }
 
 void PosedWorld::world_nearest(Scope scope, const double* rates, const double* rmax, double limit,
-                               bool signed_distance, bool stop, Nearest& n, bool& hit) {
+                               bool signed_distance, bool stop, Nearest& n, bool& hit, int only_body) {
   const ObstacleTree& tree = w_.tree;
   const int Bm = w_.robot.size();
   const int offset = w_.n_self(scope);
+  // nodes bound the true obstacles: they are pruned against the largest growth
+  const double node_limit = limit + grown_max();
   for (int m = Bm - 1; m >= 0; --m) {  // distal links first: they come nearest most often
+    if (only_body >= 0 && m != only_body) continue;
     const double rm = rmax[m];
     if (rm <= 0.0) continue;
     const Vec3 c = centre(m);
     const double r = robot_radius(m);
-    if (prunes(gap2(tree.box[0], aabb_of_sphere(c, r)), limit, n.score * rm)) continue;
+    if (prunes(gap2(tree.box[0], aabb_of_sphere(c, r)), node_limit, n.score * rm)) continue;
     const WorldBox& box = robot_box(m);
     const Aabb mb = aabb_of(box);
     // each separated result of m gives a plane normal . x = h supporting m: nodes and bodies
@@ -178,9 +184,9 @@ void PosedWorld::world_nearest(Scope scope, const double* rates, const double* r
     int sp = 1;
     while (sp > 0) {
       const int i = stack[--sp];
-      const double reach = limit + n.score * rm;  // no pair of m under node i can score below n.score beyond this
+      const double reach = node_limit + n.score * rm;  // no pair of m under node i scores below n.score beyond this
       const Aabb& nb = tree.box[i];
-      if (prunes(gap2(nb, mb), limit, n.score * rm)) continue;
+      if (prunes(gap2(nb, mb), node_limit, n.score * rm)) continue;
       if (h < kInf) {
         const double lo_n = (dot(normal, nb.lo + nb.hi) - std::fabs(normal.x) * (nb.hi.x - nb.lo.x) -
                              std::fabs(normal.y) * (nb.hi.y - nb.lo.y) - std::fabs(normal.z) * (nb.hi.z - nb.lo.z)) *
@@ -198,15 +204,16 @@ void PosedWorld::world_nearest(Scope scope, const double* rates, const double* r
         const int pw = w_.item_pair[static_cast<size_t>(k) * Bm + m];
         if (pw < 0) continue;
         const int s = tree.item[k];
+        const double g = grown(s);
         const Vec3 cs = w_.static_centre[s];
-        const double rs = w_.static_radius[s];
+        const double rs = w_.static_radius[s] + g;
         const double reach_k = limit + n.score * rm;  // rm >= rates[p]
         if (sphere_gap(c, r, cs, rs) >= reach_k) continue;
         if (h < kInf && dot(normal, cs) - rs - h - kBoundSlack >= reach_k) continue;
         if (box_sphere_gap(box, cs, rs) - kBoundSlack >= reach_k) continue;
         Vec3 pn;
         double ph;
-        const double d = try_pair(scope, offset + pw, rates, limit, signed_distance, n, pn, ph);
+        const double d = try_pair(scope, offset + pw, rates, limit, g, signed_distance, n, pn, ph);
         if (stop && d <= limit) {
           hit = true;
           return;
@@ -230,7 +237,7 @@ Nearest PosedWorld::nearest(Scope scope, const double* rates, const double* rmax
   Vec3 pn;
   double ph;
   if (q0 >= 0) {  // the self pair of lowest sphere bound first: a good bound for the rest
-    const double d = try_pair(scope, q0, rates, limit, signed_distance, n, pn, ph);
+    const double d = try_pair(scope, q0, rates, limit, 0.0, signed_distance, n, pn, ph);
     if (stop && d <= limit) return n;
   }
   if (w_.n_world(scope) > 0 && !w_.tree.empty()) {
@@ -248,9 +255,19 @@ Nearest PosedWorld::nearest(Scope scope, const double* rates, const double* rmax
     if (key[p] >= n.score) break;
     heap[0] = heap[--nc];
     sift_down(heap, key, nc, 0);
-    const double d = try_pair(scope, p, rates, limit, signed_distance, n, pn, ph);
+    const double d = try_pair(scope, p, rates, limit, 0.0, signed_distance, n, pn, ph);
     if (stop && d <= limit) break;
   }
+  return n;
+}
+
+Nearest PosedWorld::body_nearest(int m, double cutoff) {
+  Nearest n;
+  n.score = cutoff;
+  if (!w_.has_world[m] || w_.tree.empty()) return n;
+  // unit rates: every world pair of the scope `world` has rate 1 (see CollisionWorld::unit_rates)
+  bool hit = false;
+  world_nearest(kScopeWorld, w_.unit_rates.data(), w_.unit_rmax.data(), 0.0, true, false, n, hit, m);
   return n;
 }
 

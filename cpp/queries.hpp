@@ -74,6 +74,10 @@ class PosedWorld {
     std::fill(s.box_ready.begin(), s.box_ready.end(), 0);
   }
 
+  // From here on, any_collision and nearest see every obstacle grown by its speed bound times
+  // `seconds` (see CollisionWorld); 0 (the default): obstacles as they are.
+  void set_horizon(double seconds) { horizon_ = seconds; }
+
   // Some pair of the scope within its margin + kContactTol? Pair margins are `margin` plus, when
   // given, self_extra[p] for self pair p and body_extra[m] for the world pairs of robot body m.
   bool any_collision(Scope scope, double margin, const double* self_extra = nullptr,
@@ -101,8 +105,13 @@ class PosedWorld {
   }
 
   // Lowest (d_p - limit) / rates[p] over the scope's pairs. `rmax` (robot bodies): the largest rate
-  // of each body's world pairs (0: none). `stop`: end at the first pair with d <= limit.
+  // of each body's world pairs (0: none). `stop`: end at the first pair with d <= limit. Distances
+  // are to the grown obstacles (see set_horizon); witnesses lie on the true ones.
   Nearest nearest(Scope scope, const double* rates, const double* rmax, double limit, bool signed_distance, bool stop);
+
+  // The obstacle nearest robot body m (grown, see set_horizon) among its world pairs closer than
+  // `cutoff` [m]: Nearest::score is its distance, pair its world-pair index (-1: none that close).
+  Nearest body_nearest(int m, double cutoff);
 
   // Signed distance of pair p of the scope, or kAbove once it is surely above `cutoff` [m].
   DistanceResult pair_distance(Scope scope, int p, double cutoff) {
@@ -161,20 +170,26 @@ class PosedWorld {
     return box_gap(robot_box(m), w_.static_box[s], lim + kBoundSlack) > lim + kBoundSlack;
   }
 
+  // How much static body s is grown by the horizon, and the most any is.
+  double grown(int s) const { return horizon_ > 0.0 ? horizon_ * w_.static_speed[s] : 0.0; }
+  double grown_max() const { return horizon_ > 0.0 ? horizon_ * w_.max_static_speed : 0.0; }
+
   bool world_hit(double margin, const double* body_extra);
 
-  // Evaluates pair p (a, b) of the scope if it may score below n.score; returns the distance
-  // (inf when skipped) and, when the bodies are apart, the plane normal . x = h through a's
-  // witness facing b (h = inf otherwise).
-  double try_pair(Scope scope, int p, const double* rates, double limit, bool signed_distance, Nearest& n,
-                  Vec3& normal, double& h);
+  // Evaluates pair p (a, b) of the scope if it may score below n.score; returns the distance,
+  // less `grow` (inf when skipped), and, when the bodies are apart, the plane normal . x = h
+  // through a's witness facing b (h = inf otherwise).
+  double try_pair(Scope scope, int p, const double* rates, double limit, double grow, bool signed_distance,
+                  Nearest& n, Vec3& normal, double& h);
 
+  // The world part of nearest() for the robot bodies m with rmax[m] > 0.
   void world_nearest(Scope scope, const double* rates, const double* rmax, double limit, bool signed_distance,
-                     bool stop, Nearest& n, bool& hit);
+                     bool stop, Nearest& n, bool& hit, int only_body = -1);
 
   const CollisionWorld& w_;
   QueryScratch& s_;
   int lanes_, lane_;
+  double horizon_ = 0.0;
 };
 
 }  // namespace fieldplan

@@ -1,8 +1,12 @@
 // The state a collision query reads: the robot's kinematics and link bodies, the
-// static obstacles with their tree, and the checked pairs. Built once; a scene
-// change replaces the obstacles or moves some of them in place.
+// obstacles with their tree, and the checked pairs. Built once; a scene change
+// replaces the obstacles or moves some of them in place. Each obstacle body has a
+// declared speed bound [m/s] (0: static): a query given a time horizon sees every
+// obstacle grown by its speed times the horizon, which holds all the places it can
+// reach in that time.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <mutex>
@@ -43,16 +47,25 @@ class CollisionWorld {
     set_obstacles(BodySet(), {}, {});
   }
 
-  // Replaces every obstacle: bodies posed at `poses` (one per body) and the pairs they are checked in.
-  void set_obstacles(BodySet bodies, std::vector<Pose> poses, std::vector<BodyPair> pairs) {
+  // Replaces every obstacle: bodies posed at `poses` (one per body), their speed bounds [m/s] (one
+  // per body, or empty: all static) and the pairs they are checked in.
+  void set_obstacles(BodySet bodies, std::vector<Pose> poses, std::vector<BodyPair> pairs,
+                     std::vector<double> speeds = {}) {
     std::unique_lock<std::shared_mutex> lock(mutex);
     if (static_cast<int>(poses.size()) != bodies.size()) throw std::invalid_argument("one pose per obstacle body expected");
+    if (speeds.empty()) speeds.assign(poses.size(), 0.0);
+    if (speeds.size() != poses.size()) throw std::invalid_argument("one speed bound per obstacle body expected");
+    for (double v : speeds)
+      if (!(v >= 0.0) || !std::isfinite(v)) throw std::invalid_argument("speed bounds must be finite and >= 0");
     for (const BodyPair& p : pairs)
       if (p.a < 0 || p.a >= robot.size() || p.b < 0 || p.b >= bodies.size())
         throw std::invalid_argument("world pair outside the bodies");
     statics = std::move(bodies);
     static_pose = std::move(poses);
     world_pairs = std::move(pairs);
+    static_speed = std::move(speeds);
+    max_static_speed = 0.0;
+    for (double v : static_speed) max_static_speed = std::max(max_static_speed, v);
     const int S = statics.size();
     static_centre.resize(S);
     static_radius.resize(S);
@@ -124,6 +137,8 @@ class CollisionWorld {
   std::vector<double> static_radius;
   std::vector<WorldBox> static_box;
   ObstacleTree tree;
+  std::vector<double> static_speed;  // [m/s] per static body
+  double max_static_speed = 0.0;
   std::vector<BodyPair> world_pairs;
   std::vector<int32_t> item_pair;  // (tree item position, robot body) -> world pair index, -1: none
   std::vector<char> has_world;     // robot body has some world pair

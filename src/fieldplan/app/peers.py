@@ -143,3 +143,29 @@ def _q_map(pin, model, robot):
             src, mult, offset = ours[name], 1.0, 0.0
         out.append((model.joints[jid].idx_q, model.joints[jid].nq, src, mult, offset))
     return out
+
+
+def dense_trajectory_clearance(peer: CoalPeer, run, *, step: float = 1e-3) -> np.ndarray:
+    """(T - 1,) least signed distance [m] coal finds over each tick of a scenario ``run``
+    (:class:`~fieldplan.app.scenarios.ScenarioRun`), sampled so that between samples no joint
+    turns more than ``step`` [rad] and no obstacle moves more than ``step`` [m]; the arm moves
+    linearly from tick to tick, each obstacle along its true trajectory.
+    """
+    pin = peer.pin
+    index = {peer.geom.geometryObjects[i].name: i for i in range(len(peer.geom.geometryObjects))}
+    scenario = run.scenario
+    out = np.empty(len(run.times) - 1)
+    for k in range(len(run.times) - 1):
+        t0, t1 = run.times[k], run.times[k + 1]
+        a, b = run.Q[k], run.Q[k + 1]
+        travel = max((np.linalg.norm(ob.position(t1) - ob.position(t0)) for ob in scenario.obstacles), default=0.0)
+        n = max(1, int(np.ceil(max(np.abs(b - a).max(), travel) / step)))
+        best = np.inf
+        for s in np.linspace(0.0, 1.0, n + 1):
+            t = t0 + s * (t1 - t0)
+            for ob in scenario.obstacles:
+                geometry = peer.geom.geometryObjects[index[ob.name]]
+                geometry.placement = pin.SE3(np.eye(3), ob.position(t))
+            best = min(best, peer.min_distance(peer.configuration(a + s * (b - a)))[0])
+        out[k] = best
+    return out

@@ -330,7 +330,7 @@ class CollisionChecker:
         # point clouds after the other obstacles: pairs list link-shape pairs, then link-point pairs
         obstacles.sort(key=lambda ob: isinstance(ob.shape, PointCloud))
         allowed: frozenset[tuple[str, str]] = scene.allowed if scene is not None else frozenset()
-        layout = (tuple((ob.name, ob.shape) for ob in obstacles), allowed)
+        layout = (tuple((ob.name, ob.shape, ob.max_speed) for ob in obstacles), allowed)
         if layout == self._layout:
             for ob, (begin, end), old in zip(obstacles, self._obstacle_ranges, self._obstacle_poses):
                 if ob.pose is not old and not np.array_equal(ob.pose, old):
@@ -347,6 +347,7 @@ class CollisionChecker:
         links = self.body_links
         parts: list[PackedBodies] = []
         poses: list[np.ndarray] = []
+        speeds: list[np.ndarray] = []
         names: list[str] = []
         ranges: list[tuple[int, int]] = []
         free_i: list[np.ndarray] = []
@@ -361,6 +362,7 @@ class CollisionChecker:
             if packed is not None and count:
                 parts.append(packed)
                 poses.append(np.broadcast_to(ob.pose, (count, 4, 4)))
+                speeds.append(np.full(count, ob.max_speed))
                 names.extend([f"{ob.name}[{i}]" for i in range(count)] if isinstance(ob.shape, PointCloud) else [ob.name])
                 touch = np.array([(link, ob.name) in allowed for link in links], dtype=bool)
                 bodies = np.arange(total, total + count)
@@ -376,6 +378,7 @@ class CollisionChecker:
             statics,
             np.concatenate(poses) if poses else np.zeros((0, 4, 4)),
             np.stack([wi, ws], axis=1).astype(np.int32).reshape(-1, 2),
+            np.concatenate(speeds) if speeds else np.zeros(0),
         )
         obstacle_names = np.array(names, dtype=object)
         link_names = np.array(links, dtype=object)

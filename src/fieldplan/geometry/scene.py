@@ -318,14 +318,25 @@ _NAME_RESERVED = re.compile(r"[\[\]]")
 
 @dataclass(frozen=True, eq=False)
 class Obstacle:
-    """A named shape placed at ``pose`` = ``T_world_obstacle`` (4, 4), read-only."""
+    """A named shape placed at ``pose`` = ``T_world_obstacle`` (4, 4), read-only.
+
+    ``max_speed`` [m/s] bounds how fast any point of the obstacle moves (0: static). Motions
+    certified over a time (the :class:`~fieldplan.ReactiveController`'s steps) treat the obstacle
+    as grown by ``max_speed`` times that time, which holds every place it can reach meanwhile.
+    """
 
     name: str
     shape: Shape
     pose: np.ndarray = field(default_factory=lambda: np.eye(4))
+    max_speed: float = 0.0
 
     def __post_init__(self):
         _check_name(self.name)
+        speed = self.max_speed
+        if isinstance(speed, bool) or not isinstance(speed, (int, float, np.floating, np.integer)) \
+                or not np.isfinite(speed) or speed < 0:
+            raise SceneError(f"obstacle {self.name!r}: max_speed must be a finite speed >= 0 m/s, got {speed!r}")
+        object.__setattr__(self, "max_speed", float(speed))
         if not isinstance(self.shape, _SHAPE_TYPES):
             raise SceneError(
                 f"obstacle {self.name!r}: shape must be one of "
@@ -455,25 +466,30 @@ class Scene:
     # ------------------------------------------------------------ mutations
 
     def add(
-        self, name: str, shape: Shape, pose=None, *, position=None, quaternion=None
+        self, name: str, shape: Shape, pose=None, *, position=None, quaternion=None, max_speed: float = 0.0
     ) -> Obstacle:
         """Add ``shape`` as obstacle ``name`` and return its record.
 
         Place it with ``pose`` (4, 4), or with ``position`` (3,) [m] and/or
-        ``quaternion`` (x, y, z, w); nothing means the identity. A name already
-        in the scene raises :class:`SceneError`.
+        ``quaternion`` (x, y, z, w); nothing means the identity. ``max_speed``
+        [m/s]: the obstacle's declared speed bound (0: static; see
+        :class:`Obstacle`). A name already in the scene raises :class:`SceneError`.
         """
         T = self._pose_for(name, pose, position, quaternion)
-        ob = Obstacle(name, shape, T)
+        ob = Obstacle(name, shape, T, max_speed)
         self._insert(ob)
         self._version += 1
         return ob
 
     def move(self, name: str, pose=None, *, position=None, quaternion=None) -> Obstacle:
-        """Give obstacle ``name`` a new pose (same arguments as :meth:`add`)."""
+        """Give obstacle ``name`` a new pose (same arguments as :meth:`add`).
+
+        A checker using this scene updates the obstacle in place at its next
+        query: no other obstacle is packed again.
+        """
         old = self._lookup(name, "move")
         T = self._pose_for(name, pose, position, quaternion)
-        ob = Obstacle(name, old.shape, T)
+        ob = Obstacle(name, old.shape, T, old.max_speed)
         self._obstacles[name] = ob
         self._version += 1
         return ob

@@ -1,0 +1,113 @@
+// A reactive potential-field controller (Khatib 1986): at each control tick, attraction to a goal
+// plus repulsion from the nearest obstacles gives a joint velocity, limited in position, velocity
+// and acceleration, and taken only when its motion is certified free.
+//
+// Attraction: to a joint goal, gain (goal - q); to a link pose, the damped least-squares joint
+// motion of the task velocity gain (position error, rotation vector error) through the link's
+// Jacobian, plus null_gain (rest - q) projected into the Jacobian's (damped) null space.
+// Repulsion, as a velocity damper (Faverjon & Tournassoud 1987): each robot body nearer than
+// `influence` to its nearest obstacle, and each self pair that near, may approach it along their
+// witness points at most at approach_speed (d - d_s) / (rho - d_s), through the point Jacobians;
+// the velocity is projected onto these bounds. Below d_s the bound is negative: the pair is pushed
+// apart. d is the clearance less the distance the obstacle may cover in `anticipation` seconds at
+// its declared speed bound (so a fast obstacle pushes the arm back before it arrives), and rho the
+// influence, capped for a joint goal at the pair's clearance there (goal relief): the goal stays
+// reachable however near obstacles it lies. Motion along an obstacle is never held back.
+//
+// Safety. A step with velocity v over dt is taken only if the straight motion from q through
+// q + v dt to where the arm stops when braking along the same line at its acceleration limits
+// (T = max_i |v_i| / a_i, stopping point q + v (dt + T / 2)) is certified free against every
+// obstacle grown by its speed bound times (dt + T). Certifying the stop too keeps a certified step
+// available at the next tick (the braking one) as long as the obstacles keep their bounds and the
+// arm follows the commands. Candidates, first certified wins: the desired velocity, then blends of
+// it with the braking velocity, then braking alone; if none is certified the arm is commanded to
+// rest (velocity 0, status blocked), the one case where the acceleration limit gives way.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "inverse_kinematics.hpp"
+#include "motion.hpp"
+#include "world.hpp"
+
+namespace fieldplan {
+
+enum class ReactiveStatus : int32_t { kMoving = 0, kReached = 1, kBlocked = 2, kLocalMinimum = 3 };
+
+// A joint configuration, or a link pose.
+struct ReactiveGoal {
+  bool is_pose = false;
+  std::vector<double> q;                // joint goal (n_dof)
+  double joint_tolerance = 1e-3;        // [rad | m] joint goal, every joint
+  LinkGoal pose;                        // pose goal
+};
+
+struct ReactiveOptions {
+  Scope scope = kScopeAll;
+  double padding = 0.0;         // [m] clearance every certified step keeps
+  double gain = 2.0;            // [1/s] attraction
+  double approach_speed = 0.5;  // [m/s] approach allowed at `influence`
+  double influence = 0.15;      // [m] repulsion range
+  double safety_distance = 0.01;  // [m] d_s: nearer than this a pair is pushed apart
+  double anticipation = 0.25;   // [s] repulsion sees moving obstacles this much nearer per m/s
+  double damping = 0.01;        // [m] damped least squares lambda (pose goals)
+  double null_gain = 1.0;       // [1/s] attraction to the rest posture (pose goals)
+  double stall_speed = 1e-3;    // [rad/s] below this the field is at rest
+  double stall_time = 0.5;      // [s] at rest short of the goal this long: a local minimum
+  int64_t max_samples = 1024;   // per certified step
+  std::vector<double> lower, upper, max_velocity, max_acceleration, rest;  // per joint
+  std::vector<char> movable;                                               // per joint
+};
+
+struct ReactiveStep {
+  std::vector<double> q, velocity;  // the commanded next configuration and joint velocity
+  ReactiveStatus status = ReactiveStatus::kMoving;
+  double clearance = 0.0;  // [m] certified lower bound over the step (obstacles where they are now)
+  int pair = -1;           // the nearest pair of the scope, -1: none
+  double distance = 0.0;   // [m] its signed distance at q
+  double position_error = 0.0, orientation_error = 0.0, joint_error = 0.0;  // at q
+  double blend = 1.0;      // fraction of the desired velocity the step kept (0: braking or rest)
+  int64_t n_boolean = 0, n_distance = 0;
+};
+
+class ReactiveController {
+ public:
+  ReactiveController(std::shared_ptr<const CollisionWorld> world, ReactiveOptions options, ReactiveGoal goal);
+
+  // The step from q (n_dof, within the limits) over dt > 0 [s]. Holds the world's lock.
+  ReactiveStep step(const double* q, double dt);
+
+  void set_goal(ReactiveGoal goal);
+  // Forgets the commanded velocity (the arm is at rest) and the stall timer.
+  void reset();
+  const std::vector<double>& velocity() const { return velocity_; }
+
+ private:
+  void attraction(const PosedWorld& pw, const double* q, ReactiveStep& out);
+  // The approach-speed bounds of the pairs within reach; sets out's nearest pair and distance.
+  void repulsion(PosedWorld& pw, ReactiveStep& out);
+  // desired_ projected onto the approach-speed bounds.
+  void damp();
+  // desired_ within the velocity and acceleration limits, slow enough to stop before the position limits.
+  void limit(const double* q, double dt);
+  // Is the step with velocity v, and the stop after it, certified free (see the header comment)?
+  bool certified(const double* q, const std::vector<double>& v, double dt, ReactiveStep& out);
+  // Lower bound [m] of every pair's distance along q -> next, from the distances repulsion found.
+  double step_clearance(const double* q, const double* next);
+
+  std::shared_ptr<const CollisionWorld> world_;
+  ReactiveOptions o_;
+  ReactiveGoal goal_;
+  SegmentChecker checker_;
+  std::vector<double> velocity_, desired_, candidate_, braking_, end_, task_null_;
+  std::vector<double> jac_, body_distance_, self_distance_;
+  std::vector<char> locked_;  // joints the pose task leaves out this tick
+  std::vector<double> relief_;  // [m] repulsion range of each pair of the scope (goal relief)
+  std::vector<double> gradient_, limit_;  // approach-speed bounds g . v <= limit, n_dof per g
+  size_t constraints_ = 0;
+  double stalled_ = 0.0;  // [s] at rest short of the goal
+};
+
+}  // namespace fieldplan

@@ -1,0 +1,158 @@
+"""Moving-obstacle scenarios for the reactive controller, on the bundled arm.
+
+Each :class:`Scenario` is a start, a goal (joint configuration or
+:class:`~fieldplan.Pose`) and obstacles on straight, constant-speed
+trajectories (:class:`MovingObstacle`). :func:`run_scenario` closes the loop
+at a fixed control rate: every tick the scene's obstacles are moved to where
+their trajectories are, the controller steps, and the arm is taken to follow
+the command exactly. The tests and ``benchmarks/reactive.py`` re-check the
+result densely against the true trajectories with coal
+(:func:`fieldplan.app.peers.dense_trajectory_clearance`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..geometry.scene import Box, Capsule, Scene, Shape, Sphere
+from ..planning.reactive import Pose, ReactiveController, ReactiveStatus
+
+__all__ = ["MovingObstacle", "Scenario", "ScenarioRun", "demo_checker", "run_scenario", "scenarios"]
+
+#: The bundled arm's start (the demo's, gripper 10 cm above the table at y = +0.28) and a goal
+#: the same shape turned to y = -0.28: a pick motion across the table.
+START = (0.4709, 1.0543, 0.0, 1.1658, 0.0, 0.9215, 0.0)
+GOAL = (-0.4709, 1.0543, 0.0, 1.1658, 0.0, 0.9215, 0.0)
+
+
+@dataclass(frozen=True)
+class MovingObstacle:
+    """``shape`` starting at ``start`` (3,) [m], moving at ``velocity`` (3,) [m/s] from ``t_start``
+    to ``t_stop`` [s] and resting otherwise; it declares ``max_speed`` [m/s] (default its speed)."""
+
+    name: str
+    shape: Shape
+    start: tuple[float, float, float]
+    velocity: tuple[float, float, float]
+    t_start: float = 0.0
+    t_stop: float = np.inf
+    max_speed: float | None = None
+
+    def position(self, t: float) -> np.ndarray:
+        """(3,) position [m] at time t [s]."""
+        moving = np.clip(t, self.t_start, self.t_stop) - self.t_start
+        return np.asarray(self.start, dtype=float) + moving * np.asarray(self.velocity, dtype=float)
+
+    @property
+    def declared_speed(self) -> float:
+        return float(np.linalg.norm(self.velocity)) if self.max_speed is None else self.max_speed
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    obstacles: tuple[MovingObstacle, ...]
+    goal: object = GOAL  # joint configuration or Pose
+    start: tuple[float, ...] = START
+    duration: float = 8.0  # [s]
+    dt: float = 0.005  # [s] control period
+
+
+@dataclass
+class ScenarioRun:
+    """The closed loop of one scenario: ``times`` (T,), configurations ``Q`` (T, n_dof), obstacle
+    ``positions`` name -> (T, 3), the ticks' statuses and certified clearances (T - 1,)."""
+
+    scenario: Scenario
+    times: np.ndarray
+    Q: np.ndarray
+    positions: dict[str, np.ndarray]
+    statuses: list[ReactiveStatus] = field(default_factory=list)
+    clearances: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    latencies: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [s] per step() call
+
+    @property
+    def reached(self) -> bool:
+        return bool(self.statuses) and self.statuses[-1] is ReactiveStatus.REACHED
+
+    @property
+    def time_to_goal(self) -> float:
+        """[s] of the first tick at the goal (inf: never)."""
+        for t, s in zip(self.times, self.statuses):
+            if s is ReactiveStatus.REACHED:
+                return float(t)
+        return float("inf")
+
+    def blocked_ticks(self) -> int:
+        return sum(s is ReactiveStatus.BLOCKED for s in self.statuses)
+
+
+def demo_checker(obstacles=(), **checker_kw):
+    """A checker for the bundled arm over the demo's table, with ``obstacles`` added at their starts."""
+    from ..collision.checker import CollisionChecker
+    from ..data import demo_srdf_path, demo_urdf_path
+
+    scene = Scene()
+    scene.add("table", Box((0.80, 1.40, 0.04)), position=(0.65, 0.0, -0.02))
+    for ob in obstacles:
+        scene.add(ob.name, ob.shape, position=tuple(ob.position(0.0)), max_speed=ob.declared_speed)
+    return CollisionChecker(demo_urdf_path(), srdf=demo_srdf_path(), scene=scene, **checker_kw)
+
+
+def scenarios() -> list[Scenario]:
+    """The scenario suite: a sphere crossing the pick motion at 0.1, 0.5 and 1 m/s, a box pushed
+    toward the arm, and a person-sized capsule walking past a pick toward a pose goal."""
+    out = []
+    for speed in (0.1, 0.5, 1.0):
+        # launched from where it reaches the tcp's path (x 0.55, y 0, z 0.1) about a second in
+        # (but at least 0.3 m away), flying along -x for 1.2 m past it
+        offset = max(0.3, speed * 1.0)
+        travel = offset + 0.2
+        out.append(Scenario(
+            f"sphere {speed:g} m/s",
+            f"a 6 cm sphere crossing the pick motion along x at {speed:g} m/s",
+            (MovingObstacle("ball", Sphere(0.06), (0.55 + offset, 0.0, 0.12), (-speed, 0.0, 0.0),
+                            t_stop=travel / speed),),
+            duration=max(8.0, travel / speed + 2.0)))
+    out.append(Scenario(
+        "box pushed",
+        "a 16 cm box pushed toward the arm's path at 0.2 m/s, stopping 9 cm from the tcp's line",
+        (MovingObstacle("crate", Box((0.16, 0.16, 0.16)), (1.0, 0.0, 0.08), (-0.2, 0.0, 0.0), t_start=0.0,
+                        t_stop=1.4),),))
+    out.append(Scenario(
+        "person walking",
+        "a person-sized capsule (r 0.2 m, 1.4 m) walking past at 1 m/s while the arm reaches a pick pose",
+        (MovingObstacle("person", Capsule(0.2, 1.4), (1.05, 1.6, 0.9), (0.0, -1.0, 0.0)),),
+        goal=Pose("tcp", (0.55, -0.28, 0.10), (1.0, 0.0, 0.0, 0.0), 1e-3, 1e-2)))
+    return out
+
+
+def run_scenario(scenario: Scenario, *, checker=None, **controller_options) -> ScenarioRun:
+    """Run ``scenario`` in closed loop; ``controller_options`` go to :class:`ReactiveController`."""
+    import time
+
+    checker = checker or demo_checker(scenario.obstacles)
+    scene = checker.scene
+    controller = ReactiveController(checker, scenario.goal, **controller_options)
+    ticks = int(round(scenario.duration / scenario.dt))
+    times = np.arange(ticks + 1) * scenario.dt
+    Q = np.empty((ticks + 1, checker.robot.n_dof))
+    Q[0] = scenario.start
+    positions = {ob.name: np.array([ob.position(t) for t in times]) for ob in scenario.obstacles}
+    run = ScenarioRun(scenario, times, Q, positions)
+    clearances, latencies = [], []
+    for k in range(ticks):
+        for ob in scenario.obstacles:
+            scene.move(ob.name, position=tuple(positions[ob.name][k]))
+        t0 = time.perf_counter()
+        step = controller.step(Q[k], scenario.dt)
+        latencies.append(time.perf_counter() - t0)
+        Q[k + 1] = step.q
+        run.statuses.append(step.status)
+        clearances.append(step.clearance)
+    run.clearances = np.array(clearances)
+    run.latencies = np.array(latencies)
+    return run

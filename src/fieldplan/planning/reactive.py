@@ -1,0 +1,358 @@
+"""The potential field as a real-time controller among moving obstacles (Khatib 1986).
+
+:class:`ReactiveController` turns attraction to a goal (a joint configuration
+or a link :class:`Pose`) and repulsion from the nearest obstacles into a joint
+velocity at every control tick. The whole step runs in the native core
+(``cpp/reactive.cpp``); see ``docs/reactive.md`` for the model and the safety
+rule: a step is taken only if its motion, and the stop after it, is certified
+free against every obstacle grown by its declared ``max_speed`` times the time
+it covers; when no such step exists the controller commands rest and reports
+``BLOCKED``.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _core
+from ..errors import ConfigurationError, ParameterError
+from ..geometry.scene import pose_from_position_quaternion
+from .groups import movable_joints
+from .motion import native_scope
+
+__all__ = [
+    "DEFAULT_MAX_ACCELERATION",
+    "DEFAULT_MAX_VELOCITY",
+    "Pose",
+    "ReactiveController",
+    "ReactiveStatus",
+    "ReactiveStep",
+]
+
+#: Joint velocity limit [rad/s or m/s] where the URDF gives none (``velocity`` 0 or missing).
+DEFAULT_MAX_VELOCITY = 1.0
+#: Joint acceleration limit [rad/s^2 or m/s^2] (URDF files carry none).
+DEFAULT_MAX_ACCELERATION = 5.0
+
+
+@dataclass(frozen=True, eq=False)
+class Pose:
+    """A goal pose of ``link``'s frame: ``position`` (3,) [m] and ``quaternion`` (x, y, z, w) in the world.
+
+    ``quaternion=None`` asks for the position only. The goal is reached when the
+    frame origin is within ``position_tolerance`` [m] and its orientation within
+    ``orientation_tolerance`` [rad] (angle of the rotation between them).
+    """
+
+    link: str
+    position: Sequence[float]
+    quaternion: Sequence[float] | None = (0.0, 0.0, 0.0, 1.0)
+    position_tolerance: float = 1e-3
+    orientation_tolerance: float = 1e-2
+
+    def __post_init__(self):
+        if not isinstance(self.link, str) or not self.link:
+            raise ParameterError(f"Pose link must be a link name, got {self.link!r}")
+        for name in ("position_tolerance", "orientation_tolerance"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise ParameterError(f"Pose {name} must be a finite value > 0, got {value!r}")
+        quaternion = (0.0, 0.0, 0.0, 1.0) if self.quaternion is None else self.quaternion
+        try:
+            T = pose_from_position_quaternion(self.position, quaternion)
+        except Exception as exc:  # the scene's own error names the bad value
+            raise ParameterError(f"Pose of link {self.link!r}: {exc}") from exc
+        T.flags.writeable = False
+        object.__setattr__(self, "_matrix", T)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """(4, 4) world pose of the goal frame (read-only)."""
+        return self._matrix  # type: ignore[attr-defined]
+
+
+class ReactiveStatus(enum.Enum):
+    """What a :class:`ReactiveStep` did."""
+
+    MOVING = "moving"  #: a certified step toward the goal
+    REACHED = "reached"  #: within the goal's tolerance
+    BLOCKED = "blocked"  #: no certified step: commanded to rest
+    LOCAL_MINIMUM = "local_minimum"  #: at rest short of the goal for ``stall_time``
+    ESCAPING = "escaping"  #: following a planned path out of a local minimum (``escape=True``)
+
+
+_STATUS = (ReactiveStatus.MOVING, ReactiveStatus.REACHED, ReactiveStatus.BLOCKED, ReactiveStatus.LOCAL_MINIMUM)
+
+
+@dataclass(frozen=True)
+class ReactiveStep:
+    """One control tick: command ``q`` (n_dof,) next, moving at ``velocity`` (n_dof,) [rad/s].
+
+    ``clearance`` [m]: certified lower bound of every checked pair's signed
+    distance while the arm moves from the tick's ``q`` to the commanded one
+    (obstacles where they are now). ``nearest_pair`` (names) and ``distance``
+    [m]: the nearest pair within the controller's influence range (None and
+    inf when nothing is that near). ``position_error`` [m] / ``orientation_error``
+    [rad] (pose goals) or ``joint_error`` (largest, joint goals): at the tick's
+    ``q``. ``blend``: the fraction of the desired velocity kept (1: all of it; 0:
+    braking or rest). ``n_boolean`` / ``n_distance``: the checks it took.
+    """
+
+    q: np.ndarray
+    velocity: np.ndarray
+    status: ReactiveStatus
+    clearance: float
+    nearest_pair: tuple[str, str] | None
+    distance: float
+    position_error: float
+    orientation_error: float
+    joint_error: float
+    blend: float
+    n_boolean: int
+    n_distance: int
+
+
+class ReactiveController:
+    """A potential-field controller whose every step is certified collision-free.
+
+    ``checker``: a :class:`~fieldplan.CollisionChecker` (its scene may change
+    between steps: :meth:`Scene.move <fieldplan.Scene.move>` updates it in place);
+    ``goal``: a joint configuration (n_dof,) or a :class:`Pose`. Options:
+
+    - ``group``: an SRDF planning group or joint names; other joints hold still.
+    - ``max_velocity`` / ``max_acceleration``: per joint (n_dof,) or one value;
+      default the URDF's velocity limits (:data:`DEFAULT_MAX_VELOCITY` where it
+      has none) and :data:`DEFAULT_MAX_ACCELERATION`. Position limits are the URDF's.
+    - ``gain`` [1/s]: attraction. Repulsion is a velocity damper: within
+      ``influence`` [m] of an obstacle (or of another link) a link may approach
+      it at most at ``approach_speed`` [m/s] scaled by how far it is beyond
+      ``safety_distance`` [m]; nearer than that it is pushed away.
+      ``anticipation`` [s]: a moving obstacle counts as ``anticipation x
+      max_speed`` nearer. ``padding`` [m]: clearance every step keeps (default
+      the checker's).
+    - Pose goals: ``damping`` [m] (damped least squares), ``rest`` (n_dof,) and
+      ``null_gain`` [1/s]: the posture sought in the task's null space (default
+      the middle of the limits).
+    - ``joint_tolerance``: joint-goal tolerance [rad or m]; ``stall_time`` [s] /
+      ``stall_speed`` [rad/s]: at rest short of the goal this long is a local minimum.
+    - ``escape``: on a local minimum, plan a path with :func:`fieldplan.plan`
+      (``escape_options`` passed on) and follow its waypoints (``ESCAPING``).
+    """
+
+    def __init__(
+        self,
+        checker,
+        goal,
+        *,
+        group: str | Sequence[str] | None = None,
+        max_velocity=None,
+        max_acceleration=None,
+        gain: float = 2.0,
+        approach_speed: float = 0.5,
+        influence: float = 0.15,
+        safety_distance: float = 0.01,
+        anticipation: float = 0.25,
+        padding: float | None = None,
+        damping: float = 0.01,
+        rest=None,
+        null_gain: float = 1.0,
+        joint_tolerance: float = 1e-3,
+        stall_time: float = 0.5,
+        stall_speed: float = 1e-3,
+        escape: bool = False,
+        escape_options: dict | None = None,
+        max_samples: int = 1024,
+    ):
+        self.checker = checker
+        robot = checker.robot
+        n = robot.n_dof
+        self._movable = movable_joints(checker, group)
+        lower = np.asarray(robot.lower_limits, dtype=float)
+        upper = np.asarray(robot.upper_limits, dtype=float)
+        urdf_velocity = np.array(
+            [j.limit.velocity if j.limit is not None and j.limit.velocity > 0 else DEFAULT_MAX_VELOCITY
+             for j in robot.actuated_joints], dtype=float).reshape(n)
+        self.max_velocity = _per_joint(max_velocity, urdf_velocity, n, "max_velocity")
+        self.max_acceleration = _per_joint(max_acceleration, np.full(n, DEFAULT_MAX_ACCELERATION), n,
+                                           "max_acceleration")
+        if rest is None:
+            rest = np.where(np.isfinite(lower) & np.isfinite(upper), 0.5 * (lower + upper), 0.0)
+        self.rest = _configuration(checker, rest, "rest")
+        options = _core.ReactiveOptions()
+        options.scope = native_scope("all")
+        options.padding = _nonneg(checker.padding if padding is None else padding, "padding")
+        options.gain = _positive(gain, "gain")
+        options.approach_speed = _nonneg(approach_speed, "approach_speed")
+        options.influence = _positive(influence, "influence")
+        options.safety_distance = _nonneg(safety_distance, "safety_distance")
+        if safety_distance >= influence:
+            raise ParameterError(f"safety_distance ({safety_distance} m) must be below influence ({influence} m)")
+        options.anticipation = _nonneg(anticipation, "anticipation")
+        options.damping = _nonneg(damping, "damping")
+        options.null_gain = _nonneg(null_gain, "null_gain")
+        options.stall_time = _positive(stall_time, "stall_time")
+        options.stall_speed = _nonneg(stall_speed, "stall_speed")
+        if not isinstance(max_samples, int) or max_samples < 1:
+            raise ParameterError(f"max_samples must be an int >= 1, got {max_samples!r}")
+        options.max_samples = max_samples
+        self._joint_tolerance = _positive(joint_tolerance, "joint_tolerance")
+        self.escape = bool(escape)
+        self.escape_options = dict(escape_options or {})
+        self._goal = goal
+        self._waypoints: list[np.ndarray] = []  # an escape path still to follow
+        checker._refresh_world()
+        self._native = _core.ReactiveController(
+            checker._native, options, self._native_goal(goal), lower, upper, self.max_velocity,
+            self.max_acceleration, self.rest, self._movable.astype(np.int32))
+
+    # ------------------------------------------------------------ goals
+
+    @property
+    def goal(self):
+        """The goal: a configuration (n_dof,) or a :class:`Pose`."""
+        return self._goal
+
+    def set_goal(self, goal) -> None:
+        """Steer toward ``goal`` from the next step on (the velocity carries over)."""
+        native = self._native_goal(goal)
+        self._goal = goal
+        self._waypoints = []
+        self._native.set_goal(native)
+
+    def _native_goal(self, goal):
+        if isinstance(goal, Pose):
+            return _core.pose_goal(self.checker._native, _link(self.checker, goal), np.ascontiguousarray(goal.matrix),
+                                   goal.quaternion is not None, goal.position_tolerance, goal.orientation_tolerance)
+        q = _configuration(self.checker, goal, "goal")
+        return _core.joint_goal(self.checker._native, q, self._joint_tolerance)
+
+    # ------------------------------------------------------------ control
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """(n_dof,) the last commanded joint velocity [rad/s]."""
+        return np.array(self._native.velocity)
+
+    def reset(self) -> None:
+        """Forget the commanded velocity (the arm is at rest) and any escape path."""
+        self._native.reset()
+        if self._waypoints:
+            self._waypoints = []
+            self._native.set_goal(self._native_goal(self._goal))
+
+    def step(self, q, dt: float) -> ReactiveStep:
+        """The next command from the arm's configuration ``q`` (n_dof,) over ``dt`` [s] (> 0)."""
+        checker = self.checker
+        q = _configuration(checker, q, "q")
+        if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+            raise ParameterError(f"dt must be a finite time > 0 s, got {dt!r}")
+        checker._refresh_world()
+        raw = self._native.step(q, float(dt))
+        status = _STATUS[raw[2]]
+        if self._waypoints and status in (ReactiveStatus.REACHED, ReactiveStatus.MOVING):
+            status = self._follow(raw)
+        elif status is ReactiveStatus.LOCAL_MINIMUM and self.escape and self._plan_escape(q):
+            status = ReactiveStatus.ESCAPING
+        pair = raw[4]
+        return ReactiveStep(
+            q=raw[0], velocity=raw[1], status=status, clearance=raw[3],
+            nearest_pair=checker.pairs("all")[pair] if pair >= 0 else None, distance=raw[5],
+            position_error=raw[6], orientation_error=raw[7], joint_error=raw[8], blend=raw[9],
+            n_boolean=raw[10], n_distance=raw[11])
+
+    def _follow(self, raw) -> ReactiveStatus:
+        """Advance along the escape path: the next waypoint once this one is reached."""
+        if _STATUS[raw[2]] is ReactiveStatus.REACHED:
+            self._waypoints.pop(0)
+            goal = self._waypoints[0] if self._waypoints else self._goal
+            native = (self._native_goal(goal) if not self._waypoints
+                      else _core.joint_goal(self.checker._native, goal, WAYPOINT_TOLERANCE))
+            self._native.set_goal(native)
+        return ReactiveStatus.ESCAPING if self._waypoints else ReactiveStatus.MOVING
+
+    def _plan_escape(self, q: np.ndarray) -> bool:
+        """Plan from q to the (joint) goal; follow the path's waypoints. False: none found."""
+        from .planner import PlanStatus, plan
+
+        if isinstance(self._goal, Pose):
+            goal = solve_pose(self.checker, self._goal, q)
+            if goal is None:
+                return False
+        else:
+            goal = np.asarray(self._goal, dtype=float)
+        result = plan(self.checker, q, goal, group=None, **self.escape_options)
+        if result.status is not PlanStatus.SUCCESS:
+            return False
+        self._waypoints = [np.array(w) for w in result.path[1:]]
+        self._native.set_goal(_core.joint_goal(self.checker._native, self._waypoints[0], WAYPOINT_TOLERANCE))
+        return True
+
+
+#: How near [rad] an escape waypoint is followed before the next one.
+WAYPOINT_TOLERANCE = 0.02
+
+
+def solve_pose(checker, pose: Pose, q0, *, attempts: int = 8, seed: int = 0):
+    """A collision-free configuration placing ``pose.link`` at ``pose`` (within its tolerances), or None.
+
+    Damped least squares from ``q0``, then from random configurations within
+    the limits (``attempts`` in all, seeded); each solution is checked with the
+    checker.
+    """
+    link = _link(checker, pose)
+    robot = checker.robot
+    lower, upper = robot.lower_limits, robot.upper_limits
+    lo = np.where(np.isfinite(lower), lower, -np.pi)
+    hi = np.where(np.isfinite(upper), upper, np.pi)
+    rng = np.random.default_rng(seed)
+    start = _configuration(checker, q0, "start")
+    for k in range(attempts):
+        q = start if k == 0 else rng.uniform(lo, hi)
+        q, reached = _core.solve_pose(checker._native, link, np.ascontiguousarray(pose.matrix),
+                                      pose.quaternion is not None, pose.position_tolerance,
+                                      pose.orientation_tolerance, np.ascontiguousarray(q, dtype=float),
+                                      np.asarray(lower, dtype=float), np.asarray(upper, dtype=float))
+        if reached and not checker.check_collision(q):
+            return np.array(q)
+    return None
+
+
+def _link(checker, pose: Pose) -> int:
+    """The kinematic index of the pose's link; ParameterError naming the links if unknown."""
+    if pose.link not in checker.robot.link_index:
+        raise ParameterError(f"Pose link {pose.link!r} is not a link of the robot; links: {list(checker.robot.link_names)}")
+    return int(checker.kinematics.link_indices(pose.link)[0])
+
+
+def _configuration(checker, q, what: str) -> np.ndarray:
+    try:
+        q = checker._single(q, what)
+    except ConfigurationError as exc:
+        raise type(exc)(f"{what}: {exc}") from None
+    return q
+
+
+def _per_joint(value, default: np.ndarray, n: int, what: str) -> np.ndarray:
+    out = default if value is None else np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+    bad = ~(np.isfinite(out) & (out > 0))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ParameterError(f"{what}[{i}] must be a finite value > 0, got {out[i]!r}")
+    return np.ascontiguousarray(out, dtype=float)
+
+
+def _positive(value, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ParameterError(f"{what} must be a finite value > 0, got {value!r}")
+    return float(value)
+
+
+def _nonneg(value, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise ParameterError(f"{what} must be a finite value >= 0, got {value!r}")
+    return float(value)

@@ -3,11 +3,12 @@
 Each measurement runs in a fresh Python process (nothing cached in memory),
 the median of --repeat runs:
 
-    python benchmarks/startup.py [--repeat 5]
+    python benchmarks/startup.py [--repeat 5] [--only panda g1]
 
 * ``import fieldplan``;
 * ``CollisionChecker`` for the Panda with its SRDF, and for the G1 humanoid
-  (example-robot-data), after the import;
+  (example-robot-data's 29-DOF G1, which it ships without an SRDF), after the
+  import;
 * ``fieldplan demo`` end to end (the first run after install is the first line
   of the repeats; there is no compile step or cache to warm).
 
@@ -26,6 +27,15 @@ import time
 
 import numpy as np
 
+from fieldplan.robot.example_robots import ROBOTS as LIBRARY_ROBOTS
+
+#: Robots whose checker is timed: short name -> (URDF, SRDF or None), inside example-robot-data's
+#: ``robots`` folder (``fieldplan.robot.example_robots.robots_dir``).
+ROBOTS = {
+    "panda": LIBRARY_ROBOTS["panda"],
+    "g1": ("g1_description/urdf/g1_29dof_rev_1_0.urdf", None),
+}
+
 
 def fresh(code: str) -> float:
     """Seconds that ``code`` (which prints its own timing) reports from a fresh interpreter."""
@@ -36,10 +46,11 @@ def fresh(code: str) -> float:
 IMPORT = "import time; t = time.perf_counter(); import fieldplan; print(time.perf_counter() - t)"
 CHECKER = """
 import time, fieldplan
-from fieldplan.robot.example_robots import robot_files
-urdf, srdf = robot_files({robot!r})
+from fieldplan.robot.example_robots import robots_dir
+urdf, srdf = {files!r}
+root = robots_dir()
 t = time.perf_counter()
-fieldplan.CollisionChecker(urdf, srdf=srdf)
+fieldplan.CollisionChecker(root / urdf, srdf=None if srdf is None else root / srdf)
 print(time.perf_counter() - t)
 """
 PINOCCHIO = """
@@ -49,7 +60,7 @@ urdf, srdf = robot_files("panda")
 t = time.perf_counter()
 import pinocchio as pin
 m = pin.buildModelFromUrdf(str(urdf))
-g = pin.buildGeomFromUrdf(m, str(urdf), pin.GeometryType.COLLISION, package_dirs=[str(urdf.parents[3])])
+g = pin.buildGeomFromUrdf(m, str(urdf), pin.GeometryType.COLLISION, package_dirs=[str(urdf.parents[4])])
 g.addAllCollisionPairs()
 pin.removeCollisionPairs(m, g, str(srdf))
 print(time.perf_counter() - t)
@@ -64,19 +75,27 @@ def demo_seconds() -> float:
         return time.perf_counter() - t
 
 
+#: The rows, in the order they run.
+ROWS = ("import", "panda", "pinocchio", "g1", "demo")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--only", nargs="+", choices=ROWS, default=list(ROWS), help="rows to time (default: all)")
     args = ap.parse_args(argv)
     rows = {
-        "import fieldplan": lambda: fresh(IMPORT),
-        "CollisionChecker, Panda + SRDF": lambda: fresh(CHECKER.format(robot="panda")),
-        "pinocchio + coal model, Panda + SRDF": lambda: fresh(PINOCCHIO),
-        "CollisionChecker, G1 humanoid + SRDF": lambda: fresh(CHECKER.format(robot="g1")),
-        "fieldplan demo (whole run)": demo_seconds,
+        "import": ("import fieldplan", lambda: fresh(IMPORT)),
+        "panda": ("CollisionChecker, Panda + SRDF", lambda: fresh(CHECKER.format(files=ROBOTS["panda"]))),
+        "pinocchio": ("pinocchio + coal model, Panda + SRDF", lambda: fresh(PINOCCHIO)),
+        "g1": ("CollisionChecker, G1 humanoid (no SRDF)", lambda: fresh(CHECKER.format(files=ROBOTS["g1"]))),
+        "demo": ("fieldplan demo (whole run)", demo_seconds),
     }
     print(f"median of {args.repeat} fresh processes [s] (first run in brackets)")
-    for name, fn in rows.items():
+    for key in ROWS:
+        if key not in args.only:
+            continue
+        name, fn = rows[key]
         t = [fn() for _ in range(args.repeat)]
         print(f"  {name:<40} {np.median(t):7.3f}   ({t[0]:.3f})")
     print("targets: import <= 0.4 s; Panda checker <= 0.3 s; G1 checker <= 3 s; first demo <= 15 s, later <= 6 s")

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from planning_worlds import point_robot
 
 from fieldplan import CollisionChecker, Scene, Sphere
 from fieldplan.app.scenarios import GOAL, START, demo_checker, run_scenario, scenarios
 from fieldplan.errors import ConfigurationError, ParameterError, SceneError
 from fieldplan.planning.reactive import Pose, ReactiveController, ReactiveStatus, solve_pose
-from planning_worlds import point_robot
 
 DT = 0.005
 
@@ -162,3 +162,16 @@ def test_scenario_steps_are_free_against_the_true_trajectories(scenario):
     assert (run.clearances[taken] <= dense[taken] + 1e-6).all() or scenario.obstacles
     still = ~taken
     assert np.array_equal(run.Q[1:][still], run.Q[:-1][still])
+
+
+def test_plan_accepts_a_pose_goal():
+    from fieldplan import PlanStatus, plan
+
+    checker = demo_checker()
+    pose = Pose("tcp", (0.45, -0.2, 0.15), (1.0, 0.0, 0.0, 0.0))
+    result = plan(checker, START, pose, seed=1)
+    assert result.status is PlanStatus.SUCCESS
+    T = np.asarray(checker.kinematics.fk(result.path[-1]))[checker.kinematics.link_indices("tcp")[0]]
+    assert np.linalg.norm(T[:3, 3] - pose.position) <= 1e-3
+    with pytest.raises(ConfigurationError, match="no collision-free"):
+        plan(checker, START, Pose("tcp", (5.0, 0.0, 0.0), None))

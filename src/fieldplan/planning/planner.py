@@ -421,13 +421,22 @@ def _from_outcome(checker, o: dict, opt: PlanOptions) -> PlanResult:
 def plan(checker, start, goal, **options) -> PlanResult:
     """Plan a certified collision-free joint-space path from ``start`` to ``goal``.
 
-    ``start``, ``goal``: (n_dof,) [rad | m] (or dicts joint name -> value).
-    ``options``: fields of :class:`PlanOptions` (unknown names raise
-    :class:`ParameterError` listing the valid ones). Returns a
-    :class:`PlanResult`; never raises for planning failures.
+    ``start``, ``goal``: (n_dof,) [rad | m] (or dicts joint name -> value); ``goal`` may be a
+    :class:`~fieldplan.Pose`, turned into a collision-free configuration first
+    (:func:`~fieldplan.planning.reactive.solve_pose`, seeded by ``seed``; none found raises
+    :class:`ConfigurationError`). ``options``: fields of :class:`PlanOptions` (unknown names
+    raise :class:`ParameterError` listing the valid ones). Returns a :class:`PlanResult`;
+    never raises for planning failures.
     """
+    from .reactive import Pose, solve_pose
+
     began = time.perf_counter()
     opt = _options(options)
+    if isinstance(goal, Pose):
+        pose = goal
+        goal = solve_pose(checker, pose, start, seed=0 if opt.seed is None else int(opt.seed))
+        if goal is None:
+            raise ConfigurationError(f"no collision-free configuration places link {pose.link!r} at the goal pose")
     problems = _Problems(checker, [start], [goal], opt)
     result = problems.refusal(0, checker.padding) or problems.run([0], [_seed(opt.seed)], 1)[0]
     return replace(result, wall_time=time.perf_counter() - began)

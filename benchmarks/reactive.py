@@ -1,0 +1,124 @@
+"""Reactive controller: per-tick latency from Python, and the scenario table re-checked with coal.
+
+    python benchmarks/reactive.py [--ticks 3000] [--archive PATH] [--no-scenarios]
+
+1. Panda + SRDF in the first MotionBenchMaker scene, heading for the problem's goal, with 3
+   spheres (max_speed 0.5 m/s) circling near the arm and moved every tick: the latency of
+   ``ReactiveController.step`` and of the whole tick (3 ``Scene.move`` + step), beside one
+   pinocchio + coal ``computeDistances`` on the same hulls (the least a coal-based controller
+   computes per tick).
+2. The same with a 10,000-point cloud replaced every tick (``Scene.remove`` + ``Scene.add``).
+3. The scenario suite on the bundled arm (``fieldplan.app.scenarios``): goal reached, time to
+   goal, ticks blocked, and coal's dense re-check against the obstacles' true trajectories
+   (collisions and least clearance).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import MBM_ARCHIVE  # noqa: E402
+
+from fieldplan import CollisionChecker, PointCloud, Sphere  # noqa: E402
+from fieldplan.app.peers import CoalPeer, dense_trajectory_clearance  # noqa: E402
+from fieldplan.app.scenarios import demo_checker, run_scenario, scenarios  # noqa: E402
+from fieldplan.io.moveit import iter_mbm_problems, load_motion_request, load_planning_scene  # noqa: E402
+from fieldplan.planning.reactive import ReactiveController  # noqa: E402
+from fieldplan.robot.example_robots import robot_files  # noqa: E402
+
+DT = 0.001  # [s] 1 kHz
+CLOUD_POINTS = 10_000
+
+
+def orbit(k: int, i: int) -> tuple[float, float, float]:
+    """Where sphere i is at tick k: circling 0.35 m around the arm's base at 0.5 m/s."""
+    phase = 2 * np.pi * i / 3 + 0.5 * k * DT / 0.7
+    return (0.7 * np.cos(phase), 0.7 * np.sin(phase), 0.4 + 0.1 * i)
+
+
+def percentiles(samples) -> str:
+    a = np.asarray(samples) * 1e6
+    return f"median {np.median(a):7.1f} us  p99 {np.percentile(a, 99):7.1f} us"
+
+
+def latency(archive: Path, ticks: int, cloud: bool) -> None:
+    urdf, srdf = robot_files("panda")
+    problem = next(iter_mbm_problems(archive, limit=1))
+    scene = load_planning_scene(problem.scene)
+    checker = CollisionChecker(urdf, srdf=srdf, scene=scene)
+    request = load_motion_request(problem.request, checker.robot)
+    for i in range(3):
+        scene.add(f"mover{i}", Sphere(0.05), position=orbit(0, i), max_speed=0.5)
+    rng = np.random.default_rng(0)
+    if cloud:
+        scene.add("cloud", PointCloud(rng.uniform((0.3, -0.6, 0.0), (0.9, 0.6, 0.02), (CLOUD_POINTS, 3)), 0.01))
+    lo, hi = checker.robot.lower_limits, checker.robot.upper_limits
+    # the requests open the fingers past their URDF limit: clamped
+    goal, q = np.clip(request.goal, lo, hi), np.clip(request.start, lo, hi)
+    controller = ReactiveController(checker, goal, group="arm")  # the SRDF names it "arm"
+    peer = CoalPeer(checker) if not cloud else None
+    step_times, tick_times, coal_times = [], [], []
+    for k in range(ticks):
+        t0 = time.perf_counter()
+        for i in range(3):
+            scene.move(f"mover{i}", position=orbit(k, i))
+        if cloud:
+            points = rng.uniform((0.3, -0.6, 0.0), (0.9, 0.6, 0.02), (CLOUD_POINTS, 3))
+            scene.remove("cloud")
+            scene.add("cloud", PointCloud(points, 0.01))
+        t1 = time.perf_counter()
+        step = controller.step(q, DT)
+        t2 = time.perf_counter()
+        step_times.append(t2 - t1)
+        tick_times.append(t2 - t0)
+        q = step.q
+        if peer is not None and k % 10 == 0:
+            q_pin = peer.configuration(q)
+            t3 = time.perf_counter()
+            peer.min_distance(q_pin)
+            coal_times.append(time.perf_counter() - t3)
+    what = f"+ {CLOUD_POINTS:,}-point cloud replaced every tick" if cloud else "+ 3 moving spheres"
+    print(f"Panda, MBM {problem.family} scene {what}, {ticks} ticks at 1 kHz, single thread")
+    print(f"  step():          {percentiles(step_times)}")
+    print(f"  whole tick:      {percentiles(tick_times)}")
+    if coal_times:
+        ratio = np.median(coal_times) / np.median(step_times)
+        print(f"  coal distances:  {percentiles(coal_times)}   (one computeDistances;"
+              f" fieldplan's whole step is {ratio:.1f}x faster)")
+
+
+def scenario_table() -> None:
+    print("scenario suite, bundled arm at 200 Hz, coal re-check every 1 mm / 1 mrad along the true trajectories")
+    print(f"{'scenario':<16} {'reached':>7} {'to goal':>8} {'blocked':>8} {'collisions':>10}"
+          f" {'in taken ticks':>14} {'min clearance':>13}")
+    for scenario in scenarios():
+        run = run_scenario(scenario)
+        peer = CoalPeer(demo_checker(scenario.obstacles))
+        dense = dense_trajectory_clearance(peer, run)
+        taken = np.array([s.value != "blocked" for s in run.statuses])
+        print(f"{scenario.name:<16} {'yes' if run.reached else 'no':>7} {run.time_to_goal:>7.2f}s"
+              f" {run.blocked_ticks():>8} {int((dense <= 0).sum()):>10} {int((dense[taken] <= 0).sum()):>14}"
+              f" {dense.min():>12.4f}m")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ticks", type=int, default=3000)
+    ap.add_argument("--archive", type=Path, default=MBM_ARCHIVE, help="MBM problems.tar.bz2")
+    ap.add_argument("--no-scenarios", action="store_true")
+    args = ap.parse_args(argv)
+    latency(args.archive, args.ticks, cloud=False)
+    latency(args.archive, max(100, args.ticks // 10), cloud=True)
+    if not args.no_scenarios:
+        scenario_table()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

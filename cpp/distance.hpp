@@ -40,6 +40,21 @@ struct DistanceResult {
   Vec3 pa, pb;      // world witnesses (zero for kAbove)
 };
 
+// Witness points closer than this [m] count as touching.
+constexpr double kTouchTol = 1e-9;
+
+// The unit direction along which moving body b (witness pb) away from body a (witness pa)
+// increases their signed distance d: towards pb when apart, the other way when overlapping;
+// for touching witnesses, from `inside_a` (a point inside a) to pb. Zero when undefined.
+inline Vec3 separation_direction(Vec3 pa, Vec3 pb, double d, Vec3 inside_a) {
+  const Vec3 diff = pb - pa;
+  const double len = norm(diff);
+  if (len > kTouchTol) return ((d < 0.0 ? -1.0 : 1.0) / len) * diff;
+  const Vec3 v = pb - inside_a;
+  const double lv = norm(v);
+  return lv > 0.0 ? (1.0 / lv) * v : Vec3{};
+}
+
 // Signed (or, unsigned: 0 on overlap) distance of A and B; gives up with kAbove once the
 // distance is proven above `cutoff` [m] (inf: never).
 inline DistanceResult distance(const PosedBody& A, const PosedBody& B, bool signed_distance, double cutoff,

@@ -10,8 +10,6 @@ namespace fieldplan {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-// Witness points closer than this [m] count as touching: the direction comes from link a's centroid.
-constexpr double kTouchTol = 1e-9;
 
 struct Bump {
   double value, slope;  // U and dU/dd
@@ -101,16 +99,8 @@ double evaluate_field(const CollisionWorld& w, const Field& f, const double* q, 
     const BodyPair bp = w.pair(f.scope, p);
     const bool world = w.is_world(f.scope, p);
     const int la = w.body_link[bp.a];
-    const Vec3 diff = r.pb - r.pa;
-    const double len = norm(diff);
-    Vec3 u;
-    if (len > kTouchTol) {  // moving b along u increases the distance: towards b when apart, out when overlapping
-      u = ((r.distance < 0.0 ? -1.0 : 1.0) / len) * diff;
-    } else {  // touching: away from the centroid of link a's body
-      const Vec3 v = r.pb - pw.link_pose(la).apply(f.centroid[bp.a]);
-      const double lv = norm(v);
-      u = lv > 0.0 ? (1.0 / lv) * v : Vec3{};
-    }
+    // touching witnesses: away from the centroid of link a's body
+    const Vec3 u = separation_direction(r.pa, r.pb, r.distance, pw.link_pose(la).apply(f.centroid[bp.a]));
     add_jacobian_transpose(w.kin, pw, la, r.pa, u, -b.slope, grad);
     if (!world) add_jacobian_transpose(w.kin, pw, w.body_link[bp.b], r.pb, u, b.slope, grad);
   }

@@ -127,10 +127,12 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
         r = nr.score * kRadiusSafety;  // certifies (t - r, t + r)
         return kRadius;
       }
-      if (horizon_ > 0.0 && until > t) {
+      if (horizon_ > 0.0 && until > t) {  // free with the growth of t's own time?
         ++out.n_boolean;
-        if (!at(t, t).any_collision(scope_, padding)) return kSplit;
-        until = t;
+        posed.set_horizon(horizon_ * t);
+        const bool hit = posed.any_collision(scope_, padding);
+        posed.set_horizon(horizon_ * until);
+        if (!hit) return kSplit;
       }
       if (!low || nr.smallest <= low->floor + kContactTol) {
         out.free = false;

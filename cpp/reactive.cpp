@@ -13,8 +13,6 @@ namespace fieldplan {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-// Witness points closer than this [m] count as touching: the push comes from the body's centre.
-constexpr double kTouchTol = 1e-9;
 // Blends of the desired velocity with braking tried after the desired one fails.
 constexpr double kBlends[] = {1.0, 0.5, 0.25, 0.0};
 // [m] damping of the null-space projector: small, so the rest posture barely leaks into the task
@@ -29,6 +27,17 @@ constexpr int kLimitRounds = 3;
 void expect_joints(const std::vector<double>& v, int n, const char* what) {
   if (static_cast<int>(v.size()) != n) throw std::invalid_argument(std::string(what) + " must have n_dof values");
 }
+
+}  // namespace
+
+// [s] to stop from joint velocity v, braking along the same line at the acceleration limits.
+double ReactiveController::stop_time(const std::vector<double>& v) const {
+  double t = 0.0;
+  for (size_t i = 0; i < v.size(); ++i) t = std::max(t, std::fabs(v[i]) / o_.max_acceleration[i]);
+  return t;
+}
+
+namespace {
 
 }  // namespace
 
@@ -63,13 +72,18 @@ void ReactiveController::set_goal(ReactiveGoal goal) {
   }
   goal_ = std::move(goal);
   stalled_ = 0.0;
-  // Goal relief (as the planner's field): a pair nearer than `influence` at a joint goal repels
-  // only within its goal clearance, so the goal stays a rest point; moving obstacles keep theirs.
+  std::shared_lock<std::shared_mutex> lock(world_->mutex);
+  goal_relief();
+}
+
+void ReactiveController::goal_relief() {
+  // A pair nearer than `influence` at a joint goal repels only within its goal clearance (as the
+  // planner's field), so the goal stays a rest point; moving obstacles keep the whole influence.
   const CollisionWorld& w = *world_;
   const int P = w.n_pairs(o_.scope);
   relief_.assign(P, o_.influence);
+  relief_layout_ = w.layout;
   if (goal_.is_pose || P == 0) return;
-  std::shared_lock<std::shared_mutex> lock(w.mutex);
   std::vector<double> d(P), pa(3 * static_cast<size_t>(P)), pb(3 * static_cast<size_t>(P));
   std::vector<double> cutoff(P, o_.influence + o_.padding);
   QueryScratch& s = thread_scratch(w);
@@ -77,8 +91,7 @@ void ReactiveController::set_goal(ReactiveGoal goal) {
   PosedWorld(w, s, 1, 0).all_distances(o_.scope, cutoff.data(), d.data(), pa.data(), pb.data());
   for (int p = 0; p < P; ++p) {
     if (w.is_world(o_.scope, p) && w.static_speed[w.pair(o_.scope, p).b] > 0.0) continue;
-    relief_[p] = std::min(relief_[p], d[p] - o_.padding);
-    if (relief_[p] <= 0.0) relief_[p] = 0.0;
+    relief_[p] = std::max(0.0, std::min(relief_[p], d[p] - o_.padding));
   }
 }
 
@@ -158,21 +171,12 @@ void ReactiveController::repulsion(PosedWorld& pw, ReactiveStep& out) {
   // The approach speed of a pair along its witness direction u is g . v, g = J_a(p_a)^T u -
   // J_b(p_b)^T u: at most approach_speed (d - d_s) / (rho - d_s), d_s the safety distance.
   constraints_ = 0;
-  auto bound = [&](int p, double clearance, int la, Vec3 pa, int lb, Vec3 pb, bool apart, Vec3 centre_a) {
+  auto bound = [&](int p, double d, double clearance, int la, Vec3 pa, int lb, Vec3 pb, Vec3 centre_a) {
     const double rho = relief_[p];
     if (!(clearance < rho) || o_.approach_speed == 0.0) return;
     const double ds = std::min(o_.safety_distance, 0.5 * rho);
-    const Vec3 diff = pb - pa;
-    const double len = norm(diff);
-    Vec3 u;  // from a toward b
-    if (len > kTouchTol) {
-      u = ((apart ? 1.0 : -1.0) / len) * diff;
-    } else {
-      const Vec3 v = pb - centre_a;
-      const double lv = norm(v);
-      if (!(lv > 0.0)) return;
-      u = (1.0 / lv) * v;
-    }
+    const Vec3 u = separation_direction(pa, pb, d, centre_a);  // from a toward b
+    if (norm2(u) == 0.0) return;
     const size_t c = constraints_++;
     if (gradient_.size() < (c + 1) * n) gradient_.resize((c + 1) * n), limit_.resize(c + 1);
     double* g = gradient_.data() + c * n;
@@ -195,7 +199,7 @@ void ReactiveController::repulsion(PosedWorld& pw, ReactiveStep& out) {
       const int s = w.world_pairs[nr.pair].b;
       const double reach = o_.anticipation * w.static_speed[s];
       const Vec3 centre = pw.link_pose(w.body_link[m]).apply(w.robot.bodies[m].centre);
-      bound(offset + nr.pair, d - o_.padding - reach, w.body_link[m], nr.pa, -1, nr.pb, d > 0.0, centre);
+      bound(offset + nr.pair, d, d - o_.padding - reach, w.body_link[m], nr.pa, -1, nr.pb, centre);
     }
   }
   self_distance_.assign(w.n_self(o_.scope), cutoff);
@@ -206,7 +210,7 @@ void ReactiveController::repulsion(PosedWorld& pw, ReactiveStep& out) {
     if (r.distance < out.distance) out.distance = r.distance, out.pair = p;
     const BodyPair bp = w.self_pairs[p];
     const Vec3 centre = pw.link_pose(w.body_link[bp.a]).apply(w.robot.bodies[bp.a].centre);
-    bound(p, r.distance - o_.padding, w.body_link[bp.a], r.pa, w.body_link[bp.b], r.pb, r.distance > 0.0, centre);
+    bound(p, r.distance, r.distance - o_.padding, w.body_link[bp.a], r.pa, w.body_link[bp.b], r.pb, centre);
   }
 }
 
@@ -250,8 +254,7 @@ void ReactiveController::limit(const double* q, double dt) {
 bool ReactiveController::certified(const double* q, const std::vector<double>& v, double dt, ReactiveStep& out) {
   const CollisionWorld& w = *world_;
   const int n = w.kin.n_dof;
-  double stop = 0.0;  // [s] braking time along the line
-  for (int i = 0; i < n; ++i) stop = std::max(stop, std::fabs(v[i]) / o_.max_acceleration[i]);
+  const double stop = stop_time(v);
   if (stop == 0.0) {  // at rest: free while the obstacles move for dt?
     QueryScratch& s = thread_scratch(w);
     pose_chunk<1>(w, s, q, 1);
@@ -293,6 +296,7 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
   const CollisionWorld& w = *world_;
   const int n = w.kin.n_dof;
   std::shared_lock<std::shared_mutex> lock(w.mutex);
+  if (relief_layout_ != w.layout) goal_relief();  // the obstacles were replaced: new pairs
   ReactiveStep out;
   desired_.assign(n, 0.0);
   {
@@ -310,8 +314,7 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
   }
   limit(q, dt);
   // braking along the line of the last command, as fast as the acceleration limits allow
-  double stop = 0.0;
-  for (int i = 0; i < n; ++i) stop = std::max(stop, std::fabs(velocity_[i]) / o_.max_acceleration[i]);
+  const double stop = stop_time(velocity_);
   const double keep = stop > dt ? 1.0 - dt / stop : 0.0;
   braking_.resize(n);
   for (int i = 0; i < n; ++i) braking_[i] = keep * velocity_[i];

@@ -90,6 +90,9 @@ class ReactiveController {
   void repulsion(PosedWorld& pw, ReactiveStep& out);
   // desired_ projected onto the approach-speed bounds.
   void damp();
+  // relief_ for the goal and the world's current pairs (the caller holds the world's lock).
+  void goal_relief();
+  double stop_time(const std::vector<double>& v) const;
   // desired_ within the velocity and acceleration limits, slow enough to stop before the position limits.
   void limit(const double* q, double dt);
   // Is the step with velocity v, and the stop after it, certified free (see the header comment)?
@@ -105,6 +108,7 @@ class ReactiveController {
   std::vector<double> jac_, body_distance_, self_distance_;
   std::vector<char> locked_;  // joints the pose task leaves out this tick
   std::vector<double> relief_;  // [m] repulsion range of each pair of the scope (goal relief)
+  uint64_t relief_layout_ = 0;  // the world's obstacle layout relief_ was made for
   std::vector<double> gradient_, limit_;  // approach-speed bounds g . v <= limit, n_dof per g
   size_t constraints_ = 0;
   double stalled_ = 0.0;  // [s] at rest short of the goal

@@ -64,6 +64,7 @@ class CollisionWorld {
     static_pose = std::move(poses);
     world_pairs = std::move(pairs);
     static_speed = std::move(speeds);
+    ++layout;
     max_static_speed = 0.0;
     for (double v : static_speed) max_static_speed = std::max(max_static_speed, v);
     const int S = statics.size();
@@ -138,6 +139,7 @@ class CollisionWorld {
   std::vector<WorldBox> static_box;
   ObstacleTree tree;
   std::vector<double> static_speed;  // [m/s] per static body
+  uint64_t layout = 0;               // counts set_obstacles calls: pair indices change with it
   double max_static_speed = 0.0;
   std::vector<BodyPair> world_pairs;
   std::vector<int32_t> item_pair;  // (tree item position, robot body) -> world pair index, -1: none

@@ -123,6 +123,8 @@ def test_scene_moves_update_the_controller_in_place():
 
 @pytest.mark.parametrize("bad, error", [
     (dict(gain=0.0), ParameterError), (dict(max_velocity=-1.0), ParameterError),
+    (dict(max_velocity=[1.0, 2.0]), ParameterError), (dict(max_samples=0), ParameterError),
+    (dict(anticipation=float("nan")), ParameterError),
     (dict(max_acceleration=[1.0] * 6 + [np.nan]), ParameterError),
     (dict(safety_distance=0.2, influence=0.1), ParameterError),
     (dict(group="no_such_group"), ParameterError), (dict(rest=[0.0] * 3), ConfigurationError),
@@ -145,6 +147,64 @@ def test_bad_goals_and_steps_are_named():
         c.step([0.0, 9.0, 0, 0, 0, 0, 0], DT)
     with pytest.raises(SceneError, match="max_speed"):
         Scene().add("ball", Sphere(0.1), max_speed=-1.0)
+    with pytest.raises(ParameterError, match="position_tolerance"):
+        Pose("tcp", (0.5, 0.0, 0.2), position_tolerance=0.0)
+    with pytest.raises(ParameterError, match="position"):
+        Pose("tcp", (0.5, 0.0))
+    with pytest.raises(ValueError, match="horizon"):
+        checker._native.segment(np.array(START), np.array(GOAL), 0, 0.0, 64, -1.0)
+
+
+def test_moves_keep_the_speed_bound():
+    scene = Scene()
+    scene.add("ball", Sphere(0.1), max_speed=0.7)
+    assert scene.move("ball", position=(1.0, 0.0, 0.0)).max_speed == 0.7
+
+
+def test_obstacles_added_after_the_goal_are_seen():
+    # the goal relief is per pair: a scene whose pairs change under the controller gets new relief
+    scene = Scene()
+    checker = CollisionChecker(point_robot(2, limit=1.0), scene=scene)
+    c = ReactiveController(checker, [0.9, 0.0])
+    assert c.step([0.0, 0.0], DT).nearest_pair is None
+    for i in range(3):
+        scene.add(f"ball{i}", Sphere(0.05), position=(0.1 + 0.3 * i, 0.17, 0.0))
+    s = c.step([0.0, 0.0], DT)
+    assert s.nearest_pair == ("l1", "ball0")
+    steps = _run(c, s.q, 800)
+    assert steps[-1].status is ReactiveStatus.REACHED
+    assert min(st.distance for st in steps) > 0
+
+
+def test_set_goal_and_reset():
+    checker = CollisionChecker(point_robot(2, limit=1.0))
+    c = ReactiveController(checker, [0.5, 0.0], max_acceleration=1.0)
+    s = _run(c, np.array([0.0, 0.0]), 50)[-1]
+    assert s.velocity[0] > 0 and np.allclose(c.velocity, s.velocity)
+    c.set_goal([-0.5, 0.0])
+    assert np.allclose(c.goal, [-0.5, 0.0])
+    nxt = c.step(s.q, DT)
+    assert nxt.velocity[0] == pytest.approx(s.velocity[0] - 1.0 * DT)  # braking within the limit
+    c.reset()
+    assert np.array_equal(c.velocity, [0.0, 0.0])
+    assert c.step(s.q, DT).velocity[0] == pytest.approx(-1.0 * DT)
+
+
+def test_local_minimum_reported_and_escaped_by_planning():
+    from planning_worlds import WALL, world
+
+    checker = world(WALL)
+    start, goal = np.array([-0.5, 0.0]), np.array([0.5, 0.0])
+    stuck = ReactiveController(checker, goal, stall_time=0.2)
+    steps = _run(stuck, start, 1500)
+    assert steps[-1].status is ReactiveStatus.LOCAL_MINIMUM
+    assert steps[-1].q[0] < 0
+    c = ReactiveController(checker, goal, stall_time=0.2, escape=True, escape_options={"seed": 3})
+    steps = _run(c, start, 4000)
+    statuses = {s.status for s in steps}
+    assert ReactiveStatus.ESCAPING in statuses
+    assert steps[-1].status is ReactiveStatus.REACHED
+    assert min(s.clearance for s in steps) > 0
 
 
 @pytest.mark.parametrize("scenario", scenarios(), ids=lambda s: s.name)
@@ -159,9 +219,11 @@ def test_scenario_steps_are_free_against_the_true_trajectories(scenario):
     dense = dense_trajectory_clearance(peer, run)
     taken = np.array([s is not ReactiveStatus.BLOCKED for s in run.statuses])
     assert (dense[taken] > 0).all()
-    assert (run.clearances[taken] <= dense[taken] + 1e-6).all() or scenario.obstacles
     still = ~taken
     assert np.array_equal(run.Q[1:][still], run.Q[:-1][still])
+    # the reported clearance bounds the step with the obstacles where they were at its start
+    held = dense_trajectory_clearance(peer, run, obstacles_held=True)
+    assert (run.clearances <= held + 1e-6).all()
 
 
 def test_plan_accepts_a_pose_goal():

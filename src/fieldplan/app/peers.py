@@ -82,6 +82,8 @@ class CoalPeer:
             index[name] = self.geom.addGeometryObject(
                 pin.GeometryObject(name, frame.parentJoint, fid, placement, shape)
             )
+        #: obstacle name -> (geometry index, its placement in the obstacle's frame), for :meth:`move`
+        self._obstacle_frames: dict[str, tuple[int, np.ndarray]] = {}
         if checker.scene is not None:
             sampled = set(self.sampled_bodies)
             for name, elements in checker.scene.to_bodies():
@@ -90,6 +92,8 @@ class CoalPeer:
                 shape, T = coal_shape(elements)
                 placement = pin.SE3(T[:3, :3].copy(), T[:3, 3].copy())
                 index[name] = self.geom.addGeometryObject(pin.GeometryObject(name, 0, 0, placement, shape))
+                if name in checker.scene:  # not a point of a cloud
+                    self._obstacle_frames[name] = (index[name], np.linalg.inv(checker.scene.get(name).pose) @ T)
             self.sampled_bodies = frozenset(sampled)
         self.pairs = checker.pairs(scope)
         for a, b in self.pairs:
@@ -101,6 +105,12 @@ class CoalPeer:
             if epa_tolerance is not None:
                 req.epa_tolerance = epa_tolerance
         self._q_map = _q_map(pin, self.model, checker.robot)
+
+    def move(self, name: str, pose: np.ndarray) -> None:
+        """Place obstacle ``name`` (not a point cloud) at world pose ``pose`` (4, 4)."""
+        i, frame = self._obstacle_frames[name]
+        T = pose @ frame
+        self.geom.geometryObjects[i].placement = self.pin.SE3(T[:3, :3].copy(), T[:3, 3].copy())
 
     def configuration(self, q: np.ndarray) -> np.ndarray:
         """pinocchio ``q`` (nq,) of a fieldplan configuration (n_dof,)."""
@@ -145,27 +155,28 @@ def _q_map(pin, model, robot):
     return out
 
 
-def dense_trajectory_clearance(peer: CoalPeer, run, *, step: float = 1e-3) -> np.ndarray:
+def dense_trajectory_clearance(peer: CoalPeer, run, *, step: float = 1e-3, obstacles_held: bool = False) -> np.ndarray:
     """(T - 1,) least signed distance [m] coal finds over each tick of a scenario ``run``
     (:class:`~fieldplan.app.scenarios.ScenarioRun`), sampled so that between samples no joint
     turns more than ``step`` [rad] and no obstacle moves more than ``step`` [m]; the arm moves
-    linearly from tick to tick, each obstacle along its true trajectory.
+    linearly from tick to tick, each obstacle along its true trajectory (``obstacles_held``:
+    held where it is at the tick's start, as the controller's reported clearance assumes).
     """
-    pin = peer.pin
-    index = {peer.geom.geometryObjects[i].name: i for i in range(len(peer.geom.geometryObjects))}
     scenario = run.scenario
     out = np.empty(len(run.times) - 1)
+    pose = np.eye(4)
     for k in range(len(run.times) - 1):
         t0, t1 = run.times[k], run.times[k + 1]
         a, b = run.Q[k], run.Q[k + 1]
-        travel = max((np.linalg.norm(ob.position(t1) - ob.position(t0)) for ob in scenario.obstacles), default=0.0)
+        travel = 0.0 if obstacles_held else max(
+            (np.linalg.norm(ob.position(t1) - ob.position(t0)) for ob in scenario.obstacles), default=0.0)
         n = max(1, int(np.ceil(max(np.abs(b - a).max(), travel) / step)))
         best = np.inf
         for s in np.linspace(0.0, 1.0, n + 1):
-            t = t0 + s * (t1 - t0)
+            t = t0 if obstacles_held else t0 + s * (t1 - t0)
             for ob in scenario.obstacles:
-                geometry = peer.geom.geometryObjects[index[ob.name]]
-                geometry.placement = pin.SE3(np.eye(3), ob.position(t))
+                pose[:3, 3] = ob.position(t)
+                peer.move(ob.name, pose)
             best = min(best, peer.min_distance(peer.configuration(a + s * (b - a)))[0])
         out[k] = best
     return out

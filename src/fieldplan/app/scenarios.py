@@ -12,6 +12,7 @@ result densely against the true trajectories with coal
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -132,8 +133,6 @@ def scenarios() -> list[Scenario]:
 
 def run_scenario(scenario: Scenario, *, checker=None, **controller_options) -> ScenarioRun:
     """Run ``scenario`` in closed loop; ``controller_options`` go to :class:`ReactiveController`."""
-    import time
-
     checker = checker or demo_checker(scenario.obstacles)
     scene = checker.scene
     controller = ReactiveController(checker, scenario.goal, **controller_options)

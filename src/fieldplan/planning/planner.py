@@ -54,6 +54,7 @@ from .. import _core
 from ..errors import ConfigurationError, ParameterError, ShapeError
 from .groups import movable_joints
 from .motion import DEFAULT_MAX_SAMPLES, motion_bounds, native_scope, path_is_free, segment_is_free
+from .reactive import Pose, solve_pose
 from .workspace import WorkspaceField, body_centroids
 
 log = logging.getLogger(__name__)
@@ -428,8 +429,6 @@ def plan(checker, start, goal, **options) -> PlanResult:
     raise :class:`ParameterError` listing the valid ones). Returns a :class:`PlanResult`;
     never raises for planning failures.
     """
-    from .reactive import Pose, solve_pose
-
     began = time.perf_counter()
     opt = _options(options)
     if isinstance(goal, Pose):

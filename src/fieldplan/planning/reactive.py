@@ -13,17 +13,17 @@ it covers; when no such step exists the controller commands rest and reports
 from __future__ import annotations
 
 import enum
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from .. import _core
-from ..errors import ConfigurationError, ParameterError
+from ..errors import ConfigurationError, ParameterError, SceneError, ShapeError
 from ..geometry.scene import pose_from_position_quaternion
 from .groups import movable_joints
 from .motion import native_scope
+from .workspace import _real
 
 __all__ = [
     "DEFAULT_MAX_ACCELERATION",
@@ -59,13 +59,11 @@ class Pose:
         if not isinstance(self.link, str) or not self.link:
             raise ParameterError(f"Pose link must be a link name, got {self.link!r}")
         for name in ("position_tolerance", "orientation_tolerance"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise ParameterError(f"Pose {name} must be a finite value > 0, got {value!r}")
+            object.__setattr__(self, name, _real(getattr(self, name), f"Pose {name}", positive=True))
         quaternion = (0.0, 0.0, 0.0, 1.0) if self.quaternion is None else self.quaternion
         try:
             T = pose_from_position_quaternion(self.position, quaternion)
-        except Exception as exc:  # the scene's own error names the bad value
+        except (SceneError, ShapeError) as exc:  # they name the bad value
             raise ParameterError(f"Pose of link {self.link!r}: {exc}") from exc
         T.flags.writeable = False
         object.__setattr__(self, "_matrix", T)
@@ -171,6 +169,7 @@ class ReactiveController:
         self.checker = checker
         robot = checker.robot
         n = robot.n_dof
+        self._group = group
         self._movable = movable_joints(checker, group)
         lower = np.asarray(robot.lower_limits, dtype=float)
         upper = np.asarray(robot.upper_limits, dtype=float)
@@ -185,22 +184,22 @@ class ReactiveController:
         self.rest = _configuration(checker, rest, "rest")
         options = _core.ReactiveOptions()
         options.scope = native_scope("all")
-        options.padding = _nonneg(checker.padding if padding is None else padding, "padding")
-        options.gain = _positive(gain, "gain")
-        options.approach_speed = _nonneg(approach_speed, "approach_speed")
-        options.influence = _positive(influence, "influence")
-        options.safety_distance = _nonneg(safety_distance, "safety_distance")
+        options.padding = _real(checker.padding if padding is None else padding, "padding", nonneg=True)
+        options.gain = _real(gain, "gain", positive=True)
+        options.approach_speed = _real(approach_speed, "approach_speed", nonneg=True)
+        options.influence = _real(influence, "influence", positive=True)
+        options.safety_distance = _real(safety_distance, "safety_distance", nonneg=True)
         if safety_distance >= influence:
             raise ParameterError(f"safety_distance ({safety_distance} m) must be below influence ({influence} m)")
-        options.anticipation = _nonneg(anticipation, "anticipation")
-        options.damping = _nonneg(damping, "damping")
-        options.null_gain = _nonneg(null_gain, "null_gain")
-        options.stall_time = _positive(stall_time, "stall_time")
-        options.stall_speed = _nonneg(stall_speed, "stall_speed")
-        if not isinstance(max_samples, int) or max_samples < 1:
+        options.anticipation = _real(anticipation, "anticipation", nonneg=True)
+        options.damping = _real(damping, "damping", nonneg=True)
+        options.null_gain = _real(null_gain, "null_gain", nonneg=True)
+        options.stall_time = _real(stall_time, "stall_time", positive=True)
+        options.stall_speed = _real(stall_speed, "stall_speed", nonneg=True)
+        if isinstance(max_samples, bool) or not isinstance(max_samples, int) or max_samples < 1:
             raise ParameterError(f"max_samples must be an int >= 1, got {max_samples!r}")
         options.max_samples = max_samples
-        self._joint_tolerance = _positive(joint_tolerance, "joint_tolerance")
+        self._joint_tolerance = _real(joint_tolerance, "joint_tolerance", positive=True)
         self.escape = bool(escape)
         self.escape_options = dict(escape_options or {})
         self._goal = goal
@@ -249,10 +248,9 @@ class ReactiveController:
         """The next command from the arm's configuration ``q`` (n_dof,) over ``dt`` [s] (> 0)."""
         checker = self.checker
         q = _configuration(checker, q, "q")
-        if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
-            raise ParameterError(f"dt must be a finite time > 0 s, got {dt!r}")
+        dt = _real(dt, "dt [s]", positive=True)
         checker._refresh_world()
-        raw = self._native.step(q, float(dt))
+        raw = self._native.step(q, dt)
         status = _STATUS[raw[2]]
         if self._waypoints and status in (ReactiveStatus.REACHED, ReactiveStatus.MOVING):
             status = self._follow(raw)
@@ -276,16 +274,14 @@ class ReactiveController:
         return ReactiveStatus.ESCAPING if self._waypoints else ReactiveStatus.MOVING
 
     def _plan_escape(self, q: np.ndarray) -> bool:
-        """Plan from q to the (joint) goal; follow the path's waypoints. False: none found."""
+        """Plan from q to the goal (a Pose is solved first) moving the controller's joints; follow
+        the path's waypoints. False: no path found."""
         from .planner import PlanStatus, plan
 
-        if isinstance(self._goal, Pose):
-            goal = solve_pose(self.checker, self._goal, q)
-            if goal is None:
-                return False
-        else:
-            goal = np.asarray(self._goal, dtype=float)
-        result = plan(self.checker, q, goal, group=None, **self.escape_options)
+        try:
+            result = plan(self.checker, q, self._goal, group=self._group, **self.escape_options)
+        except ConfigurationError:  # no free configuration at the pose
+            return False
         if result.status is not PlanStatus.SUCCESS:
             return False
         self._waypoints = [np.array(w) for w in result.path[1:]]
@@ -338,21 +334,16 @@ def _configuration(checker, q, what: str) -> np.ndarray:
 
 
 def _per_joint(value, default: np.ndarray, n: int, what: str) -> np.ndarray:
-    out = default if value is None else np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+    """(n,) positive finite limits: ``value`` (one, or one per joint) or ``default``."""
+    if value is None:
+        out = default
+    else:
+        try:
+            out = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+        except (TypeError, ValueError):
+            raise ParameterError(f"{what} must be one value or {n} (one per joint), got {value!r}") from None
     bad = ~(np.isfinite(out) & (out > 0))
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise ParameterError(f"{what}[{i}] must be a finite value > 0, got {out[i]!r}")
     return np.ascontiguousarray(out, dtype=float)
-
-
-def _positive(value, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise ParameterError(f"{what} must be a finite value > 0, got {value!r}")
-    return float(value)
-
-
-def _nonneg(value, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-        raise ParameterError(f"{what} must be a finite value >= 0, got {value!r}")
-    return float(value)

@@ -14,6 +14,15 @@ checks the path and writes every artefact into one folder:
 ``viewer.html``     self-contained animated 3-D viewer (<= 60 frames)
 ==================  ==========================================================
 
+:func:`run_moving_demo` runs one of :mod:`fieldplan.app.scenarios` in closed
+loop with the :class:`~fieldplan.ReactiveController` and writes:
+
+==================  ==========================================================
+``viewer.html``     the arm and the moving obstacles at their true positions,
+                    one frame per shown control tick (<= 60 frames)
+``clearance.png``   each tick's certified clearance over time, statuses shaded
+==================  ==========================================================
+
 Nothing here prints: progress is reported through an optional callback
 ``progress(stage: str, fraction: float)`` (``fraction`` in [0, 1] over the
 whole run), which the CLI turns into a progress bar.
@@ -26,7 +35,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
@@ -34,19 +43,26 @@ from scipy.spatial import ConvexHull, QhullError
 from ..errors import ParameterError
 from ..robot.model import JointType, Mesh
 
+if TYPE_CHECKING:
+    from .scenarios import Scenario, ScenarioRun
+
 __all__ = [
     "DemoResult",
     "Landscape",
+    "MovingDemoResult",
     "certify",
     "compute_landscape",
     "densify",
     "link_meshes",
     "min_clearance",
+    "moving_obstacle_meshes",
     "near_links",
     "obstacle_meshes",
     "path_arclength",
     "run_demo",
+    "run_moving_demo",
     "save_path_files",
+    "scenario_summary",
     "subsample_indices",
     "unresolved_visuals",
     "write_path_outputs",
@@ -68,6 +84,8 @@ LANDSCAPE_NOTE = (
 
 ROBOT_COLOR = "#8a9bb0"
 OBSTACLE_COLOR = "#c8a165"
+#: Moving obstacles in the viewer: apart from the static ones, and not red (near links are).
+MOVING_COLOR = "#9467bd"
 
 
 #: Random-walk escapes the demo allows before the sampling bridge: enough for
@@ -530,6 +548,161 @@ def run_demo(
         padding=checker.padding,
         extra={"start": start, "goal": goal, "landscape_grid": grid, "viewer_frames": written["frames"]},
     )
+
+
+# ------------------------------------------------------------------ the moving-obstacle demo
+
+
+@dataclass(frozen=True, eq=False)
+class MovingDemoResult:
+    """What :func:`run_moving_demo` did.
+
+    ``run``: the closed loop (:class:`~fieldplan.app.scenarios.ScenarioRun`);
+    ``ticks``: (F,) indices into ``run.times`` of the viewer's frames; ``files``:
+    artefact name -> path; ``timings``: stage -> seconds; ``wall_time``: total [s].
+    """
+
+    run: ScenarioRun
+    ticks: np.ndarray
+    files: dict[str, Path]
+    timings: dict[str, float]
+    wall_time: float
+
+
+def moving_obstacle_meshes(run: ScenarioRun, ticks, *, color: str = MOVING_COLOR,
+                           opacity: float = 0.6) -> list[list]:
+    """Viewer frames of the scenario's moving obstacles at their true positions.
+
+    ``ticks``: (F,) indices into ``run.times``. Returns F lists, each one
+    :class:`~fieldplan.app.viewer.ViewMesh` per convex element of every moving
+    obstacle, placed at ``run.positions`` of that tick (world frame [m]).
+    """
+    from ..geometry.scene import Scene
+    from .viewer import ViewMesh
+
+    ticks = np.asarray(ticks, dtype=np.int64)
+    frames: list[list] = [[] for _ in ticks]
+    for ob in run.scenario.obstacles:
+        track = run.positions[ob.name]
+        alone = Scene()
+        alone.add(ob.name, ob.shape, position=tuple(track[0]))
+        # the obstacles only translate, so each frame shifts the hull at tick 0
+        for mesh in obstacle_meshes(alone, color=color, opacity=opacity):
+            for frame, shift in zip(frames, track[ticks] - track[0]):
+                frame.append(ViewMesh(mesh.name, mesh.vertices + shift, mesh.faces, color, opacity))
+    return frames
+
+
+def _static_obstacle_meshes(scene, moving: Sequence[str]) -> list:
+    """:func:`obstacle_meshes` of ``scene`` without the obstacles named in ``moving``."""
+    static = scene.copy()
+    for name in moving:
+        static.remove(name)
+    return obstacle_meshes(static)
+
+
+def _near_links_over_time(checker, run: ScenarioRun, ticks, threshold: float) -> list[set[str]]:
+    """:func:`near_links` at each tick in ``ticks``, the moving obstacles where they were then.
+
+    Moves the obstacles of ``checker.scene``; self pairs are compared with the start ``run.Q[0]``.
+    """
+    scene = checker.scene
+    out: list[set[str]] = []
+    for k in ticks:
+        for ob in run.scenario.obstacles:
+            scene.move(ob.name, position=tuple(run.positions[ob.name][k]))
+        out += near_links(checker, run.Q[k], threshold, rest=run.Q[0])
+    return out
+
+
+def _write_scenario_viewer(path, checker, run: ScenarioRun, ticks, near: float) -> Path:
+    """viewer.html of ``run``: the arm at ``ticks`` (F,) and every obstacle where it was then."""
+    from .viewer import write_viewer
+
+    obstacles = run.scenario.obstacles
+    names = ", ".join(f"{ob.name} ({ob.declared_speed:g} m/s bound)" for ob in obstacles)
+    notes = [
+        f"purple: the moving obstacles at their true positions in each frame: {names}",
+        f"red: a link closer than {near * 1000:.0f} mm to an obstacle, or to a non-adjacent link "
+        "closer than at the start",
+        f"slider: time of the frame; {len(ticks)} of {len(run.times)} control ticks shown",
+    ]
+    return write_viewer(
+        path, link_meshes(checker, run.Q[ticks]), title=f"fieldplan demo --moving: {run.scenario.name}",
+        obstacles=_static_obstacle_meshes(checker.scene, [ob.name for ob in obstacles]),
+        moving_obstacles=moving_obstacle_meshes(run, ticks),
+        highlight=_near_links_over_time(checker, run, ticks, near), notes=notes,
+        frame_labels=[f"t = {run.times[k]:.2f} s" for k in ticks],
+    )
+
+
+def run_moving_demo(
+    out_dir,
+    scenario: Scenario,
+    *,
+    max_frames: int = MAX_VIEWER_FRAMES,
+    near: float = NEAR_DISTANCE,
+    progress: Progress | None = None,
+) -> MovingDemoResult:
+    """Run ``scenario`` in closed loop (:func:`~fieldplan.app.scenarios.run_scenario`) and write
+    ``viewer.html`` (at most ``max_frames`` ticks, links closer than ``near`` [m] red) and
+    ``clearance.png`` into ``out_dir``."""
+    from . import plots
+    from .scenarios import demo_checker, run_scenario
+
+    progress = progress or _noop
+    t_all = time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    progress("closed loop", 0.0)
+    checker = demo_checker(scenario.obstacles)
+    run = run_scenario(scenario, checker=checker)
+    t1 = time.perf_counter()
+    progress("viewer", 0.3)
+    ticks = subsample_indices(len(run.times), max_frames)
+    files = {"viewer.html": _write_scenario_viewer(out / "viewer.html", checker, run, ticks, near)}
+    t2 = time.perf_counter()
+    progress("clearance.png", 0.9)
+    files["clearance.png"] = plots.plot_clearance_over_time(
+        out / "clearance.png", run.times[:-1], run.clearances, [s.value for s in run.statuses],
+        title=scenario.name,
+    )
+    t3 = time.perf_counter()
+    progress("done", 1.0)
+    timings = {"closed loop": t1 - t_all, "viewer": t2 - t1, "clearance plot": t3 - t2}
+    return MovingDemoResult(run, ticks, files, timings, t3 - t_all)
+
+
+def scenario_summary(run: ScenarioRun) -> dict[str, Any]:
+    """The numbers of a closed loop, as plain Python values.
+
+    ``reached``: at the goal at the end; ``time_to_goal`` [s]: first tick at the
+    goal (inf: never); ``min_clearance`` [m]: the smallest certified clearance of
+    any tick, with its ``min_clearance_time`` [s] and ``min_clearance_status``;
+    ``min_clearance_unblocked`` [m]: the smallest over the ticks that were not
+    ``blocked`` (inf: none); ``blocked_ticks``; ``status_counts``: status -> ticks.
+    """
+    sc = run.scenario
+    status = [s.value for s in run.statuses]
+    C = run.clearances
+    k = int(np.argmin(C))
+    unblocked = C[[s != "blocked" for s in status]]
+    return {
+        "scenario": sc.name,
+        "description": sc.description,
+        "duration": float(run.times[-1]),
+        "dt": sc.dt,
+        "n_ticks": len(status),
+        "reached": run.reached,
+        "final_status": status[-1],
+        "time_to_goal": run.time_to_goal,
+        "min_clearance": float(C[k]),
+        "min_clearance_time": float(run.times[k]),
+        "min_clearance_status": status[k],
+        "min_clearance_unblocked": float(unblocked.min()) if len(unblocked) else float("inf"),
+        "blocked_ticks": run.blocked_ticks(),
+        "status_counts": {name: status.count(name) for name in dict.fromkeys(status)},
+    }
 
 
 # ------------------------------------------------------------------ planner glue

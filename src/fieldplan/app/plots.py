@@ -17,8 +17,10 @@ from ..errors import ShapeError, require
 __all__ = [
     "GOAL_COLOR",
     "START_COLOR",
+    "STATUS_COLORS",
     "feature_edges",
     "plot_clearance",
+    "plot_clearance_over_time",
     "plot_joint_paths",
     "plot_landscape",
     "plot_snapshot",
@@ -228,6 +230,59 @@ def plot_clearance(path_png, s, clearance, padding: float = 0.0, *, waypoint_s=(
     ax.set_title("clearance along the path (all checked pairs)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path_png)
+
+
+#: Shading of the control ticks with these statuses in :func:`plot_clearance_over_time`
+#: (``"moving"``, the ordinary tick, is left unshaded).
+STATUS_COLORS = {
+    "blocked": "#d62728",
+    "reached": "#2ca02c",
+    "local_minimum": "#ff7f0e",
+    "escaping": "#9467bd",
+}
+
+
+def _status_spans(t: np.ndarray, status: Sequence[str], name: str) -> list[tuple[float, float]]:
+    """(start, end) times [s] of each run of consecutive ticks with ``status`` ``name``.
+
+    Tick ``k`` covers ``[t[k], t[k + 1])``; the last one lasts as long as the one before it.
+    """
+    period = t[-1] - t[-2] if len(t) > 1 else 0.0
+    ends = np.append(t[1:], t[-1] + period)
+    mask = np.array([s == name for s in status], dtype=np.int8)
+    edges = np.diff(np.concatenate([[0], mask, [0]]))
+    return [(float(t[a]), float(ends[b - 1])) for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1))]
+
+
+def plot_clearance_over_time(path_png, t, clearance, status: Sequence[str], *, title: str = "") -> Path:
+    """Certified clearance of a control loop's ticks over time, the ticks' statuses shaded.
+
+    ``t``: (T,) start time [s] of each tick; ``clearance``: (T,) the tick's certified
+    clearance [m] (negative = penetration); ``status``: T status names, the ones in
+    :data:`STATUS_COLORS` shaded in their colour; ``title``: added to the figure's title.
+    """
+    plt = _plt()
+    T = _array(t, "t", 1)
+    C = _array(clearance, "clearance", 1)
+    if T.shape != C.shape or len(status) != len(T) or not len(T):
+        raise ShapeError(
+            f"t {T.shape}, clearance {C.shape} and status ({len(status)},) must have the same "
+            "non-zero length"
+        )
+    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    for name, color in STATUS_COLORS.items():
+        for k, (a, b) in enumerate(_status_spans(T, status, name)):
+            ax.axvspan(a, b, color=color, alpha=0.2, lw=0, label=name.replace("_", " ") if k == 0 else None)
+    ax.plot(T, C, color="#1f77b4", lw=1.4, label="certified clearance")
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_xlim(T[0], T[-1])
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("certified clearance [m]")
+    ax.set_title("certified clearance of each control tick" + (f": {title}" if title else ""), fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
     return _save(fig, path_png)
 

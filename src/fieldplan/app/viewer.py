@@ -2,8 +2,9 @@
 
 The viewer takes arrays only: each animation frame is a list of
 :class:`ViewMesh` (the robot's hulls at one path point, world frame [m]);
-obstacles are drawn in every frame. The written file embeds plotly.js, so
-it needs no network and no server.
+static obstacles are drawn in every frame, moving obstacles as one list of
+meshes per frame (where they are at that frame). The written file embeds
+plotly.js, so it needs no network and no server.
 
 Embedded JavaScript hook (for tests and scripting): the element
 ``<div id="fieldplan-status">`` carries ``data-frame`` (current frame index),
@@ -104,26 +105,44 @@ def _mesh_trace(go, mesh: ViewMesh, color: str):
     )
 
 
-def _check_frames(frames) -> list[list[ViewMesh]]:
+def _check_frames(frames, what: str = "frames") -> list[list[ViewMesh]]:
+    """``frames`` as lists, each holding ViewMesh records with frame 0's names in its order."""
     frames = [list(f) for f in frames]
     if not frames:
-        raise ParameterError("write_viewer: frames must hold at least one frame")
+        raise ParameterError(f"write_viewer: {what} must hold at least one frame")
+    where = "" if what == "frames" else f"{what} "  # robot frames are plainly "frame k"
     names0 = [m.name for m in frames[0]]
     if not names0:
-        raise ParameterError("write_viewer: frame 0 holds no meshes")
+        raise ParameterError(f"write_viewer: {where}frame 0 holds no meshes")
     for k, frame in enumerate(frames):
         for m in frame:
             if not isinstance(m, ViewMesh):
                 raise ParameterError(
-                    f"write_viewer: frame {k} holds {type(m).__name__}, expected ViewMesh"
+                    f"write_viewer: {where}frame {k} holds {type(m).__name__}, expected ViewMesh"
                 )
         names = [m.name for m in frame]
         if names != names0:
             raise ParameterError(
-                f"write_viewer: frame {k} meshes {names} differ from frame 0 meshes {names0}; "
-                "every frame must list the same meshes in the same order"
+                f"write_viewer: {where}frame {k} meshes {names} differ from frame 0 meshes "
+                f"{names0}; every frame must list the same meshes in the same order"
             )
     return frames
+
+
+def _check_moving(moving, n_frames: int, robot_names: list[str]) -> list[list[ViewMesh]]:
+    """Validated ``moving_obstacles``: ``n_frames`` frames of meshes not named like a robot mesh."""
+    if moving is None:
+        return [[] for _ in range(n_frames)]
+    moving = _check_frames(moving, "moving_obstacles")
+    if len(moving) != n_frames:
+        raise ShapeError(
+            f"write_viewer: moving_obstacles has {len(moving)} frames for {n_frames} robot frames"
+        )
+    # highlight names robot meshes: a shared name would make it ambiguous
+    shared = sorted({m.name for m in moving[0]} & set(robot_names))
+    if shared:
+        raise ParameterError(f"write_viewer: moving_obstacles reuse robot mesh names {shared}")
+    return moving
 
 
 def _check_highlight(highlight, n_frames: int, names: set[str]) -> list[set[str]]:
@@ -184,23 +203,45 @@ _HOOK_JS = """
 """
 
 
+def _frame_update(mesh: ViewMesh, ref: ViewMesh, color: str, first: bool) -> dict:
+    """One trace's data in a frame: vertices and colour, faces when they differ from ``ref``'s."""
+    upd = {"type": "mesh3d", **_xyz(mesh), "color": color}
+    if first or not np.array_equal(mesh.faces, ref.faces):  # frame 0 restores faces after other topologies
+        upd.update(_ijk(mesh))
+    return upd
+
+
+def _slider_labels(frame_labels, n_frames: int) -> list[str]:
+    if frame_labels is None:
+        return [str(k) for k in range(n_frames)]
+    labels = [str(label) for label in frame_labels]
+    if len(labels) != n_frames:
+        raise ShapeError(f"write_viewer: frame_labels has {len(labels)} entries for {n_frames} frames")
+    return labels
+
+
 def write_viewer(
     path,
     frames: Sequence[Sequence[ViewMesh]],
     *,
     title: str = "fieldplan",
     obstacles: Iterable[ViewMesh] = (),
+    moving_obstacles: Sequence[Sequence[ViewMesh]] | None = None,
     highlight: Sequence[Iterable[str]] | None = None,
     notes: Sequence[str] = (),
+    frame_labels: Sequence[str] | None = None,
 ) -> Path:
     """Write one self-contained, offline HTML file animating the robot; return its path.
 
     ``frames``: K frames, each the same list of robot meshes (same names, same
     order) at one path point. ``obstacles``: meshes drawn in every frame.
-    ``highlight``: optional K sets of mesh names drawn in red at that frame
-    (colliding or near); ``notes``: lines printed under the title (say what
-    red means). The axes span every frame and obstacle and stay fixed while
-    the animation plays. A slider and play/pause buttons move the robot.
+    ``moving_obstacles``: optional K frames of obstacle meshes (the same names
+    in every frame, none named like a robot mesh), each drawn where it is at
+    that frame. ``highlight``: optional K sets of robot mesh names drawn in red
+    at that frame (colliding or near); ``notes``: lines printed under the title
+    (say what red means); ``frame_labels``: K slider labels (e.g. times; default
+    the frame index). The axes span every frame and obstacle and stay fixed
+    while the animation plays. A slider and play/pause buttons move the robot.
     """
     go = require("plotly.graph_objects", "plot")
     pio = require("plotly.io", "plot")
@@ -212,29 +253,25 @@ def write_viewer(
             raise ParameterError(f"write_viewer: obstacle {m!r} is not a ViewMesh")
     K = len(frames)
     robot_names = [m.name for m in frames[0]]
+    moving = _check_moving(moving_obstacles, K, robot_names)
     hl = _check_highlight(highlight, K, set(robot_names))
+    labels = _slider_labels(frame_labels, K)
 
     def color(k: int, mesh: ViewMesh) -> str:
         return HIGHLIGHT_COLOR if mesh.name in hl[k] else mesh.color
 
-    n_obs = len(obstacles)
-    traces = [_mesh_trace(go, m, m.color) for m in obstacles]
+    # trace order: static obstacles, moving obstacles, robot; frames update the last two
+    n_fixed = len(obstacles) + len(moving[0])
+    traces = [_mesh_trace(go, m, m.color) for m in obstacles + moving[0]]
     traces += [_mesh_trace(go, m, color(0, m)) for m in frames[0]]
-    robot_idx = list(range(n_obs, n_obs + len(robot_names)))
+    animated = list(range(len(obstacles), n_fixed + len(robot_names)))
     frame_names = [f"frame{k}" for k in range(K)]
 
     plot_frames = []
-    for k, frame in enumerate(frames):
-        data = []
-        for j, m in enumerate(frame):
-            upd = {"type": "mesh3d", **_xyz(m), "color": color(k, m)}
-            ref = frames[0][j].faces
-            if k > 0 and (m.faces.shape != ref.shape or not np.array_equal(m.faces, ref)):
-                upd.update(_ijk(m))
-            elif k == 0:
-                upd.update(_ijk(m))  # frame 0 restores faces after other topologies
-            data.append(upd)
-        plot_frames.append(go.Frame(name=frame_names[k], data=data, traces=robot_idx))
+    for k, (frame, movers) in enumerate(zip(frames, moving)):
+        data = [_frame_update(m, ref, m.color, k == 0) for m, ref in zip(movers, moving[0])]
+        data += [_frame_update(m, ref, color(k, m), k == 0) for m, ref in zip(frame, frames[0])]
+        plot_frames.append(go.Frame(name=frame_names[k], data=data, traces=animated))
 
     anim = {
         "mode": "immediate",
@@ -243,12 +280,12 @@ def write_viewer(
     }
     slider = {
         "active": 0,
-        "currentvalue": {"prefix": "frame "},
+        "currentvalue": {"prefix": "frame " if frame_labels is None else ""},
         "x": 0.12,
         "len": 0.88,
         "pad": {"t": 50, "b": 10},
         "steps": [
-            {"label": str(k), "method": "animate", "args": [[frame_names[k]], anim]}
+            {"label": labels[k], "method": "animate", "args": [[frame_names[k]], anim]}
             for k in range(K)
         ],
     }
@@ -266,7 +303,7 @@ def write_viewer(
     }
     pause = {"label": "Pause", "method": "animate", "args": [[None], anim]}
     fig = go.Figure(data=traces, frames=plot_frames)
-    lo, hi = _bounds(frames, obstacles)
+    lo, hi = _bounds(frames + moving, obstacles)
     span = np.maximum(hi - lo, 1e-3)
     ratio = span / span.max()
     fig.update_layout(
@@ -299,7 +336,7 @@ def write_viewer(
         "plot": PLOT_ID,
         "status": STATUS_ID,
         "names": json.dumps(frame_names),
-        "robot0": robot_idx[0],
+        "robot0": n_fixed,
     }
     text = pio.to_html(
         fig,

@@ -7,7 +7,8 @@
    ``ReactiveController.step`` and of the whole tick (3 ``Scene.move`` + step), beside one
    pinocchio + coal ``computeDistances`` on the same hulls (the least a coal-based controller
    computes per tick).
-2. The same with a 10,000-point cloud replaced every tick (``Scene.remove`` + ``Scene.add``).
+2. The same with a 10,000-point cloud replaced every tick (``Scene.replace``; the points are
+   drawn before the tick starts, as a sensor would deliver them).
 3. The scenario suite on the bundled arm (``fieldplan.app.scenarios``): goal reached, time to
    goal, ticks blocked, and coal's dense re-check against the obstacles' true trajectories
    (collisions and least clearance).
@@ -65,13 +66,13 @@ def latency(archive: Path, ticks: int, cloud: bool) -> None:
     peer = CoalPeer(checker) if not cloud else None
     step_times, tick_times, coal_times = [], [], []
     for k in range(ticks):
+        if cloud:
+            points = rng.uniform((0.3, -0.6, 0.0), (0.9, 0.6, 0.02), (CLOUD_POINTS, 3))
         t0 = time.perf_counter()
         for i in range(3):
             scene.move(f"mover{i}", position=orbit(k, i))
         if cloud:
-            points = rng.uniform((0.3, -0.6, 0.0), (0.9, 0.6, 0.02), (CLOUD_POINTS, 3))
-            scene.remove("cloud")
-            scene.add("cloud", PointCloud(points, 0.01))
+            scene.replace("cloud", PointCloud(points, 0.01))
         t1 = time.perf_counter()
         step = controller.step(q, DT)
         t2 = time.perf_counter()

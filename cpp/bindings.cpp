@@ -12,6 +12,7 @@
 #include <nanobind/stl/vector.h>
 
 #include <atomic>
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -110,6 +111,13 @@ std::vector<Vec3> points_of(const InF& a, const char* name) {
   std::vector<Vec3> out(a.shape(0));
   for (size_t i = 0; i < out.size(); ++i) out[i] = {a.data()[3 * i], a.data()[3 * i + 1], a.data()[3 * i + 2]};
   return out;
+}
+
+// Centres of spheres of radius r, checked: finite, r finite and >= 0.
+std::vector<Vec3> sphere_centres(const InF& c, double r) {
+  expect(std::isfinite(r) && r >= 0.0, "sphere radius must be finite and >= 0");
+  for (size_t i = 0; i < c.size(); ++i) expect(std::isfinite(c.data()[i]), "sphere centres must be finite");
+  return points_of(c, "centres");
 }
 
 std::vector<int32_t> ints_of(const InI& a) { return std::vector<int32_t>(a.data(), a.data() + a.size()); }
@@ -295,19 +303,36 @@ WorldHandle make_world(const KinematicTree& k, const BodySet& robot, const InI& 
           doubles_of(hi)};
 }
 
-void set_obstacles(WorldHandle& h, const BodySet& bodies, const InF& poses, const InI& pairs, const InF& speeds) {
-  std::vector<Pose> p = poses.size() ? poses_of(poses, "poses") : std::vector<Pose>();
-  std::vector<BodyPair> wp = pairs_of(pairs, "world_pairs");
-  std::vector<double> v = doubles_of(speeds);
-  BodySet copy = bodies;
+void set_obstacles(WorldHandle& h, const std::vector<const BodySet*>& bodies, const InF& poses, const InF& speeds,
+                   const std::vector<InI>& checked) {
+  const size_t K = bodies.size();
+  expect(speeds.size() == K && checked.size() == K, "one speed and one checked list per obstacle expected");
+  std::vector<Pose> p = K ? poses_of(poses, "poses") : std::vector<Pose>();
+  expect(p.size() == K, "one pose per obstacle expected");
+  std::vector<Obstacle> obstacles(K);
+  for (size_t k = 0; k < K; ++k) {
+    expect(bodies[k] != nullptr, "obstacle bodies must not be None");
+    obstacles[k] = {*bodies[k], p[k], speeds.data()[k], ints_of(checked[k])};
+  }
   nb::gil_scoped_release release;
-  h.world->set_obstacles(std::move(copy), std::move(p), std::move(wp), std::move(v));
+  h.world->set_obstacles(std::move(obstacles));
 }
 
-void move_obstacle(WorldHandle& h, int begin, int end, const InF& pose) {
+void move_obstacle(WorldHandle& h, int index, const InF& pose) {
   const Pose p = pose_of(pose, "pose");
   nb::gil_scoped_release release;
-  h.world->move_obstacle(begin, end, p);
+  h.world->move_obstacle(index, p);
+}
+
+void replace_obstacle(WorldHandle& h, int index, const BodySet& bodies) {
+  nb::gil_scoped_release release;  // `bodies` is kept alive by the call and never changes
+  h.world->replace_obstacle(index, bodies);
+}
+
+void replace_obstacle_spheres(WorldHandle& h, int index, const InF& centres, double radius) {
+  std::vector<Vec3> c = sphere_centres(centres, radius);
+  nb::gil_scoped_release release;
+  h.world->replace_obstacle_spheres(index, c, radius);
 }
 
 void set_reach(WorldHandle& h, const InF& reach) {
@@ -688,7 +713,12 @@ NB_MODULE(_core, m) {
   nb::class_<BodySet>(m, "BodySet")
       .def(nb::new_(&make_bodies), "body_elem_start"_a, "kind"_a, "flags"_a, "T"_a, "params"_a, "vert_start"_a,
            "vertices"_a, "adj_start"_a, "adj"_a)
-      .def_static("spheres", [](const InF& c, double r) { return sphere_bodies(points_of(c, "centres"), r); },
+      .def_static("spheres",
+                  [](const InF& c, double r) {
+                    BodySet s;
+                    assign_spheres(s, sphere_centres(c, r), r);
+                    return s;
+                  },
                   "centres"_a, "radius"_a)
       .def_static("concat", [](const std::vector<const BodySet*>& parts) { return concat_bodies(parts); }, "parts"_a)
       .def("__len__", &BodySet::size)
@@ -708,8 +738,10 @@ NB_MODULE(_core, m) {
 
   nb::class_<WorldHandle>(m, "CollisionWorld")
       .def(nb::new_(&make_world), "kinematics"_a, "robot"_a, "body_link"_a, "self_pairs"_a, "lower"_a, "upper"_a)
-      .def("set_obstacles", &set_obstacles, "bodies"_a, "poses"_a, "world_pairs"_a, "speeds"_a)
-      .def("move_obstacle", &move_obstacle, "begin"_a, "end"_a, "pose"_a)
+      .def("set_obstacles", &set_obstacles, "bodies"_a, "poses"_a, "speeds"_a, "checked"_a)
+      .def("move_obstacle", &move_obstacle, "index"_a, "pose"_a)
+      .def("replace_obstacle", &replace_obstacle, "index"_a, "bodies"_a)
+      .def("replace_obstacle_spheres", &replace_obstacle_spheres, "index"_a, "centres"_a, "radius"_a)
       .def("set_reach", &set_reach, "reach"_a)
       .def("n_pairs", [](const WorldHandle& h, int scope) { return h.world->n_pairs(scope_of(scope)); })
       .def("check_one", &check_one_binding, "q"_a, "scope"_a, "margin"_a)

@@ -52,6 +52,10 @@ inline double gap2(const Aabb& a, const Aabb& b) {
   return dx * dx + dy * dy + dz * dz;
 }
 
+// Boxes sqrt(g2) apart hold only bodies farther apart than thr (which may be < 0); overlapping
+// boxes (g2 = 0) bound nothing for penetrating bodies.
+inline bool far_apart(double g2, double thr) { return g2 > 0.0 && (thr <= 0.0 || g2 > thr * thr); }
+
 // Lower bound [m] of the signed distance of bodies inside their bounding spheres.
 inline double sphere_gap(Vec3 ca, double ra, Vec3 cb, double rb) { return norm(ca - cb) - ra - rb; }
 

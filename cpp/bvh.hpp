@@ -2,14 +2,14 @@
 //
 // Nodes are in heap order (children of node i: 2i + 1, 2i + 2); the items under
 // node i are item[first[i] .. last[i]); a node of at most kTreeLeaf items is a
-// leaf. Every node of more items is split at the median of its items' centres
-// along their widest axis. Boxes bound the items' bounding spheres.
+// leaf. Items are ordered along a Z-order curve through their centres and every
+// node of more items is split into halves of that order. Boxes bound the items'
+// bounding spheres.
 #pragma once
 
 #include <algorithm>
 #include <cstdint>
 #include <limits>
-#include <numeric>
 #include <vector>
 
 #include "bounds.hpp"
@@ -32,36 +32,20 @@ class ObstacleTree {
 
   void build(const std::vector<Vec3>& centre, const std::vector<double>& radius) {
     const int S = static_cast<int>(centre.size());
-    item.resize(S);
-    std::iota(item.begin(), item.end(), 0);
     box.clear(), first.clear(), last.clear();
+    item.resize(S);
     if (S == 0) return;
+    order_along_z_curve(centre);
     struct Range {
       int id, begin, end;
     };
-    std::vector<Range> level = {{0, 0, S}}, next;
-    std::vector<Range> all;
-    while (!level.empty()) {
-      next.clear();
-      for (const Range& r : level) {
-        all.push_back(r);
-        if (r.end - r.begin <= kTreeLeaf) continue;
-        Vec3 lo = centre[item[r.begin]], hi = lo;
-        for (int k = r.begin; k < r.end; ++k) {
-          const Vec3 c = centre[item[k]];
-          lo = {std::min(lo.x, c.x), std::min(lo.y, c.y), std::min(lo.z, c.z)};
-          hi = {std::max(hi.x, c.x), std::max(hi.y, c.y), std::max(hi.z, c.z)};
-        }
-        const Vec3 ext = hi - lo;
-        const int axis = (ext.x >= ext.y && ext.x >= ext.z) ? 0 : (ext.y >= ext.z ? 1 : 2);
-        auto key = [&](int32_t b) { return axis == 0 ? centre[b].x : axis == 1 ? centre[b].y : centre[b].z; };
-        std::stable_sort(item.begin() + r.begin, item.begin() + r.end,
-                         [&](int32_t a, int32_t b) { return key(a) < key(b); });
-        const int mid = (r.begin + r.end) / 2;
-        next.push_back({2 * r.id + 1, r.begin, mid});
-        next.push_back({2 * r.id + 2, mid, r.end});
-      }
-      level.swap(next);
+    std::vector<Range> all = {{0, 0, S}};
+    for (size_t k = 0; k < all.size(); ++k) {  // breadth first: `all` grows behind k
+      const Range r = all[k];
+      if (r.end - r.begin <= kTreeLeaf) continue;
+      const int mid = (r.begin + r.end) / 2;
+      all.push_back({2 * r.id + 1, r.begin, mid});
+      all.push_back({2 * r.id + 2, mid, r.end});
     }
     int n_nodes = 0;
     for (const Range& r : all) n_nodes = std::max(n_nodes, r.id + 1);
@@ -90,6 +74,48 @@ class ObstacleTree {
   }
 
  private:
+  // Items in the order of their centres along a Morton (Z-order) curve over the centres' bounding
+  // box, 10 bits per axis; equal cells keep body order. Halving a run of this order halves a
+  // compact region of space, so the tree needs no sort per node: radix sort, linear in S.
+  void order_along_z_curve(const std::vector<Vec3>& centre) {
+    const size_t S = centre.size();
+    Vec3 lo = centre[0], hi = lo;
+    for (const Vec3& c : centre) {
+      lo = {std::min(lo.x, c.x), std::min(lo.y, c.y), std::min(lo.z, c.z)};
+      hi = {std::max(hi.x, c.x), std::max(hi.y, c.y), std::max(hi.z, c.z)};
+    }
+    const Vec3 ext = hi - lo;
+    const double span = std::max({ext.x, ext.y, ext.z, 1e-300});
+    auto cell = [&](double v, double v0) {  // 0 .. 1023 over the widest extent, cubic cells
+      return static_cast<uint32_t>(std::min(1023.0, std::max(0.0, (v - v0) / span * 1024.0)));
+    };
+    auto spread = [](uint32_t v) {  // bit i to bit 3i
+      v = (v | (v << 16)) & 0x030000FFu;
+      v = (v | (v << 8)) & 0x0300F00Fu;
+      v = (v | (v << 4)) & 0x030C30C3u;
+      return (v | (v << 2)) & 0x09249249u;
+    };
+    std::vector<uint32_t> code(S), code_tmp(S);
+    std::vector<int32_t> tmp(S);
+    for (size_t b = 0; b < S; ++b) {
+      const Vec3& c = centre[b];
+      code[b] = spread(cell(c.x, lo.x)) << 2 | spread(cell(c.y, lo.y)) << 1 | spread(cell(c.z, lo.z));
+      item[b] = static_cast<int32_t>(b);
+    }
+    for (int shift = 0; shift < 30; shift += 10) {  // stable LSD radix sort, 10 bits per pass
+      std::vector<int32_t> count(1025, 0);
+      for (size_t k = 0; k < S; ++k) ++count[((code[k] >> shift) & 1023u) + 1];
+      for (int d = 0; d < 1024; ++d) count[d + 1] += count[d];
+      for (size_t k = 0; k < S; ++k) {
+        const int32_t at = count[(code[k] >> shift) & 1023u]++;
+        tmp[at] = item[k];
+        code_tmp[at] = code[k];
+      }
+      item.swap(tmp);
+      code.swap(code_tmp);
+    }
+  }
+
   // Box of node i from its items (a leaf) or its children.
   void fit(int i, const std::vector<Vec3>& centre, const std::vector<double>& radius) {
     constexpr double kInf = std::numeric_limits<double>::infinity();

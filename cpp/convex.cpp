@@ -284,18 +284,19 @@ BodySet build_bodies(const BodySetInput& in) {
   return s;
 }
 
-BodySet sphere_bodies(const std::vector<Vec3>& centres, double radius) {
-  BodySet s;
+void assign_spheres(BodySet& s, const std::vector<Vec3>& centres, double radius) {
   const size_t n = centres.size();
+  s.clear();
   s.elements.resize(n);
   s.bodies.resize(n);
-  s.adj_start.assign(1, 0);
   for (size_t i = 0; i < n; ++i) {
     Element& e = s.elements[i];
+    e = Element();
     e.kind = kSphere;
     e.T.m[3] = centres[i].x, e.T.m[7] = centres[i].y, e.T.m[11] = centres[i].z;
     e.params[0] = radius;
     Body& body = s.bodies[i];
+    body = Body();
     body.elem_begin = static_cast<int32_t>(i);
     body.elem_end = static_cast<int32_t>(i + 1);
     body.centre = centres[i];
@@ -304,33 +305,33 @@ BodySet sphere_bodies(const std::vector<Vec3>& centres, double radius) {
     body.box.centre = centres[i];
     body.box.half = {radius + kBoxSlack, radius + kBoxSlack, radius + kBoxSlack};
   }
-  return s;
+}
+
+void append_bodies(BodySet& s, const BodySet& part) {
+  const int32_t e0 = static_cast<int32_t>(s.elements.size());
+  const int32_t v0 = static_cast<int32_t>(s.vertices.size());
+  const int32_t a0 = static_cast<int32_t>(s.adj.size());
+  const int32_t t0 = static_cast<int32_t>(s.tables.size() / kDirections);
+  const size_t b0 = s.bodies.size(), el0 = s.elements.size();
+  s.bodies.insert(s.bodies.end(), part.bodies.begin(), part.bodies.end());
+  for (size_t b = b0; b < s.bodies.size(); ++b) s.bodies[b].elem_begin += e0, s.bodies[b].elem_end += e0;
+  s.elements.insert(s.elements.end(), part.elements.begin(), part.elements.end());
+  for (size_t k = el0; k < s.elements.size(); ++k) {
+    Element& e = s.elements[k];
+    e.vert_begin += v0;
+    e.vert_end += v0;
+    if (e.table >= 0) e.table += t0;
+  }
+  s.vertices.insert(s.vertices.end(), part.vertices.begin(), part.vertices.end());
+  for (size_t i = 1; i < part.adj_start.size(); ++i) s.adj_start.push_back(part.adj_start[i] + a0);
+  for (int32_t a : part.adj) s.adj.push_back(a + v0);
+  s.tables.insert(s.tables.end(), part.tables.begin(), part.tables.end());
 }
 
 BodySet concat_bodies(const std::vector<const BodySet*>& parts) {
   BodySet s;
-  s.adj_start.assign(1, 0);
-  for (const BodySet* p : parts) {
-    const int32_t e0 = static_cast<int32_t>(s.elements.size());
-    const int32_t v0 = static_cast<int32_t>(s.vertices.size());
-    const int32_t a0 = static_cast<int32_t>(s.adj.size());
-    const int32_t t0 = static_cast<int32_t>(s.tables.size() / kDirections);
-    for (Body b : p->bodies) {
-      b.elem_begin += e0;
-      b.elem_end += e0;
-      s.bodies.push_back(b);
-    }
-    for (Element e : p->elements) {
-      e.vert_begin += v0;
-      e.vert_end += v0;
-      if (e.table >= 0) e.table += t0;
-      s.elements.push_back(e);
-    }
-    s.vertices.insert(s.vertices.end(), p->vertices.begin(), p->vertices.end());
-    for (size_t i = 1; i < p->adj_start.size(); ++i) s.adj_start.push_back(p->adj_start[i] + a0);
-    for (int32_t a : p->adj) s.adj.push_back(a + v0);
-    s.tables.insert(s.tables.end(), p->tables.begin(), p->tables.end());
-  }
+  s.clear();
+  for (const BodySet* p : parts) append_bodies(s, *p);
   return s;
 }
 

@@ -57,6 +57,12 @@ class BodySet {
 
   int size() const { return static_cast<int>(bodies.size()); }
 
+  // No bodies; the storage is kept for the next fill.
+  void clear() {
+    bodies.clear(), elements.clear(), vertices.clear(), adj.clear(), tables.clear();
+    adj_start.assign(1, 0);
+  }
+
   // Support point (body-frame direction) of a point-set element; `brute` scans every vertex.
   Vec3 points_support(const Element& e, Vec3 d, bool brute = false) const {
     const Vec3* v = vertices.data();
@@ -172,8 +178,11 @@ struct BodySetInput {
 // Throws std::invalid_argument on inconsistent input.
 BodySet build_bodies(const BodySetInput& in);
 
-// n bodies, each one sphere of `radius` at centres[i].
-BodySet sphere_bodies(const std::vector<Vec3>& centres, double radius);
+// `s` becomes n bodies, each one sphere of `radius` at centres[i] (its storage reused).
+void assign_spheres(BodySet& s, const std::vector<Vec3>& centres, double radius);
+
+// Appends the bodies of `part` to `s`.
+void append_bodies(BodySet& s, const BodySet& part);
 
 // The bodies of `parts` in order, as one set.
 BodySet concat_bodies(const std::vector<const BodySet*>& parts);

@@ -5,10 +5,6 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// Boxes sqrt(g2) apart hold only bodies farther apart than thr (which may be < 0); overlapping
-// boxes (g2 = 0) bound nothing for penetrating bodies.
-bool far_apart(double g2, double thr) { return g2 > 0.0 && (thr <= 0.0 || g2 > thr * thr); }
-
 // Boxes sqrt(g2) apart hold only pairs with (d - limit) >= reach.
 bool prunes(double g2, double limit, double reach) { return g2 > 0.0 && std::sqrt(g2) - limit - kBoundSlack >= reach; }
 
@@ -114,8 +110,8 @@ bool PosedWorld::world_hit(double base_margin, const double* body_extra) {
         continue;
       }
       for (int k = tree.first[i]; k < tree.last[i]; ++k) {
-        if (w_.item_pair[static_cast<size_t>(k) * Bm + m] < 0) continue;
         const int s = tree.item[k];
+        if (w_.world_pair(s, m) < 0) continue;
         const double g = grown(s);
         const Vec3 cs = w_.static_centre[s];
         const double rs = w_.static_radius[s] + g;
@@ -201,9 +197,9 @@ void PosedWorld::world_nearest(Scope scope, const double* rates, const double* r
         continue;
       }
       for (int k = tree.first[i]; k < tree.last[i]; ++k) {
-        const int pw = w_.item_pair[static_cast<size_t>(k) * Bm + m];
-        if (pw < 0) continue;
         const int s = tree.item[k];
+        const int pw = w_.world_pair(s, m);
+        if (pw < 0) continue;
         const double g = grown(s);
         const Vec3 cs = w_.static_centre[s];
         const double rs = w_.static_radius[s] + g;

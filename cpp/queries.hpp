@@ -113,6 +113,35 @@ class PosedWorld {
   // `cutoff` [m]: Nearest::score is its distance, pair its world-pair index (-1: none that close).
   Nearest body_nearest(int m, double cutoff);
 
+  // Calls visit(w) for each world pair w of robot body m whose bounding spheres are within
+  // `cutoff` [m] (obstacles as they are), found through the obstacle tree.
+  template <class Visit>
+  void near_world_pairs(int m, double cutoff, Visit&& visit) {
+    const ObstacleTree& tree = w_.tree;
+    if (!w_.has_world[m] || tree.empty()) return;
+    const Vec3 c = centre(m);
+    const double r = robot_radius(m);
+    const Aabb mb = aabb_of_sphere(c, r);
+    int32_t* stack = s_.stack;
+    stack[0] = 0;
+    int sp = 1;
+    while (sp > 0) {
+      const int i = stack[--sp];
+      if (far_apart(gap2(tree.box[i], mb), cutoff)) continue;
+      if (!tree.is_leaf(i)) {
+        stack[sp++] = 2 * i + 1;
+        stack[sp++] = 2 * i + 2;
+        continue;
+      }
+      for (int k = tree.first[i]; k < tree.last[i]; ++k) {
+        const int s = tree.item[k];
+        const int wp = w_.world_pair(s, m);
+        if (wp < 0) continue;
+        if (!spheres_apart(c, r, w_.static_centre[s], w_.static_radius[s], cutoff)) visit(wp);
+      }
+    }
+  }
+
   // Signed distance of pair p of the scope, or kAbove once it is surely above `cutoff` [m].
   DistanceResult pair_distance(Scope scope, int p, double cutoff) {
     const BodyPair bp = w_.pair(scope, p);

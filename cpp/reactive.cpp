@@ -79,20 +79,28 @@ void ReactiveController::set_goal(ReactiveGoal goal) {
 void ReactiveController::goal_relief() {
   // A pair nearer than `influence` at a joint goal repels only within its goal clearance (as the
   // planner's field), so the goal stays a rest point; moving obstacles keep the whole influence.
+  // Only pairs near the goal are evaluated (world pairs found through the tree): a point cloud
+  // replaced every tick gives new pairs every tick.
   const CollisionWorld& w = *world_;
   const int P = w.n_pairs(o_.scope);
   relief_.assign(P, o_.influence);
   relief_layout_ = w.layout;
   if (goal_.is_pose || P == 0) return;
-  std::vector<double> d(P), pa(3 * static_cast<size_t>(P)), pb(3 * static_cast<size_t>(P));
-  std::vector<double> cutoff(P, o_.influence + o_.padding);
+  const double cutoff = o_.influence + o_.padding;
   QueryScratch& s = thread_scratch(w);
   pose_chunk<1>(w, s, goal_.q.data(), 1);
-  PosedWorld(w, s, 1, 0).all_distances(o_.scope, cutoff.data(), d.data(), pa.data(), pb.data());
-  for (int p = 0; p < P; ++p) {
-    if (w.is_world(o_.scope, p) && w.static_speed[w.pair(o_.scope, p).b] > 0.0) continue;
-    relief_[p] = std::max(0.0, std::min(relief_[p], d[p] - o_.padding));
-  }
+  PosedWorld pw(w, s, 1, 0);
+  auto relax = [&](int p) {
+    const double d = pw.pair_distance(o_.scope, p, cutoff).distance;
+    relief_[p] = std::max(0.0, std::min(relief_[p], d - o_.padding));
+  };
+  const int ns = w.n_self(o_.scope);
+  for (int p = 0; p < ns; ++p) relax(p);
+  if (o_.scope == kScopeSelf) return;
+  for (int m = 0; m < w.robot.size(); ++m)
+    pw.near_world_pairs(m, cutoff, [&](int wp) {
+      if (w.static_speed[w.world_pairs[wp].b] == 0.0) relax(ns + wp);
+    });
 }
 
 void ReactiveController::reset() {

@@ -1,6 +1,6 @@
 // The state a collision query reads: the robot's kinematics and link bodies, the
 // obstacles with their tree, and the checked pairs. Built once; a scene change
-// replaces the obstacles or moves some of them in place. Each obstacle body has a
+// replaces the obstacles, moves one in place or gives one new bodies. Each obstacle body has a
 // declared speed bound [m/s] (0: static): a query given a time horizon sees every
 // obstacle grown by its speed times the horizon, which holds all the places it can
 // reach in that time.
@@ -30,6 +30,15 @@ struct BodyPair {
   int32_t a, b;
 };
 
+// One obstacle: its bodies in its own frame, its world pose, its speed bound [m/s] and the robot
+// bodies it is checked against (an obstacle allowed to touch a link is not checked against it).
+struct Obstacle {
+  BodySet bodies;
+  Pose pose;
+  double speed = 0.0;
+  std::vector<int32_t> checked;
+};
+
 class CollisionWorld {
  public:
   // Robot body m is rigidly attached to link body_link[m] (its body frame is the link frame).
@@ -44,58 +53,57 @@ class CollisionWorld {
         throw std::invalid_argument("self pair outside the robot bodies");
     link_rates.assign(static_cast<size_t>(kin.n_dof) * kin.n_links, 0.0);
     reach.assign(static_cast<size_t>(kin.n_links) * kin.n_links, 0.0);
-    set_obstacles(BodySet(), {}, {});
+    rebuild();
   }
 
-  // Replaces every obstacle: bodies posed at `poses` (one per body), their speed bounds [m/s] (one
-  // per body, or empty: all static) and the pairs they are checked in.
-  void set_obstacles(BodySet bodies, std::vector<Pose> poses, std::vector<BodyPair> pairs,
-                     std::vector<double> speeds = {}) {
+  // Replaces every obstacle.
+  void set_obstacles(std::vector<Obstacle> replacement) {
     std::unique_lock<std::shared_mutex> lock(mutex);
-    if (static_cast<int>(poses.size()) != bodies.size()) throw std::invalid_argument("one pose per obstacle body expected");
-    if (speeds.empty()) speeds.assign(poses.size(), 0.0);
-    if (speeds.size() != poses.size()) throw std::invalid_argument("one speed bound per obstacle body expected");
-    for (double v : speeds)
-      if (!(v >= 0.0) || !std::isfinite(v)) throw std::invalid_argument("speed bounds must be finite and >= 0");
-    for (const BodyPair& p : pairs)
-      if (p.a < 0 || p.a >= robot.size() || p.b < 0 || p.b >= bodies.size())
-        throw std::invalid_argument("world pair outside the bodies");
-    statics = std::move(bodies);
-    static_pose = std::move(poses);
-    world_pairs = std::move(pairs);
-    static_speed = std::move(speeds);
-    ++layout;
-    max_static_speed = 0.0;
-    for (double v : static_speed) max_static_speed = std::max(max_static_speed, v);
-    const int S = statics.size();
-    static_centre.resize(S);
-    static_radius.resize(S);
-    static_box.resize(S);
-    for (int s = 0; s < S; ++s) place_static(s);
-    tree.build(static_centre, static_radius);
-    const size_t Bm = robot.bodies.size();
-    item_pair.assign(static_cast<size_t>(S) * Bm, -1);
-    has_world.assign(Bm, 0);
-    for (size_t p = 0; p < world_pairs.size(); ++p) {
-      const BodyPair& wp = world_pairs[p];
-      item_pair[static_cast<size_t>(tree.position[wp.b]) * Bm + wp.a] = static_cast<int32_t>(p);
-      has_world[wp.a] = 1;
-    }
-    unit_rates.assign(self_pairs.size() + world_pairs.size(), 1.0);
-    unit_rmax.assign(has_world.begin(), has_world.end());
+    for (const Obstacle& o : replacement) validate(o);
+    obstacles = std::move(replacement);
+    rebuild();
   }
 
-  // Obstacle bodies [begin, end) (all of one obstacle) get the world pose `pose`.
-  void move_obstacle(int begin, int end, const Pose& pose) {
+  // Obstacle `index` gets the world pose `pose`; nothing else is rebuilt.
+  void move_obstacle(int index, const Pose& pose) {
     std::unique_lock<std::shared_mutex> lock(mutex);
-    if (begin < 0 || end > statics.size() || begin > end) throw std::invalid_argument("obstacle bodies out of range");
+    check_index(index);
+    obstacles[index].pose = pose;
     std::vector<int32_t> moved;
-    for (int s = begin; s < end; ++s) {
+    for (int s = obstacle_begin[index]; s < obstacle_begin[index + 1]; ++s) {
       static_pose[s] = pose;
       place_static(s);
       moved.push_back(s);
     }
     tree.refit(moved, static_centre, static_radius);
+  }
+
+  // Obstacle `index` gets new bodies (its pose, speed bound and checked robot bodies stay): the
+  // obstacle arrays, pairs and tree are rebuilt in time linear in the obstacle bodies, the other
+  // obstacles' bodies copied rather than packed again.
+  void replace_obstacle(int index, const BodySet& bodies) {
+    std::unique_lock<std::shared_mutex> lock(mutex);
+    check_index(index);
+    obstacles[index].bodies = bodies;  // copy-assignment reuses the old bodies' storage
+    rebuild();
+  }
+
+  // Obstacle `index` becomes spheres of `radius` at `centres` (its frame): a point cloud.
+  void replace_obstacle_spheres(int index, const std::vector<Vec3>& centres, double radius) {
+    std::unique_lock<std::shared_mutex> lock(mutex);
+    check_index(index);
+    assign_spheres(obstacles[index].bodies, centres, radius);
+    rebuild();
+  }
+
+  int n_obstacles() const { return static_cast<int>(obstacles.size()); }
+
+  // The world pair of static body s and robot body m, -1 when they are not checked.
+  int world_pair(int s, int m) const {
+    const int o = static_obstacle[s];
+    const int rank = checked_rank[static_cast<size_t>(o) * robot.bodies.size() + m];
+    if (rank < 0) return -1;
+    return pair_begin[o] + (s - obstacle_begin[o]) * static_cast<int>(obstacles[o].checked.size()) + rank;
   }
 
   // (n_links, n_links) row-major: reach[k][l] bounds the distance [m] from the origin of link k's
@@ -132,18 +140,22 @@ class CollisionWorld {
   std::vector<int32_t> body_link;
   std::vector<BodyPair> self_pairs;
 
-  BodySet statics;
+  std::vector<Obstacle> obstacles;
+  std::vector<int32_t> obstacle_begin;  // (n_obstacles + 1,): obstacle k owns statics [begin[k], begin[k + 1])
+  BodySet statics;                      // every obstacle's bodies, in obstacle order
   std::vector<Pose> static_pose;
   std::vector<Vec3> static_centre;  // world bounding-sphere centres
   std::vector<double> static_radius;
   std::vector<WorldBox> static_box;
   ObstacleTree tree;
   std::vector<double> static_speed;  // [m/s] per static body
-  uint64_t layout = 0;               // counts set_obstacles calls: pair indices change with it
+  uint64_t layout = 0;               // counts rebuilds: pair indices change with it
   double max_static_speed = 0.0;
   std::vector<BodyPair> world_pairs;
-  std::vector<int32_t> item_pair;  // (tree item position, robot body) -> world pair index, -1: none
-  std::vector<char> has_world;     // robot body has some world pair
+  std::vector<int32_t> static_obstacle;  // obstacle of each static body
+  std::vector<int32_t> pair_begin;       // (n_obstacles + 1,): obstacle k owns world pairs [begin[k], begin[k + 1])
+  std::vector<int32_t> checked_rank;     // (obstacle, robot body) -> rank in the obstacle's `checked`, -1: none
+  std::vector<char> has_world;           // robot body has some world pair
   // Rates of a nearest-distance search: 1 for every pair (and robot body with world pairs).
   std::vector<double> unit_rates, unit_rmax;
 
@@ -153,6 +165,65 @@ class CollisionWorld {
   mutable std::shared_mutex mutex;
 
  private:
+  void validate(const Obstacle& o) const {
+    if (!(o.speed >= 0.0) || !std::isfinite(o.speed)) throw std::invalid_argument("speed bounds must be finite and >= 0");
+    std::vector<char> seen(robot.bodies.size(), 0);
+    for (int32_t a : o.checked) {
+      if (a < 0 || a >= robot.size()) throw std::invalid_argument("obstacle checked against a robot body that does not exist");
+      if (seen[a]++) throw std::invalid_argument("obstacle checked twice against robot body " + std::to_string(a));
+    }
+  }
+
+  void check_index(int index) const {
+    if (index < 0 || index >= n_obstacles()) throw std::invalid_argument("no obstacle " + std::to_string(index));
+  }
+
+  // Everything derived from `obstacles`: bodies, poses, speeds, pairs (obstacle body-major, checked
+  // robot bodies in their given order) and tree. Linear in the obstacle bodies and pairs.
+  void rebuild() {
+    statics.clear();  // refilled in place: a cloud replaced every tick allocates nothing
+    for (const Obstacle& o : obstacles) append_bodies(statics, o.bodies);
+    const int S = statics.size();
+    const size_t Bm = robot.bodies.size();
+    static_pose.resize(S);
+    static_speed.resize(S);
+    static_obstacle.resize(S);
+    obstacle_begin.assign(1, 0);
+    pair_begin.assign(1, 0);
+    checked_rank.assign(obstacles.size() * Bm, -1);
+    has_world.assign(Bm, 0);
+    max_static_speed = 0.0;
+    for (size_t k = 0; k < obstacles.size(); ++k) {
+      const Obstacle& o = obstacles[k];
+      const int begin = obstacle_begin.back(), end = begin + o.bodies.size();
+      std::fill(static_pose.begin() + begin, static_pose.begin() + end, o.pose);
+      std::fill(static_speed.begin() + begin, static_speed.begin() + end, o.speed);
+      std::fill(static_obstacle.begin() + begin, static_obstacle.begin() + end, static_cast<int32_t>(k));
+      for (size_t r = 0; r < o.checked.size(); ++r) {
+        checked_rank[k * Bm + o.checked[r]] = static_cast<int32_t>(r);
+        if (end > begin) has_world[o.checked[r]] = 1;
+      }
+      obstacle_begin.push_back(end);
+      pair_begin.push_back(pair_begin.back() + (end - begin) * static_cast<int32_t>(o.checked.size()));
+      max_static_speed = std::max(max_static_speed, o.speed);
+    }
+    world_pairs.resize(pair_begin.back());
+    for (size_t k = 0; k < obstacles.size(); ++k) {
+      const std::vector<int32_t>& checked = obstacles[k].checked;
+      BodyPair* out = world_pairs.data() + pair_begin[k];
+      for (int s = obstacle_begin[k]; s < obstacle_begin[k + 1]; ++s)
+        for (int32_t a : checked) *out++ = {a, s};
+    }
+    ++layout;
+    static_centre.resize(S);
+    static_radius.resize(S);
+    static_box.resize(S);
+    for (int s = 0; s < S; ++s) place_static(s);
+    tree.build(static_centre, static_radius);
+    unit_rates.assign(self_pairs.size() + world_pairs.size(), 1.0);
+    unit_rmax.assign(has_world.begin(), has_world.end());
+  }
+
   void place_static(int s) {
     const Body& b = statics.bodies[s];
     static_centre[s] = static_pose[s].apply(b.centre);

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import astuple
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -11,15 +9,15 @@ from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
+from fieldplan import _core
 from fieldplan.errors import FieldplanError, ParameterError, ShapeError
 from fieldplan.geometry import narrowphase as K
 from fieldplan.geometry.convex import (
     CUBE_GRID,
     N_DIRECTIONS,
     ElementKind,
-    concat_packed,
+    PackedBodies,
     pack_bodies,
-    pack_spheres,
 )
 from fieldplan.geometry.convex import ConvexElement as CE
 
@@ -661,7 +659,8 @@ def _same_bodies(a, b):
             assert np.array_equal(K.support(a, body, d, np.eye(4)), K.support(b, body, d, np.eye(4)))
 
 
-def test_pack_spheres_equals_packing_sphere_elements():
+def test_native_spheres_equal_packing_sphere_elements():
+    """BodySet.spheres (a point cloud's bodies) builds what pack_bodies builds for n single spheres."""
     rng = np.random.default_rng(4)
     c = rng.normal(size=(7, 3))
     bodies = []
@@ -670,12 +669,10 @@ def test_pack_spheres_equals_packing_sphere_elements():
         T[:3, 3] = p
         bodies.append([CE.sphere(0.03, T)])
     ref = pack_bodies(bodies)
-    got = pack_spheres(c, 0.03)
-    _same_bodies(got, ref)
-    assert [astuple(r) for r in got.reports] == [astuple(r) for r in ref.reports]
+    _same_bodies(PackedBodies.of(_core.BodySet.spheres(c, 0.03), ()), ref)
 
 
-def test_concat_packed_equals_packing_everything_at_once():
+def test_native_concat_equals_packing_everything_at_once():
     rng = np.random.default_rng(5)
     mesh = [CE.points(rng.normal(size=(40, 3)))]
     compound = [CE.box((0.1, 0.2, 0.3)), CE.points(rng.normal(size=(30, 3)) * 0.1 + 1.0)]
@@ -683,9 +680,8 @@ def test_concat_packed_equals_packing_everything_at_once():
     ball = [CE.sphere(0.2)]
     parts = [[mesh, ball], [compound], [flat, mesh]]
     ref = pack_bodies([b for part in parts for b in part])
-    got = concat_packed([pack_bodies(part) for part in parts])
+    got = PackedBodies.of(_core.BodySet.concat([pack_bodies(part).native for part in parts]), ())
     _same_bodies(got, ref)
-    assert [astuple(r) for r in got.reports] == [astuple(r) for r in ref.reports]
     # and the distances read the concatenation the same way
     T = np.broadcast_to(np.eye(4), (5, 4, 4)).copy()
     T[:, :3, 3] = rng.normal(size=(5, 3)) * 2
@@ -693,10 +689,3 @@ def test_concat_packed_equals_packing_everything_at_once():
         assert K.signed_distance(got, a, T[a], b, T[b])[0] == K.signed_distance(ref, a, T[a], b, T[b])[0]
 
 
-def test_pack_spheres_rejects_bad_input():
-    with pytest.raises(ShapeError, match="at least one"):
-        pack_spheres(np.zeros((0, 3)), 0.1)
-    with pytest.raises(ShapeError, match="centre 1"):
-        pack_spheres([[0, 0, 0], [np.nan, 0, 0]], 0.1)
-    with pytest.raises(ShapeError, match="radius"):
-        pack_spheres([[0, 0, 0]], 0.0)

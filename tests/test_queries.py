@@ -8,6 +8,7 @@ import pytest
 from conftest import cloud_scene, erd_path
 
 from fieldplan.collision import CONTACT_TOL, CollisionChecker
+from fieldplan.errors import ParameterError
 from fieldplan.geometry import narrowphase
 from fieldplan.geometry.convex import ConvexElement, pack_bodies
 from fieldplan.geometry.scene import Box, Cylinder, PointCloud, Scene
@@ -219,3 +220,85 @@ def test_moving_obstacles_updates_them_in_place():
         np.testing.assert_array_equal(ch.pair_distances(Q[:20]).distances, fresh.pair_distances(Q[:20]).distances)
         assert all(ch._obstacle_cache[s] is p for s, p in cache.items())
     assert ch.check_batch(Q).any()
+
+
+def _same_answers(ch, fresh, Q):
+    np.testing.assert_array_equal(ch.check_batch(Q), fresh.check_batch(Q))
+    d, d0 = ch.distance_batch(Q), fresh.distance_batch(Q)
+    np.testing.assert_array_equal(d.distances, d0.distances)
+    np.testing.assert_array_equal(d.pair_index, d0.pair_index)
+    np.testing.assert_array_equal(ch.pair_distances(Q[:15]).distances, fresh.pair_distances(Q[:15]).distances)
+    assert ch.pairs() == fresh.pairs() and ch.pairs("world") == fresh.pairs("world")
+
+
+def test_replacing_obstacles_answers_as_a_fresh_checker():
+    """Scene.replace gives one obstacle new bodies in place (clouds of any size, empty ones, other
+    shapes): pairs, names, allowed pairs and every query are those of a checker built on the scene."""
+    urdf, srdf = erd_path("panda_description/urdf/panda.urdf"), erd_path("panda_description/srdf/panda.srdf")
+    scene = cloud_scene(200)
+    scene.add("ball", Box((0.1, 0.1, 0.1)), position=(0.4, 0.0, 0.5))
+    scene.allow("panda_hand", "wall_pts")
+    ch = CollisionChecker(urdf, srdf=srdf, scene=scene)
+    rng = np.random.default_rng(8)
+    Q = uniform(ch, rng, 120)
+    ch.check_batch(Q)
+    wall = lambda n: PointCloud(np.c_[np.zeros(n), rng.uniform(-0.5, 0.5, n), rng.uniform(0, 0.8, n)], 0.02)  # noqa: E731
+    changes = [
+        lambda: scene.replace("wall_pts", wall(500)),
+        lambda: scene.replace("wall_pts", wall(0)),
+        lambda: scene.replace("wall_pts", wall(37)),
+        lambda: scene.replace("ball", Cylinder(0.08, 0.3)),
+        lambda: (scene.replace("table_pts", PointCloud(np.zeros((1, 3)), 0.05)), scene.move("ball", position=(0.3, 0.2, 0.4))),
+    ]
+    for change in changes:
+        change()
+        fresh = CollisionChecker(urdf, srdf=srdf, scene=scene.copy())
+        _same_answers(ch, fresh, Q)
+        world = ch.pairs("world")
+        assert not any(a == "panda_hand" and b.startswith("wall_pts") for a, b in world)
+        assert ch.scene.get("wall_pts").pose is not None
+        for k in sorted(set(rng.integers(0, len(ch.pairs()), 30).tolist()) | {0, len(ch.pairs()) - 1}):
+            assert ch.pair_name(k) == ch.pairs()[k]
+        for k in range(0, len(world), max(1, len(world) // 25)):
+            assert ch.pair_name(k, scope="world") == world[k]
+    assert_queries_match_reference(ch, Q[:30], "all", reference_distances(ch, Q[:30], "all"))
+    with pytest.raises(ParameterError, match="pair index"):
+        ch.pair_name(len(ch.pairs()))
+    with pytest.raises(ParameterError, match="pair index"):
+        ch.pair_name(-1, scope="self")
+
+
+@pytest.mark.parametrize("points", [
+    np.tile([[0.4, 0.1, 0.3]], (64, 1)),  # every point at one place: the tree's box is a point
+    np.c_[np.linspace(0.0, 0.8, 50), np.zeros(50), np.full(50, 0.3)],  # on a line: flat in two axes
+])
+def test_degenerate_clouds_match_the_reference(points):
+    ch = CollisionChecker(erd_path("panda_description/urdf/panda.urdf"),
+                          srdf=erd_path("panda_description/srdf/panda.srdf"))
+    scene = Scene()
+    scene.add("pts", PointCloud(points, 0.03))
+    ch.set_scene(scene)
+    Q = uniform(ch, np.random.default_rng(9), 40)
+    D0 = reference_distances(ch, Q, "world")
+    assert (D0.min(axis=1) <= 0).any()
+    assert_queries_match_reference(ch, Q, "world", D0)
+
+
+def test_native_obstacles_refuse_bad_input():
+    from fieldplan import _core
+
+    ch = CollisionChecker(erd_path("panda_description/urdf/panda.urdf"))
+    ball = _core.BodySet.spheres(np.zeros((1, 3)), 0.1)
+    with pytest.raises(ValueError, match="checked twice"):
+        ch._native.set_obstacles([ball], np.eye(4)[None], np.zeros(1), [np.array([0, 0], np.int32)])
+    with pytest.raises(ValueError, match="no obstacle"):
+        ch._native.replace_obstacle_spheres(0, np.zeros((2, 3)), 0.1)
+    ch._native.set_obstacles([ball], np.eye(4)[None], np.zeros(1), [np.array([0, 1], np.int32)])
+    with pytest.raises(ValueError, match="finite"):
+        ch._native.replace_obstacle_spheres(0, np.array([[0.0, np.nan, 0.0]]), 0.1)
+    with pytest.raises(ValueError, match="radius"):
+        ch._native.replace_obstacle_spheres(0, np.zeros((2, 3)), -0.1)
+    with pytest.raises(ValueError, match="radius"):
+        _core.BodySet.spheres(np.zeros((2, 3)), np.inf)
+    with pytest.raises(ValueError, match=r"\(n, 3\)"):
+        ch._native.replace_obstacle_spheres(0, np.zeros((2, 2)), 0.1)

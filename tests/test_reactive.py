@@ -237,3 +237,38 @@ def test_plan_accepts_a_pose_goal():
     assert np.linalg.norm(T[:3, 3] - pose.position) <= 1e-3
     with pytest.raises(ConfigurationError, match="no collision-free"):
         plan(checker, START, Pose("tcp", (5.0, 0.0, 0.0), None))
+
+
+def test_a_replaced_cloud_steps_as_a_fresh_controller():
+    """Scene.replace at every tick (a sensor's cloud): each step is the one a controller built on
+    that scene takes from the same state, and the pair it names is the nearest of pairs()."""
+    from fieldplan import PointCloud
+
+    rng = np.random.default_rng(3)
+
+    def cloud(n):
+        return PointCloud(rng.uniform((0.25, -0.3, 0.0), (0.6, 0.3, 0.3), (n, 3)), 0.01)
+
+    scene = Scene()
+    scene.add("cloud", cloud(300))
+    checker = demo_checker()
+    checker.set_scene(scene)
+    c = ReactiveController(checker, GOAL)
+    q = np.array(START, dtype=float)
+    named = []
+    for n in (300, 2000, 0, 40, 900):
+        scene.replace("cloud", cloud(n))
+        c.reset()
+        step = c.step(q, DT)
+        fresh_checker = demo_checker()
+        fresh_checker.set_scene(scene.copy())
+        ref = ReactiveController(fresh_checker, GOAL).step(q, DT)
+        np.testing.assert_array_equal(step.q, ref.q)
+        np.testing.assert_array_equal(step.velocity, ref.velocity)
+        assert (step.status, step.clearance, step.nearest_pair, step.distance) == (
+            ref.status, ref.clearance, ref.nearest_pair, ref.distance)
+        if step.nearest_pair is not None:
+            assert step.nearest_pair in checker.pairs()
+            named.append(step.nearest_pair[1])
+        q = step.q
+    assert any(name.startswith("cloud[") for name in named), named  # the cloud was near the arm

@@ -260,6 +260,24 @@ def test_move_keeps_shape_and_changes_pose():
     np.testing.assert_array_equal(scene.get("cup").position, [1, 2, 3])
 
 
+def test_replace_keeps_pose_speed_and_allowed_pairs():
+    scene = Scene()
+    scene.add("cloud", PointCloud(np.zeros((3, 3)), 0.01), position=[0.5, 0, 0.1], max_speed=0.3)
+    scene.allow("link1", "cloud")
+    v = scene.version
+    new = scene.replace("cloud", PointCloud(np.ones((7, 3)), 0.02))
+    assert scene.version > v and scene.get("cloud") is new
+    assert new.shape.points.shape == (7, 3) and new.max_speed == 0.3
+    np.testing.assert_array_equal(new.position, [0.5, 0, 0.1])
+    assert ("link1", "cloud") in scene.allowed
+    v = scene.version
+    with pytest.raises(SceneError, match="no_such"):
+        scene.replace("no_such", Sphere(0.1))
+    with pytest.raises((SceneError, ShapeError)):
+        scene.replace("cloud", "not a shape")
+    assert scene.version == v and scene.get("cloud") is new
+
+
 def test_every_mutation_bumps_version_and_queries_do_not():
     scene = Scene()
     versions = [scene.version]

@@ -18,6 +18,7 @@ joint; ``"ignore"`` evaluates the geometry as given. Nothing is clipped.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 from collections.abc import Iterable
@@ -39,12 +40,13 @@ from ..errors import (
     SceneError,
     ShapeError,
 )
-from ..geometry.acm import PairSelection, SkippedPair, SkipReason, select_pairs
-from ..geometry.convex import PackedBodies, concat_packed, pack_bodies, pack_spheres
+from ..geometry.acm import PairSelection, SkippedPair, select_pairs
+from ..geometry.convex import PackedBodies, pack_bodies
 from ..geometry.hulls import LinkGeometry, element_points, fine_hull, robot_geometry
 from ..geometry.scene import Obstacle, PointCloud, Scene
 from ..robot.model import RobotModel
 from ..robot.urdf import PackageDirs
+from .pair_names import ObstacleEntry, PairNames
 from .reach import link_reach
 
 log = logging.getLogger(__name__)
@@ -234,10 +236,10 @@ class CollisionChecker:
         # the speed bounds of certified motion checks, made with the world so no check runs without
         self._native.set_reach(link_reach(self.kinematics, self.robot, self.body_spheres()))
         self._lock = threading.Lock()  # one scene update at a time
-        self._obstacle_cache: dict = {}  # shape -> its packed bodies (obstacle frame)
+        self._obstacle_cache: dict = {}  # shape -> its bodies (obstacle frame), clouds excepted
         self._layout: tuple | None = None  # what the native obstacles were built from (see _apply_scene)
-        self._obstacle_ranges: list[tuple[int, int]] = []  # body range of each obstacle, in layout order
-        self._obstacle_poses: list[np.ndarray] = []
+        self._obstacles: list[Obstacle] = []  # as handed to the core, in its order
+        self._names = PairNames(self.pair_selection.active, self.body_links, [])
         self._scene = None
         self.set_scene(scene)
         missing = [n for n, g in self._geometry.items() if not g.has_geometry]
@@ -305,101 +307,95 @@ class CollisionChecker:
                 self._apply_scene()
                 self._scene_version = version
 
-    def _obstacle_bodies(self, shape) -> PackedBodies | None:
-        """The packed bodies of one obstacle shape in its own frame (None for an empty cloud), cached."""
+    def _obstacle_bodies(self, shape) -> _core.BodySet:
+        """The bodies of one obstacle shape in its own frame (one sphere per point of a cloud).
+
+        Shapes other than clouds are cached: a scene rebuilt around them does not pack them
+        again. Clouds are not (packing their spheres costs about as much as looking them up,
+        and a cloud replaced at every tick would fill the cache).
+        """
+        if isinstance(shape, PointCloud):
+            if not len(shape.points):
+                return _core.BodySet.concat([])
+            return _core.BodySet.spheres(shape.points, shape.radius)
         packed = self._obstacle_cache.get(shape)
         if packed is None:
-            if isinstance(shape, PointCloud):
-                if not len(shape.points):
-                    return None
-                packed = pack_spheres(shape.points, shape.radius)
-            else:
-                packed = pack_bodies([shape.elements(np.eye(4))])
-            self._obstacle_cache[shape] = packed
+            packed = self._obstacle_cache[shape] = pack_bodies([shape.elements(np.eye(4))]).native
         return packed
 
     def _apply_scene(self) -> None:
         """Hand the scene's obstacles to the core.
 
-        When only poses changed (same obstacles, shapes and allowed pairs), the
-        moved obstacles are updated in place; otherwise the obstacles (never the
-        links) are packed again, their shapes' bodies taken from a cache.
+        When the same obstacles (names, speed bounds) and allowed pairs remain, each obstacle
+        given a new pose is moved in place, and each given a new shape gets new bodies in place
+        (in time linear in the obstacle bodies); otherwise every obstacle is handed over again,
+        shapes other than clouds from a cache.
         """
         scene = self._scene
         obstacles: list[Obstacle] = list(scene) if scene is not None else []
         # point clouds after the other obstacles: pairs list link-shape pairs, then link-point pairs
         obstacles.sort(key=lambda ob: isinstance(ob.shape, PointCloud))
         allowed: frozenset[tuple[str, str]] = scene.allowed if scene is not None else frozenset()
-        layout = (tuple((ob.name, ob.shape, ob.max_speed) for ob in obstacles), allowed)
+        layout = (tuple((ob.name, ob.max_speed) for ob in obstacles), allowed)
         if layout == self._layout:
-            for ob, (begin, end), old in zip(obstacles, self._obstacle_ranges, self._obstacle_poses):
-                if ob.pose is not old and not np.array_equal(ob.pose, old):
-                    self._native.move_obstacle(begin, end, ob.pose)
-            self._obstacle_poses = [ob.pose for ob in obstacles]
+            entries = list(self._names.entries)
+            reshaped = False
+            for i, (ob, old) in enumerate(zip(obstacles, self._obstacles)):
+                shape = ob.shape
+                if shape is not old.shape:
+                    if isinstance(shape, PointCloud):  # straight into the core's storage
+                        self._native.replace_obstacle_spheres(i, shape.points, shape.radius)
+                        n_bodies = len(shape.points)
+                    else:
+                        bodies = self._obstacle_bodies(shape)
+                        self._native.replace_obstacle(i, bodies)
+                        n_bodies = len(bodies)
+                    entries[i] = dataclasses.replace(entries[i], n_bodies=n_bodies,
+                                                     cloud=isinstance(shape, PointCloud))
+                    reshaped = True
+                if ob.pose is not old.pose and not np.array_equal(ob.pose, old.pose):
+                    self._native.move_obstacle(i, ob.pose)
+            if reshaped:
+                self._names = PairNames(self.pair_selection.active, self.body_links, entries)
+            self._obstacles = obstacles
             return
         unknown = sorted({link for link, _ in allowed} - set(self.robot.link_names))
         if unknown:
             raise SceneError(
                 f"scene allows unknown link(s) {unknown} to touch obstacles; links: {list(self.robot.link_names)}"
             )
-        self._obstacle_cache = {ob.shape: self._obstacle_cache[ob.shape] for ob in obstacles
-                                if ob.shape in self._obstacle_cache}
+        shapes = {ob.shape for ob in obstacles}
+        self._obstacle_cache = {s: b for s, b in self._obstacle_cache.items() if s in shapes}
         links = self.body_links
-        parts: list[PackedBodies] = []
-        poses: list[np.ndarray] = []
-        speeds: list[np.ndarray] = []
-        names: list[str] = []
-        ranges: list[tuple[int, int]] = []
-        free_i: list[np.ndarray] = []
-        free_s: list[np.ndarray] = []
-        allowed_i: list[np.ndarray] = []
-        allowed_s: list[np.ndarray] = []
-        total = 0
-        for ob in obstacles:
-            packed = self._obstacle_bodies(ob.shape)
-            count = packed.n_bodies if packed is not None else 0
-            ranges.append((total, total + count))
-            if packed is not None and count:
-                parts.append(packed)
-                poses.append(np.broadcast_to(ob.pose, (count, 4, 4)))
-                speeds.append(np.full(count, ob.max_speed))
-                names.extend([f"{ob.name}[{i}]" for i in range(count)] if isinstance(ob.shape, PointCloud) else [ob.name])
-                touch = np.array([(link, ob.name) in allowed for link in links], dtype=bool)
-                bodies = np.arange(total, total + count)
-                for keep, (ii, ss) in ((~touch, (free_i, free_s)), (touch, (allowed_i, allowed_s))):
-                    k = np.flatnonzero(keep)
-                    ii.append(np.tile(k, count))
-                    ss.append(np.repeat(bodies, k.size))
-            total += count
-        cat = (lambda a: np.concatenate(a)) if parts else (lambda a: np.zeros(0, dtype=np.int64))
-        wi, ws, ai, as_ = cat(free_i), cat(free_s), cat(allowed_i), cat(allowed_s)
-        statics = concat_packed(parts).native if parts else _core.BodySet.concat([])
+        bodies = [self._obstacle_bodies(ob.shape) for ob in obstacles]
+        entries = [
+            ObstacleEntry(ob.name, len(b), isinstance(ob.shape, PointCloud),
+                          np.array([k for k, link in enumerate(links) if (link, ob.name) not in allowed], np.int32))
+            for ob, b in zip(obstacles, bodies)
+        ]
         self._native.set_obstacles(
-            statics,
-            np.concatenate(poses) if poses else np.zeros((0, 4, 4)),
-            np.stack([wi, ws], axis=1).astype(np.int32).reshape(-1, 2),
-            np.concatenate(speeds) if speeds else np.zeros(0),
+            bodies,
+            np.array([ob.pose for ob in obstacles]).reshape(-1, 4, 4),
+            np.array([ob.max_speed for ob in obstacles], dtype=float),
+            [e.checked for e in entries],
         )
-        obstacle_names = np.array(names, dtype=object)
-        link_names = np.array(links, dtype=object)
-        self.body_names = tuple(links) + tuple(names)
-        self._pairs = {
-            "self": self.pair_selection.active,
-            "world": tuple(zip(link_names[wi].tolist(), obstacle_names[ws].tolist())),
-        }
-        self._pairs["all"] = self._pairs["self"] + self._pairs["world"]
-        self._skipped_world = tuple(
-            SkippedPair(a, b, SkipReason.ALLOWED) for a, b in zip(link_names[ai].tolist(), obstacle_names[as_].tolist())
-        )
+        self._names = PairNames(self.pair_selection.active, links, entries)
         self._layout = layout
-        self._obstacle_ranges = ranges
-        self._obstacle_poses = [ob.pose for ob in obstacles]
+        self._obstacles = obstacles
 
     def pairs(self, scope: Scope = "all") -> tuple[tuple[str, str], ...]:
         """The checked pairs (link-link, then link-obstacle) for ``scope``."""
         self._refresh_world()
         _scope_code(scope)
-        return self._pairs[scope]
+        return self._names.names(scope)
+
+    def pair_name(self, index: int, scope: Scope = "all") -> tuple[str, str]:
+        """``pairs(scope)[index]``, without naming every pair (a point cloud has one per point and link)."""
+        self._refresh_world()
+        _scope_code(scope)
+        if not 0 <= index < self._names.count(scope):
+            raise ParameterError(f"pair index {index} outside the {self._names.count(scope)} pairs of scope {scope!r}")
+        return self._names.name(scope, index)
 
     def report(self) -> GeometryReport:
         """Per-link geometry, unprotected links and the pair selection with reasons."""
@@ -408,8 +404,8 @@ class CollisionChecker:
         return GeometryReport(
             links,
             tuple(g.link for g in links if not g.has_geometry),
-            self._pairs["all"],
-            self.pair_selection.skipped + self._skipped_world,
+            self._names.names("all"),
+            self.pair_selection.skipped + self._names.skipped(),
         )
 
     # ------------------------------------------------------------ configurations
@@ -479,7 +475,7 @@ class CollisionChecker:
         code = _scope_code(scope)
         q = self._single(thetalist, "colliding_pairs")
         hit = self._native.pair_collisions(q[None], code, self.padding)[0]
-        return [p for p, h in zip(self._pairs[scope], hit) if h]
+        return [self._names.name(scope, int(k)) for k in np.flatnonzero(hit)]
 
     def distance_batch(self, Q, *, scope: Scope = "all", parallel: bool = False) -> DistanceBatch:
         """Minimum signed distance of each configuration of ``Q`` (..., n_dof)."""
@@ -489,7 +485,7 @@ class CollisionChecker:
         d, k, pa, pb = self._call(self._native.min_distance, rows, code, self._threads(parallel))
         d = d.reshape(lead)
         return DistanceBatch(
-            _readonly(d), _readonly(k.reshape(lead)), self._pairs[scope], _readonly(pa.reshape(lead + (3,))),
+            _readonly(d), _readonly(k.reshape(lead)), self._names.names(scope), _readonly(pa.reshape(lead + (3,))),
             _readonly(pb.reshape(lead + (3,))), _readonly(d <= self.padding + CONTACT_TOL),
         )
 
@@ -501,7 +497,7 @@ class CollisionChecker:
             d, k, pa, pb = self._native.distance_one(thetalist, code)
         except (TypeError, ValueError):
             d, k, pa, pb = self._native.distance_one(self._single(thetalist, "distance"), code)
-        return DistanceResult(d, self._pairs[scope][k] if k >= 0 else None, pa, pb, d <= self.padding + CONTACT_TOL)
+        return DistanceResult(d, self._names.name(scope, k) if k >= 0 else None, pa, pb, d <= self.padding + CONTACT_TOL)
 
     def pair_distances(self, Q, *, scope: Scope = "all", cutoff=None, parallel: bool = False) -> PairDistances:
         """Signed distance of every checked pair at ``Q`` (..., n_dof): distances (..., P) [m].
@@ -514,7 +510,7 @@ class CollisionChecker:
         self._refresh_world()
         code = _scope_code(scope)
         rows, lead = self._batch(Q)
-        P = len(self._pairs[scope])
+        P = self._names.count(scope)
         if cutoff is not None:
             cutoff = np.ascontiguousarray(np.broadcast_to(np.asarray(cutoff, dtype=float), (P,)))
             if np.isnan(cutoff).any():
@@ -522,7 +518,7 @@ class CollisionChecker:
         d, pa, pb = self._call(self._native.all_distances, rows, code, cutoff, self._threads(parallel))
         d = d.reshape(lead + (P,))
         return PairDistances(
-            self._pairs[scope], _readonly(d), _readonly(pa.reshape(lead + (P, 3))),
+            self._names.names(scope), _readonly(d), _readonly(pa.reshape(lead + (P, 3))),
             _readonly(pb.reshape(lead + (P, 3))), _readonly(d <= self.padding + CONTACT_TOL),
         )
 
@@ -538,7 +534,7 @@ class CollisionChecker:
         self._refresh_world()
         code = _scope_code(scope)
         rows, lead = self._batch(Q)
-        P = len(self._pairs[scope])
+        P = self._names.count(scope)
         rates = np.ascontiguousarray(rates, dtype=np.float64).reshape(-1)
         if rates.shape[0] != P or not np.all(np.isfinite(rates) & (rates > 0)):
             raise ShapeError(

@@ -118,7 +118,7 @@ class ElementReport:
 class PackedBodies:
     """Bodies packed into a native :class:`fieldplan._core.BodySet`.
 
-    Build with :func:`pack_bodies` or :func:`pack_spheres`. ``reports`` has
+    Build with :func:`pack_bodies`. ``reports`` has
     one :class:`ElementReport` per packed element (body-major order; a body
     of several polytopes is packed as one hull). ``body_center`` (B, 3) and
     ``body_radius`` (B,) are the bounding spheres in the body frames [m],
@@ -322,32 +322,3 @@ def _readonly(a) -> np.ndarray:
     return a
 
 
-def pack_spheres(centres, radius: float) -> PackedBodies:
-    """One body per point of ``centres`` (n, 3) [m]: a sphere of ``radius`` [m].
-
-    The same bodies :func:`pack_bodies` gives for n single-sphere bodies
-    placed at the centres, without building n element objects.
-    """
-    c = np.ascontiguousarray(centres, dtype=float).reshape(-1, 3)
-    n = c.shape[0]
-    if n == 0:
-        raise ShapeError("pack_spheres needs at least one centre")
-    if not np.all(np.isfinite(c)):
-        raise ShapeError(f"sphere centre {int(np.argwhere(~np.isfinite(c))[0, 0])} is not finite")
-    if not (np.isfinite(radius) and radius > 0):
-        raise ShapeError(f"sphere radius must be finite and > 0, got {radius!r}")
-    reports = tuple(ElementReport(b, 0, ElementKind.SPHERE, 0, 0, False, False, False) for b in range(n))
-    return PackedBodies.of(_core.BodySet.spheres(c, float(radius)), reports)
-
-
-def concat_packed(parts: Sequence[PackedBodies]) -> PackedBodies:
-    """The bodies of ``parts`` in order, as one :class:`PackedBodies`."""
-    parts = list(parts)
-    if len(parts) == 1:
-        return parts[0]
-    reports: list[ElementReport] = []
-    base = 0
-    for p in parts:
-        reports.extend(dataclasses.replace(r, body=r.body + base) for r in p.reports)
-        base += p.n_bodies
-    return PackedBodies.of(_core.BodySet.concat([p.native for p in parts]), tuple(reports))

@@ -85,52 +85,53 @@ def _points(value, what: str, *, allow_empty: bool) -> np.ndarray:
     return _readonly(p)
 
 
+def _numbers(value, n: int, what: str, example: str) -> tuple[float, ...]:
+    """``value`` as n finite floats, or SceneError naming ``what``."""
+    try:
+        v = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise SceneError(f"{what} must be {n} numbers {example}, got {value!r}") from exc
+    if v.shape != (n,):
+        raise SceneError(f"{what} must be {n} numbers {example}, got {v.size}")
+    out = tuple(v.tolist())
+    if not all(map(math.isfinite, out)):
+        raise SceneError(f"{what} contains NaN or inf: {list(out)}")
+    return out
+
+
+def _rotation_rows(q_xyzw) -> list[list[float]]:
+    """Rows of the rotation matrix of ``q_xyzw`` after the norm rule (see matrix_from_quaternion)."""
+    q = _numbers(q_xyzw, 4, "quaternion", "(x, y, z, w)")
+    norm = math.sqrt(sum(c * c for c in q))
+    if norm == 0.0:
+        raise SceneError("quaternion (0, 0, 0, 0) is not a rotation")
+    if abs(norm - 1.0) >= QUATERNION_NORM_TOLERANCE:
+        raise SceneError(
+            f"quaternion {list(q)} has norm {norm:.6g}; expected 1 "
+            f"(within {QUATERNION_NORM_TOLERANCE} it is normalised)"
+        )
+    x, y, z, w = (c / norm for c in q)
+    return [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ]
+
+
 def matrix_from_quaternion(q_xyzw) -> np.ndarray:
     """Rotation matrix (3, 3) of a quaternion ``(x, y, z, w)`` after the norm rule.
 
     A norm within :data:`QUATERNION_NORM_TOLERANCE` of 1 is normalised; a zero,
     non-finite or clearly non-unit quaternion raises :class:`SceneError`.
     """
-    try:
-        q = np.asarray(q_xyzw, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise SceneError(f"quaternion must be 4 numbers (x, y, z, w), got {q_xyzw!r}") from exc
-    if q.shape != (4,):
-        raise SceneError(f"quaternion must be 4 numbers (x, y, z, w), got {q.size}")
-    if not np.all(np.isfinite(q)):
-        raise SceneError(f"quaternion contains NaN or inf: {q.tolist()}")
-    norm = float(np.linalg.norm(q))
-    if norm == 0.0:
-        raise SceneError("quaternion (0, 0, 0, 0) is not a rotation")
-    if abs(norm - 1.0) >= QUATERNION_NORM_TOLERANCE:
-        raise SceneError(
-            f"quaternion {q.tolist()} has norm {norm:.6g}; expected 1 "
-            f"(within {QUATERNION_NORM_TOLERANCE} it is normalised)"
-        )
-    x, y, z, w = q / norm
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return np.array(_rotation_rows(q_xyzw))
 
 
 def pose_from_position_quaternion(position=(0.0, 0.0, 0.0), quaternion=(0.0, 0.0, 0.0, 1.0)):
     """4x4 pose from a position (3,) [m] and a quaternion ``(x, y, z, w)`` (norm rule applies)."""
-    try:
-        p = np.asarray(position, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise SceneError(f"position must be 3 numbers [m], got {position!r}") from exc
-    if p.shape != (3,):
-        raise SceneError(f"position must be 3 numbers [m], got {p.size}")
-    if not np.all(np.isfinite(p)):
-        raise SceneError(f"position contains NaN or inf: {p.tolist()}")
-    T = np.eye(4)
-    T[:3, :3] = matrix_from_quaternion(quaternion)
-    T[:3, 3] = p
-    return T
+    p = _numbers(position, 3, "position", "[m]")
+    r = _rotation_rows(quaternion)
+    return np.array([r[0] + [p[0]], r[1] + [p[1]], r[2] + [p[2]], [0.0, 0.0, 0.0, 1.0]])
 
 
 def _validate_pose(pose) -> np.ndarray:
@@ -140,16 +141,20 @@ def _validate_pose(pose) -> np.ndarray:
         raise ShapeError(f"pose must be a (4, 4) transform, got {pose!r}") from exc
     if T.shape != (4, 4):
         raise ShapeError(f"pose must have shape (4, 4), got {T.shape}")
-    if not np.all(np.isfinite(T)):
+    if not np.isfinite(T).all():
         raise SceneError("pose contains NaN or inf")
-    if not np.allclose(T[3], (0.0, 0.0, 0.0, 1.0), rtol=0.0, atol=1e-12):
-        raise SceneError(f"pose bottom row must be (0, 0, 0, 1), got {T[3].tolist()}")
-    R = T[:3, :3]
-    err = float(np.max(np.abs(R.T @ R - np.eye(3))))
-    if err > ROTATION_TOLERANCE or np.linalg.det(R) <= 0.0:
+    rows = T.tolist()  # scalar checks: a pose is validated at every Scene.move
+    bottom = rows[3]
+    if max(abs(bottom[0]), abs(bottom[1]), abs(bottom[2]), abs(bottom[3] - 1.0)) > 1e-12:
+        raise SceneError(f"pose bottom row must be (0, 0, 0, 1), got {bottom}")
+    (a, b, c, _), (d, e, f, _), (g, h, i, _) = rows[:3]
+    err = max(abs(a * a + d * d + g * g - 1.0), abs(b * b + e * e + h * h - 1.0),  # |R^T R - I|
+              abs(c * c + f * f + i * i - 1.0), abs(a * b + d * e + g * h),
+              abs(a * c + d * f + g * i), abs(b * c + e * f + h * i))
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if err > ROTATION_TOLERANCE or det <= 0.0:
         raise SceneError(
-            f"pose rotation is not a proper rotation (max |R^T R - I| = {err:.3g}, "
-            f"det = {np.linalg.det(R):.6g})"
+            f"pose rotation is not a proper rotation (max |R^T R - I| = {err:.3g}, det = {det:.6g})"
         )
     return T
 
@@ -374,7 +379,7 @@ def _check_name(name) -> None:
 class Scene:
     """A mutable set of named obstacles plus the (link, obstacle) pairs allowed to touch.
 
-    Every mutation (:meth:`add`, :meth:`move`, :meth:`remove`, :meth:`allow`,
+    Every mutation (:meth:`add`, :meth:`move`, :meth:`replace`, :meth:`remove`, :meth:`allow`,
     :meth:`disallow`, :meth:`clear`) increments :attr:`version`, so a collision
     checker can cache its packed arrays and rebuild them only when the version
     changed. Queries never modify the scene. Iteration yields
@@ -490,6 +495,19 @@ class Scene:
         old = self._lookup(name, "move")
         T = self._pose_for(name, pose, position, quaternion)
         ob = Obstacle(name, old.shape, T, old.max_speed)
+        self._obstacles[name] = ob
+        self._version += 1
+        return ob
+
+    def replace(self, name: str, shape: Shape) -> Obstacle:
+        """Give obstacle ``name`` the new ``shape``, keeping its pose, speed bound and allowed pairs.
+
+        A checker using this scene gives the obstacle its new bodies in place at its next query,
+        in time linear in the obstacle bodies: a sensor's :class:`PointCloud` can be replaced at
+        every control tick (``scene.replace("cloud", PointCloud(points, 0.01))``).
+        """
+        old = self._lookup(name, "replace")
+        ob = Obstacle(name, shape, old.pose, old.max_speed)
         self._obstacles[name] = ob
         self._version += 1
         return ob

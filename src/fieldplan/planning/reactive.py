@@ -259,7 +259,7 @@ class ReactiveController:
         pair = raw[4]
         return ReactiveStep(
             q=raw[0], velocity=raw[1], status=status, clearance=raw[3],
-            nearest_pair=checker.pairs("all")[pair] if pair >= 0 else None, distance=raw[5],
+            nearest_pair=checker.pair_name(pair) if pair >= 0 else None, distance=raw[5],
             position_error=raw[6], orientation_error=raw[7], joint_error=raw[8], blend=raw[9],
             n_boolean=raw[10], n_distance=raw[11])
 

@@ -8,7 +8,8 @@
    pinocchio + coal ``computeDistances`` on the same hulls (the least a coal-based controller
    computes per tick).
 2. The same with a 10,000-point cloud replaced every tick (``Scene.replace``; the points are
-   drawn before the tick starts, as a sensor would deliver them).
+   drawn before the tick starts, as a sensor would deliver them), and the cost of a new cloud of
+   1,000 to 100,000 points per tick beside coal given the same points.
 3. The scenario suite on the bundled arm (``fieldplan.app.scenarios``): goal reached, time to
    goal, ticks blocked, and coal's dense re-check against the obstacles' true trajectories
    (collisions and least clearance).
@@ -26,7 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import MBM_ARCHIVE  # noqa: E402
 
-from fieldplan import CollisionChecker, PointCloud, Sphere  # noqa: E402
+from fieldplan import CollisionChecker, PointCloud, Scene, Sphere  # noqa: E402
 from fieldplan.app.peers import CoalPeer, dense_trajectory_clearance  # noqa: E402
 from fieldplan.app.scenarios import demo_checker, run_scenario, scenarios  # noqa: E402
 from fieldplan.io.moveit import iter_mbm_problems, load_motion_request, load_planning_scene  # noqa: E402
@@ -94,6 +95,48 @@ def latency(archive: Path, ticks: int, cloud: bool) -> None:
               f" fieldplan's whole step is {ratio:.1f}x faster)")
 
 
+def cloud_replacement(archive: Path) -> None:
+    """A new cloud of n points per tick: Scene.replace + one check_collision(q), against coal
+    given the same points (each sphere moved, the broad-phase tree updated, one check)."""
+    from world_collision import CoalCloudPeer, floor_and_wall
+
+    urdf, srdf = robot_files("panda")
+    checker = CollisionChecker(urdf, srdf=srdf)
+    self_peer = CoalPeer(checker, scope="self")
+    q = np.clip(load_motion_request(next(iter_mbm_problems(archive, limit=1)).request, checker.robot).start,
+                checker.robot.lower_limits, checker.robot.upper_limits)
+    rng = np.random.default_rng(1)
+    print("a new cloud every tick (1 cm spheres; Scene.replace + check_collision(q) / coal: move every"
+          " sphere, update the tree, check), single thread:")
+    for n, ticks in ((1_000, 50), (10_000, 20), (100_000, 5)):
+        base = floor_and_wall(n)
+        clouds = [base + rng.normal(0.0, 2e-3, base.shape) for _ in range(ticks)]  # a sensor's jitter
+        scene = Scene()
+        scene.add("cloud", PointCloud(clouds[0], 0.01))
+        checker.set_scene(scene)
+        checker.check_collision(q)
+        fp = []
+        for points in clouds:
+            t = time.perf_counter()
+            scene.replace("cloud", PointCloud(points, 0.01))
+            checker.check_collision(q)
+            fp.append(time.perf_counter() - t)
+        peer = CoalCloudPeer(self_peer, checker, clouds[0], 0.01)
+        q_pin = peer.peer.configuration(q)
+        co = []
+        for points in clouds:
+            t = time.perf_counter()
+            for sphere, p in zip(peer._spheres, points):
+                sphere.setTranslation(p)
+                sphere.computeAABB()
+            peer.manager.update()
+            peer.in_collision(q_pin)
+            co.append(time.perf_counter() - t)
+        f, c = np.median(fp), np.median(co)
+        print(f"  {n:>7,} points: fieldplan {f * 1e3:8.2f} ms ({f / n * 1e9:5.0f} ns/point)   coal {c * 1e3:8.2f} ms"
+              f"   {c / f:5.1f}x")
+
+
 def scenario_table() -> None:
     print("scenario suite, bundled arm at 200 Hz, coal re-check every 1 mm / 1 mrad along the true trajectories")
     print(f"{'scenario':<16} {'reached':>7} {'to goal':>8} {'blocked':>8} {'collisions':>10}"
@@ -116,6 +159,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     latency(args.archive, args.ticks, cloud=False)
     latency(args.archive, max(100, args.ticks // 10), cloud=True)
+    cloud_replacement(args.archive)
     if not args.no_scenarios:
         scenario_table()
     return 0

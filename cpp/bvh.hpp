@@ -2,14 +2,16 @@
 //
 // Nodes are in heap order (children of node i: 2i + 1, 2i + 2); the items under
 // node i are item[first[i] .. last[i]); a node of at most kTreeLeaf items is a
-// leaf. Items are ordered along a Z-order curve through their centres and every
-// node of more items is split into halves of that order. Boxes bound the items'
-// bounding spheres.
+// leaf. Every node of more items is split into halves: at the median of its
+// items' centres along their widest axis, or, in large sets, into halves of the
+// items' order along a Z-order curve through their centres. Boxes bound the
+// items' bounding spheres.
 #pragma once
 
 #include <algorithm>
 #include <cstdint>
 #include <limits>
+#include <numeric>
 #include <vector>
 
 #include "bounds.hpp"
@@ -17,6 +19,8 @@
 namespace fieldplan {
 
 constexpr int kTreeLeaf = 8;
+// Sets of up to this many bodies are split at medians, larger ones along a Z-order curve.
+constexpr int kMedianSplitsUpTo = 1024;
 // Entries of a descent's stack: depth first keeps at most one pending sibling per level.
 constexpr int kTreeStack = 128;
 
@@ -35,7 +39,14 @@ class ObstacleTree {
     box.clear(), first.clear(), last.clear();
     item.resize(S);
     if (S == 0) return;
-    order_along_z_curve(centre);
+    // Median splits along the widest axis make the better tree, Z-order halves the faster build
+    // (linear instead of S log S): a large set is mostly a point cloud, replaced at every tick.
+    const bool z_order = S > kMedianSplitsUpTo;
+    if (z_order) {
+      order_along_z_curve(centre);
+    } else {
+      std::iota(item.begin(), item.end(), 0);
+    }
     struct Range {
       int id, begin, end;
     };
@@ -44,6 +55,7 @@ class ObstacleTree {
       const Range r = all[k];
       if (r.end - r.begin <= kTreeLeaf) continue;
       const int mid = (r.begin + r.end) / 2;
+      if (!z_order) median_split(r.begin, mid, r.end, centre);
       all.push_back({2 * r.id + 1, r.begin, mid});
       all.push_back({2 * r.id + 2, mid, r.end});
     }
@@ -74,6 +86,22 @@ class ObstacleTree {
   }
 
  private:
+  // Items [begin, end) reordered so that [begin, mid) hold the smaller centres along their widest
+  // axis (ties by body index) and [mid, end) the others.
+  void median_split(int begin, int mid, int end, const std::vector<Vec3>& centre) {
+    Vec3 lo = centre[item[begin]], hi = lo;
+    for (int k = begin; k < end; ++k) {
+      const Vec3 c = centre[item[k]];
+      lo = {std::min(lo.x, c.x), std::min(lo.y, c.y), std::min(lo.z, c.z)};
+      hi = {std::max(hi.x, c.x), std::max(hi.y, c.y), std::max(hi.z, c.z)};
+    }
+    const Vec3 ext = hi - lo;
+    const int axis = (ext.x >= ext.y && ext.x >= ext.z) ? 0 : (ext.y >= ext.z ? 1 : 2);
+    auto key = [&](int32_t b) { return axis == 0 ? centre[b].x : axis == 1 ? centre[b].y : centre[b].z; };
+    std::nth_element(item.begin() + begin, item.begin() + mid, item.begin() + end,
+                     [&](int32_t a, int32_t b) { return key(a) < key(b) || (key(a) == key(b) && a < b); });
+  }
+
   // Items in the order of their centres along a Morton (Z-order) curve over the centres' bounding
   // box, 10 bits per axis; equal cells keep body order. Halving a run of this order halves a
   // compact region of space, so the tree needs no sort per node: radix sort, linear in S.

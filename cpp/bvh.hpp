@@ -42,11 +42,8 @@ class ObstacleTree {
     // Median splits along the widest axis make the better tree, Z-order halves the faster build
     // (linear instead of S log S): a large set is mostly a point cloud, replaced at every tick.
     const bool z_order = S > kMedianSplitsUpTo;
-    if (z_order) {
-      order_along_z_curve(centre);
-    } else {
-      std::iota(item.begin(), item.end(), 0);
-    }
+    std::iota(item.begin(), item.end(), 0);
+    if (z_order) order_along_z_curve(centre);
     struct Range {
       int id, begin, end;
     };
@@ -89,30 +86,32 @@ class ObstacleTree {
   // Items [begin, end) reordered so that [begin, mid) hold the smaller centres along their widest
   // axis (ties by body index) and [mid, end) the others.
   void median_split(int begin, int mid, int end, const std::vector<Vec3>& centre) {
-    Vec3 lo = centre[item[begin]], hi = lo;
-    for (int k = begin; k < end; ++k) {
-      const Vec3 c = centre[item[k]];
-      lo = {std::min(lo.x, c.x), std::min(lo.y, c.y), std::min(lo.z, c.z)};
-      hi = {std::max(hi.x, c.x), std::max(hi.y, c.y), std::max(hi.z, c.z)};
-    }
-    const Vec3 ext = hi - lo;
+    const Aabb bounds = centre_bounds(begin, end, centre);
+    const Vec3 ext = bounds.hi - bounds.lo;
     const int axis = (ext.x >= ext.y && ext.x >= ext.z) ? 0 : (ext.y >= ext.z ? 1 : 2);
     auto key = [&](int32_t b) { return axis == 0 ? centre[b].x : axis == 1 ? centre[b].y : centre[b].z; };
     std::nth_element(item.begin() + begin, item.begin() + mid, item.begin() + end,
                      [&](int32_t a, int32_t b) { return key(a) < key(b) || (key(a) == key(b) && a < b); });
   }
 
-  // Items in the order of their centres along a Morton (Z-order) curve over the centres' bounding
+  // Bounds of the centres of items [begin, end).
+  Aabb centre_bounds(int begin, int end, const std::vector<Vec3>& centre) const {
+    Vec3 lo = centre[item[begin]], hi = lo;
+    for (int k = begin; k < end; ++k) {
+      const Vec3 c = centre[item[k]];
+      lo = {std::min(lo.x, c.x), std::min(lo.y, c.y), std::min(lo.z, c.z)};
+      hi = {std::max(hi.x, c.x), std::max(hi.y, c.y), std::max(hi.z, c.z)};
+    }
+    return {lo, hi};
+  }
+
+  // Items (in body order) reordered along a Morton (Z-order) curve over the centres' bounding
   // box, 10 bits per axis; equal cells keep body order. Halving a run of this order halves a
   // compact region of space, so the tree needs no sort per node: radix sort, linear in S.
   void order_along_z_curve(const std::vector<Vec3>& centre) {
     const size_t S = centre.size();
-    Vec3 lo = centre[0], hi = lo;
-    for (const Vec3& c : centre) {
-      lo = {std::min(lo.x, c.x), std::min(lo.y, c.y), std::min(lo.z, c.z)};
-      hi = {std::max(hi.x, c.x), std::max(hi.y, c.y), std::max(hi.z, c.z)};
-    }
-    const Vec3 ext = hi - lo;
+    const Aabb bounds = centre_bounds(0, static_cast<int>(S), centre);
+    const Vec3 lo = bounds.lo, ext = bounds.hi - bounds.lo;
     const double span = std::max({ext.x, ext.y, ext.z, 1e-300});
     auto cell = [&](double v, double v0) {  // 0 .. 1023 over the widest extent, cubic cells
       return static_cast<uint32_t>(std::min(1023.0, std::max(0.0, (v - v0) / span * 1024.0)));
@@ -125,10 +124,9 @@ class ObstacleTree {
     };
     std::vector<uint32_t> code(S), code_tmp(S);
     std::vector<int32_t> tmp(S);
-    for (size_t b = 0; b < S; ++b) {
-      const Vec3& c = centre[b];
-      code[b] = spread(cell(c.x, lo.x)) << 2 | spread(cell(c.y, lo.y)) << 1 | spread(cell(c.z, lo.z));
-      item[b] = static_cast<int32_t>(b);
+    for (size_t k = 0; k < S; ++k) {
+      const Vec3& c = centre[k];
+      code[k] = spread(cell(c.x, lo.x)) << 2 | spread(cell(c.y, lo.y)) << 1 | spread(cell(c.z, lo.z));
     }
     for (int shift = 0; shift < 30; shift += 10) {  // stable LSD radix sort, 10 bits per pass
       std::vector<int32_t> count(1025, 0);

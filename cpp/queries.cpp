@@ -97,30 +97,16 @@ bool PosedWorld::world_hit(double base_margin, const double* body_extra) {
     const double r = robot_radius(m);
     if (far_apart(gap2(tree.box[0], aabb_of_sphere(c, r)), node_thr)) continue;
     const WorldBox& box = robot_box(m);
-    const Aabb mb = aabb_of(box);
-    int32_t* stack = s_.stack;
-    stack[0] = 0;
-    int sp = 1;
-    while (sp > 0) {
-      const int i = stack[--sp];
-      if (far_apart(gap2(tree.box[i], mb), node_thr)) continue;
-      if (!tree.is_leaf(i)) {
-        stack[sp++] = 2 * i + 1;
-        stack[sp++] = 2 * i + 2;
-        continue;
-      }
-      for (int k = tree.first[i]; k < tree.last[i]; ++k) {
-        const int s = tree.item[k];
-        if (w_.world_pair(s, m) < 0) continue;
-        const double g = grown(s);
-        const Vec3 cs = w_.static_centre[s];
-        const double rs = w_.static_radius[s] + g;
-        if (spheres_apart(c, r, cs, rs, thr)) continue;
-        if (box_sphere_gap(box, cs, rs) > thr) continue;
-        if (box_gap(box, w_.static_box[s], thr + g) > thr + g) continue;
-        if (intersect(robot_body(m), static_body(s), margin + g, s_.pair)) return true;
-      }
-    }
+    const bool hit = visit_near_statics(m, aabb_of(box), node_thr, [&](int s, int) {
+      const double g = grown(s);
+      const Vec3 cs = w_.static_centre[s];
+      const double rs = w_.static_radius[s] + g;
+      if (spheres_apart(c, r, cs, rs, thr)) return false;
+      if (box_sphere_gap(box, cs, rs) > thr) return false;
+      if (box_gap(box, w_.static_box[s], thr + g) > thr + g) return false;
+      return intersect(robot_body(m), static_body(s), margin + g, s_.pair);
+    });
+    if (hit) return true;
   }
   return false;
 }

@@ -113,21 +113,19 @@ class PosedWorld {
   // `cutoff` [m]: Nearest::score is its distance, pair its world-pair index (-1: none that close).
   Nearest body_nearest(int m, double cutoff);
 
-  // Calls visit(w) for each world pair w of robot body m whose bounding spheres are within
-  // `cutoff` [m] (obstacles as they are), found through the obstacle tree.
+  // Depth first over the obstacle tree: for each static body s under a node whose box comes within
+  // `node_thr` [m] of `mb`, and which has a world pair wp with robot body m, calls visit(s, wp);
+  // stops and returns true as soon as visit does.
   template <class Visit>
-  void near_world_pairs(int m, double cutoff, Visit&& visit) {
+  bool visit_near_statics(int m, const Aabb& mb, double node_thr, Visit&& visit) {
     const ObstacleTree& tree = w_.tree;
-    if (!w_.has_world[m] || tree.empty()) return;
-    const Vec3 c = centre(m);
-    const double r = robot_radius(m);
-    const Aabb mb = aabb_of_sphere(c, r);
+    if (tree.empty()) return false;
     int32_t* stack = s_.stack;
     stack[0] = 0;
     int sp = 1;
     while (sp > 0) {
       const int i = stack[--sp];
-      if (far_apart(gap2(tree.box[i], mb), cutoff)) continue;
+      if (far_apart(gap2(tree.box[i], mb), node_thr)) continue;
       if (!tree.is_leaf(i)) {
         stack[sp++] = 2 * i + 1;
         stack[sp++] = 2 * i + 2;
@@ -136,10 +134,23 @@ class PosedWorld {
       for (int k = tree.first[i]; k < tree.last[i]; ++k) {
         const int s = tree.item[k];
         const int wp = w_.world_pair(s, m);
-        if (wp < 0) continue;
-        if (!spheres_apart(c, r, w_.static_centre[s], w_.static_radius[s], cutoff)) visit(wp);
+        if (wp >= 0 && visit(s, wp)) return true;
       }
     }
+    return false;
+  }
+
+  // Calls visit(w) for each world pair w of robot body m whose bounding spheres are within
+  // `cutoff` [m] (obstacles as they are), found through the obstacle tree.
+  template <class Visit>
+  void near_world_pairs(int m, double cutoff, Visit&& visit) {
+    if (!w_.has_world[m]) return;
+    const Vec3 c = centre(m);
+    const double r = robot_radius(m);
+    visit_near_statics(m, aabb_of_sphere(c, r), cutoff, [&](int s, int wp) {
+      if (!spheres_apart(c, r, w_.static_centre[s], w_.static_radius[s], cutoff)) visit(wp);
+      return false;
+    });
   }
 
   // Signed distance of pair p of the scope, or kAbove once it is surely above `cutoff` [m].

@@ -256,7 +256,6 @@ def test_replacing_obstacles_answers_as_a_fresh_checker():
         _same_answers(ch, fresh, Q)
         world = ch.pairs("world")
         assert not any(a == "panda_hand" and b.startswith("wall_pts") for a, b in world)
-        assert ch.scene.get("wall_pts").pose is not None
         for k in sorted(set(rng.integers(0, len(ch.pairs()), 30).tolist()) | {0, len(ch.pairs()) - 1}):
             assert ch.pair_name(k) == ch.pairs()[k]
         for k in range(0, len(world), max(1, len(world) // 25)):
@@ -302,3 +301,13 @@ def test_native_obstacles_refuse_bad_input():
         _core.BodySet.spheres(np.zeros((2, 3)), np.inf)
     with pytest.raises(ValueError, match=r"\(n, 3\)"):
         ch._native.replace_obstacle_spheres(0, np.zeros((2, 2)), 0.1)
+    checked = [np.array([0], np.int32)]
+    with pytest.raises(ValueError, match="one speed and one checked list"):
+        ch._native.set_obstacles([ball], np.eye(4)[None], np.zeros(2), checked)
+    with pytest.raises(ValueError, match="one pose per obstacle"):
+        ch._native.set_obstacles([ball], np.stack([np.eye(4)] * 2), np.zeros(1), checked)
+    with pytest.raises(ValueError, match="speed bounds"):
+        ch._native.set_obstacles([ball], np.eye(4)[None], np.full(1, -1.0), checked)
+    with pytest.raises(ValueError, match="does not exist"):
+        ch._native.set_obstacles([ball], np.eye(4)[None], np.zeros(1), [np.array([len(ch.body_links)], np.int32)])
+    assert ch._native.n_pairs(2) == 2  # the world refused them all: still the one ball of above

@@ -13,6 +13,7 @@ from fieldplan.errors import MeshLoadError, MeshNotFoundError, SceneError, Shape
 from fieldplan.geometry.convex import ElementKind
 from fieldplan.geometry.scene import (
     QUATERNION_NORM_TOLERANCE,
+    ROTATION_TOLERANCE,
     Box,
     Capsule,
     ConvexMesh,
@@ -183,6 +184,27 @@ def test_obstacle_rejects_bad_pose_naming_it():
         Obstacle("crate", Box((1, 1, 1)), bottom)
 
 
+def test_pose_check_agrees_with_numpy_on_near_rotations():
+    """The scalar orthonormality and determinant test of a pose, against numpy's."""
+    rng = np.random.default_rng(4)
+    accepted = refused = 0
+    for _ in range(400):
+        q = rng.normal(size=4)
+        R = matrix_from_quaternion(q / np.linalg.norm(q)) @ np.diag([1.0, 1.0, rng.choice([1.0, -1.0], p=[0.9, 0.1])])
+        R = R + rng.normal(size=(3, 3)) * 10.0 ** rng.uniform(-12, -4)
+        T = np.eye(4)
+        T[:3, :3] = R
+        ok = np.abs(R.T @ R - np.eye(3)).max() <= ROTATION_TOLERANCE and np.linalg.det(R) > 0
+        try:
+            Obstacle("crate", Box((1, 1, 1)), T)
+            accepted += 1
+            assert ok, R
+        except SceneError:
+            refused += 1
+            assert not ok, R
+    assert accepted > 50 and refused > 50
+
+
 def test_obstacle_rejects_non_shape_and_bad_names():
     with pytest.raises(SceneError, match="shape must be one of"):
         Obstacle("x", "a box")
@@ -273,7 +295,7 @@ def test_replace_keeps_pose_speed_and_allowed_pairs():
     v = scene.version
     with pytest.raises(SceneError, match="no_such"):
         scene.replace("no_such", Sphere(0.1))
-    with pytest.raises((SceneError, ShapeError)):
+    with pytest.raises(SceneError, match="'cloud'.*shape must be one of"):
         scene.replace("cloud", "not a shape")
     assert scene.version == v and scene.get("cloud") is new
 

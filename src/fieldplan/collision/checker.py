@@ -315,8 +315,6 @@ class CollisionChecker:
         and a cloud replaced at every tick would fill the cache).
         """
         if isinstance(shape, PointCloud):
-            if not len(shape.points):
-                return _core.BodySet.concat([])
             return _core.BodySet.spheres(shape.points, shape.radius)
         packed = self._obstacle_cache.get(shape)
         if packed is None:

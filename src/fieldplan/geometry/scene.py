@@ -493,11 +493,7 @@ class Scene:
         query: no other obstacle is packed again.
         """
         old = self._lookup(name, "move")
-        T = self._pose_for(name, pose, position, quaternion)
-        ob = Obstacle(name, old.shape, T, old.max_speed)
-        self._obstacles[name] = ob
-        self._version += 1
-        return ob
+        return self._update(Obstacle(name, old.shape, self._pose_for(name, pose, position, quaternion), old.max_speed))
 
     def replace(self, name: str, shape: Shape) -> Obstacle:
         """Give obstacle ``name`` the new ``shape``, keeping its pose, speed bound and allowed pairs.
@@ -507,8 +503,11 @@ class Scene:
         every control tick (``scene.replace("cloud", PointCloud(points, 0.01))``).
         """
         old = self._lookup(name, "replace")
-        ob = Obstacle(name, shape, old.pose, old.max_speed)
-        self._obstacles[name] = ob
+        return self._update(Obstacle(name, shape, old.pose, old.max_speed))
+
+    def _update(self, ob: Obstacle) -> Obstacle:
+        """``ob`` in place of the obstacle of its name (validated by its constructor)."""
+        self._obstacles[ob.name] = ob
         self._version += 1
         return ob
 

@@ -106,6 +106,7 @@ void ReactiveController::goal_relief() {
 void ReactiveController::reset() {
   std::fill(velocity_.begin(), velocity_.end(), 0.0);
   stalled_ = 0.0;
+  seen_pose_.clear();
 }
 
 void ReactiveController::attraction(const PosedWorld& pw, const double* q, ReactiveStep& out) {
@@ -169,6 +170,33 @@ void ReactiveController::attraction(const PosedWorld& pw, const double* q, React
   }
 }
 
+void ReactiveController::observe_obstacles(double dt) {
+  const CollisionWorld& w = *world_;
+  const size_t O = w.obstacles.size();
+  const bool known = seen_generation_ == w.generation && seen_pose_.size() == O && seen_dt_ > 0.0;
+  obstacle_motion_.assign(O, {});
+  for (size_t o = 0; o < O && known; ++o) {
+    const Obstacle& ob = w.obstacles[o];
+    if (ob.speed == 0.0) continue;
+    obstacle_motion_[o] = {seen_pose_[o], 1.0 / seen_dt_};
+  }
+  seen_pose_.resize(O);
+  for (size_t o = 0; o < O; ++o) seen_pose_[o] = w.obstacles[o].pose;
+  seen_generation_ = w.generation;
+  seen_dt_ = dt;
+}
+
+Vec3 ReactiveController::obstacle_velocity(int s, Vec3 p) const {
+  const CollisionWorld& w = *world_;
+  const int o = w.static_obstacle[s];
+  const ObstacleMotion& mo = obstacle_motion_[o];
+  if (mo.rate == 0.0) return {};
+  const Pose& now = w.obstacles[o].pose;  // p moved here from where the last tick's pose put it
+  const Vec3 v = mo.rate * (p - mo.before.apply(now.rotate_inv(p - now.translation())));
+  const double speed = norm(v), bound = w.obstacles[o].speed;
+  return speed > bound ? (bound / speed) * v : v;
+}
+
 void ReactiveController::repulsion(PosedWorld& pw, ReactiveStep& out) {
   const CollisionWorld& w = *world_;
   const KinematicTree& k = w.kin;
@@ -176,22 +204,28 @@ void ReactiveController::repulsion(PosedWorld& pw, ReactiveStep& out) {
   const double cutoff = o_.influence + o_.padding;
   const double look = o_.anticipation * w.max_static_speed;  // fast obstacles are seen farther
   out.distance = kInf;
-  // The approach speed of a pair along its witness direction u is g . v, g = J_a(p_a)^T u -
-  // J_b(p_b)^T u: at most approach_speed (d - d_s) / (rho - d_s), d_s the safety distance.
+  // Along a pair's witness direction u the arm approaches at g . v, g = J_a(p_a)^T u - J_b(p_b)^T u,
+  // and the obstacle at c = -u . (its witness point's velocity, as last seen). The pair may close at
+  // most at (approach_speed + c) (d - d_s) / (rho - d_s): at rho the arm may still approach at
+  // approach_speed, at d_s it gives way as fast as the obstacle comes.
   constraints_ = 0;
-  auto bound = [&](int p, double d, double clearance, int la, Vec3 pa, int lb, Vec3 pb, Vec3 centre_a) {
+  auto bound = [&](int p, double d, double clearance, Vec3 obstacle_velocity, int la, Vec3 pa, int lb, Vec3 pb,
+                   Vec3 centre_a) {
     const double rho = relief_[p];
-    if (!(clearance < rho) || o_.approach_speed == 0.0) return;
-    const double ds = std::min(o_.safety_distance, 0.5 * rho);
+    if (o_.approach_speed == 0.0) return;
     const Vec3 u = separation_direction(pa, pb, d, centre_a);  // from a toward b
     if (norm2(u) == 0.0) return;
+    const double closing = std::max(0.0, -dot(u, obstacle_velocity));  // [m/s] the obstacle's approach
+    clearance -= o_.anticipation * closing;
+    if (!(clearance < rho)) return;
+    const double ds = std::min(o_.safety_distance, 0.5 * rho);
     const size_t c = constraints_++;
     if (gradient_.size() < (c + 1) * n) gradient_.resize((c + 1) * n), limit_.resize(c + 1);
     double* g = gradient_.data() + c * n;
     std::fill(g, g + n, 0.0);
     add_jacobian_transpose(k, pw, la, pa, u, 1.0, g);
     if (lb >= 0) add_jacobian_transpose(k, pw, lb, pb, u, -1.0, g);
-    limit_[c] = o_.approach_speed * (clearance - ds) / (rho - ds);
+    limit_[c] = (o_.approach_speed + closing) * (clearance - ds) / (rho - ds) - closing;
   };
   const int Bm = w.robot.size();
   body_distance_.assign(Bm, cutoff + look);
@@ -205,9 +239,9 @@ void ReactiveController::repulsion(PosedWorld& pw, ReactiveStep& out) {
       body_distance_[m] = d;
       if (d < out.distance) out.distance = d, out.pair = offset + nr.pair;
       const int s = w.world_pairs[nr.pair].b;
-      const double reach = o_.anticipation * w.static_speed[s];
       const Vec3 centre = pw.link_pose(w.body_link[m]).apply(w.robot.bodies[m].centre);
-      bound(offset + nr.pair, d, d - o_.padding - reach, w.body_link[m], nr.pa, -1, nr.pb, centre);
+      bound(offset + nr.pair, d, d - o_.padding, obstacle_velocity(s, nr.pb), w.body_link[m], nr.pa, -1, nr.pb,
+            centre);
     }
   }
   self_distance_.assign(w.n_self(o_.scope), cutoff);
@@ -218,7 +252,7 @@ void ReactiveController::repulsion(PosedWorld& pw, ReactiveStep& out) {
     if (r.distance < out.distance) out.distance = r.distance, out.pair = p;
     const BodyPair bp = w.self_pairs[p];
     const Vec3 centre = pw.link_pose(w.body_link[bp.a]).apply(w.robot.bodies[bp.a].centre);
-    bound(p, r.distance, r.distance - o_.padding, w.body_link[bp.a], r.pa, w.body_link[bp.b], r.pb, centre);
+    bound(p, r.distance, r.distance - o_.padding, Vec3{}, w.body_link[bp.a], r.pa, w.body_link[bp.b], r.pb, centre);
   }
 }
 
@@ -305,6 +339,7 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
   const int n = w.kin.n_dof;
   std::shared_lock<std::shared_mutex> lock(w.mutex);
   if (relief_layout_ != w.layout) goal_relief();  // the obstacles were replaced: new pairs
+  observe_obstacles(dt);
   ReactiveStep out;
   desired_.assign(n, 0.0);
   {

@@ -5,14 +5,18 @@
 // Attraction: to a joint goal, gain (goal - q); to a link pose, the damped least-squares joint
 // motion of the task velocity gain (position error, rotation vector error) through the link's
 // Jacobian, plus null_gain (rest - q) projected into the Jacobian's (damped) null space.
-// Repulsion, as a velocity damper (Faverjon & Tournassoud 1987): each robot body nearer than
-// `influence` to its nearest obstacle, and each self pair that near, may approach it along their
-// witness points at most at approach_speed (d - d_s) / (rho - d_s), through the point Jacobians;
-// the velocity is projected onto these bounds. Below d_s the bound is negative: the pair is pushed
-// apart. d is the clearance less the distance the obstacle may cover in `anticipation` seconds at
-// its declared speed bound (so a fast obstacle pushes the arm back before it arrives), and rho the
-// influence, capped for a joint goal at the pair's clearance there (goal relief): the goal stays
-// reachable however near obstacles it lies. Motion along an obstacle is never held back.
+// Repulsion, as a velocity damper (Faverjon & Tournassoud 1987) that gives way to moving obstacles:
+// each robot body nearer than `influence` to its nearest obstacle, and each self pair that near,
+// may close on it along their witness points at most at (approach_speed + c) (d - d_s) / (rho - d_s),
+// c the speed at which the obstacle's witness point came toward the arm over the last tick (its
+// pose change, capped at its speed bound), through the point Jacobians; the velocity is projected
+// onto these bounds. So at rho the arm may approach at approach_speed, at d_s it backs off as fast
+// as the obstacle comes, and below d_s the pair is pushed apart. d is the clearance less the
+// distance the obstacle covers in `anticipation` seconds at c (a fast obstacle pushes the arm back
+// before it arrives), and rho the influence, capped for a joint goal at the pair's clearance there
+// (goal relief): the goal stays reachable however near obstacles it lies. Motion along an obstacle
+// is never held back. The speed bounds themselves enter only the safety rule: an obstacle at rest
+// repels as a static one, however fast it may move.
 //
 // Safety. A step with velocity v over dt is taken only if the straight motion from q through
 // q + v dt to where the arm stops when braking along the same line at its acceleration limits
@@ -51,7 +55,7 @@ struct ReactiveOptions {
   double approach_speed = 0.5;  // [m/s] approach allowed at `influence`
   double influence = 0.15;      // [m] repulsion range
   double safety_distance = 0.01;  // [m] d_s: nearer than this a pair is pushed apart
-  double anticipation = 0.25;   // [s] repulsion sees moving obstacles this much nearer per m/s
+  double anticipation = 0.25;   // [s] repulsion sees approaching obstacles this much nearer per m/s
   double damping = 0.01;        // [m] damped least squares lambda (pose goals)
   double null_gain = 1.0;       // [1/s] attraction to the rest posture (pose goals)
   double stall_speed = 1e-3;    // [rad/s] below this the field is at rest
@@ -86,6 +90,10 @@ class ReactiveController {
 
  private:
   void attraction(const PosedWorld& pw, const double* q, ReactiveStep& out);
+  // Each obstacle's motion since the last step, from its pose then and now (the last step's dt).
+  void observe_obstacles(double dt);
+  // [m/s] the velocity of point p (world) of static body s over the last step, capped at its bound.
+  Vec3 obstacle_velocity(int s, Vec3 p) const;
   // The approach-speed bounds of the pairs within reach; sets out's nearest pair and distance.
   void repulsion(PosedWorld& pw, ReactiveStep& out);
   // desired_ projected onto the approach-speed bounds.
@@ -112,6 +120,15 @@ class ReactiveController {
   std::vector<double> gradient_, limit_;  // approach-speed bounds g . v <= limit, n_dof per g
   size_t constraints_ = 0;
   double stalled_ = 0.0;  // [s] at rest short of the goal
+  // What the last step saw of the obstacles: their poses, the world's obstacle generation, its dt.
+  std::vector<Pose> seen_pose_;
+  uint64_t seen_generation_ = 0;
+  double seen_dt_ = 0.0;
+  struct ObstacleMotion {
+    Pose before;
+    double rate = 0.0;  // [1/s] 1 / the time since `before`, 0: motion unknown or obstacle static
+  };
+  std::vector<ObstacleMotion> obstacle_motion_;  // per obstacle
 };
 
 }  // namespace fieldplan

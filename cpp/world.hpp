@@ -61,6 +61,7 @@ class CollisionWorld {
     std::unique_lock<std::shared_mutex> lock(mutex);
     for (const Obstacle& o : replacement) validate(o);
     obstacles = std::move(replacement);
+    ++generation;
     rebuild();
   }
 
@@ -150,6 +151,7 @@ class CollisionWorld {
   ObstacleTree tree;
   std::vector<double> static_speed;  // [m/s] per static body
   uint64_t layout = 0;               // counts rebuilds: pair indices change with it
+  uint64_t generation = 0;           // counts set_obstacles: obstacle indices change with it
   double max_static_speed = 0.0;
   std::vector<BodyPair> world_pairs;
   std::vector<int32_t> static_obstacle;  // obstacle of each static body

@@ -24,8 +24,8 @@ from fieldplan.app.scenarios import run_scenario, scenarios
 from fieldplan.app.viewer import ViewMesh, write_viewer
 from fieldplan.errors import ParameterError, ShapeError
 
-#: The sphere crosses the pick motion at 0.5 m/s from t = 0: within 1.5 s it drives into the
-#: braked arm (blocked ticks) before it stops at 1.4 s, and the arm is not at the goal yet (exit 1).
+#: The sphere crosses the pick motion at 0.5 m/s from t = 0: within 1.5 s the arm gives way to it
+#: and is not at the goal yet (exit 1).
 SCENARIO = "sphere 0.5 m/s"
 DURATION = 1.5  # [s]
 FRAMES = 7
@@ -83,7 +83,7 @@ def _trace_in_frames(traces, frames, name: str) -> list[np.ndarray]:
 
 def test_json_numbers_are_those_of_run_scenario(demo, reference):
     code, doc, out = demo
-    assert reference.blocked_ticks() > 0 and not reference.reached  # what the scenario is chosen for
+    assert not reference.reached  # what the scenario is chosen for
     assert code == 1  # not at the goal at the end
     assert doc["scenario"] == SCENARIO and doc["n_ticks"] == len(reference.statuses) == 300
     assert doc["reached"] is False and doc["time_to_goal"] is None  # inf: never at the goal
@@ -92,11 +92,11 @@ def test_json_numbers_are_those_of_run_scenario(demo, reference):
     assert doc["min_clearance"] == float(reference.clearances.min())
     k = int(np.argmin(reference.clearances))
     assert doc["min_clearance_time"] == float(reference.times[k])
-    assert doc["min_clearance_status"] == reference.statuses[k].value == "blocked"
+    assert doc["min_clearance_status"] == reference.statuses[k].value
     unblocked = [c for c, s in zip(reference.clearances, reference.statuses) if s.value != "blocked"]
-    assert doc["min_clearance_unblocked"] == min(unblocked) > doc["min_clearance"]
+    assert doc["min_clearance_unblocked"] == min(unblocked) >= doc["min_clearance"]
     assert sum(doc["status_counts"].values()) == 300
-    assert doc["status_counts"]["blocked"] == reference.blocked_ticks()
+    assert doc["status_counts"].get("blocked", 0) == reference.blocked_ticks()
     assert doc["viewer_frames"] == FRAMES
     assert {Path(p).name for p in doc["files"].values()} == set(doc["files"]) == {"viewer.html", "clearance.png"}
     assert all(Path(p).parent == out for p in doc["files"].values())
@@ -111,9 +111,9 @@ def test_text_summary_says_what_happened(tmp_path, reference):
     k = int(np.argmin(reference.clearances))
     for needle in (
         "closed loop: 1.50 s at 200 Hz, 300 ticks",
-        f"blocked {reference.blocked_ticks()}",
         f"goal reached: no ({reference.statuses[-1].value} at the end)",
-        f"min certified clearance: {reference.clearances.min():.4f} m at {reference.times[k]:.2f} s (blocked)",
+        f"min certified clearance: {reference.clearances.min():.4f} m at {reference.times[k]:.2f} s"
+        f" ({reference.statuses[k].value})",
         f"blocked ticks: {reference.blocked_ticks()} of 300",
         f"wrote 2 files into {tmp_path}: clearance.png, viewer.html (2 viewer frames)",
     ):

@@ -121,6 +121,64 @@ def test_scene_moves_update_the_controller_in_place():
     assert near.distance == pytest.approx(0.1, abs=1e-9)
 
 
+def _ball_and_point(max_speed: float):
+    scene = Scene()
+    scene.add("ball", Sphere(0.1), position=(0.0, 0.0, 0.0), max_speed=max_speed)
+    return scene, CollisionChecker(point_robot(2, limit=1.0), scene=scene)
+
+
+#: Repulsion only (the point's goal is where it is), limits out of the way.
+GIVE_WAY = dict(influence=0.3, safety_distance=0.05, approach_speed=0.5, anticipation=0.0,
+                max_velocity=5.0, max_acceleration=1e3)
+
+
+def test_the_arm_backs_off_as_fast_as_an_obstacle_comes():
+    """At the safety distance the damper lets the pair close at 0: the point (r 0.05) backs off
+    along the witness direction at the speed the ball (r 0.1) came over the last tick; nearer or
+    farther, at the documented rate; motion across the witness direction is no approach."""
+    dt, c = 0.01, 0.4
+    for ds_offset in (0.0, 0.03, -0.02):
+        scene, checker = _ball_and_point(max_speed=0.5)
+        x = c * dt + 0.15 + 0.05 + ds_offset  # clearance after the ball's move: d_s + offset
+        ctrl = ReactiveController(checker, [x, 0.0], **GIVE_WAY)
+        first = ctrl.step([x, 0.0], dt)  # the ball not seen moving yet: pushed only below d_s
+        assert first.velocity[0] == pytest.approx(max(0.0, -0.5 * (x - 0.15 - 0.05) / 0.25), abs=1e-12)
+        scene.move("ball", position=(c * dt, 0.0, 0.0))
+        s = ctrl.step([x, 0.0], dt)
+        d = x - c * dt - 0.15
+        expected = c - (0.5 + c) * (d - 0.05) / (0.3 - 0.05)
+        assert s.velocity[0] == pytest.approx(expected, abs=1e-9) and s.velocity[1] == 0.0
+        if ds_offset == 0.0:
+            assert s.velocity[0] == pytest.approx(c, abs=1e-9)
+    scene, checker = _ball_and_point(max_speed=0.5)
+    ctrl = ReactiveController(checker, [0.2, 0.0], **GIVE_WAY)
+    ctrl.step([0.2, 0.0], dt)
+    scene.move("ball", position=(0.0, c * dt, 0.0))  # across the witness direction (and a little away)
+    assert np.array_equal(ctrl.step([0.2, 0.0], dt).velocity, [0.0, 0.0])
+
+
+def test_an_obstacle_at_rest_repels_as_a_static_one_and_reset_forgets_its_motion():
+    """The declared speed bound enters the safety rule only: a ball at rest declared at 1 m/s gives
+    the step a static ball gives; after reset() an earlier move is not taken for motion."""
+    dt, q, goal = 0.001, [-0.3, 0.0], [0.9, 0.3]  # toward the ball; the goal far from it: no relief
+    options = dict(GIVE_WAY, anticipation=0.25)
+    steps = []
+    for max_speed in (0.0, 1.0):
+        scene, checker = _ball_and_point(max_speed)
+        ctrl = ReactiveController(checker, goal, **options)
+        ctrl.step(q, dt)
+        ctrl.reset()
+        steps.append(ctrl.step(q, dt))
+    assert np.array_equal(steps[0].velocity, steps[1].velocity)
+    scene, checker = _ball_and_point(1.0)
+    ctrl = ReactiveController(checker, goal, **options)
+    ctrl.step(q, dt)
+    scene.move("ball", position=(-0.001, 0.0, 0.0))
+    ctrl.reset()
+    fresh = ReactiveController(checker, goal, **options).step(q, dt)
+    assert np.array_equal(ctrl.step(q, dt).velocity, fresh.velocity)
+
+
 @pytest.mark.parametrize("bad, error", [
     (dict(gain=0.0), ParameterError), (dict(max_velocity=-1.0), ParameterError),
     (dict(max_velocity=[1.0, 2.0]), ParameterError), (dict(max_samples=0), ParameterError),

@@ -623,7 +623,7 @@ def _yes(flag: bool) -> str:
 #: defaults are None so that giving one to the other kind of demo is a usage error.
 _PLAN_DEMO_ONLY = ("seed", "time_limit", "grid")
 _MOVING_DEMO_ONLY = ("scenario", "duration")
-#: The ``demo --moving`` scenario by default: the arm is blocked and then reaches the goal.
+#: The ``demo --moving`` scenario by default: the arm gives way to the sphere, then reaches the goal.
 DEFAULT_SCENARIO = "sphere 0.5 m/s"
 
 

@@ -127,15 +127,16 @@ def scenarios() -> list[Scenario]:
         "person walking",
         "a person-sized capsule (r 0.2 m, 1.4 m) walking past at 1 m/s while the arm reaches a pick pose",
         (MovingObstacle("person", Capsule(0.2, 1.4), (1.05, 1.6, 0.9), (0.0, -1.0, 0.0)),),
-        goal=Pose("tcp", (0.55, -0.28, 0.10), (1.0, 0.0, 0.0, 0.0), 1e-3, 1e-2)))
+        goal=Pose("tcp", (0.55, -0.28, 0.10), (1.0, 0.0, 0.0, 0.0), 1e-3, 1e-2), duration=14.0))
     return out
 
 
-def run_scenario(scenario: Scenario, *, checker=None, **controller_options) -> ScenarioRun:
-    """Run ``scenario`` in closed loop; ``controller_options`` go to :class:`ReactiveController`."""
+def run_scenario(scenario: Scenario, *, checker=None, escape: bool = True, **controller_options) -> ScenarioRun:
+    """Run ``scenario`` in closed loop, the controller escaping local minima unless told not to;
+    ``controller_options`` go to :class:`ReactiveController`."""
     checker = checker or demo_checker(scenario.obstacles)
     scene = checker.scene
-    controller = ReactiveController(checker, scenario.goal, **controller_options)
+    controller = ReactiveController(checker, scenario.goal, escape=escape, **controller_options)
     ticks = int(round(scenario.duration / scenario.dt))
     times = np.arange(ticks + 1) * scenario.dt
     Q = np.empty((ticks + 1, checker.robot.n_dof))

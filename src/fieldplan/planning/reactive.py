@@ -129,10 +129,12 @@ class ReactiveController:
     - ``gain`` [1/s]: attraction. Repulsion is a velocity damper: within
       ``influence`` [m] of an obstacle (or of another link) a link may approach
       it at most at ``approach_speed`` [m/s] scaled by how far it is beyond
-      ``safety_distance`` [m]; nearer than that it is pushed away.
-      ``anticipation`` [s]: a moving obstacle counts as ``anticipation x
-      max_speed`` nearer. ``padding`` [m]: clearance every step keeps (default
-      the checker's).
+      ``safety_distance`` [m]; an obstacle seen coming at c [m/s] (its pose
+      change over the last tick) raises that scale by c and lowers the bound by
+      c, so at ``safety_distance`` the link backs off as fast as the obstacle
+      comes; nearer than that it is pushed away. ``anticipation`` [s]: an
+      approaching obstacle counts as ``anticipation x c`` nearer. ``padding``
+      [m]: clearance every step keeps (default the checker's).
     - Pose goals: ``damping`` [m] (damped least squares), ``rest`` (n_dof,) and
       ``null_gain`` [1/s]: the posture sought in the task's null space (default
       the middle of the limits).

@@ -69,9 +69,10 @@ def latency(archive: Path, ticks: int, cloud: bool) -> None:
     for k in range(ticks):
         if cloud:
             points = rng.uniform((0.3, -0.6, 0.0), (0.9, 0.6, 0.02), (CLOUD_POINTS, 3))
+        positions = [orbit(k, i) for i in range(3)]  # as a tracker would deliver them
         t0 = time.perf_counter()
         for i in range(3):
-            scene.move(f"mover{i}", position=orbit(k, i))
+            scene.move(f"mover{i}", position=positions[i])
         if cloud:
             scene.replace("cloud", PointCloud(points, 0.01))
         t1 = time.perf_counter()

@@ -601,6 +601,7 @@ Numpy<double> shortcut_binding(const WorldHandle& h, const InF& path, int scope,
 struct ControllerHandle {
   std::shared_ptr<CollisionWorld> world;
   std::unique_ptr<ReactiveController> controller;
+  std::vector<double> lo, hi;  // the world handle's joint bounds
 };
 
 ReactiveGoal joint_goal(const WorldHandle& h, const InF& q, double tolerance) {
@@ -658,7 +659,7 @@ ControllerHandle make_controller(const WorldHandle& h, const ReactiveOptions& op
   o.max_acceleration = doubles_of(max_acceleration);
   o.rest = doubles_of(rest);
   o.movable = movable_of(h, movable);
-  return {h.world, std::make_unique<ReactiveController>(h.world, std::move(o), goal)};
+  return {h.world, std::make_unique<ReactiveController>(h.world, std::move(o), goal), h.lo, h.hi};
 }
 
 // (q, velocity, status, clearance, pair, distance, position_error, orientation_error, joint_error,
@@ -666,6 +667,8 @@ ControllerHandle make_controller(const WorldHandle& h, const ReactiveOptions& op
 nb::tuple controller_step(ControllerHandle& c, const InF& q, double dt) {
   const int n = c.world->kin.n_dof;
   expect(q.ndim() == 1 && static_cast<int>(q.shape(0)) == n, "q must be (n_dof,), got " + shape_of(q));
+  const int bad = JointBounds{c.lo.data(), c.hi.data()}.first_bad(q.data(), n);
+  if (bad >= 0) throw RefusedConfiguration(0, bad);
   ReactiveStep r;
   {
     nb::gil_scoped_release release;

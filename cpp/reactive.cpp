@@ -23,6 +23,8 @@ constexpr int kDamperPasses = 3;
 // [rad | m] a joint this near a limit counts as at it; rounds of leaving such joints out.
 constexpr double kLimitBand = 1e-3;
 constexpr int kLimitRounds = 3;
+// [m] below a distance found, for its error (GJK's is below 1e-12 + 1e-10 of the distance)
+constexpr double kDistanceSlack = 1e-9;
 
 void expect_joints(const std::vector<double>& v, int n, const char* what) {
   if (static_cast<int>(v.size()) != n) throw std::invalid_argument(std::string(what) + " must have n_dof values");
@@ -297,7 +299,10 @@ bool ReactiveController::certified(const double* q, const std::vector<double>& v
   const CollisionWorld& w = *world_;
   const int n = w.kin.n_dof;
   const double stop = stop_time(v);
+  // the distances repulsion found at q settle most steps without a query
+  const double needed = o_.padding + kContactTol + kDistanceSlack;
   if (stop == 0.0) {  // at rest: free while the obstacles move for dt?
+    if (distance_bound(q, q, dt, needed) > needed) return true;
     QueryScratch& s = thread_scratch(w);
     pose_chunk<1>(w, s, q, 1);
     PosedWorld posed(w, s, 1, 0);
@@ -311,6 +316,7 @@ bool ReactiveController::certified(const double* q, const std::vector<double>& v
     end_[i] = q[i] + v[i] * reach;
     if (end_[i] < o_.lower[i] || end_[i] > o_.upper[i]) return false;
   }
+  if (distance_bound(q, end_.data(), dt + stop, needed) > needed) return true;
   // the time at t along q -> end is at most (dt + stop) t: constant speed, then braking (convex in t)
   checker_.set_horizon(dt + stop);
   const SegmentResult r = checker_.check(q, end_.data());
@@ -319,13 +325,21 @@ bool ReactiveController::certified(const double* q, const std::vector<double>& v
   return r.free;
 }
 
-double ReactiveController::step_clearance(const double* q, const double* next) {
+double ReactiveController::distance_bound(const double* q, const double* end, double horizon, double needed) {
   const CollisionWorld& w = *world_;
-  const std::vector<double>& rate = checker_.body_rates(q, next);  // [m] over the step
+  const double grown = w.max_static_speed * horizon;
   double bound = kInf;
+  if (needed > -kInf) {  // the bound at rest already falls short: no need to bound the motion
+    for (int m = 0; m < w.robot.size(); ++m)
+      if (w.has_world[m] && o_.scope != kScopeSelf) bound = std::min(bound, body_distance_[m] - grown);
+    for (double d : self_distance_) bound = std::min(bound, d);
+    if (!(bound > needed)) return bound;
+    bound = kInf;
+  }
+  const std::vector<double>& rate = checker_.body_rates(q, end);  // [m] over the motion
   if (o_.scope != kScopeSelf)
     for (int m = 0; m < w.robot.size(); ++m)
-      if (w.has_world[m]) bound = std::min(bound, body_distance_[m] - rate[m]);
+      if (w.has_world[m]) bound = std::min(bound, body_distance_[m] - rate[m] - grown);
   for (int p = 0; p < w.n_self(o_.scope); ++p) {
     const BodyPair bp = w.self_pairs[p];
     bound = std::min(bound, self_distance_[p] - rate[bp.a] - rate[bp.b]);
@@ -379,7 +393,7 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
   out.velocity = candidate_;
   out.q.resize(n);
   for (int i = 0; i < n; ++i) out.q[i] = q[i] + candidate_[i] * dt;
-  out.clearance = step_clearance(q, out.q.data());
+  out.clearance = distance_bound(q, out.q.data(), 0.0, -kInf);
   if (out.status == ReactiveStatus::kMoving) {
     stalled_ = desired_speed < o_.stall_speed ? stalled_ + dt : 0.0;
     if (stalled_ >= o_.stall_time) out.status = ReactiveStatus::kLocalMinimum;

@@ -105,8 +105,11 @@ class ReactiveController {
   void limit(const double* q, double dt);
   // Is the step with velocity v, and the stop after it, certified free (see the header comment)?
   bool certified(const double* q, const std::vector<double>& v, double dt, ReactiveStep& out);
-  // Lower bound [m] of every pair's distance along q -> next, from the distances repulsion found.
-  double step_clearance(const double* q, const double* next);
+  // Lower bound [m] of every pair's distance along the straight motion q -> end, obstacles grown by
+  // their speed bound over `horizon` [s], from the distances repulsion found at q (a body with
+  // nothing within its search range counts as at that range). When even the bound at rest is not
+  // above `needed` [m], that is returned without bounding the motion.
+  double distance_bound(const double* q, const double* end, double horizon, double needed);
 
   std::shared_ptr<const CollisionWorld> world_;
   ReactiveOptions o_;

@@ -11,7 +11,7 @@ from fieldplan.collision import CONTACT_TOL, CollisionChecker
 from fieldplan.errors import ParameterError
 from fieldplan.geometry import narrowphase
 from fieldplan.geometry.convex import ConvexElement, pack_bodies
-from fieldplan.geometry.scene import Box, Cylinder, PointCloud, Scene
+from fieldplan.geometry.scene import Box, Cylinder, PointCloud, Scene, Sphere
 
 
 def q(rng):
@@ -220,6 +220,31 @@ def test_moving_obstacles_updates_them_in_place():
         np.testing.assert_array_equal(ch.pair_distances(Q[:20]).distances, fresh.pair_distances(Q[:20]).distances)
         assert all(ch._obstacle_cache[s] is p for s, p in cache.items())
     assert ch.check_batch(Q).any()
+
+
+def test_checkers_sharing_a_scene_follow_its_moves():
+    """Two checkers on one scene, queried at different times: each applies every move and
+    replacement made since its own last query (an obstacle moved twice, a shape replaced, then
+    an obstacle added) and answers as a checker built on the scene."""
+    urdf, srdf = erd_path("panda_description/urdf/panda.urdf"), erd_path("panda_description/srdf/panda.srdf")
+    scene = cloud_scene(100)
+    scene.add("ball", Sphere(0.1), position=(0.4, 0.0, 0.5), max_speed=0.5)
+    often, seldom = (CollisionChecker(urdf, srdf=srdf, scene=scene) for _ in range(2))
+    Q = uniform(often, np.random.default_rng(12), 100)
+    changes = [
+        lambda: scene.move("ball", position=(0.3, 0.1, 0.4)),
+        lambda: scene.move("wall_pts", position=(0.5, 0.0, 0.0)),
+        lambda: scene.move("ball", position=(0.2, -0.1, 0.3)),
+        lambda: scene.replace("ball", Box((0.2, 0.1, 0.1))),
+        lambda: scene.add("cup", Cylinder(0.05, 0.1), position=(0.5, 0.2, 0.2)),
+        lambda: scene.move("cup", position=(0.45, 0.1, 0.3)),
+    ]
+    for change in changes:
+        change()
+        often.check_batch(Q)
+    fresh = CollisionChecker(urdf, srdf=srdf, scene=scene.copy())
+    _same_answers(often, fresh, Q)
+    _same_answers(seldom, fresh, Q)
 
 
 def _same_answers(ch, fresh, Q):

@@ -326,6 +326,43 @@ def test_every_mutation_bumps_version_and_queries_do_not():
     assert scene.version == v
 
 
+def test_layout_version_and_updated_since():
+    """Moves and replacements keep the layout version and are named by updated_since (each obstacle
+    once, the latest first); adding, removing and allowing change the layout."""
+    scene = Scene()
+    for name in "abc":
+        scene.add(name, Sphere(0.1))
+    v, layout = scene.version, scene.layout_version
+    assert scene.updated_since(v) == []
+    scene.move("a", position=[1, 0, 0])
+    scene.replace("b", Box((0.1, 0.2, 0.3)))
+    scene.move("a", position=[2, 0, 0])
+    assert scene.layout_version == layout
+    assert [ob.name for ob in scene.updated_since(v)] == ["a", "b"]
+    assert scene.updated_since(v)[0] is scene.get("a")
+    assert [ob.name for ob in scene.updated_since(scene.version - 1)] == ["a"]
+    changes = [lambda: scene.remove("c"), lambda: scene.add("d", Sphere(0.2)), lambda: scene.allow("l1", "a"),
+               lambda: scene.disallow("l1", "a"), scene.clear]
+    for change in changes:
+        before = scene.layout_version
+        change()
+        assert scene.layout_version > before
+    scene.add("e", Sphere(0.1))
+    copy = scene.copy()
+    assert copy.layout_version == scene.layout_version and copy.updated_since(v) == scene.updated_since(v)
+
+
+def test_move_copies_the_pose_it_is_given():
+    scene = Scene()
+    scene.add("cup", Sphere(0.05), max_speed=0.4)
+    T = np.eye(4)
+    T[:3, 3] = (0.1, 0.2, 0.3)
+    moved = scene.move("cup", T)
+    T[0, 3] = 5.0
+    np.testing.assert_array_equal(moved.position, [0.1, 0.2, 0.3])
+    assert moved.max_speed == 0.4 and moved.shape == Sphere(0.05) and not moved.pose.flags.writeable
+
+
 def test_failed_mutation_does_not_bump_version():
     scene = Scene()
     scene.add("a", Sphere(0.1))

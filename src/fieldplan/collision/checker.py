@@ -239,6 +239,8 @@ class CollisionChecker:
         self._obstacle_cache: dict = {}  # shape -> its bodies (obstacle frame), clouds excepted
         self._layout: tuple | None = None  # what the native obstacles were built from (see _apply_scene)
         self._obstacles: list[Obstacle] = []  # as handed to the core, in its order
+        self._index: dict[str, int] = {}  # obstacle name -> its index in the core
+        self._applied: tuple = (None, None)  # (scene, its layout_version) the core holds
         self._names = PairNames(self.pair_selection.active, self.body_links, [])
         self._scene = None
         self.set_scene(scene)
@@ -324,39 +326,57 @@ class CollisionChecker:
     def _apply_scene(self) -> None:
         """Hand the scene's obstacles to the core.
 
-        When the same obstacles (names, speed bounds) and allowed pairs remain, each obstacle
-        given a new pose is moved in place, and each given a new shape gets new bodies in place
-        (in time linear in the obstacle bodies); otherwise every obstacle is handed over again,
-        shapes other than clouds from a cache.
+        When only moves and replacements happened since the last update (the same scene, the
+        same layout version), just the obstacles they name are updated in place. When the same
+        obstacles (names, speed bounds) and allowed pairs remain, each obstacle given a new pose
+        is moved in place and each given a new shape gets new bodies in place (in time linear in
+        the obstacle bodies); otherwise every obstacle is handed over again, shapes other than
+        clouds from a cache.
         """
         scene = self._scene
+        if scene is not None and self._applied == (scene, scene.layout_version):
+            self._update_obstacles(scene.updated_since(self._scene_version))
+            return
         obstacles: list[Obstacle] = list(scene) if scene is not None else []
         # point clouds after the other obstacles: pairs list link-shape pairs, then link-point pairs
         obstacles.sort(key=lambda ob: isinstance(ob.shape, PointCloud))
         allowed: frozenset[tuple[str, str]] = scene.allowed if scene is not None else frozenset()
         layout = (tuple((ob.name, ob.max_speed) for ob in obstacles), allowed)
         if layout == self._layout:
-            entries = list(self._names.entries)
-            reshaped = False
-            for i, (ob, old) in enumerate(zip(obstacles, self._obstacles)):
-                shape = ob.shape
-                if shape is not old.shape:
-                    if isinstance(shape, PointCloud):  # straight into the core's storage
-                        self._native.replace_obstacle_spheres(i, shape.points, shape.radius)
-                        n_bodies = len(shape.points)
-                    else:
-                        bodies = self._obstacle_bodies(shape)
-                        self._native.replace_obstacle(i, bodies)
-                        n_bodies = len(bodies)
-                    entries[i] = dataclasses.replace(entries[i], n_bodies=n_bodies,
-                                                     cloud=isinstance(shape, PointCloud))
+            self._update_obstacles(obstacles)
+        else:
+            self._set_obstacles(obstacles, allowed)
+            self._layout = layout
+        self._applied = (scene, None if scene is None else scene.layout_version)
+
+    def _update_obstacles(self, updated: list[Obstacle]) -> None:
+        """Move in place, or give new bodies in place, each of ``updated`` that differs from the
+        obstacle of its name the core holds."""
+        reshaped = False
+        for ob in updated:
+            i = self._index[ob.name]
+            old = self._obstacles[i]
+            shape = ob.shape
+            if shape is not old.shape:
+                if isinstance(shape, PointCloud):  # straight into the core's storage
+                    self._native.replace_obstacle_spheres(i, shape.points, shape.radius)
+                    n_bodies = len(shape.points)
+                else:
+                    bodies = self._obstacle_bodies(shape)
+                    self._native.replace_obstacle(i, bodies)
+                    n_bodies = len(bodies)
+                if not reshaped:
+                    entries = list(self._names.entries)
                     reshaped = True
-                if ob.pose is not old.pose and not np.array_equal(ob.pose, old.pose):
-                    self._native.move_obstacle(i, ob.pose)
-            if reshaped:
-                self._names = PairNames(self.pair_selection.active, self.body_links, entries)
-            self._obstacles = obstacles
-            return
+                entries[i] = dataclasses.replace(entries[i], n_bodies=n_bodies, cloud=isinstance(shape, PointCloud))
+            if ob.pose is not old.pose and ob.pose.tobytes() != old.pose.tobytes():  # bytes: cheapest compare
+                self._native.move_obstacle(i, ob.pose)
+            self._obstacles[i] = ob
+        if reshaped:
+            self._names = PairNames(self.pair_selection.active, self.body_links, entries)
+
+    def _set_obstacles(self, obstacles: list[Obstacle], allowed: frozenset[tuple[str, str]]) -> None:
+        """Hand every obstacle to the core (in the given order), with the pairs ``allowed`` left out."""
         unknown = sorted({link for link, _ in allowed} - set(self.robot.link_names))
         if unknown:
             raise SceneError(
@@ -378,8 +398,8 @@ class CollisionChecker:
             [e.checked for e in entries],
         )
         self._names = PairNames(self.pair_selection.active, links, entries)
-        self._layout = layout
         self._obstacles = obstacles
+        self._index = {ob.name: i for i, ob in enumerate(obstacles)}
 
     def pairs(self, scope: Scope = "all") -> tuple[tuple[str, str], ...]:
         """The checked pairs (link-link, then link-obstacle) for ``scope``."""

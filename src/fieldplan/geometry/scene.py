@@ -87,13 +87,18 @@ def _points(value, what: str, *, allow_empty: bool) -> np.ndarray:
 
 def _numbers(value, n: int, what: str, example: str) -> tuple[float, ...]:
     """``value`` as n finite floats, or SceneError naming ``what``."""
-    try:
-        v = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise SceneError(f"{what} must be {n} numbers {example}, got {value!r}") from exc
-    if v.shape != (n,):
-        raise SceneError(f"{what} must be {n} numbers {example}, got {v.size}")
-    out = tuple(v.tolist())
+    try:  # a flat tuple or list of numbers (a pose per tick from a tracker) without numpy
+        out = tuple(map(float, value)) if isinstance(value, (tuple, list)) else ()
+    except (TypeError, ValueError):
+        out = ()
+    if len(out) != n:
+        try:
+            v = np.asarray(value, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise SceneError(f"{what} must be {n} numbers {example}, got {value!r}") from exc
+        if v.shape != (n,):
+            raise SceneError(f"{what} must be {n} numbers {example}, got {v.size}")
+        out = tuple(v.tolist())
     if not all(map(math.isfinite, out)):
         raise SceneError(f"{what} contains NaN or inf: {list(out)}")
     return out
@@ -101,8 +106,8 @@ def _numbers(value, n: int, what: str, example: str) -> tuple[float, ...]:
 
 def _rotation_rows(q_xyzw) -> list[list[float]]:
     """Rows of the rotation matrix of ``q_xyzw`` after the norm rule (see matrix_from_quaternion)."""
-    q = _numbers(q_xyzw, 4, "quaternion", "(x, y, z, w)")
-    norm = math.sqrt(sum(c * c for c in q))
+    x, y, z, w = q = _numbers(q_xyzw, 4, "quaternion", "(x, y, z, w)")
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
     if norm == 0.0:
         raise SceneError("quaternion (0, 0, 0, 0) is not a rotation")
     if abs(norm - 1.0) >= QUATERNION_NORM_TOLERANCE:
@@ -110,7 +115,7 @@ def _rotation_rows(q_xyzw) -> list[list[float]]:
             f"quaternion {list(q)} has norm {norm:.6g}; expected 1 "
             f"(within {QUATERNION_NORM_TOLERANCE} it is normalised)"
         )
-    x, y, z, w = (c / norm for c in q)
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
     return [
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
@@ -131,7 +136,7 @@ def pose_from_position_quaternion(position=(0.0, 0.0, 0.0), quaternion=(0.0, 0.0
     """4x4 pose from a position (3,) [m] and a quaternion ``(x, y, z, w)`` (norm rule applies)."""
     p = _numbers(position, 3, "position", "[m]")
     r = _rotation_rows(quaternion)
-    return np.array([r[0] + [p[0]], r[1] + [p[1]], r[2] + [p[2]], [0.0, 0.0, 0.0, 1.0]])
+    return np.array((*r[0], p[0], *r[1], p[1], *r[2], p[2], 0.0, 0.0, 0.0, 1.0)).reshape(4, 4)
 
 
 def _validate_pose(pose) -> np.ndarray:
@@ -353,6 +358,12 @@ class Obstacle:
             raise type(exc)(f"obstacle {self.name!r}: {exc}") from exc
         object.__setattr__(self, "pose", _readonly(T))
 
+    def _placed(self, pose: np.ndarray) -> Obstacle:
+        """This obstacle at ``pose`` (4, 4), validated by the caller: nothing else is checked again."""
+        ob = object.__new__(Obstacle)
+        ob.__dict__.update(self.__dict__, pose=_readonly(pose))
+        return ob
+
     @property
     def position(self) -> np.ndarray:
         """Translation (3,) [m] of :attr:`pose`."""
@@ -382,7 +393,9 @@ class Scene:
     Every mutation (:meth:`add`, :meth:`move`, :meth:`replace`, :meth:`remove`, :meth:`allow`,
     :meth:`disallow`, :meth:`clear`) increments :attr:`version`, so a collision
     checker can cache its packed arrays and rebuild them only when the version
-    changed. Queries never modify the scene. Iteration yields
+    changed; :attr:`layout_version` counts only those that change the set of
+    obstacles or the allowed pairs, and :meth:`updated_since` names the obstacles
+    moved or replaced after a version, so a checker updates just those. Queries never modify the scene. Iteration yields
     :class:`Obstacle` s in insertion order.
     """
 
@@ -390,6 +403,9 @@ class Scene:
         self._obstacles: dict[str, Obstacle] = {}
         self._allowed: set[tuple[str, str]] = set()
         self._version = 0
+        self._layout_version = 0
+        # name -> version of its last add, move or replace, oldest first
+        self._stamps: dict[str, int] = {}
         for ob in obstacles:
             if not isinstance(ob, Obstacle):
                 raise SceneError(f"Scene() takes Obstacle records, got {type(ob).__name__}")
@@ -401,6 +417,21 @@ class Scene:
     def version(self) -> int:
         """Incremented by every mutation."""
         return self._version
+
+    @property
+    def layout_version(self) -> int:
+        """Incremented by every mutation but :meth:`move` and :meth:`replace`."""
+        return self._layout_version
+
+    def updated_since(self, version: int) -> list[Obstacle]:
+        """The obstacles added, moved or replaced after :attr:`version` was ``version``, the most
+        recently updated first, in time proportional to their number."""
+        out = []
+        for name in reversed(self._stamps):
+            if self._stamps[name] <= version:
+                break
+            out.append(self._obstacles[name])
+        return out
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -466,6 +497,8 @@ class Scene:
         new = Scene(self._obstacles.values())
         new._allowed = set(self._allowed)
         new._version = self._version
+        new._layout_version = self._layout_version
+        new._stamps = dict(self._stamps)
         return new
 
     # ------------------------------------------------------------ mutations
@@ -483,8 +516,8 @@ class Scene:
         T = self._pose_for(name, pose, position, quaternion)
         ob = Obstacle(name, shape, T, max_speed)
         self._insert(ob)
-        self._version += 1
-        return ob
+        self._layout_version += 1
+        return self._update(ob)
 
     def move(self, name: str, pose=None, *, position=None, quaternion=None) -> Obstacle:
         """Give obstacle ``name`` a new pose (same arguments as :meth:`add`).
@@ -493,7 +526,7 @@ class Scene:
         query: no other obstacle is packed again.
         """
         old = self._lookup(name, "move")
-        return self._update(Obstacle(name, old.shape, self._pose_for(name, pose, position, quaternion), old.max_speed))
+        return self._update(old._placed(self._pose_for(name, pose, position, quaternion)))
 
     def replace(self, name: str, shape: Shape) -> Obstacle:
         """Give obstacle ``name`` the new ``shape``, keeping its pose, speed bound and allowed pairs.
@@ -509,21 +542,27 @@ class Scene:
         """``ob`` in place of the obstacle of its name (validated by its constructor)."""
         self._obstacles[ob.name] = ob
         self._version += 1
+        self._stamps.pop(ob.name, None)
+        self._stamps[ob.name] = self._version
         return ob
 
     def remove(self, name: str) -> Obstacle:
         """Remove obstacle ``name`` (and its allowed pairs); return the removed record."""
         ob = self._lookup(name, "remove")
         del self._obstacles[name]
+        del self._stamps[name]
         self._allowed = {p for p in self._allowed if p[1] != name}
         self._version += 1
+        self._layout_version += 1
         return ob
 
     def clear(self) -> None:
         """Remove every obstacle and allowed pair."""
         self._obstacles.clear()
+        self._stamps.clear()
         self._allowed.clear()
         self._version += 1
+        self._layout_version += 1
 
     def allow(self, link_name: str, obstacle_name: str) -> None:
         """Let ``link_name`` touch ``obstacle_name`` (the checker validates link names)."""
@@ -532,6 +571,7 @@ class Scene:
         self._lookup(obstacle_name, "allow")
         self._allowed.add((link_name, obstacle_name))
         self._version += 1
+        self._layout_version += 1
 
     def disallow(self, link_name: str, obstacle_name: str) -> None:
         """Undo :meth:`allow`; a pair that was not allowed raises :class:`SceneError`."""
@@ -540,6 +580,7 @@ class Scene:
             raise SceneError(f"pair {pair!r} is not in the allowed pairs")
         self._allowed.discard(pair)
         self._version += 1
+        self._layout_version += 1
 
     # -------------------------------------------------------------- private
 
@@ -547,6 +588,7 @@ class Scene:
         if ob.name in self._obstacles:
             raise SceneError(f"obstacle {ob.name!r} is already in the scene")
         self._obstacles[ob.name] = ob
+        self._stamps[ob.name] = self._version
 
     def _lookup(self, name: str, action: str) -> Obstacle:
         try:

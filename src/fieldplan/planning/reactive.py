@@ -249,10 +249,11 @@ class ReactiveController:
     def step(self, q, dt: float) -> ReactiveStep:
         """The next command from the arm's configuration ``q`` (n_dof,) over ``dt`` [s] (> 0)."""
         checker = self.checker
-        q = _configuration(checker, q, "q")
-        dt = _real(dt, "dt [s]", positive=True)
         checker._refresh_world()
-        raw = self._native.step(q, dt)
+        try:  # the common case: a float64 array within the limits and a valid dt, checked by the core
+            raw = self._native.step(q, dt)
+        except (TypeError, ValueError):  # converted, or refused with an error naming the value
+            raw = self._native.step(_configuration(checker, q, "q"), _real(dt, "dt [s]", positive=True))
         status = _STATUS[raw[2]]
         if self._waypoints and status in (ReactiveStatus.REACHED, ReactiveStatus.MOVING):
             status = self._follow(raw)

@@ -205,3 +205,43 @@ def test_mirrored_mesh_link_hull_is_the_mirrored_hull(tmp_path):
     assert same_point_set(right.points[right.vertices], left.points[left.vertices] * [-1, 1, 1])
     assert right.volume == pytest.approx(left.volume)
     assert right.points[:, 0].max() < 0 < left.points[:, 0].min()  # the mirror image lies at x < 0
+
+
+def _triangles(v: np.ndarray, f: np.ndarray) -> set:
+    """Each face as the set of its corners' coordinates (rounded to 1e-9 m)."""
+    return {frozenset(map(tuple, np.round(v[face] * 1e9).astype(np.int64))) for face in f}
+
+
+@pytest.mark.parametrize("relative", [
+    "panda_description/meshes/collision/link4.stl",
+    "ur_description/meshes/ur5/collision/forearm.stl",
+    "g1_description/meshes/left_hip_pitch_link.STL",
+])
+def test_stl_reader_agrees_with_trimesh(relative):
+    """STL files are read without trimesh: the same vertices and triangles as trimesh gives."""
+    path = erd_path(relative)
+    v, f = load_mesh(mesh_at(path))
+    ref = trimesh.load(path, force="mesh")
+    assert same_point_set(v, ref.vertices, tol=1e-9) and len(v) == len(ref.vertices)
+    assert _triangles(v, f) == _triangles(np.asarray(ref.vertices), np.asarray(ref.faces))
+
+
+def test_ascii_stl_with_several_solids_and_bad_stl_files(tmp_path):
+    facet = "facet normal 0 0 1\n outer loop\n  vertex {} 0 0\n  vertex 0 1 0\n  vertex 0 0 1\n endloop\nendfacet\n"
+    f = tmp_path / "two.stl"
+    f.write_text(f"solid a\n{facet.format(1)}endsolid a\nsolid b\n{facet.format(2)}endsolid b\n")
+    v, faces = load_mesh(mesh_at(f))
+    assert same_point_set(v, [[1, 0, 0], [2, 0, 0], [0, 1, 0], [0, 0, 1]]) and faces.shape == (2, 3)
+    cut = tmp_path / "cut.stl"
+    BOX.export(cut)
+    cut.write_bytes(cut.read_bytes()[:-7])  # a binary STL cut short
+    with pytest.raises(MeshLoadError, match="neither a binary nor an ASCII STL"):
+        load_mesh(mesh_at(cut))
+    odd = tmp_path / "odd.stl"
+    odd.write_text("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nendloop\nendfacet\nendsolid x\n")
+    with pytest.raises(MeshLoadError, match="without 3 vertices"):
+        load_mesh(mesh_at(odd))
+    nan = tmp_path / "nan.stl"
+    nan.write_text(f"solid x\n{facet.format('nan')}endsolid x\n")
+    with pytest.raises(MeshLoadError, match="non-finite"):
+        load_mesh(mesh_at(nan))

@@ -25,10 +25,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from .. import _core
 from ..errors import (
@@ -48,6 +47,9 @@ from ..robot.model import RobotModel
 from ..robot.urdf import PackageDirs
 from .pair_names import ObstacleEntry, PairNames
 from .reach import link_reach
+
+if TYPE_CHECKING:  # scipy is imported where a hull is made (it costs about 0.3 s)
+    from scipy.spatial import ConvexHull
 
 log = logging.getLogger(__name__)
 
@@ -269,6 +271,8 @@ class CollisionChecker:
     @staticmethod
     def _transform_convex_hull(convex_hull: ConvexHull, transform) -> ConvexHull:
         """A new ``ConvexHull`` of ``convex_hull.points`` moved by the (4, 4) ``transform``."""
+        from scipy.spatial import ConvexHull, QhullError
+
         T = np.asarray(transform, dtype=float)
         if T.shape != (4, 4) or not np.isfinite(T).all():
             raise ConfigurationError(f"transform must be a finite (4, 4) matrix, got shape {T.shape}")

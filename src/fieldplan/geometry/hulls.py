@@ -10,13 +10,16 @@ Primitives stay exact for the narrow phase; ``link_hull`` gives the fine
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from ..errors import MeshError, URDFValidationError, warn
 from ..robot.model import Box, Cylinder, GeometryElement, Link, Mesh, RobotModel, Sphere
 from .convex import ConvexElement, ElementKind, polytope_points
+
+if TYPE_CHECKING:  # scipy is imported where a hull is made (it costs about 0.3 s)
+    from scipy.spatial import ConvexHull
 
 #: Points per circle used to sample round primitives for the fine hull.
 CIRCLE_SEGMENTS = 32
@@ -132,6 +135,8 @@ def fine_hull(points: np.ndarray) -> tuple[ConvexHull, str | None]:
     Flat input is joggled (Qhull ``QJ``); fewer than four distinct points are
     thickened by :data:`THICKEN` so a valid hull always exists.
     """
+    from scipy.spatial import ConvexHull, QhullError
+
     pts = np.unique(np.asarray(points, dtype=float).reshape(-1, 3), axis=0)
     why = None
     if len(pts) < 4:

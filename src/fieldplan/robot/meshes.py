@@ -1,4 +1,4 @@
-"""Mesh files -> vertex arrays, through trimesh.
+"""Mesh files -> vertex arrays: STL (binary and ASCII) read here, other formats through trimesh.
 
 Vertices are returned in the mesh file's own frame with the file's internal
 node transforms (e.g. COLLADA ``<node><matrix>``) applied and then the URDF
@@ -14,6 +14,7 @@ time, so repeated loads are free; returned arrays are read-only.
 from __future__ import annotations
 
 import logging
+import re
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -57,10 +58,33 @@ def _key(mesh: Mesh) -> tuple[str, tuple[float, float, float], int, int]:
     return str(path.resolve()), scale, st.st_size, st.st_mtime_ns  # type: ignore[return-value]
 
 
-@lru_cache(maxsize=MESH_CACHE_SIZE)
-def _load(
-    path: str, scale: tuple[float, float, float], size: int, mtime_ns: int
-) -> tuple[np.ndarray, np.ndarray]:
+#: Bytes of a binary STL's header, of its triangle count, and of each triangle record.
+_STL_HEADER, _STL_COUNT, _STL_TRIANGLE = 80, 4, 50
+_STL_VERTEX = re.compile(rb"vertex\s+(\S+)\s+(\S+)\s+(\S+)")
+
+
+def _read_stl(path: str, data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (n, 3), faces (m, 3)) of an STL file's bytes, shared corners merged."""
+    head = _STL_HEADER + _STL_COUNT
+    count = int.from_bytes(data[_STL_HEADER:head], "little") if len(data) >= head else -1
+    if count >= 0 and len(data) == head + _STL_TRIANGLE * count:  # binary ("solid" may open its header)
+        record = np.dtype([("normal", "<f4", 3), ("corners", "<f4", (3, 3)), ("attribute", "<u2")])
+        corners = np.frombuffer(data, record, count, head)["corners"].reshape(-1, 3)
+    elif data.lstrip()[:5].lower() == b"solid":
+        try:
+            corners = np.array(_STL_VERTEX.findall(data), dtype=np.float64).reshape(-1, 3)
+        except ValueError as exc:
+            raise MeshLoadError(f"cannot read mesh file {path!r}: ASCII STL vertex that is not 3 numbers") from exc
+        if len(corners) % 3:
+            raise MeshLoadError(f"cannot read mesh file {path!r}: ASCII STL facet without 3 vertices")
+    else:
+        raise MeshLoadError(f"cannot read mesh file {path!r}: neither a binary nor an ASCII STL file")
+    vertices, index = np.unique(corners.astype(np.float64), axis=0, return_inverse=True)
+    return vertices, index.reshape(-1, 3).astype(np.int64)
+
+
+def _read_with_trimesh(path: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Vertices and faces of each geometry of a mesh file, node transforms applied."""
     import trimesh
 
     try:
@@ -80,6 +104,22 @@ def _load(
             faces.append(np.asarray(f, dtype=np.int64).reshape(-1, 3) + offset)
         verts.append(v)
         offset += len(v)
+    return verts, faces
+
+
+@lru_cache(maxsize=MESH_CACHE_SIZE)
+def _load(
+    path: str, scale: tuple[float, float, float], size: int, mtime_ns: int
+) -> tuple[np.ndarray, np.ndarray]:
+    if path.lower().endswith(".stl"):  # the common case, without trimesh's import (about 0.5 s)
+        try:
+            data = Path(path).read_bytes()
+        except OSError as exc:
+            raise MeshLoadError(f"cannot read mesh file {path!r}: {exc}") from exc
+        v, f = _read_stl(path, data)
+        verts, faces = ([v], [f]) if len(v) else ([], [])
+    else:
+        verts, faces = _read_with_trimesh(path)
     if not verts:
         raise MeshLoadError(f"mesh file {path!r} holds no vertices")
     V = np.concatenate(verts) * np.asarray(scale, dtype=np.float64)

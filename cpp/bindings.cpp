@@ -77,6 +77,10 @@ class Output {
 void expect(bool ok, const std::string& what) {
   if (!ok) throw std::invalid_argument(what);
 }
+// A literal is made a string only when the check fails (checks run per value).
+void expect(bool ok, const char* what) {
+  if (!ok) throw std::invalid_argument(what);
+}
 
 template <class A>
 std::string shape_of(const A& a) {
@@ -312,7 +316,10 @@ void set_obstacles(WorldHandle& h, const std::vector<const BodySet*>& bodies, co
   std::vector<Obstacle> obstacles(K);
   for (size_t k = 0; k < K; ++k) {
     expect(bodies[k] != nullptr, "obstacle bodies must not be None");
-    obstacles[k] = {*bodies[k], p[k], speeds.data()[k], ints_of(checked[k])};
+    obstacles[k].bodies = *bodies[k];
+    obstacles[k].pose = p[k];
+    obstacles[k].speed = speeds.data()[k];
+    obstacles[k].checked = ints_of(checked[k]);
   }
   nb::gil_scoped_release release;
   h.world->set_obstacles(std::move(obstacles));
@@ -332,7 +339,7 @@ void replace_obstacle(WorldHandle& h, int index, const BodySet& bodies) {
 void replace_obstacle_spheres(WorldHandle& h, int index, const InF& centres, double radius) {
   std::vector<Vec3> c = sphere_centres(centres, radius);
   nb::gil_scoped_release release;
-  h.world->replace_obstacle_spheres(index, c, radius);
+  h.world->replace_obstacle_spheres(index, std::move(c), radius);
 }
 
 void set_reach(WorldHandle& h, const InF& reach) {
@@ -719,7 +726,8 @@ NB_MODULE(_core, m) {
       .def_static("spheres",
                   [](const InF& c, double r) {
                     BodySet s;
-                    assign_spheres(s, sphere_centres(c, r), r);
+                    s.clear();
+                    append_spheres(s, sphere_centres(c, r), r);
                     return s;
                   },
                   "centres"_a, "radius"_a)

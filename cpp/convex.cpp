@@ -284,26 +284,22 @@ BodySet build_bodies(const BodySetInput& in) {
   return s;
 }
 
-void assign_spheres(BodySet& s, const std::vector<Vec3>& centres, double radius) {
-  const size_t n = centres.size();
-  s.clear();
-  s.elements.resize(n);
-  s.bodies.resize(n);
-  for (size_t i = 0; i < n; ++i) {
-    Element& e = s.elements[i];
-    e = Element();
-    e.kind = kSphere;
-    e.T.m[3] = centres[i].x, e.T.m[7] = centres[i].y, e.T.m[11] = centres[i].z;
-    e.params[0] = radius;
-    Body& body = s.bodies[i];
-    body = Body();
-    body.elem_begin = static_cast<int32_t>(i);
-    body.elem_end = static_cast<int32_t>(i + 1);
-    body.centre = centres[i];
-    body.radius = radius;
-    body.core_radius = radius;
-    body.box.centre = centres[i];
-    body.box.half = {radius + kBoxSlack, radius + kBoxSlack, radius + kBoxSlack};
+void append_spheres(BodySet& s, const std::vector<Vec3>& centres, double radius) {
+  s.elements.reserve(s.elements.size() + centres.size());
+  s.bodies.reserve(s.bodies.size() + centres.size());
+  Element e;
+  e.kind = kSphere;
+  e.params[0] = radius;
+  Body body;
+  body.radius = body.core_radius = radius;
+  body.box.half = {radius + kBoxSlack, radius + kBoxSlack, radius + kBoxSlack};
+  for (const Vec3& c : centres) {
+    e.T.m[3] = c.x, e.T.m[7] = c.y, e.T.m[11] = c.z;
+    body.elem_begin = static_cast<int32_t>(s.elements.size());
+    body.elem_end = body.elem_begin + 1;
+    body.centre = body.box.centre = c;
+    s.elements.push_back(e);
+    s.bodies.push_back(body);
   }
 }
 

@@ -178,8 +178,8 @@ struct BodySetInput {
 // Throws std::invalid_argument on inconsistent input.
 BodySet build_bodies(const BodySetInput& in);
 
-// `s` becomes n bodies, each one sphere of `radius` at centres[i] (its storage reused).
-void assign_spheres(BodySet& s, const std::vector<Vec3>& centres, double radius);
+// Appends n bodies to `s`, each one sphere of `radius` at centres[i].
+void append_spheres(BodySet& s, const std::vector<Vec3>& centres, double radius);
 
 // Appends the bodies of `part` to `s`.
 void append_bodies(BodySet& s, const BodySet& part);

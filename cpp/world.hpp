@@ -32,11 +32,16 @@ struct BodyPair {
 
 // One obstacle: its bodies in its own frame, its world pose, its speed bound [m/s] and the robot
 // bodies it is checked against (an obstacle allowed to touch a link is not checked against it).
+// A point cloud keeps only its sphere centres (obstacle frame) and radius, in place of `bodies`.
 struct Obstacle {
   BodySet bodies;
   Pose pose;
   double speed = 0.0;
   std::vector<int32_t> checked;
+  std::vector<Vec3> sphere_centres;
+  double sphere_radius = 0.0;
+
+  int size() const { return sphere_centres.empty() ? bodies.size() : static_cast<int>(sphere_centres.size()); }
 };
 
 class CollisionWorld {
@@ -86,14 +91,18 @@ class CollisionWorld {
     std::unique_lock<std::shared_mutex> lock(mutex);
     check_index(index);
     obstacles[index].bodies = bodies;  // copy-assignment reuses the old bodies' storage
+    obstacles[index].sphere_centres.clear();
     rebuild();
   }
 
   // Obstacle `index` becomes spheres of `radius` at `centres` (its frame): a point cloud.
-  void replace_obstacle_spheres(int index, const std::vector<Vec3>& centres, double radius) {
+  void replace_obstacle_spheres(int index, std::vector<Vec3> centres, double radius) {
     std::unique_lock<std::shared_mutex> lock(mutex);
     check_index(index);
-    assign_spheres(obstacles[index].bodies, centres, radius);
+    Obstacle& o = obstacles[index];
+    o.bodies.clear();
+    o.sphere_centres = std::move(centres);
+    o.sphere_radius = radius;
     rebuild();
   }
 
@@ -184,7 +193,10 @@ class CollisionWorld {
   // robot bodies in their given order) and tree. Linear in the obstacle bodies and pairs.
   void rebuild() {
     statics.clear();  // refilled in place: a cloud replaced every tick allocates nothing
-    for (const Obstacle& o : obstacles) append_bodies(statics, o.bodies);
+    for (const Obstacle& o : obstacles) {
+      if (o.sphere_centres.empty()) append_bodies(statics, o.bodies);
+      else append_spheres(statics, o.sphere_centres, o.sphere_radius);
+    }
     const int S = statics.size();
     const size_t Bm = robot.bodies.size();
     static_pose.resize(S);
@@ -197,7 +209,7 @@ class CollisionWorld {
     max_static_speed = 0.0;
     for (size_t k = 0; k < obstacles.size(); ++k) {
       const Obstacle& o = obstacles[k];
-      const int begin = obstacle_begin.back(), end = begin + o.bodies.size();
+      const int begin = obstacle_begin.back(), end = begin + o.size();
       std::fill(static_pose.begin() + begin, static_pose.begin() + end, o.pose);
       std::fill(static_speed.begin() + begin, static_speed.begin() + end, o.speed);
       std::fill(static_obstacle.begin() + begin, static_obstacle.begin() + end, static_cast<int32_t>(k));

@@ -140,19 +140,6 @@ class PosedWorld {
     return false;
   }
 
-  // Calls visit(w) for each world pair w of robot body m whose bounding spheres are within
-  // `cutoff` [m] (obstacles as they are), found through the obstacle tree.
-  template <class Visit>
-  void near_world_pairs(int m, double cutoff, Visit&& visit) {
-    if (!w_.has_world[m]) return;
-    const Vec3 c = centre(m);
-    const double r = robot_radius(m);
-    visit_near_statics(m, aabb_of_sphere(c, r), cutoff, [&](int s, int wp) {
-      if (!spheres_apart(c, r, w_.static_centre[s], w_.static_radius[s], cutoff)) visit(wp);
-      return false;
-    });
-  }
-
   // Signed distance of pair p of the scope, or kAbove once it is surely above `cutoff` [m].
   DistanceResult pair_distance(Scope scope, int p, double cutoff) {
     const BodyPair bp = w_.pair(scope, p);

@@ -79,30 +79,39 @@ void ReactiveController::set_goal(ReactiveGoal goal) {
 }
 
 void ReactiveController::goal_relief() {
+  const CollisionWorld& w = *world_;
+  const int ns = w.n_self(o_.scope);
+  self_relief_.assign(ns, o_.influence);
+  world_relief_.clear();
+  relief_layout_ = w.layout;
+  if (goal_.is_pose) return;
+  goal_pose_.fit(w);
+  pose_chunk<1>(w, goal_pose_, goal_.q.data(), 1);
+  PosedWorld pw(w, goal_pose_, 1, 0);
+  for (int p = 0; p < ns; ++p) self_relief_[p] = relief_at_goal(pw, p);
+}
+
+double ReactiveController::relief_at_goal(PosedWorld& goal, int p) const {
+  const double d = goal.pair_distance(o_.scope, p, o_.influence + o_.padding).distance;
+  return std::max(0.0, std::min(o_.influence, d - o_.padding));
+}
+
+double ReactiveController::relief(int p) {
   // A pair nearer than `influence` at a joint goal repels only within its goal clearance (as the
   // planner's field), so the goal stays a rest point; moving obstacles keep the whole influence.
-  // Only pairs near the goal are evaluated (world pairs found through the tree): a point cloud
-  // replaced every tick gives new pairs every tick.
+  // World pairs are evaluated when repulsion first meets them after a layout change: a point
+  // cloud replaced every tick gives new pairs every tick, of which repulsion uses a few.
   const CollisionWorld& w = *world_;
-  const int P = w.n_pairs(o_.scope);
-  relief_.assign(P, o_.influence);
-  relief_layout_ = w.layout;
-  if (goal_.is_pose || P == 0) return;
-  const double cutoff = o_.influence + o_.padding;
-  QueryScratch& s = thread_scratch(w);
-  pose_chunk<1>(w, s, goal_.q.data(), 1);
-  PosedWorld pw(w, s, 1, 0);
-  auto relax = [&](int p) {
-    const double d = pw.pair_distance(o_.scope, p, cutoff).distance;
-    relief_[p] = std::max(0.0, std::min(relief_[p], d - o_.padding));
-  };
   const int ns = w.n_self(o_.scope);
-  for (int p = 0; p < ns; ++p) relax(p);
-  if (o_.scope == kScopeSelf) return;
-  for (int m = 0; m < w.robot.size(); ++m)
-    pw.near_world_pairs(m, cutoff, [&](int wp) {
-      if (w.static_speed[w.world_pairs[wp].b] == 0.0) relax(ns + wp);
-    });
+  if (p < ns) return self_relief_[p];
+  if (goal_.is_pose || w.static_speed[w.world_pairs[p - ns].b] > 0.0) return o_.influence;
+  if (relief_layout_ != w.layout) world_relief_.clear(), relief_layout_ = w.layout;
+  for (const auto& [pair, r] : world_relief_)
+    if (pair == p) return r;
+  PosedWorld goal(w, goal_pose_, 1, 0);
+  const double r = relief_at_goal(goal, p);
+  world_relief_.emplace_back(p, r);
+  return r;
 }
 
 void ReactiveController::reset() {
@@ -213,7 +222,7 @@ void ReactiveController::repulsion(PosedWorld& pw, ReactiveStep& out) {
   constraints_ = 0;
   auto bound = [&](int p, double d, double clearance, Vec3 obstacle_velocity, int la, Vec3 pa, int lb, Vec3 pb,
                    Vec3 centre_a) {
-    const double rho = relief_[p];
+    const double rho = relief(p);
     if (o_.approach_speed == 0.0) return;
     const Vec3 u = separation_direction(pa, pb, d, centre_a);  // from a toward b
     if (norm2(u) == 0.0) return;
@@ -352,7 +361,6 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
   const CollisionWorld& w = *world_;
   const int n = w.kin.n_dof;
   std::shared_lock<std::shared_mutex> lock(w.mutex);
-  if (relief_layout_ != w.layout) goal_relief();  // the obstacles were replaced: new pairs
   observe_obstacles(dt);
   ReactiveStep out;
   desired_.assign(n, 0.0);

@@ -30,6 +30,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include "inverse_kinematics.hpp"
@@ -98,8 +99,12 @@ class ReactiveController {
   void repulsion(PosedWorld& pw, ReactiveStep& out);
   // desired_ projected onto the approach-speed bounds.
   void damp();
-  // relief_ for the goal and the world's current pairs (the caller holds the world's lock).
+  // The self pairs' relief and the robot posed at a joint goal (the caller holds the world's lock).
   void goal_relief();
+  // [m] the repulsion range of pair p of the scope (goal relief).
+  double relief(int p);
+  // [m] min(influence, pair p's clearance at the joint goal, posed in `goal`).
+  double relief_at_goal(PosedWorld& goal, int p) const;
   double stop_time(const std::vector<double>& v) const;
   // desired_ within the velocity and acceleration limits, slow enough to stop before the position limits.
   void limit(const double* q, double dt);
@@ -118,8 +123,10 @@ class ReactiveController {
   std::vector<double> velocity_, desired_, candidate_, braking_, end_, task_null_;
   std::vector<double> jac_, body_distance_, self_distance_;
   std::vector<char> locked_;  // joints the pose task leaves out this tick
-  std::vector<double> relief_;  // [m] repulsion range of each pair of the scope (goal relief)
-  uint64_t relief_layout_ = 0;  // the world's obstacle layout relief_ was made for
+  std::vector<double> self_relief_;  // [m] repulsion range of each self pair of the scope
+  std::vector<std::pair<int, double>> world_relief_;  // (world pair, range) met since relief_layout_
+  uint64_t relief_layout_ = 0;  // the world's obstacle layout world_relief_ was made for
+  QueryScratch goal_pose_;  // the robot posed at a joint goal
   std::vector<double> gradient_, limit_;  // approach-speed bounds g . v <= limit, n_dof per g
   size_t constraints_ = 0;
   double stalled_ = 0.0;  // [s] at rest short of the goal

@@ -20,6 +20,7 @@ add_library(fieldplan_core STATIC
   cpp/batch.cpp
   cpp/convex.cpp
   cpp/field.cpp
+  cpp/hull.cpp
   cpp/inverse_kinematics.cpp
   cpp/kinematics.cpp
   cpp/motion.cpp

@@ -27,6 +27,7 @@
 #include "convex.hpp"
 #include "distance.hpp"
 #include "field.hpp"
+#include "hull.hpp"
 #include "inverse_kinematics.hpp"
 #include "kinematics.hpp"
 #include "motion.hpp"
@@ -126,6 +127,23 @@ std::vector<Vec3> sphere_centres(const InF& c, double r) {
 
 std::vector<int32_t> ints_of(const InI& a) { return std::vector<int32_t>(a.data(), a.data() + a.size()); }
 std::vector<double> doubles_of(const InF& a) { return std::vector<double>(a.data(), a.data() + a.size()); }
+
+// (status, vertices (k,), triangles (m, 3), tolerance) of the hull of points (n, 3): status 0 a
+// solid hull, 1 flatter than the tolerance, 2 no consistent hull up to max_tolerance [m].
+nb::tuple convex_hull_binding(const InF& points, double tolerance, double max_tolerance) {
+  expect(std::isfinite(tolerance) && tolerance > 0.0, "hull tolerance must be finite and > 0");
+  const std::vector<Vec3> p = points_of(points, "points");
+  for (size_t i = 0; i < points.size(); ++i) expect(std::isfinite(points.data()[i]), "hull points must be finite");
+  Hull3 h;
+  {
+    nb::gil_scoped_release release;
+    h = convex_hull(p, tolerance, max_tolerance);
+  }
+  Output<int32_t> v({h.vertices.size()}), t({h.triangles.size(), size_t{3}});
+  std::copy(h.vertices.begin(), h.vertices.end(), v.data());
+  for (size_t f = 0; f < h.triangles.size(); ++f) std::copy(h.triangles[f].begin(), h.triangles[f].end(), t.data() + 3 * f);
+  return nb::make_tuple(static_cast<int>(h.status), v.to_numpy(), t.to_numpy(), h.tolerance);
+}
 
 std::vector<BodyPair> pairs_of(const InI& a, const char* name) {
   expect(a.size() == 0 || (a.ndim() == 2 && a.shape(1) == 2), std::string(name) + " must be (n, 2)");
@@ -746,6 +764,7 @@ NB_MODULE(_core, m) {
     return pair_distance(sa, a, Ta, sb, b, Tb, false);
   });
   m.def("intersect", &pair_intersect);
+  m.def("convex_hull", &convex_hull_binding, "points"_a, "tolerance"_a, "max_tolerance"_a);
 
   nb::class_<WorldHandle>(m, "CollisionWorld")
       .def(nb::new_(&make_world), "kinematics"_a, "robot"_a, "body_link"_a, "self_pairs"_a, "lower"_a, "upper"_a)

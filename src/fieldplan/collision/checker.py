@@ -41,7 +41,7 @@ from ..errors import (
 )
 from ..geometry.acm import PairSelection, SkippedPair, select_pairs
 from ..geometry.convex import PackedBodies, pack_bodies
-from ..geometry.hulls import LinkGeometry, element_points, fine_hull, robot_geometry
+from ..geometry.hulls import LinkGeometry, element_points, fine_hull, hull_vertices, robot_geometry
 from ..geometry.scene import Obstacle, PointCloud, Scene
 from ..robot.model import RobotModel
 from ..robot.urdf import PackageDirs
@@ -203,12 +203,10 @@ class CollisionChecker:
         self.kinematics = self.robot.kinematics
         self.srdf = load_srdf(srdf, self.robot, strict=strict) if srdf is not None else None
         self._geometry = robot_geometry(self.robot, load_meshes)
-        self.convex_hulls: dict[str, ConvexHull] = self._create_convex_hulls()
         self.body_links: tuple[str, ...] = tuple(n for n, g in self._geometry.items() if g.has_geometry)
+        self._convex_hulls: dict[str, ConvexHull] | None = None  # made on first use (scipy)
         #: (B, 3) centroid [m] of each body's hull vertices in its link frame (``body_links`` order).
-        self.body_centroids: np.ndarray = np.array(
-            [self.convex_hulls[n].points[self.convex_hulls[n].vertices].mean(axis=0) for n in self.body_links]
-        ).reshape(-1, 3)
+        self.body_centroids: np.ndarray = np.array([self._fine_hull(n).mean(axis=0) for n in self.body_links]).reshape(-1, 3)
         self.body_centroids.flags.writeable = False
         srdf_pairs = [(p.link1, p.link2, p.reason) for p in self.srdf.disabled_pairs] if self.srdf else []
         self.pair_selection: PairSelection = select_pairs(
@@ -252,21 +250,29 @@ class CollisionChecker:
 
     # ------------------------------------------------------------ seed API
 
+    @property
+    def convex_hulls(self) -> dict[str, ConvexHull]:
+        """Link name -> ``scipy.spatial.ConvexHull`` (link frame) of all its collision elements merged."""
+        if self._convex_hulls is None:
+            self._convex_hulls = self._create_convex_hulls()
+        return self._convex_hulls
+
     def _create_convex_hulls(self) -> dict[str, ConvexHull]:
         """Link name -> ``ConvexHull`` (link frame) of all its collision elements merged."""
-        hulls = {}
-        for name, g in self._geometry.items():
-            if not g.has_geometry:
-                continue
-            points = np.concatenate([element_points(e) for e in g.elements])
-            hull, why = fine_hull(points)
-            if why:
-                log.warning("link %r: %s", name, why)
-            self._geometry[name] = LinkGeometry(
-                g.link, g.source, g.elements, g.kinds, g.skipped, why, len(hull.vertices)
-            )
-            hulls[name] = hull
-        return hulls
+        return {name: fine_hull(self._link_points(name))[0] for name in self.body_links}
+
+    def _link_points(self, name: str) -> np.ndarray:
+        """(n, 3) points [m] of link ``name``'s collision elements, link frame."""
+        return np.concatenate([element_points(e) for e in self._geometry[name].elements])
+
+    def _fine_hull(self, name: str) -> np.ndarray:
+        """(k, 3) vertices of link ``name``'s fine hull; records their number and any degeneracy."""
+        vertices, why = hull_vertices(self._link_points(name))
+        if why:
+            log.warning("link %r: %s", name, why)
+        g = self._geometry[name]
+        self._geometry[name] = LinkGeometry(g.link, g.source, g.elements, g.kinds, g.skipped, why, len(vertices))
+        return vertices
 
     @staticmethod
     def _transform_convex_hull(convex_hull: ConvexHull, transform) -> ConvexHull:

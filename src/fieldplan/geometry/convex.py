@@ -160,10 +160,36 @@ class PackedBodies:
         return self.native.element_table(element)
 
 
+#: The core's hull holds the points to within this times their largest coordinate, or up to
+#: HULL_MAX_TOLERANCE times it when near-coplanar points need more; past that qhull is asked.
+HULL_TOLERANCE = 1e-12
+HULL_MAX_TOLERANCE = 1e-10
+
+
+def solid_hull(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(vertex indices (k,), triangles (m, 3)) of the core's 3-D hull of distinct points (n, 3),
+    or None when it made none (flat points, or near-coplanar ones it could not settle)."""
+    scale = float(np.abs(pts).max()) if pts.size else 0.0
+    if pts.shape[0] < 4 or not scale > 0.0:
+        return None
+    status, vertices, triangles, _ = _core.convex_hull(
+        np.ascontiguousarray(pts, dtype=float), HULL_TOLERANCE * scale, HULL_MAX_TOLERANCE * scale)
+    return (vertices.astype(np.int64), triangles.astype(np.int64)) if status == 0 else None
+
+
+def _hull_graph(pts: np.ndarray, keep: np.ndarray, simplices: np.ndarray):
+    """Hull vertices pts[keep] and their CSR edge graph (local indices) from the triangles."""
+    remap = -np.ones(pts.shape[0], dtype=np.int64)
+    remap[keep] = np.arange(keep.size)
+    simp = remap[simplices]
+    edges = np.concatenate([simp[:, [0, 1]], simp[:, [1, 2]], simp[:, [2, 0]]])
+    edges = np.unique(np.concatenate([edges, edges[:, ::-1]]), axis=0)
+    start = np.searchsorted(edges[:, 0], np.arange(keep.size + 1)).astype(np.int64)
+    return pts[keep], start, edges[:, 1].astype(np.int64)
+
+
 def _reduce_points(pts: np.ndarray):
     """Hull vertices, CSR adjacency (local indices) and flags of a point set."""
-    from scipy.spatial import ConvexHull, QhullError
-
     pts = np.unique(pts, axis=0)
     n = pts.shape[0]
     flags = 0
@@ -172,27 +198,26 @@ def _reduce_points(pts: np.ndarray):
     sv = np.linalg.svd(centred, compute_uv=False) if n > 1 else np.zeros(1)
     rank = int(np.sum(sv > 1e-10 * max(scale, 1e-300) * np.sqrt(n))) if scale > 0 else 0
     if rank >= 3 and n >= 4:
+        hull = solid_hull(pts)
+        if hull is not None:
+            return (*_hull_graph(pts, *hull), flags)
+        from scipy.spatial import ConvexHull, QhullError
+
         # qhull may rescale its input in place, hence the copy
         for opts in ("Qc", "QJ"):
             try:
-                hull = ConvexHull(pts.copy(), qhull_options=opts)
+                qhull = ConvexHull(pts.copy(), qhull_options=opts)
             except QhullError:
                 continue
             if opts == "QJ":
                 flags |= FLAG_JOGGLED | FLAG_BRUTE_FORCE
-            keep = np.asarray(hull.vertices, dtype=np.int64)
-            remap = -np.ones(n, dtype=np.int64)
-            remap[keep] = np.arange(keep.size)
-            simp = remap[hull.simplices]
-            edges = np.concatenate([simp[:, [0, 1]], simp[:, [1, 2]], simp[:, [2, 0]]])
-            edges = np.concatenate([edges, edges[:, ::-1]])
-            edges = np.unique(edges, axis=0)
-            verts = pts[keep]
-            start = np.searchsorted(edges[:, 0], np.arange(keep.size + 1)).astype(np.int64)
-            return verts, start, edges[:, 1].astype(np.int64), flags
+            keep = np.asarray(qhull.vertices, dtype=np.int64)
+            return (*_hull_graph(pts, keep, np.asarray(qhull.simplices, dtype=np.int64)), flags)
         rank = 2  # qhull refused both ways: treat as flat
     flags |= FLAG_FLAT | FLAG_BRUTE_FORCE
     if rank == 2 and n >= 3:
+        from scipy.spatial import ConvexHull, QhullError
+
         _, _, vt = np.linalg.svd(centred, full_matrices=False)
         uv = centred @ vt[:2].T
         try:

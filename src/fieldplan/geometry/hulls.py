@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import MeshError, URDFValidationError, warn
 from ..robot.model import Box, Cylinder, GeometryElement, Link, Mesh, RobotModel, Sphere
-from .convex import ConvexElement, ElementKind, polytope_points
+from .convex import ConvexElement, ElementKind, polytope_points, solid_hull
 
 if TYPE_CHECKING:  # scipy is imported where a hull is made (it costs about 0.3 s)
     from scipy.spatial import ConvexHull
@@ -127,6 +127,17 @@ def _sphere_points(radius: float) -> np.ndarray:
     r = np.sqrt(1 - z * z)
     pts = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
     return radius * np.concatenate([pts, [[0, 0, 1], [0, 0, -1]]])
+
+
+def hull_vertices(points: np.ndarray) -> tuple[np.ndarray, str | None]:
+    """Vertices (k, 3) of the fine hull of ``points`` (n, 3) and why it was degenerate (or None):
+    the core's hull, or :func:`fine_hull`'s (qhull) for flat or few points."""
+    pts = np.unique(np.asarray(points, dtype=float).reshape(-1, 3), axis=0)
+    hull = solid_hull(pts)
+    if hull is not None:
+        return pts[hull[0]], None
+    qhull, why = fine_hull(pts)
+    return qhull.points[qhull.vertices], why
 
 
 def fine_hull(points: np.ndarray) -> tuple[ConvexHull, str | None]:

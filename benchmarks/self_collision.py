@@ -27,7 +27,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     print(format_table(run_self_collision_bench(robot=args.robot, n=args.n, rounds=args.rounds,
                                                 thread_rounds=args.thread_rounds)))
-    print("targets: check >= 20x coal, min distance >= 10x, all pairs >= 3x; all threads >= 1.7x on 2 cores")
+    print("targets: check >= 30x coal (moonshot 50x), min distance >= 15x (moonshot 25x), all pairs >= 4x;"
+          " all threads >= 1.8x on 2 cores where the machine ceiling allows")
     return 0
 
 

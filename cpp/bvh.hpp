@@ -112,9 +112,9 @@ class ObstacleTree {
     const size_t S = centre.size();
     const Aabb bounds = centre_bounds(0, static_cast<int>(S), centre);
     const Vec3 lo = bounds.lo, ext = bounds.hi - bounds.lo;
-    const double span = std::max({ext.x, ext.y, ext.z, 1e-300});
+    const double per_cell = 1024.0 / std::max({ext.x, ext.y, ext.z, 1e-300});
     auto cell = [&](double v, double v0) {  // 0 .. 1023 over the widest extent, cubic cells
-      return static_cast<uint32_t>(std::min(1023.0, std::max(0.0, (v - v0) / span * 1024.0)));
+      return static_cast<uint32_t>(std::min(1023.0, std::max(0.0, (v - v0) * per_cell)));
     };
     auto spread = [](uint32_t v) {  // bit i to bit 3i
       v = (v | (v << 16)) & 0x030000FFu;
@@ -122,14 +122,15 @@ class ObstacleTree {
       v = (v | (v << 4)) & 0x030C30C3u;
       return (v | (v << 2)) & 0x09249249u;
     };
-    std::vector<uint32_t> code(S), code_tmp(S);
-    std::vector<int32_t> tmp(S);
+    std::vector<uint32_t>& code = code_, &code_tmp = code_tmp_;  // kept: a cloud is rebuilt every tick
+    std::vector<int32_t>& tmp = item_tmp_;
+    code.resize(S), code_tmp.resize(S), tmp.resize(S);
     for (size_t k = 0; k < S; ++k) {
       const Vec3& c = centre[k];
       code[k] = spread(cell(c.x, lo.x)) << 2 | spread(cell(c.y, lo.y)) << 1 | spread(cell(c.z, lo.z));
     }
     for (int shift = 0; shift < 30; shift += 10) {  // stable LSD radix sort, 10 bits per pass
-      std::vector<int32_t> count(1025, 0);
+      int32_t count[1025] = {0};
       for (size_t k = 0; k < S; ++k) ++count[((code[k] >> shift) & 1023u) + 1];
       for (int d = 0; d < 1024; ++d) count[d + 1] += count[d];
       for (size_t k = 0; k < S; ++k) {
@@ -141,6 +142,9 @@ class ObstacleTree {
       code.swap(code_tmp);
     }
   }
+
+  std::vector<uint32_t> code_, code_tmp_;  // Z-order build scratch
+  std::vector<int32_t> item_tmp_;
 
   // Box of node i from its items (a leaf) or its children.
   void fit(int i, const std::vector<Vec3>& centre, const std::vector<double>& radius) {

@@ -234,7 +234,7 @@ class CollisionWorld {
     static_box.resize(S);
     for (int s = 0; s < S; ++s) place_static(s);
     tree.build(static_centre, static_radius);
-    unit_rates.assign(self_pairs.size() + world_pairs.size(), 1.0);
+    unit_rates.resize(self_pairs.size() + world_pairs.size(), 1.0);  // all ones: only new entries are written
     unit_rmax.assign(has_world.begin(), has_world.end());
   }
 

@@ -10,6 +10,7 @@ keeps the counts and names the pairs on demand.
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -47,13 +48,14 @@ class PairNames:
         self.self_pairs = self_pairs
         self.links = links
         self.entries = entries
-        #: (K + 1,) first world pair of each obstacle
-        self._first = np.cumsum([0] + [e.n_pairs for e in entries])
+        #: (K + 1,) first world pair of each obstacle; a list: one pair is named per control tick
+        self._first = np.cumsum([0] + [e.n_pairs for e in entries]).tolist()
+        self._checked = [e.checked.tolist() for e in entries]
 
     def count(self, scope: str) -> int:
         """Number of pairs of ``scope``."""
-        n_world = int(self._first[-1])
-        return {"self": len(self.self_pairs), "world": n_world, "all": len(self.self_pairs) + n_world}[scope]
+        n_self = len(self.self_pairs)
+        return n_self if scope == "self" else self._first[-1] + (n_self if scope == "all" else 0)
 
     def name(self, scope: str, k: int) -> tuple[str, str]:
         """Pair ``k`` of ``scope``, without naming the others."""
@@ -61,10 +63,10 @@ class PairNames:
             if k < len(self.self_pairs):
                 return self.self_pairs[k]
             k -= len(self.self_pairs)
-        o = int(np.searchsorted(self._first, k, side="right")) - 1
-        entry = self.entries[o]
-        body, link = divmod(k - int(self._first[o]), len(entry.checked))
-        return self.links[int(entry.checked[link])], entry.body_name(body)
+        o = bisect_right(self._first, k) - 1
+        checked = self._checked[o]
+        body, link = divmod(k - self._first[o], len(checked))
+        return self.links[checked[link]], self.entries[o].body_name(body)
 
     def names(self, scope: str) -> tuple[tuple[str, str], ...]:
         """Every pair of ``scope``, in the core's order."""

@@ -38,9 +38,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from ..errors import ParameterError
+from ..geometry.hulls import element_points, hull_mesh
 from ..robot.model import JointType, Mesh
 
 if TYPE_CHECKING:
@@ -103,33 +103,13 @@ def _noop(stage: str, fraction: float) -> None:
 # ------------------------------------------------------------------ meshes
 
 
-def _hull_mesh(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """(vertices, faces) of the convex hull of ``points`` (n, 3), compacted; None if empty."""
-    pts = np.unique(np.asarray(points, dtype=float).reshape(-1, 3), axis=0)
-    if len(pts) < 4:
-        return None
-    try:
-        hull = ConvexHull(pts)
-    except QhullError:
-        try:
-            hull = ConvexHull(pts, qhull_options="QJ")
-        except QhullError:
-            return None
-    used = np.unique(hull.simplices)
-    remap = np.full(len(pts), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    return pts[used], remap[hull.simplices]
-
-
 def _link_hull_local(checker) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Link name -> (vertices (n, 3) in the link frame, faces (m, 3)) of its hull."""
     out = {}
-    for name in checker.body_links:
-        hull = checker.convex_hulls[name]
-        used = np.unique(hull.simplices)
-        remap = np.full(len(hull.points), -1, dtype=np.int64)
-        remap[used] = np.arange(len(used))
-        out[name] = (hull.points[used], remap[hull.simplices])
+    for g in checker.report().links:
+        mesh = hull_mesh(np.concatenate([element_points(e) for e in g.elements])) if g.has_geometry else None
+        if mesh is not None:
+            out[g.link] = mesh
     return out
 
 
@@ -157,7 +137,6 @@ def link_meshes(checker, Q, *, color: str = ROBOT_COLOR, opacity: float = 1.0) -
 
 def obstacle_meshes(scene, *, color: str = OBSTACLE_COLOR, opacity: float = 0.6) -> list:
     """One :class:`~fieldplan.app.viewer.ViewMesh` per convex element of every scene body (world [m])."""
-    from ..geometry.hulls import element_points
     from .viewer import ViewMesh
 
     if scene is None:
@@ -165,7 +144,7 @@ def obstacle_meshes(scene, *, color: str = OBSTACLE_COLOR, opacity: float = 0.6)
     out = []
     for name, elements in scene.to_bodies():
         for k, el in enumerate(elements):
-            mesh = _hull_mesh(element_points(el))
+            mesh = hull_mesh(element_points(el))
             if mesh is None:
                 continue
             label = name if len(elements) == 1 else f"{name}#{k}"

@@ -140,6 +140,27 @@ def hull_vertices(points: np.ndarray) -> tuple[np.ndarray, str | None]:
     return qhull.points[qhull.vertices], why
 
 
+def hull_mesh(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(vertices (k, 3), outward triangles (m, 3)) of the convex hull of ``points`` (n, 3), for
+    drawing: the core's hull, else qhull's (joggled when flat); None for fewer than 4 points."""
+    pts = np.unique(np.asarray(points, dtype=float).reshape(-1, 3), axis=0)
+    if len(pts) < 4:
+        return None
+    hull = solid_hull(pts)
+    if hull is None:
+        from scipy.spatial import ConvexHull, QhullError
+
+        try:
+            qhull = ConvexHull(pts, qhull_options="QJ")
+        except QhullError:
+            return None
+        hull = qhull.vertices, qhull.simplices
+    used = np.unique(hull[1])
+    remap = np.full(len(pts), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return pts[used], remap[hull[1]]
+
+
 def fine_hull(points: np.ndarray) -> tuple[ConvexHull, str | None]:
     """A 3-D ``ConvexHull`` of ``points`` (n, 3) and why it was degenerate (or None).
 

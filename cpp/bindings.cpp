@@ -78,7 +78,7 @@ class Output {
 void expect(bool ok, const std::string& what) {
   if (!ok) throw std::invalid_argument(what);
 }
-// A literal is made a string only when the check fails (checks run per value).
+// A literal is made a string only when the check fails (some checks run per value).
 void expect(bool ok, const char* what) {
   if (!ok) throw std::invalid_argument(what);
 }
@@ -118,11 +118,16 @@ std::vector<Vec3> points_of(const InF& a, const char* name) {
   return out;
 }
 
+// points_of, every coordinate checked finite (`what` names them in the error).
+std::vector<Vec3> finite_points_of(const InF& a, const char* name, const char* what) {
+  for (size_t i = 0; i < a.size(); ++i) expect(std::isfinite(a.data()[i]), what);
+  return points_of(a, name);
+}
+
 // Centres of spheres of radius r, checked: finite, r finite and >= 0.
 std::vector<Vec3> sphere_centres(const InF& c, double r) {
   expect(std::isfinite(r) && r >= 0.0, "sphere radius must be finite and >= 0");
-  for (size_t i = 0; i < c.size(); ++i) expect(std::isfinite(c.data()[i]), "sphere centres must be finite");
-  return points_of(c, "centres");
+  return finite_points_of(c, "centres", "sphere centres must be finite");
 }
 
 std::vector<int32_t> ints_of(const InI& a) { return std::vector<int32_t>(a.data(), a.data() + a.size()); }
@@ -132,8 +137,7 @@ std::vector<double> doubles_of(const InF& a) { return std::vector<double>(a.data
 // solid hull, 1 flatter than the tolerance, 2 no consistent hull up to max_tolerance [m].
 nb::tuple convex_hull_binding(const InF& points, double tolerance, double max_tolerance) {
   expect(std::isfinite(tolerance) && tolerance > 0.0, "hull tolerance must be finite and > 0");
-  const std::vector<Vec3> p = points_of(points, "points");
-  for (size_t i = 0; i < points.size(); ++i) expect(std::isfinite(points.data()[i]), "hull points must be finite");
+  const std::vector<Vec3> p = finite_points_of(points, "points", "hull points must be finite");
   Hull3 h;
   {
     nb::gil_scoped_release release;

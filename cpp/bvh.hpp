@@ -68,9 +68,10 @@ class ObstacleTree {
     for (int i = n_nodes - 1; i >= 0; --i) fit(i, centre, radius);
   }
 
-  // Moves of the bodies' spheres: the boxes of the leaves holding them and of their ancestors.
-  void refit(const std::vector<int32_t>& bodies, const std::vector<Vec3>& centre, const std::vector<double>& radius) {
-    for (int32_t b : bodies) {
+  // Moves of the spheres of bodies [begin, end): the boxes of the leaves holding them and of their
+  // ancestors.
+  void refit(int begin, int end, const std::vector<Vec3>& centre, const std::vector<double>& radius) {
+    for (int b = begin; b < end; ++b) {
       const int p = position[b];
       int i = 0;
       while (!is_leaf(i)) i = p < (first[i] + last[i]) / 2 ? 2 * i + 1 : 2 * i + 2;

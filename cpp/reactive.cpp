@@ -106,12 +106,10 @@ double ReactiveController::relief(int p) {
   if (p < ns) return self_relief_[p];
   if (goal_.is_pose || w.static_speed[w.world_pairs[p - ns].b] > 0.0) return o_.influence;
   if (relief_layout_ != w.layout) world_relief_.clear(), relief_layout_ = w.layout;
-  for (const auto& [pair, r] : world_relief_)
-    if (pair == p) return r;
+  const auto known = world_relief_.find(p);
+  if (known != world_relief_.end()) return known->second;
   PosedWorld goal(w, goal_pose_, 1, 0);
-  const double r = relief_at_goal(goal, p);
-  world_relief_.emplace_back(p, r);
-  return r;
+  return world_relief_[p] = relief_at_goal(goal, p);
 }
 
 void ReactiveController::reset() {
@@ -185,12 +183,8 @@ void ReactiveController::observe_obstacles(double dt) {
   const CollisionWorld& w = *world_;
   const size_t O = w.obstacles.size();
   const bool known = seen_generation_ == w.generation && seen_pose_.size() == O && seen_dt_ > 0.0;
-  obstacle_motion_.assign(O, {});
-  for (size_t o = 0; o < O && known; ++o) {
-    const Obstacle& ob = w.obstacles[o];
-    if (ob.speed == 0.0) continue;
-    obstacle_motion_[o] = {seen_pose_[o], 1.0 / seen_dt_};
-  }
+  motion_rate_ = known ? 1.0 / seen_dt_ : 0.0;
+  last_pose_.swap(seen_pose_);
   seen_pose_.resize(O);
   for (size_t o = 0; o < O; ++o) seen_pose_[o] = w.obstacles[o].pose;
   seen_generation_ = w.generation;
@@ -200,11 +194,11 @@ void ReactiveController::observe_obstacles(double dt) {
 Vec3 ReactiveController::obstacle_velocity(int s, Vec3 p) const {
   const CollisionWorld& w = *world_;
   const int o = w.static_obstacle[s];
-  const ObstacleMotion& mo = obstacle_motion_[o];
-  if (mo.rate == 0.0) return {};
+  const double bound = w.obstacles[o].speed;
+  if (motion_rate_ == 0.0 || bound == 0.0) return {};
   const Pose& now = w.obstacles[o].pose;  // p moved here from where the last tick's pose put it
-  const Vec3 v = mo.rate * (p - mo.before.apply(now.rotate_inv(p - now.translation())));
-  const double speed = norm(v), bound = w.obstacles[o].speed;
+  const Vec3 v = motion_rate_ * (p - last_pose_[o].apply(now.rotate_inv(p - now.translation())));
+  const double speed = norm(v);
   return speed > bound ? (bound / speed) * v : v;
 }
 
@@ -308,10 +302,10 @@ bool ReactiveController::certified(const double* q, const std::vector<double>& v
   const CollisionWorld& w = *world_;
   const int n = w.kin.n_dof;
   const double stop = stop_time(v);
-  // the distances repulsion found at q settle most steps without a query
+  // the distances repulsion found at q settle some steps without a query
   const double needed = o_.padding + kContactTol + kDistanceSlack;
   if (stop == 0.0) {  // at rest: free while the obstacles move for dt?
-    if (distance_bound(q, q, dt, needed) > needed) return true;
+    if (rest_bound(dt) > needed) return true;
     QueryScratch& s = thread_scratch(w);
     pose_chunk<1>(w, s, q, 1);
     PosedWorld posed(w, s, 1, 0);
@@ -325,7 +319,7 @@ bool ReactiveController::certified(const double* q, const std::vector<double>& v
     end_[i] = q[i] + v[i] * reach;
     if (end_[i] < o_.lower[i] || end_[i] > o_.upper[i]) return false;
   }
-  if (distance_bound(q, end_.data(), dt + stop, needed) > needed) return true;
+  if (rest_bound(dt + stop) > needed && distance_bound(q, end_.data(), dt + stop) > needed) return true;
   // the time at t along q -> end is at most (dt + stop) t: constant speed, then braking (convex in t)
   checker_.set_horizon(dt + stop);
   const SegmentResult r = checker_.check(q, end_.data());
@@ -334,17 +328,21 @@ bool ReactiveController::certified(const double* q, const std::vector<double>& v
   return r.free;
 }
 
-double ReactiveController::distance_bound(const double* q, const double* end, double horizon, double needed) {
+double ReactiveController::rest_bound(double horizon) const {
   const CollisionWorld& w = *world_;
   const double grown = w.max_static_speed * horizon;
   double bound = kInf;
-  if (needed > -kInf) {  // the bound at rest already falls short: no need to bound the motion
+  if (o_.scope != kScopeSelf)
     for (int m = 0; m < w.robot.size(); ++m)
-      if (w.has_world[m] && o_.scope != kScopeSelf) bound = std::min(bound, body_distance_[m] - grown);
-    for (double d : self_distance_) bound = std::min(bound, d);
-    if (!(bound > needed)) return bound;
-    bound = kInf;
-  }
+      if (w.has_world[m]) bound = std::min(bound, body_distance_[m] - grown);
+  for (double d : self_distance_) bound = std::min(bound, d);
+  return bound;
+}
+
+double ReactiveController::distance_bound(const double* q, const double* end, double horizon) {
+  const CollisionWorld& w = *world_;
+  const double grown = w.max_static_speed * horizon;
+  double bound = kInf;
   const std::vector<double>& rate = checker_.body_rates(q, end);  // [m] over the motion
   if (o_.scope != kScopeSelf)
     for (int m = 0; m < w.robot.size(); ++m)
@@ -401,7 +399,7 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
   out.velocity = candidate_;
   out.q.resize(n);
   for (int i = 0; i < n; ++i) out.q[i] = q[i] + candidate_[i] * dt;
-  out.clearance = distance_bound(q, out.q.data(), 0.0, -kInf);
+  out.clearance = distance_bound(q, out.q.data(), 0.0);
   if (out.status == ReactiveStatus::kMoving) {
     stalled_ = desired_speed < o_.stall_speed ? stalled_ + dt : 0.0;
     if (stalled_ >= o_.stall_time) out.status = ReactiveStatus::kLocalMinimum;

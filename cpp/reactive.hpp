@@ -30,7 +30,7 @@
 
 #include <cstdint>
 #include <memory>
-#include <utility>
+#include <unordered_map>
 #include <vector>
 
 #include "inverse_kinematics.hpp"
@@ -112,9 +112,10 @@ class ReactiveController {
   bool certified(const double* q, const std::vector<double>& v, double dt, ReactiveStep& out);
   // Lower bound [m] of every pair's distance along the straight motion q -> end, obstacles grown by
   // their speed bound over `horizon` [s], from the distances repulsion found at q (a body with
-  // nothing within its search range counts as at that range). When even the bound at rest is not
-  // above `needed` [m], that is returned without bounding the motion.
-  double distance_bound(const double* q, const double* end, double horizon, double needed);
+  // nothing within its search range counts as at that range).
+  double distance_bound(const double* q, const double* end, double horizon);
+  // The same with the arm at rest at q: no more than distance_bound of any motion from q.
+  double rest_bound(double horizon) const;
 
   std::shared_ptr<const CollisionWorld> world_;
   ReactiveOptions o_;
@@ -124,21 +125,17 @@ class ReactiveController {
   std::vector<double> jac_, body_distance_, self_distance_;
   std::vector<char> locked_;  // joints the pose task leaves out this tick
   std::vector<double> self_relief_;  // [m] repulsion range of each self pair of the scope
-  std::vector<std::pair<int, double>> world_relief_;  // (world pair, range) met since relief_layout_
+  std::unordered_map<int, double> world_relief_;  // world pair -> range, those met since relief_layout_
   uint64_t relief_layout_ = 0;  // the world's obstacle layout world_relief_ was made for
   QueryScratch goal_pose_;  // the robot posed at a joint goal
   std::vector<double> gradient_, limit_;  // approach-speed bounds g . v <= limit, n_dof per g
   size_t constraints_ = 0;
   double stalled_ = 0.0;  // [s] at rest short of the goal
-  // What the last step saw of the obstacles: their poses, the world's obstacle generation, its dt.
-  std::vector<Pose> seen_pose_;
+  // What this step and the one before saw of the obstacles: their poses, the world's obstacle
+  // generation and the step's dt; motion_rate_ is 1 / the time between them (0: motion unknown).
+  std::vector<Pose> seen_pose_, last_pose_;
   uint64_t seen_generation_ = 0;
-  double seen_dt_ = 0.0;
-  struct ObstacleMotion {
-    Pose before;
-    double rate = 0.0;  // [1/s] 1 / the time since `before`, 0: motion unknown or obstacle static
-  };
-  std::vector<ObstacleMotion> obstacle_motion_;  // per obstacle
+  double seen_dt_ = 0.0, motion_rate_ = 0.0;
 };
 
 }  // namespace fieldplan

@@ -75,13 +75,12 @@ class CollisionWorld {
     std::unique_lock<std::shared_mutex> lock(mutex);
     check_index(index);
     obstacles[index].pose = pose;
-    std::vector<int32_t> moved;
-    for (int s = obstacle_begin[index]; s < obstacle_begin[index + 1]; ++s) {
+    const int begin = obstacle_begin[index], end = obstacle_begin[index + 1];
+    for (int s = begin; s < end; ++s) {
       static_pose[s] = pose;
       place_static(s);
-      moved.push_back(s);
     }
-    tree.refit(moved, static_centre, static_radius);
+    tree.refit(begin, end, static_centre, static_radius);
   }
 
   // Obstacle `index` gets new bodies (its pose, speed bound and checked robot bodies stay): the

@@ -203,6 +203,15 @@ def test_bad_goals_and_steps_are_named():
         c.step(START, 0.0)
     with pytest.raises(ConfigurationError):
         c.step([0.0, 9.0, 0, 0, 0, 0, 0], DT)
+    # float64 arrays go straight to the core, which refuses them; the error still names the value
+    with pytest.raises(ConfigurationError, match="joint2"):
+        c.step(np.array([0.0, 9.0, 0, 0, 0, 0, 0]), DT)
+    with pytest.raises(ConfigurationError, match="NaN|finite"):
+        c.step(np.array([np.nan, 0.0, 0, 0, 0, 0, 0]), DT)
+    for dt in (0.0, -DT, float("nan"), float("inf")):
+        with pytest.raises(ParameterError, match="dt"):
+            c.step(np.array(START), dt)
+    assert np.array_equal(c.velocity, np.zeros(7))  # refused steps leave the controller as it was
     with pytest.raises(SceneError, match="max_speed"):
         Scene().add("ball", Sphere(0.1), max_speed=-1.0)
     with pytest.raises(ParameterError, match="position_tolerance"):

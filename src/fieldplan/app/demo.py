@@ -105,12 +105,7 @@ def _noop(stage: str, fraction: float) -> None:
 
 def _link_hull_local(checker) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Link name -> (vertices (n, 3) in the link frame, faces (m, 3)) of its hull."""
-    out = {}
-    for g in checker.report().links:
-        mesh = hull_mesh(np.concatenate([element_points(e) for e in g.elements])) if g.has_geometry else None
-        if mesh is not None:
-            out[g.link] = mesh
-    return out
+    return {g.link: hull_mesh(g.points()) for g in checker.report().links if g.has_geometry}
 
 
 def link_meshes(checker, Q, *, color: str = ROBOT_COLOR, opacity: float = 1.0) -> list[list]:
@@ -145,8 +140,6 @@ def obstacle_meshes(scene, *, color: str = OBSTACLE_COLOR, opacity: float = 0.6)
     for name, elements in scene.to_bodies():
         for k, el in enumerate(elements):
             mesh = hull_mesh(element_points(el))
-            if mesh is None:
-                continue
             label = name if len(elements) == 1 else f"{name}#{k}"
             out.append(ViewMesh(label, mesh[0], mesh[1], color, opacity))
     return out

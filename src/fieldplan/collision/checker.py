@@ -41,7 +41,7 @@ from ..errors import (
 )
 from ..geometry.acm import PairSelection, SkippedPair, select_pairs
 from ..geometry.convex import PackedBodies, pack_bodies
-from ..geometry.hulls import LinkGeometry, element_points, fine_hull, hull_vertices, robot_geometry
+from ..geometry.hulls import LinkGeometry, fine_hull, hull_vertices, robot_geometry
 from ..geometry.scene import Obstacle, PointCloud, Scene
 from ..robot.model import RobotModel
 from ..robot.urdf import PackageDirs
@@ -205,8 +205,16 @@ class CollisionChecker:
         self._geometry = robot_geometry(self.robot, load_meshes)
         self.body_links: tuple[str, ...] = tuple(n for n, g in self._geometry.items() if g.has_geometry)
         self._convex_hulls: dict[str, ConvexHull] | None = None  # made on first use (scipy)
+        centroids = []
+        for name in self.body_links:  # each link's fine hull: its size and any degeneracy recorded
+            g = self._geometry[name]
+            vertices, why = hull_vertices(g.points())
+            if why:
+                log.warning("link %r: %s", name, why)
+            self._geometry[name] = dataclasses.replace(g, degenerate=why, n_hull_vertices=len(vertices))
+            centroids.append(vertices.mean(axis=0))
         #: (B, 3) centroid [m] of each body's hull vertices in its link frame (``body_links`` order).
-        self.body_centroids: np.ndarray = np.array([self._fine_hull(n).mean(axis=0) for n in self.body_links]).reshape(-1, 3)
+        self.body_centroids: np.ndarray = np.array(centroids).reshape(-1, 3)
         self.body_centroids.flags.writeable = False
         srdf_pairs = [(p.link1, p.link2, p.reason) for p in self.srdf.disabled_pairs] if self.srdf else []
         self.pair_selection: PairSelection = select_pairs(
@@ -259,20 +267,7 @@ class CollisionChecker:
 
     def _create_convex_hulls(self) -> dict[str, ConvexHull]:
         """Link name -> ``ConvexHull`` (link frame) of all its collision elements merged."""
-        return {name: fine_hull(self._link_points(name))[0] for name in self.body_links}
-
-    def _link_points(self, name: str) -> np.ndarray:
-        """(n, 3) points [m] of link ``name``'s collision elements, link frame."""
-        return np.concatenate([element_points(e) for e in self._geometry[name].elements])
-
-    def _fine_hull(self, name: str) -> np.ndarray:
-        """(k, 3) vertices of link ``name``'s fine hull; records their number and any degeneracy."""
-        vertices, why = hull_vertices(self._link_points(name))
-        if why:
-            log.warning("link %r: %s", name, why)
-        g = self._geometry[name]
-        self._geometry[name] = LinkGeometry(g.link, g.source, g.elements, g.kinds, g.skipped, why, len(vertices))
-        return vertices
+        return {name: fine_hull(self._geometry[name].points())[0] for name in self.body_links}
 
     @staticmethod
     def _transform_convex_hull(convex_hull: ConvexHull, transform) -> ConvexHull:

@@ -49,6 +49,10 @@ class LinkGeometry:
     def has_geometry(self) -> bool:
         return bool(self.elements)
 
+    def points(self) -> np.ndarray:
+        """(n, 3) surface points [m] of all its elements in the link frame (see :func:`element_points`)."""
+        return np.concatenate([element_points(e) for e in self.elements])
+
 
 def element_from_geometry(element: GeometryElement, load_meshes: bool = True) -> ConvexElement | None:
     """The convex element of one URDF geometry element (``None`` for a mesh when meshes are off)."""
@@ -129,36 +133,32 @@ def _sphere_points(radius: float) -> np.ndarray:
     return radius * np.concatenate([pts, [[0, 0, 1], [0, 0, -1]]])
 
 
-def hull_vertices(points: np.ndarray) -> tuple[np.ndarray, str | None]:
-    """Vertices (k, 3) of the fine hull of ``points`` (n, 3) and why it was degenerate (or None):
-    the core's hull, or :func:`fine_hull`'s (qhull) for flat or few points."""
+def _fine(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, str | None]:
+    """(points (n, 3), vertex indices (k,), outward triangles (m, 3), why it was degenerate or None)
+    of the fine hull of ``points``: the core's hull, or :func:`fine_hull`'s (qhull) for flat or few
+    points, whose points may be thickened."""
     pts = np.unique(np.asarray(points, dtype=float).reshape(-1, 3), axis=0)
     hull = solid_hull(pts)
     if hull is not None:
-        return pts[hull[0]], None
+        return pts, hull[0], hull[1], None
     qhull, why = fine_hull(pts)
-    return qhull.points[qhull.vertices], why
+    return qhull.points, qhull.vertices, qhull.simplices, why
 
 
-def hull_mesh(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """(vertices (k, 3), outward triangles (m, 3)) of the convex hull of ``points`` (n, 3), for
-    drawing: the core's hull, else qhull's (joggled when flat); None for fewer than 4 points."""
-    pts = np.unique(np.asarray(points, dtype=float).reshape(-1, 3), axis=0)
-    if len(pts) < 4:
-        return None
-    hull = solid_hull(pts)
-    if hull is None:
-        from scipy.spatial import ConvexHull, QhullError
+def hull_vertices(points: np.ndarray) -> tuple[np.ndarray, str | None]:
+    """Vertices (k, 3) of the fine hull of ``points`` (n, 3) and why it was degenerate (or None)."""
+    pts, vertices, _, why = _fine(points)
+    return pts[vertices], why
 
-        try:
-            qhull = ConvexHull(pts, qhull_options="QJ")
-        except QhullError:
-            return None
-        hull = qhull.vertices, qhull.simplices
-    used = np.unique(hull[1])
+
+def hull_mesh(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (k, 3), outward triangles (m, 3) into them) of the fine hull of ``points`` (n, 3),
+    for drawing."""
+    pts, _, triangles, _ = _fine(points)
+    used = np.unique(triangles)
     remap = np.full(len(pts), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
-    return pts[used], remap[hull[1]]
+    return pts[used], remap[triangles]
 
 
 def fine_hull(points: np.ndarray) -> tuple[ConvexHull, str | None]:

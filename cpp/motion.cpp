@@ -22,6 +22,21 @@ SegmentResult SegmentChecker::check(const double* a, const double* b, bool b_fre
   return cover(a, b, padding_, b_free, nullptr);
 }
 
+bool SegmentChecker::probe(const double* a, const double* b, int count, int64_t& n_boolean) {
+  const int n = w_.kin.n_dof;
+  QueryScratch& s = thread_scratch(w_);
+  q_.resize(n);
+  for (int k = 1, level = 2; count > 0; level *= 2)
+    for (k = 1; k < level && count > 0; k += 2, --count) {
+      const double t = static_cast<double>(k) / level;
+      for (int i = 0; i < n; ++i) q_[i] = a[i] + t * (b[i] - a[i]);
+      pose_chunk<1>(w_, s, q_.data(), 1);
+      ++n_boolean;
+      if (PosedWorld(w_, s, 1, 0).any_collision(scope_, padding_)) return false;
+    }
+  return true;
+}
+
 SegmentResult SegmentChecker::certify(const double* a, const double* b, Lowering& low) {
   return cover(a, b, low.level, true, &low);
 }
@@ -104,76 +119,112 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
     const BodyPair bp = w_.pair(scope_, p);
     rates_[p] = std::max(body_rate_[bp.a] + (w_.is_world(scope_, p) ? 0.0 : body_rate_[bp.b]), kStaticRate);
   }
-  world_rate_bounds(w_, scope_, rates_.data(), rmax_);
   // q(t), with the obstacles grown as at `until` >= t: what it certifies holds up to there
   auto at = [&](double t, double until) {
     for (int i = 0; i < n; ++i) q_[i] = a[i] + t * dq_[i];
     return pose(q_.data(), until);
   };
-  auto spent = [&] { return out.n_boolean + out.n_distance >= max_samples_; };
-  // The exact clearance radius at t (the weighted minimum), obstacles grown as at `until`: 1,
-  // certifying (t - r, t + r) up to `until`; 0 when t collides; 2 when only the growth until
-  // `until` collides (t is free at its own time: the span is split there).
-  enum Found { kCollides = 0, kRadius = 1, kSplit = 2 };
-  auto radius = [&](double t, double until, double& r) {
-    PosedWorld posed = at(t, until);
-    for (;;) {
-      ++out.n_distance;
-      const double limit = padding + kContactTol;
-      const Nearest nr = posed.nearest(scope_, rates_.data(), rmax_.data(), limit, false, true);
-      out.min_distance = std::min(out.min_distance, nr.smallest);
-      if (low) low->upper = std::min(low->upper, nr.smallest);
-      if (nr.smallest > limit) {
-        r = nr.score * kRadiusSafety;  // certifies (t - r, t + r)
-        return kRadius;
-      }
-      if (horizon_ > 0.0 && until > t) {  // free with the growth of t's own time?
-        ++out.n_boolean;
-        posed.set_horizon(horizon_ * t);
-        const bool hit = posed.any_collision(scope_, padding);
-        posed.set_horizon(horizon_ * until);
-        if (!hit) return kSplit;
-      }
-      if (!low || nr.smallest <= low->floor + kContactTol) {
-        out.free = false;
-        out.t_collision = t;
-        return kCollides;
-      }
-      padding = low->level = std::max(low->floor, low->upper - low->tol);
+  // The root: the pairs the middle's padded check for the whole motion leaves (broad phase only).
+  pairs_.clear();
+  stack_.clear();
+  {
+    const double rho = 0.5 * (1.0 + 1e-9);  // the whole motion, endpoints included
+    for (size_t p = 0; p < self_extra_.size(); ++p) self_extra_[p] = rho * rates_[p];
+    for (int m = 0; m < Bm; ++m) body_extra_[m] = rho * body_rate_[m];
+    at(0.5, 1.0).near_pairs(scope_, padding, self_extra_.data(), body_extra_.data(), pairs_);
+    if (pairs_.empty()) {
+      ++out.n_boolean;
+      return out;
     }
-  };
-  // Cover [0, 1] by halving. A span is first checked at its middle with the padding that would
-  // certify all of it (a boolean query); that is tried only when the span is not much longer
-  // than the exact radius found at its parent (else it would fail). Otherwise, or when it fails,
-  // the middle's exact radius is computed and the parts it leaves are halved in turn.
-  stack_.assign(1, {0.0, 1.0, std::numeric_limits<double>::infinity(), 0});
+    stack_.push_back({0.0, 1.0, 0, static_cast<int32_t>(pairs_.size()), 0});
+  }
+  // Each span [t0, t1] is examined at its middle t for its own pairs only: a pair farther than
+  // limit + rho M_p is certified over the whole span and dropped; otherwise its exact clearance d_p
+  // certifies |t' - t| < (d_p - limit) / M_p. The parts the closest pair leaves become spans
+  // holding the pairs that do not cover them. The root's pairs were found at the middle already.
+  auto longer = [](const Span& x, const Span& y) { return x.t1 - x.t0 < y.t1 - y.t0; };
+  bool posed_root = true;
   while (!stack_.empty()) {
+    std::pop_heap(stack_.begin(), stack_.end(), longer);
     const Span span = stack_.back();
     stack_.pop_back();
     out.depth = std::max(out.depth, span.depth);
-    if (spent()) {
+    if (out.n_boolean + out.n_distance >= max_samples_) {
       out.free = false;
       out.certified = false;
       return out;
     }
     const double t = 0.5 * (span.t0 + span.t1);
     const double rho = 0.5 * (span.t1 - span.t0) * (1.0 + 1e-9);  // the span, endpoints included
-    if (rho <= 2.0 * span.hint) {
-      for (size_t p = 0; p < self_extra_.size(); ++p) self_extra_[p] = rho * rates_[p];
-      for (int m = 0; m < Bm; ++m) body_extra_[m] = rho * body_rate_[m];
-      ++out.n_boolean;
-      if (!at(t, span.t1).any_collision(scope_, padding, self_extra_.data(), body_extra_.data())) continue;
+    PosedWorld posed = posed_root ? PosedWorld(w_, s, 1, 0) : at(t, span.t1);  // the root: q(0.5) posed above
+    if (posed_root) posed.set_horizon(horizon_);
+    posed_root = false;
+    kept_.clear();
+    // Best first: a pair's sphere gap gives it a radius already; exact clearances are computed in
+    // order of that bound, while it is below the least radius found (the others keep the bound).
+    const double limit0 = padding + kContactTol;
+    order_.clear();
+    for (int32_t k = span.begin; k < span.end; ++k) {
+      const int p = pairs_[k];
+      const double bound = (posed.pair_gap(scope_, p) - limit0) / rates_[p];
+      if (!(bound > rho)) order_.push_back({p, bound});
     }
-    double r;  // certifies (t - r, t + r) within the span
-    const int found = radius(t, span.t1, r);
-    if (found == kCollides) return out;
-    if (found == kSplit) {
-      stack_.push_back({t, span.t1, 0.0, span.depth + 1});
-      stack_.push_back({span.t0, t, 0.0, span.depth + 1});
-      continue;
+    std::sort(order_.begin(), order_.end(), [](const Kept& x, const Kept& y) { return x.radius < y.radius; });
+    double r = std::numeric_limits<double>::infinity();  // the least radius of the kept pairs
+    bool exact = false, split = false;
+    for (const Kept& o : order_) {
+      const int p = o.pair;
+      if (o.radius * kRadiusSafety >= r) {
+        kept_.push_back({p, o.radius * kRadiusSafety});
+        continue;
+      }
+      for (;;) {
+        const double limit = padding + kContactTol, cutoff = limit + rho * rates_[p];
+        const DistanceResult d = posed.pair_clearance(scope_, p, cutoff);
+        if (d.status == DistanceStatus::kAbove) break;
+        exact = true;
+        out.min_distance = std::min(out.min_distance, d.distance);
+        if (low) low->upper = std::min(low->upper, d.distance);
+        if (d.distance > cutoff) break;
+        if (d.distance > limit) {
+          kept_.push_back({p, (d.distance - limit) / rates_[p] * kRadiusSafety});
+          r = std::min(r, kept_.back().radius);
+          break;
+        }
+        if (horizon_ > 0.0) {  // free with the growth of t's own time? then split the span there
+          posed.set_horizon(horizon_ * t);
+          const DistanceResult own = posed.pair_clearance(scope_, p, limit);
+          posed.set_horizon(horizon_ * span.t1);
+          if (own.status == DistanceStatus::kAbove || own.distance > limit) {
+            kept_.push_back({p, 0.0});
+            split = true;
+            r = 0.0;
+            break;
+          }
+        }
+        if (!low || d.distance <= low->floor + kContactTol) {
+          ++out.n_distance;
+          out.free = false;
+          out.t_collision = t;
+          return out;
+        }
+        padding = low->level = std::max(low->floor, low->upper - low->tol);  // and p again at the lower level
+      }
     }
-    if (t - r > span.t0) stack_.push_back({span.t0, t - r, r, span.depth + 1});
-    if (t + r < span.t1) stack_.push_back({t + r, span.t1, r, span.depth + 1});
+    ++(exact ? out.n_distance : out.n_boolean);
+    if (kept_.empty()) continue;
+    // the children: [t0, t - r] and [t + r, t1] for the least radius r (split: the two halves)
+    for (const Kept& c : kept_) r = std::min(r, c.radius);
+    auto child = [&](double c0, double c1, bool left) {
+      if (!(c1 > c0)) return;
+      const int32_t begin = static_cast<int32_t>(pairs_.size());
+      for (const Kept& c : kept_)
+        if (split || (left ? t - c.radius > c0 : t + c.radius < c1)) pairs_.push_back(c.pair);
+      stack_.push_back({c0, c1, begin, static_cast<int32_t>(pairs_.size()), span.depth + 1});
+      std::push_heap(stack_.begin(), stack_.end(), longer);
+    };
+    child(span.t0, t - r, true);
+    child(t + r, span.t1, false);  // popped first: motions collide towards b more often
   }
   return out;
 }

@@ -10,10 +10,11 @@
 // padding + rho M_p (a boolean check of geometry padded by rho M_p) certifies the interval
 // |t' - t| <= rho, and one whose exact clearances are c_p certifies |t' - t| < min_p c_p / M_p.
 //
-// A segment is covered by halving: the middle of a span is checked with the padding that would
-// certify the whole span (a boolean query, tried when the span is not much longer than the
-// radius found around it); when that fails its exact clearance is computed, and the parts it does
-// not certify are halved in turn, the part towards b first. The end b, unless known free, is
+// A segment is covered pair by pair. The middle's broad phase, padded to certify the whole motion,
+// leaves the few pairs that need an exact look; every span then examines only its own pairs at its
+// middle: a pair farther than padding + rho M_p is certified over the span, any other certifies
+// the radius its exact clearance gives, and the parts the closest one leaves become spans with the
+// pairs that do not cover them (the part towards b first). The end b, unless known free, is
 // checked first: motions that end in collision (most trapped tree extensions) cost one boolean
 // query. The check stops at the first collision, and gives up (not certified) when the sample
 // budget is spent.
@@ -55,6 +56,11 @@ class SegmentChecker {
   // padding + kContactTol all along? `b_free`: b is known free (skips the early check of b).
   SegmentResult check(const double* a, const double* b, bool b_free = false);
 
+  // Is every one of `count` points of a -> b, at t = 1/2, 1/4, 3/4, 1/8, ... (coarse to fine),
+  // free at the padding? A cheap screen (booleans only, nothing certified) for motions likely to
+  // collide, such as shortcuts; `n_boolean` counts its queries.
+  bool probe(const double* a, const double* b, int count, int64_t& n_boolean);
+
   // A level that drops while a motion is certified at it (see path_clearance): a sample within
   // `level` lowers `upper` to its distance and `level` to upper - tol, never below `floor`, at
   // which the motion is known free.
@@ -80,14 +86,22 @@ class SegmentChecker {
   double padding_;
   int64_t max_samples_;
   double horizon_ = 0.0;
-  std::vector<double> dq_, q_, rates_, rmax_, self_extra_, body_extra_, body_rate_, speed_;
+  std::vector<double> dq_, q_, rates_, self_extra_, body_extra_, body_rate_, speed_;
   std::vector<PoseLanes<1>> ends_;
+  // Spans still to certify, each with the pairs (indices of the scope) it must certify, a range of
+  // pairs_.
   struct Span {
     double t0, t1;
-    double hint;  // the exact radius found next to the span (inf: none yet)
+    int32_t begin, end;
     int depth;
   };
   std::vector<Span> stack_;
+  std::vector<int32_t> pairs_;
+  struct Kept {
+    int32_t pair;
+    double radius;  // certifies |t' - t| < radius around the span's middle t
+  };
+  std::vector<Kept> kept_, order_;
 };
 
 // Certified bounds [m] of the least clearance (signed distance) along a path of K waypoints

@@ -109,9 +109,17 @@ class Checks {
     n_distance += r.n_distance;
     return r.free;
   }
+  // free(a, b, true) after a screen of `probes` points (see SegmentChecker::probe): for motions
+  // that mostly collide.
+  bool free_screened(const double* a, const double* b, int probes) {
+    return checker.probe(a, b, probes, n_boolean) && free(a, b, true);
+  }
   SegmentChecker checker;
   int64_t n_boolean = 0, n_distance = 0;
 };
+
+// Most shortcuts collide somewhere inside: a few booleans reject them before certification.
+constexpr int kShortcutProbes = 7;
 
 std::vector<double> shortcut(Checks& checks, std::vector<double> P, int n, int attempts, double min_gain, Random& rng,
                              const Budget* budget) {
@@ -122,7 +130,7 @@ std::vector<double> shortcut(Checks& checks, std::vector<double> P, int n, int a
   // greedy pass from the start: jump to the farthest directly reachable of two candidates
   for (int i = 0; i < K() - 2 && !late(); ++i)
     for (int j : {K() - 1, (i + K() - 1) / 2 + 1})
-      if (j > i + 1 && checks.free(at(i), at(j), true)) {
+      if (j > i + 1 && checks.free_screened(at(i), at(j), kShortcutProbes)) {
         erase(i, j);
         break;
       }
@@ -135,7 +143,7 @@ std::vector<double> shortcut(Checks& checks, std::vector<double> P, int n, int a
   for (int a = 0; a < attempts && K() > 2 && !late(); ++a) {
     int i, j;
     two(K(), i, j);
-    if (j - i >= 2 && checks.free(at(i), at(j), true)) erase(i, j);
+    if (j - i >= 2 && checks.free_screened(at(i), at(j), kShortcutProbes)) erase(i, j);
   }
   std::vector<double> qa(n), qb(n);
   for (int a = 0; a < attempts && K() > 2 && !late(); ++a) {
@@ -149,7 +157,7 @@ std::vector<double> shortcut(Checks& checks, std::vector<double> P, int n, int a
     double old = distance_between(qa.data(), at(s0 + 1), n) + distance_between(at(s1), qb.data(), n);
     for (int k = s0 + 1; k < s1; ++k) old += distance_between(at(k), at(k + 1), n);
     if (distance_between(qa.data(), qb.data(), n) >= old - 1e-12 - min_gain * path_length(P, n)) continue;
-    if (!checks.free(qa.data(), qb.data(), true)) continue;
+    if (!checks.free_screened(qa.data(), qb.data(), kShortcutProbes)) continue;
     std::vector<double> next(P.begin(), P.begin() + static_cast<size_t>(s0 + 1) * n);
     next.insert(next.end(), qa.begin(), qa.end());
     next.insert(next.end(), qb.begin(), qb.end());

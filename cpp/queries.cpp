@@ -85,30 +85,40 @@ void pose_chunk<1>(const CollisionWorld& w, QueryScratch& s, const double* q, in
   place_bodies<1>(w, s, s.link.data());
 }
 
-bool PosedWorld::world_hit(double base_margin, const double* body_extra) {
+template <class Visit>
+bool PosedWorld::visit_near_world(double base_margin, const double* body_extra, Visit&& visit) {
   const ObstacleTree& tree = w_.tree;
-  const int Bm = w_.robot.size();
-  for (int m = Bm - 1; m >= 0; --m) {  // distal links first: they hit most
+  for (int m = w_.robot.size() - 1; m >= 0; --m) {  // distal links first: they hit most
     if (!w_.has_world[m]) continue;
     const double margin = body_extra ? base_margin + body_extra[m] : base_margin;
     const double thr = margin + kContactTol + kBoundSlack;
     const double node_thr = thr + grown_max();
-    const Vec3 c = centre(m);
-    const double r = robot_radius(m);
-    if (far_apart(gap2(tree.box[0], aabb_of_sphere(c, r)), node_thr)) continue;
+    if (far_apart(gap2(tree.box[0], aabb_of_sphere(centre(m), robot_radius(m))), node_thr)) continue;
     const WorldBox& box = robot_box(m);
-    const bool hit = visit_near_statics(m, aabb_of(box), node_thr, [&](int s, int) {
-      const double g = grown(s);
-      const Vec3 cs = w_.static_centre[s];
-      const double rs = w_.static_radius[s] + g;
-      if (spheres_apart(c, r, cs, rs, thr)) return false;
-      if (box_sphere_gap(box, cs, rs) > thr) return false;
-      if (box_gap(box, w_.static_box[s], thr + g) > thr + g) return false;
-      return intersect(robot_body(m), static_body(s), margin + g, s_.pair);
+    const bool stop = visit_near_statics(m, aabb_of(box), node_thr, [&](int s, int wp) {
+      return world_near(m, box, s, thr) && visit(m, s, wp, margin);
     });
-    if (hit) return true;
+    if (stop) return true;
   }
   return false;
+}
+
+bool PosedWorld::world_hit(double base_margin, const double* body_extra) {
+  return visit_near_world(base_margin, body_extra, [&](int m, int s, int, double margin) {
+    return intersect(robot_body(m), static_body(s), margin + grown(s), s_.pair);
+  });
+}
+
+void PosedWorld::near_pairs(Scope scope, double margin, const double* self_extra, const double* body_extra,
+                            std::vector<int32_t>& out) {
+  const int ns = w_.n_self(scope);
+  for (int p = 0; p < ns; ++p)
+    if (!self_culled(p, (self_extra ? margin + self_extra[p] : margin) + kContactTol)) out.push_back(p);
+  if (w_.n_world(scope) == 0 || w_.tree.empty()) return;
+  visit_near_world(margin, body_extra, [&](int, int, int wp, double) {
+    out.push_back(ns + wp);
+    return false;
+  });
 }
 
 double PosedWorld::try_pair(Scope scope, int p, const double* rates, double limit, double grow,

@@ -91,6 +91,34 @@ class PosedWorld {
     return w_.n_world(scope) > 0 && !w_.tree.empty() && world_hit(margin, body_extra);
   }
 
+  // Appends to `out` every pair of the scope the broad phase cannot put beyond its margin +
+  // kContactTol (margins as any_collision): the pairs a padded check would have to test exactly.
+  void near_pairs(Scope scope, double margin, const double* self_extra, const double* body_extra,
+                  std::vector<int32_t>& out);
+
+  // A lower bound [m] of pair p's distance (to the grown obstacle): its bounding spheres' gap.
+  double pair_gap(Scope scope, int p) const {
+    if (!w_.is_world(scope, p)) return self_gap(p);
+    const BodyPair bp = w_.pair(scope, p);
+    return sphere_gap(centre(bp.a), robot_radius(bp.a), w_.static_centre[bp.b], w_.static_radius[bp.b] + grown(bp.b));
+  }
+
+  // Unsigned distance of pair p of the scope (to the grown obstacle, see set_horizon), or kAbove
+  // once it is surely above `cutoff` [m].
+  DistanceResult pair_clearance(Scope scope, int p, double cutoff) {
+    const BodyPair bp = w_.pair(scope, p);
+    if (!w_.is_world(scope, p)) {
+      if (self_gap(p) > cutoff) return {DistanceStatus::kAbove, cutoff, {}, {}};
+      return distance(robot_body(bp.a), robot_body(bp.b), false, cutoff, s_.pair);
+    }
+    const double g = grown(bp.b);
+    if (spheres_apart(centre(bp.a), robot_radius(bp.a), w_.static_centre[bp.b], w_.static_radius[bp.b] + g, cutoff))
+      return {DistanceStatus::kAbove, cutoff, {}, {}};
+    DistanceResult r = distance(robot_body(bp.a), static_body(bp.b), false, cutoff + g, s_.pair);
+    r.distance -= g;
+    return r;
+  }
+
   // out[p] (n_pairs(scope) entries): pair p within margin + kContactTol.
   void pair_collisions(Scope scope, double margin, bool* out) {
     const double lim = margin + kContactTol;
@@ -200,6 +228,21 @@ class PosedWorld {
   // How much static body s is grown by the horizon, and the most any is.
   double grown(int s) const { return horizon_ > 0.0 ? horizon_ * w_.static_speed[s] : 0.0; }
   double grown_max() const { return horizon_ > 0.0 ? horizon_ * w_.max_static_speed : 0.0; }
+
+  // May static body s, grown, come within thr [m] of robot body m (its box `box`)? Sphere and box tests.
+  bool world_near(int m, const WorldBox& box, int s, double thr) {
+    const double g = grown(s);
+    const Vec3 cs = w_.static_centre[s];
+    const double rs = w_.static_radius[s] + g;
+    if (spheres_apart(centre(m), robot_radius(m), cs, rs, thr)) return false;
+    if (box_sphere_gap(box, cs, rs) > thr) return false;
+    return box_gap(box, w_.static_box[s], thr + g) <= thr + g;
+  }
+
+  // Calls visit(s, wp) for the static bodies s that world_near puts within the margin (plus
+  // body_extra[m]) + kContactTol of some robot body m, while visit returns false; true when it stops.
+  template <class Visit>
+  bool visit_near_world(double margin, const double* body_extra, Visit&& visit);
 
   bool world_hit(double margin, const double* body_extra);
 

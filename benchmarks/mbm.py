@@ -189,7 +189,7 @@ def run_planner(name, checker, req, args):
         res = plan(checker, req.start, req.goal, time_limit=args.time_limit, seed=args.seed)
         t = time.perf_counter() - t0
         ok = res.success
-        return ok, res.path if ok else None, res.raw_path_length, t, res.status.name
+        return ok, res.path if ok else None, res.raw_path_length if ok else math.nan, t, res.status.name
     path, raw, t, why = ompl_plan(checker, req.start, req.goal, args.time_limit, args.seed,
                                   certified=name == "ompl")
     ok = path is not None

@@ -50,6 +50,11 @@ Field make_field(const CollisionWorld& w, Scope scope, double padding, const dou
       if (f.influence[p] <= gains.floor) f.influence[p] = 0.0;  // the goal touches it: no repulsion
     }
   }
+  f.reach.assign(w.robot.size(), 0.0);
+  for (int p = w.n_self(scope); p < P; ++p) {
+    const int m = w.pair(scope, p).a;
+    f.reach[m] = std::max(f.reach[m], f.influence[p]);
+  }
   f.eps.resize(P);
   for (int p = 0; p < P; ++p) f.eps[p] = std::min(gains.floor, 0.5 * (f.influence[p] > 0.0 ? f.influence[p] : 1.0));
   const double m = gains.limit_margin;
@@ -88,14 +93,14 @@ double evaluate_field(const CollisionWorld& w, const Field& f, const double* q, 
   }
   pose_chunk<1>(w, s, q, 1);
   PosedWorld pw(w, s, 1, 0);
-  for (int p = 0; p < w.n_pairs(f.scope); ++p) {
+  auto repel = [&](int p) {
     const double rho = f.influence[p];
-    if (!(rho > 0.0) || g.repulsive == 0.0) continue;
+    if (!(rho > 0.0)) return;
     const DistanceResult r = pw.pair_distance(f.scope, p, rho + f.padding);
-    if (r.status == DistanceStatus::kAbove) continue;
+    if (r.status == DistanceStatus::kAbove) return;
     const Bump b = bump(r.distance - f.padding, rho, f.eps[p], g.repulsive);
     value += b.value;
-    if (b.slope == 0.0) continue;
+    if (b.slope == 0.0) return;
     const BodyPair bp = w.pair(f.scope, p);
     const bool world = w.is_world(f.scope, p);
     const int la = w.body_link[bp.a];
@@ -103,6 +108,16 @@ double evaluate_field(const CollisionWorld& w, const Field& f, const double* q, 
     const Vec3 u = separation_direction(r.pa, r.pb, r.distance, pw.link_pose(la).apply(f.centroid[bp.a]));
     add_jacobian_transpose(w.kin, pw, la, r.pa, u, -b.slope, grad);
     if (!world) add_jacobian_transpose(w.kin, pw, w.body_link[bp.b], r.pb, u, b.slope, grad);
+  };
+  if (g.repulsive != 0.0) {
+    const int ns = w.n_self(f.scope);
+    for (int p = 0; p < ns; ++p) repel(p);
+    // world pairs through the obstacle tree: only obstacles within some body's reach
+    if (w.n_world(f.scope) > 0 && !w.tree.empty())
+      pw.visit_near_world(f.padding, f.reach.data(), [&](int, int, int wp, double) {
+        repel(ns + wp);
+        return false;
+      });
   }
   if (!repulsion_only && g.limit > 0.0) {
     for (int i = 0; i < n; ++i) {

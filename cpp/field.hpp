@@ -36,6 +36,7 @@ struct Field {
   FieldGains gains;
   std::vector<double> goal;                 // (n_dof,)
   std::vector<double> influence, eps;       // per pair of the scope; influence 0: no repulsion
+  std::vector<double> reach;                // per robot body: the largest influence of its world pairs
   std::vector<double> lo, hi;               // finite joint limits (0 where infinite)
   std::vector<double> margin_lo, margin_hi;  // per joint; 0: no repulsion from that limit
   std::vector<double> eps_lo, eps_hi;

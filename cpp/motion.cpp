@@ -22,18 +22,20 @@ SegmentResult SegmentChecker::check(const double* a, const double* b, bool b_fre
   return cover(a, b, padding_, b_free, nullptr);
 }
 
-bool SegmentChecker::probe(const double* a, const double* b, int count, int64_t& n_boolean) {
+bool SegmentChecker::probe(const double* a, const double* b, int count, int64_t& n_boolean, bool with_end) {
   const int n = w_.kin.n_dof;
   QueryScratch& s = thread_scratch(w_);
   q_.resize(n);
-  for (int k = 1, level = 2; count > 0; level *= 2)
-    for (k = 1; k < level && count > 0; k += 2, --count) {
-      const double t = static_cast<double>(k) / level;
-      for (int i = 0; i < n; ++i) q_[i] = a[i] + t * (b[i] - a[i]);
-      pose_chunk<1>(w_, s, q_.data(), 1);
-      ++n_boolean;
-      if (PosedWorld(w_, s, 1, 0).any_collision(scope_, padding_)) return false;
-    }
+  auto collides = [&](double t) {
+    for (int i = 0; i < n; ++i) q_[i] = a[i] + t * (b[i] - a[i]);
+    pose_chunk<1>(w_, s, q_.data(), 1);
+    ++n_boolean;
+    return PosedWorld(w_, s, 1, 0).any_collision(scope_, padding_);
+  };
+  if (with_end && collides(1.0)) return false;
+  for (int level = 2; count > 0; level *= 2)
+    for (int k = 1; k < level && count > 0; k += 2, --count)
+      if (collides(static_cast<double>(k) / level)) return false;
   return true;
 }
 
@@ -126,7 +128,7 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
   };
   // The root: the pairs the middle's padded check for the whole motion leaves (broad phase only).
   pairs_.clear();
-  stack_.clear();
+  spans_.clear();
   {
     const double rho = 0.5 * (1.0 + 1e-9);  // the whole motion, endpoints included
     for (size_t p = 0; p < self_extra_.size(); ++p) self_extra_[p] = rho * rates_[p];
@@ -136,7 +138,7 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
       ++out.n_boolean;
       return out;
     }
-    stack_.push_back({0.0, 1.0, 0, static_cast<int32_t>(pairs_.size()), 0});
+    spans_.push_back({0.0, 1.0, 0, static_cast<int32_t>(pairs_.size()), 0});
   }
   // Each span [t0, t1] is examined at its middle t for its own pairs only: a pair farther than
   // limit + rho M_p is certified over the whole span and dropped; otherwise its exact clearance d_p
@@ -144,10 +146,10 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
   // holding the pairs that do not cover them. The root's pairs were found at the middle already.
   auto longer = [](const Span& x, const Span& y) { return x.t1 - x.t0 < y.t1 - y.t0; };
   bool posed_root = true;
-  while (!stack_.empty()) {
-    std::pop_heap(stack_.begin(), stack_.end(), longer);
-    const Span span = stack_.back();
-    stack_.pop_back();
+  while (!spans_.empty()) {
+    std::pop_heap(spans_.begin(), spans_.end(), longer);
+    const Span span = spans_.back();
+    spans_.pop_back();
     out.depth = std::max(out.depth, span.depth);
     if (out.n_boolean + out.n_distance >= max_samples_) {
       out.free = false;
@@ -220,11 +222,11 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
       const int32_t begin = static_cast<int32_t>(pairs_.size());
       for (const Kept& c : kept_)
         if (split || (left ? t - c.radius > c0 : t + c.radius < c1)) pairs_.push_back(c.pair);
-      stack_.push_back({c0, c1, begin, static_cast<int32_t>(pairs_.size()), span.depth + 1});
-      std::push_heap(stack_.begin(), stack_.end(), longer);
+      spans_.push_back({c0, c1, begin, static_cast<int32_t>(pairs_.size()), span.depth + 1});
+      std::push_heap(spans_.begin(), spans_.end(), longer);
     };
     child(span.t0, t - r, true);
-    child(t + r, span.t1, false);  // popped first: motions collide towards b more often
+    child(t + r, span.t1, false);
   }
   return out;
 }

@@ -14,8 +14,8 @@
 // leaves the few pairs that need an exact look; every span then examines only its own pairs at its
 // middle: a pair farther than padding + rho M_p is certified over the span, any other certifies
 // the radius its exact clearance gives, and the parts the closest one leaves become spans with the
-// pairs that do not cover them (the part towards b first). The end b, unless known free, is
-// checked first: motions that end in collision (most trapped tree extensions) cost one boolean
+// pairs that do not cover them, widest first (a collision inside is met early). The end b, unless
+// known free, is checked first: motions that end in collision (most trapped tree extensions) cost one boolean
 // query. The check stops at the first collision, and gives up (not certified) when the sample
 // budget is spent.
 #pragma once
@@ -57,9 +57,9 @@ class SegmentChecker {
   SegmentResult check(const double* a, const double* b, bool b_free = false);
 
   // Is every one of `count` points of a -> b, at t = 1/2, 1/4, 3/4, 1/8, ... (coarse to fine),
-  // free at the padding? A cheap screen (booleans only, nothing certified) for motions likely to
-  // collide, such as shortcuts; `n_boolean` counts its queries.
-  bool probe(const double* a, const double* b, int count, int64_t& n_boolean);
+  // and b too when `with_end`, free at the padding? A cheap screen (booleans only, nothing
+  // certified) for motions likely to collide; `n_boolean` counts its queries.
+  bool probe(const double* a, const double* b, int count, int64_t& n_boolean, bool with_end);
 
   // A level that drops while a motion is certified at it (see path_clearance): a sample within
   // `level` lowers `upper` to its distance and `level` to upper - tol, never below `floor`, at
@@ -88,14 +88,14 @@ class SegmentChecker {
   double horizon_ = 0.0;
   std::vector<double> dq_, q_, rates_, self_extra_, body_extra_, body_rate_, speed_;
   std::vector<PoseLanes<1>> ends_;
-  // Spans still to certify, each with the pairs (indices of the scope) it must certify, a range of
-  // pairs_.
+  // Spans still to certify (a heap, widest on top), each with the pairs (indices of the scope) it
+  // must certify, a range of pairs_.
   struct Span {
     double t0, t1;
     int32_t begin, end;
     int depth;
   };
-  std::vector<Span> stack_;
+  std::vector<Span> spans_;
   std::vector<int32_t> pairs_;
   struct Kept {
     int32_t pair;

@@ -35,35 +35,62 @@ std::vector<double> resample(const std::vector<double>& path, int n) {
   return out;
 }
 
-// Nodes (configurations) with parent links; brute-force nearest neighbour.
+// Nodes (configurations) with parent links; brute-force nearest neighbour. An edge (node to its
+// parent) is certified when added, or later (lazy, see Planner::rrt_connect); a node cut off by an
+// edge found in collision is dead, with all below it.
 class Tree {
  public:
   Tree(const double* root, int n) : n_(n) { add(root, -1); }
-  int add(const double* q, int parent) {
+  int add(const double* q, int parent, bool certified = true) {
     q_.insert(q_.end(), q, q + n_);
     parent_.push_back(parent);
     goal_tried_.push_back(0);
+    certified_.push_back(certified);
+    dead_.push_back(0);
+    eager_.push_back(0);
     return size() - 1;
   }
   int size() const { return static_cast<int>(parent_.size()); }
   const double* at(int i) const { return &q_[static_cast<size_t>(i) * n_]; }
-  int nearest(const double* q) const {
+  int parent(int i) const { return parent_[i]; }
+  // The live node nearest q; `certified_only`: among those whose edges to the root are all certified.
+  int nearest(const double* q, bool certified_only = false) const {
     int best = 0;
     double bd = kInf;
+    std::vector<char> through;  // node's edges to the root all certified
+    if (certified_only) through.assign(size(), 1);
     for (int i = 0; i < size(); ++i) {
+      if (certified_only && i > 0) through[i] = certified_[i] && through[parent_[i]];
+      if (dead_[i] || (certified_only && !through[i])) continue;
       double d = 0.0;
       for (int j = 0; j < n_; ++j) d += (at(i)[j] - q[j]) * (at(i)[j] - q[j]);
       if (d < bd) bd = d, best = i;
     }
     return best;
   }
+  // Nodes from the root to node i.
+  std::vector<int> chain(int i) const {
+    std::vector<int> out;
+    for (; i >= 0; i = parent_[i]) out.push_back(i);
+    std::reverse(out.begin(), out.end());
+    return out;
+  }
   // Configurations from the root to node i.
   std::vector<double> branch(int i) const {
-    std::vector<int> chain;
-    for (; i >= 0; i = parent_[i]) chain.push_back(i);
     std::vector<double> out;
-    for (auto it = chain.rbegin(); it != chain.rend(); ++it) out.insert(out.end(), at(*it), at(*it) + n_);
+    for (int k : chain(i)) out.insert(out.end(), at(k), at(k) + n_);
     return out;
+  }
+  bool certified(int i) const { return certified_[i]; }
+  bool eager(int i) const { return eager_[i]; }
+  void certify(int i) { certified_[i] = 1; }
+  // Node i's edge collides: i and every node below it die (children come after their parents),
+  // and edges from its parent are certified when made from now on.
+  void cut(int i) {
+    eager_[parent_[i]] = 1;
+    dead_[i] = 1;
+    for (int k = i + 1; k < size(); ++k)
+      if (dead_[parent_[k]]) dead_[k] = 1;
   }
   // Whether node i's straight segment to the goal was tried (each node is tried once).
   bool tried(int i) const { return goal_tried_[i]; }
@@ -73,7 +100,7 @@ class Tree {
   int n_;
   std::vector<double> q_;
   std::vector<int> parent_;
-  std::vector<char> goal_tried_;
+  std::vector<char> goal_tried_, certified_, dead_, eager_;
 };
 
 class Budget {
@@ -109,10 +136,12 @@ class Checks {
     n_distance += r.n_distance;
     return r.free;
   }
+  // A cheap screen of the motion a -> b: b and the middle free at the padding (nothing certified).
+  bool screen(const double* a, const double* b) { return checker.probe(a, b, 1, n_boolean, true); }
   // free(a, b, true) after a screen of `probes` points (see SegmentChecker::probe): for motions
   // that mostly collide.
   bool free_screened(const double* a, const double* b, int probes) {
-    return checker.probe(a, b, probes, n_boolean) && free(a, b, true);
+    return checker.probe(a, b, probes, n_boolean, false) && free(a, b, true);
   }
   SegmentChecker checker;
   int64_t n_boolean = 0, n_distance = 0;
@@ -223,7 +252,7 @@ class Planner {
     }
     out.status = budget_.out() ? PlanStatus::kBudgetExhausted : PlanStatus::kLocalMinimum;
     out.out_of_time = budget_.late();
-    out.path = tree_.branch(tree_.nearest(goal_.data()));
+    out.path = tree_.branch(tree_.nearest(goal_.data(), true));
     return finish_counts(out);
   }
 
@@ -419,7 +448,9 @@ class Planner {
 
   enum class Extend { kReached, kAdvanced, kTrapped };
 
-  // One RRT step of tree t towards target; j: the new (or reached) node.
+  // One RRT step of tree t towards target; j: the new (or reached) node. Lazy: only the new node
+  // and the edge's middle are checked, the edge is certified once it lies on a connection; from a
+  // node that lost an edge so, edges are certified at once.
   Extend extend(Tree& t, const double* target, double step, int& j) {
     const int i = t.nearest(target);
     const double* q = t.at(i);
@@ -432,8 +463,9 @@ class Planner {
     const bool reached = dist <= step;
     if (!reached)
       for (int d = 0; d < n_; ++d) q_new[d] = q[d] + (target[d] - q[d]) * (step / dist);
-    if (!checks_.free(q, q_new.data())) return Extend::kTrapped;
-    j = t.add(q_new.data(), i);
+    const bool eager = t.eager(i);
+    if (!(eager ? checks_.free(q, q_new.data()) : checks_.screen(q, q_new.data()))) return Extend::kTrapped;
+    j = t.add(q_new.data(), i, eager);
     return reached ? Extend::kReached : Extend::kAdvanced;
   }
 
@@ -443,6 +475,20 @@ class Planner {
       const Extend e = extend(t, target, step, j);
       if (e != Extend::kAdvanced) return e;
     }
+  }
+
+  // Certifies the edges from t's root to node i not certified yet; the first in collision is cut
+  // off its tree (false).
+  bool certify_branch(Tree& t, int i) {
+    for (int k : t.chain(i)) {
+      if (t.certified(k)) continue;
+      if (!checks_.free(t.at(t.parent(k)), t.at(k), true)) {
+        t.cut(k);
+        return false;
+      }
+      t.certify(k);
+    }
+    return true;
   }
 
   // Bidirectional RRT-Connect between the explored tree and a tree grown from the goal.
@@ -459,7 +505,8 @@ class Planner {
       if (extend(*ta, q_rand.data(), step, j) != Extend::kTrapped) {
         int k = -1;
         const std::vector<double> q_new(ta->at(j), ta->at(j) + n_);
-        if (connect(*tb, q_new.data(), step, k) == Extend::kReached) {
+        if (connect(*tb, q_new.data(), step, k) == Extend::kReached && certify_branch(*ta, j) &&
+            certify_branch(*tb, k)) {
           std::vector<double> pa = ta->branch(j), pb = tb->branch(k);
           if (!a_is_start) std::swap(pa, pb);
           path = pa;  // then pb reversed, without its last node (= pa's)

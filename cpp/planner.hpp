@@ -1,7 +1,8 @@
 // The planner: descent on the workspace field with step control, randomized escapes from local
 // minima with backtracking (Barraquand & Latombe), an RRT-Connect bridge from the explored tree
 // (Kuffner & LaValle), certified shortcut smoothing, and the certified clearance of the result.
-// Every edge it keeps is certified free by SegmentChecker; all randomness comes from the seed.
+// Every edge of a returned path is certified free by SegmentChecker (bridge edges lazily, once
+// they join the trees); all randomness comes from the seed.
 #pragma once
 
 #include <chrono>

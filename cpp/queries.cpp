@@ -85,24 +85,6 @@ void pose_chunk<1>(const CollisionWorld& w, QueryScratch& s, const double* q, in
   place_bodies<1>(w, s, s.link.data());
 }
 
-template <class Visit>
-bool PosedWorld::visit_near_world(double base_margin, const double* body_extra, Visit&& visit) {
-  const ObstacleTree& tree = w_.tree;
-  for (int m = w_.robot.size() - 1; m >= 0; --m) {  // distal links first: they hit most
-    if (!w_.has_world[m]) continue;
-    const double margin = body_extra ? base_margin + body_extra[m] : base_margin;
-    const double thr = margin + kContactTol + kBoundSlack;
-    const double node_thr = thr + grown_max();
-    if (far_apart(gap2(tree.box[0], aabb_of_sphere(centre(m), robot_radius(m))), node_thr)) continue;
-    const WorldBox& box = robot_box(m);
-    const bool stop = visit_near_statics(m, aabb_of(box), node_thr, [&](int s, int wp) {
-      return world_near(m, box, s, thr) && visit(m, s, wp, margin);
-    });
-    if (stop) return true;
-  }
-  return false;
-}
-
 bool PosedWorld::world_hit(double base_margin, const double* body_extra) {
   return visit_near_world(base_margin, body_extra, [&](int m, int s, int, double margin) {
     return intersect(robot_body(m), static_body(s), margin + grown(s), s_.pair);

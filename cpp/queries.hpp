@@ -91,6 +91,12 @@ class PosedWorld {
     return w_.n_world(scope) > 0 && !w_.tree.empty() && world_hit(margin, body_extra);
   }
 
+  // Calls visit(m, s, wp, margin_m) for each robot body m and static body s of world pair wp that
+  // the broad phase cannot put beyond margin_m + kContactTol, margin_m = margin + body_extra[m]
+  // (nullptr: none), while visit returns false; true when it stops.
+  template <class Visit>
+  bool visit_near_world(double margin, const double* body_extra, Visit&& visit);
+
   // Appends to `out` every pair of the scope the broad phase cannot put beyond its margin +
   // kContactTol (margins as any_collision): the pairs a padded check would have to test exactly.
   void near_pairs(Scope scope, double margin, const double* self_extra, const double* body_extra,
@@ -239,10 +245,6 @@ class PosedWorld {
     return box_gap(box, w_.static_box[s], thr + g) <= thr + g;
   }
 
-  // Calls visit(s, wp) for the static bodies s that world_near puts within the margin (plus
-  // body_extra[m]) + kContactTol of some robot body m, while visit returns false; true when it stops.
-  template <class Visit>
-  bool visit_near_world(double margin, const double* body_extra, Visit&& visit);
 
   bool world_hit(double margin, const double* body_extra);
 
@@ -261,5 +263,23 @@ class PosedWorld {
   int lanes_, lane_;
   double horizon_ = 0.0;
 };
+
+template <class Visit>
+inline bool PosedWorld::visit_near_world(double base_margin, const double* body_extra, Visit&& visit) {
+  const ObstacleTree& tree = w_.tree;
+  for (int m = w_.robot.size() - 1; m >= 0; --m) {  // distal links first: they hit most
+    if (!w_.has_world[m]) continue;
+    const double margin = body_extra ? base_margin + body_extra[m] : base_margin;
+    const double thr = margin + kContactTol + kBoundSlack;
+    const double node_thr = thr + grown_max();
+    if (far_apart(gap2(tree.box[0], aabb_of_sphere(centre(m), robot_radius(m))), node_thr)) continue;
+    const WorldBox& box = robot_box(m);
+    const bool stop = visit_near_statics(m, aabb_of(box), node_thr, [&](int s, int wp) {
+      return world_near(m, box, s, thr) && visit(m, s, wp, margin);
+    });
+    if (stop) return true;
+  }
+  return false;
+}
 
 }  // namespace fieldplan

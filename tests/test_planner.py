@@ -90,6 +90,19 @@ def test_u_trap_hybrid_sampling(trap2):
     assert res.local_minima_met >= 1
 
 
+def test_bridge_edges_through_thin_sheets_are_never_kept():
+    # 2 mm sheets 0.1 apart with a 1 mm sphere: long bridge edges have free ends and middles but
+    # cross a sheet, so the lazily screened edges fail certification and are cut; the path found
+    # must go round the sheets' ends (|y| > 0.6)
+    sheets = [(f"s{k}", (0.002, 1.2, 0.5), (0.1 * k, 0.0, 0.0)) for k in range(-3, 4)]
+    chk = world(sheets, dof=2, radius=0.001)
+    start, goal = [-0.45, 0.0], [0.45, 0.0]
+    res = plan(chk, start, goal, seed=4, escape_attempts=0, rrt_range=0.25)
+    assert_valid(chk, res, start, goal)
+    assert res.used_sampling
+    assert np.abs(res.path[:, 1]).max() > 0.6
+
+
 def test_goal_next_to_obstacle_is_reached(wall2):
     start, goal = [0.6, 0.3], [0.102, 0.0]  # goal 2 mm from the wall face
     res = plan(wall2, start, goal, seed=0, smoothing=False, influence_clearance=0.1,

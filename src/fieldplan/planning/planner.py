@@ -22,8 +22,9 @@
 4. **Sampling bridge** (optional, ``sampling=True``): after
    ``escape_attempts`` failed walks the explored tree (every certified node
    from the start) becomes the start tree of a bidirectional RRT-Connect
-   search (Kuffner & LaValle 2000) with a tree grown from the goal; every edge
-   uses the same certified segment check.
+   search (Kuffner & LaValle 2000) with a tree grown from the goal; its edges
+   are screened when made and certified once they lie on a connection (an edge
+   that fails is cut from its tree with everything below it).
 5. **Smoothing** (``smoothing=True``): random vertex shortcuts followed by
    shortcuts between random points on the path, every one certified.
 

@@ -180,6 +180,16 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
         kept_.push_back({p, o.radius * kRadiusSafety});
         continue;
       }
+      {  // the boxes' bound, before an exact clearance
+        const double limit = padding + kContactTol, cutoff = limit + rho * rates_[p];
+        const double boxed = posed.pair_box_gap(scope_, p, cutoff);
+        if (boxed > cutoff) continue;
+        const double bound = (boxed - limit) / rates_[p] * kRadiusSafety;
+        if (bound >= r) {
+          kept_.push_back({p, bound});
+          continue;
+        }
+      }
       for (;;) {
         const double limit = padding + kContactTol, cutoff = limit + rho * rates_[p];
         const DistanceResult d = posed.pair_clearance(scope_, p, cutoff);

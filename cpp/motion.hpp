@@ -13,7 +13,8 @@
 // A segment is covered pair by pair. The middle's broad phase, padded to certify the whole motion,
 // leaves the few pairs that need an exact look; every span then examines only its own pairs at its
 // middle: a pair farther than padding + rho M_p is certified over the span, any other certifies
-// the radius its exact clearance gives, and the parts the closest one leaves become spans with the
+// the radius its bound (bounding spheres, then boxes, then exact clearance, the cheapest that
+// cannot set the least radius) gives, and the parts the closest one leaves become spans with the
 // pairs that do not cover them, widest first (a collision inside is met early). The end b, unless
 // known free, is checked first: motions that end in collision (most trapped tree extensions) cost one boolean
 // query. The check stops at the first collision, and gives up (not certified) when the sample

@@ -109,6 +109,15 @@ class PosedWorld {
     return sphere_gap(centre(bp.a), robot_radius(bp.a), w_.static_centre[bp.b], w_.static_radius[bp.b] + grown(bp.b));
   }
 
+  // A lower bound [m] of pair p's distance (to the grown obstacle) from the bodies' boxes, exact up
+  // to `stop` (beyond it: some value above stop).
+  double pair_box_gap(Scope scope, int p, double stop) {
+    const BodyPair bp = w_.pair(scope, p);
+    if (!w_.is_world(scope, p)) return box_gap(robot_box(bp.a), robot_box(bp.b), stop + kBoundSlack) - kBoundSlack;
+    const double g = grown(bp.b);
+    return box_gap(robot_box(bp.a), w_.static_box[bp.b], stop + g + kBoundSlack) - kBoundSlack - g;
+  }
+
   // Unsigned distance of pair p of the scope (to the grown obstacle, see set_horizon), or kAbove
   // once it is surely above `cutoff` [m].
   DistanceResult pair_clearance(Scope scope, int p, double cutoff) {

@@ -24,9 +24,9 @@ struct PlanOptions {
   double time_limit = 10.0;  // [s]
   uint64_t seed = 0;
   bool smoothing = true;
-  int shortcut_attempts = 30;
+  int shortcut_attempts = 20;
   FieldGains field;
-  int stall_window = 12;
+  int stall_window = 8;
   double connect_radius = 1.5;  // [rad]
   int connect_every = 4;
   int escape_attempts = 1;

@@ -125,13 +125,13 @@ class PlanOptions:
     time_limit: float = 10.0
     seed: int | None = None
     smoothing: bool = True
-    shortcut_attempts: int = 30
+    shortcut_attempts: int = 20
     attractive_gain: float = 1.0
     repulsive_gain: float = 1e-3
     influence_clearance: float = 0.05
     limit_gain: float = 1e-3
     limit_margin: float = 0.05
-    stall_window: int = 12
+    stall_window: int = 8
     connect_radius: float = 1.5
     connect_every: int = 4
     escape_attempts: int = 1

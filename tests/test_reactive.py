@@ -3,6 +3,8 @@ re-checked densely with coal against the obstacles' true trajectories."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from planning_worlds import point_robot
@@ -10,7 +12,7 @@ from planning_worlds import point_robot
 from fieldplan import CollisionChecker, Scene, Sphere
 from fieldplan.app.scenarios import GOAL, START, demo_checker, run_scenario, scenarios
 from fieldplan.errors import ConfigurationError, ParameterError, SceneError
-from fieldplan.planning.reactive import Pose, ReactiveController, ReactiveStatus, solve_pose
+from fieldplan.planning.reactive import Pose, ReactiveController, ReactiveStatus, ReactiveStep, solve_pose
 
 DT = 0.005
 
@@ -119,6 +121,17 @@ def test_scene_moves_update_the_controller_in_place():
     near = c.step([0.0, 0.0], DT)
     assert near.nearest_pair == ("l1", "ball")
     assert near.distance == pytest.approx(0.1, abs=1e-9)
+
+
+def test_a_step_is_a_frozen_dataclass_like_one_built_field_by_field():
+    scene = Scene()
+    scene.add("ball", Sphere(0.05), position=(0.2, 0.0, 0.0))
+    step = ReactiveController(CollisionChecker(point_robot(2, limit=1.0), scene=scene), [0.9, 0.0]).step([0.0, 0.0], DT)
+    fields = {f.name: getattr(step, f.name) for f in dataclasses.fields(step)}
+    assert step == ReactiveStep(**fields) and repr(step) == repr(ReactiveStep(**fields))
+    assert step.nearest_pair == ("l1", "ball")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        step.clearance = 1.0
 
 
 def _ball_and_point(max_speed: float):

@@ -114,6 +114,14 @@ class ReactiveStep:
     n_boolean: int
     n_distance: int
 
+    @classmethod
+    def _of(cls, **fields) -> ReactiveStep:
+        """The step from every field by name, without the frozen class's per-field setattr (once per
+        control tick)."""
+        step = cls.__new__(cls)
+        step.__dict__.update(fields)
+        return step
+
 
 class ReactiveController:
     """A potential-field controller whose every step is certified collision-free.
@@ -259,10 +267,10 @@ class ReactiveController:
             status = self._follow(raw)
         elif status is ReactiveStatus.LOCAL_MINIMUM and self.escape and self._plan_escape(q):
             status = ReactiveStatus.ESCAPING
-        pair = raw[4]
-        return ReactiveStep(
+        pair = raw[4]  # an index of the core's, valid: named without the public checks
+        return ReactiveStep._of(
             q=raw[0], velocity=raw[1], status=status, clearance=raw[3],
-            nearest_pair=checker.pair_name(pair) if pair >= 0 else None, distance=raw[5],
+            nearest_pair=checker._names.name("all", pair) if pair >= 0 else None, distance=raw[5],
             position_error=raw[6], orientation_error=raw[7], joint_error=raw[8], blend=raw[9],
             n_boolean=raw[10], n_distance=raw[11])
 

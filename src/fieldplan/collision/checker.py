@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from .. import _core
+from .._records import frozen_record
 from ..errors import (
     BatchIndexError,
     ConfigurationError,
@@ -61,7 +62,7 @@ LIMIT_TOL = 1e-9
 Scope = Literal["all", "self", "world"]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class DistanceResult:
     """Minimum signed distance [m] of one configuration (negative: penetration depth).
 
@@ -520,7 +521,8 @@ class CollisionChecker:
             d, k, pa, pb = self._native.distance_one(thetalist, code)
         except (TypeError, ValueError):
             d, k, pa, pb = self._native.distance_one(self._single(thetalist, "distance"), code)
-        return DistanceResult(d, self._names.name(scope, k) if k >= 0 else None, pa, pb, d <= self.padding + CONTACT_TOL)
+        return frozen_record(DistanceResult, distance=d, pair=self._names.name(scope, k) if k >= 0 else None,
+                             point_a=pa, point_b=pb, in_collision=d <= self.padding + CONTACT_TOL)
 
     def pair_distances(self, Q, *, scope: Scope = "all", cutoff=None, parallel: bool = False) -> PairDistances:
         """Signed distance of every checked pair at ``Q`` (..., n_dof): distances (..., P) [m].

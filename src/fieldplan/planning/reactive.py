@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _core
+from .._records import frozen_record
 from ..errors import ConfigurationError, ParameterError, SceneError, ShapeError
 from ..geometry.scene import pose_from_position_quaternion
 from .groups import movable_joints
@@ -113,14 +114,6 @@ class ReactiveStep:
     blend: float
     n_boolean: int
     n_distance: int
-
-    @classmethod
-    def _of(cls, **fields) -> ReactiveStep:
-        """The step from every field by name, without the frozen class's per-field setattr (once per
-        control tick)."""
-        step = cls.__new__(cls)
-        step.__dict__.update(fields)
-        return step
 
 
 class ReactiveController:
@@ -268,7 +261,8 @@ class ReactiveController:
         elif status is ReactiveStatus.LOCAL_MINIMUM and self.escape and self._plan_escape(q):
             status = ReactiveStatus.ESCAPING
         pair = raw[4]  # an index of the core's, valid: named without the public checks
-        return ReactiveStep._of(
+        return frozen_record(
+            ReactiveStep,
             q=raw[0], velocity=raw[1], status=status, clearance=raw[3],
             nearest_pair=checker._names.name("all", pair) if pair >= 0 else None, distance=raw[5],
             position_error=raw[6], orientation_error=raw[7], joint_error=raw[8], blend=raw[9],

@@ -23,6 +23,7 @@ Usage::
     python benchmarks/mbm.py --limit 3                # 3 problems per family
     python benchmarks/mbm.py                          # all 700
     python benchmarks/mbm.py --families box cage --planners fieldplan --verbose
+    python benchmarks/mbm.py --planners fieldplan --plan-option escape_attempts=1
 
 A problem whose start or goal collides with the exact hulls is *invalid*
 (counted, not planned). Start/goal finger values are clamped to the URDF
@@ -32,6 +33,7 @@ limits (``load_motion_request(..., clamp=True)``).
 from __future__ import annotations
 
 import argparse
+import ast
 import importlib.metadata
 import math
 import sys
@@ -80,7 +82,16 @@ def parse_args(argv):
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-dense", action="store_true", help="skip the dense coal re-validation")
     p.add_argument("--verbose", action="store_true", help="one line per problem and planner")
-    return p.parse_args(argv)
+    p.add_argument("--plan-option", action="append", default=[], metavar="NAME=VALUE",
+                   help="an option of fieldplan's plan() (repeatable), e.g. escape_attempts=1")
+    args = p.parse_args(argv)
+    args.plan_options = {}
+    for item in args.plan_option:
+        name, sep, value = item.partition("=")
+        if not sep:
+            p.error(f"--plan-option needs NAME=VALUE, got {item!r}")
+        args.plan_options[name] = ast.literal_eval(value)
+    return args
 
 
 # --------------------------------------------------------------------------- OMPL
@@ -186,7 +197,7 @@ def run_planner(name, checker, req, args):
     """(ok, path | None, raw length, seconds, why) of one planner on one request."""
     if name == "fieldplan":
         t0 = time.perf_counter()
-        res = plan(checker, req.start, req.goal, time_limit=args.time_limit, seed=args.seed)
+        res = plan(checker, req.start, req.goal, time_limit=args.time_limit, seed=args.seed, **args.plan_options)
         t = time.perf_counter() - t0
         ok = res.success
         return ok, res.path if ok else None, res.raw_path_length if ok else math.nan, t, res.status.name
@@ -247,8 +258,9 @@ def main(argv=None) -> int:
 
 def report(rows, args) -> None:
     families = sorted({r["family"] for r in rows})
+    options = "".join(f", {k}={v!r}" for k, v in args.plan_options.items())
     print(f"MotionBenchMaker Panda: {len(rows)} problems, time limit {args.time_limit} s, seed {args.seed}, "
-          f"exact hulls, one thread")
+          f"exact hulls, one thread{options}")
     print(f"{'family':18s} {'planner':13s} {'invalid':>7s} {'solved':>9s} {'rate':>6s} {'median ms':>10s} "
           f"{'p95 ms':>9s} {'>1 s':>5s} {'raw len':>8s} {'len':>6s} {'bad ends':>8s} {'uncertified':>11s} "
           f"{'dense hits':>10s}")

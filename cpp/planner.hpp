@@ -29,7 +29,7 @@ struct PlanOptions {
   int stall_window = 8;
   double connect_radius = 1.5;  // [rad]
   int connect_every = 4;
-  int escape_attempts = 1;
+  int escape_attempts = 0;
   int random_walk_length = 8;
   double walk_step = 0.3;  // [rad]
   int backtrack_after = 2;

@@ -107,7 +107,7 @@ class PlanOptions:
     [m], ``limit_gain``, ``limit_margin`` [rad] (see
     :class:`~fieldplan.planning.workspace.WorkspaceField`).
     Escapes: ``escape_attempts`` failed walks before sampling takes over (or
-    ``LOCAL_MINIMUM`` without sampling), ``random_walk_length`` steps of
+    ``LOCAL_MINIMUM`` without sampling; default 0: at the first minimum), ``random_walk_length`` steps of
     ``walk_step`` [rad] (default ``step_size``), ``backtrack_after``.
     Sampling: ``sampling`` (bool), ``rrt_range`` [rad] (default 0.04 x the
     diagonal of the moving joints' box; OMPL uses 0.2), ``sampling_bounds``: half-width [rad] of
@@ -134,7 +134,7 @@ class PlanOptions:
     stall_window: int = 8
     connect_radius: float = 1.5
     connect_every: int = 4
-    escape_attempts: int = 1
+    escape_attempts: int = 0
     random_walk_length: int = 8
     walk_step: float | None = None
     backtrack_after: int = 2

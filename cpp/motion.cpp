@@ -162,50 +162,47 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
     if (posed_root) posed.set_horizon(horizon_);
     posed_root = false;
     kept_.clear();
-    // Best first: a pair's sphere gap gives it a radius already; exact clearances are computed in
-    // order of that bound, while it is below the least radius found (the others keep the bound).
-    const double limit0 = padding + kContactTol;
+    // Best first: a pair's sphere gap gives it a radius already; its boxes' gap, then its exact
+    // clearance, are computed in order of that bound, while it is below the least radius found.
+    auto cutoff = [&](int p) { return padding + kContactTol + rho * rates_[p]; };  // certifies the span
+    auto radius = [&](int p, double d) { return (d - padding - kContactTol) / rates_[p] * kRadiusSafety; };
     order_.clear();
     for (int32_t k = span.begin; k < span.end; ++k) {
       const int p = pairs_[k];
-      const double bound = (posed.pair_gap(scope_, p) - limit0) / rates_[p];
-      if (!(bound > rho)) order_.push_back({p, bound});
+      const double gap = posed.pair_gap(scope_, p);
+      if (!(gap > cutoff(p))) order_.push_back({p, radius(p, gap)});
     }
     std::sort(order_.begin(), order_.end(), [](const Kept& x, const Kept& y) { return x.radius < y.radius; });
     double r = std::numeric_limits<double>::infinity();  // the least radius of the kept pairs
     bool exact = false, split = false;
     for (const Kept& o : order_) {
       const int p = o.pair;
-      if (o.radius * kRadiusSafety >= r) {
-        kept_.push_back({p, o.radius * kRadiusSafety});
+      if (o.radius >= r) {
+        kept_.push_back(o);
         continue;
       }
-      {  // the boxes' bound, before an exact clearance
-        const double limit = padding + kContactTol, cutoff = limit + rho * rates_[p];
-        const double boxed = posed.pair_box_gap(scope_, p, cutoff);
-        if (boxed > cutoff) continue;
-        const double bound = (boxed - limit) / rates_[p] * kRadiusSafety;
-        if (bound >= r) {
-          kept_.push_back({p, bound});
-          continue;
-        }
+      const double boxed = posed.pair_box_gap(scope_, p, cutoff(p));
+      if (boxed > cutoff(p)) continue;
+      if (radius(p, boxed) >= r) {
+        kept_.push_back({p, radius(p, boxed)});
+        continue;
       }
       for (;;) {
-        const double limit = padding + kContactTol, cutoff = limit + rho * rates_[p];
-        const DistanceResult d = posed.pair_clearance(scope_, p, cutoff);
+        const double limit = padding + kContactTol;
+        const DistanceResult d = posed.pair_distance(scope_, p, cutoff(p), false);
         if (d.status == DistanceStatus::kAbove) break;
         exact = true;
         out.min_distance = std::min(out.min_distance, d.distance);
         if (low) low->upper = std::min(low->upper, d.distance);
-        if (d.distance > cutoff) break;
+        if (d.distance > cutoff(p)) break;
         if (d.distance > limit) {
-          kept_.push_back({p, (d.distance - limit) / rates_[p] * kRadiusSafety});
+          kept_.push_back({p, radius(p, d.distance)});
           r = std::min(r, kept_.back().radius);
           break;
         }
         if (horizon_ > 0.0) {  // free with the growth of t's own time? then split the span there
           posed.set_horizon(horizon_ * t);
-          const DistanceResult own = posed.pair_clearance(scope_, p, limit);
+          const DistanceResult own = posed.pair_distance(scope_, p, limit, false);
           posed.set_horizon(horizon_ * span.t1);
           if (own.status == DistanceStatus::kAbove || own.distance > limit) {
             kept_.push_back({p, 0.0});
@@ -226,7 +223,6 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
     ++(exact ? out.n_distance : out.n_boolean);
     if (kept_.empty()) continue;
     // the children: [t0, t - r] and [t + r, t1] for the least radius r (split: the two halves)
-    for (const Kept& c : kept_) r = std::min(r, c.radius);
     auto child = [&](double c0, double c1, bool left) {
       if (!(c1 > c0)) return;
       const int32_t begin = static_cast<int32_t>(pairs_.size());

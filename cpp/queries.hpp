@@ -118,22 +118,6 @@ class PosedWorld {
     return box_gap(robot_box(bp.a), w_.static_box[bp.b], stop + g + kBoundSlack) - kBoundSlack - g;
   }
 
-  // Unsigned distance of pair p of the scope (to the grown obstacle, see set_horizon), or kAbove
-  // once it is surely above `cutoff` [m].
-  DistanceResult pair_clearance(Scope scope, int p, double cutoff) {
-    const BodyPair bp = w_.pair(scope, p);
-    if (!w_.is_world(scope, p)) {
-      if (self_gap(p) > cutoff) return {DistanceStatus::kAbove, cutoff, {}, {}};
-      return distance(robot_body(bp.a), robot_body(bp.b), false, cutoff, s_.pair);
-    }
-    const double g = grown(bp.b);
-    if (spheres_apart(centre(bp.a), robot_radius(bp.a), w_.static_centre[bp.b], w_.static_radius[bp.b] + g, cutoff))
-      return {DistanceStatus::kAbove, cutoff, {}, {}};
-    DistanceResult r = distance(robot_body(bp.a), static_body(bp.b), false, cutoff + g, s_.pair);
-    r.distance -= g;
-    return r;
-  }
-
   // out[p] (n_pairs(scope) entries): pair p within margin + kContactTol.
   void pair_collisions(Scope scope, double margin, bool* out) {
     const double lim = margin + kContactTol;
@@ -156,43 +140,20 @@ class PosedWorld {
   // `cutoff` [m]: Nearest::score is its distance, pair its world-pair index (-1: none that close).
   Nearest body_nearest(int m, double cutoff);
 
-  // Depth first over the obstacle tree: for each static body s under a node whose box comes within
-  // `node_thr` [m] of `mb`, and which has a world pair wp with robot body m, calls visit(s, wp);
-  // stops and returns true as soon as visit does.
-  template <class Visit>
-  bool visit_near_statics(int m, const Aabb& mb, double node_thr, Visit&& visit) {
-    const ObstacleTree& tree = w_.tree;
-    if (tree.empty()) return false;
-    int32_t* stack = s_.stack;
-    stack[0] = 0;
-    int sp = 1;
-    while (sp > 0) {
-      const int i = stack[--sp];
-      if (far_apart(gap2(tree.box[i], mb), node_thr)) continue;
-      if (!tree.is_leaf(i)) {
-        stack[sp++] = 2 * i + 1;
-        stack[sp++] = 2 * i + 2;
-        continue;
-      }
-      for (int k = tree.first[i]; k < tree.last[i]; ++k) {
-        const int s = tree.item[k];
-        const int wp = w_.world_pair(s, m);
-        if (wp >= 0 && visit(s, wp)) return true;
-      }
-    }
-    return false;
-  }
-
-  // Signed distance of pair p of the scope, or kAbove once it is surely above `cutoff` [m].
-  DistanceResult pair_distance(Scope scope, int p, double cutoff) {
+  // Signed (unsigned: 0 on overlap) distance of pair p of the scope, to the grown obstacle (see
+  // set_horizon), or kAbove once it is surely above `cutoff` [m].
+  DistanceResult pair_distance(Scope scope, int p, double cutoff, bool signed_distance = true) {
     const BodyPair bp = w_.pair(scope, p);
-    if (w_.is_world(scope, p)) {
-      if (spheres_apart(centre(bp.a), robot_radius(bp.a), w_.static_centre[bp.b], w_.static_radius[bp.b], cutoff))
-        return {DistanceStatus::kAbove, cutoff, {}, {}};
-      return distance(robot_body(bp.a), static_body(bp.b), true, cutoff, s_.pair);
+    if (!w_.is_world(scope, p)) {
+      if (self_gap(p) > cutoff) return {DistanceStatus::kAbove, cutoff, {}, {}};
+      return distance(robot_body(bp.a), robot_body(bp.b), signed_distance, cutoff, s_.pair);
     }
-    if (self_gap(p) > cutoff) return {DistanceStatus::kAbove, cutoff, {}, {}};
-    return distance(robot_body(bp.a), robot_body(bp.b), true, cutoff, s_.pair);
+    const double g = grown(bp.b);
+    if (spheres_apart(centre(bp.a), robot_radius(bp.a), w_.static_centre[bp.b], w_.static_radius[bp.b] + g, cutoff))
+      return {DistanceStatus::kAbove, cutoff, {}, {}};
+    DistanceResult r = distance(robot_body(bp.a), static_body(bp.b), signed_distance, cutoff + g, s_.pair);
+    r.distance -= g;
+    return r;
   }
 
   // World pose of link l in this configuration.
@@ -244,6 +205,33 @@ class PosedWorld {
   double grown(int s) const { return horizon_ > 0.0 ? horizon_ * w_.static_speed[s] : 0.0; }
   double grown_max() const { return horizon_ > 0.0 ? horizon_ * w_.max_static_speed : 0.0; }
 
+  // Depth first over the obstacle tree: for each static body s under a node whose box comes within
+  // `node_thr` [m] of `mb`, and which has a world pair wp with robot body m, calls visit(s, wp);
+  // stops and returns true as soon as visit does.
+  template <class Visit>
+  bool visit_near_statics(int m, const Aabb& mb, double node_thr, Visit&& visit) {
+    const ObstacleTree& tree = w_.tree;
+    if (tree.empty()) return false;
+    int32_t* stack = s_.stack;
+    stack[0] = 0;
+    int sp = 1;
+    while (sp > 0) {
+      const int i = stack[--sp];
+      if (far_apart(gap2(tree.box[i], mb), node_thr)) continue;
+      if (!tree.is_leaf(i)) {
+        stack[sp++] = 2 * i + 1;
+        stack[sp++] = 2 * i + 2;
+        continue;
+      }
+      for (int k = tree.first[i]; k < tree.last[i]; ++k) {
+        const int s = tree.item[k];
+        const int wp = w_.world_pair(s, m);
+        if (wp >= 0 && visit(s, wp)) return true;
+      }
+    }
+    return false;
+  }
+
   // May static body s, grown, come within thr [m] of robot body m (its box `box`)? Sphere and box tests.
   bool world_near(int m, const WorldBox& box, int s, double thr) {
     const double g = grown(s);
@@ -253,7 +241,6 @@ class PosedWorld {
     if (box_sphere_gap(box, cs, rs) > thr) return false;
     return box_gap(box, w_.static_box[s], thr + g) <= thr + g;
   }
-
 
   bool world_hit(double margin, const double* body_extra);
 

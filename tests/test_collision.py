@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from conftest import erd_path
 from scipy.spatial import ConvexHull
 
 from fieldplan.collision import CONTACT_TOL, CollisionChecker
+from fieldplan.collision.checker import DistanceResult
 from fieldplan.errors import (
     ConfigurationError,
     FieldplanError,
@@ -61,6 +64,16 @@ def test_slider_distance_is_exact(slider):
     assert not slider.check_collision([0.25, 0.0])
     assert slider.check_collision([0.15, 0.0])
     assert slider.distance([0.15, 0.0]).distance == pytest.approx(-0.05, abs=1e-7)
+
+
+def test_distance_result_is_a_frozen_dataclass_like_one_built_field_by_field(slider):
+    r = slider.distance([0.5, 0.3])
+    fields = {f.name: getattr(r, f.name) for f in dataclasses.fields(r)}
+    assert set(fields) == {"distance", "pair", "point_a", "point_b", "in_collision"}
+    twin = DistanceResult(**fields)
+    assert repr(r) == repr(twin) and r.pair == twin.pair and r.distance == twin.distance
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        r.distance = 1.0
 
 
 def test_touching_counts_as_collision(slider):

@@ -11,7 +11,7 @@ endif()
 option(FIELDPLAN_SANITIZE "Build the core with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(FIELDPLAN_WERROR "Treat compiler warnings as errors" OFF)
 
-find_package(Python 3.10 REQUIRED COMPONENTS Interpreter Development.Module)
+find_package(Python 3.10 REQUIRED COMPONENTS Interpreter Development.Module NumPy)
 find_package(nanobind CONFIG REQUIRED)
 
 # The core: C++17, no Python. Baseline ISA (a wheel runs on any x86-64 / arm64 machine);
@@ -52,7 +52,7 @@ endif()
 
 # NOMINSIZE: nanobind would build the bindings with -Os.
 nanobind_add_module(_core NB_STATIC NOMINSIZE cpp/bindings.cpp)
-target_link_libraries(_core PRIVATE fieldplan_core)
+target_link_libraries(_core PRIVATE fieldplan_core Python::NumPy)
 target_compile_options(_core PRIVATE -Wall -Wextra)  # the strict set trips over nanobind and Python headers
 if(FIELDPLAN_WERROR)
   target_compile_options(_core PRIVATE -Werror)

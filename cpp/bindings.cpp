@@ -11,13 +11,16 @@
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
 
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+
 #include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <initializer_list>
 #include <memory>
 #include <mutex>
-#include <numeric>
 #include <shared_mutex>
 #include <stdexcept>
 #include <string>
@@ -47,32 +50,43 @@ using InF = nb::ndarray<const double, nb::c_contig, nb::device::cpu>;
 using InI = nb::ndarray<const int32_t, nb::c_contig, nb::device::cpu>;
 using OutF = nb::ndarray<double, nb::c_contig, nb::device::cpu>;
 
+// numpy's dtype number of T.
 template <class T>
-using Numpy = nb::ndarray<nb::numpy, T>;
+constexpr int numpy_type();
+template <>
+constexpr int numpy_type<double>() { return NPY_FLOAT64; }
+template <>
+constexpr int numpy_type<int64_t>() { return NPY_INT64; }
+template <>
+constexpr int numpy_type<int32_t>() { return NPY_INT32; }
+template <>
+constexpr int numpy_type<bool>() { return NPY_BOOL; }
 
-// An output array filled in C++ and handed to numpy, which then owns it.
+// An output array: made by numpy (with the GIL held), filled in C++ (the GIL may be released
+// meanwhile), then handed over. numpy's own allocation is used because an array exported by
+// nanobind passes through numpy.asarray, a cost comparable to a whole single-pair query.
 template <class T>
 class Output {
  public:
-  explicit Output(std::vector<size_t> shape)
-      : shape_(std::move(shape)),
-        data_(new T[std::accumulate(shape_.begin(), shape_.end(), size_t{1}, std::multiplies<size_t>())]) {}
-  T* data() { return data_.get(); }
-  Numpy<T> to_numpy() { return handed_over<T>(); }
+  explicit Output(std::initializer_list<size_t> shape) {
+    npy_intp dims[NPY_MAXDIMS];
+    int nd = 0;
+    for (const size_t n : shape) dims[nd++] = static_cast<npy_intp>(n);
+    array_ = nb::steal(PyArray_SimpleNew(nd, dims, numpy_type<T>()));
+    if (!array_.is_valid()) throw nb::python_error();
+  }
+  T* data() { return static_cast<T*>(PyArray_DATA(numpy_array())); }
+  nb::object to_numpy() { return std::move(array_); }
   // Read-only, for frozen results.
-  Numpy<const T> to_frozen() { return handed_over<const T>(); }
-
- private:
-  template <class U>
-  Numpy<U> handed_over() {
-    T* p = data_.get();
-    nb::capsule owner(p, [](void* q) noexcept { delete[] static_cast<T*>(q); });
-    data_.release();  // owned by the capsule from here on
-    return Numpy<U>(p, shape_.size(), shape_.data(), owner);
+  nb::object to_frozen() {
+    PyArray_CLEARFLAGS(numpy_array(), NPY_ARRAY_WRITEABLE);
+    return std::move(array_);
   }
 
-  std::vector<size_t> shape_;
-  std::unique_ptr<T[]> data_;
+ private:
+  PyArrayObject* numpy_array() { return reinterpret_cast<PyArrayObject*>(array_.ptr()); }
+
+  nb::object array_;
 };
 
 void expect(bool ok, const std::string& what) {
@@ -156,14 +170,14 @@ std::vector<BodyPair> pairs_of(const InI& a, const char* name) {
   return out;
 }
 
-Numpy<double> vec3(Vec3 v) {
+nb::object vec3(Vec3 v) {
   Output<double> o({3});
   o.data()[0] = v.x, o.data()[1] = v.y, o.data()[2] = v.z;
   return o.to_numpy();
 }
 
 // A read-only (3,) array, for frozen results.
-Numpy<const double> frozen_vec3(Vec3 v) {
+nb::object frozen_vec3(Vec3 v) {
   Output<double> o({3});
   o.data()[0] = v.x, o.data()[1] = v.y, o.data()[2] = v.z;
   return o.to_frozen();
@@ -237,7 +251,7 @@ void check_body(const BodySet& s, int b) {
   if (b < 0 || b >= s.size()) throw nb::index_error(("body " + std::to_string(b) + " out of range").c_str());
 }
 
-Numpy<double> body_support(const BodySet& s, int b, const InF& d, const InF& T, bool brute) {
+nb::object body_support(const BodySet& s, int b, const InF& d, const InF& T, bool brute) {
   check_body(s, b);
   expect(d.size() == 3, "direction must have 3 values");
   return vec3(s.support_with_radius(b, pose_of(T, "T"), {d.data()[0], d.data()[1], d.data()[2]}, brute));
@@ -278,7 +292,7 @@ nb::tuple body_bounds(const BodySet& s) {
 }
 
 // Support-table row of element e (kDirections entries), or an empty array when it has none.
-Numpy<int32_t> element_table(const BodySet& s, int e) {
+nb::object element_table(const BodySet& s, int e) {
   expect(e >= 0 && e < static_cast<int>(s.elements.size()), "element out of range");
   const int t = s.elements[e].table;
   Output<int32_t> o({t < 0 ? size_t{0} : size_t{kDirections}});
@@ -287,7 +301,7 @@ Numpy<int32_t> element_table(const BodySet& s, int e) {
 }
 
 // Hull vertices (n, 3) of element e, body frame (empty for primitives).
-Numpy<double> element_vertices(const BodySet& s, int e) {
+nb::object element_vertices(const BodySet& s, int e) {
   expect(e >= 0 && e < static_cast<int>(s.elements.size()), "element out of range");
   const Element& el = s.elements[e];
   const size_t n = static_cast<size_t>(el.vert_end - el.vert_begin);
@@ -376,7 +390,7 @@ bool check_one_binding(const WorldHandle& h, const InF& q, int scope, double mar
   return check_one(*h.world, h.bounds(), q.data(), scope_of(scope), margin);
 }
 
-Numpy<bool> check(const WorldHandle& h, const InF& Q, int scope, double margin, int threads) {
+nb::object check(const WorldHandle& h, const InF& Q, int scope, double margin, int threads) {
   const int64_t N = h.rows(Q);
   Output<bool> hit({static_cast<size_t>(N)});
   {
@@ -386,7 +400,7 @@ Numpy<bool> check(const WorldHandle& h, const InF& Q, int scope, double margin, 
   return hit.to_numpy();
 }
 
-Numpy<bool> pair_collisions(const WorldHandle& h, const InF& Q, int scope, double margin) {
+nb::object pair_collisions(const WorldHandle& h, const InF& Q, int scope, double margin) {
   const int64_t N = h.rows(Q);
   const Scope sc = scope_of(scope);
   Output<bool> hit({static_cast<size_t>(N), static_cast<size_t>(h.world->n_pairs(sc))});
@@ -469,7 +483,7 @@ nb::tuple segment(const WorldHandle& h, const InF& q0, const InF& q1, int scope,
 }
 
 // (B,) speed bound [m per unit t] of every robot body along q0 -> q1 (see SegmentChecker).
-Numpy<double> segment_body_rates(const WorldHandle& h, const InF& q0, const InF& q1) {
+nb::object segment_body_rates(const WorldHandle& h, const InF& q0, const InF& q1) {
   h.check_shape(q0);
   h.check_shape(q1);
   check_rows(h, q0.data(), 1);
@@ -610,7 +624,7 @@ nb::list plan_batch(const WorldHandle& h, int scope, double padding, const InF& 
   return result;
 }
 
-Numpy<double> shortcut_binding(const WorldHandle& h, const InF& path, int scope, double padding, int attempts,
+nb::object shortcut_binding(const WorldHandle& h, const InF& path, int scope, double padding, int attempts,
                                double min_gain, uint64_t seed, int64_t max_samples, double time_limit) {
   const int64_t K = h.rows(path);
   check_rows(h, path.data(), K);
@@ -714,6 +728,7 @@ nb::tuple controller_step(ControllerHandle& c, const InF& q, double dt) {
 }  // namespace
 
 NB_MODULE(_core, m) {
+  if (PyArray_ImportNumPyAPI() < 0) throw nb::python_error();
   m.doc() = "fieldplan's compiled core: kinematics, convex bodies, GJK/EPA, collision queries, motion checks.";
 
   nb::exception<RefusedConfiguration>(m, "RefusedConfiguration", PyExc_ValueError);

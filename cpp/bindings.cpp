@@ -14,6 +14,7 @@
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
 #include <numpy/arrayobject.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdint>
@@ -373,9 +374,12 @@ void replace_obstacle(WorldHandle& h, int index, const BodySet& bodies) {
 }
 
 void replace_obstacle_spheres(WorldHandle& h, int index, const InF& centres, double radius) {
-  std::vector<Vec3> c = sphere_centres(centres, radius);
-  nb::gil_scoped_release release;
-  h.world->replace_obstacle_spheres(index, std::move(c), radius);
+  expect(std::isfinite(radius) && radius >= 0.0, "sphere radius must be finite and >= 0");
+  expect(centres.ndim() == 2 && centres.shape(1) == 3, "centres must be (n, 3)");
+  expect(std::all_of(centres.data(), centres.data() + centres.size(), [](double v) { return std::isfinite(v); }),
+         "sphere centres must be finite");
+  nb::gil_scoped_release release;  // `centres` is kept alive by the call
+  h.world->replace_obstacle_spheres(index, centres.data(), centres.shape(0), radius);
 }
 
 void set_reach(WorldHandle& h, const InF& reach) {

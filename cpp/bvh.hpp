@@ -44,10 +44,8 @@ class ObstacleTree {
     const bool z_order = S > kMedianSplitsUpTo;
     std::iota(item.begin(), item.end(), 0);
     if (z_order) order_along_z_curve(centre);
-    struct Range {
-      int id, begin, end;
-    };
-    std::vector<Range> all = {{0, 0, S}};
+    std::vector<Range>& all = ranges_;  // kept: a cloud is rebuilt every tick
+    all.assign(1, {0, 0, S});
     for (size_t k = 0; k < all.size(); ++k) {  // breadth first: `all` grows behind k
       const Range r = all[k];
       if (r.end - r.begin <= kTreeLeaf) continue;
@@ -107,21 +105,24 @@ class ObstacleTree {
   }
 
   // Items (in body order) reordered along a Morton (Z-order) curve over the centres' bounding
-  // box, 10 bits per axis; equal cells keep body order. Halving a run of this order halves a
+  // box, kCellBits per axis; equal cells keep body order. Halving a run of this order halves a
   // compact region of space, so the tree needs no sort per node: radix sort, linear in S.
   void order_along_z_curve(const std::vector<Vec3>& centre) {
+    // 256 cells along the widest extent: a leaf's few bodies rarely share a cell, and the code
+    // sorts in two passes of 12 bits whose counters stay in the L1 cache.
+    constexpr int kCellBits = 8, kDigitBits = 12, kDigits = 1 << kDigitBits;
+    constexpr uint32_t kLastCell = (1u << kCellBits) - 1;
     const size_t S = centre.size();
     const Aabb bounds = centre_bounds(0, static_cast<int>(S), centre);
     const Vec3 lo = bounds.lo, ext = bounds.hi - bounds.lo;
-    const double per_cell = 1024.0 / std::max({ext.x, ext.y, ext.z, 1e-300});
-    auto cell = [&](double v, double v0) {  // 0 .. 1023 over the widest extent, cubic cells
-      return static_cast<uint32_t>(std::min(1023.0, std::max(0.0, (v - v0) * per_cell)));
+    const double per_cell = (kLastCell + 1.0) / std::max({ext.x, ext.y, ext.z, 1e-300});
+    auto cell = [&](double v, double v0) {  // cubic cells over the widest extent
+      return static_cast<uint32_t>(std::min(double{kLastCell}, std::max(0.0, (v - v0) * per_cell)));
     };
-    auto spread = [](uint32_t v) {  // bit i to bit 3i
-      v = (v | (v << 16)) & 0x030000FFu;
-      v = (v | (v << 8)) & 0x0300F00Fu;
-      v = (v | (v << 4)) & 0x030C30C3u;
-      return (v | (v << 2)) & 0x09249249u;
+    auto spread = [](uint32_t v) {  // bit i to bit 3i (i < 8)
+      v = (v | (v << 8)) & 0x0000F00Fu;
+      v = (v | (v << 4)) & 0x000C30C3u;
+      return (v | (v << 2)) & 0x00249249u;
     };
     std::vector<uint32_t>& code = code_, &code_tmp = code_tmp_;  // kept: a cloud is rebuilt every tick
     std::vector<int32_t>& tmp = item_tmp_;
@@ -130,12 +131,14 @@ class ObstacleTree {
       const Vec3& c = centre[k];
       code[k] = spread(cell(c.x, lo.x)) << 2 | spread(cell(c.y, lo.y)) << 1 | spread(cell(c.z, lo.z));
     }
-    for (int shift = 0; shift < 30; shift += 10) {  // stable LSD radix sort, 10 bits per pass
-      int32_t count[1025] = {0};
-      for (size_t k = 0; k < S; ++k) ++count[((code[k] >> shift) & 1023u) + 1];
-      for (int d = 0; d < 1024; ++d) count[d + 1] += count[d];
+    static_assert(2 * kDigitBits >= 3 * kCellBits, "two digits hold the code");
+    std::vector<int32_t>& count = count_;
+    for (int shift = 0; shift < 2 * kDigitBits; shift += kDigitBits) {  // stable LSD radix sort
+      count.assign(kDigits + 1, 0);
+      for (size_t k = 0; k < S; ++k) ++count[((code[k] >> shift) & (kDigits - 1)) + 1];
+      for (int d = 0; d < kDigits; ++d) count[d + 1] += count[d];
       for (size_t k = 0; k < S; ++k) {
-        const int32_t at = count[(code[k] >> shift) & 1023u]++;
+        const int32_t at = count[(code[k] >> shift) & (kDigits - 1)]++;
         tmp[at] = item[k];
         code_tmp[at] = code[k];
       }
@@ -144,8 +147,12 @@ class ObstacleTree {
     }
   }
 
+  struct Range {
+    int id, begin, end;
+  };
+  std::vector<Range> ranges_;              // build scratch: every node's item range
   std::vector<uint32_t> code_, code_tmp_;  // Z-order build scratch
-  std::vector<int32_t> item_tmp_;
+  std::vector<int32_t> item_tmp_, count_;
 
   // Box of node i from its items (a leaf) or its children.
   void fit(int i, const std::vector<Vec3>& centre, const std::vector<double>& radius) {

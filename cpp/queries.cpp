@@ -110,8 +110,9 @@ double PosedWorld::try_pair(Scope scope, int p, const double* rates, double limi
   const bool world = w_.is_world(scope, p);
   const double cutoff = limit + grow + n.score * rates[p];  // of the true distance
   if (cutoff < kInf) {
-    const WorldBox& other = world ? w_.static_box[bp.b] : robot_box(bp.b);
-    if (box_gap(robot_box(bp.a), other, cutoff + kBoundSlack) - kBoundSlack >= cutoff) return kInf;
+    const double gap = world ? static_box_gap(robot_box(bp.a), bp.b, 0.0, cutoff)
+                             : box_gap(robot_box(bp.a), robot_box(bp.b), cutoff + kBoundSlack) - kBoundSlack;
+    if (gap >= cutoff) return kInf;
   }
   const DistanceResult r =
       distance(robot_body(bp.a), world ? static_body(bp.b) : robot_body(bp.b), signed_distance, cutoff, s_.pair);

@@ -32,6 +32,7 @@ struct QueryScratch {
   std::vector<int32_t> heap;
   int32_t stack[kTreeStack];
   PairScratch pair;
+  Pose sphere_pose;  // of the cloud sphere being queried (see PosedWorld::static_body)
 
   void fit(const CollisionWorld& w) {
     const size_t Bm = w.robot.bodies.size(), Ps = w.self_pairs.size();
@@ -114,8 +115,7 @@ class PosedWorld {
   double pair_box_gap(Scope scope, int p, double stop) {
     const BodyPair bp = w_.pair(scope, p);
     if (!w_.is_world(scope, p)) return box_gap(robot_box(bp.a), robot_box(bp.b), stop + kBoundSlack) - kBoundSlack;
-    const double g = grown(bp.b);
-    return box_gap(robot_box(bp.a), w_.static_box[bp.b], stop + g + kBoundSlack) - kBoundSlack - g;
+    return static_box_gap(robot_box(bp.a), bp.b, grown(bp.b), stop);
   }
 
   // out[p] (n_pairs(scope) entries): pair p within margin + kContactTol.
@@ -179,7 +179,22 @@ class PosedWorld {
   }
 
   PosedBody robot_body(int m) { return {&w_.robot, m, &body_pose(m)}; }
-  PosedBody static_body(int s) const { return {&w_.statics, s, &w_.static_pose[s]}; }
+  // Valid until the next call: a cloud's sphere is posed in the scratch by its centre alone.
+  PosedBody static_body(int s) const {
+    const int b = w_.static_shape[s];
+    if (!w_.cloud_shape[b]) return {&w_.statics, b, &w_.shape_pose[b]};
+    const Vec3 c = w_.static_centre[s];
+    Pose& pose = s_.sphere_pose;
+    pose.m[3] = c.x, pose.m[7] = c.y, pose.m[11] = c.z;
+    return {&w_.statics, b, &pose};
+  }
+
+  // A lower bound [m] of the distance between a body inside `box` and static body s grown by g,
+  // exact up to `stop` (beyond it: some value above stop). A cloud's sphere is its bounding sphere.
+  double static_box_gap(const WorldBox& box, int s, double g, double stop) const {
+    if (w_.is_cloud_sphere(s)) return box_sphere_gap(box, w_.static_centre[s], w_.static_radius[s] + g) - kBoundSlack;
+    return box_gap(box, w_.shape_box[w_.static_shape[s]], stop + g + kBoundSlack) - kBoundSlack - g;
+  }
   double robot_radius(int m) const { return w_.robot.bodies[m].radius; }
 
   const WorldBox& robot_box(int m) {
@@ -198,7 +213,7 @@ class PosedWorld {
 
   bool world_culled(int m, int s, double lim) {
     if (spheres_apart(centre(m), robot_radius(m), w_.static_centre[s], w_.static_radius[s], lim)) return true;
-    return box_gap(robot_box(m), w_.static_box[s], lim + kBoundSlack) > lim + kBoundSlack;
+    return static_box_gap(robot_box(m), s, 0.0, lim) > lim;
   }
 
   // How much static body s is grown by the horizon, and the most any is.
@@ -239,7 +254,7 @@ class PosedWorld {
     const double rs = w_.static_radius[s] + g;
     if (spheres_apart(centre(m), robot_radius(m), cs, rs, thr)) return false;
     if (box_sphere_gap(box, cs, rs) > thr) return false;
-    return box_gap(box, w_.static_box[s], thr + g) <= thr + g;
+    return w_.is_cloud_sphere(s) || box_gap(box, w_.shape_box[w_.static_shape[s]], thr + g) <= thr + g;
   }
 
   bool world_hit(double margin, const double* body_extra);

@@ -75,12 +75,8 @@ class CollisionWorld {
     std::unique_lock<std::shared_mutex> lock(mutex);
     check_index(index);
     obstacles[index].pose = pose;
-    const int begin = obstacle_begin[index], end = obstacle_begin[index + 1];
-    for (int s = begin; s < end; ++s) {
-      static_pose[s] = pose;
-      place_static(s);
-    }
-    tree.refit(begin, end, static_centre, static_radius);
+    place_obstacle(index);
+    tree.refit(obstacle_begin[index], obstacle_begin[index + 1], static_centre, static_radius);
   }
 
   // Obstacle `index` gets new bodies (its pose, speed bound and checked robot bodies stay): the
@@ -94,18 +90,24 @@ class CollisionWorld {
     rebuild();
   }
 
-  // Obstacle `index` becomes spheres of `radius` at `centres` (its frame): a point cloud.
-  void replace_obstacle_spheres(int index, std::vector<Vec3> centres, double radius) {
+  // Obstacle `index` becomes spheres of `radius` at the n centres xyz (n, 3) (its frame): a point
+  // cloud. The centres are copied into the obstacle's storage, which a cloud replaced every tick
+  // reuses.
+  void replace_obstacle_spheres(int index, const double* xyz, size_t n, double radius) {
     std::unique_lock<std::shared_mutex> lock(mutex);
     check_index(index);
     Obstacle& o = obstacles[index];
     o.bodies.clear();
-    o.sphere_centres = std::move(centres);
+    o.sphere_centres.resize(n);
+    for (size_t i = 0; i < n; ++i) o.sphere_centres[i] = {xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]};
     o.sphere_radius = radius;
     rebuild();
   }
 
   int n_obstacles() const { return static_cast<int>(obstacles.size()); }
+
+  // Is static body s a sphere of a point cloud (its bounding sphere is the body itself)?
+  bool is_cloud_sphere(int s) const { return cloud_shape[static_shape[s]] != 0; }
 
   // The world pair of static body s and robot body m, -1 when they are not checked.
   int world_pair(int s, int m) const {
@@ -151,11 +153,17 @@ class CollisionWorld {
 
   std::vector<Obstacle> obstacles;
   std::vector<int32_t> obstacle_begin;  // (n_obstacles + 1,): obstacle k owns statics [begin[k], begin[k + 1])
-  BodySet statics;                      // every obstacle's bodies, in obstacle order
-  std::vector<Pose> static_pose;
+  // Static body s has the shape statics.bodies[static_shape[s]], posed at shape_pose and boxed by
+  // shape_box of that shape: every obstacle's bodies in obstacle order, except that the spheres of
+  // a point cloud share one shape, a sphere at the origin (cloud_shape), placed by their centres
+  // alone: a cloud replaced every tick writes little more than its centres.
+  BodySet statics;
+  std::vector<int32_t> static_shape;
+  std::vector<Pose> shape_pose;
+  std::vector<WorldBox> shape_box;
+  std::vector<char> cloud_shape;
   std::vector<Vec3> static_centre;  // world bounding-sphere centres
   std::vector<double> static_radius;
-  std::vector<WorldBox> static_box;
   ObstacleTree tree;
   std::vector<double> static_speed;  // [m/s] per static body
   uint64_t layout = 0;               // counts rebuilds: pair indices change with it
@@ -192,13 +200,23 @@ class CollisionWorld {
   // robot bodies in their given order) and tree. Linear in the obstacle bodies and pairs.
   void rebuild() {
     statics.clear();  // refilled in place: a cloud replaced every tick allocates nothing
+    static_shape.clear();
+    cloud_shape.clear();
     for (const Obstacle& o : obstacles) {
-      if (o.sphere_centres.empty()) append_bodies(statics, o.bodies);
-      else append_spheres(statics, o.sphere_centres, o.sphere_radius);
+      const int first = statics.size();
+      if (o.sphere_centres.empty()) {
+        append_bodies(statics, o.bodies);
+        for (int b = first; b < statics.size(); ++b) static_shape.push_back(b);
+      } else {
+        append_spheres(statics, {Vec3{}}, o.sphere_radius);
+        static_shape.insert(static_shape.end(), o.sphere_centres.size(), first);
+      }
+      cloud_shape.resize(statics.size(), !o.sphere_centres.empty());
     }
-    const int S = statics.size();
+    const int S = static_cast<int>(static_shape.size());
     const size_t Bm = robot.bodies.size();
-    static_pose.resize(S);
+    shape_pose.resize(statics.size());
+    shape_box.resize(statics.size());
     static_speed.resize(S);
     static_obstacle.resize(S);
     obstacle_begin.assign(1, 0);
@@ -209,7 +227,6 @@ class CollisionWorld {
     for (size_t k = 0; k < obstacles.size(); ++k) {
       const Obstacle& o = obstacles[k];
       const int begin = obstacle_begin.back(), end = begin + o.size();
-      std::fill(static_pose.begin() + begin, static_pose.begin() + end, o.pose);
       std::fill(static_speed.begin() + begin, static_speed.begin() + end, o.speed);
       std::fill(static_obstacle.begin() + begin, static_obstacle.begin() + end, static_cast<int32_t>(k));
       for (size_t r = 0; r < o.checked.size(); ++r) {
@@ -230,18 +247,36 @@ class CollisionWorld {
     ++layout;
     static_centre.resize(S);
     static_radius.resize(S);
-    static_box.resize(S);
-    for (int s = 0; s < S; ++s) place_static(s);
+    for (int k = 0; k < n_obstacles(); ++k) place_obstacle(k);
     tree.build(static_centre, static_radius);
     unit_rates.resize(self_pairs.size() + world_pairs.size(), 1.0);  // all ones: only new entries are written
     unit_rmax.assign(has_world.begin(), has_world.end());
   }
 
-  void place_static(int s) {
-    const Body& b = statics.bodies[s];
-    static_centre[s] = static_pose[s].apply(b.centre);
-    static_radius[s] = b.radius;
-    static_box[s] = world_box(b.box, static_pose[s]);
+  // The poses and boxes of obstacle k's shapes, and the bounding spheres of its static bodies,
+  // from its pose.
+  void place_obstacle(int k) {
+    const Obstacle& o = obstacles[k];
+    const int begin = obstacle_begin[k], end = obstacle_begin[k + 1];
+    if (begin == end) return;
+    if (o.sphere_centres.empty()) {
+      for (int s = begin; s < end; ++s) {
+        const int b = static_shape[s];
+        const Body& body = statics.bodies[b];
+        shape_pose[b] = o.pose;
+        shape_box[b] = world_box(body.box, o.pose);
+        static_centre[s] = o.pose.apply(body.centre);
+        static_radius[s] = body.radius;
+      }
+      return;
+    }
+    const int b = static_shape[begin];
+    shape_pose[b] = o.pose;
+    shape_box[b] = world_box(statics.bodies[b].box, o.pose);
+    for (int s = begin; s < end; ++s) {
+      static_centre[s] = o.pose.apply(o.sphere_centres[s - begin]);
+      static_radius[s] = o.sphere_radius;
+    }
   }
 };
 

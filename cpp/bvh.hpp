@@ -27,6 +27,7 @@ constexpr int kTreeStack = 128;
 class ObstacleTree {
  public:
   std::vector<Aabb> box;              // per node (empty slot: lo = +inf, hi = -inf)
+  std::vector<double> speed;          // per node: the largest speed bound [m/s] of its items
   std::vector<int32_t> first, last;   // per node
   std::vector<int32_t> item;          // body of each item position
   std::vector<int32_t> position;      // item position of each body
@@ -34,9 +35,10 @@ class ObstacleTree {
   bool empty() const { return box.empty(); }
   bool is_leaf(int i) const { return last[i] - first[i] <= kTreeLeaf; }
 
-  void build(const std::vector<Vec3>& centre, const std::vector<double>& radius) {
+  // Over bodies with bounding spheres (centre, radius) and speed bounds `item_speed`.
+  void build(const std::vector<Vec3>& centre, const std::vector<double>& radius, const std::vector<double>& item_speed) {
     const int S = static_cast<int>(centre.size());
-    box.clear(), first.clear(), last.clear();
+    box.clear(), speed.clear(), first.clear(), last.clear();
     item.resize(S);
     if (S == 0) return;
     // Median splits along the widest axis make the better tree, Z-order halves the faster build
@@ -63,7 +65,16 @@ class ObstacleTree {
     for (const Range& r : all) first[r.id] = r.begin, last[r.id] = r.end;
     position.assign(S, 0);
     for (int k = 0; k < S; ++k) position[item[k]] = k;
-    for (int i = n_nodes - 1; i >= 0; --i) fit(i, centre, radius);
+    speed.assign(n_nodes, 0.0);
+    for (int i = n_nodes - 1; i >= 0; --i) {
+      fit(i, centre, radius);
+      if (last[i] <= first[i]) continue;
+      if (is_leaf(i)) {
+        for (int k = first[i]; k < last[i]; ++k) speed[i] = std::max(speed[i], item_speed[item[k]]);
+      } else {
+        speed[i] = std::max(speed[2 * i + 1], speed[2 * i + 2]);
+      }
+    }
   }
 
   // Moves of the spheres of bodies [begin, end): the boxes of the leaves holding them and of their

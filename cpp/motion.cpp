@@ -115,12 +115,14 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
       return out;
     }
   }
-  q_.resize(n), rates_.resize(P), self_extra_.resize(w_.n_self(scope_)), body_extra_.resize(Bm);
+  q_.resize(n), self_extra_.resize(w_.n_self(scope_)), body_extra_.resize(Bm);
   body_rates(a, b);
-  for (int p = 0; p < P; ++p) {  // a pair approaches at most as fast as its two bodies move
+  // A pair approaches at most as fast as its two bodies move (made per pair met: a point cloud
+  // has one pair per point and link).
+  auto rate = [&](int p) {
     const BodyPair bp = w_.pair(scope_, p);
-    rates_[p] = std::max(body_rate_[bp.a] + (w_.is_world(scope_, p) ? 0.0 : body_rate_[bp.b]), kStaticRate);
-  }
+    return std::max(body_rate_[bp.a] + (w_.is_world(scope_, p) ? 0.0 : body_rate_[bp.b]), kStaticRate);
+  };
   // q(t), with the obstacles grown as at `until` >= t: what it certifies holds up to there
   auto at = [&](double t, double until) {
     for (int i = 0; i < n; ++i) q_[i] = a[i] + t * dq_[i];
@@ -131,7 +133,7 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
   spans_.clear();
   {
     const double rho = 0.5 * (1.0 + 1e-9);  // the whole motion, endpoints included
-    for (size_t p = 0; p < self_extra_.size(); ++p) self_extra_[p] = rho * rates_[p];
+    for (size_t p = 0; p < self_extra_.size(); ++p) self_extra_[p] = rho * rate(static_cast<int>(p));
     for (int m = 0; m < Bm; ++m) body_extra_[m] = rho * body_rate_[m];
     at(0.5, 1.0).near_pairs(scope_, padding, self_extra_.data(), body_extra_.data(), pairs_);
     if (pairs_.empty()) {
@@ -164,8 +166,8 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
     kept_.clear();
     // Best first: a pair's sphere gap gives it a radius already; its boxes' gap, then its exact
     // clearance, are computed in order of that bound, while it is below the least radius found.
-    auto cutoff = [&](int p) { return padding + kContactTol + rho * rates_[p]; };  // certifies the span
-    auto radius = [&](int p, double d) { return (d - padding - kContactTol) / rates_[p] * kRadiusSafety; };
+    auto cutoff = [&](int p) { return padding + kContactTol + rho * rate(p); };  // certifies the span
+    auto radius = [&](int p, double d) { return (d - padding - kContactTol) / rate(p) * kRadiusSafety; };
     order_.clear();
     for (int32_t k = span.begin; k < span.end; ++k) {
       const int p = pairs_[k];

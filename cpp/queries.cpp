@@ -139,15 +139,13 @@ void PosedWorld::world_nearest(Scope scope, const double* rates, const double* r
   const ObstacleTree& tree = w_.tree;
   const int Bm = w_.robot.size();
   const int offset = w_.n_self(scope);
-  // nodes bound the true obstacles: they are pruned against the largest growth
-  const double node_limit = limit + grown_max();
   for (int m = Bm - 1; m >= 0; --m) {  // distal links first: they come nearest most often
     if (only_body >= 0 && m != only_body) continue;
     const double rm = rmax[m];
     if (rm <= 0.0) continue;
     const Vec3 c = centre(m);
     const double r = robot_radius(m);
-    if (prunes(gap2(tree.box[0], aabb_of_sphere(c, r)), node_limit, n.score * rm)) continue;
+    if (prunes(gap2(tree.box[0], aabb_of_sphere(c, r)), limit + grown_node(0), n.score * rm)) continue;
     const WorldBox& box = robot_box(m);
     const Aabb mb = aabb_of(box);
     // each separated result of m gives a plane normal . x = h supporting m: nodes and bodies
@@ -159,6 +157,7 @@ void PosedWorld::world_nearest(Scope scope, const double* rates, const double* r
     int sp = 1;
     while (sp > 0) {
       const int i = stack[--sp];
+      const double node_limit = limit + grown_node(i);
       const double reach = node_limit + n.score * rm;  // no pair of m under node i scores below n.score beyond this
       const Aabb& nb = tree.box[i];
       if (prunes(gap2(nb, mb), node_limit, n.score * rm)) continue;

@@ -218,13 +218,14 @@ class PosedWorld {
 
   // How much static body s is grown by the horizon, and the most any is.
   double grown(int s) const { return horizon_ > 0.0 ? horizon_ * w_.static_speed[s] : 0.0; }
-  double grown_max() const { return horizon_ > 0.0 ? horizon_ * w_.max_static_speed : 0.0; }
+  // How much the bodies under tree node i are grown at most: nodes bound the true obstacles.
+  double grown_node(int i) const { return horizon_ > 0.0 ? horizon_ * w_.tree.speed[i] : 0.0; }
 
-  // Depth first over the obstacle tree: for each static body s under a node whose box comes within
-  // `node_thr` [m] of `mb`, and which has a world pair wp with robot body m, calls visit(s, wp);
+  // Depth first over the obstacle tree: for each static body s under a node whose box, grown, comes
+  // within `thr` [m] of `mb`, and which has a world pair wp with robot body m, calls visit(s, wp);
   // stops and returns true as soon as visit does.
   template <class Visit>
-  bool visit_near_statics(int m, const Aabb& mb, double node_thr, Visit&& visit) {
+  bool visit_near_statics(int m, const Aabb& mb, double thr, Visit&& visit) {
     const ObstacleTree& tree = w_.tree;
     if (tree.empty()) return false;
     int32_t* stack = s_.stack;
@@ -232,7 +233,7 @@ class PosedWorld {
     int sp = 1;
     while (sp > 0) {
       const int i = stack[--sp];
-      if (far_apart(gap2(tree.box[i], mb), node_thr)) continue;
+      if (far_apart(gap2(tree.box[i], mb), thr + grown_node(i))) continue;
       if (!tree.is_leaf(i)) {
         stack[sp++] = 2 * i + 1;
         stack[sp++] = 2 * i + 2;
@@ -282,10 +283,9 @@ inline bool PosedWorld::visit_near_world(double base_margin, const double* body_
     if (!w_.has_world[m]) continue;
     const double margin = body_extra ? base_margin + body_extra[m] : base_margin;
     const double thr = margin + kContactTol + kBoundSlack;
-    const double node_thr = thr + grown_max();
-    if (far_apart(gap2(tree.box[0], aabb_of_sphere(centre(m), robot_radius(m))), node_thr)) continue;
+    if (far_apart(gap2(tree.box[0], aabb_of_sphere(centre(m), robot_radius(m))), thr + grown_node(0))) continue;
     const WorldBox& box = robot_box(m);
-    const bool stop = visit_near_statics(m, aabb_of(box), node_thr, [&](int s, int wp) {
+    const bool stop = visit_near_statics(m, aabb_of(box), thr, [&](int s, int wp) {
       return world_near(m, box, s, thr) && visit(m, s, wp, margin);
     });
     if (stop) return true;

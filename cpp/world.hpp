@@ -248,7 +248,7 @@ class CollisionWorld {
     static_centre.resize(S);
     static_radius.resize(S);
     for (int k = 0; k < n_obstacles(); ++k) place_obstacle(k);
-    tree.build(static_centre, static_radius);
+    tree.build(static_centre, static_radius, static_speed);
     unit_rates.resize(self_pairs.size() + world_pairs.size(), 1.0);  // all ones: only new entries are written
     unit_rmax.assign(has_world.begin(), has_world.end());
   }

@@ -156,7 +156,7 @@ class CollisionWorld {
   // Static body s has the shape statics.bodies[static_shape[s]], posed at shape_pose and boxed by
   // shape_box of that shape: every obstacle's bodies in obstacle order, except that the spheres of
   // a point cloud share one shape, a sphere at the origin (cloud_shape), placed by their centres
-  // alone: a cloud replaced every tick writes little more than its centres.
+  // alone (static_centre): a cloud replaced every tick writes little more than its centres.
   BodySet statics;
   std::vector<int32_t> static_shape;
   std::vector<Pose> shape_pose;
@@ -270,10 +270,7 @@ class CollisionWorld {
       }
       return;
     }
-    const int b = static_shape[begin];
-    shape_pose[b] = o.pose;
-    shape_box[b] = world_box(statics.bodies[b].box, o.pose);
-    for (int s = begin; s < end; ++s) {
+    for (int s = begin; s < end; ++s) {  // a cloud's shape has no pose or box of its own
       static_centre[s] = o.pose.apply(o.sphere_centres[s - begin]);
       static_radius[s] = o.sphere_radius;
     }

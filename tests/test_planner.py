@@ -149,7 +149,7 @@ def test_out_of_joint_limits(wall2):
 
 
 def test_time_limit_is_respected(trap2):
-    # the budget clock starts after warm_up (compilation); a 0.1 ms limit stops at the first check
+    # a 0.1 ms limit stops at the first check
     res = plan(trap2, [-0.2, 0.0], [0.5, 0.0], time_limit=1e-4, seed=0, smoothing=False)
     assert res.wall_time < 0.5
     assert res.status is PlanStatus.BUDGET_EXHAUSTED
@@ -160,6 +160,10 @@ def test_max_iterations_is_respected(trap2):
     res = plan(trap2, [-0.2, 0.0], [0.5, 0.0], max_iterations=5, seed=0)
     assert res.status is PlanStatus.BUDGET_EXHAUSTED
     assert res.iterations <= 5 and "max_iterations" in res.message
+    # the explored path is not smoothed: its raw length is its length, a float like any other
+    expected = float(np.linalg.norm(np.diff(res.path, axis=0), axis=1).sum())
+    assert isinstance(res.raw_path_length, float)
+    assert res.raw_path_length == res.path_length == pytest.approx(expected)
 
 
 def test_same_seed_same_path(trap2):

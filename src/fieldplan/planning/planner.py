@@ -409,14 +409,15 @@ def _from_outcome(checker, o: dict, opt: PlanOptions) -> PlanResult:
         message = (f"trapped: {o['minima_met']} local minima met, {o['minima_escaped']} escaped, "
                    f"{opt.escape_attempts} failed escape attempts")
     path = o["path"] if status not in (PlanStatus.START_IN_COLLISION, PlanStatus.GOAL_IN_COLLISION) else np.empty((0, 0))
+    # unsmoothed unless solved: the raw length is then the path's own (_result's default)
+    raw = {"raw_path_length": float(o["raw_length"])} if status is PlanStatus.SUCCESS else {}
     return _result(
         checker, status, path, message,
         min_clearance=float(o["clearance_lower"]), clearance_upper=float(o["clearance_upper"]),
         iterations=int(o["iterations"]), n_collision_queries=int(o["n_boolean"]),
         n_distance_queries=int(o["n_distance"]), wall_time=float(o["wall_time"]),
         local_minima_met=int(o["minima_met"]), local_minima_escaped=int(o["minima_escaped"]),
-        raw_path_length=float(o["raw_length"]) if status is PlanStatus.SUCCESS else None,
-        used_sampling=bool(o["used_sampling"]), local_minima=np.asarray(o["minima"]),
+        used_sampling=bool(o["used_sampling"]), local_minima=np.asarray(o["minima"]), **raw,
     )
 
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import gc
+import weakref
+
 import numpy as np
 import pytest
 from conftest import erd_path
@@ -63,6 +66,20 @@ def test_resolution_method_finds_wide_collisions(wall2):
 def test_zero_length_segment(wall2):
     assert segment_is_free(wall2, [-0.5, 0.0], [-0.5, 0.0]).free
     assert not segment_is_free(wall2, [0.0, 0.0], [0.0, 0.0]).free
+
+
+def test_cached_motion_bounds_let_their_checker_go():
+    """The cache is keyed weakly by the checker: a checker that planned is freed with its last
+    reference, without waiting for the garbage collector."""
+    chk = world(WALL, dof=2)
+    path_is_free(chk, [[-0.5, -0.4], [-0.5, 0.4]])  # fills the cache
+    gone = weakref.ref(chk)
+    gc.disable()
+    try:
+        del chk
+        assert gone() is None
+    finally:
+        gc.enable()
 
 
 def test_prismatic_link_rates_are_one(wall2):

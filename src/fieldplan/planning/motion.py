@@ -141,7 +141,7 @@ class MotionBounds:
     """
 
     def __init__(self, checker, scope: str = "all"):
-        self.checker = checker
+        # no reference to the checker: the cache holding this is keyed weakly by it
         self.scope = scope
         kin = checker.kinematics
         robot = checker.robot

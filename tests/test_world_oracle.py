@@ -7,6 +7,7 @@ import pytest
 from conftest import MBM_ARCHIVE, cloud_scene, erd_path, needs_mbm
 
 from fieldplan.collision import CollisionChecker
+from fieldplan.geometry.scene import PointCloud
 from fieldplan.io.moveit import iter_mbm_problems, load_planning_scene
 
 pytest.importorskip("coal", reason="the coal oracle comes with pip install 'fieldplan[test]'")
@@ -63,6 +64,22 @@ def test_point_cloud_matches_coal(panda):
     Q = rng.uniform(panda.robot.lower_limits, panda.robot.upper_limits, (300, panda.robot.n_dof))
     coal_hit = assert_world_matches_coal(panda, Q, "cloud scene")
     assert 0.05 < coal_hit.mean() < 0.95  # both verdicts exercised
+
+
+def test_clouds_moved_and_replaced_in_place_match_coal(panda):
+    """The in-place paths of a cloud, a move with a new rotation and new points of another
+    radius, against coal on the scene that results."""
+    scene = cloud_scene(600, seed=3)
+    panda.set_scene(scene)
+    rng = np.random.default_rng(9)
+    Q = rng.uniform(panda.robot.lower_limits, panda.robot.upper_limits, (300, panda.robot.n_dof))
+    panda.check_batch(Q)  # the scene is in the core: what follows updates it in place
+    scene.move("wall_pts", position=(0.5, 0.1, 0.05), quaternion=(0.0, 0.0, 0.25881905, 0.96592583))
+    points = np.c_[rng.uniform(0.2, 0.8, 300), rng.uniform(-0.5, 0.5, 300), rng.uniform(0.0, 0.1, 300)]
+    scene.replace("table_pts", PointCloud(points, 0.015))
+    coal_hit = assert_world_matches_coal(panda, Q, "clouds moved and replaced in place")
+    assert 0.05 < coal_hit.mean() < 0.95
+    panda.set_scene(None)
 
 
 def test_world_pairs_cover_every_link_and_obstacle(panda, tmp_path):

@@ -139,10 +139,17 @@ std::vector<Vec3> finite_points_of(const InF& a, const char* name, const char* w
   return points_of(a, name);
 }
 
-// Centres of spheres of radius r, checked: finite, r finite and >= 0.
-std::vector<Vec3> sphere_centres(const InF& c, double r) {
+// Centres (n, 3) of spheres of radius r, checked: finite, r finite and >= 0.
+void expect_spheres(const InF& c, double r) {
   expect(std::isfinite(r) && r >= 0.0, "sphere radius must be finite and >= 0");
-  return finite_points_of(c, "centres", "sphere centres must be finite");
+  expect(c.ndim() == 2 && c.shape(1) == 3, "centres must be (n, 3)");
+  expect(std::all_of(c.data(), c.data() + c.size(), [](double v) { return std::isfinite(v); }),
+         "sphere centres must be finite");
+}
+
+std::vector<Vec3> sphere_centres(const InF& c, double r) {
+  expect_spheres(c, r);
+  return points_of(c, "centres");
 }
 
 std::vector<int32_t> ints_of(const InI& a) { return std::vector<int32_t>(a.data(), a.data() + a.size()); }
@@ -374,10 +381,7 @@ void replace_obstacle(WorldHandle& h, int index, const BodySet& bodies) {
 }
 
 void replace_obstacle_spheres(WorldHandle& h, int index, const InF& centres, double radius) {
-  expect(std::isfinite(radius) && radius >= 0.0, "sphere radius must be finite and >= 0");
-  expect(centres.ndim() == 2 && centres.shape(1) == 3, "centres must be (n, 3)");
-  expect(std::all_of(centres.data(), centres.data() + centres.size(), [](double v) { return std::isfinite(v); }),
-         "sphere centres must be finite");
+  expect_spheres(centres, radius);
   nb::gil_scoped_release release;  // `centres` is kept alive by the call
   h.world->replace_obstacle_spheres(index, centres.data(), centres.shape(0), radius);
 }

@@ -166,13 +166,13 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
     kept_.clear();
     // Best first: a pair's sphere gap gives it a radius already; its boxes' gap, then its exact
     // clearance, are computed in order of that bound, while it is below the least radius found.
-    auto cutoff = [&](int p) { return padding + kContactTol + rho * rate(p); };  // certifies the span
-    auto radius = [&](int p, double d) { return (d - padding - kContactTol) / rate(p) * kRadiusSafety; };
+    auto cutoff = [&](double rate_p) { return padding + kContactTol + rho * rate_p; };  // certifies the span
+    auto radius = [&](double rate_p, double d) { return (d - padding - kContactTol) / rate_p * kRadiusSafety; };
     order_.clear();
     for (int32_t k = span.begin; k < span.end; ++k) {
       const int p = pairs_[k];
-      const double gap = posed.pair_gap(scope_, p);
-      if (!(gap > cutoff(p))) order_.push_back({p, radius(p, gap)});
+      const double gap = posed.pair_gap(scope_, p), rate_p = rate(p);
+      if (!(gap > cutoff(rate_p))) order_.push_back({p, radius(rate_p, gap), rate_p});
     }
     std::sort(order_.begin(), order_.end(), [](const Kept& x, const Kept& y) { return x.radius < y.radius; });
     double r = std::numeric_limits<double>::infinity();  // the least radius of the kept pairs
@@ -183,22 +183,22 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
         kept_.push_back(o);
         continue;
       }
-      const double boxed = posed.pair_box_gap(scope_, p, cutoff(p));
-      if (boxed > cutoff(p)) continue;
-      if (radius(p, boxed) >= r) {
-        kept_.push_back({p, radius(p, boxed)});
+      const double boxed = posed.pair_box_gap(scope_, p, cutoff(o.rate));
+      if (boxed > cutoff(o.rate)) continue;
+      if (radius(o.rate, boxed) >= r) {
+        kept_.push_back({p, radius(o.rate, boxed), o.rate});
         continue;
       }
       for (;;) {
         const double limit = padding + kContactTol;
-        const DistanceResult d = posed.pair_distance(scope_, p, cutoff(p), false);
+        const DistanceResult d = posed.pair_distance(scope_, p, cutoff(o.rate), false);
         if (d.status == DistanceStatus::kAbove) break;
         exact = true;
         out.min_distance = std::min(out.min_distance, d.distance);
         if (low) low->upper = std::min(low->upper, d.distance);
-        if (d.distance > cutoff(p)) break;
+        if (d.distance > cutoff(o.rate)) break;
         if (d.distance > limit) {
-          kept_.push_back({p, radius(p, d.distance)});
+          kept_.push_back({p, radius(o.rate, d.distance), o.rate});
           r = std::min(r, kept_.back().radius);
           break;
         }
@@ -207,7 +207,7 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
           const DistanceResult own = posed.pair_distance(scope_, p, limit, false);
           posed.set_horizon(horizon_ * span.t1);
           if (own.status == DistanceStatus::kAbove || own.distance > limit) {
-            kept_.push_back({p, 0.0});
+            kept_.push_back({p, 0.0, o.rate});
             split = true;
             r = 0.0;
             break;

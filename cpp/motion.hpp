@@ -101,6 +101,7 @@ class SegmentChecker {
   struct Kept {
     int32_t pair;
     double radius;  // certifies |t' - t| < radius around the span's middle t
+    double rate;    // [m per unit t] the pair's approach rate bound
   };
   std::vector<Kept> kept_, order_;
 };

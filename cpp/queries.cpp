@@ -103,17 +103,15 @@ void PosedWorld::near_pairs(Scope scope, double margin, const double* self_extra
   });
 }
 
-double PosedWorld::try_pair(Scope scope, int p, const double* rates, double limit, double grow,
-                            bool signed_distance, Nearest& n, Vec3& normal, double& h) {
+double PosedWorld::try_pair(Scope scope, int p, const double* rates, double limit, bool signed_distance, Nearest& n,
+                            Vec3& normal, double& h) {
   h = kInf;
   const BodyPair bp = w_.pair(scope, p);
   const bool world = w_.is_world(scope, p);
-  const double cutoff = limit + grow + n.score * rates[p];  // of the true distance
-  if (cutoff < kInf) {
-    const double gap = world ? static_box_gap(robot_box(bp.a), bp.b, 0.0, cutoff)
-                             : box_gap(robot_box(bp.a), robot_box(bp.b), cutoff + kBoundSlack) - kBoundSlack;
-    if (gap >= cutoff) return kInf;
-  }
+  const double grow = world ? grown(bp.b) : 0.0;
+  const double reach = limit + n.score * rates[p];  // of the distance to the grown obstacle
+  if (reach < kInf && pair_box_gap(scope, p, reach) >= reach) return kInf;
+  const double cutoff = reach + grow;  // of the true distance
   const DistanceResult r =
       distance(robot_body(bp.a), world ? static_body(bp.b) : robot_body(bp.b), signed_distance, cutoff, s_.pair);
   if (r.status == DistanceStatus::kAbove) return kInf;
@@ -187,7 +185,7 @@ void PosedWorld::world_nearest(Scope scope, const double* rates, const double* r
         if (box_sphere_gap(box, cs, rs) - kBoundSlack >= reach_k) continue;
         Vec3 pn;
         double ph;
-        const double d = try_pair(scope, offset + pw, rates, limit, g, signed_distance, n, pn, ph);
+        const double d = try_pair(scope, offset + pw, rates, limit, signed_distance, n, pn, ph);
         if (stop && d <= limit) {
           hit = true;
           return;
@@ -211,7 +209,7 @@ Nearest PosedWorld::nearest(Scope scope, const double* rates, const double* rmax
   Vec3 pn;
   double ph;
   if (q0 >= 0) {  // the self pair of lowest sphere bound first: a good bound for the rest
-    const double d = try_pair(scope, q0, rates, limit, 0.0, signed_distance, n, pn, ph);
+    const double d = try_pair(scope, q0, rates, limit, signed_distance, n, pn, ph);
     if (stop && d <= limit) return n;
   }
   if (w_.n_world(scope) > 0 && !w_.tree.empty()) {
@@ -229,7 +227,7 @@ Nearest PosedWorld::nearest(Scope scope, const double* rates, const double* rmax
     if (key[p] >= n.score) break;
     heap[0] = heap[--nc];
     sift_down(heap, key, nc, 0);
-    const double d = try_pair(scope, p, rates, limit, 0.0, signed_distance, n, pn, ph);
+    const double d = try_pair(scope, p, rates, limit, signed_distance, n, pn, ph);
     if (stop && d <= limit) break;
   }
   return n;

@@ -182,7 +182,7 @@ class PosedWorld {
   // Valid until the next call: a cloud's sphere is posed in the scratch by its centre alone.
   PosedBody static_body(int s) const {
     const int b = w_.static_shape[s];
-    if (!w_.cloud_shape[b]) return {&w_.statics, b, &w_.shape_pose[b]};
+    if (!w_.cloud_shape[b]) return {&w_.statics, b, &w_.obstacles[w_.static_obstacle[s]].pose};
     const Vec3 c = w_.static_centre[s];
     Pose& pose = s_.sphere_pose;
     pose.m[3] = c.x, pose.m[7] = c.y, pose.m[11] = c.z;
@@ -260,11 +260,11 @@ class PosedWorld {
 
   bool world_hit(double margin, const double* body_extra);
 
-  // Evaluates pair p (a, b) of the scope if it may score below n.score; returns the distance,
-  // less `grow` (inf when skipped), and, when the bodies are apart, the plane normal . x = h
+  // Evaluates pair p (a, b) of the scope if it may score below n.score; returns the distance to
+  // the grown obstacle (inf when skipped), and, when the bodies are apart, the plane normal . x = h
   // through a's witness facing b (h = inf otherwise).
-  double try_pair(Scope scope, int p, const double* rates, double limit, double grow, bool signed_distance,
-                  Nearest& n, Vec3& normal, double& h);
+  double try_pair(Scope scope, int p, const double* rates, double limit, bool signed_distance, Nearest& n,
+                  Vec3& normal, double& h);
 
   // The world part of nearest() for the robot bodies m with rmax[m] > 0.
   void world_nearest(Scope scope, const double* rates, const double* rmax, double limit, bool signed_distance,

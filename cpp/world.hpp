@@ -153,13 +153,12 @@ class CollisionWorld {
 
   std::vector<Obstacle> obstacles;
   std::vector<int32_t> obstacle_begin;  // (n_obstacles + 1,): obstacle k owns statics [begin[k], begin[k + 1])
-  // Static body s has the shape statics.bodies[static_shape[s]], posed at shape_pose and boxed by
-  // shape_box of that shape: every obstacle's bodies in obstacle order, except that the spheres of
-  // a point cloud share one shape, a sphere at the origin (cloud_shape), placed by their centres
-  // alone (static_centre): a cloud replaced every tick writes little more than its centres.
+  // Static body s has the shape statics.bodies[static_shape[s]], posed at its obstacle's pose and
+  // boxed by shape_box of that shape: every obstacle's bodies in obstacle order, except that the
+  // spheres of a point cloud share one shape, a sphere at the origin (cloud_shape), placed by their
+  // centres alone (static_centre): a cloud replaced every tick writes little more than its centres.
   BodySet statics;
   std::vector<int32_t> static_shape;
-  std::vector<Pose> shape_pose;
   std::vector<WorldBox> shape_box;
   std::vector<char> cloud_shape;
   std::vector<Vec3> static_centre;  // world bounding-sphere centres
@@ -215,7 +214,6 @@ class CollisionWorld {
     }
     const int S = static_cast<int>(static_shape.size());
     const size_t Bm = robot.bodies.size();
-    shape_pose.resize(statics.size());
     shape_box.resize(statics.size());
     static_speed.resize(S);
     static_obstacle.resize(S);
@@ -253,8 +251,7 @@ class CollisionWorld {
     unit_rmax.assign(has_world.begin(), has_world.end());
   }
 
-  // The poses and boxes of obstacle k's shapes, and the bounding spheres of its static bodies,
-  // from its pose.
+  // The boxes of obstacle k's shapes and the bounding spheres of its static bodies, from its pose.
   void place_obstacle(int k) {
     const Obstacle& o = obstacles[k];
     const int begin = obstacle_begin[k], end = obstacle_begin[k + 1];
@@ -263,14 +260,13 @@ class CollisionWorld {
       for (int s = begin; s < end; ++s) {
         const int b = static_shape[s];
         const Body& body = statics.bodies[b];
-        shape_pose[b] = o.pose;
         shape_box[b] = world_box(body.box, o.pose);
         static_centre[s] = o.pose.apply(body.centre);
         static_radius[s] = body.radius;
       }
       return;
     }
-    for (int s = begin; s < end; ++s) {  // a cloud's shape has no pose or box of its own
+    for (int s = begin; s < end; ++s) {  // a cloud's shape has no box of its own
       static_centre[s] = o.pose.apply(o.sphere_centres[s - begin]);
       static_radius[s] = o.sphere_radius;
     }

@@ -324,6 +324,10 @@ def test_native_obstacles_refuse_bad_input():
         ch._native.replace_obstacle_spheres(0, np.zeros((2, 3)), -0.1)
     with pytest.raises(ValueError, match="radius"):
         _core.BodySet.spheres(np.zeros((2, 3)), np.inf)
+    with pytest.raises(ValueError, match="finite"):
+        _core.BodySet.spheres(np.array([[0.0, 0.0, np.inf]]), 0.1)
+    with pytest.raises(ValueError, match=r"\(n, 3\)"):
+        _core.BodySet.spheres(np.zeros((2, 2)), 0.1)
     with pytest.raises(ValueError, match=r"\(n, 3\)"):
         ch._native.replace_obstacle_spheres(0, np.zeros((2, 2)), 0.1)
     checked = [np.array([0], np.int32)]

@@ -27,6 +27,7 @@ add_library(fieldplan_core STATIC
   cpp/planner.cpp
   cpp/queries.cpp
   cpp/reactive.cpp
+  cpp/shortcut.cpp
   cpp/support_table.cpp
   cpp/threads.cpp
 )

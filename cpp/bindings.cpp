@@ -38,6 +38,7 @@
 #include "planner.hpp"
 #include "queries.hpp"
 #include "reactive.hpp"
+#include "shortcut.hpp"
 #include "threads.hpp"
 #include "world.hpp"
 
@@ -272,6 +273,19 @@ nb::tuple pair_distance(const BodySet& sa, int a, const InF& Ta, const BodySet& 
   PairScratch m;
   const DistanceResult r = distance({&sa, a, &pa}, {&sb, b, &pb}, signed_distance, std::numeric_limits<double>::infinity(), m);
   return nb::make_tuple(signed_distance ? r.distance : std::max(r.distance, 0.0), vec3(r.pa), vec3(r.pb));
+}
+
+// (lower, upper) bounds [m] of the distance, GJK stopped as LooseStop{rel, offset} allows.
+nb::tuple distance_bounds(const BodySet& sa, int a, const InF& Ta, const BodySet& sb, int b, const InF& Tb, double rel,
+                          double offset) {
+  check_body(sa, a);
+  check_body(sb, b);
+  expect(rel >= 0.0 && rel < 1.0, "rel must be in [0, 1)");
+  const Pose pa = pose_of(Ta, "T_a"), pb = pose_of(Tb, "T_b");
+  PairScratch m;
+  const DistanceResult r =
+      distance({&sa, a, &pa}, {&sb, b, &pb}, false, std::numeric_limits<double>::infinity(), m, {rel, offset});
+  return nb::make_tuple(r.lower, r.distance);
 }
 
 bool pair_intersect(const BodySet& sa, int a, const InF& Ta, const BodySet& sb, int b, const InF& Tb, double margin) {
@@ -790,6 +804,7 @@ NB_MODULE(_core, m) {
   m.def("gjk_distance", [](const BodySet& sa, int a, const InF& Ta, const BodySet& sb, int b, const InF& Tb) {
     return pair_distance(sa, a, Ta, sb, b, Tb, false);
   });
+  m.def("distance_bounds", &distance_bounds, "set_a"_a, "a"_a, "T_a"_a, "set_b"_a, "b"_a, "T_b"_a, "rel"_a, "offset"_a);
   m.def("intersect", &pair_intersect);
   m.def("convex_hull", &convex_hull_binding, "points"_a, "tolerance"_a, "max_tolerance"_a);
 

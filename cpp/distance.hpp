@@ -38,6 +38,7 @@ struct DistanceResult {
   DistanceStatus status;
   double distance;  // kAbove: a lower bound beyond the cutoff
   Vec3 pa, pb;      // world witnesses (zero for kAbove)
+  double lower = distance;  // a lower bound of the distance (below `distance` after a loose stop)
 };
 
 // Witness points closer than this [m] count as touching.
@@ -56,11 +57,13 @@ inline Vec3 separation_direction(Vec3 pa, Vec3 pb, double d, Vec3 inside_a) {
 }
 
 // Signed (or, unsigned: 0 on overlap) distance of A and B; gives up with kAbove once the
-// distance is proven above `cutoff` [m] (inf: never).
+// distance is proven above `cutoff` [m] (inf: never). `loose`: stop with a lower bound when it is
+// within loose.rel of what the distance exceeds loose.offset [m] by (see LooseStop).
 inline DistanceResult distance(const PosedBody& A, const PosedBody& B, bool signed_distance, double cutoff,
-                               PairScratch& m) {
+                               PairScratch& m, LooseStop loose = {}) {
   const double ra = A.core_radius(), rb = B.core_radius();
-  const GjkResult g = gjk(A, B, -1.0, cutoff + ra + rb, m.simplex);
+  loose.offset += ra + rb;
+  const GjkResult g = gjk(A, B, -1.0, cutoff + ra + rb, m.simplex, loose);
   if (g.status == GjkStatus::kAbove) return {DistanceStatus::kAbove, g.value - ra - rb, {}, {}};
   Vec3 pa = g.pa, pb = g.pb;
   if (g.status == GjkStatus::kSeparated) {
@@ -71,7 +74,7 @@ inline DistanceResult distance(const PosedBody& A, const PosedBody& B, bool sign
       pa = pa - ra * d;
       pb = pb + rb * d;
     }
-    return {DistanceStatus::kSeparated, g.value - ra - rb, pa, pb};
+    return {DistanceStatus::kSeparated, g.value - ra - rb, pa, pb, g.lower - ra - rb};
   }
   if (m.simplex.n == 1 || m.simplex.n == 4) {
     pa = m.simplex.a[0];

@@ -3,7 +3,8 @@
 // The loop stops when the duality gap |v| - v.w/|v| (an upper bound of the
 // distance error) is below kGjkEpsAbs + kGjkEpsRel |v|, as soon as a lower
 // bound exceeds `above` (kAbove), or as soon as the distance is proven at
-// most `below` (kBelow; below < 0 disables it).
+// most `below` (kBelow; below < 0 disables it). A caller that needs only a
+// lower bound may stop it earlier (see LooseStop).
 #pragma once
 
 #include <cmath>
@@ -43,10 +44,19 @@ struct Simplex {
 
 enum class GjkStatus { kSeparated, kOverlap, kBelow, kAbove };
 
+// An early stop for callers that need only a lower bound of the distance: GJK also stops once the
+// duality gap is at most `rel` x (|v| - `offset`), the lower bound then within `rel` of what the
+// distance exceeds `offset` by (rel = 0: never).
+struct LooseStop {
+  double rel = 0.0, offset = 0.0;
+};
+
 struct GjkResult {
   GjkStatus status;
-  double value;  // kSeparated: core distance; kBelow: an upper bound; kAbove: a lower bound
+  double value;  // kSeparated: core distance (an upper bound of it after a loose stop); kBelow: an
+                 // upper bound; kAbove: a lower bound
   Vec3 pa, pb;   // core witnesses of the closest simplex point (kSeparated, kBelow)
+  double lower = value;  // kSeparated: a lower bound of the core distance (value unless stopped loose)
 };
 
 namespace gjk_detail {
@@ -191,11 +201,12 @@ inline bool reduce(Simplex& s, Vec3& v) {
 }  // namespace gjk_detail
 
 // GJK between the cores of A and B; `s` receives the final simplex (the input of EPA on overlap).
-inline GjkResult gjk(const PosedBody& A, const PosedBody& B, double below, double above, Simplex& s) {
+inline GjkResult gjk(const PosedBody& A, const PosedBody& B, double below, double above, Simplex& s,
+                     LooseStop loose = {}) {
   Vec3 v = A.centre() - B.centre();
   if (norm2(v) < 1e-30) v = {1.0, 0.0, 0.0};
   s.n = 0;
-  double best_vv = std::numeric_limits<double>::infinity();
+  double best_vv = std::numeric_limits<double>::infinity(), lower = 0.0;
   Vec3 pa, pb;
   for (int it = 0; it < kGjkMaxIterations; ++it) {
     const SupportPair sp = support_pair(A, B, -v);
@@ -204,6 +215,8 @@ inline GjkResult gjk(const PosedBody& A, const PosedBody& B, double below, doubl
       const double vv = norm2(v), vw = dot(v, w), vn = std::sqrt(vv);
       if (vw > above * vn) return {GjkStatus::kAbove, vw / vn, pa, pb};  // lower bound vw/|v| > above
       if (vv - vw <= vn * (kGjkEpsAbs + kGjkEpsRel * vn)) break;
+      lower = std::max(lower, vw / vn);
+      if (vn - lower <= loose.rel * (vn - loose.offset)) return {GjkStatus::kSeparated, vn, pa, pb, lower};
       bool duplicate = false;
       for (int i = 0; i < s.n; ++i) duplicate |= norm2(w - s.w[i]) <= 1e-30;
       if (duplicate) break;

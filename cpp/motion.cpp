@@ -191,14 +191,18 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
       }
       for (;;) {
         const double limit = padding + kContactTol;
-        const DistanceResult d = posed.pair_distance(scope_, p, cutoff(o.rate), false);
+        // a lower bound within kLooseDistance of its excess over the limit serves a radius; a
+        // contact is decided on the exact distance
+        DistanceResult d = posed.pair_distance(scope_, p, cutoff(o.rate), false, {kLooseDistance, limit});
+        if (d.status == DistanceStatus::kSeparated && !(d.lower > limit))
+          d = posed.pair_distance(scope_, p, cutoff(o.rate), false);
         if (d.status == DistanceStatus::kAbove) break;
         exact = true;
         out.min_distance = std::min(out.min_distance, d.distance);
         if (low) low->upper = std::min(low->upper, d.distance);
-        if (d.distance > cutoff(o.rate)) break;
-        if (d.distance > limit) {
-          kept_.push_back({p, radius(o.rate, d.distance), o.rate});
+        if (d.lower > cutoff(o.rate)) break;
+        if (d.lower > limit) {
+          kept_.push_back({p, radius(o.rate, d.lower), o.rate});
           r = std::min(r, kept_.back().radius);
           break;
         }
@@ -240,7 +244,7 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
 }
 
 ClearanceBounds path_clearance(SegmentChecker& checker, const CollisionWorld& w, Scope scope, const double* path,
-                               int K, double tol, double known) {
+                               int K, double tol, double known, const char* verified) {
   ClearanceBounds out;
   const int n = w.kin.n_dof;
   if (w.n_pairs(scope) == 0) return out;
@@ -270,15 +274,22 @@ ClearanceBounds path_clearance(SegmentChecker& checker, const CollisionWorld& w,
     }
     known = 0.0;
   }
-  if (out.upper - tol <= known) {  // already as precise as asked
+  auto is_verified = [&](int k) { return !verified || K < 2 || verified[k]; };
+  bool all_verified = true;
+  for (int k = 0; k < segments; ++k) all_verified = all_verified && is_verified(k);
+  if (all_verified && out.upper - tol <= known) {  // already as precise as asked
     out.lower = known;
     return out;
   }
   // One pass at a level just below the least distance seen; a closer sample lowers it. A
   // segment whose sample budget runs out (a long grazing pass) is certified again at a level
-  // halfway down to the known one.
+  // halfway down to the known one. Segments not verified come first: one in collision ends the
+  // pass early.
+  std::vector<int> order(segments);
+  for (int k = 0; k < segments; ++k) order[k] = k;
+  std::stable_partition(order.begin(), order.end(), [&](int k) { return !is_verified(k); });
   SegmentChecker::Lowering low{std::max(known, out.upper - tol), out.upper, tol, known};
-  for (int k = 0; k < segments; ++k) {
+  for (int k : order) {
     const double *a, *b;
     segment(k, a, b);
     for (;;) {
@@ -286,10 +297,18 @@ ClearanceBounds path_clearance(SegmentChecker& checker, const CollisionWorld& w,
       out.n_distance += r.n_distance;
       out.n_boolean += r.n_boolean;
       if (r.free) break;
+      const bool floor = low.level <= known;
+      if (!is_verified(k) && (r.certified || floor)) {  // in collision, or not certified free at all
+        out.failed = k;
+        out.lower = -std::numeric_limits<double>::infinity();
+        out.upper = std::numeric_limits<double>::infinity();
+        return out;
+      }
+      if (floor) break;
       low.level = known + 0.5 * (low.level - known);
       if (low.level - known <= kContactTol) {
         low.level = known;
-        break;
+        if (is_verified(k)) break;
       }
     }
   }

@@ -33,6 +33,9 @@ namespace fieldplan {
 constexpr double kStaticRate = 1e-12;
 // Relative safety factor on a certified radius (guards rounding in the bound).
 constexpr double kRadiusSafety = 1.0 - 1e-9;
+// A pair's exact clearance d certifies the radius (d - limit) / rate; a lower bound within this
+// fraction of d - limit serves nearly as well and costs fewer GJK iterations (see LooseStop).
+constexpr double kLooseDistance = 0.05;
 
 struct SegmentResult {
   bool free = true;
@@ -112,12 +115,17 @@ class SegmentChecker {
 // the path is already certified at (e.g. the padding of the checks that built it), or -inf;
 // `lower` is -inf when the path is not certified free at padding 0. One pass certifies the path
 // at upper - tol while every sample that comes closer lowers upper (see SegmentChecker::certify).
+// With `known` >= 0, `verified` (K - 1 flags; nullptr: all set) marks the segments certified at
+// `known`; the others (free waypoints assumed) are certified here first, and the first that is not
+// free at `known` ends the pass (`failed`, the bounds then unset).
 struct ClearanceBounds {
   double lower = -std::numeric_limits<double>::infinity();
   double upper = std::numeric_limits<double>::infinity();
   int64_t n_distance = 0, n_boolean = 0;
+  int failed = -1;  // the segment found not free at `known`
 };
 ClearanceBounds path_clearance(SegmentChecker& checker, const CollisionWorld& w, Scope scope, const double* path,
-                               int K, double tol, double known = -std::numeric_limits<double>::infinity());
+                               int K, double tol, double known = -std::numeric_limits<double>::infinity(),
+                               const char* verified = nullptr);
 
 }  // namespace fieldplan

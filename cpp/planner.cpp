@@ -5,35 +5,16 @@
 #include <limits>
 #include <shared_mutex>
 
+#include "checks.hpp"
+#include "joint_path.hpp"
+#include "shortcut.hpp"
+
 namespace fieldplan {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 using Clock = std::chrono::steady_clock;
-
-double distance_between(const double* a, const double* b, int n) {
-  double s = 0.0;
-  for (int i = 0; i < n; ++i) s += (a[i] - b[i]) * (a[i] - b[i]);
-  return std::sqrt(s);
-}
-
-double path_length(const std::vector<double>& path, int n) {
-  double len = 0.0;
-  for (size_t k = n; k < path.size(); k += n) len += distance_between(&path[k - n], &path[k], n);
-  return len;
-}
-
-// Drops consecutive duplicate waypoints (keeps two when all are equal).
-std::vector<double> resample(const std::vector<double>& path, int n) {
-  const size_t K = path.size() / n;
-  std::vector<double> out(path.begin(), path.begin() + n);
-  for (size_t k = 1; k < K; ++k)
-    if (!std::equal(path.begin() + k * n, path.begin() + (k + 1) * n, out.end() - n))
-      out.insert(out.end(), path.begin() + k * n, path.begin() + (k + 1) * n);
-  if (out.size() == static_cast<size_t>(n) && K > 1) out.insert(out.end(), path.end() - n, path.end());
-  return out;
-}
 
 // Nodes (configurations) with parent links; brute-force nearest neighbour. An edge (node to its
 // parent) is certified when added, or later (lazy, see Planner::rrt_connect); a node cut off by an
@@ -124,78 +105,6 @@ class Budget {
   int64_t max_;
 };
 
-// Certified segment checks with counters.
-class Checks {
- public:
-  Checks(const CollisionWorld& w, Scope scope, double padding, int64_t max_samples)
-      : checker(w, scope, padding, max_samples) {}
-  // `b_free`: b is known free (on a certified path, or the goal).
-  bool free(const double* a, const double* b, bool b_free = false) {
-    const SegmentResult r = checker.check(a, b, b_free);
-    n_boolean += r.n_boolean;
-    n_distance += r.n_distance;
-    return r.free;
-  }
-  // A cheap screen of the motion a -> b: b and the middle free at the padding (nothing certified).
-  bool screen(const double* a, const double* b) { return checker.probe(a, b, 1, n_boolean, true); }
-  // free(a, b, true) after a screen of `probes` points (see SegmentChecker::probe): for motions
-  // that mostly collide.
-  bool free_screened(const double* a, const double* b, int probes) {
-    return checker.probe(a, b, probes, n_boolean, false) && free(a, b, true);
-  }
-  SegmentChecker checker;
-  int64_t n_boolean = 0, n_distance = 0;
-};
-
-// Most shortcuts collide somewhere inside: a few booleans reject them before certification.
-constexpr int kShortcutProbes = 7;
-
-std::vector<double> shortcut(Checks& checks, std::vector<double> P, int n, int attempts, double min_gain, Random& rng,
-                             const Budget* budget) {
-  auto late = [&] { return budget && budget->late(); };
-  auto K = [&] { return static_cast<int>(P.size() / n); };
-  auto at = [&](int k) { return &P[static_cast<size_t>(k) * n]; };
-  auto erase = [&](int i, int j) { P.erase(P.begin() + static_cast<size_t>(i + 1) * n, P.begin() + static_cast<size_t>(j) * n); };
-  // greedy pass from the start: jump to the farthest directly reachable of two candidates
-  for (int i = 0; i < K() - 2 && !late(); ++i)
-    for (int j : {K() - 1, (i + K() - 1) / 2 + 1})
-      if (j > i + 1 && checks.free_screened(at(i), at(j), kShortcutProbes)) {
-        erase(i, j);
-        break;
-      }
-  auto two = [&](int m, int& i, int& j) {  // two distinct indices of 0..m-1, in order
-    i = static_cast<int>(rng.below(m));
-    j = static_cast<int>(rng.below(m - 1));
-    if (j >= i) ++j;
-    if (i > j) std::swap(i, j);
-  };
-  for (int a = 0; a < attempts && K() > 2 && !late(); ++a) {
-    int i, j;
-    two(K(), i, j);
-    if (j - i >= 2 && checks.free_screened(at(i), at(j), kShortcutProbes)) erase(i, j);
-  }
-  std::vector<double> qa(n), qb(n);
-  for (int a = 0; a < attempts && K() > 2 && !late(); ++a) {
-    int s0, s1;
-    two(K() - 1, s0, s1);
-    const double t0 = rng.uniform(), t1 = rng.uniform();
-    for (int d = 0; d < n; ++d) {
-      qa[d] = at(s0)[d] + t0 * (at(s0 + 1)[d] - at(s0)[d]);
-      qb[d] = at(s1)[d] + t1 * (at(s1 + 1)[d] - at(s1)[d]);
-    }
-    double old = distance_between(qa.data(), at(s0 + 1), n) + distance_between(at(s1), qb.data(), n);
-    for (int k = s0 + 1; k < s1; ++k) old += distance_between(at(k), at(k + 1), n);
-    if (distance_between(qa.data(), qb.data(), n) >= old - 1e-12 - min_gain * path_length(P, n)) continue;
-    if (!checks.free_screened(qa.data(), qb.data(), kShortcutProbes)) continue;
-    std::vector<double> next(P.begin(), P.begin() + static_cast<size_t>(s0 + 1) * n);
-    next.insert(next.end(), qa.begin(), qa.end());
-    next.insert(next.end(), qb.begin(), qb.end());
-    next.insert(next.end(), P.begin() + static_cast<size_t>(s1 + 1) * n, P.end());
-    P.swap(next);
-  }
-  return resample(P, n);
-}
-
 class Planner {
  public:
   Planner(const CollisionWorld& w, Scope scope, double padding, const double* start, const double* goal,
@@ -275,19 +184,28 @@ class Planner {
   }
 
   PlanOutcome& success(PlanOutcome& out, const std::vector<double>& path) {
-    std::vector<double> raw = resample(path, n_);
-    out.raw_length = path_length(raw, n_);
-    out.path = raw;
-    if (o_.smoothing && raw.size() > 2 * static_cast<size_t>(n_))
-      out.path = shortcut(checks_, raw, n_, o_.shortcut_attempts, 0.01, rng_, &budget_);
-    // every edge was certified when it was made, and a shortcut's pieces are sub-segments of
-    // certified edges: the path is free at the checks' padding
-    const ClearanceBounds c = path_clearance(checks_.checker, w_, scope_, out.path.data(),
-                                             static_cast<int>(out.path.size() / n_), o_.clearance_tol, padding_);
-    checks_.n_boolean += c.n_boolean;
-    checks_.n_distance += c.n_distance;
-    out.clearance_lower = c.lower;
-    out.clearance_upper = c.upper;
+    LazyPath P(path, n_);
+    P.drop_repeats();
+    out.raw_length = path_length(P.waypoints(), n_);
+    if (o_.smoothing && P.size() > 2)
+      P = shortcut(checks_, P.waypoints(), n_, o_.shortcut_attempts, 0.01, rng_, [this] { return budget_.late(); });
+    // Every edge was certified when it was made; the clearance pass certifies the shortcuts still
+    // lazy, and one in collision gives way to the stretch it replaced.
+    for (;;) {
+      const ClearanceBounds c = path_clearance(checks_.checker, w_, scope_, P.waypoints().data(), P.size(),
+                                               o_.clearance_tol, padding_, P.verified().data());
+      checks_.n_boolean += c.n_boolean;
+      checks_.n_distance += c.n_distance;
+      if (c.failed >= 0) {
+        P.expand(c.failed);
+        continue;
+      }
+      out.clearance_lower = c.lower;
+      out.clearance_upper = c.upper;
+      break;
+    }
+    P.drop_repeats();
+    out.path = P.waypoints();
     out.status = PlanStatus::kSuccess;
     return finish_counts(out);
   }
@@ -544,16 +462,6 @@ PlanOutcome plan(const CollisionWorld& w, Scope scope, double padding, const dou
                  const std::vector<Vec3>& centroid, const PlanOptions& options) {
   std::shared_lock<std::shared_mutex> lock(w.mutex);
   return Planner(w, scope, padding, start, goal, lower, upper, movable, centroid, options).run();
-}
-
-std::vector<double> shortcut_path(const CollisionWorld& w, Scope scope, double padding, const std::vector<double>& path,
-                                  int attempts, double min_gain, uint64_t seed, int64_t max_samples,
-                                  double time_limit) {
-  std::shared_lock<std::shared_mutex> lock(w.mutex);
-  Checks checks(w, scope, padding, max_samples);
-  Random rng(seed);
-  const Budget budget(time_limit, std::numeric_limits<int64_t>::max());
-  return shortcut(checks, path, w.kin.n_dof, attempts, min_gain, rng, &budget);
 }
 
 }  // namespace fieldplan

@@ -2,7 +2,7 @@
 // minima with backtracking (Barraquand & Latombe), an RRT-Connect bridge from the explored tree
 // (Kuffner & LaValle), certified shortcut smoothing, and the certified clearance of the result.
 // Every edge of a returned path is certified free by SegmentChecker (bridge edges lazily, once
-// they join the trees); all randomness comes from the seed.
+// they join the trees; shortcuts lazily, by the clearance pass); all randomness comes from the seed.
 #pragma once
 
 #include <chrono>
@@ -65,12 +65,5 @@ struct PlanOutcome {
 PlanOutcome plan(const CollisionWorld& w, Scope scope, double padding, const double* start, const double* goal,
                  const double* lower, const double* upper, const std::vector<char>& movable,
                  const std::vector<Vec3>& centroid, const PlanOptions& options);
-
-// Shortens a path of certified edges (K, n_dof) by certified shortcuts: a greedy pass, then
-// `attempts` random vertex shortcuts, then `attempts` shortcuts between random points of two
-// segments, each tried only when it gains at least min_gain times the current length.
-std::vector<double> shortcut_path(const CollisionWorld& w, Scope scope, double padding, const std::vector<double>& path,
-                                  int attempts, double min_gain, uint64_t seed, int64_t max_samples,
-                                  double time_limit);
 
 }  // namespace fieldplan

@@ -141,18 +141,21 @@ class PosedWorld {
   Nearest body_nearest(int m, double cutoff);
 
   // Signed (unsigned: 0 on overlap) distance of pair p of the scope, to the grown obstacle (see
-  // set_horizon), or kAbove once it is surely above `cutoff` [m].
-  DistanceResult pair_distance(Scope scope, int p, double cutoff, bool signed_distance = true) {
+  // set_horizon), or kAbove once it is surely above `cutoff` [m]; `loose` as distance()'s, its
+  // offset too of the distance to the grown obstacle.
+  DistanceResult pair_distance(Scope scope, int p, double cutoff, bool signed_distance = true, LooseStop loose = {}) {
     const BodyPair bp = w_.pair(scope, p);
     if (!w_.is_world(scope, p)) {
       if (self_gap(p) > cutoff) return {DistanceStatus::kAbove, cutoff, {}, {}};
-      return distance(robot_body(bp.a), robot_body(bp.b), signed_distance, cutoff, s_.pair);
+      return distance(robot_body(bp.a), robot_body(bp.b), signed_distance, cutoff, s_.pair, loose);
     }
     const double g = grown(bp.b);
     if (spheres_apart(centre(bp.a), robot_radius(bp.a), w_.static_centre[bp.b], w_.static_radius[bp.b] + g, cutoff))
       return {DistanceStatus::kAbove, cutoff, {}, {}};
-    DistanceResult r = distance(robot_body(bp.a), static_body(bp.b), signed_distance, cutoff + g, s_.pair);
+    loose.offset += g;
+    DistanceResult r = distance(robot_body(bp.a), static_body(bp.b), signed_distance, cutoff + g, s_.pair, loose);
     r.distance -= g;
+    r.lower -= g;
     return r;
   }
 

@@ -54,6 +54,10 @@ U_TRAP = [
     ("bottom", (0.5, 0.05, 0.5), (-0.225, -0.4, 0.0)),
 ]
 
+#: A pillar x in [0.03, 0.07], y in [-0.1, 0.1]: for a sphere of radius 0.01 the straight segment
+#: (-0.8, 0) -> (0.8, 0) collides only for x in (0.02, 0.08), between its boolean probes every 0.1.
+PILLAR = [("pillar", (0.04, 0.2, 0.5), (0.05, 0.0, 0.0))]
+
 
 def exact_distances(checker, Q) -> np.ndarray:
     """(N,) signed distance [m] of the point robot's sphere at each row of Q (N, dof) to the

@@ -229,6 +229,27 @@ def test_random_pairs_match_coal(ka, kb):
     assert n_sep > 0 and n_pen > 0
 
 
+@pytest.mark.parametrize("rel", [0.05, 0.3])
+def test_loose_gjk_brackets_the_distance_within_rel_of_its_excess(rel):
+    # a caller that needs only a lower bound (certified motion radii) may stop GJK early
+    rng = np.random.default_rng(7)
+    n_early = 0
+    for i in range(60):
+        ka, kb = KINDS[i % len(KINDS)], KINDS[(i // len(KINDS)) % len(KINDS)]
+        pb, _ga, _gb, TA, TB, _WA, _WB = random_pair(rng, ka, kb, ("far", "near")[i % 2])
+        d, _, _ = K.gjk_distance(pb, 0, TA, 1, TB)
+        if d <= 1e-6:
+            continue
+        offset = rng.uniform(0.0, 0.9) * d
+        lower, upper = _core.distance_bounds(pb.native, 0, TA, pb.native, 1, TB, rel, offset)
+        assert lower <= d + 1e-12 and upper >= d - 1e-12, (ka, kb, lower, d, upper)
+        assert lower - offset >= (1.0 - rel) * (d - offset) - 1e-12, (ka, kb, lower, d, offset)
+        n_early += lower < d - 1e-9
+        exact = _core.distance_bounds(pb.native, 0, TA, pb.native, 1, TB, 0.0, 0.0)
+        assert abs(exact[0] - d) <= 1e-12 and abs(exact[1] - d) <= 1e-12
+    assert n_early > 0  # the loose stop does stop early
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_intersect_margin_brackets_distance(seed):
     rng = np.random.default_rng(100 + seed)

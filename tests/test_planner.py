@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import MBM_ARCHIVE, needs_mbm
-from planning_worlds import U_TRAP, WALL, dense_path, exact_distances, world
+from planning_worlds import PILLAR, U_TRAP, WALL, dense_path, exact_distances, world
 
 from fieldplan.errors import ConfigurationError, ParameterError
 from fieldplan.planning.motion import path_is_free, segment_is_free
@@ -212,6 +212,32 @@ def test_shortcut_path_shortens_and_stays_free(wall2):
     np.testing.assert_array_equal(out[0], detour[0])
     np.testing.assert_array_equal(out[-1], detour[-1])
     assert path_is_free(wall2, out).free
+
+
+@pytest.fixture(scope="module")
+def pillar2():
+    return world(PILLAR, dof=2, radius=0.01)
+
+
+def test_a_shortcut_between_probes_into_an_obstacle_gives_way_to_what_it_replaced(pillar2):
+    # the greedy shortcut A -> B passes its boolean probes and is accepted lazily; certified at the
+    # end it collides, and the detour it replaced comes back
+    detour = np.array([[-0.8, 0.0], [0.05, 0.3], [0.8, 0.0]])
+    straight = detour[[0, 2]]
+    assert all(exact_distances(pillar2, straight[:1] + t * (straight[1:] - straight[:1])) > 0 for t in np.arange(1, 16) / 16)
+    assert exact_distances(pillar2, dense_path(straight)).min() < 0
+    out = shortcut_path(pillar2, detour, rng=0)
+    np.testing.assert_array_equal(out, detour)
+    assert path_is_free(pillar2, out).free
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_plan_past_a_pillar_between_probes_is_free(pillar2, seed):
+    # smoothing's lazy shortcuts through the pillar fail in the clearance pass and are undone
+    start, goal = [-0.8, 0.0], [0.8, 0.0]
+    res = plan(pillar2, start, goal, seed=seed)
+    assert_valid(pillar2, res, start, goal)
+    assert len(res.path) > 2
 
 
 def test_shortcut_min_gain_skips_small_gains(wall2):

@@ -26,7 +26,9 @@
    are screened when made and certified once they lie on a connection (an edge
    that fails is cut from its tree with everything below it).
 5. **Smoothing** (``smoothing=True``): random vertex shortcuts followed by
-   shortcuts between random points on the path, every one certified.
+   shortcuts between random points on the path, each accepted after a boolean
+   screen and certified if it survives to the end (one that collides gives way
+   to the stretch it replaced).
 
 Every path returned with ``SUCCESS`` passes :func:`fieldplan.planning.motion.path_is_free`
 with the certified method, and its ``min_clearance`` is certified over the
@@ -498,10 +500,13 @@ def shortcut_path(
 
     A greedy pass from the start, then ``attempts`` random vertex shortcuts
     (remove the waypoints between two random vertices when the straight
-    segment is certified free), then ``attempts`` shortcuts between random
+    segment is free), then ``attempts`` shortcuts between random
     points of two different segments; one of these is only checked when it
     would shorten the path by at least ``min_gain`` times its current
     length (tiny gains are not worth a certified check near obstacles).
+    Shortcuts are accepted after a boolean screen and certified at the end;
+    one that collides gives way to the stretch it replaced, so the result is
+    certified free.
     ``rng``: an int seed (None: random); ``time_limit`` [s] stops it early.
     Returns a new array.
     """

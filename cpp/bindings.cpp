@@ -33,6 +33,7 @@
 #include "field.hpp"
 #include "hull.hpp"
 #include "inverse_kinematics.hpp"
+#include "joint_path.hpp"
 #include "kinematics.hpp"
 #include "motion.hpp"
 #include "planner.hpp"
@@ -591,6 +592,7 @@ nb::dict outcome_dict(const PlanOutcome& o, int n) {
   };
   d["status"] = static_cast<int>(o.status);
   d["path"] = rows(o.path);
+  d["length"] = path_length(o.path, n);
   d["raw_length"] = o.raw_length;
   d["clearance_lower"] = o.clearance_lower;
   d["clearance_upper"] = o.clearance_upper;

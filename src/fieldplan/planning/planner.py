@@ -45,6 +45,7 @@ them. :func:`plan_many` plans many problems on all cores.
 from __future__ import annotations
 
 import enum
+import functools
 import logging
 import math
 import time
@@ -299,11 +300,25 @@ def _as_vector(checker, q, name: str) -> np.ndarray:
 def _outside_limits(checker, q) -> list[str]:
     lo, hi = checker.robot.lower_limits, checker.robot.upper_limits
     bad = (q < lo - LIMIT_TOL) | (q > hi + LIMIT_TOL)
+    if not bad.any():
+        return []
     names = checker.robot.actuated_joint_names
     return [f"{names[j]}={q[j]:.6g} not in [{lo[j]:.6g}, {hi[j]:.6g}]" for j in np.nonzero(bad)[0]]
 
 
 def _options(options: dict) -> PlanOptions:
+    try:  # the same options again (the usual case) are validated once
+        return _cached_options(tuple(sorted((k, type(v), v) for k, v in options.items())))
+    except TypeError:  # an unhashable value, e.g. a list of group joints
+        return _validated_options(options)
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_options(items: tuple) -> PlanOptions:  # items: (name, type, value); True is not 1 here
+    return _validated_options({k: v for k, _, v in items})
+
+
+def _validated_options(options: dict) -> PlanOptions:
     valid = {f.name for f in fields(PlanOptions)}
     unknown = sorted(set(options) - valid)
     if unknown:
@@ -312,6 +327,18 @@ def _options(options: dict) -> PlanOptions:
 
 
 def _native_options(opt: PlanOptions) -> _core.PlanOptions:
+    try:
+        return _cached_native_options(opt)
+    except TypeError:  # unhashable options
+        return _make_native_options(opt)
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_native_options(opt: PlanOptions) -> _core.PlanOptions:
+    return _make_native_options(opt)
+
+
+def _make_native_options(opt: PlanOptions) -> _core.PlanOptions:
     o = _core.PlanOptions()
     for name in ("step_size", "min_step", "max_iterations", "time_limit", "smoothing", "shortcut_attempts",
                  "stall_window", "connect_radius", "connect_every", "escape_attempts", "random_walk_length",
@@ -327,7 +354,12 @@ def _native_options(opt: PlanOptions) -> _core.PlanOptions:
 
 
 def _seed(seed) -> int:
-    """A 64-bit seed: the given one, or a fresh random one for None."""
+    """A 64-bit seed: derived from the given one, or a fresh random one for None."""
+    return _derived_seed(seed) if seed is not None else int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
+
+
+@functools.lru_cache(maxsize=1024)
+def _derived_seed(seed: int) -> int:
     return int(np.random.SeedSequence(seed).generate_state(1, np.uint64)[0])
 
 
@@ -342,7 +374,7 @@ class _Problems:
         self.movable = movable_joints(checker, opt.group)
         fixed = ~self.movable
         names = checker.robot.actuated_joint_names
-        for k, (a, b) in enumerate(zip(self.starts, self.goals)):
+        for k, (a, b) in enumerate(zip(self.starts, self.goals) if fixed.any() else ()):
             moved = np.nonzero(fixed & (a != b))[0]
             if moved.size:
                 where = f" (problem {k})" if len(self.starts) > 1 else ""
@@ -377,7 +409,8 @@ class _Problems:
 
 def _result(checker, status, path, message, **counts) -> PlanResult:
     path = np.asarray(path, dtype=float).reshape(-1, checker.robot.n_dof)
-    length = path_length(path)
+    length = counts.pop("path_length", None)
+    length = path_length(path) if length is None else length
     return PlanResult(
         status=status,
         path=path,
@@ -414,7 +447,7 @@ def _from_outcome(checker, o: dict, opt: PlanOptions) -> PlanResult:
     # unsmoothed unless solved: the raw length is then the path's own (_result's default)
     raw = {"raw_path_length": float(o["raw_length"])} if status is PlanStatus.SUCCESS else {}
     return _result(
-        checker, status, path, message,
+        checker, status, path, message, path_length=float(o["length"]),
         min_clearance=float(o["clearance_lower"]), clearance_upper=float(o["clearance_upper"]),
         iterations=int(o["iterations"]), n_collision_queries=int(o["n_boolean"]),
         n_distance_queries=int(o["n_distance"]), wall_time=float(o["wall_time"]),

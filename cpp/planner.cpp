@@ -366,11 +366,12 @@ class Planner {
 
   enum class Extend { kReached, kAdvanced, kTrapped };
 
-  // One RRT step of tree t towards target; j: the new (or reached) node. Lazy: only the new node
-  // and the edge's middle are checked, the edge is certified once it lies on a connection; from a
-  // node that lost an edge so, edges are certified at once.
-  Extend extend(Tree& t, const double* target, double step, int& j) {
-    const int i = t.nearest(target);
+  // One RRT step of tree t towards target from its nearest node (`nearest`: known, else -1); j:
+  // the new (or reached) node. Lazy: only the new node and the edge's middle are checked, the edge
+  // is certified once it lies on a connection; from a node that lost an edge so, edges are
+  // certified at once.
+  Extend extend(Tree& t, const double* target, double step, int& j, int nearest = -1) {
+    const int i = nearest >= 0 ? nearest : t.nearest(target);
     const double* q = t.at(i);
     const double dist = distance_between(q, target, n_);
     if (dist == 0.0) {
@@ -388,9 +389,9 @@ class Planner {
   }
 
   Extend connect(Tree& t, const double* target, double step, int& j) {
-    for (;;) {
+    for (int from = -1;; from = j) {  // a node advanced towards the target is the tree's nearest to it
       if (budget_.tick()) return Extend::kTrapped;
-      const Extend e = extend(t, target, step, j);
+      const Extend e = extend(t, target, step, j, from);
       if (e != Extend::kAdvanced) return e;
     }
   }

@@ -49,8 +49,9 @@ import functools
 import logging
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass, fields, replace
+from typing import cast
 
 import numpy as np
 
@@ -287,6 +288,8 @@ _STATUS = {
 
 
 def _as_vector(checker, q, name: str) -> np.ndarray:
+    if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (checker.robot.n_dof,) and np.isfinite(q).all():
+        return q.copy()  # the usual case; anything else is converted and checked below
     try:
         a = checker.kinematics.as_configuration(q)
     except ConfigurationError as exc:
@@ -307,15 +310,16 @@ def _outside_limits(checker, q) -> list[str]:
 
 
 def _options(options: dict) -> PlanOptions:
+    key = cast(Hashable, tuple(sorted((k, type(v), v) for k, v in options.items())))
     try:  # the same options again (the usual case) are validated once
-        return _cached_options(tuple(sorted((k, type(v), v) for k, v in options.items())))
+        return _cached_options(key)
     except TypeError:  # an unhashable value, e.g. a list of group joints
         return _validated_options(options)
 
 
 @functools.lru_cache(maxsize=64)
-def _cached_options(items: tuple) -> PlanOptions:  # items: (name, type, value); True is not 1 here
-    return _validated_options({k: v for k, _, v in items})
+def _cached_options(items: Hashable) -> PlanOptions:  # items: (name, type, value); True is not 1 here
+    return _validated_options({k: v for k, _, v in cast(tuple, items)})
 
 
 def _validated_options(options: dict) -> PlanOptions:
@@ -392,7 +396,9 @@ class _Problems:
                                f"{name} is outside the joint limits: {'; '.join(bad)}")
         return None
 
-    def run(self, indices: list[int], seeds: list[int], threads: int) -> dict[int, PlanResult]:
+    def run(self, indices: list[int], seeds: list[int], threads: int, began: float | None = None) -> dict[int, PlanResult]:
+        """Plans problems `indices`; `began`: the perf_counter time a single plan() call started
+        (its wall time; else each problem's own time in the core)."""
         checker = self.checker
         checker._refresh_world()
         motion_bounds(checker)  # the link rates the segment checks use
@@ -404,7 +410,7 @@ class _Problems:
             seeds, np.asarray(lo, float), np.asarray(hi, float), self.movable.astype(np.int32),
             body_centroids(checker), _native_options(self.opt), threads,
         )
-        return {k: _from_outcome(checker, o, self.opt) for k, o in zip(indices, out)}
+        return {k: _from_outcome(checker, o, self.opt, began) for k, o in zip(indices, out)}
 
 
 def _result(checker, status, path, message, **counts) -> PlanResult:
@@ -428,7 +434,7 @@ def _result(checker, status, path, message, **counts) -> PlanResult:
     )
 
 
-def _from_outcome(checker, o: dict, opt: PlanOptions) -> PlanResult:
+def _from_outcome(checker, o: dict, opt: PlanOptions, began: float | None = None) -> PlanResult:
     status = _STATUS[o["status"]]
     if status is PlanStatus.SUCCESS:
         message = {"straight": "straight segment is free", "descent": "path found by field descent",
@@ -450,7 +456,8 @@ def _from_outcome(checker, o: dict, opt: PlanOptions) -> PlanResult:
         checker, status, path, message, path_length=float(o["length"]),
         min_clearance=float(o["clearance_lower"]), clearance_upper=float(o["clearance_upper"]),
         iterations=int(o["iterations"]), n_collision_queries=int(o["n_boolean"]),
-        n_distance_queries=int(o["n_distance"]), wall_time=float(o["wall_time"]),
+        n_distance_queries=int(o["n_distance"]),
+        wall_time=float(o["wall_time"]) if began is None else time.perf_counter() - began,
         local_minima_met=int(o["minima_met"]), local_minima_escaped=int(o["minima_escaped"]),
         used_sampling=bool(o["used_sampling"]), local_minima=np.asarray(o["minima"]), **raw,
     )
@@ -474,8 +481,10 @@ def plan(checker, start, goal, **options) -> PlanResult:
         if goal is None:
             raise ConfigurationError(f"no collision-free configuration places link {pose.link!r} at the goal pose")
     problems = _Problems(checker, [start], [goal], opt)
-    result = problems.refusal(0, checker.padding) or problems.run([0], [_seed(opt.seed)], 1)[0]
-    return replace(result, wall_time=time.perf_counter() - began)
+    refused = problems.refusal(0, checker.padding)
+    if refused is not None:
+        return replace(refused, wall_time=time.perf_counter() - began)
+    return problems.run([0], [_seed(opt.seed)], 1, began=began)[0]
 
 
 def plan_many(checker, starts, goals, *, threads: int | None = None, seeds=None, **options) -> list[PlanResult]:

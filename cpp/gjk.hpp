@@ -45,8 +45,9 @@ struct Simplex {
 enum class GjkStatus { kSeparated, kOverlap, kBelow, kAbove };
 
 // An early stop for callers that need only a lower bound of the distance: GJK also stops once the
-// duality gap is at most `rel` x (|v| - `offset`), the lower bound then within `rel` of what the
-// distance exceeds `offset` by (rel = 0: never).
+// lower bound exceeds `offset` and the duality gap is at most `rel` x (|v| - `offset`), the bound
+// then within `rel` of what the distance exceeds `offset` by (rel = 0: never). A distance at most
+// `offset` is always found exactly.
 struct LooseStop {
   double rel = 0.0, offset = 0.0;
 };
@@ -216,7 +217,8 @@ inline GjkResult gjk(const PosedBody& A, const PosedBody& B, double below, doubl
       if (vw > above * vn) return {GjkStatus::kAbove, vw / vn, pa, pb};  // lower bound vw/|v| > above
       if (vv - vw <= vn * (kGjkEpsAbs + kGjkEpsRel * vn)) break;
       lower = std::max(lower, vw / vn);
-      if (vn - lower <= loose.rel * (vn - loose.offset)) return {GjkStatus::kSeparated, vn, pa, pb, lower};
+      if (lower > loose.offset && vn - lower <= loose.rel * (vn - loose.offset))
+        return {GjkStatus::kSeparated, vn, pa, pb, lower};
       bool duplicate = false;
       for (int i = 0; i < s.n; ++i) duplicate |= norm2(w - s.w[i]) <= 1e-30;
       if (duplicate) break;

@@ -6,12 +6,15 @@
 
 namespace fieldplan {
 
-// Euclidean distance [rad] between two configurations of n values.
-inline double distance_between(const double* a, const double* b, int n) {
+// Squared Euclidean distance [rad^2] between two configurations of n values.
+inline double squared_distance(const double* a, const double* b, int n) {
   double s = 0.0;
   for (int i = 0; i < n; ++i) s += (a[i] - b[i]) * (a[i] - b[i]);
-  return std::sqrt(s);
+  return s;
 }
+
+// Euclidean distance [rad] between two configurations of n values.
+inline double distance_between(const double* a, const double* b, int n) { return std::sqrt(squared_distance(a, b, n)); }
 
 // Joint-space length [rad] of a path (K, n).
 inline double path_length(const std::vector<double>& path, int n) {

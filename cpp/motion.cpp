@@ -191,11 +191,9 @@ SegmentResult SegmentChecker::cover(const double* a, const double* b, double pad
       }
       for (;;) {
         const double limit = padding + kContactTol;
-        // a lower bound within kLooseDistance of its excess over the limit serves a radius; a
-        // contact is decided on the exact distance
-        DistanceResult d = posed.pair_distance(scope_, p, cutoff(o.rate), false, {kLooseDistance, limit});
-        if (d.status == DistanceStatus::kSeparated && !(d.lower > limit))
-          d = posed.pair_distance(scope_, p, cutoff(o.rate), false);
+        // a lower bound within kLooseDistance of its excess over the limit serves a radius; one
+        // at most the limit is exact (see LooseStop), so a contact is decided on the distance
+        const DistanceResult d = posed.pair_distance(scope_, p, cutoff(o.rate), false, {kLooseDistance, limit});
         if (d.status == DistanceStatus::kAbove) break;
         exact = true;
         out.min_distance = std::min(out.min_distance, d.distance);

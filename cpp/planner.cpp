@@ -43,8 +43,7 @@ class Tree {
     for (int i = 0; i < size(); ++i) {
       if (certified_only && i > 0) through[i] = certified_[i] && through[parent_[i]];
       if (dead_[i] || (certified_only && !through[i])) continue;
-      double d = 0.0;
-      for (int j = 0; j < n_; ++j) d += (at(i)[j] - q[j]) * (at(i)[j] - q[j]);
+      const double d = squared_distance(at(i), q, n_);
       if (d < bd) bd = d, best = i;
     }
     return best;

@@ -247,7 +247,12 @@ def test_loose_gjk_brackets_the_distance_within_rel_of_its_excess(rel):
         n_early += lower < d - 1e-9
         exact = _core.distance_bounds(pb.native, 0, TA, pb.native, 1, TB, 0.0, 0.0)
         assert abs(exact[0] - d) <= 1e-12 and abs(exact[1] - d) <= 1e-12
+        # a distance at most the offset is found exactly: contacts are decided on it
+        at_most = _core.distance_bounds(pb.native, 0, TA, pb.native, 1, TB, rel, d * rng.uniform(1.0, 2.0))
+        assert abs(at_most[0] - d) <= 1e-12 and abs(at_most[1] - d) <= 1e-12
     assert n_early > 0  # the loose stop does stop early
+    with pytest.raises(ValueError, match="rel"):
+        _core.distance_bounds(pb.native, 0, TA, pb.native, 1, TB, 1.0, 0.0)
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -203,6 +203,15 @@ def test_invalid_options_raise_parameter_error(wall2, kw):
 def test_bad_configuration_raises(wall2):
     with pytest.raises(ConfigurationError):
         plan(wall2, [-0.5, 0.7, 0.0], [0.5, 0.7])
+    with pytest.raises(ConfigurationError, match="not finite"):  # a float64 array, as most callers pass
+        plan(wall2, np.array([-0.5, np.nan]), [0.5, 0.7])
+
+
+def test_cached_options_tell_true_from_one(wall2):
+    # validated options are cached by name, type and value: seed=True is refused after seed=1
+    plan(wall2, [-0.5, 0.7], [0.5, 0.7], seed=1)
+    with pytest.raises(ParameterError, match="seed"):
+        plan(wall2, [-0.5, 0.7], [0.5, 0.7], seed=True)
 
 
 def test_shortcut_path_shortens_and_stays_free(wall2):

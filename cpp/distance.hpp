@@ -21,12 +21,13 @@ constexpr double kContactTol = 1e-9;
 struct PairScratch {
   Simplex simplex;
   EpaScratch epa;
+  WarmStarts* warm = nullptr;  // GJK warm starts while a caller has switched them on
 };
 
 // Is distance(A, B) <= margin + kContactTol?
 inline bool intersect(const PosedBody& A, const PosedBody& B, double margin, PairScratch& m) {
   const double thr = margin + kContactTol + A.core_radius() + B.core_radius();
-  const GjkResult r = gjk(A, B, thr, thr, m.simplex);
+  const GjkResult r = gjk(A, B, thr, thr, m.simplex, {}, m.warm);
   if (r.status == GjkStatus::kAbove) return false;
   if (r.status == GjkStatus::kSeparated) return r.value <= thr;
   return true;
@@ -63,7 +64,7 @@ inline DistanceResult distance(const PosedBody& A, const PosedBody& B, bool sign
                                PairScratch& m, LooseStop loose = {}) {
   const double ra = A.core_radius(), rb = B.core_radius();
   loose.offset += ra + rb;
-  const GjkResult g = gjk(A, B, -1.0, cutoff + ra + rb, m.simplex, loose);
+  const GjkResult g = gjk(A, B, -1.0, cutoff + ra + rb, m.simplex, loose, m.warm);
   if (g.status == GjkStatus::kAbove) return {DistanceStatus::kAbove, g.value - ra - rb, {}, {}};
   Vec3 pa = g.pa, pb = g.pb;
   if (g.status == GjkStatus::kSeparated) {

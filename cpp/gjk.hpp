@@ -10,7 +10,7 @@
 #include <cmath>
 #include <limits>
 
-#include "convex.hpp"
+#include "warm_start.hpp"
 
 namespace fieldplan {
 
@@ -19,28 +19,12 @@ constexpr double kGjkEpsRel = 1e-10;
 constexpr int kGjkMaxIterations = 128;
 constexpr double kGjkZero = 1e-12;  // a core distance below this counts as touching (EPA decides)
 
-// One posed body: the set holding it, its index there, and its world pose.
-struct PosedBody {
-  const BodySet* set;
-  int index;
-  const Pose* pose;
-  Vec3 support(Vec3 d) const { return set->support(index, *pose, d); }
-  Vec3 centre() const { return set->world_centre(index, *pose); }
-  double core_radius() const { return set->bodies[index].core_radius; }
-};
-
 // Support of A in d and of B in -d: the Minkowski difference's support, split.
 struct SupportPair {
   Vec3 a, b;
   Vec3 w() const { return a - b; }
 };
 inline SupportPair support_pair(const PosedBody& A, const PosedBody& B, Vec3 d) { return {A.support(d), B.support(-d)}; }
-
-struct Simplex {
-  Vec3 w[4], a[4], b[4];  // C, A and B points of each vertex
-  double lambda[4] = {0, 0, 0, 0};
-  int n = 0;
-};
 
 enum class GjkStatus { kSeparated, kOverlap, kBelow, kAbove };
 
@@ -201,34 +185,39 @@ inline bool reduce(Simplex& s, Vec3& v) {
 
 }  // namespace gjk_detail
 
-// GJK between the cores of A and B; `s` receives the final simplex (the input of EPA on overlap).
-inline GjkResult gjk(const PosedBody& A, const PosedBody& B, double below, double above, Simplex& s,
-                     LooseStop loose = {}) {
+namespace gjk_detail {
+
+// The GJK loop from simplex s: empty (a cold start) or seeded (reduced before the first support).
+inline GjkResult iterate(const PosedBody& A, const PosedBody& B, double below, double above, Simplex& s,
+                         LooseStop loose) {
   Vec3 v = A.centre() - B.centre();
   if (norm2(v) < 1e-30) v = {1.0, 0.0, 0.0};
-  s.n = 0;
   double best_vv = std::numeric_limits<double>::infinity(), lower = 0.0;
   Vec3 pa, pb;
+  bool seeded = s.n > 0;
   for (int it = 0; it < kGjkMaxIterations; ++it) {
-    const SupportPair sp = support_pair(A, B, -v);
-    const Vec3 w = sp.w();
-    if (s.n > 0) {
-      const double vv = norm2(v), vw = dot(v, w), vn = std::sqrt(vv);
-      if (vw > above * vn) return {GjkStatus::kAbove, vw / vn, pa, pb};  // lower bound vw/|v| > above
-      if (vv - vw <= vn * (kGjkEpsAbs + kGjkEpsRel * vn)) break;
-      lower = std::max(lower, vw / vn);
-      if (lower > loose.offset && vn - lower <= loose.rel * (vn - loose.offset))
-        return {GjkStatus::kSeparated, vn, pa, pb, lower};
-      bool duplicate = false;
-      for (int i = 0; i < s.n; ++i) duplicate |= norm2(w - s.w[i]) <= 1e-30;
-      if (duplicate) break;
+    if (!seeded) {
+      const SupportPair sp = support_pair(A, B, -v);
+      const Vec3 w = sp.w();
+      if (s.n > 0) {
+        const double vv = norm2(v), vw = dot(v, w), vn = std::sqrt(vv);
+        if (vw > above * vn) return {GjkStatus::kAbove, vw / vn, pa, pb};  // lower bound vw/|v| > above
+        if (vv - vw <= vn * (kGjkEpsAbs + kGjkEpsRel * vn)) break;
+        lower = std::max(lower, vw / vn);
+        if (lower > loose.offset && vn - lower <= loose.rel * (vn - loose.offset))
+          return {GjkStatus::kSeparated, vn, pa, pb, lower};
+        bool duplicate = false;
+        for (int i = 0; i < s.n; ++i) duplicate |= norm2(w - s.w[i]) <= 1e-30;
+        if (duplicate) break;
+      }
+      s.w[s.n] = w;
+      s.a[s.n] = sp.a;
+      s.b[s.n] = sp.b;
+      ++s.n;
     }
-    s.w[s.n] = w;
-    s.a[s.n] = sp.a;
-    s.b[s.n] = sp.b;
-    ++s.n;
+    seeded = false;
     Vec3 nv;
-    if (!gjk_detail::reduce(s, nv)) return {GjkStatus::kOverlap, 0.0, pa, pb};
+    if (!reduce(s, nv)) return {GjkStatus::kOverlap, 0.0, pa, pb};
     const double nvv = norm2(nv);
     if (nvv >= best_vv) break;  // no progress: the numerical floor
     best_vv = nvv;
@@ -242,6 +231,20 @@ inline GjkResult gjk(const PosedBody& A, const PosedBody& B, double below, doubl
     if (nvv <= kGjkZero * kGjkZero) return {GjkStatus::kOverlap, 0.0, pa, pb};
   }
   return {GjkStatus::kSeparated, std::sqrt(best_vv), pa, pb};
+}
+
+}  // namespace gjk_detail
+
+// GJK between the cores of A and B; `s` receives the final simplex (the input of EPA on overlap).
+// With `warm`, the pair starts from its last simplex there and leaves its final one.
+inline GjkResult gjk(const PosedBody& A, const PosedBody& B, double below, double above, Simplex& s,
+                     LooseStop loose = {}, WarmStarts* warm = nullptr) {
+  s.n = 0;
+  if (warm == nullptr) return gjk_detail::iterate(A, B, below, above, s, loose);
+  warm->seed(A, B, s);
+  const GjkResult r = gjk_detail::iterate(A, B, below, above, s, loose);
+  warm->keep(A, B, s);
+  return r;
 }
 
 }  // namespace fieldplan

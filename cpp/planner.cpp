@@ -461,6 +461,9 @@ PlanOutcome plan(const CollisionWorld& w, Scope scope, double padding, const dou
                  const double* lower, const double* upper, const std::vector<char>& movable,
                  const std::vector<Vec3>& centroid, const PlanOptions& options) {
   std::shared_lock<std::shared_mutex> lock(w.mutex);
+  QueryScratch& s = thread_scratch(w);
+  s.warm_starts.clear();  // a plan depends on its inputs alone
+  const WarmStartScope warm(s, s.warm_starts);
   return Planner(w, scope, padding, start, goal, lower, upper, movable, centroid, options).run();
 }
 

@@ -32,6 +32,7 @@ struct QueryScratch {
   std::vector<int32_t> heap;
   int32_t stack[kTreeStack];
   PairScratch pair;
+  WarmStarts warm_starts;  // a table for callers without their own (see WarmStartScope)
   Pose sphere_pose;  // of the cloud sphere being queried (see PosedWorld::static_body)
 
   void fit(const CollisionWorld& w) {
@@ -51,6 +52,19 @@ struct QueryScratch {
 
 // The calling thread's scratch, fitted to w.
 QueryScratch& thread_scratch(const CollisionWorld& w);
+
+// Switches GJK warm starts on for the pair queries of scratch s while it lives, kept in `table`:
+// for one deterministic sequence of queries on one world layout (see warm_start.hpp).
+class WarmStartScope {
+ public:
+  WarmStartScope(QueryScratch& s, WarmStarts& table) : s_(s) { s.pair.warm = &table; }
+  ~WarmStartScope() { s_.pair.warm = nullptr; }
+  WarmStartScope(const WarmStartScope&) = delete;
+  WarmStartScope& operator=(const WarmStartScope&) = delete;
+
+ private:
+  QueryScratch& s_;
+};
 
 // Poses the robot at `count` configurations, rows of Q: link poses, body centres and self-pair
 // sphere gaps for all of them at once (L = kLanes), or for one (L = 1, count = 1). Then
@@ -181,15 +195,16 @@ class PosedWorld {
     return s_.body_pose[m];
   }
 
-  PosedBody robot_body(int m) { return {&w_.robot, m, &body_pose(m)}; }
+  PosedBody robot_body(int m) { return {&w_.robot, m, &body_pose(m), m}; }
   // Valid until the next call: a cloud's sphere is posed in the scratch by its centre alone.
   PosedBody static_body(int s) const {
     const int b = w_.static_shape[s];
-    if (!w_.cloud_shape[b]) return {&w_.statics, b, &w_.obstacles[w_.static_obstacle[s]].pose};
+    const int id = w_.robot.size() + s;
+    if (!w_.cloud_shape[b]) return {&w_.statics, b, &w_.obstacles[w_.static_obstacle[s]].pose, id};
     const Vec3 c = w_.static_centre[s];
     Pose& pose = s_.sphere_pose;
     pose.m[3] = c.x, pose.m[7] = c.y, pose.m[11] = c.z;
-    return {&w_.statics, b, &pose};
+    return {&w_.statics, b, &pose, id};
   }
 
   // A lower bound [m] of the distance between a body inside `box` and static body s grown by g,

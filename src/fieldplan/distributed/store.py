@@ -104,9 +104,12 @@ class DatasetStore:
 
     def publish_chunk(self, index: int, table) -> bool:
         """Write chunk ``index`` once: True if this call wrote it, False if it was there."""
+        pa = require("pyarrow", "distributed")
         pq = require("pyarrow.parquet", "distributed")
         buf = io.BytesIO()
-        pq.write_table(table, buf)
+        # Dictionaries for the names only: trying them on float columns took most of the write.
+        names = [f.name for f in table.schema if pa.types.is_string(f.type)]
+        pq.write_table(table, buf, use_dictionary=names)
         return self._publish(chunk_path(index), buf.getvalue(), replace=False)
 
     def _publish(self, rel: str, data: bytes, *, replace: bool) -> bool:

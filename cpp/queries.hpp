@@ -57,13 +57,14 @@ QueryScratch& thread_scratch(const CollisionWorld& w);
 // for one deterministic sequence of queries on one world layout (see warm_start.hpp).
 class WarmStartScope {
  public:
-  WarmStartScope(QueryScratch& s, WarmStarts& table) : s_(s) { s.pair.warm = &table; }
-  ~WarmStartScope() { s_.pair.warm = nullptr; }
+  WarmStartScope(QueryScratch& s, WarmStarts& table) : s_(s), outer_(s.pair.warm) { s.pair.warm = &table; }
+  ~WarmStartScope() { s_.pair.warm = outer_; }
   WarmStartScope(const WarmStartScope&) = delete;
   WarmStartScope& operator=(const WarmStartScope&) = delete;
 
  private:
   QueryScratch& s_;
+  WarmStarts* outer_;  // the enclosing scope's table (nullptr: none)
 };
 
 // Poses the robot at `count` configurations, rows of Q: link poses, body centres and self-pair

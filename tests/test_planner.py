@@ -412,3 +412,26 @@ def test_plan_many_errors(demo):
         plan_many(chk, [start, start], [goal, goal], seeds=[1])
     with pytest.raises(ShapeError):
         plan_many(chk, [start], [goal, goal])
+
+
+def test_a_plan_after_a_body_is_replaced_in_place_is_a_fresh_checkers():
+    """Plans warm-start GJK from each pair's last simplex; the table is cleared when a plan begins,
+    so a plan after the scene changed (a box replaced by a ball inside it, same obstacle index) is
+    the plan a fresh checker of that scene makes, whatever was planned before."""
+    from fieldplan import Box, Scene, Sphere
+    from fieldplan.app.scenarios import GOAL, START, demo_checker
+
+    scene = Scene()
+    scene.add("block", Box((0.2, 0.2, 0.2)), position=(0.45, 0.0, 0.3))
+    checker = demo_checker()
+    checker.set_scene(scene)
+    assert plan(checker, START, GOAL, seed=1).success
+    scene.replace("block", Sphere(0.05))
+    again = plan(checker, START, GOAL, seed=1)
+    fresh = demo_checker()
+    fresh.set_scene(scene.copy())
+    alone = plan(fresh, START, GOAL, seed=1)
+    assert again.success and alone.success
+    np.testing.assert_array_equal(again.path, alone.path)
+    assert (again.iterations, again.n_collision_queries, again.n_distance_queries, again.min_clearance) == (
+        alone.iterations, alone.n_collision_queries, alone.n_distance_queries, alone.min_clearance)

@@ -358,3 +358,22 @@ def test_a_replaced_cloud_steps_as_a_fresh_controller():
             named.append(step.nearest_pair[1])
         q = step.q
     assert any(name.startswith("cloud[") for name in named), named  # the cloud was near the arm
+
+
+def test_a_body_replaced_in_place_is_measured_afresh_by_the_next_step():
+    """Steps warm-start GJK from each pair's simplex of the step before; when the scene's bodies
+    change (a box replaced by a ball inside it, same obstacle index), the next step measures the
+    ball, not the box through its old simplex."""
+    from fieldplan import Box
+
+    scene = Scene()
+    scene.add("block", Box((0.2, 0.2, 0.2)), position=(0.3, 0.0, 0.0))
+    checker = CollisionChecker(point_robot(2, limit=1.0), scene=scene)  # l1: a ball of 5 cm
+    c = ReactiveController(checker, [0.0, 0.9], influence=0.3)
+    before = c.step([0.0, 0.0], DT)
+    assert before.nearest_pair == ("l1", "block")
+    assert before.distance == pytest.approx(0.15, abs=1e-9)  # the box's face at x = 0.2
+    scene.replace("block", Sphere(0.05))
+    after = c.step(before.q, DT)
+    assert after.nearest_pair == ("l1", "block")
+    assert after.distance == pytest.approx(np.hypot(0.3 - before.q[0], before.q[1]) - 0.1, abs=1e-9)

@@ -152,29 +152,25 @@ def run_job(job, out, *, client=None, progress: Callable[[int, int], None] | Non
 def _run_on_cluster(client, resolved, pending, url, retries, progress, done, total) -> list[ChunkSummary]:
     distributed = require("distributed", "distributed")
     run = uuid.uuid4().hex[:8]
-    futures = {
-        client.submit(run_chunk, chunk, url, key=_task_key(resolved, chunk.index, run), retries=retries,
-                      pure=False): chunk
-        for chunk in pending
-    }
-    summaries = []
+    # One message submits every chunk, and the summaries come back in one gather at the end: on
+    # a machine whose cores all run workers, the client's work per chunk is taken from them.
+    futures = client.map(run_chunk, pending, [url] * len(pending), retries=retries, pure=False,
+                         key=[_task_key(resolved, chunk.index, run) for chunk in pending])
+    chunk_of = {future.key: chunk for future, chunk in zip(futures, pending)}
     try:
         for future in distributed.as_completed(futures):
-            chunk = futures[future]
-            try:
-                summary = future.result()
-            except Exception as exc:
+            if future.status == "error":
+                chunk, exc = chunk_of[future.key], future.exception()
                 raise ChunkFailedError(
                     f"chunk {chunk.index} ({resolved.chunk_entries()[chunk.index]['scenes'][:3]}) failed "
                     f"after {retries} retries: {type(exc).__name__}: {exc}; chunks already written stay, "
                     f"rerun the job to resume"
                 ) from exc
-            summaries.append(summary)
             done += 1
             if progress is not None:
                 progress(done, total)
+        return client.gather(futures)
     finally:
         unfinished = [f for f in futures if not f.done()]
         if unfinished:
             client.cancel(unfinished)
-    return summaries

@@ -102,6 +102,46 @@ class BodySet {
     }
   }
 
+  // The body's hull vertex (global index) if it is one tabled point set, else -1.
+  int single_hull(int b) const {
+    const Body& body = bodies[b];
+    if (body.elem_end - body.elem_begin != 1) return -1;
+    const Element& e = elements[body.elem_begin];
+    return e.kind == kPoints && e.table >= 0 ? body.elem_begin : -1;
+  }
+
+  // Support vertex (global index) of tabled point-set element e in body-frame direction d,
+  // climbing from vertex `from` when it is >= 0 (a recent support: a few steps away), else from
+  // the table's answer.
+  int hull_support_vertex(const Element& e, Vec3 d, int from) const {
+    const Vec3* v = vertices.data();
+    if (from < 0) {
+      const int32_t entry = tables[static_cast<size_t>(e.table) * kDirections + direction_cell(d)];
+      if (entry >= 0) return e.vert_begin + entry;
+      const int32_t code = -1 - entry;
+      from = e.vert_begin + (code & 0xFFFF);
+      if (code >= (1 << 16)) {
+        const int other = e.vert_begin + (code >> 16) - 1;
+        return dot(v[other], d) > dot(v[from], d) ? other : from;
+      }
+    }
+    int cur = from;
+    double bv = dot(v[cur], d);
+    for (;;) {
+      int next = -1;
+      for (int j = adj_start[cur]; j < adj_start[cur + 1]; ++j) {
+        const int nb = adj[j];
+        const double val = dot(v[nb], d);
+        if (val > bv) {
+          bv = val;
+          next = nb;
+        }
+      }
+      if (next < 0) return cur;
+      cur = next;
+    }
+  }
+
   // Support point of element e in its own frame (a core's radius excluded).
   Vec3 element_support(const Element& e, Vec3 d, bool brute = false) const {
     const double* p = e.params;

@@ -26,6 +26,20 @@ struct SupportPair {
 };
 inline SupportPair support_pair(const PosedBody& A, const PosedBody& B, Vec3 d) { return {A.support(d), B.support(-d)}; }
 
+// Supports of one body along a GJK run: a single hull climbs from its last support vertex.
+struct HintedSupport {
+  const PosedBody& body;
+  int element;    // the body's hull element, -1: the body's own support
+  int last = -1;  // the last support vertex
+  explicit HintedSupport(const PosedBody& b) : body(b), element(b.set->single_hull(b.index)) {}
+  Vec3 operator()(Vec3 d) {
+    if (element < 0) return body.support(d);
+    const Pose& T = *body.pose;
+    last = body.set->hull_support_vertex(body.set->elements[element], T.rotate_inv(d), last);
+    return T.apply(body.set->vertices[last]);
+  }
+};
+
 enum class GjkStatus { kSeparated, kOverlap, kBelow, kAbove };
 
 // An early stop for callers that need only a lower bound of the distance: GJK also stops once the
@@ -195,9 +209,10 @@ inline GjkResult iterate(const PosedBody& A, const PosedBody& B, double below, d
   double best_vv = std::numeric_limits<double>::infinity(), lower = 0.0;
   Vec3 pa, pb;
   bool seeded = s.n > 0;
+  HintedSupport support_a(A), support_b(B);
   for (int it = 0; it < kGjkMaxIterations; ++it) {
     if (!seeded) {
-      const SupportPair sp = support_pair(A, B, -v);
+      const SupportPair sp = {support_a(-v), support_b(v)};
       const Vec3 w = sp.w();
       if (s.n > 0) {
         const double vv = norm2(v), vw = dot(v, w), vn = std::sqrt(vv);

@@ -78,41 +78,21 @@ class BodySet {
       }
       return v[best];
     }
-    const int32_t entry = tables[static_cast<size_t>(e.table) * kDirections + direction_cell(d)];
-    if (entry >= 0) return v[e.vert_begin + entry];
-    const int32_t code = -1 - entry;
-    int cur = e.vert_begin + (code & 0xFFFF);
-    double bv = dot(v[cur], d);
-    if (code >= (1 << 16)) {  // one of two candidates
-      const int other = e.vert_begin + (code >> 16) - 1;
-      return dot(v[other], d) > bv ? v[other] : v[cur];
-    }
-    for (;;) {  // hill climb over the edge graph
-      int next = -1;
-      for (int j = adj_start[cur]; j < adj_start[cur + 1]; ++j) {
-        const int nb = adj[j];
-        const double val = dot(v[nb], d);
-        if (val > bv) {
-          bv = val;
-          next = nb;
-        }
-      }
-      if (next < 0) return v[cur];
-      cur = next;
-    }
+    return v[hull_support_vertex(e, d, -1)];
   }
 
-  // The body's hull vertex (global index) if it is one tabled point set, else -1.
-  int single_hull(int b) const {
+  // The element of body b when the body is one point set with a support table, else -1.
+  int lone_hull_element(int b) const {
     const Body& body = bodies[b];
     if (body.elem_end - body.elem_begin != 1) return -1;
     const Element& e = elements[body.elem_begin];
     return e.kind == kPoints && e.table >= 0 ? body.elem_begin : -1;
   }
 
-  // Support vertex (global index) of tabled point-set element e in body-frame direction d,
-  // climbing from vertex `from` when it is >= 0 (a recent support: a few steps away), else from
-  // the table's answer.
+  // Support vertex (global index) of tabled point-set element e in body-frame direction d: the
+  // table's answer, or a hill climb over the edge graph from the table's start or, when it is
+  // >= 0, from vertex `from` (a recent support, a few steps away). On a convex hull a vertex no
+  // neighbour beats is the support.
   int hull_support_vertex(const Element& e, Vec3 d, int from) const {
     const Vec3* v = vertices.data();
     if (from < 0) {
@@ -120,7 +100,7 @@ class BodySet {
       if (entry >= 0) return e.vert_begin + entry;
       const int32_t code = -1 - entry;
       from = e.vert_begin + (code & 0xFFFF);
-      if (code >= (1 << 16)) {
+      if (code >= (1 << 16)) {  // one of two candidates
         const int other = e.vert_begin + (code >> 16) - 1;
         return dot(v[other], d) > dot(v[from], d) ? other : from;
       }

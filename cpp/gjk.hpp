@@ -31,7 +31,7 @@ struct HintedSupport {
   const PosedBody& body;
   int element;    // the body's hull element, -1: the body's own support
   int last = -1;  // the last support vertex
-  explicit HintedSupport(const PosedBody& b) : body(b), element(b.set->single_hull(b.index)) {}
+  explicit HintedSupport(const PosedBody& b) : body(b), element(b.set->lone_hull_element(b.index)) {}
   Vec3 operator()(Vec3 d) {
     if (element < 0) return body.support(d);
     const Pose& T = *body.pose;

@@ -197,10 +197,6 @@ inline bool reduce(Simplex& s, Vec3& v) {
   return true;
 }
 
-}  // namespace gjk_detail
-
-namespace gjk_detail {
-
 // The GJK loop from simplex s: empty (a cold start) or seeded (reduced before the first support).
 inline GjkResult iterate(const PosedBody& A, const PosedBody& B, double below, double above, Simplex& s,
                          LooseStop loose) {

@@ -116,7 +116,7 @@ void ReactiveController::reset() {
   std::fill(velocity_.begin(), velocity_.end(), 0.0);
   stalled_ = 0.0;
   seen_pose_.clear();
-  warm_valid_ = false;
+  warm_layout_.reset();
 }
 
 void ReactiveController::attraction(const PosedWorld& pw, const double* q, ReactiveStep& out) {
@@ -360,10 +360,9 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
   const CollisionWorld& w = *world_;
   const int n = w.kin.n_dof;
   std::shared_lock<std::shared_mutex> lock(w.mutex);
-  if (!warm_valid_ || warm_layout_ != w.layout) {  // new bodies behind the pair ids
+  if (warm_layout_ != w.layout) {  // new bodies behind the pair ids
     warm_.clear();
     warm_layout_ = w.layout;
-    warm_valid_ = true;
   }
   const WarmStartScope warm(thread_scratch(w), warm_);
   observe_obstacles(dt);

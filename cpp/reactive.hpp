@@ -30,6 +30,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <unordered_map>
 #include <vector>
 
@@ -128,9 +129,8 @@ class ReactiveController {
   std::unordered_map<int, double> world_relief_;  // world pair -> range, those met since relief_layout_
   uint64_t relief_layout_ = 0;  // the world's obstacle layout world_relief_ was made for
   QueryScratch goal_pose_;  // the robot posed at a joint goal
-  WarmStarts warm_;         // GJK warm starts from step to step, for the world layout warm_layout_
-  uint64_t warm_layout_ = 0;
-  bool warm_valid_ = false;
+  WarmStarts warm_;                     // GJK warm starts from step to step ...
+  std::optional<uint64_t> warm_layout_;  // ... for this world layout (none: empty them first)
   std::vector<double> gradient_, limit_;  // approach-speed bounds g . v <= limit, n_dof per g
   size_t constraints_ = 0;
   double stalled_ = 0.0;  // [s] at rest short of the goal

@@ -241,18 +241,21 @@ def test_loose_gjk_brackets_the_distance_within_rel_of_its_excess(rel):
         if d <= 1e-6:
             continue
         offset = rng.uniform(0.0, 0.9) * d
-        lower, upper = _core.distance_bounds(pb.native, 0, TA, pb.native, 1, TB, rel, offset)
+        lower, upper = K.distance_bounds(pb, 0, TA, 1, TB, rel=rel, offset=offset)
         assert lower <= d + 1e-12 and upper >= d - 1e-12, (ka, kb, lower, d, upper)
         assert lower - offset >= (1.0 - rel) * (d - offset) - 1e-12, (ka, kb, lower, d, offset)
         n_early += lower < d - 1e-9
-        exact = _core.distance_bounds(pb.native, 0, TA, pb.native, 1, TB, 0.0, 0.0)
+        exact = K.distance_bounds(pb, 0, TA, 1, TB, rel=0.0)
         assert abs(exact[0] - d) <= 1e-12 and abs(exact[1] - d) <= 1e-12
         # a distance at most the offset is found exactly: contacts are decided on it
-        at_most = _core.distance_bounds(pb.native, 0, TA, pb.native, 1, TB, rel, d * rng.uniform(1.0, 2.0))
+        at_most = K.distance_bounds(pb, 0, TA, 1, TB, rel=rel, offset=d * rng.uniform(1.0, 2.0))
         assert abs(at_most[0] - d) <= 1e-12 and abs(at_most[1] - d) <= 1e-12
     assert n_early > 0  # the loose stop does stop early
-    with pytest.raises(ValueError, match="rel"):
-        _core.distance_bounds(pb.native, 0, TA, pb.native, 1, TB, 1.0, 0.0)
+    for rel_bad, offset_bad, named in ((1.0, 0.0, "rel"), (-0.1, 0.0, "rel"), (np.nan, 0.0, "rel"), (0.1, np.inf, "offset")):
+        with pytest.raises(ParameterError, match=named):
+            K.distance_bounds(pb, 0, TA, 1, TB, rel=rel_bad, offset=offset_bad)
+    with pytest.raises(ShapeError, match="b=2"):
+        K.distance_bounds(pb, 0, TA, 2, TB, rel=0.1)
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -156,11 +156,11 @@ def _run_on_cluster(client, resolved, pending, url, retries, progress, done, tot
     # a machine whose cores all run workers, the client's work per chunk is taken from them.
     futures = client.map(run_chunk, pending, [url] * len(pending), retries=retries, pure=False,
                          key=[_task_key(resolved, chunk.index, run) for chunk in pending])
-    chunk_of = {future.key: chunk for future, chunk in zip(futures, pending)}
+    chunk_of = dict(zip(futures, pending))
     try:
         for future in distributed.as_completed(futures):
             if future.status == "error":
-                chunk, exc = chunk_of[future.key], future.exception()
+                chunk, exc = chunk_of[future], future.exception()
                 raise ChunkFailedError(
                     f"chunk {chunk.index} ({resolved.chunk_entries()[chunk.index]['scenes'][:3]}) failed "
                     f"after {retries} retries: {type(exc).__name__}: {exc}; chunks already written stay, "

@@ -25,6 +25,7 @@ __all__ = [
     "EPA_EPS_REL",
     "GJK_EPS_ABS",
     "GJK_EPS_REL",
+    "distance_bounds",
     "gjk_distance",
     "intersect",
     "signed_distance",
@@ -70,6 +71,19 @@ def gjk_distance(packed: PackedBodies, a: int, T_a, b: int, T_b):
     """(distance >= 0 [m], pA (3,), pB (3,)) between bodies a and b; 0 with a common point when overlapping."""
     a, b = _body(packed, a, "a"), _body(packed, b, "b")
     return _core.gjk_distance(packed.native, a, _pose(T_a, "T_a"), packed.native, b, _pose(T_b, "T_b"))
+
+
+def distance_bounds(packed: PackedBodies, a: int, T_a, b: int, T_b, *, rel: float, offset: float = 0.0):
+    """(lower, upper) [m] bounds of distance(a, b) from a GJK allowed to stop early, as certified
+    motion checks run it: once lower > ``offset`` and upper - lower <= ``rel`` (upper - offset),
+    0 <= rel < 1. A distance at most ``offset`` comes back exact (lower == upper)."""
+    a, b = _body(packed, a, "a"), _body(packed, b, "b")
+    r, o = float(rel), float(offset)
+    if not 0.0 <= r < 1.0:
+        raise ParameterError(f"rel must be in [0, 1), got {rel!r}")
+    if not np.isfinite(o):
+        raise ParameterError(f"offset must be finite [m], got {offset!r}")
+    return _core.distance_bounds(packed.native, a, _pose(T_a, "T_a"), packed.native, b, _pose(T_b, "T_b"), r, o)
 
 
 def signed_distance(packed: PackedBodies, a: int, T_a, b: int, T_b):

@@ -153,23 +153,25 @@ inline bool tetra_face(const Simplex& s, int i, int j, int k, int o, TetraBest& 
   return true;
 }
 
-// Closest point of the simplex to the origin; keeps only its support set (compacted in place,
-// lambdas set). Returns false when the origin is inside the tetrahedron.
-inline bool reduce(Simplex& s, Vec3& v) {
-  const int n = s.n;
-  if (n == 1) {
-    s.lambda[0] = 1.0;
-    v = s.w[0];
-    return true;
-  }
-  int mask;
-  double lam[4] = {0, 0, 0, 0};
-  if (n == 2) {
-    const Closest c = segment(s.w[0], s.w[1]);
-    mask = c.mask, lam[0] = c.l[0], lam[1] = c.l[1], v = c.v;
-  } else if (n == 3) {
-    const Closest c = triangle(s.w[0], s.w[1], s.w[2]);
-    mask = c.mask, lam[0] = c.l[0], lam[1] = c.l[1], lam[2] = c.l[2], v = c.v;
+// The closest point of simplex s to the origin: its support set (mask over s's vertices), their
+// weights and the point. `inside`: the origin is inside the tetrahedron (no point is set).
+struct SimplexClosest {
+  bool inside = false;
+  int mask = 0;
+  double lambda[4] = {1.0, 0.0, 0.0, 0.0};
+  Vec3 v;
+};
+
+inline SimplexClosest closest(const Simplex& s) {
+  SimplexClosest c;
+  if (s.n == 1) {
+    c.mask = 1, c.v = s.w[0];
+  } else if (s.n == 2) {
+    const Closest e = segment(s.w[0], s.w[1]);
+    c.mask = e.mask, c.lambda[0] = e.l[0], c.lambda[1] = e.l[1], c.v = e.v;
+  } else if (s.n == 3) {
+    const Closest t = triangle(s.w[0], s.w[1], s.w[2]);
+    c.mask = t.mask, c.lambda[0] = t.l[0], c.lambda[1] = t.l[1], c.lambda[2] = t.l[2], c.v = t.v;
   } else {
     TetraBest best;
     bool outside = false;
@@ -177,27 +179,41 @@ inline bool reduce(Simplex& s, Vec3& v) {
     outside |= tetra_face(s, 0, 3, 1, 2, best);
     outside |= tetra_face(s, 0, 2, 3, 1, best);
     outside |= tetra_face(s, 1, 3, 2, 0, best);
-    if (!outside) return false;
-    mask = best.mask;
-    for (int i = 0; i < 4; ++i) lam[i] = best.lambda[i];
-    v = best.v;
+    c.inside = !outside;
+    c.mask = best.mask;
+    for (int i = 0; i < 4; ++i) c.lambda[i] = best.lambda[i];
+    c.v = best.v;
   }
+  return c;
+}
+
+// Keeps only the support set of c in s (compacted in place, lambdas set).
+inline void keep_support_set(Simplex& s, const SimplexClosest& c) {
   int k = 0;
-  for (int i = 0; i < n; ++i) {
-    if (!(mask & (1 << i))) continue;
+  for (int i = 0; i < s.n; ++i) {
+    if (!(c.mask & (1 << i))) continue;
     if (k != i) {
       s.w[k] = s.w[i];
       s.a[k] = s.a[i];
       s.b[k] = s.b[i];
     }
-    s.lambda[k] = lam[i];
+    s.lambda[k] = c.lambda[i];
     ++k;
   }
   s.n = k;
-  return true;
 }
 
-// The GJK loop from simplex s: empty (a cold start) or seeded (reduced before the first support).
+// Witnesses of the closest point of simplex s: the lambda-weighted support points of A and B.
+inline void witnesses(const Simplex& s, Vec3& pa, Vec3& pb) {
+  pa = {}, pb = {};
+  for (int i = 0; i < s.n; ++i) {
+    pa = pa + s.lambda[i] * s.a[i];
+    pb = pb + s.lambda[i] * s.b[i];
+  }
+}
+
+// The GJK loop from simplex s: empty (a cold start) or seeded (reduced before the first support);
+// s receives the final simplex. Witnesses are formed from s only where the loop returns.
 inline GjkResult iterate(const PosedBody& A, const PosedBody& B, double below, double above, Simplex& s,
                          LooseStop loose) {
   Vec3 v = A.centre() - B.centre();
@@ -212,11 +228,13 @@ inline GjkResult iterate(const PosedBody& A, const PosedBody& B, double below, d
       const Vec3 w = sp.w();
       if (s.n > 0) {
         const double vv = norm2(v), vw = dot(v, w), vn = std::sqrt(vv);
-        if (vw > above * vn) return {GjkStatus::kAbove, vw / vn, pa, pb};  // lower bound vw/|v| > above
+        if (vw > above * vn) return {GjkStatus::kAbove, vw / vn, {}, {}};  // lower bound vw/|v| > above
         if (vv - vw <= vn * (kGjkEpsAbs + kGjkEpsRel * vn)) break;
         lower = std::max(lower, vw / vn);
-        if (lower > loose.offset && vn - lower <= loose.rel * (vn - loose.offset))
+        if (lower > loose.offset && vn - lower <= loose.rel * (vn - loose.offset)) {
+          witnesses(s, pa, pb);
           return {GjkStatus::kSeparated, vn, pa, pb, lower};
+        }
         bool duplicate = false;
         for (int i = 0; i < s.n; ++i) duplicate |= norm2(w - s.w[i]) <= 1e-30;
         if (duplicate) break;
@@ -227,20 +245,26 @@ inline GjkResult iterate(const PosedBody& A, const PosedBody& B, double below, d
       ++s.n;
     }
     seeded = false;
-    Vec3 nv;
-    if (!reduce(s, nv)) return {GjkStatus::kOverlap, 0.0, pa, pb};
-    const double nvv = norm2(nv);
-    if (nvv >= best_vv) break;  // no progress: the numerical floor
-    best_vv = nvv;
-    v = nv;
-    pa = {}, pb = {};
-    for (int i = 0; i < s.n; ++i) {
-      pa = pa + s.lambda[i] * s.a[i];
-      pb = pb + s.lambda[i] * s.b[i];
+    const SimplexClosest c = closest(s);
+    if (c.inside) return {GjkStatus::kOverlap, 0.0, s.a[0], s.b[0]};
+    const double nvv = norm2(c.v);
+    if (nvv >= best_vv) {  // no progress (the numerical floor): the last simplex stands
+      --s.n;
+      break;
     }
-    if (below >= 0.0 && nvv <= below * below) return {GjkStatus::kBelow, std::sqrt(nvv), pa, pb};
-    if (nvv <= kGjkZero * kGjkZero) return {GjkStatus::kOverlap, 0.0, pa, pb};
+    keep_support_set(s, c);
+    best_vv = nvv;
+    v = c.v;
+    if (below >= 0.0 && nvv <= below * below) {
+      witnesses(s, pa, pb);
+      return {GjkStatus::kBelow, std::sqrt(nvv), pa, pb};
+    }
+    if (nvv <= kGjkZero * kGjkZero) {
+      witnesses(s, pa, pb);
+      return {GjkStatus::kOverlap, 0.0, pa, pb};
+    }
   }
+  witnesses(s, pa, pb);
   return {GjkStatus::kSeparated, std::sqrt(best_vv), pa, pb};
 }
 

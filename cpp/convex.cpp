@@ -240,9 +240,14 @@ BodySet build_bodies(const BodySetInput& in) {
   for (size_t i = 1; i < in.adj_start.size(); ++i) require(in.adj_start[i] >= in.adj_start[i - 1], "adjacency ranges decrease");
   for (int32_t a : in.adj) require(a >= 0 && static_cast<size_t>(a) < in.vertices.size(), "adjacency index out of range");
   BodySet s;
+  s.clear();
   s.vertices = in.vertices;
-  s.adj_start = in.adj_start;
-  s.adj = in.adj;
+  for (size_t i = 0; i + 1 < in.adj_start.size(); ++i) {
+    const int begin = in.adj_start[i], end = in.adj_start[i + 1];
+    for (int j = begin; j < end; ++j) s.adj.push_back(in.adj[j]);
+    for (int j = end; (j - begin) % BodySet::kNeighbourBlock != 0; ++j) s.adj.push_back(in.adj[begin]);
+    s.adj_start.push_back(static_cast<int32_t>(s.adj.size()));
+  }
   s.elements.resize(E);
   for (size_t k = 0; k < E; ++k) {
     Element& e = s.elements[k];

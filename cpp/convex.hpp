@@ -52,7 +52,11 @@ class BodySet {
   std::vector<Body> bodies;
   std::vector<Element> elements;
   std::vector<Vec3> vertices;
-  std::vector<int32_t> adj_start, adj;  // hull edge graph over `vertices`, CSR, global indices
+  // Hull edge graph over `vertices`, CSR, global indices; each vertex's list is padded to a multiple
+  // of kNeighbourBlock by repeating its first neighbour, so climbs run whole blocks (a repeat never
+  // beats the best) and their loops end where the predictor expects.
+  std::vector<int32_t> adj_start, adj;
+  static constexpr int kNeighbourBlock = 8;
   std::vector<int32_t> tables;          // support-table rows, kDirections entries each
 
   int size() const { return static_cast<int>(bodies.size()); }
@@ -109,12 +113,14 @@ class BodySet {
     double bv = dot(v[cur], d);
     for (;;) {
       int next = -1;
-      for (int j = adj_start[cur]; j < adj_start[cur + 1]; ++j) {
-        const int nb = adj[j];
-        const double val = dot(v[nb], d);
-        if (val > bv) {
-          bv = val;
-          next = nb;
+      for (int j = adj_start[cur]; j < adj_start[cur + 1]; j += kNeighbourBlock) {
+        for (int k = 0; k < kNeighbourBlock; ++k) {
+          const int nb = adj[j + k];
+          const double val = dot(v[nb], d);
+          if (val > bv) {
+            bv = val;
+            next = nb;
+          }
         }
       }
       if (next < 0) return cur;

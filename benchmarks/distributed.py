@@ -82,7 +82,7 @@ def parse_args(argv):
     p.add_argument("--scenes-per-family", type=int, default=10, help="label: first K scenes of each family")
     p.add_argument("--limit", type=int, default=None, help="plan: problems per family (default all 100)")
     p.add_argument("--chunk-size", type=int, default=None,
-                   help="rows per chunk (default: label 20000 configurations, plan 4 problems)")
+                   help="rows per chunk (default: label 20000 configurations, plan 16 problems)")
     p.add_argument("--time-limit", type=float, default=10.0, help="plan: budget per problem [s]")
     p.add_argument("--rounds", type=int, default=3, help="warm rounds after the cold one (default 3)")
     p.add_argument("--serial", action="store_true", help="also time the serial run in this process")

@@ -124,7 +124,7 @@ def _shared_options(p: argparse.ArgumentParser) -> None:
                    help="seconds to wait for --scheduler to answer (default 10)")
     p.add_argument("--seed", type=int, default=0, help="job seed; every chunk's seed derives from it")
     p.add_argument("--chunk-size", type=_positive, default=None, metavar="K",
-                   help="rows per chunk and task (default: 4 problems, 20000 configurations)")
+                   help="rows per chunk and task (default: 16 problems, 20000 configurations)")
     p.add_argument("--srdf", metavar="FILE", help="SRDF whose <disable_collisions> pairs are not checked")
     p.add_argument("--package-dir", metavar="DIR", action="append", default=[],
                    help="folder holding ROS packages for package:// mesh URIs; repeat for several")

@@ -163,7 +163,7 @@ class PlanJob:
     robot: RobotSpec
     problems: MBMArchive | RequestFiles
     seed: int = 0
-    chunk_size: int = 4
+    chunk_size: int = 16
     time_limit: float = 10.0
     max_iterations: int = 100_000
     options: tuple[tuple[str, Any], ...] = ()

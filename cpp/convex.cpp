@@ -275,6 +275,11 @@ BodySet build_bodies(const BodySetInput& in) {
         const std::vector<int32_t> row = support_table(hull, start, adj);
         e.table = static_cast<int32_t>(s.tables.size() / kDirections);
         s.tables.insert(s.tables.end(), row.begin(), row.end());
+        if (e.vert_end - e.vert_begin <= kCompactMaxVertices) {
+          e.compact_table = static_cast<int32_t>(s.compact_tables.size() / kDirections);
+          const std::vector<uint16_t> compact = compact_support_table(row);
+          s.compact_tables.insert(s.compact_tables.end(), compact.begin(), compact.end());
+        }
       }
     }
   }
@@ -313,6 +318,7 @@ void append_bodies(BodySet& s, const BodySet& part) {
   const int32_t v0 = static_cast<int32_t>(s.vertices.size());
   const int32_t a0 = static_cast<int32_t>(s.adj.size());
   const int32_t t0 = static_cast<int32_t>(s.tables.size() / kDirections);
+  const int32_t c0 = static_cast<int32_t>(s.compact_tables.size() / kDirections);
   const size_t b0 = s.bodies.size(), el0 = s.elements.size();
   s.bodies.insert(s.bodies.end(), part.bodies.begin(), part.bodies.end());
   for (size_t b = b0; b < s.bodies.size(); ++b) s.bodies[b].elem_begin += e0, s.bodies[b].elem_end += e0;
@@ -322,11 +328,13 @@ void append_bodies(BodySet& s, const BodySet& part) {
     e.vert_begin += v0;
     e.vert_end += v0;
     if (e.table >= 0) e.table += t0;
+    if (e.compact_table >= 0) e.compact_table += c0;
   }
   s.vertices.insert(s.vertices.end(), part.vertices.begin(), part.vertices.end());
   for (size_t i = 1; i < part.adj_start.size(); ++i) s.adj_start.push_back(part.adj_start[i] + a0);
   for (int32_t a : part.adj) s.adj.push_back(a + v0);
   s.tables.insert(s.tables.end(), part.tables.begin(), part.tables.end());
+  s.compact_tables.insert(s.compact_tables.end(), part.compact_tables.begin(), part.compact_tables.end());
 }
 
 BodySet concat_bodies(const std::vector<const BodySet*>& parts) {

@@ -30,6 +30,7 @@ struct Element {
   double radius_add = 0.0;               // radius the support adds (spheres, capsules outside a core)
   int32_t vert_begin = 0, vert_end = 0;  // hull vertices [begin, end) of a point set
   int32_t table = -1;                    // support-table row, -1: scan the vertices
+  int32_t compact_table = -1;            // its compact row (small hulls; see compact_support_table)
 };
 
 // An oriented box: axes are the columns of R (row-major), centre and half sizes along them.
@@ -58,12 +59,13 @@ class BodySet {
   std::vector<int32_t> adj_start, adj;
   static constexpr int kNeighbourBlock = 8;
   std::vector<int32_t> tables;          // support-table rows, kDirections entries each
+  std::vector<uint16_t> compact_tables;  // compact rows of the small hulls', kDirections entries each
 
   int size() const { return static_cast<int>(bodies.size()); }
 
   // No bodies; the storage is kept for the next fill.
   void clear() {
-    bodies.clear(), elements.clear(), vertices.clear(), adj.clear(), tables.clear();
+    bodies.clear(), elements.clear(), vertices.clear(), adj.clear(), tables.clear(), compact_tables.clear();
     adj_start.assign(1, 0);
   }
 
@@ -100,12 +102,23 @@ class BodySet {
   int hull_support_vertex(const Element& e, Vec3 d, int from) const {
     const Vec3* v = vertices.data();
     if (from < 0) {
-      const int32_t entry = tables[static_cast<size_t>(e.table) * kDirections + direction_cell(d)];
-      if (entry >= 0) return e.vert_begin + entry;
-      const int32_t code = -1 - entry;
-      from = e.vert_begin + (code & 0xFFFF);
-      if (code >= (1 << 16)) {  // one of two candidates
-        const int other = e.vert_begin + (code >> 16) - 1;
+      constexpr int kUnique = -1, kClimb = -2;
+      int u, w;  // the support u (w = kUnique), a climb's start u (w = kClimb), or candidates u, w
+      const int cell = direction_cell(d);
+      if (e.compact_table >= 0) {
+        const uint16_t entry = compact_tables[static_cast<size_t>(e.compact_table) * kDirections + cell];
+        u = entry & 0xFF, w = entry >> 8;
+        w = w == kCompactUnique ? kUnique : w == kCompactClimb ? kClimb : w;
+      } else {
+        const int32_t entry = tables[static_cast<size_t>(e.table) * kDirections + cell];
+        const int32_t code = -1 - entry;
+        u = entry >= 0 ? entry : code & 0xFFFF;
+        w = entry >= 0 ? kUnique : code >= (1 << 16) ? (code >> 16) - 1 : kClimb;
+      }
+      from = e.vert_begin + u;
+      if (w == kUnique) return from;
+      if (w != kClimb) {  // one of two candidates
+        const int other = e.vert_begin + w;
         return dot(v[other], d) > dot(v[from], d) ? other : from;
       }
     }

@@ -50,4 +50,12 @@ inline int direction_cell(Vec3 d) {
 std::vector<int32_t> support_table(const std::vector<Vec3>& v, const std::vector<int32_t>& adj_start,
                                    const std::vector<int32_t>& adj);
 
+// A row in two bytes per entry, for hulls of at most kCompactMaxVertices vertices: half the
+// bytes of support_table's, so more of the rows a batch touches stay in cache. Low byte u, high
+// byte w: w = kCompactUnique, u is the support; w = kCompactClimb, a climb starts at u; else the
+// support is u or w.
+constexpr int kCompactMaxVertices = 254;
+constexpr int kCompactClimb = 254, kCompactUnique = 255;
+std::vector<uint16_t> compact_support_table(const std::vector<int32_t>& row);
+
 }  // namespace fieldplan

@@ -485,6 +485,21 @@ def test_hull_of_more_than_32767_vertices_climbs_exactly():
         assert abs(d @ s - d @ sb) <= 1e-12
 
 
+@pytest.mark.parametrize("n", [200, 254, 255, 320])
+def test_supports_equal_brute_force_either_side_of_the_compact_table_limit(n):
+    """Hulls of at most 254 vertices read two-byte table rows, larger ones the full rows: both
+    give the brute-force support (all n points on a sphere are hull vertices)."""
+    rng = np.random.default_rng(n)
+    p = rng.normal(size=(n, 3))
+    pb = pack_bodies([[CE.points(p / np.linalg.norm(p, axis=1)[:, None])]])
+    assert pb.reports[0].n_hull_vertices == n
+    for _ in range(2000):
+        d = rng.normal(size=3)
+        s = K.support(pb, 0, d, np.eye(4))
+        sb = K.support(pb, 0, d, np.eye(4), brute=True)
+        assert abs(d @ s - d @ sb) <= 1e-12
+
+
 def assert_body_pair_matches_coal(pb, ga, gb, TA, TB):
     """Bodies 0 and 1 of ``pb`` at poses TA, TB: signed distance equals coal's on
     geometries ``ga``, ``gb`` (1e-8 m apart, 1e-6 m near contact or overlapping)."""

@@ -217,6 +217,9 @@ void finish_body(BodySet& s, int b) {
     for (int k = body.elem_begin; k < body.elem_end; ++k) s.elements[k].radius_add = 0.0;
   }
   body.box = support_box(s, b);
+  const Element& first = s.elements[body.elem_begin];
+  const bool lone_hull = body.elem_end - body.elem_begin == 1 && first.kind == kPoints && first.table >= 0;
+  body.lone_hull = lone_hull ? body.elem_begin : -1;
 }
 
 void require(bool ok, const std::string& what) {
@@ -321,7 +324,11 @@ void append_bodies(BodySet& s, const BodySet& part) {
   const int32_t c0 = static_cast<int32_t>(s.compact_tables.size() / kDirections);
   const size_t b0 = s.bodies.size(), el0 = s.elements.size();
   s.bodies.insert(s.bodies.end(), part.bodies.begin(), part.bodies.end());
-  for (size_t b = b0; b < s.bodies.size(); ++b) s.bodies[b].elem_begin += e0, s.bodies[b].elem_end += e0;
+  for (size_t b = b0; b < s.bodies.size(); ++b) {
+    Body& body = s.bodies[b];
+    body.elem_begin += e0, body.elem_end += e0;
+    if (body.lone_hull >= 0) body.lone_hull += e0;
+  }
   s.elements.insert(s.elements.end(), part.elements.begin(), part.elements.end());
   for (size_t k = el0; k < s.elements.size(); ++k) {
     Element& e = s.elements[k];

@@ -46,6 +46,7 @@ struct Body {
   double radius = 0.0;       // encloses every element exactly
   double core_radius = 0.0;  // radius factored out of a body of equal-radius spheres/capsules
   OrientedBox box;           // body frame, encloses the body (radius included)
+  int32_t lone_hull = -1;    // its element when the body is one point set with a support table
 };
 
 class BodySet {
@@ -88,12 +89,7 @@ class BodySet {
   }
 
   // The element of body b when the body is one point set with a support table, else -1.
-  int lone_hull_element(int b) const {
-    const Body& body = bodies[b];
-    if (body.elem_end - body.elem_begin != 1) return -1;
-    const Element& e = elements[body.elem_begin];
-    return e.kind == kPoints && e.table >= 0 ? body.elem_begin : -1;
-  }
+  int lone_hull_element(int b) const { return bodies[b].lone_hull; }
 
   // Support vertex (global index) of tabled point-set element e in body-frame direction d: the
   // table's answer, or a hill climb over the edge graph from the table's start or, when it is

@@ -60,7 +60,7 @@ class BodySet {
   std::vector<int32_t> adj_start, adj;
   static constexpr int kNeighbourBlock = 8;
   std::vector<int32_t> tables;          // support-table rows, kDirections entries each
-  std::vector<uint16_t> compact_tables;  // compact rows of the small hulls', kDirections entries each
+  std::vector<uint16_t> compact_tables;  // small hulls' rows, two bytes an entry (compact_support_table)
 
   int size() const { return static_cast<int>(bodies.size()); }
 
@@ -98,23 +98,14 @@ class BodySet {
   int hull_support_vertex(const Element& e, Vec3 d, int from) const {
     const Vec3* v = vertices.data();
     if (from < 0) {
-      constexpr int kUnique = -1, kClimb = -2;
-      int u, w;  // the support u (w = kUnique), a climb's start u (w = kClimb), or candidates u, w
-      const int cell = direction_cell(d);
-      if (e.compact_table >= 0) {
-        const uint16_t entry = compact_tables[static_cast<size_t>(e.compact_table) * kDirections + cell];
-        u = entry & 0xFF, w = entry >> 8;
-        w = w == kCompactUnique ? kUnique : w == kCompactClimb ? kClimb : w;
-      } else {
-        const int32_t entry = tables[static_cast<size_t>(e.table) * kDirections + cell];
-        const int32_t code = -1 - entry;
-        u = entry >= 0 ? entry : code & 0xFFFF;
-        w = entry >= 0 ? kUnique : code >= (1 << 16) ? (code >> 16) - 1 : kClimb;
-      }
-      from = e.vert_begin + u;
-      if (w == kUnique) return from;
-      if (w != kClimb) {  // one of two candidates
-        const int other = e.vert_begin + w;
+      const size_t cell = static_cast<size_t>(direction_cell(d));
+      const TableEntry t = e.compact_table >= 0
+                               ? compact_entry(compact_tables[static_cast<size_t>(e.compact_table) * kDirections + cell])
+                               : table_entry(tables[static_cast<size_t>(e.table) * kDirections + cell]);
+      from = e.vert_begin + t.u;
+      if (t.w == TableEntry::kUnique) return from;
+      if (t.w != TableEntry::kClimb) {  // one of two candidates
+        const int other = e.vert_begin + t.w;
         return dot(v[other], d) > dot(v[from], d) ? other : from;
       }
     }

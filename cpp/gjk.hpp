@@ -173,9 +173,10 @@ inline SimplexClosest closest(const Simplex& s) {
     const Closest t = triangle(s.w[0], s.w[1], s.w[2]);
     c.mask = t.mask, c.lambda[0] = t.l[0], c.lambda[1] = t.l[1], c.lambda[2] = t.l[2], c.v = t.v;
   } else {
-    // The newest vertex is 3; the old triangle 012 is where the last closest point lay, and the
-    // origin is on vertex 3's side of it unless the step made no progress: it is tested last,
-    // only when no face through vertex 3 has the origin outside.
+    // The newest vertex is 3 and the old triangle 012 held the last closest point, so the origin
+    // is on vertex 3's side of it unless the step made no progress: 012 is tested only when no
+    // face through vertex 3 has the origin outside. (A seeded simplex may break this order; the
+    // point found is still one of the simplex, and the loop goes on from it.)
     TetraBest best;
     bool outside = false;
     outside |= tetra_face(s, 0, 3, 1, 2, best);

@@ -132,15 +132,9 @@ std::vector<int32_t> support_table(const std::vector<Vec3>& v, const std::vector
 std::vector<uint16_t> compact_support_table(const std::vector<int32_t>& row) {
   std::vector<uint16_t> out(row.size());
   for (size_t c = 0; c < row.size(); ++c) {
-    int u, w;
-    if (row[c] >= 0) {
-      u = row[c], w = kCompactUnique;
-    } else {
-      const int32_t code = -1 - row[c];
-      u = code & 0xFFFF;
-      w = code >= (1 << 16) ? (code >> 16) - 1 : kCompactClimb;
-    }
-    out[c] = static_cast<uint16_t>(u | (w << 8));
+    const TableEntry t = table_entry(row[c]);
+    const int w = t.w == TableEntry::kUnique ? kCompactUnique : t.w == TableEntry::kClimb ? kCompactClimb : t.w;
+    out[c] = static_cast<uint16_t>(t.u | (w << 8));
   }
   return out;
 }

@@ -50,12 +50,29 @@ inline int direction_cell(Vec3 d) {
 std::vector<int32_t> support_table(const std::vector<Vec3>& v, const std::vector<int32_t>& adj_start,
                                    const std::vector<int32_t>& adj);
 
+// An entry read out, in local vertex indices: the support u (w = kUnique), a climb's start u
+// (w = kClimb), or the two candidates u and w.
+struct TableEntry {
+  static constexpr int kUnique = -1, kClimb = -2;
+  int u, w;
+};
+
+inline TableEntry table_entry(int32_t entry) {
+  if (entry >= 0) return {entry, TableEntry::kUnique};
+  const int32_t code = -1 - entry;
+  return {code & 0xFFFF, code >= (1 << 16) ? (code >> 16) - 1 : TableEntry::kClimb};
+}
+
 // A row in two bytes per entry, for hulls of at most kCompactMaxVertices vertices: half the
 // bytes of support_table's, so more of the rows a batch touches stay in cache. Low byte u, high
-// byte w: w = kCompactUnique, u is the support; w = kCompactClimb, a climb starts at u; else the
-// support is u or w.
+// byte w, or kCompactUnique / kCompactClimb for TableEntry's kUnique / kClimb.
 constexpr int kCompactMaxVertices = 254;
 constexpr int kCompactClimb = 254, kCompactUnique = 255;
 std::vector<uint16_t> compact_support_table(const std::vector<int32_t>& row);
+
+inline TableEntry compact_entry(uint16_t entry) {
+  const int w = entry >> 8;
+  return {entry & 0xFF, w == kCompactUnique ? TableEntry::kUnique : w == kCompactClimb ? TableEntry::kClimb : w};
+}
 
 }  // namespace fieldplan

@@ -88,9 +88,6 @@ class BodySet {
     return v[hull_support_vertex(e, d, -1)];
   }
 
-  // The element of body b when the body is one point set with a support table, else -1.
-  int lone_hull_element(int b) const { return bodies[b].lone_hull; }
-
   // Support vertex (global index) of tabled point-set element e in body-frame direction d: the
   // table's answer, or a hill climb over the edge graph from the table's start or, when it is
   // >= 0, from vertex `from` (a recent support, a few steps away). On a convex hull a vertex no

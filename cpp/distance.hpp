@@ -77,10 +77,6 @@ inline DistanceResult distance(const PosedBody& A, const PosedBody& B, bool sign
     }
     return {DistanceStatus::kSeparated, g.value - ra - rb, pa, pb, g.lower - ra - rb};
   }
-  if (m.simplex.n == 1 || m.simplex.n == 4) {
-    pa = m.simplex.a[0];
-    pb = m.simplex.b[0];
-  }
   if (!signed_distance) return {DistanceStatus::kOverlap, 0.0, pa, pb};
   const EpaResult e = epa(A, B, m.simplex, pa, pb, m.epa);
   const Vec3 n = e.normal;

@@ -63,10 +63,6 @@ struct EpaScratch {
 inline EpaResult epa(const PosedBody& A, const PosedBody& B, const Simplex& s, Vec3 ga, Vec3 gb, EpaScratch& m) {
   constexpr double kInf = std::numeric_limits<double>::infinity();
   for (int i = 0; i < s.n; ++i) m.add(i, {s.a[i], s.b[i]});
-  if (s.n == 1 || s.n == 4) {  // GJK wrote no witnesses for an enclosing tetrahedron: vertex 0
-    ga = m.VA[0];
-    gb = m.VB[0];
-  }
   int nv = s.n;
   if (nv == 1) {
     bool found = false;

@@ -31,7 +31,7 @@ struct HintedSupport {
   const PosedBody& body;
   int element;    // the body's hull element, -1: the body's own support
   int last = -1;  // the last support vertex
-  explicit HintedSupport(const PosedBody& b) : body(b), element(b.set->lone_hull_element(b.index)) {}
+  explicit HintedSupport(const PosedBody& b) : body(b), element(b.set->bodies[b.index].lone_hull) {}
   Vec3 operator()(Vec3 d) {
     if (element < 0) return body.support(d);
     const Pose& T = *body.pose;
@@ -54,7 +54,8 @@ struct GjkResult {
   GjkStatus status;
   double value;  // kSeparated: core distance (an upper bound of it after a loose stop); kBelow: an
                  // upper bound; kAbove: a lower bound
-  Vec3 pa, pb;   // core witnesses of the closest simplex point (kSeparated, kBelow)
+  Vec3 pa, pb;   // core witnesses of the closest simplex point (kSeparated, kBelow, kOverlap; for
+                 // an enclosing tetrahedron, of its vertex 0)
   double lower = value;  // kSeparated: a lower bound of the core distance (value unless stopped loose)
 };
 

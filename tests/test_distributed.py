@@ -379,3 +379,23 @@ def test_missing_extra_raises_import_error_naming_it(module, panda, tmp_path, mo
         else:
             run_job(LabelJob(panda, n=10), tmp_path)
     assert isinstance(info.value, ImportError)
+
+
+def test_chunks_cancelled_on_the_cluster_raise_chunk_failed_and_resume(panda, client, tmp_path):
+    """Another client cancelling the job's tasks: a typed error naming the chunk, not Dask's."""
+    import distributed
+
+    from fieldplan.distributed import ChunkFailedError
+
+    # chunks of about 0.1 s: when the first is in, most of the others have not started
+    job = resolve_job(LabelJob(panda, n=100_000, chunk_size=10_000, seed=3))
+
+    def cancel_the_rest(done, total):
+        if done == 1:
+            client.cancel([distributed.Future(key, client) for key in list(client.futures)])
+
+    with pytest.raises(ChunkFailedError, match="was cancelled on the cluster"):
+        run_job(job, tmp_path / "out", client=client, progress=cancel_the_rest)
+    assert not dataset_status(tmp_path / "out").complete
+    assert run_job(job, tmp_path / "out", client=client).written != ()
+    assert dataset_status(tmp_path / "out").complete

@@ -340,3 +340,40 @@ def test_native_obstacles_refuse_bad_input():
     with pytest.raises(ValueError, match="does not exist"):
         ch._native.set_obstacles([ball], np.eye(4)[None], np.zeros(1), [np.array([len(ch.body_links)], np.int32)])
     assert ch._native.n_pairs(2) == 2  # the world refused them all: still the one ball of above
+
+
+def test_hull_obstacles_after_others_measure_as_alone():
+    """The world joins its obstacles' bodies into one set, shifting each hull's vertex, table and
+    element indices; hulls of 100 and 40 vertices (two-byte table rows) and of 300 (full rows),
+    behind a box, measure as each one packed alone with the ball."""
+    from planning_worlds import point_robot
+
+    from fieldplan.geometry.scene import ConvexMesh
+
+    rng = np.random.default_rng(3)
+    scene = Scene()
+    scene.add("box", Box((0.2, 0.2, 0.2)), position=(0.0, 0.6, 0.0))
+    hulls = {}
+    for name, n, centre in (("h100", 100, (0.5, 0.0, 0.0)), ("h300", 300, (-0.5, 0.0, 0.0)),
+                            ("h40", 40, (0.0, -0.5, 0.2))):
+        p = rng.normal(size=(n, 3))
+        v = 0.15 * p / np.linalg.norm(p, axis=1)[:, None]
+        scene.add(name, ConvexMesh(v), position=centre)
+        hulls[name] = (v, centre)
+    r = 0.05
+    checker = CollisionChecker(point_robot(3, radius=r), scene=scene)
+    Q = rng.uniform(-0.9, 0.9, size=(200, 3))
+    got = checker.pair_distances(Q, scope="world")
+    for k, (_, obstacle) in enumerate(got.pairs):
+        if obstacle == "box":
+            continue
+        v, centre = hulls[obstacle]
+        pb = pack_bodies([[ConvexElement.sphere(r)], [ConvexElement.points(v)]])
+        assert pb.reports[1].n_hull_vertices == len(v) and not pb.reports[1].brute_force
+        T_obstacle = np.eye(4)
+        T_obstacle[:3, 3] = centre
+        for q, d in zip(Q, got.distances[:, k]):
+            T_ball = np.eye(4)
+            T_ball[:3, 3] = q
+            alone, _, _ = narrowphase.signed_distance(pb, 0, T_ball, 1, T_obstacle)
+            assert abs(d - alone) <= 1e-9, (obstacle, q, d, alone)

@@ -159,12 +159,13 @@ def _run_on_cluster(client, resolved, pending, url, retries, progress, done, tot
     chunk_of = dict(zip(futures, pending))
     try:
         for future in distributed.as_completed(futures):
-            if future.status == "error":
+            if future.status != "finished":  # an error after its retries, or cancelled
                 chunk, exc = chunk_of[future], future.exception()
+                why = (f"failed after {retries} retries: {type(exc).__name__}: {exc}" if exc is not None
+                       else f"was {future.status} on the cluster")
                 raise ChunkFailedError(
-                    f"chunk {chunk.index} ({resolved.chunk_entries()[chunk.index]['scenes'][:3]}) failed "
-                    f"after {retries} retries: {type(exc).__name__}: {exc}; chunks already written stay, "
-                    f"rerun the job to resume"
+                    f"chunk {chunk.index} ({resolved.chunk_entries()[chunk.index]['scenes'][:3]}) {why}; "
+                    f"chunks already written stay, rerun the job to resume"
                 ) from exc
             done += 1
             if progress is not None:

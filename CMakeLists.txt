@@ -18,6 +18,7 @@ find_package(nanobind CONFIG REQUIRED)
 # no FMA contraction, so results do not depend on the instruction set; errno is never read.
 add_library(fieldplan_core STATIC
   cpp/batch.cpp
+  cpp/buffer_pool.cpp
   cpp/convex.cpp
   cpp/field.cpp
   cpp/hull.cpp

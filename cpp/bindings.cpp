@@ -28,6 +28,7 @@
 #include <vector>
 
 #include "batch.hpp"
+#include "buffer_pool.hpp"
 #include "convex.hpp"
 #include "distance.hpp"
 #include "field.hpp"
@@ -65,18 +66,33 @@ constexpr int numpy_type<int32_t>() { return NPY_INT32; }
 template <>
 constexpr int numpy_type<bool>() { return NPY_BOOL; }
 
-// An output array: made by numpy (with the GIL held), filled in C++ (the GIL may be released
-// meanwhile), then handed over. numpy's own allocation is used because an array exported by
-// nanobind passes through numpy.asarray, a cost comparable to a whole single-pair query.
+// An output array: made as a numpy array (with the GIL held), filled in C++ (the GIL may be
+// released meanwhile), then handed over. numpy's array type is used because an array exported by
+// nanobind passes through numpy.asarray, a cost comparable to a whole single-pair query. Large
+// outputs live in a BufferPool buffer, returned to the pool when the array dies.
 template <class T>
 class Output {
  public:
   explicit Output(std::initializer_list<size_t> shape) {
     npy_intp dims[NPY_MAXDIMS];
     int nd = 0;
-    for (const size_t n : shape) dims[nd++] = static_cast<npy_intp>(n);
-    array_ = nb::steal(PyArray_SimpleNew(nd, dims, numpy_type<T>()));
+    size_t bytes = sizeof(T);
+    for (const size_t n : shape) dims[nd++] = static_cast<npy_intp>(n), bytes *= n;
+    if (bytes < BufferPool::kMinBytes) {
+      array_ = nb::steal(PyArray_SimpleNew(nd, dims, numpy_type<T>()));
+      if (!array_.is_valid()) throw nb::python_error();
+      return;
+    }
+    auto buffer = std::make_unique<Buffer>(BufferPool::instance().take(bytes));
+    void* data = buffer->bytes.get();
+    nb::capsule owner(buffer.get(), [](void* p) noexcept {
+      const std::unique_ptr<Buffer> b(static_cast<Buffer*>(p));
+      BufferPool::instance().give(std::move(*b));
+    });
+    buffer.release();  // the capsule owns it now
+    array_ = nb::steal(PyArray_SimpleNewFromData(nd, dims, numpy_type<T>(), data));
     if (!array_.is_valid()) throw nb::python_error();
+    if (PyArray_SetBaseObject(numpy_array(), owner.release().ptr()) < 0) throw nb::python_error();
   }
   T* data() { return static_cast<T*>(PyArray_DATA(numpy_array())); }
   nb::object to_numpy() { return std::move(array_); }
@@ -766,6 +782,8 @@ NB_MODULE(_core, m) {
   m.attr("EPA_EPS_ABS") = kEpaEpsAbs;
   m.attr("EPA_EPS_REL") = kEpaEpsRel;
 
+  m.def("kept_output_bytes", [] { return BufferPool::instance().kept_bytes(); },
+        "Bytes of freed large outputs the core keeps for reuse (at most BufferPool::kMaxKeptBytes).");
   m.def("num_threads", [] { return ThreadPool::instance().size(); }, "Threads a parallel query uses.");
   m.def("set_num_threads", [](int n) {
     expect(n >= 1, "the thread count must be >= 1");

@@ -377,3 +377,46 @@ def test_hull_obstacles_after_others_measure_as_alone():
             T_ball[:3, 3] = q
             alone, _, _ = narrowphase.signed_distance(pb, 0, T_ball, 1, T_obstacle)
             assert abs(d - alone) <= 1e-9, (obstacle, q, d, alone)
+
+
+def test_large_outputs_reuse_freed_buffers_and_answer_as_fresh(panda_world):
+    """Outputs of 64 KB and more come from buffers the core keeps once their arrays die; an output
+    in a reused buffer holds the new answer, every element written (distances, witnesses, cutoff
+    NaNs), exactly as one in fresh memory."""
+    from fieldplan import _core
+
+    rng = np.random.default_rng(11)
+    Q1, Q2 = uniform(panda_world, rng, 400), uniform(panda_world, rng, 400)
+    held = panda_world.pair_distances(Q1, scope="all")
+    fresh = panda_world.pair_distances(Q2, scope="all")  # new memory: `held` keeps the kept buffers busy
+    fresh_cut = panda_world.pair_distances(Q2, scope="all", cutoff=0.05)
+    assert np.isinf(fresh_cut.distances).any() and np.isnan(fresh_cut.points_a).any()
+    used = {a.__array_interface__["data"][0] for a in (held.distances, held.points_a, held.points_b)}
+    del held
+    kept = _core.kept_output_bytes()
+    assert kept >= sum(Q1.shape[0] * len(panda_world.pairs("all")) * 8 * k for k in (1, 3, 3))
+    again = panda_world.pair_distances(Q2, scope="all", cutoff=0.05)
+    arrays = (again.distances, again.points_a, again.points_b)
+    assert {a.__array_interface__["data"][0] for a in arrays} <= used  # written into the freed buffers
+    assert _core.kept_output_bytes() < kept
+    for got, want in zip(arrays, (fresh_cut.distances, fresh_cut.points_a, fresh_cut.points_b)):
+        np.testing.assert_array_equal(got, want)
+    del again
+    np.testing.assert_array_equal(panda_world.pair_distances(Q2, scope="all").distances, fresh.distances)
+
+
+def test_kept_output_memory_is_bounded(panda_world):
+    """The core keeps at most 128 MB of freed outputs, and never one output larger than that."""
+    from fieldplan import _core
+
+    limit = 128 << 20
+    P = len(panda_world.pairs("self"))
+    Q = uniform(panda_world, np.random.default_rng(12), 60_000)  # 20 pairs: outputs of 9.6, 28.8, 28.8 MB
+    results = [panda_world.pair_distances(Q, scope="self", cutoff=0.0) for _ in range(3)]
+    del results
+    assert 57 * 10**6 < _core.kept_output_bytes() <= limit
+    big = uniform(panda_world, np.random.default_rng(13), limit // (P * 24) + 1000)
+    result = panda_world.pair_distances(big, scope="self", cutoff=0.0)
+    assert result.points_a.nbytes > limit
+    del result
+    assert _core.kept_output_bytes() <= limit  # the witnesses, each beyond the limit, were freed

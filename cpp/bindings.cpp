@@ -228,13 +228,24 @@ KinematicTree make_tree(const InI& order, const InI& parent, const InI& kind, co
   return k;
 }
 
-void fk(const KinematicTree& k, const InF& Q, OutF out, int threads, bool stream) {
+// Link poses of Q into `out`, or (None) into a new array, which is returned.
+nb::object fk(const KinematicTree& k, const InF& Q, std::optional<OutF> out, int threads, bool stream) {
   const int64_t N = Q.ndim() == 2 ? static_cast<int64_t>(Q.shape(0)) : -1;
   expect_shape(Q, {N, k.n_dof}, "Q");
-  expect_shape(out, {N, k.n_links, 4, 4}, "out");
-  const bool aligned = reinterpret_cast<uintptr_t>(out.data()) % 16 == 0;
-  nb::gil_scoped_release release;
-  fk_batch(k, Q.data(), N, threads, stream && aligned, out.data());
+  if (out) {
+    expect_shape(*out, {N, k.n_links, 4, 4}, "out");
+    const bool aligned = reinterpret_cast<uintptr_t>(out->data()) % 16 == 0;
+    nb::gil_scoped_release release;
+    fk_batch(k, Q.data(), N, threads, stream && aligned, out->data());
+    return nb::none();
+  }
+  Output<double> poses({static_cast<size_t>(N), static_cast<size_t>(k.n_links), size_t{4}, size_t{4}});
+  const bool aligned = reinterpret_cast<uintptr_t>(poses.data()) % 16 == 0;
+  {
+    nb::gil_scoped_release release;
+    fk_batch(k, Q.data(), N, threads, stream && aligned, poses.data());
+  }
+  return poses.to_numpy();
 }
 
 nb::tuple points_and_jacobians(const KinematicTree& k, const InF& Q, const InI& links, const InF& points, int threads) {
@@ -796,7 +807,7 @@ NB_MODULE(_core, m) {
            "offset"_a, "n_dof"_a)
       .def_ro("n_links", &KinematicTree::n_links)
       .def_ro("n_dof", &KinematicTree::n_dof)
-      .def("fk", &fk, "Q"_a, "out"_a, "threads"_a, "stream"_a)
+      .def("fk", &fk, "Q"_a, "out"_a.none(), "threads"_a, "stream"_a)
       .def("points_and_jacobians", &points_and_jacobians, "Q"_a, "links"_a, "points"_a, "threads"_a);
 
   nb::class_<BodySet>(m, "BodySet")

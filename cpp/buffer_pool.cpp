@@ -1,8 +1,33 @@
 #include "buffer_pool.hpp"
 
+#include <new>
 #include <utility>
 
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
 namespace fieldplan {
+
+namespace {
+
+constexpr size_t kHugePage = size_t{2} << 20;
+
+Buffer allocate(size_t bytes) {
+  const size_t alignment = bytes >= BufferPool::kHugePageBytes ? kHugePage : size_t{64};
+  Buffer b;
+  // operator new[] leaves the bytes uninitialised: nothing touches the pages before the query.
+  b.bytes = {static_cast<std::byte*>(::operator new[](bytes, std::align_val_t{alignment})), AlignedFree{alignment}};
+  b.capacity = bytes;
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  if (alignment == kHugePage) madvise(b.bytes.get(), bytes, MADV_HUGEPAGE);  // advice only: failure is harmless
+#endif
+  return b;
+}
+
+}  // namespace
+
+void AlignedFree::operator()(std::byte* p) const { ::operator delete[](p, std::align_val_t{alignment}); }
 
 BufferPool& BufferPool::instance() {
   static BufferPool pool;
@@ -24,7 +49,7 @@ Buffer BufferPool::take(size_t bytes) {
       return b;
     }
   }
-  return {std::unique_ptr<std::byte[]>(new std::byte[bytes]), bytes};  // default-initialised: not zeroed
+  return allocate(bytes);
 }
 
 void BufferPool::give(Buffer b) {

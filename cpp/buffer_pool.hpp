@@ -14,8 +14,14 @@
 
 namespace fieldplan {
 
+// Frees a buffer's bytes with the alignment they were allocated with.
+struct AlignedFree {
+  size_t alignment;
+  void operator()(std::byte* p) const;
+};
+
 struct Buffer {
-  std::unique_ptr<std::byte[]> bytes;
+  std::unique_ptr<std::byte[], AlignedFree> bytes{nullptr, AlignedFree{alignof(std::max_align_t)}};
   size_t capacity = 0;  // [bytes]
 };
 
@@ -24,6 +30,9 @@ class BufferPool {
   static constexpr size_t kMinBytes = size_t{1} << 16;  // smaller blocks: malloc's heap reuses them already
   static constexpr size_t kMaxKept = 16;
   static constexpr size_t kMaxKeptBytes = size_t{128} << 20;
+  // From this size on, buffers start on a 2 MB boundary and ask the kernel for huge pages (as
+  // numpy does for its own arrays): a first write then faults once per 2 MB instead of per 4 KB.
+  static constexpr size_t kHugePageBytes = size_t{4} << 20;
 
   static BufferPool& instance();
 

@@ -416,7 +416,7 @@ def test_large_batches_stream_the_same_poses(parallel):
     Q = np.random.default_rng(19).uniform(-3, 3, size=(N, kin.n_dof))
     h = N // 2  # each half is below STREAM_BYTES: ordinary stores
     ref = np.concatenate([kin.fk(Q[:h], parallel=parallel), kin.fk(Q[h:], parallel=parallel)])
-    assert_close(kin.fk(Q, parallel=parallel), ref, 0)  # fresh result: ordinary stores
+    assert_close(kin.fk(Q, parallel=parallel), ref, 0)  # a new result past STREAM_BYTES: streamed too
     out = np.full((N, kin.n_links, 4, 4), np.nan)
     assert kin.fk(Q, parallel=parallel, out=out) is out
     assert_close(out, ref, 0)

@@ -406,13 +406,15 @@ def test_large_outputs_reuse_freed_buffers_and_answer_as_fresh(panda_world):
 
 
 def test_kept_output_memory_is_bounded(panda_world):
-    """The core keeps at most 128 MB of freed outputs, and never one output larger than that."""
+    """The core keeps at most 128 MB of freed outputs, and never one output larger than that; outputs
+    of 4 MB or more start on a 2 MB boundary, where the kernel can back them with huge pages."""
     from fieldplan import _core
 
     limit = 128 << 20
     P = len(panda_world.pairs("self"))
     Q = uniform(panda_world, np.random.default_rng(12), 60_000)  # 20 pairs: outputs of 9.6, 28.8, 28.8 MB
     results = [panda_world.pair_distances(Q, scope="self", cutoff=0.0) for _ in range(3)]
+    assert all(r.points_a.__array_interface__["data"][0] % (2 << 20) == 0 for r in results)  # huge-page aligned
     del results
     assert 57 * 10**6 < _core.kept_output_bytes() <= limit
     big = uniform(panda_world, np.random.default_rng(13), limit // (P * 24) + 1000)

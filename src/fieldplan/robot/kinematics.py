@@ -287,8 +287,8 @@ class Kinematics:
     def fk(self, q, *, parallel: bool | None = None, out: np.ndarray | None = None) -> np.ndarray:
         """World transforms ``T_world_link`` of every link, (..., n_links, 4, 4) float64.
 
-        Link axis in ``link_names`` order. ``parallel``: use the ``prange``
-        kernel (``None``: when the batch has >= ``PARALLEL_THRESHOLD`` configs).
+        Link axis in ``link_names`` order. ``parallel``: share the batch among
+        the core's threads (``None``: when it has >= ``PARALLEL_THRESHOLD`` configs).
         ``out``: optional C-contiguous float64 buffer of the result shape, reused
         and returned (saves the allocation for repeated large batches); one larger
         than :data:`STREAM_BYTES` is written with non-temporal stores, past the caches.
@@ -299,21 +299,19 @@ class Kinematics:
         Q = np.ascontiguousarray(q.reshape(N, self.n_dof))
         shape = lead + (self.n_links, 4, 4)
         if out is None:
-            result = np.empty(shape)
-        else:
-            if (
-                not isinstance(out, np.ndarray)
-                or out.shape != shape
-                or out.dtype != np.float64
-                or not out.flags.c_contiguous
-                or not out.flags.writeable
-            ):
-                got = (getattr(out, "shape", None), getattr(out, "dtype", type(out).__name__))
-                raise ShapeError(f"out must be a writeable C-contiguous float64 array {shape}; got {got}")
-            result = out
-        stream = out is not None and result.nbytes > STREAM_BYTES
-        self.native.fk(Q, result.reshape(N, self.n_links, 4, 4), self._threads(parallel, N), stream)
-        return result
+            stream = N * self.n_links * 16 * 8 > STREAM_BYTES
+            return self.native.fk(Q, None, self._threads(parallel, N), stream).reshape(shape)
+        if (
+            not isinstance(out, np.ndarray)
+            or out.shape != shape
+            or out.dtype != np.float64
+            or not out.flags.c_contiguous
+            or not out.flags.writeable
+        ):
+            got = (getattr(out, "shape", None), getattr(out, "dtype", type(out).__name__))
+            raise ShapeError(f"out must be a writeable C-contiguous float64 array {shape}; got {got}")
+        self.native.fk(Q, out.reshape(N, self.n_links, 4, 4), self._threads(parallel, N), out.nbytes > STREAM_BYTES)
+        return out
 
     def link_pose(self, q, link) -> np.ndarray:
         """``T_world_link`` of one link, (..., 4, 4)."""

@@ -82,7 +82,7 @@ def parse_args(argv):
     p.add_argument("--scenes-per-family", type=int, default=10, help="label: first K scenes of each family")
     p.add_argument("--limit", type=int, default=None, help="plan: problems per family (default all 100)")
     p.add_argument("--chunk-size", type=int, default=None,
-                   help="rows per chunk (default: label 20000 configurations, plan 16 problems)")
+                   help="rows per chunk (default: the job's, LabelJob 20000 configurations, PlanJob 16 problems)")
     p.add_argument("--time-limit", type=float, default=10.0, help="plan: budget per problem [s]")
     p.add_argument("--rounds", type=int, default=3, help="warm rounds after the cold one (default 3)")
     p.add_argument("--serial", action="store_true", help="also time the serial run in this process")
@@ -93,13 +93,14 @@ def parse_args(argv):
 def make_job(args):
     urdf, srdf = robot_files("panda")
     robot = RobotSpec(urdf, srdf=srdf)
+    sizing = {} if args.chunk_size is None else {"chunk_size": args.chunk_size}  # else the jobs' defaults
     if args.work == "label":
         n_scenes = 7 * args.scenes_per_family
         per_scene = -(-args.configs // n_scenes)
         return LabelJob(robot, MBMArchive(str(args.archive), limit=args.scenes_per_family), n=per_scene,
-                        seed=args.seed, chunk_size=args.chunk_size or 20_000)
+                        seed=args.seed, **sizing)
     return PlanJob(robot, MBMArchive(str(args.archive), limit=args.limit), seed=args.seed,
-                   chunk_size=args.chunk_size or 4, time_limit=args.time_limit)
+                   time_limit=args.time_limit, **sizing)
 
 
 def timed_run(resolved, client, scratch: Path, name: str):

@@ -1,10 +1,9 @@
 // Memory kept for large query outputs.
 //
 // The first write to freshly mapped memory costs the kernel a page fault and a zeroed page every
-// 4 KB; a batch query writing its outputs to new memory pays that inside its own loop (for all
-// pair distances, 1.1 KB a configuration, several per cent of the query). Buffers handed back when
-// their arrays die are kept, within limits, and serve later outputs of a size they fit, so a loop
-// of batch calls writes into memory that is already mapped.
+// 4 KB; a batch query writing its outputs to new memory pays that inside its own loop. Buffers
+// handed back when their arrays die are kept, within limits, and serve later outputs of a size
+// they fit, so a loop of batch calls writes into memory that is already mapped.
 #pragma once
 
 #include <cstddef>

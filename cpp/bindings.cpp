@@ -232,20 +232,18 @@ KinematicTree make_tree(const InI& order, const InI& parent, const InI& kind, co
 nb::object fk(const KinematicTree& k, const InF& Q, std::optional<OutF> out, int threads, bool stream) {
   const int64_t N = Q.ndim() == 2 ? static_cast<int64_t>(Q.shape(0)) : -1;
   expect_shape(Q, {N, k.n_dof}, "Q");
-  if (out) {
+  std::optional<Output<double>> poses;
+  if (out)
     expect_shape(*out, {N, k.n_links, 4, 4}, "out");
-    const bool aligned = reinterpret_cast<uintptr_t>(out->data()) % 16 == 0;
-    nb::gil_scoped_release release;
-    fk_batch(k, Q.data(), N, threads, stream && aligned, out->data());
-    return nb::none();
-  }
-  Output<double> poses({static_cast<size_t>(N), static_cast<size_t>(k.n_links), size_t{4}, size_t{4}});
-  const bool aligned = reinterpret_cast<uintptr_t>(poses.data()) % 16 == 0;
+  else
+    poses.emplace(std::initializer_list<size_t>{static_cast<size_t>(N), static_cast<size_t>(k.n_links), 4, 4});
+  double* data = out ? out->data() : poses->data();
+  const bool aligned = reinterpret_cast<uintptr_t>(data) % 16 == 0;
   {
     nb::gil_scoped_release release;
-    fk_batch(k, Q.data(), N, threads, stream && aligned, poses.data());
+    fk_batch(k, Q.data(), N, threads, stream && aligned, data);
   }
-  return poses.to_numpy();
+  return poses ? poses->to_numpy() : nb::none();
 }
 
 nb::tuple points_and_jacobians(const KinematicTree& k, const InF& Q, const InI& links, const InF& points, int threads) {
@@ -341,12 +339,17 @@ nb::tuple body_bounds(const BodySet& s) {
   return nb::make_tuple(centre.to_numpy(), radius.to_numpy(), core.to_numpy(), box.to_numpy());
 }
 
-// Support-table row of element e (kDirections entries), or an empty array when it has none.
+// Support-table row of element e in the full rows' codes (kDirections entries; a two-byte row read
+// out), or an empty array when it has none.
 nb::object element_table(const BodySet& s, int e) {
   expect(e >= 0 && e < static_cast<int>(s.elements.size()), "element out of range");
-  const int t = s.elements[e].table;
-  Output<int32_t> o({t < 0 ? size_t{0} : size_t{kDirections}});
-  if (t >= 0) std::copy_n(s.tables.begin() + static_cast<size_t>(t) * kDirections, kDirections, o.data());
+  const Element& el = s.elements[e];
+  Output<int32_t> o({el.tabled() ? size_t{kDirections} : size_t{0}});
+  if (el.table >= 0) std::copy_n(s.tables.begin() + static_cast<size_t>(el.table) * kDirections, kDirections, o.data());
+  if (el.compact_table >= 0) {
+    const uint16_t* row = s.compact_tables.data() + static_cast<size_t>(el.compact_table) * kDirections;
+    for (int c = 0; c < kDirections; ++c) o.data()[c] = encode_entry(compact_entry(row[c]));
+  }
   return o.to_numpy();
 }
 
@@ -793,8 +796,11 @@ NB_MODULE(_core, m) {
   m.attr("EPA_EPS_ABS") = kEpaEpsAbs;
   m.attr("EPA_EPS_REL") = kEpaEpsRel;
 
+  m.attr("KEPT_OUTPUT_MIN_BYTES") = BufferPool::kMinBytes;
+  m.attr("KEPT_OUTPUT_MAX_BYTES") = BufferPool::kMaxKeptBytes;
   m.def("kept_output_bytes", [] { return BufferPool::instance().kept_bytes(); },
-        "Bytes of freed large outputs the core keeps for reuse (at most BufferPool::kMaxKeptBytes).");
+        "Bytes of freed outputs the core keeps for reuse (outputs from KEPT_OUTPUT_MIN_BYTES on; at most "
+        "KEPT_OUTPUT_MAX_BYTES in all).");
   m.def("num_threads", [] { return ThreadPool::instance().size(); }, "Threads a parallel query uses.");
   m.def("set_num_threads", [](int n) {
     expect(n >= 1, "the thread count must be >= 1");

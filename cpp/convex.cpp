@@ -218,7 +218,7 @@ void finish_body(BodySet& s, int b) {
   }
   body.box = support_box(s, b);
   const Element& first = s.elements[body.elem_begin];
-  const bool lone_hull = body.elem_end - body.elem_begin == 1 && first.kind == kPoints && first.table >= 0;
+  const bool lone_hull = body.elem_end - body.elem_begin == 1 && first.kind == kPoints && first.tabled();
   body.lone_hull = lone_hull ? body.elem_begin : -1;
 }
 
@@ -276,12 +276,13 @@ BodySet build_bodies(const BodySetInput& in) {
         for (size_t i = 0; i + 1 < start.size(); ++i)
           require(start[i + 1] > start[i], "a hull vertex without edges (its support would not be found)");
         const std::vector<int32_t> row = support_table(hull, start, adj);
-        e.table = static_cast<int32_t>(s.tables.size() / kDirections);
-        s.tables.insert(s.tables.end(), row.begin(), row.end());
         if (e.vert_end - e.vert_begin <= kCompactMaxVertices) {
           e.compact_table = static_cast<int32_t>(s.compact_tables.size() / kDirections);
           const std::vector<uint16_t> compact = compact_support_table(row);
           s.compact_tables.insert(s.compact_tables.end(), compact.begin(), compact.end());
+        } else {
+          e.table = static_cast<int32_t>(s.tables.size() / kDirections);
+          s.tables.insert(s.tables.end(), row.begin(), row.end());
         }
       }
     }

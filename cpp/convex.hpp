@@ -29,8 +29,9 @@ struct Element {
   double params[3] = {0.0, 0.0, 0.0};    // sphere (r), box (half sizes), cylinder/capsule (r, half length)
   double radius_add = 0.0;               // radius the support adds (spheres, capsules outside a core)
   int32_t vert_begin = 0, vert_end = 0;  // hull vertices [begin, end) of a point set
-  int32_t table = -1;                    // support-table row, -1: scan the vertices
-  int32_t compact_table = -1;            // its compact row (small hulls; see compact_support_table)
+  int32_t table = -1;                    // full support-table row (hulls of more than kCompactMaxVertices)
+  int32_t compact_table = -1;            // or two-byte row (smaller hulls); neither: scan the vertices
+  bool tabled() const { return table >= 0 || compact_table >= 0; }
 };
 
 // An oriented box: axes are the columns of R (row-major), centre and half sizes along them.
@@ -59,8 +60,8 @@ class BodySet {
   // beats the best) and their loops end where the predictor expects.
   std::vector<int32_t> adj_start, adj;
   static constexpr int kNeighbourBlock = 8;
-  std::vector<int32_t> tables;          // support-table rows, kDirections entries each
-  std::vector<uint16_t> compact_tables;  // small hulls' rows, two bytes an entry (compact_support_table)
+  std::vector<int32_t> tables;           // full support-table rows, kDirections entries each
+  std::vector<uint16_t> compact_tables;  // two-byte rows of the smaller hulls (compact_support_table)
 
   int size() const { return static_cast<int>(bodies.size()); }
 
@@ -73,7 +74,7 @@ class BodySet {
   // Support point (body-frame direction) of a point-set element; `brute` scans every vertex.
   Vec3 points_support(const Element& e, Vec3 d, bool brute = false) const {
     const Vec3* v = vertices.data();
-    if (brute || e.table < 0) {
+    if (brute || !e.tabled()) {
       int best = e.vert_begin;
       double bv = dot(v[best], d);
       for (int i = e.vert_begin + 1; i < e.vert_end; ++i) {

@@ -112,11 +112,11 @@ std::vector<int32_t> support_table(const std::vector<Vec3>& v, const std::vector
         const int hi = std::max({ids[0], ids[1], ids[2], ids[3]});
         int32_t& entry = row[(f * G + i) * G + j];
         if (lo >= 0 && lo == hi) {
-          entry = lo;
+          entry = encode_entry({lo, TableEntry::kUnique});
           continue;
         }
         from = hull.top(face_direction(f, -1.0 + (i + 0.5) * step, -1.0 + (j + 0.5) * step), lo >= 0 ? lo : from);
-        entry = -1 - (from < (1 << 16) ? from : 0);  // climbs start at vertex 0 beyond 16 bits
+        entry = encode_entry({from < (1 << 16) ? from : 0, TableEntry::kClimb});  // vertex 0 beyond 16 bits
         bool two = lo >= 0 && pairs_fit;
         for (int k = 0; k < 4; ++k) two = two && (ids[k] == lo || ids[k] == hi);
         if (!two) continue;
@@ -124,7 +124,7 @@ std::vector<int32_t> support_table(const std::vector<Vec3>& v, const std::vector
                            face_direction(f, -1.0 + (i + 1) * step, -1.0 + j * step),
                            face_direction(f, -1.0 + (i + 1) * step, -1.0 + (j + 1) * step),
                            face_direction(f, -1.0 + i * step, -1.0 + (j + 1) * step)};
-        if (is_pair_cell(hull, v, q, lo, hi, tol)) entry = -1 - (lo + ((hi + 1) << 16));
+        if (is_pair_cell(hull, v, q, lo, hi, tol)) entry = encode_entry({lo, hi});
       }
   return row;
 }

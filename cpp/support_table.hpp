@@ -63,9 +63,17 @@ inline TableEntry table_entry(int32_t entry) {
   return {code & 0xFFFF, code >= (1 << 16) ? (code >> 16) - 1 : TableEntry::kClimb};
 }
 
-// A row in two bytes per entry, for hulls of at most kCompactMaxVertices vertices: half the
-// bytes of support_table's, so more of the rows a batch touches stay in cache. Low byte u, high
-// byte w, or kCompactUnique / kCompactClimb for TableEntry's kUnique / kClimb.
+// The full-row entry of t (see the codes above; u < 2^16, and w < 2^15 for two candidates).
+inline int32_t encode_entry(TableEntry t) {
+  if (t.w == TableEntry::kUnique) return t.u;
+  if (t.w == TableEntry::kClimb) return -1 - t.u;
+  return -1 - (t.u + ((t.w + 1) << 16));
+}
+
+// A row in two bytes per entry, for hulls of at most kCompactMaxVertices vertices (the only row
+// such a hull keeps): half the bytes of support_table's, so more of the rows a batch touches stay
+// in cache. Low byte u, high byte w, or kCompactUnique / kCompactClimb for TableEntry's kUnique /
+// kClimb; it holds the same entries as the full row.
 constexpr int kCompactMaxVertices = 254;
 constexpr int kCompactClimb = 254, kCompactUnique = 255;
 std::vector<uint16_t> compact_support_table(const std::vector<int32_t>& row);

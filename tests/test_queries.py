@@ -380,37 +380,40 @@ def test_hull_obstacles_after_others_measure_as_alone():
 
 
 def test_large_outputs_reuse_freed_buffers_and_answer_as_fresh(panda_world):
-    """Outputs of 64 KB and more come from buffers the core keeps once their arrays die; an output
-    in a reused buffer holds the new answer, every element written (distances, witnesses, cutoff
-    NaNs), exactly as one in fresh memory."""
+    """Outputs of KEPT_OUTPUT_MIN_BYTES and more come from buffers the core keeps once their arrays
+    die; an output in a reused buffer holds the new answer, every element written (distances,
+    witnesses, cutoff inf and NaNs), exactly as the same rows computed in slices small enough for
+    numpy's own fresh arrays."""
     from fieldplan import _core
 
     rng = np.random.default_rng(11)
-    Q1, Q2 = uniform(panda_world, rng, 400), uniform(panda_world, rng, 400)
+    Q1, Q2 = uniform(panda_world, rng, 437), uniform(panda_world, rng, 437)  # a size no other test uses
+    P = len(panda_world.pairs("all"))
+    rows = max(1, (_core.KEPT_OUTPUT_MIN_BYTES - 1) // (P * 3 * 8))  # a slice's witnesses stay below it
+    slices = [panda_world.pair_distances(Q2[i:i + rows], scope="all", cutoff=0.05) for i in range(0, len(Q2), rows)]
+    want = [np.concatenate([getattr(r, k) for r in slices]) for k in ("distances", "points_a", "points_b")]
+    assert np.isinf(want[0]).any() and np.isnan(want[1]).any()
     held = panda_world.pair_distances(Q1, scope="all")
-    fresh = panda_world.pair_distances(Q2, scope="all")  # new memory: `held` keeps the kept buffers busy
-    fresh_cut = panda_world.pair_distances(Q2, scope="all", cutoff=0.05)
-    assert np.isinf(fresh_cut.distances).any() and np.isnan(fresh_cut.points_a).any()
     used = {a.__array_interface__["data"][0] for a in (held.distances, held.points_a, held.points_b)}
     del held
     kept = _core.kept_output_bytes()
-    assert kept >= sum(Q1.shape[0] * len(panda_world.pairs("all")) * 8 * k for k in (1, 3, 3))
+    assert kept >= len(Q1) * P * 8 * 7
     again = panda_world.pair_distances(Q2, scope="all", cutoff=0.05)
     arrays = (again.distances, again.points_a, again.points_b)
     assert {a.__array_interface__["data"][0] for a in arrays} <= used  # written into the freed buffers
     assert _core.kept_output_bytes() < kept
-    for got, want in zip(arrays, (fresh_cut.distances, fresh_cut.points_a, fresh_cut.points_b)):
-        np.testing.assert_array_equal(got, want)
-    del again
-    np.testing.assert_array_equal(panda_world.pair_distances(Q2, scope="all").distances, fresh.distances)
+    for got, ref in zip(arrays, want):
+        np.testing.assert_array_equal(got, ref)
 
 
 def test_kept_output_memory_is_bounded(panda_world):
-    """The core keeps at most 128 MB of freed outputs, and never one output larger than that; outputs
-    of 4 MB or more start on a 2 MB boundary, where the kernel can back them with huge pages."""
+    """The core keeps at most KEPT_OUTPUT_MAX_BYTES (128 MB) of freed outputs, and never one output
+    larger than that; outputs of 4 MB or more start on a 2 MB boundary, where the kernel can back
+    them with huge pages."""
     from fieldplan import _core
 
-    limit = 128 << 20
+    limit = _core.KEPT_OUTPUT_MAX_BYTES
+    assert limit == 128 << 20
     P = len(panda_world.pairs("self"))
     Q = uniform(panda_world, np.random.default_rng(12), 60_000)  # 20 pairs: outputs of 9.6, 28.8, 28.8 MB
     results = [panda_world.pair_distances(Q, scope="self", cutoff=0.0) for _ in range(3)]

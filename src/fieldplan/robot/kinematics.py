@@ -298,9 +298,9 @@ class Kinematics:
         N = int(np.prod(lead))
         Q = np.ascontiguousarray(q.reshape(N, self.n_dof))
         shape = lead + (self.n_links, 4, 4)
+        threads, stream = self._threads(parallel, N), N * self.n_links * 16 * 8 > STREAM_BYTES
         if out is None:
-            stream = N * self.n_links * 16 * 8 > STREAM_BYTES
-            return self.native.fk(Q, None, self._threads(parallel, N), stream).reshape(shape)
+            return self.native.fk(Q, None, threads, stream).reshape(shape)
         if (
             not isinstance(out, np.ndarray)
             or out.shape != shape
@@ -310,7 +310,7 @@ class Kinematics:
         ):
             got = (getattr(out, "shape", None), getattr(out, "dtype", type(out).__name__))
             raise ShapeError(f"out must be a writeable C-contiguous float64 array {shape}; got {got}")
-        self.native.fk(Q, out.reshape(N, self.n_links, 4, 4), self._threads(parallel, N), out.nbytes > STREAM_BYTES)
+        self.native.fk(Q, out.reshape(N, self.n_links, 4, 4), threads, stream)
         return out
 
     def link_pose(self, q, link) -> np.ndarray:

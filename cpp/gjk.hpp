@@ -26,16 +26,23 @@ struct SupportPair {
 };
 inline SupportPair support_pair(const PosedBody& A, const PosedBody& B, Vec3 d) { return {A.support(d), B.support(-d)}; }
 
-// Supports of one body along a GJK run: a single hull climbs from its last support vertex.
+// Supports of one body along a GJK run. A single hull answers the first kTableSupports from its
+// table, the later ones by a climb from its last support vertex: the first directions of a run
+// turn far from one another (the centres' difference, then the first support points'), and a
+// climb across such a turn takes two neighbour scans or more where the table mostly answers
+// at once; later the direction changes little and a climb often ends where it starts.
 struct HintedSupport {
+  static constexpr int kTableSupports = 3;
   const PosedBody& body;
   int element;    // the body's hull element, -1: the body's own support
   int last = -1;  // the last support vertex
+  int from_table = kTableSupports;  // supports still to take from the table
   explicit HintedSupport(const PosedBody& b) : body(b), element(b.set->bodies[b.index].lone_hull) {}
   Vec3 operator()(Vec3 d) {
     if (element < 0) return body.support(d);
     const Pose& T = *body.pose;
-    last = body.set->hull_support_vertex(body.set->elements[element], T.rotate_inv(d), last);
+    const int hint = from_table-- > 0 ? -1 : last;
+    last = body.set->hull_support_vertex(body.set->elements[element], T.rotate_inv(d), hint);
     return T.apply(body.set->vertices[last]);
   }
 };

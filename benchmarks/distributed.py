@@ -31,6 +31,7 @@ against the mean chunk's computation time.
 
 import argparse
 import contextlib
+import dataclasses
 import hashlib
 import multiprocessing
 import shutil
@@ -73,6 +74,10 @@ def _compute(n: int) -> None:
     hashlib.pbkdf2_hmac("sha256", b"fieldplan", b"machine ceiling", n)
 
 
+def _default_chunk_size(job_type) -> int:
+    return next(f.default for f in dataclasses.fields(job_type) if f.name == "chunk_size")
+
+
 def parse_args(argv):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("work", choices=("label", "plan"))
@@ -82,7 +87,8 @@ def parse_args(argv):
     p.add_argument("--scenes-per-family", type=int, default=10, help="label: first K scenes of each family")
     p.add_argument("--limit", type=int, default=None, help="plan: problems per family (default all 100)")
     p.add_argument("--chunk-size", type=int, default=None,
-                   help="rows per chunk (default: the job's, LabelJob 20000 configurations, PlanJob 16 problems)")
+                   help="rows per chunk (default: the job's own, label "
+                        f"{_default_chunk_size(LabelJob)} configurations, plan {_default_chunk_size(PlanJob)} problems)")
     p.add_argument("--time-limit", type=float, default=10.0, help="plan: budget per problem [s]")
     p.add_argument("--rounds", type=int, default=3, help="warm rounds after the cold one (default 3)")
     p.add_argument("--serial", action="store_true", help="also time the serial run in this process")

@@ -15,10 +15,9 @@ constexpr size_t kHugePage = size_t{2} << 20;
 
 Buffer allocate(size_t bytes) {
   const size_t alignment = bytes >= BufferPool::kHugePageBytes ? kHugePage : size_t{64};
-  Buffer b;
   // operator new[] leaves the bytes uninitialised: nothing touches the pages before the query.
-  b.bytes = {static_cast<std::byte*>(::operator new[](bytes, std::align_val_t{alignment})), AlignedFree{alignment}};
-  b.capacity = bytes;
+  Buffer b{{static_cast<std::byte*>(::operator new[](bytes, std::align_val_t{alignment})), AlignedFree{alignment}},
+           bytes};
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
   if (alignment == kHugePage) madvise(b.bytes.get(), bytes, MADV_HUGEPAGE);  // advice only: failure is harmless
 #endif

@@ -15,12 +15,12 @@ namespace fieldplan {
 
 // Frees a buffer's bytes with the alignment they were allocated with.
 struct AlignedFree {
-  size_t alignment;
+  size_t alignment = 0;
   void operator()(std::byte* p) const;
 };
 
 struct Buffer {
-  std::unique_ptr<std::byte[], AlignedFree> bytes{nullptr, AlignedFree{alignof(std::max_align_t)}};
+  std::unique_ptr<std::byte[], AlignedFree> bytes;
   size_t capacity = 0;  // [bytes]
 };
 

@@ -29,8 +29,8 @@ inline SupportPair support_pair(const PosedBody& A, const PosedBody& B, Vec3 d) 
 // Supports of one body along a GJK run. A single hull answers the first kTableSupports from its
 // table, the later ones by a climb from its last support vertex: the first directions of a run
 // turn far from one another (the centres' difference, then the first support points'), and a
-// climb across such a turn took about two neighbour scans on the Panda where the table mostly
-// answers at once; later the direction changes little and a climb often ends where it starts.
+// climb across such a turn is long where the table mostly answers at once; later the direction
+// changes little and a climb often ends where it starts.
 struct HintedSupport {
   static constexpr int kTableSupports = 3;
   const PosedBody& body;

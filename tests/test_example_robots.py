@@ -3,6 +3,7 @@ on a dozen of them (quadrupeds, humanoids, two-armed robots, a hand) coal agrees
 
 from __future__ import annotations
 
+import re
 import warnings
 from pathlib import Path
 from xml.etree import ElementTree
@@ -36,22 +37,30 @@ SRDF_STEM = {
 
 #: Files that cannot load, each with the error it raises and the defect of the file behind it.
 DEFECTS = {
-    "alex_description/urdf/alex_psyonic_hands.urdf": (
-        URDFValidationError,
-        r"joint 'Left_index_q2': mimic leader 'index_q1' does not exist",
-        "the finger joints are named Left_index_q1, Right_index_q1, ... but every <mimic> "
-        "names the unprefixed joint (index_q1), which the file does not have",
-    ),
-    "romeo_description/urdf/romeo_laas_small.urdf": (
-        MeshNotFoundError,
-        r"link 'torso'.*file:///usr/Romeo/naoqi-sdk.*Torso\.mesh",
-        "links such as 'torso' have only visual geometry, an Ogre .mesh file at an absolute "
-        "path of a NAOqi SDK install (/usr/Romeo/...) that the package does not ship",
-    ),
     "ur_description/urdf/ur3.urdf": (
         URDFValidationError,
         r"robot has no <link>",
         "an xacro stub: an unnamed <robot> holding only a comment, no link or joint",
+    ),
+}
+
+#: Files that load only with an opt-in, each with the default's error, the option and the defect.
+OPT_IN = {
+    "romeo_description/urdf/romeo_laas_small.urdf": (
+        MeshNotFoundError,
+        r"(?s)link 'torso'.*file:///usr/Romeo/naoqi-sdk.*Torso\.mesh.*missing_meshes='fallback'",
+        {"missing_meshes": "fallback"},
+        "links such as 'torso' have only visual geometry, an Ogre .mesh file at an absolute "
+        "path of a NAOqi SDK install (/usr/Romeo/...) that the package does not ship",
+    ),
+}
+
+#: Files that load with a warning naming what was assumed.
+ASSUMED = {
+    "alex_description/urdf/alex_psyonic_hands.urdf": (
+        r"joint 'Left_index_q2': mimic leader 'index_q1' does not exist; assumed 'Left_index_q1'",
+        "the finger joints are named Left_index_q1, Right_index_q1, ... but every <mimic> "
+        "names the unprefixed joint (index_q1), which the file does not have",
     ),
 }
 
@@ -88,11 +97,20 @@ def test_example_robot_loads_with_its_srdf_or_names_its_defect(rel):
             with pytest.raises(error, match=message):
                 CollisionChecker(urdf, srdf=srdf)
             return
+        options = {}
+        if rel in OPT_IN:
+            error, message, options, _why = OPT_IN[rel]
+            with pytest.raises(error, match=message):
+                CollisionChecker(urdf, srdf=srdf)
         # Mesh contents are read below; packing their support tables is left to the coal test.
-        checker = CollisionChecker(urdf, srdf=srdf, load_meshes=False)
+        checker = CollisionChecker(urdf, srdf=srdf, load_meshes=False, **options)
         geometry = robot_geometry(checker.robot)  # reads every collision (or fallback visual) mesh
     assert all(issubclass(w.category, FieldplanWarning) for w in caught), [str(w.message) for w in caught]
     robot = checker.robot
+    if rel in ASSUMED:
+        messages = [str(w.message) for w in caught]
+        assert any(re.search(ASSUMED[rel][0], m) for m in messages), messages[:5]
+        assert robot.joint[ASSUMED[rel][0].split("'")[1]].mimic is not None
     assert checker.pair_selection.active == checker.pairs("self")
     assert {g.link for g in geometry.values() if g.has_geometry} >= set(checker.body_links)
     if srdf is None:

@@ -14,6 +14,7 @@ from fieldplan.errors import (
     FieldplanWarning,
     MeshNotFoundError,
     MissingFileError,
+    ParameterError,
     UnsupportedJointError,
     URDFParseError,
     URDFValidationError,
@@ -196,6 +197,45 @@ def test_lower_above_upper_raises_urdf_validation_error():
 def test_mimic_missing_leader_raises_urdf_validation_error():
     with pytest.raises(URDFValidationError, match="'j'.*leader 'ghost' does not exist"):
         load_robot(robot(TWO + joint(extra='<limit lower="0" upper="1"/><mimic joint="ghost"/>')))
+
+
+def _prefixed_hands(leader: str) -> str:
+    """Two prefixed copies of a finger whose second joint mimics ``leader``."""
+    links = "".join(f'<link name="{n}"/>' for n in ("base", "L1", "L2", "R1", "R2"))
+    mimic = f'<limit lower="0" upper="1"/><mimic joint="{leader}" multiplier="2"/>'
+    return robot(
+        links
+        + joint("Left_q1", parent="base", child="L1")
+        + joint("Left_q2", parent="L1", child="L2", extra=mimic)
+        + joint("Right_q1", parent="base", child="R1")
+        + joint("Right_q2", parent="R1", child="R2", extra=mimic)
+    )
+
+
+def test_mimic_leader_without_its_prefix_is_read_as_the_prefixed_copy_with_a_warning():
+    with pytest.warns(FieldplanWarning) as caught:
+        r = load_robot(_prefixed_hands("q1"))
+    assert r.joint["Left_q2"].mimic.joint == "Left_q1"
+    assert r.joint["Right_q2"].mimic.joint == "Right_q1"
+    assert r.joint["Right_q2"].mimic.multiplier == 2.0
+    assert r.actuated_joint_names == ("Left_q1", "Right_q1")
+    messages = [str(w.message) for w in caught]
+    assert any("'Left_q2': mimic leader 'q1' does not exist" in m and "assumed 'Left_q1'" in m
+               for m in messages), messages
+    with pytest.raises(URDFValidationError, match="'Left_q2'.*'q1' does not exist.*strict"):
+        load_robot(_prefixed_hands("q1"), strict=True)
+
+
+def test_mimic_leader_matching_no_single_prefixed_joint_names_the_fix():
+    with pytest.raises(URDFValidationError, match="'ghost' does not exist.*<mimic joint=...>"):
+        load_robot(_prefixed_hands("ghost"))
+    body = (
+        '<link name="a"/><link name="b"/><link name="c"/><link name="d"/>'
+        + joint("xq1", parent="a", child="b") + joint("xyq1", parent="a", child="c")
+        + joint("xyzq2", parent="a", child="d", extra='<limit lower="0" upper="1"/><mimic joint="q1"/>')
+    )
+    with pytest.raises(URDFValidationError, match=r"'q1' does not exist; joints with that ending"):
+        load_robot(robot(body))  # two readings (xq1, xyq1): none is safe
 
 
 def test_mimic_self_raises_urdf_validation_error():
@@ -869,3 +909,32 @@ def test_missing_visual_mesh_of_a_link_without_collision_geometry_raises(tmp_pat
     urdf.write_text(robot('<link name="a"><visual><geometry><mesh filename="missing.stl"/></geometry></visual></link>'))
     with pytest.raises(MeshNotFoundError, match="link 'a'.*missing.stl"):
         load_robot(urdf)
+
+
+def _missing_mesh_robot() -> str:
+    missing = '<geometry><mesh filename="/nonexistent/part.stl"/></geometry>'
+    box = '<geometry><box size="0.1 0.1 0.1"/></geometry>'
+    return robot(
+        f'<link name="a"><collision>{box}</collision><collision>{missing}</collision></link>'
+        f'<link name="b"><collision>{missing}</collision><visual>{box}</visual></link>'
+        + joint()
+    )
+
+
+def test_missing_collision_mesh_raises_naming_the_fallback_option():
+    with pytest.raises(MeshNotFoundError, match="(?s)link 'a'.*part.stl.*missing_meshes='fallback'"):
+        load_robot(_missing_mesh_robot())
+    with pytest.raises(ParameterError, match="missing_meshes must be one of"):
+        load_robot(_missing_mesh_robot(), missing_meshes="skip")
+
+
+def test_missing_meshes_fallback_keeps_the_other_elements_or_the_visual_with_warnings():
+    with pytest.warns(FieldplanWarning) as caught:
+        r = load_robot(_missing_mesh_robot(), missing_meshes="fallback")
+    a, b = r.link["a"], r.link["b"]
+    assert [type(e.geometry) for e in a.collisions] == [Box]
+    assert b.collisions == () and [type(e.geometry) for e in b.visuals] == [Box]
+    messages = [str(w.message) for w in caught]
+    assert sum("part.stl" in m and "element dropped" in m for m in messages) == 2, messages
+    assert any("link 'b': no collision element is left; the link is checked with its visual"
+               in m for m in messages), messages

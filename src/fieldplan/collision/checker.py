@@ -166,7 +166,9 @@ class CollisionChecker:
     ``padding``: safety margin [m]; ``scene``: a :class:`fieldplan.Scene`;
     ``exclude_grandparent``: also skip links two joints apart; ``strict``:
     URDF and SRDF problems that otherwise warn are errors (see
-    :func:`~fieldplan.robot.urdf.load_robot`, :func:`~fieldplan.robot.srdf.load_srdf`).
+    :func:`~fieldplan.robot.urdf.load_robot`, :func:`~fieldplan.robot.srdf.load_srdf`);
+    ``missing_meshes="fallback"``: a collision mesh that cannot be found is dropped with a
+    warning instead of raising (see :func:`~fieldplan.robot.urdf.load_robot`).
     A missing URDF file raises :class:`~fieldplan.errors.MissingFileError`.
     """
 
@@ -184,6 +186,7 @@ class CollisionChecker:
         exclude_grandparent: bool = False,
         joint_limits: Literal["raise", "ignore"] = "raise",
         strict: bool = False,
+        missing_meshes: Literal["error", "fallback"] = "error",
     ):
         from ..robot.backends import load_robot_with
         from ..robot.srdf import load_srdf
@@ -193,7 +196,7 @@ class CollisionChecker:
         else:
             if not Path(urdf_path).is_file():
                 raise MissingFileError(f"URDF file not found: {urdf_path}")
-            self.robot = load_robot_with(backend, urdf_path, package_dirs, strict)
+            self.robot = load_robot_with(backend, urdf_path, package_dirs, strict, missing_meshes)
         if not np.isfinite(padding) or padding < 0:
             raise ParameterError(f"padding must be a finite distance >= 0 m, got {padding!r}")
         if joint_limits not in ("raise", "ignore"):

@@ -67,13 +67,19 @@ BACKENDS = ("builtin", "urchin", "pybullet")
 
 
 def load_robot_with(
-    backend: str, path: Any, package_dirs: PackageDirs = None, strict: bool = False
+    backend: str,
+    path: Any,
+    package_dirs: PackageDirs = None,
+    strict: bool = False,
+    missing_meshes: str = "error",
 ) -> RobotModel:
     """Load the URDF file ``path`` with ``backend`` (one of :data:`BACKENDS`).
 
     ``strict``: see :func:`~fieldplan.robot.urdf.load_robot`; the other
     backends apply its check of unknown elements and attributes (warnings, or
     :class:`URDFValidationError` when strict) and otherwise parse as they do.
+    ``missing_meshes="fallback"`` (see :func:`~fieldplan.robot.urdf.load_robot`)
+    is the builtin backend's only.
 
     Raises :class:`ParameterError` for an unknown backend,
     :class:`~fieldplan.errors.OptionalDependencyError` when its package is
@@ -82,7 +88,11 @@ def load_robot_with(
     if backend not in BACKENDS:
         raise ParameterError(f"unknown URDF backend {backend!r}; valid backends: {list(BACKENDS)}")
     if backend == "builtin":
-        return load_robot(path, package_dirs, strict)
+        return load_robot(path, package_dirs, strict, missing_meshes=missing_meshes)
+    if missing_meshes != "error":
+        raise ParameterError(
+            f"missing_meshes={missing_meshes!r} is supported by the 'builtin' backend only"
+        )
     data, src = read_xml_source(path, "URDF")
     what = f"URDF {str(src)!r}" if src else "URDF"
     root = parse_xml(data, what)  # vet before a third-party parser sees it
@@ -126,14 +136,6 @@ def _quat_matrix(pos, quat_xyzw) -> np.ndarray:
     return T
 
 
-def _mesh(uri: str, scale, base_dir: Path | None, finder: _PackageFinder, link: str) -> Mesh:
-    s = [float(v) for v in (scale if scale is not None else (1.0, 1.0, 1.0))]
-    if len(s) == 1:
-        s = s * 3
-    path = resolve_mesh_uri(uri, base_dir, link=link, _finder=finder)
-    return Mesh(uri, (s[0], s[1], s[2]), path)
-
-
 # --------------------------------------------------------------------------- urchin
 
 
@@ -141,7 +143,11 @@ def _load_urchin(
     data: bytes, src: Path | None, base_dir: Path | None, finder: _PackageFinder
 ) -> RobotModel:
     urchin = require("urchin", "urchin")
-    fh = io.BytesIO(data)
+    # urchin resolves package:// only through ROS_PACKAGE_PATH (0.0.31) or its own rules (older
+    # releases): it is handed absolute paths from fieldplan's resolver instead, so package_dirs
+    # works and no process-wide environment is touched.
+    text, back = _rewrite_meshes(data, base_dir, finder)
+    fh = io.BytesIO(text)
     fh.name = str(src) if src else "robot.urdf"  # urchin takes its base folder from .name
     try:
         u = urchin.URDF.load(fh, lazy_load_meshes=True)
@@ -160,7 +166,10 @@ def _load_urchin(
         if g.sphere is not None:
             return Sphere(float(g.sphere.radius))
         if g.mesh is not None:
-            return _mesh(g.mesh.filename, g.mesh.scale, base_dir, finder, link)
+            path = g.mesh.filename
+            s = [float(v) for v in (g.mesh.scale if g.mesh.scale is not None else (1.0,))]
+            s = s * 3 if len(s) == 1 else s
+            return Mesh(back.get(path, path), (s[0], s[1], s[2]), Path(path))
         return None
 
     def elements(items, link: str) -> tuple[GeometryElement, ...]:

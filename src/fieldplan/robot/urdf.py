@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import os
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 from urllib.parse import unquote, urlparse
@@ -25,6 +25,7 @@ from lxml import etree
 from ..errors import (
     MeshNotFoundError,
     MissingFileError,
+    ParameterError,
     UnsupportedJointError,
     URDFParseError,
     URDFValidationError,
@@ -438,10 +439,17 @@ def resolve_mesh_uri(
 
 class _Builder:
     def __init__(
-        self, strict: bool, resolve_meshes: bool, finder: _PackageFinder, base_dir: Path | None
+        self,
+        strict: bool,
+        resolve_meshes: bool,
+        finder: _PackageFinder,
+        base_dir: Path | None,
+        missing_meshes: str = "error",
     ):
         self.strict = strict
         self.resolve_meshes = resolve_meshes
+        self.missing_meshes = missing_meshes
+        self.dropped: set[str] = set()  # links that lost an element to missing_meshes="fallback"
         self.finder = finder
         self.base_dir = base_dir
 
@@ -461,8 +469,11 @@ class _Builder:
         w = _where(el, where)
         return Origin(_vec3_attr(el, "xyz", w), _vec3_attr(el, "rpy", w))
 
-    def shape(self, el, where: str, link: str, mesh_optional: bool = False) -> Geometry:
-        """The shape of ``el``; ``mesh_optional``: an unresolvable mesh warns (path None)."""
+    def shape(self, el, where: str, link: str, mesh_optional: bool = False) -> Geometry | None:
+        """The shape of ``el``; ``mesh_optional``: an unresolvable mesh warns (path None).
+
+        None when the mesh cannot be found and ``missing_meshes="fallback"`` drops it.
+        """
         w = _where(el, where)
         if el.tag == "box":
             if el.get("size") is None:
@@ -497,10 +508,19 @@ class _Builder:
                     filename.strip(), self.base_dir, link=link, _finder=self.finder
                 )
             except MeshNotFoundError as exc:
-                if not mesh_optional:
-                    raise
                 found = " ".join(str(exc).removeprefix(f"link {link!r}: ").split())
-                self.warn(f"{where}: {found}; the link's collision geometry stands in for it")
+                if mesh_optional:
+                    self.warn(f"{where}: {found}; the link's collision geometry stands in for it")
+                elif self.missing_meshes == "fallback":
+                    warn(f"{where}: {found}; element dropped (missing_meshes='fallback')")
+                    self.dropped.add(link)
+                    return None
+                else:
+                    raise MeshNotFoundError(
+                        f"{exc} (missing_meshes='fallback' loads the robot without this element, "
+                        "its link falling back to its other collision elements or its visual "
+                        "geometry)"
+                    ) from None
         return Mesh(filename, scale, path)  # type: ignore[arg-type]
 
     def element(
@@ -528,7 +548,7 @@ class _Builder:
                 f"{where}: <geometry> holds {len(known)} shapes; expected one"
             )
         shape = self.shape(known[0], where, link, mesh_optional)
-        return GeometryElement(shape, origin, el.get("name"))
+        return None if shape is None else GeometryElement(shape, origin, el.get("name"))
 
     def link(self, el) -> Link:
         name = _name(el, _where(el, "robot"))
@@ -542,7 +562,10 @@ class _Builder:
                 if g is not None:
                     items.append(g)
             out[kind] = tuple(items)
-        if out["visual"] and not out["collision"]:
+        if name in self.dropped and not out["collision"]:
+            stand_in = "its visual geometry" if out["visual"] else "no geometry (never collides)"
+            warn(f"link {name!r}: no collision element is left; the link is checked with {stand_in}")
+        elif out["visual"] and not out["collision"]:
             self.warn(f"link {name!r} has visual but no collision geometry")
         return Link(name, out["visual"], out["collision"])
 
@@ -613,8 +636,26 @@ class _Builder:
         return Joint(name, jt, links["parent"], links["child"], origin, axis, limit, mimic)
 
 
-def _resolve_mimics(joints: list[Joint]) -> list[Joint]:
-    """Point every mimic follower at an actuated leader, composing mimic-of-mimic chains."""
+def _prefixed_leader(follower: str, leader: str, names: Iterable[str]) -> str | None:
+    """The one joint named ``P + leader`` where ``P`` also starts ``follower``, else None.
+
+    Robots assembled from prefixed copies of a part (``Left_``/``Right_`` hands) often keep the
+    part's unprefixed mimic leaders; the copy's own leader is the only safe reading.
+    """
+    found = [
+        n for n in names
+        if len(n) > len(leader) and n.endswith(leader) and follower.startswith(n[: -len(leader)])
+    ]
+    return found[0] if len(found) == 1 else None
+
+
+def _resolve_mimics(joints: list[Joint], builder: _Builder | None = None) -> list[Joint]:
+    """Point every mimic follower at an actuated leader, composing mimic-of-mimic chains.
+
+    A leader that does not exist is read as the follower's prefixed copy of it when exactly one
+    such joint exists (warned through ``builder``, an error in strict mode).
+    """
+    joints = [_with_prefixed_leader(j, joints, builder) for j in joints]
     by_name = {j.name: j for j in joints}
     out = []
     for j in joints:
@@ -713,12 +754,39 @@ def _check_tree(links: list[Link], joints: list[Joint]) -> str:
     return roots[0]
 
 
+def _with_prefixed_leader(j: Joint, joints: list[Joint], builder: _Builder | None) -> Joint:
+    names = [k.name for k in joints]
+    if j.mimic is None or j.mimic.joint in names:
+        return j
+    leader = _prefixed_leader(j.name, j.mimic.joint, names)
+    if leader is None:
+        near = [n for n in names if n.endswith(j.mimic.joint)][:5]
+        hint = f"; joints with that ending: {near}" if near else ""
+        raise URDFValidationError(
+            f"joint {j.name!r}: mimic leader {j.mimic.joint!r} does not exist{hint}; "
+            "fix the <mimic joint=...> attribute"
+        )
+    if builder is not None:
+        builder.warn(
+            f"joint {j.name!r}: mimic leader {j.mimic.joint!r} does not exist",
+            f"assumed {leader!r}, the joint of the same name with the follower's prefix",
+        )
+    return Joint(
+        j.name, j.type, j.parent, j.child, j.origin, j.axis, j.limit,
+        Mimic(leader, j.mimic.multiplier, j.mimic.offset),
+    )
+
+
+MISSING_MESHES = ("error", "fallback")
+
+
 def load_robot(
     source: Any,
     package_dirs: PackageDirs = None,
     strict: bool = False,
     *,
     resolve_meshes: bool = True,
+    missing_meshes: str = "error",
 ) -> RobotModel:
     """Parse a URDF into a frozen :class:`RobotModel`.
 
@@ -729,6 +797,16 @@ def load_robot(
     package name -> folder; see :func:`resolve_mesh_uri` for the full order.
 
     ``resolve_meshes=False`` skips all filesystem checks (``Mesh.path`` is None).
+
+    ``missing_meshes``: ``"error"`` (default) raises :class:`MeshNotFoundError` for a
+    collision mesh (or a link's only visual mesh) that cannot be found; ``"fallback"``
+    drops that element with a warning naming it, so its link is checked with its other
+    collision elements, else its visual geometry, else not at all (each case warned).
+
+    A ``<mimic>`` naming a joint that does not exist is read as the follower's prefixed
+    copy of it when exactly one joint is named ``P + leader`` with ``P`` a prefix of the
+    follower (``Left_index_q2`` mimicking ``index_q1`` -> ``Left_index_q1``; warned, an
+    error when strict); otherwise it is an error.
 
     Mesh ``scale`` factors may be negative (a mirrored part); zero is an error.
 
@@ -753,8 +831,14 @@ def load_robot(
     root = parse_xml(data, what)
     if root.tag != "robot":
         raise URDFValidationError(f"{what}: root element is <{root.tag}>, expected <robot>")
+    if missing_meshes not in MISSING_MESHES:
+        raise ParameterError(
+            f"missing_meshes must be one of {list(MISSING_MESHES)}, got {missing_meshes!r}"
+        )
     base_dir = path.parent if path else None
-    builder = _Builder(strict, resolve_meshes, _PackageFinder(package_dirs, base_dir), base_dir)
+    builder = _Builder(
+        strict, resolve_meshes, _PackageFinder(package_dirs, base_dir), base_dir, missing_meshes
+    )
     name = root.get("name") or ""
     if not name.strip():
         builder.warn(f"{what} <robot> has no 'name' attribute")
@@ -764,7 +848,7 @@ def load_robot(
     links = [builder.link(el) for el in _children(root, "link")]
     joints = [builder.joint(el) for el in _children(root, "joint")]
     root_link = _check_tree(links, joints)
-    joints = _resolve_mimics(joints)
+    joints = _resolve_mimics(joints, builder)
     return RobotModel(
         name=name, links=tuple(links), joints=tuple(joints), root=root_link, source=path
     )

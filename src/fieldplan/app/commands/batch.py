@@ -13,7 +13,19 @@ import argparse
 import tarfile
 from pathlib import Path
 
-from .cli import EXIT_OK, Progress, UsageError
+from ...distributed import (
+    LabelJob,
+    MBMArchive,
+    PlanJob,
+    RequestFiles,
+    RobotSpec,
+    SceneFiles,
+    connect,
+    resolve_job,
+    run_job,
+)
+from .common import EXIT_OK, UsageError
+from .progress import Progress
 
 _ARCHIVE_SUFFIXES = (".tar", ".tar.bz2", ".tbz2", ".tar.gz", ".tgz", ".tar.xz", ".txz")
 
@@ -26,15 +38,11 @@ def _is_archive(path: str) -> bool:
 
 
 def _robot_spec(args, urdf: str):
-    from ..distributed import RobotSpec
-
     return RobotSpec(urdf, srdf=args.srdf, package_dirs=tuple(args.package_dir), padding=args.padding)
 
 
 def _archive_source(args, paths: list[str], what: str):
     """An MBMArchive when ``paths`` is one archive, else None (YAML files); mixing raises."""
-    from ..distributed import MBMArchive
-
     archives = [p for p in paths if _is_archive(p)]
     if not archives:
         if args.families or args.limit is not None or args.keys:
@@ -53,8 +61,6 @@ def _chunking(args) -> dict:
 
 
 def _plan_job(args):
-    from ..distributed import PlanJob, RequestFiles
-
     problems = _archive_source(args, args.source, "ARCHIVE_OR_SCENES")
     if problems is None:
         if not args.request:
@@ -67,8 +73,6 @@ def _plan_job(args):
 
 
 def _label_job(args):
-    from ..distributed import LabelJob, SceneFiles
-
     scenes = _archive_source(args, args.scenes, "--scenes") if args.scenes else None
     if scenes is None:
         if not args.scenes and (args.families or args.limit is not None or args.keys):
@@ -84,9 +88,7 @@ def _dashboard(client) -> str:
     return client.dashboard_link
 
 
-def cmd_batch(args) -> int:
-    from ..distributed import connect, resolve_job, run_job
-
+def run(args) -> int:
     job = _plan_job(args) if args.work == "plan" else _label_job(args)
     resolved = resolve_job(job)  # every check, before a cluster is started or contacted
     print(f"{resolved.kind} job: {len(resolved.chunks)} chunks, {resolved.n_rows:,} rows -> {args.out}")
@@ -135,15 +137,15 @@ def _shared_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--keys", nargs="+", metavar="FAMILY/NNNN", help="exactly these problems, e.g. box/0003")
 
 
-def add_batch_parser(sub, common: argparse.ArgumentParser) -> None:
+def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
     """Register ``batch plan`` and ``batch label`` on the ``fieldplan`` subcommand parser ``sub``."""
-    p = sub.add_parser("batch", parents=[common], help="plan or label datasets on a Dask cluster",
+    p = sub.add_parser("batch", parents=parents, help="plan or label datasets on a Dask cluster",
                        description="Run a planning or labelling job in chunks on a Dask cluster; "
                                    "results go to one Parquet file per chunk plus a manifest. "
                                    "Needs: pip install 'fieldplan[distributed]'.")
     work = p.add_subparsers(dest="work", metavar="WORK", parser_class=type(p), required=True)
 
-    q = work.add_parser("plan", parents=[common], help="plan every problem of an archive or of scene files",
+    q = work.add_parser("plan", parents=parents, help="plan every problem of an archive or of scene files",
                         description="Plan every MotionBenchMaker problem of ARCHIVE, or every --request "
                                     "in every scene YAML, with fieldplan.plan.")
     q.add_argument("source", nargs="+", metavar="ARCHIVE_OR_SCENES",
@@ -157,9 +159,9 @@ def add_batch_parser(sub, common: argparse.ArgumentParser) -> None:
     q.add_argument("--max-iterations", type=_positive, default=100_000, metavar="K",
                    help="planner iteration budget per problem (default 100000)")
     _shared_options(q)
-    q.set_defaults(func=cmd_batch)
+    q.set_defaults(func=run)
 
-    q = work.add_parser("label", parents=[common], help="label N sampled configurations per scene",
+    q = work.add_parser("label", parents=parents, help="label N sampled configurations per scene",
                         description="Sample N configurations per scene (uniform within the joint limits, "
                                     "seeded) and record collision verdict, minimum signed distance, "
                                     "its pair of bodies and witness points.")
@@ -169,5 +171,5 @@ def add_batch_parser(sub, common: argparse.ArgumentParser) -> None:
                         "(default: the robot alone)")
     q.add_argument("--n", type=_positive, required=True, metavar="N", help="configurations per scene")
     _shared_options(q)
-    q.set_defaults(func=cmd_batch)
+    q.set_defaults(func=run)
 

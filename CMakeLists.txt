@@ -17,20 +17,20 @@ find_package(nanobind CONFIG REQUIRED)
 # The core: C++17, no Python. Baseline ISA (a wheel runs on any x86-64 / arm64 machine);
 # no FMA contraction, so results do not depend on the instruction set; errno is never read.
 add_library(fieldplan_core STATIC
-  cpp/batch.cpp
-  cpp/buffer_pool.cpp
-  cpp/convex.cpp
-  cpp/field.cpp
-  cpp/hull.cpp
-  cpp/inverse_kinematics.cpp
-  cpp/kinematics.cpp
-  cpp/motion.cpp
-  cpp/planner.cpp
-  cpp/queries.cpp
-  cpp/reactive.cpp
-  cpp/shortcut.cpp
-  cpp/support_table.cpp
-  cpp/threads.cpp
+  cpp/collision/batch.cpp
+  cpp/collision/motion.cpp
+  cpp/collision/queries.cpp
+  cpp/geometry/convex.cpp
+  cpp/geometry/hull.cpp
+  cpp/geometry/support_table.cpp
+  cpp/planning/field.cpp
+  cpp/planning/inverse_kinematics.cpp
+  cpp/planning/planner.cpp
+  cpp/planning/shortcut.cpp
+  cpp/reactive/reactive.cpp
+  cpp/robot/kinematics.cpp
+  cpp/util/buffer_pool.cpp
+  cpp/util/threads.cpp
 )
 target_include_directories(fieldplan_core PUBLIC cpp)
 set_target_properties(fieldplan_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -27,22 +27,22 @@
 #include <string>
 #include <vector>
 
-#include "batch.hpp"
-#include "buffer_pool.hpp"
-#include "convex.hpp"
-#include "distance.hpp"
-#include "field.hpp"
-#include "hull.hpp"
-#include "inverse_kinematics.hpp"
-#include "joint_path.hpp"
-#include "kinematics.hpp"
-#include "motion.hpp"
-#include "planner.hpp"
-#include "queries.hpp"
-#include "reactive.hpp"
-#include "shortcut.hpp"
-#include "threads.hpp"
-#include "world.hpp"
+#include "collision/batch.hpp"
+#include "util/buffer_pool.hpp"
+#include "geometry/convex.hpp"
+#include "geometry/distance.hpp"
+#include "planning/field.hpp"
+#include "geometry/hull.hpp"
+#include "planning/inverse_kinematics.hpp"
+#include "planning/joint_path.hpp"
+#include "robot/kinematics.hpp"
+#include "collision/motion.hpp"
+#include "planning/planner.hpp"
+#include "collision/queries.hpp"
+#include "reactive/reactive.hpp"
+#include "planning/shortcut.hpp"
+#include "util/threads.hpp"
+#include "collision/world.hpp"
 
 namespace nb = nanobind;
 using namespace nb::literals;

@@ -8,7 +8,7 @@ and several polytopes of one body (hulls, boxes) to one hull.
 :func:`pack_bodies` hands them to :class:`fieldplan._core.BodySet`, which
 gives each large hull a support table (a cube map of ``CUBE_GRID`` x
 ``CUBE_GRID`` cells per face that answers most support queries with one
-lookup; see ``cpp/support_table.hpp``), a bounding sphere and a box.
+lookup; see ``cpp/geometry/support_table.hpp``), a bounding sphere and a box.
 """
 
 from __future__ import annotations

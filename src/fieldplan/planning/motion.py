@@ -24,7 +24,7 @@ segment, plus how fast the joints between the axis and the body can change
 it.
 
 The default ``bounds="weighted"`` check runs whole in the native core
-(``cpp/motion.hpp``) and mostly without distances: the middle of an interval
+(``cpp/collision/motion.hpp``) and mostly without distances: the middle of an interval
 of half-width ``rho`` is checked with every pair's padding grown by
 ``rho * M_p`` (a boolean query, several times cheaper than a distance); when
 that passes, the whole interval is certified. Only when it fails is the

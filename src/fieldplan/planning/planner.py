@@ -33,7 +33,7 @@
 Every path returned with ``SUCCESS`` passes :func:`fieldplan.planning.motion.path_is_free`
 with the certified method, and its ``min_clearance`` is certified over the
 whole path (to ``clearance_tol``). The whole loop runs in the native core
-(``cpp/planner.cpp``); Python validates the inputs and builds the
+(``cpp/planning/planner.cpp``); Python validates the inputs and builds the
 :class:`PlanResult`. All randomness comes from the seed, so the same seed
 gives the same path (unless the wall-clock ``time_limit`` cuts a run short).
 

@@ -3,7 +3,7 @@
 :class:`ReactiveController` turns attraction to a goal (a joint configuration
 or a link :class:`Pose`) and repulsion from the nearest obstacles into a joint
 velocity at every control tick. The whole step runs in the native core
-(``cpp/reactive.cpp``); see ``docs/reactive.md`` for the model and the safety
+(``cpp/reactive/reactive.cpp``); see ``docs/reactive.md`` for the model and the safety
 rule: a step is taken only if its motion, and the stop after it, is certified
 free against every obstacle grown by its declared ``max_speed`` times the time
 it covers; when no such step exists the controller commands rest and reports

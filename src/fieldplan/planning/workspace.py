@@ -26,7 +26,7 @@ moving ``b`` away from ``a`` increases ``d``: ``(p_b - p_a)/|p_b - p_a|`` when
 the bodies are apart, the opposite when they overlap (negative signed
 distance). ``J`` is the point Jacobian of the witness point held fixed in its
 link frame; obstacles are static (``J = 0``). The evaluation runs in the
-native core (``cpp/field.cpp``), which the planner also uses.
+native core (``cpp/planning/field.cpp``), which the planner also uses.
 
 Goal relief: a goal near an obstacle (or a joint limit) would otherwise sit
 on a repulsive slope, shifting the minimum of the field away from it. Every

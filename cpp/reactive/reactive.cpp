@@ -1,0 +1,419 @@
+#include "reactive/reactive.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <shared_mutex>
+#include <stdexcept>
+#include <string>
+
+#include "planning/jacobian.hpp"
+
+namespace fieldplan {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+// Blends of the desired velocity with braking tried after the desired one fails.
+constexpr double kBlends[] = {1.0, 0.5, 0.25, 0.0};
+// [m] damping of the null-space projector: small, so the rest posture barely leaks into the task
+// (the leak is lambda^2 / (sigma^2 + lambda^2) of it along each task direction of gain sigma).
+constexpr double kNullDamping = 1e-4;
+// Projection passes over the approach-speed bounds (the nearest few interact little).
+constexpr int kDamperPasses = 3;
+// [rad | m] a joint this near a limit counts as at it; rounds of leaving such joints out.
+constexpr double kLimitBand = 1e-3;
+constexpr int kLimitRounds = 3;
+// [m] below a distance found, for its error (GJK's is below 1e-12 + 1e-10 of the distance)
+constexpr double kDistanceSlack = 1e-9;
+
+void expect_joints(const std::vector<double>& v, int n, const char* what) {
+  if (static_cast<int>(v.size()) != n) throw std::invalid_argument(std::string(what) + " must have n_dof values");
+}
+
+}  // namespace
+
+// [s] to stop from joint velocity v, braking along the same line at the acceleration limits.
+double ReactiveController::stop_time(const std::vector<double>& v) const {
+  double t = 0.0;
+  for (size_t i = 0; i < v.size(); ++i) t = std::max(t, std::fabs(v[i]) / o_.max_acceleration[i]);
+  return t;
+}
+
+namespace {
+
+}  // namespace
+
+ReactiveController::ReactiveController(std::shared_ptr<const CollisionWorld> world, ReactiveOptions options,
+                                       ReactiveGoal goal)
+    : world_(std::move(world)),
+      o_(std::move(options)),
+      checker_(*world_, o_.scope, o_.padding, o_.max_samples) {
+  const int n = world_->kin.n_dof;
+  expect_joints(o_.lower, n, "lower");
+  expect_joints(o_.upper, n, "upper");
+  expect_joints(o_.max_velocity, n, "max_velocity");
+  expect_joints(o_.max_acceleration, n, "max_acceleration");
+  expect_joints(o_.rest, n, "rest");
+  if (o_.movable.empty()) o_.movable.assign(n, 1);
+  if (static_cast<int>(o_.movable.size()) != n) throw std::invalid_argument("movable must have n_dof entries");
+  for (int i = 0; i < n; ++i)
+    if (!(o_.max_velocity[i] > 0.0) || !(o_.max_acceleration[i] > 0.0) || !std::isfinite(o_.max_velocity[i]) ||
+        !std::isfinite(o_.max_acceleration[i]))
+      throw std::invalid_argument("velocity and acceleration limits must be finite and > 0");
+  velocity_.assign(n, 0.0);
+  set_goal(std::move(goal));
+}
+
+void ReactiveController::set_goal(ReactiveGoal goal) {
+  const int n = world_->kin.n_dof;
+  if (goal.is_pose) {
+    if (goal.pose.link < 0 || goal.pose.link >= world_->kin.n_links)
+      throw std::invalid_argument("goal link out of range");
+  } else {
+    expect_joints(goal.q, n, "goal");
+  }
+  goal_ = std::move(goal);
+  stalled_ = 0.0;
+  std::shared_lock<std::shared_mutex> lock(world_->mutex);
+  goal_relief();
+}
+
+void ReactiveController::goal_relief() {
+  const CollisionWorld& w = *world_;
+  const int ns = w.n_self(o_.scope);
+  self_relief_.assign(ns, o_.influence);
+  world_relief_.clear();
+  relief_layout_ = w.layout;
+  if (goal_.is_pose) return;
+  goal_pose_.fit(w);
+  pose_chunk<1>(w, goal_pose_, goal_.q.data(), 1);
+  PosedWorld pw(w, goal_pose_, 1, 0);
+  for (int p = 0; p < ns; ++p) self_relief_[p] = relief_at_goal(pw, p);
+}
+
+double ReactiveController::relief_at_goal(PosedWorld& goal, int p) const {
+  const double d = goal.pair_distance(o_.scope, p, o_.influence + o_.padding).distance;
+  return std::max(0.0, std::min(o_.influence, d - o_.padding));
+}
+
+double ReactiveController::relief(int p) {
+  // A pair nearer than `influence` at a joint goal repels only within its goal clearance (as the
+  // planner's field), so the goal stays a rest point; moving obstacles keep the whole influence.
+  // World pairs are evaluated when repulsion first meets them after a layout change: a point
+  // cloud replaced every tick gives new pairs every tick, of which repulsion uses a few.
+  const CollisionWorld& w = *world_;
+  const int ns = w.n_self(o_.scope);
+  if (p < ns) return self_relief_[p];
+  if (goal_.is_pose || w.static_speed[w.world_pairs[p - ns].b] > 0.0) return o_.influence;
+  if (relief_layout_ != w.layout) world_relief_.clear(), relief_layout_ = w.layout;
+  const auto known = world_relief_.find(p);
+  if (known != world_relief_.end()) return known->second;
+  PosedWorld goal(w, goal_pose_, 1, 0);
+  return world_relief_[p] = relief_at_goal(goal, p);
+}
+
+void ReactiveController::reset() {
+  std::fill(velocity_.begin(), velocity_.end(), 0.0);
+  stalled_ = 0.0;
+  seen_pose_.clear();
+  warm_layout_.reset();
+}
+
+void ReactiveController::attraction(const PosedWorld& pw, const double* q, ReactiveStep& out) {
+  const KinematicTree& k = world_->kin;
+  const int n = k.n_dof;
+  if (!goal_.is_pose) {
+    double worst = 0.0;
+    for (int i = 0; i < n; ++i) {
+      if (!o_.movable[i]) continue;
+      const double e = goal_.q[i] - q[i];
+      desired_[i] = o_.gain * e;
+      worst = std::max(worst, std::fabs(e));
+    }
+    out.joint_error = worst;
+    if (worst <= goal_.joint_tolerance) out.status = ReactiveStatus::kReached;
+    return;
+  }
+  const LinkGoal& g = goal_.pose;
+  const Pose T = pw.link_pose(g.link);
+  const Vec3 p = T.translation();
+  const GoalError e = goal_error(T, g);
+  const Vec3 ep = e.position, eo = e.rotation;
+  out.position_error = norm(ep);
+  out.orientation_error = norm(eo);
+  if (e.within(g)) out.status = ReactiveStatus::kReached;
+  const int rows = g.orientation ? 6 : 3;
+  jac_.resize(6 * static_cast<size_t>(n));
+  frame_jacobian(k, pw, g.link, p, jac_.data());
+  const double task[6] = {o_.gain * ep.x, o_.gain * ep.y, o_.gain * ep.z,
+                          o_.gain * eo.x, o_.gain * eo.y, o_.gain * eo.z};
+  std::vector<double>& back = candidate_;  // scratch until the candidates are formed
+  back.resize(n);
+  locked_.assign(o_.movable.begin(), o_.movable.end());
+  for (int i = 0; i < n; ++i) locked_[i] = !locked_[i];
+  // A joint at a limit that the task drives further out leaves the task, which is solved again
+  // by the others (else the damped solution stalls against the limit).
+  for (int round = 0; round < kLimitRounds; ++round) {
+    for (int r = 0; r < rows; ++r)
+      for (int i = 0; i < n; ++i)
+        if (locked_[i]) jac_[r * n + i] = 0.0;
+    damped_least_squares(jac_.data(), rows, n, o_.damping, task, desired_.data());
+    // the rest posture, in what the task leaves free: v0 - J+ J v0
+    task_null_.assign(n, 0.0);
+    double jv[6] = {0, 0, 0, 0, 0, 0};
+    for (int i = 0; i < n; ++i) {
+      if (locked_[i]) continue;
+      const double v0 = o_.null_gain * (o_.rest[i] - q[i]);
+      task_null_[i] = v0;
+      for (int r = 0; r < rows; ++r) jv[r] += jac_[r * n + i] * v0;
+    }
+    damped_least_squares(jac_.data(), rows, n, kNullDamping, jv, back.data());
+    bool more = false;
+    for (int i = 0; i < n; ++i) {
+      desired_[i] += task_null_[i] - back[i];
+      if (locked_[i]) continue;
+      const bool out_hi = q[i] >= o_.upper[i] - kLimitBand && desired_[i] > 0.0;
+      const bool out_lo = q[i] <= o_.lower[i] + kLimitBand && desired_[i] < 0.0;
+      if (out_hi || out_lo) locked_[i] = 1, more = true;
+    }
+    if (!more) break;
+  }
+}
+
+void ReactiveController::observe_obstacles(double dt) {
+  const CollisionWorld& w = *world_;
+  const size_t O = w.obstacles.size();
+  const bool known = seen_generation_ == w.generation && seen_pose_.size() == O && seen_dt_ > 0.0;
+  motion_rate_ = known ? 1.0 / seen_dt_ : 0.0;
+  last_pose_.swap(seen_pose_);
+  seen_pose_.resize(O);
+  for (size_t o = 0; o < O; ++o) seen_pose_[o] = w.obstacles[o].pose;
+  seen_generation_ = w.generation;
+  seen_dt_ = dt;
+}
+
+Vec3 ReactiveController::obstacle_velocity(int s, Vec3 p) const {
+  const CollisionWorld& w = *world_;
+  const int o = w.static_obstacle[s];
+  const double bound = w.obstacles[o].speed;
+  if (motion_rate_ == 0.0 || bound == 0.0) return {};
+  const Pose& now = w.obstacles[o].pose;  // p moved here from where the last tick's pose put it
+  const Vec3 v = motion_rate_ * (p - last_pose_[o].apply(now.rotate_inv(p - now.translation())));
+  const double speed = norm(v);
+  return speed > bound ? (bound / speed) * v : v;
+}
+
+void ReactiveController::repulsion(PosedWorld& pw, ReactiveStep& out) {
+  const CollisionWorld& w = *world_;
+  const KinematicTree& k = w.kin;
+  const size_t n = static_cast<size_t>(k.n_dof);
+  const double cutoff = o_.influence + o_.padding;
+  const double look = o_.anticipation * w.max_static_speed;  // fast obstacles are seen farther
+  out.distance = kInf;
+  // Along a pair's witness direction u the arm approaches at g . v, g = J_a(p_a)^T u - J_b(p_b)^T u,
+  // and the obstacle at c = -u . (its witness point's velocity, as last seen). The pair may close at
+  // most at (approach_speed + c) (d - d_s) / (rho - d_s): at rho the arm may still approach at
+  // approach_speed, at d_s it gives way as fast as the obstacle comes.
+  constraints_ = 0;
+  auto bound = [&](int p, double d, double clearance, Vec3 obstacle_velocity, int la, Vec3 pa, int lb, Vec3 pb,
+                   Vec3 centre_a) {
+    const double rho = relief(p);
+    if (o_.approach_speed == 0.0) return;
+    const Vec3 u = separation_direction(pa, pb, d, centre_a);  // from a toward b
+    if (norm2(u) == 0.0) return;
+    const double closing = std::max(0.0, -dot(u, obstacle_velocity));  // [m/s] the obstacle's approach
+    clearance -= o_.anticipation * closing;
+    if (!(clearance < rho)) return;
+    const double ds = std::min(o_.safety_distance, 0.5 * rho);
+    const size_t c = constraints_++;
+    if (gradient_.size() < (c + 1) * n) gradient_.resize((c + 1) * n), limit_.resize(c + 1);
+    double* g = gradient_.data() + c * n;
+    std::fill(g, g + n, 0.0);
+    add_jacobian_transpose(k, pw, la, pa, u, 1.0, g);
+    if (lb >= 0) add_jacobian_transpose(k, pw, lb, pb, u, -1.0, g);
+    limit_[c] = (o_.approach_speed + closing) * (clearance - ds) / (rho - ds) - closing;
+  };
+  const int Bm = w.robot.size();
+  body_distance_.assign(Bm, cutoff + look);
+  if (o_.scope != kScopeSelf) {
+    const int offset = w.n_self(o_.scope);
+    for (int m = 0; m < Bm; ++m) {
+      if (!w.has_world[m]) continue;
+      const Nearest nr = pw.body_nearest(m, cutoff + look);
+      if (nr.pair < 0) continue;
+      const double d = nr.score;
+      body_distance_[m] = d;
+      if (d < out.distance) out.distance = d, out.pair = offset + nr.pair;
+      const int s = w.world_pairs[nr.pair].b;
+      const Vec3 centre = pw.link_pose(w.body_link[m]).apply(w.robot.bodies[m].centre);
+      bound(offset + nr.pair, d, d - o_.padding, obstacle_velocity(s, nr.pb), w.body_link[m], nr.pa, -1, nr.pb,
+            centre);
+    }
+  }
+  self_distance_.assign(w.n_self(o_.scope), cutoff);
+  for (int p = 0; p < w.n_self(o_.scope); ++p) {
+    const DistanceResult r = pw.pair_distance(o_.scope, p, cutoff);
+    if (r.status == DistanceStatus::kAbove) continue;
+    self_distance_[p] = r.distance;
+    if (r.distance < out.distance) out.distance = r.distance, out.pair = p;
+    const BodyPair bp = w.self_pairs[p];
+    const Vec3 centre = pw.link_pose(w.body_link[bp.a]).apply(w.robot.bodies[bp.a].centre);
+    bound(p, r.distance, r.distance - o_.padding, Vec3{}, w.body_link[bp.a], r.pa, w.body_link[bp.b], r.pb, centre);
+  }
+}
+
+void ReactiveController::damp() {
+  const int n = world_->kin.n_dof;
+  for (int pass = 0; pass < kDamperPasses; ++pass) {
+    bool changed = false;
+    for (size_t c = 0; c < constraints_; ++c) {
+      const double* g = gradient_.data() + c * n;
+      double gv = 0.0, gg = 0.0;
+      for (int i = 0; i < n; ++i) {
+        const double gi = o_.movable[i] ? g[i] : 0.0;
+        gv += gi * desired_[i];
+        gg += gi * gi;
+      }
+      if (gv <= limit_[c] || !(gg > 0.0)) continue;
+      const double f = (gv - limit_[c]) / gg;
+      for (int i = 0; i < n; ++i)
+        if (o_.movable[i]) desired_[i] -= f * g[i];
+      changed = true;
+    }
+    if (!changed) break;
+  }
+}
+
+void ReactiveController::limit(const double* q, double dt) {
+  const int n = world_->kin.n_dof;
+  double scale = 1.0;  // one factor for all joints keeps the direction
+  for (int i = 0; i < n; ++i)
+    if (std::fabs(desired_[i]) > o_.max_velocity[i]) scale = std::min(scale, o_.max_velocity[i] / std::fabs(desired_[i]));
+  for (int i = 0; i < n; ++i) {
+    double v = o_.movable[i] ? desired_[i] * scale : 0.0;
+    const double a = o_.max_acceleration[i];
+    // slow enough to stop before a position limit
+    if (std::isfinite(o_.upper[i])) v = std::min(v, std::sqrt(2.0 * a * std::max(0.0, o_.upper[i] - q[i])));
+    if (std::isfinite(o_.lower[i])) v = std::max(v, -std::sqrt(2.0 * a * std::max(0.0, q[i] - o_.lower[i])));
+    desired_[i] = std::clamp(v, velocity_[i] - a * dt, velocity_[i] + a * dt);
+  }
+}
+
+bool ReactiveController::certified(const double* q, const std::vector<double>& v, double dt, ReactiveStep& out) {
+  const CollisionWorld& w = *world_;
+  const int n = w.kin.n_dof;
+  const double stop = stop_time(v);
+  // the distances repulsion found at q settle some steps without a query
+  const double needed = o_.padding + kContactTol + kDistanceSlack;
+  if (stop == 0.0) {  // at rest: free while the obstacles move for dt?
+    if (rest_bound(dt) > needed) return true;
+    QueryScratch& s = thread_scratch(w);
+    pose_chunk<1>(w, s, q, 1);
+    PosedWorld posed(w, s, 1, 0);
+    posed.set_horizon(dt);
+    ++out.n_boolean;
+    return !posed.any_collision(o_.scope, o_.padding);
+  }
+  end_.resize(n);
+  const double reach = dt + 0.5 * stop;
+  for (int i = 0; i < n; ++i) {
+    end_[i] = q[i] + v[i] * reach;
+    if (end_[i] < o_.lower[i] || end_[i] > o_.upper[i]) return false;
+  }
+  if (rest_bound(dt + stop) > needed && distance_bound(q, end_.data(), dt + stop) > needed) return true;
+  // the time at t along q -> end is at most (dt + stop) t: constant speed, then braking (convex in t)
+  checker_.set_horizon(dt + stop);
+  const SegmentResult r = checker_.check(q, end_.data());
+  out.n_boolean += r.n_boolean;
+  out.n_distance += r.n_distance;
+  return r.free;
+}
+
+double ReactiveController::rest_bound(double horizon) const {
+  const CollisionWorld& w = *world_;
+  const double grown = w.max_static_speed * horizon;
+  double bound = kInf;
+  if (o_.scope != kScopeSelf)
+    for (int m = 0; m < w.robot.size(); ++m)
+      if (w.has_world[m]) bound = std::min(bound, body_distance_[m] - grown);
+  for (double d : self_distance_) bound = std::min(bound, d);
+  return bound;
+}
+
+double ReactiveController::distance_bound(const double* q, const double* end, double horizon) {
+  const CollisionWorld& w = *world_;
+  const double grown = w.max_static_speed * horizon;
+  double bound = kInf;
+  const std::vector<double>& rate = checker_.body_rates(q, end);  // [m] over the motion
+  if (o_.scope != kScopeSelf)
+    for (int m = 0; m < w.robot.size(); ++m)
+      if (w.has_world[m]) bound = std::min(bound, body_distance_[m] - rate[m] - grown);
+  for (int p = 0; p < w.n_self(o_.scope); ++p) {
+    const BodyPair bp = w.self_pairs[p];
+    bound = std::min(bound, self_distance_[p] - rate[bp.a] - rate[bp.b]);
+  }
+  return bound;
+}
+
+ReactiveStep ReactiveController::step(const double* q, double dt) {
+  if (!(dt > 0.0) || !std::isfinite(dt)) throw std::invalid_argument("dt must be a finite time > 0 s");
+  const CollisionWorld& w = *world_;
+  const int n = w.kin.n_dof;
+  std::shared_lock<std::shared_mutex> lock(w.mutex);
+  if (warm_layout_ != w.layout) {  // new bodies behind the pair ids
+    warm_.clear();
+    warm_layout_ = w.layout;
+  }
+  const WarmStartScope warm(thread_scratch(w), warm_);
+  observe_obstacles(dt);
+  ReactiveStep out;
+  desired_.assign(n, 0.0);
+  {
+    QueryScratch& s = thread_scratch(w);
+    pose_chunk<1>(w, s, q, 1);
+    PosedWorld pw(w, s, 1, 0);
+    attraction(pw, q, out);
+    repulsion(pw, out);
+  }
+  damp();
+  double desired_speed = 0.0;
+  for (int i = 0; i < n; ++i) {
+    if (!o_.movable[i]) desired_[i] = 0.0;
+    desired_speed = std::max(desired_speed, std::fabs(desired_[i]));
+  }
+  limit(q, dt);
+  // braking along the line of the last command, as fast as the acceleration limits allow
+  const double stop = stop_time(velocity_);
+  const double keep = stop > dt ? 1.0 - dt / stop : 0.0;
+  braking_.resize(n);
+  for (int i = 0; i < n; ++i) braking_[i] = keep * velocity_[i];
+  bool found = false;
+  candidate_.resize(n);
+  for (double blend : kBlends) {
+    for (int i = 0; i < n; ++i) candidate_[i] = braking_[i] + blend * (desired_[i] - braking_[i]);
+    if (certified(q, candidate_, dt, out)) {
+      out.blend = blend;
+      found = true;
+      break;
+    }
+  }
+  if (!found) {
+    std::fill(candidate_.begin(), candidate_.end(), 0.0);
+    out.blend = 0.0;
+    out.status = ReactiveStatus::kBlocked;
+  }
+  out.velocity = candidate_;
+  out.q.resize(n);
+  for (int i = 0; i < n; ++i) out.q[i] = q[i] + candidate_[i] * dt;
+  out.clearance = distance_bound(q, out.q.data(), 0.0);
+  if (out.status == ReactiveStatus::kMoving) {
+    stalled_ = desired_speed < o_.stall_speed ? stalled_ + dt : 0.0;
+    if (stalled_ >= o_.stall_time) out.status = ReactiveStatus::kLocalMinimum;
+  } else if (out.status == ReactiveStatus::kReached) {
+    stalled_ = 0.0;
+  }
+  velocity_ = candidate_;
+  return out;
+}
+
+}  // namespace fieldplan

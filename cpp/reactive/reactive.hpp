@@ -1,0 +1,144 @@
+// A reactive potential-field controller (Khatib 1986): at each control tick, attraction to a goal
+// plus repulsion from the nearest obstacles gives a joint velocity, limited in position, velocity
+// and acceleration, and taken only when its motion is certified free.
+//
+// Attraction: to a joint goal, gain (goal - q); to a link pose, the damped least-squares joint
+// motion of the task velocity gain (position error, rotation vector error) through the link's
+// Jacobian, plus null_gain (rest - q) projected into the Jacobian's (damped) null space.
+// Repulsion, as a velocity damper (Faverjon & Tournassoud 1987) that gives way to moving obstacles:
+// each robot body nearer than `influence` to its nearest obstacle, and each self pair that near,
+// may close on it along their witness points at most at (approach_speed + c) (d - d_s) / (rho - d_s),
+// c the speed at which the obstacle's witness point came toward the arm over the last tick (its
+// pose change, capped at its speed bound), through the point Jacobians; the velocity is projected
+// onto these bounds. So at rho the arm may approach at approach_speed, at d_s it backs off as fast
+// as the obstacle comes, and below d_s the pair is pushed apart. d is the clearance less the
+// distance the obstacle covers in `anticipation` seconds at c (a fast obstacle pushes the arm back
+// before it arrives), and rho the influence, capped for a joint goal at the pair's clearance there
+// (goal relief): the goal stays reachable however near obstacles it lies. Motion along an obstacle
+// is never held back. The speed bounds themselves enter only the safety rule: an obstacle at rest
+// repels as a static one, however fast it may move.
+//
+// Safety. A step with velocity v over dt is taken only if the straight motion from q through
+// q + v dt to where the arm stops when braking along the same line at its acceleration limits
+// (T = max_i |v_i| / a_i, stopping point q + v (dt + T / 2)) is certified free against every
+// obstacle grown by its speed bound times (dt + T). Certifying the stop too keeps a certified step
+// available at the next tick (the braking one) as long as the obstacles keep their bounds and the
+// arm follows the commands. Candidates, first certified wins: the desired velocity, then blends of
+// it with the braking velocity, then braking alone; if none is certified the arm is commanded to
+// rest (velocity 0, status blocked), the one case where the acceleration limit gives way.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <unordered_map>
+#include <vector>
+
+#include "planning/inverse_kinematics.hpp"
+#include "collision/motion.hpp"
+#include "collision/world.hpp"
+
+namespace fieldplan {
+
+enum class ReactiveStatus : int32_t { kMoving = 0, kReached = 1, kBlocked = 2, kLocalMinimum = 3 };
+
+// A joint configuration, or a link pose.
+struct ReactiveGoal {
+  bool is_pose = false;
+  std::vector<double> q;                // joint goal (n_dof)
+  double joint_tolerance = 1e-3;        // [rad | m] joint goal, every joint
+  LinkGoal pose;                        // pose goal
+};
+
+struct ReactiveOptions {
+  Scope scope = kScopeAll;
+  double padding = 0.0;         // [m] clearance every certified step keeps
+  double gain = 2.0;            // [1/s] attraction
+  double approach_speed = 0.5;  // [m/s] approach allowed at `influence`
+  double influence = 0.15;      // [m] repulsion range
+  double safety_distance = 0.01;  // [m] d_s: nearer than this a pair is pushed apart
+  double anticipation = 0.25;   // [s] repulsion sees approaching obstacles this much nearer per m/s
+  double damping = 0.01;        // [m] damped least squares lambda (pose goals)
+  double null_gain = 1.0;       // [1/s] attraction to the rest posture (pose goals)
+  double stall_speed = 1e-3;    // [rad/s] below this the field is at rest
+  double stall_time = 0.5;      // [s] at rest short of the goal this long: a local minimum
+  int64_t max_samples = 1024;   // per certified step
+  std::vector<double> lower, upper, max_velocity, max_acceleration, rest;  // per joint
+  std::vector<char> movable;                                               // per joint
+};
+
+struct ReactiveStep {
+  std::vector<double> q, velocity;  // the commanded next configuration and joint velocity
+  ReactiveStatus status = ReactiveStatus::kMoving;
+  double clearance = 0.0;  // [m] certified lower bound over the step (obstacles where they are now)
+  int pair = -1;           // the nearest pair of the scope, -1: none
+  double distance = 0.0;   // [m] its signed distance at q
+  double position_error = 0.0, orientation_error = 0.0, joint_error = 0.0;  // at q
+  double blend = 1.0;      // fraction of the desired velocity the step kept (0: braking or rest)
+  int64_t n_boolean = 0, n_distance = 0;
+};
+
+class ReactiveController {
+ public:
+  ReactiveController(std::shared_ptr<const CollisionWorld> world, ReactiveOptions options, ReactiveGoal goal);
+
+  // The step from q (n_dof, within the limits) over dt > 0 [s]. Holds the world's lock.
+  ReactiveStep step(const double* q, double dt);
+
+  void set_goal(ReactiveGoal goal);
+  // Forgets the commanded velocity (the arm is at rest) and the stall timer.
+  void reset();
+  const std::vector<double>& velocity() const { return velocity_; }
+
+ private:
+  void attraction(const PosedWorld& pw, const double* q, ReactiveStep& out);
+  // Each obstacle's motion since the last step, from its pose then and now (the last step's dt).
+  void observe_obstacles(double dt);
+  // [m/s] the velocity of point p (world) of static body s over the last step, capped at its bound.
+  Vec3 obstacle_velocity(int s, Vec3 p) const;
+  // The approach-speed bounds of the pairs within reach; sets out's nearest pair and distance.
+  void repulsion(PosedWorld& pw, ReactiveStep& out);
+  // desired_ projected onto the approach-speed bounds.
+  void damp();
+  // The self pairs' relief and the robot posed at a joint goal (the caller holds the world's lock).
+  void goal_relief();
+  // [m] the repulsion range of pair p of the scope (goal relief).
+  double relief(int p);
+  // [m] min(influence, pair p's clearance at the joint goal, posed in `goal`).
+  double relief_at_goal(PosedWorld& goal, int p) const;
+  double stop_time(const std::vector<double>& v) const;
+  // desired_ within the velocity and acceleration limits, slow enough to stop before the position limits.
+  void limit(const double* q, double dt);
+  // Is the step with velocity v, and the stop after it, certified free (see the header comment)?
+  bool certified(const double* q, const std::vector<double>& v, double dt, ReactiveStep& out);
+  // Lower bound [m] of every pair's distance along the straight motion q -> end, obstacles grown by
+  // their speed bound over `horizon` [s], from the distances repulsion found at q (a body with
+  // nothing within its search range counts as at that range).
+  double distance_bound(const double* q, const double* end, double horizon);
+  // The same with the arm at rest at q: no more than distance_bound of any motion from q.
+  double rest_bound(double horizon) const;
+
+  std::shared_ptr<const CollisionWorld> world_;
+  ReactiveOptions o_;
+  ReactiveGoal goal_;
+  SegmentChecker checker_;
+  std::vector<double> velocity_, desired_, candidate_, braking_, end_, task_null_;
+  std::vector<double> jac_, body_distance_, self_distance_;
+  std::vector<char> locked_;  // joints the pose task leaves out this tick
+  std::vector<double> self_relief_;  // [m] repulsion range of each self pair of the scope
+  std::unordered_map<int, double> world_relief_;  // world pair -> range, those met since relief_layout_
+  uint64_t relief_layout_ = 0;  // the world's obstacle layout world_relief_ was made for
+  QueryScratch goal_pose_;  // the robot posed at a joint goal
+  WarmStarts warm_;                     // GJK warm starts from step to step ...
+  std::optional<uint64_t> warm_layout_;  // ... for this world layout (none: empty them first)
+  std::vector<double> gradient_, limit_;  // approach-speed bounds g . v <= limit, n_dof per g
+  size_t constraints_ = 0;
+  double stalled_ = 0.0;  // [s] at rest short of the goal
+  // What this step and the one before saw of the obstacles: their poses, the world's obstacle
+  // generation and the step's dt; motion_rate_ is 1 / the time between them (0: motion unknown).
+  std::vector<Pose> seen_pose_, last_pose_;
+  uint64_t seen_generation_ = 0;
+  double seen_dt_ = 0.0, motion_rate_ = 0.0;
+};
+
+}  // namespace fieldplan

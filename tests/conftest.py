@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import os
 from pathlib import Path
 
@@ -13,11 +15,26 @@ from fieldplan.robot.example_robots import DISTRIBUTION as ERD_DIST
 from fieldplan.robot.example_robots import robots_dir as erd_robots_dir
 
 
+def need(module: str):
+    """Import and return ``module``; skip the test, saying why, only when it is not installed.
+
+    An installed peer that fails to import is an error, not a skip, so a broken release is
+    seen; with ``FIELDPLAN_REQUIRE_PEERS=1`` (set by ``.ci/run``) an absent peer fails too.
+    """
+    top = module.partition(".")[0]
+    if importlib.util.find_spec(top) is None:
+        why = f"{top!r} is not installed (pip install 'fieldplan[test]')"
+        if os.environ.get("FIELDPLAN_REQUIRE_PEERS"):
+            pytest.fail(f"{why}, and FIELDPLAN_REQUIRE_PEERS is set", pytrace=False)
+        pytest.skip(why, allow_module_level=True)
+    return importlib.import_module(module)
+
+
 def erd_path(rel: str) -> Path:
     """Path of ``rel`` inside example-robot-data's ``robots`` folder; skips the test if absent."""
     root = erd_robots_dir()
     if root is None:
-        pytest.skip(f"the {ERD_DIST!r} package is not installed (pip install 'fieldplan[test]')")
+        need(ERD_DIST.replace("-", "_"))
     path = root / rel
     if not path.exists():
         pytest.skip(f"{ERD_DIST} is installed at {root} but has no {rel!r}")

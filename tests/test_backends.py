@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import erd_path
+from conftest import erd_path, need
 
 from fieldplan import errors
 from fieldplan.errors import OptionalDependencyError, ParameterError, URDFParseError
@@ -113,7 +113,7 @@ def test_backends_vet_the_xml_first(tmp_path, backend):
 
 @pytest.mark.parametrize("rel", ARMS)
 def test_urchin_agrees_with_builtin(rel):
-    pytest.importorskip("urchin")
+    need("urchin")
     path = erd_path(rel)
     ref = load_robot(path)
     other = load_robot_with("urchin", path)
@@ -130,7 +130,7 @@ def test_urchin_agrees_with_builtin(rel):
 
 @pytest.mark.parametrize("rel", ARMS)
 def test_pybullet_agrees_with_builtin(rel):
-    pytest.importorskip("pybullet")
+    need("pybullet")
     path = erd_path(rel)
     ref = load_robot(path)
     other = load_robot_with("pybullet", path)
@@ -155,7 +155,7 @@ def test_pybullet_agrees_with_builtin(rel):
 
 def test_panda_fk_matches_pybullet_link_states():
     """Independent oracle: pybullet's own forward kinematics (URDF link frames) vs our parse + fk."""
-    p = pytest.importorskip("pybullet")
+    p = need("pybullet")
     path = erd_path(PANDA)
     ref = load_robot(path)
     cid = p.connect(p.DIRECT)
@@ -192,7 +192,7 @@ def test_panda_fk_matches_pybullet_link_states():
 
 @pytest.mark.parametrize("backend", ["urchin", "pybullet"])
 def test_backend_uses_package_dirs(tmp_path, backend):
-    pytest.importorskip(backend)
+    need(backend)
     import trimesh
 
     (tmp_path / "pkg" / "m").mkdir(parents=True)

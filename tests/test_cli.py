@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import need
 
 from fieldplan.app import cli
 from fieldplan.data import demo_request_path, demo_scene_path, demo_srdf_path, demo_urdf_path
@@ -340,8 +341,8 @@ def test_bench_fieldplan_only(capsys):
 
 
 def test_bench_with_coal_agrees_with_fieldplan(capsys):
-    pytest.importorskip("coal")
-    pytest.importorskip("pinocchio")
+    need("coal")
+    need("pinocchio")
     code, out, err = run(capsys, "bench", "--n", "200", "--robot", "panda", "--peers", "coal", "--json")
     assert code == 0, err
     doc = json.loads(out)
@@ -396,8 +397,8 @@ def _check_png(path, min_std=0.03):
 
 
 def test_plan_from_request_writes_path_and_pictures(capsys, tmp_path):
-    pytest.importorskip("matplotlib")
-    pytest.importorskip("plotly")
+    need("matplotlib")
+    need("plotly")
     out = tmp_path / "plan"
     code, stdout, err = run(capsys, "plan", URDF, "--srdf", SRDF, "--scene", SCENE,
                             "--request", REQUEST, "--out", str(out), "--seed", "1", "--json")
@@ -500,8 +501,8 @@ DEMO_FILES = ("path.npy", "path.csv", "landscape.png", "joints.png", "clearance.
 
 def test_demo_default_settings_write_every_artefact(capsys, tmp_path):
     """The real default path (60 x 60 landscape, 60 frames) once."""
-    pytest.importorskip("matplotlib")
-    pytest.importorskip("plotly")
+    need("matplotlib")
+    need("plotly")
     out = tmp_path / "demo"
     code, stdout, err = run(capsys, "demo", "--out", str(out))
     assert code == 0, err

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import erd_path
-
-from fieldplan.collision import CollisionChecker
-
-pytest.importorskip("coal", reason="the coal oracle comes with pip install 'fieldplan[test]'")
-pytest.importorskip("pinocchio", reason="the pinocchio oracle comes with pip install 'fieldplan[test]'")
+from conftest import erd_path, need
 
 from fieldplan.app.peers import CoalPeer
+from fieldplan.collision import CollisionChecker
+
+need("coal")
+need("pinocchio")
 
 ROBOTS = {
     "panda": ("panda_description/urdf/panda.urdf", "panda_description/srdf/panda.srdf"),

@@ -13,6 +13,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 import yaml
+from conftest import need
 
 from fieldplan.data import demo_request_path, demo_scene_path, demo_srdf_path, demo_urdf_path
 
@@ -67,7 +68,7 @@ def test_urdf_mesh_reference_is_relative():
 
 
 def test_yourdfpy_parses_demo():
-    yourdfpy = pytest.importorskip("yourdfpy")
+    yourdfpy = need("yourdfpy")
     robot = yourdfpy.URDF.load(str(demo_urdf_path()), mesh_dir=str(demo_urdf_path().parent))
     assert list(robot.actuated_joint_names) == JOINTS
     assert set(robot.link_map) == set(LINKS) | {"tcp"}
@@ -81,7 +82,7 @@ def test_yourdfpy_parses_demo():
 
 
 def test_fieldplan_load_robot_matches_pinocchio_fk():
-    pin = pytest.importorskip("pinocchio")
+    pin = need("pinocchio")
     from fieldplan.robot.urdf import load_robot
 
     robot = load_robot(demo_urdf_path())
@@ -115,9 +116,9 @@ def test_srdf_names_and_home():
 
 @pytest.fixture(scope="module")
 def oracle():
-    pin = pytest.importorskip("pinocchio")
-    coal = pytest.importorskip("coal")
-    trimesh = pytest.importorskip("trimesh")
+    pin = need("pinocchio")
+    coal = need("coal")
+    trimesh = need("trimesh")
     urdf, data_dir = str(demo_urdf_path()), str(demo_urdf_path().parent)
     model = pin.buildModelFromUrdf(urdf)
     geom = pin.buildGeomFromUrdf(model, urdf, pin.COLLISION, package_dirs=[data_dir])

@@ -12,17 +12,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-pytest.importorskip("matplotlib")
-pytest.importorskip("plotly")
-
-from conftest import CUBE_F, CUBE_V
+from conftest import CUBE_F, CUBE_V, need
 
 from fieldplan.app import cli, plots
 from fieldplan.app.demo import subsample_indices
 from fieldplan.app.scenarios import run_scenario, scenarios
 from fieldplan.app.viewer import ViewMesh, write_viewer
 from fieldplan.errors import ParameterError, ShapeError
+
+need("matplotlib")
+need("plotly")
 
 #: The sphere crosses the pick motion at 0.5 m/s from t = 0: within 1.5 s the arm gives way to it
 #: and is not at the goal yet (exit 1).

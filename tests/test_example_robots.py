@@ -10,6 +10,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 import pytest
+from conftest import need
 
 from fieldplan.collision import CollisionChecker
 from fieldplan.collision.checker import CONTACT_TOL
@@ -191,8 +192,8 @@ def test_self_collision_matches_coal(name):
     the true body, so its distance is an upper bound.
     """
     needs_erd()
-    pytest.importorskip("coal", reason="the coal oracle comes with pip install 'fieldplan[test]'")
-    pytest.importorskip("pinocchio", reason="the pinocchio oracle comes with pip install 'fieldplan[test]'")
+    need("coal")
+    need("pinocchio")
     from fieldplan.app.peers import CoalPeer
 
     urdf = ROOT / COAL_ROBOTS[name]

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import need
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -726,7 +727,7 @@ class PinocchioOracle:
 @pytest.mark.slow
 @pytest.mark.parametrize("rel", ERD_ROBOTS)
 def test_fk_matches_pinocchio_on_example_robots(rel, erd_path):
-    pytest.importorskip("pinocchio")
+    need("pinocchio")
     path = erd_path(rel)
     model = _load(path)
     kin = model.kinematics
@@ -743,7 +744,7 @@ def test_fk_matches_pinocchio_on_example_robots(rel, erd_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("rel", ERD_ROBOTS)
 def test_point_jacobian_matches_pinocchio_on_example_robots(rel, erd_path):
-    pytest.importorskip("pinocchio")
+    need("pinocchio")
     path = erd_path(rel)
     model = _load(path)
     kin = model.kinematics

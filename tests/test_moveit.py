@@ -650,7 +650,7 @@ def test_mbm_whole_archive_is_readable():
 
 @needs_mbm
 def test_mbm_requests_on_the_parsed_panda_urdf(erd_path, mbm_sample):
-    urdf = pytest.importorskip("fieldplan.robot.urdf", reason="fieldplan.robot.urdf is not available")
+    from fieldplan.robot import urdf
     robot = urdf.load_robot(erd_path("panda_description/urdf/panda.urdf"), resolve_meshes=False)
     reference = panda_like_robot()
     assert robot.actuated_joint_names == reference.actuated_joint_names

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import need
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
@@ -21,7 +22,7 @@ from fieldplan.geometry.convex import (
 )
 from fieldplan.geometry.convex import ConvexElement as CE
 
-coal = pytest.importorskip("coal")
+coal = need("coal")
 
 
 # ---------------------------------------------------------------------------

@@ -7,14 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-pytest.importorskip("matplotlib")
-
-from conftest import CUBE_F, CUBE_V
+from conftest import CUBE_F, CUBE_V, need
 
 from fieldplan.app import plots
 from fieldplan.app.viewer import ViewMesh
 from fieldplan.errors import ShapeError
+
+need("matplotlib")
 
 
 def _check_png(path, min_std=0.03):

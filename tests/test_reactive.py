@@ -7,6 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from conftest import need
 from planning_worlds import point_robot
 
 from fieldplan import CollisionChecker, Scene, Sphere
@@ -62,7 +63,7 @@ def test_position_limit_is_approached_without_overshoot():
 
 
 def test_pose_goal_reached_to_a_millimetre_checked_by_pinocchio():
-    pin = pytest.importorskip("pinocchio")
+    pin = need("pinocchio")
     checker = demo_checker()
     pose = Pose("tcp", (0.45, -0.2, 0.15), (1.0, 0.0, 0.0, 0.0))
     c = ReactiveController(checker, pose)
@@ -297,7 +298,7 @@ def test_local_minimum_reported_and_escaped_by_planning():
 def test_scenario_steps_are_free_against_the_true_trajectories(scenario):
     """coal, densely along every tick: a tick the controller took (not BLOCKED) never touches an
     obstacle; where it is BLOCKED the arm stands still."""
-    pytest.importorskip("pinocchio")
+    need("pinocchio")
     from fieldplan.app.peers import CoalPeer, dense_trajectory_clearance
 
     run = run_scenario(scenario)

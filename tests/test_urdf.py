@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
-from conftest import erd_path
+from conftest import erd_path, need
 
 from fieldplan.errors import (
     FieldplanError,
@@ -793,7 +793,7 @@ ERD_ROBOTS = [
 
 @pytest.mark.parametrize("rel, n_dof", ERD_ROBOTS)
 def test_example_robots_match_yourdfpy(rel, n_dof):
-    yourdfpy = pytest.importorskip("yourdfpy")
+    yourdfpy = need("yourdfpy")
     path = erd_path(rel)
     ours = load_robot(path)
     ref = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False)

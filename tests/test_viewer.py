@@ -9,13 +9,12 @@ import subprocess
 
 import numpy as np
 import pytest
-
-pytest.importorskip("plotly")
-
-from conftest import CUBE_F, CUBE_V
+from conftest import CUBE_F, CUBE_V, need
 
 from fieldplan.app.viewer import HIGHLIGHT_COLOR, ViewMesh, write_viewer
 from fieldplan.errors import ParameterError, ShapeError
+
+need("plotly")
 
 K = 6
 
@@ -133,7 +132,7 @@ def _run_chromium(tmp_path, url, *extra):
 
 @needs_chromium
 def test_viewer_renders_non_blank_png(viewer, tmp_path):
-    mpimg = pytest.importorskip("matplotlib.image")
+    mpimg = need("matplotlib.image")
     png = tmp_path / "shot.png"
     _run_chromium(tmp_path, viewer.as_uri(), f"--screenshot={png}", "--window-size=1000,800")
     img = mpimg.imread(png)

@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import MBM_ARCHIVE, cloud_scene, erd_path, needs_mbm
+from conftest import MBM_ARCHIVE, cloud_scene, erd_path, need, needs_mbm
 
+from fieldplan.app.peers import CoalPeer
 from fieldplan.collision import CollisionChecker
 from fieldplan.geometry.scene import PointCloud
 from fieldplan.io.moveit import iter_mbm_problems, load_planning_scene
 
-pytest.importorskip("coal", reason="the coal oracle comes with pip install 'fieldplan[test]'")
-pytest.importorskip("pinocchio", reason="the pinocchio oracle comes with pip install 'fieldplan[test]'")
-
-from fieldplan.app.peers import CoalPeer
+need("coal")
+need("pinocchio")
 
 N_CONFIGS = 2000
 SCENES_PER_FAMILY = 3  # 7 families -> 21 scenes

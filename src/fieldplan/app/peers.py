@@ -70,7 +70,8 @@ class CoalPeer:
         self.data = self.model.createData()
         self.geom = pin.GeometryModel()
         index = {}
-        packed_elements = {n: checker._geometry[n].elements for n in checker.body_links}
+        geometry = {g.link: g for g in checker.report().links}
+        packed_elements = {n: geometry[n].elements for n in checker.body_links}
         self.sampled_bodies: frozenset[str] = frozenset(
             n for n, elements in packed_elements.items() if not is_exact_in_coal(elements)
         )

@@ -294,7 +294,7 @@ class CollisionChecker:
         try:  # the common case: a float64 array, checked by the core
             return self._native.check_one(thetalist, code, self.padding)
         except (TypeError, ValueError):
-            return self._native.check_one(self._single(thetalist, "check_collision"), code, self.padding)
+            return self._native.check_one(self.configuration(thetalist, "check_collision"), code, self.padding)
 
     # ------------------------------------------------------------ scene
 
@@ -307,6 +307,20 @@ class CollisionChecker:
     @property
     def scene(self):
         return self._scene
+
+    @property
+    def scene_version(self) -> tuple[int, int] | None:
+        """Changes whenever the obstacles may have (another scene, or an edit of this one); what
+        caches of per-scene data compare. None without a scene."""
+        scene = self._scene
+        return None if scene is None else (id(scene), scene.version)
+
+    def native_world(self) -> _core.CollisionWorld:
+        """The core's world of this checker (robot bodies, pairs, obstacles), up to date with the
+        scene: what the native planners, controllers and fields run on. Ask again before each use,
+        so that a scene edit made since reaches the core."""
+        self._refresh_world()
+        return self._native
 
     def _refresh_world(self) -> None:
         """Bring the native obstacles up to date when the scene changed since the last query."""
@@ -437,13 +451,15 @@ class CollisionChecker:
 
     # ------------------------------------------------------------ configurations
 
-    def _configuration(self, q) -> np.ndarray:
-        """float64 (..., n_dof) of ``q``, checked: finite, and within the limits under joint_limits='raise'.
+    def configurations(self, Q) -> np.ndarray:
+        """float64 (..., n_dof) of ``Q`` (array-like or dict joint name -> values), checked: finite,
+        and within the limits under joint_limits='raise'.
 
-        The core checks every value it is given; this check runs when it
-        refused one, to raise an error that names the value and its joint.
+        Raises :class:`ConfigurationError` (or :class:`JointLimitError`) naming the value and its
+        joint. The core checks every value it is given; callers of the native world run this when
+        it refused one, for that error.
         """
-        q = self.kinematics.as_configuration(q)
+        q = self.kinematics.as_configuration(Q)
         if self.joint_limits == "raise":
             lo, hi = self.robot.lower_limits, self.robot.upper_limits
             outside = (q < lo - LIMIT_TOL) | (q > hi + LIMIT_TOL)
@@ -457,11 +473,12 @@ class CollisionChecker:
                 )
         return q
 
-    def _single(self, q, query: str) -> np.ndarray:
-        """(n_dof,) float64 C array of one configuration, checked (raises naming the bad value)."""
-        q = self._configuration(q)
+    def configuration(self, q, what: str = "configuration") -> np.ndarray:
+        """(n_dof,) float64 C array of one configuration ``q``, checked as :meth:`configurations`;
+        ``what`` names the argument when ``q`` holds more than one."""
+        q = self.configurations(q)
         if q.ndim != 1:
-            raise ConfigurationError(f"{query} takes one configuration, got shape {q.shape}")
+            raise ConfigurationError(f"{what} takes one configuration, got shape {q.shape}")
         return np.ascontiguousarray(q, dtype=np.float64)
 
     def _batch(self, Q) -> tuple[np.ndarray, tuple[int, ...]]:
@@ -472,11 +489,11 @@ class CollisionChecker:
         return np.ascontiguousarray(q.reshape(rows, self.robot.n_dof), dtype=np.float64), lead
 
     def _call(self, query, rows: np.ndarray, *args):
-        """A native batch query on ``rows``; a refused value is named by :meth:`_configuration`."""
+        """A native batch query on ``rows``; a refused value is named by :meth:`configurations`."""
         try:
             return query(rows, *args)
         except _core.RefusedConfiguration as exc:
-            self._configuration(rows)
+            self.configurations(rows)
             raise ConfigurationError(str(exc)) from None
 
     @staticmethod
@@ -500,7 +517,7 @@ class CollisionChecker:
         """The pairs (names) in collision at one configuration, in pair order."""
         self._refresh_world()
         code = _scope_code(scope)
-        q = self._single(thetalist, "colliding_pairs")
+        q = self.configuration(thetalist, "colliding_pairs")
         hit = self._native.pair_collisions(q[None], code, self.padding)[0]
         return [self._names.name(scope, int(k)) for k in np.flatnonzero(hit)]
 
@@ -523,7 +540,7 @@ class CollisionChecker:
         try:  # the common case: a float64 array, checked by the core
             d, k, pa, pb = self._native.distance_one(thetalist, code)
         except (TypeError, ValueError):
-            d, k, pa, pb = self._native.distance_one(self._single(thetalist, "distance"), code)
+            d, k, pa, pb = self._native.distance_one(self.configuration(thetalist, "distance"), code)
         return frozen_record(DistanceResult, distance=d, pair=self._names.name(scope, k) if k >= 0 else None,
                              point_a=pa, point_b=pb, in_collision=d <= self.padding + CONTACT_TOL)
 

@@ -159,7 +159,7 @@ class MotionBounds:
                 if name in index:
                     rates[p] += self.link_rates[:, index[name]]
         self.pair_rates = rates
-        self.scene_version = _scene_version(checker)
+        self.scene_version = checker.scene_version
 
     def rates(self, dq: np.ndarray) -> np.ndarray:
         """(P,) [m per unit t]: bound on how fast each pair's distance shrinks along ``dq``."""
@@ -167,11 +167,6 @@ class MotionBounds:
 
 
 _BOUNDS_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def _scene_version(checker):
-    scene = getattr(checker, "scene", None)
-    return None if scene is None else (id(scene), scene.version)
 
 
 def motion_bounds(checker, scope: str = "all") -> MotionBounds:
@@ -185,7 +180,7 @@ def motion_bounds(checker, scope: str = "all") -> MotionBounds:
     mb = per.get(scope)
     if (
         mb is None
-        or mb.scene_version != _scene_version(checker)
+        or mb.scene_version != checker.scene_version
         or mb.pairs != checker.pairs(scope)
     ):
         mb = MotionBounds(checker, scope)
@@ -292,13 +287,12 @@ def _certified_check(checker, a, b, max_samples, scope, mode) -> SegmentCheck:
     mb = motion_bounds(checker, scope)
     limit = checker.padding + CONTACT_TOL
     if mode == "weighted":
-        checker._refresh_world()
         try:
-            free, t, n_dist, n_bool, certified, min_d, depth = checker._native.segment(
+            free, t, n_dist, n_bool, certified, min_d, depth = checker.native_world().segment(
                 a, b, _SCOPES[scope], checker.padding, max_samples
             )
         except ValueError:  # a refused endpoint: name it
-            checker._configuration(np.stack([a, b]))
+            checker.configurations(np.stack([a, b]))
             raise
         return SegmentCheck(free, None if math.isnan(t) else t, n_dist, n_bool, certified, min_d, depth)
     dq = b - a
@@ -450,11 +444,10 @@ def path_clearance(checker, path, *, tol: float = 1e-4, scope: str = "all",
     if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
         raise ParameterError(f"tol must be a positive distance [m], got {tol!r}")
     motion_bounds(checker, scope)
-    checker._refresh_world()
     try:
-        lower, upper, nd, nb = checker._native.path_clearance(P, native_scope(scope), checker.padding, float(tol),
-                                                              int(max_samples))
+        lower, upper, nd, nb = checker.native_world().path_clearance(P, native_scope(scope), checker.padding,
+                                                                     float(tol), int(max_samples))
     except ValueError:  # a refused waypoint: name it
-        checker._configuration(P)
+        checker.configurations(P)
         raise
     return PathClearance(float(lower), float(upper), int(nd), int(nb))

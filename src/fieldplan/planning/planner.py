@@ -60,7 +60,7 @@ from ..errors import ConfigurationError, ParameterError, ShapeError
 from .groups import movable_joints
 from .motion import DEFAULT_MAX_SAMPLES, motion_bounds, native_scope, path_is_free, segment_is_free
 from .reactive import Pose, solve_pose
-from .workspace import WorkspaceField, body_centroids
+from .workspace import WorkspaceField
 
 log = logging.getLogger(__name__)
 
@@ -400,15 +400,15 @@ class _Problems:
         """Plans problems `indices`; `began`: the perf_counter time a single plan() call started
         (its wall time; else each problem's own time in the core)."""
         checker = self.checker
-        checker._refresh_world()
+        world = checker.native_world()
         motion_bounds(checker)  # the link rates the segment checks use
         lo, hi = checker.robot.lower_limits, checker.robot.upper_limits
-        out = checker._native.plan(
+        out = world.plan(
             native_scope("all"), checker.padding,
             np.array([self.starts[k] for k in indices]).reshape(-1, checker.robot.n_dof),
             np.array([self.goals[k] for k in indices]).reshape(-1, checker.robot.n_dof),
             seeds, np.asarray(lo, float), np.asarray(hi, float), self.movable.astype(np.int32),
-            body_centroids(checker), _native_options(self.opt), threads,
+            checker.body_centroids, _native_options(self.opt), threads,
         )
         return {k: _from_outcome(checker, o, self.opt, began) for k, o in zip(indices, out)}
 
@@ -564,13 +564,13 @@ def shortcut_path(
         raise ParameterError(f"time_limit must be a positive number [s], got {time_limit!r}")
     if rng is not None and (isinstance(rng, bool) or not isinstance(rng, (int, np.integer))):
         raise ParameterError(f"rng must be an integer seed or None, got {rng!r}")
-    checker._refresh_world()
+    world = checker.native_world()
     motion_bounds(checker)
     try:
-        return checker._native.shortcut(np.ascontiguousarray(P), native_scope("all"), checker.padding, int(attempts),
-                                        float(min_gain), _seed(rng), int(max_samples), float(time_limit))
+        return world.shortcut(np.ascontiguousarray(P), native_scope("all"), checker.padding, int(attempts),
+                              float(min_gain), _seed(rng), int(max_samples), float(time_limit))
     except _core.RefusedConfiguration:
-        checker._configuration(P)
+        checker.configurations(P)
         raise
 
 

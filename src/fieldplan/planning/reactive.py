@@ -207,9 +207,8 @@ class ReactiveController:
         self.escape_options = dict(escape_options or {})
         self._goal = goal
         self._waypoints: list[np.ndarray] = []  # an escape path still to follow
-        checker._refresh_world()
         self._native = _core.ReactiveController(
-            checker._native, options, self._native_goal(goal), lower, upper, self.max_velocity,
+            checker.native_world(), options, self._native_goal(goal), lower, upper, self.max_velocity,
             self.max_acceleration, self.rest, self._movable.astype(np.int32))
 
     # ------------------------------------------------------------ goals
@@ -228,10 +227,11 @@ class ReactiveController:
 
     def _native_goal(self, goal):
         if isinstance(goal, Pose):
-            return _core.pose_goal(self.checker._native, _link(self.checker, goal), np.ascontiguousarray(goal.matrix),
-                                   goal.quaternion is not None, goal.position_tolerance, goal.orientation_tolerance)
+            return _core.pose_goal(self.checker.native_world(), _link(self.checker, goal),
+                                   np.ascontiguousarray(goal.matrix), goal.quaternion is not None,
+                                   goal.position_tolerance, goal.orientation_tolerance)
         q = _configuration(self.checker, goal, "goal")
-        return _core.joint_goal(self.checker._native, q, self._joint_tolerance)
+        return _core.joint_goal(self.checker.native_world(), q, self._joint_tolerance)
 
     # ------------------------------------------------------------ control
 
@@ -250,7 +250,7 @@ class ReactiveController:
     def step(self, q, dt: float) -> ReactiveStep:
         """The next command from the arm's configuration ``q`` (n_dof,) over ``dt`` [s] (> 0)."""
         checker = self.checker
-        checker._refresh_world()
+        checker.native_world()  # the controller holds the world: this brings its obstacles up to date
         try:  # the common case: a float64 array within the limits and a valid dt, checked by the core
             raw = self._native.step(q, dt)
         except (TypeError, ValueError):  # converted, or refused with an error naming the value
@@ -260,11 +260,11 @@ class ReactiveController:
             status = self._follow(raw)
         elif status is ReactiveStatus.LOCAL_MINIMUM and self.escape and self._plan_escape(q):
             status = ReactiveStatus.ESCAPING
-        pair = raw[4]  # an index of the core's, valid: named without the public checks
+        pair = raw[4]
         return frozen_record(
             ReactiveStep,
             q=raw[0], velocity=raw[1], status=status, clearance=raw[3],
-            nearest_pair=checker._names.name("all", pair) if pair >= 0 else None, distance=raw[5],
+            nearest_pair=checker.pair_name(pair) if pair >= 0 else None, distance=raw[5],
             position_error=raw[6], orientation_error=raw[7], joint_error=raw[8], blend=raw[9],
             n_boolean=raw[10], n_distance=raw[11])
 
@@ -274,7 +274,7 @@ class ReactiveController:
             self._waypoints.pop(0)
             goal = self._waypoints[0] if self._waypoints else self._goal
             native = (self._native_goal(goal) if not self._waypoints
-                      else _core.joint_goal(self.checker._native, goal, WAYPOINT_TOLERANCE))
+                      else _core.joint_goal(self.checker.native_world(), goal, WAYPOINT_TOLERANCE))
             self._native.set_goal(native)
         return ReactiveStatus.ESCAPING if self._waypoints else ReactiveStatus.MOVING
 
@@ -290,7 +290,7 @@ class ReactiveController:
         if result.status is not PlanStatus.SUCCESS:
             return False
         self._waypoints = [np.array(w) for w in result.path[1:]]
-        self._native.set_goal(_core.joint_goal(self.checker._native, self._waypoints[0], WAYPOINT_TOLERANCE))
+        self._native.set_goal(_core.joint_goal(self.checker.native_world(), self._waypoints[0], WAYPOINT_TOLERANCE))
         return True
 
 
@@ -314,7 +314,7 @@ def solve_pose(checker, pose: Pose, q0, *, attempts: int = 8, seed: int = 0):
     start = _configuration(checker, q0, "start")
     for k in range(attempts):
         q = start if k == 0 else rng.uniform(lo, hi)
-        q, reached = _core.solve_pose(checker._native, link, np.ascontiguousarray(pose.matrix),
+        q, reached = _core.solve_pose(checker.native_world(), link, np.ascontiguousarray(pose.matrix),
                                       pose.quaternion is not None, pose.position_tolerance,
                                       pose.orientation_tolerance, np.ascontiguousarray(q, dtype=float),
                                       np.asarray(lower, dtype=float), np.asarray(upper, dtype=float))
@@ -332,7 +332,7 @@ def _link(checker, pose: Pose) -> int:
 
 def _configuration(checker, q, what: str) -> np.ndarray:
     try:
-        q = checker._single(q, what)
+        q = checker.configuration(q, what)
     except ConfigurationError as exc:
         raise type(exc)(f"{what}: {exc}") from None
     return q

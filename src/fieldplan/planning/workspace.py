@@ -49,7 +49,7 @@ from .. import _core
 from ..errors import ConfigurationError, ParameterError, ShapeError
 from .motion import native_scope
 
-__all__ = ["FieldEvaluation", "WorkspaceField", "body_centroids"]
+__all__ = ["FieldEvaluation", "WorkspaceField"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,12 +72,6 @@ def _real(value, name: str, *, positive: bool = False, nonneg: bool = False) -> 
     if nonneg and v < 0.0:
         raise ParameterError(f"{name} must be >= 0, got {v}")
     return v
-
-
-def body_centroids(checker) -> np.ndarray:
-    """(B, 3) centroid [m] of each link body's hull vertices in its link frame (``checker.body_links`` order):
-    the side a touching pair's repulsion pushes away from."""
-    return checker.body_centroids
 
 
 class WorkspaceField:
@@ -169,22 +163,23 @@ class WorkspaceField:
     def _build(self) -> None:
         """The native field for the checker's current scene and pairs."""
         checker = self.checker
-        checker._refresh_world()
+        world = checker.native_world()
         self.pairs = checker.pairs(self.scope)
-        self._scene_version = _scene_version(checker)
+        self._scene_version = checker.scene_version
         gains = _core.FieldGains()
         gains.attractive, gains.repulsive = self.attractive_gain, self.repulsive_gain
         gains.influence, gains.floor = self.influence_clearance, self.distance_floor
         gains.limit, gains.limit_margin, gains.goal_relief = self.limit_gain, self.limit_margin, self.goal_relief
         lo = np.asarray(checker.robot.lower_limits, dtype=float)
         hi = np.asarray(checker.robot.upper_limits, dtype=float)
-        self._native = _core.Field(checker._native, self._scope, checker.padding, np.ascontiguousarray(self.q_goal),
-                                   gains, lo, hi, body_centroids(checker), np.zeros(0, np.int32))
+        # the body centroids: the side a touching pair's repulsion pushes away from
+        self._native = _core.Field(world, self._scope, checker.padding, np.ascontiguousarray(self.q_goal),
+                                   gains, lo, hi, checker.body_centroids, np.zeros(0, np.int32))
         self.pair_influence = _frozen(self._native.influence)
         self.limit_margins = _frozen(np.stack([self._native.margin_lo, self._native.margin_hi]))
 
     def _refresh(self) -> None:
-        if _scene_version(self.checker) != self._scene_version or self.checker.pairs(self.scope) != self.pairs:
+        if self.checker.scene_version != self._scene_version or self.checker.pairs(self.scope) != self.pairs:
             self._build()
 
     def _rows(self, q) -> tuple[np.ndarray, np.ndarray]:
@@ -220,8 +215,3 @@ def _frozen(a) -> np.ndarray:
     a = np.array(a, dtype=float)
     a.flags.writeable = False
     return a
-
-
-def _scene_version(checker):
-    scene = getattr(checker, "scene", None)
-    return None if scene is None else (id(scene), scene.version)

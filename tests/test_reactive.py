@@ -13,13 +13,8 @@ from planning_worlds import point_robot
 from fieldplan import CollisionChecker, Scene, Sphere
 from fieldplan.app.scenarios import GOAL, START, demo_checker, run_scenario, scenarios
 from fieldplan.errors import ConfigurationError, ParameterError, SceneError
-from fieldplan.planning.reactive import (
-    Pose,
-    ReactiveController,
-    ReactiveStatus,
-    ReactiveStep,
-    solve_pose,
-)
+from fieldplan.planning.poses import Pose, solve_pose
+from fieldplan.planning.reactive import ReactiveController, ReactiveStatus, ReactiveStep
 
 DT = 0.005
 

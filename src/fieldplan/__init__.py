@@ -32,7 +32,8 @@ from .io.moveit import load_motion_request, load_planning_scene
 from .planning.fields import PotentialField
 from .planning.motion import path_is_free, segment_is_free
 from .planning.planner import PlanOptions, PlanResult, PlanStatus, RepairResult, plan, repair_path
-from .planning.reactive import Pose, ReactiveController, ReactiveStatus, ReactiveStep
+from .planning.poses import Pose
+from .planning.reactive import ReactiveController, ReactiveStatus, ReactiveStep
 from .planning.workspace import WorkspaceField
 from .robot.kinematics import Kinematics
 from .robot.model import RobotModel

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..geometry.hulls import element_points, hull_mesh
-from ..robot.model import JointType, Mesh
+from ..robot.parts import JointType, Mesh
 
 if TYPE_CHECKING:
     from .scenarios import Scenario, ScenarioRun

@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..geometry.scene import Box, Capsule, Scene, Shape, Sphere
-from ..planning.reactive import Pose, ReactiveController, ReactiveStatus
+from ..planning.poses import Pose
+from ..planning.reactive import ReactiveController, ReactiveStatus
 
 __all__ = ["MovingObstacle", "Scenario", "ScenarioRun", "demo_checker", "run_scenario", "scenarios"]
 

@@ -294,7 +294,7 @@ class CollisionChecker:
         try:  # the common case: a float64 array, checked by the core
             return self._native.check_one(thetalist, code, self.padding)
         except (TypeError, ValueError):
-            return self._native.check_one(self.configuration(thetalist, "check_collision"), code, self.padding)
+            return self._native.check_one(self._single(thetalist, "check_collision"), code, self.padding)
 
     # ------------------------------------------------------------ scene
 
@@ -475,10 +475,17 @@ class CollisionChecker:
 
     def configuration(self, q, what: str = "configuration") -> np.ndarray:
         """(n_dof,) float64 C array of one configuration ``q``, checked as :meth:`configurations`;
-        ``what`` names the argument when ``q`` holds more than one."""
+        an error's message starts with ``what``, the name of the argument."""
+        try:
+            return self._single(q, what)
+        except ConfigurationError as exc:
+            raise type(exc)(f"{what}: {exc}") from None
+
+    def _single(self, q, query: str) -> np.ndarray:
+        """(n_dof,) float64 C array of one configuration, checked (raises naming the bad value)."""
         q = self.configurations(q)
         if q.ndim != 1:
-            raise ConfigurationError(f"{what} takes one configuration, got shape {q.shape}")
+            raise ConfigurationError(f"{query} takes one configuration, got shape {q.shape}")
         return np.ascontiguousarray(q, dtype=np.float64)
 
     def _batch(self, Q) -> tuple[np.ndarray, tuple[int, ...]]:
@@ -517,7 +524,7 @@ class CollisionChecker:
         """The pairs (names) in collision at one configuration, in pair order."""
         self._refresh_world()
         code = _scope_code(scope)
-        q = self.configuration(thetalist, "colliding_pairs")
+        q = self._single(thetalist, "colliding_pairs")
         hit = self._native.pair_collisions(q[None], code, self.padding)[0]
         return [self._names.name(scope, int(k)) for k in np.flatnonzero(hit)]
 
@@ -540,7 +547,7 @@ class CollisionChecker:
         try:  # the common case: a float64 array, checked by the core
             d, k, pa, pb = self._native.distance_one(thetalist, code)
         except (TypeError, ValueError):
-            d, k, pa, pb = self._native.distance_one(self.configuration(thetalist, "distance"), code)
+            d, k, pa, pb = self._native.distance_one(self._single(thetalist, "distance"), code)
         return frozen_record(DistanceResult, distance=d, pair=self._names.name(scope, k) if k >= 0 else None,
                              point_a=pa, point_b=pb, in_collision=d <= self.padding + CONTACT_TOL)
 

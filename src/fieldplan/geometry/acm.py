@@ -20,7 +20,8 @@ from dataclasses import dataclass
 from itertools import combinations
 
 from ..errors import URDFValidationError
-from ..robot.model import JointType, RobotModel
+from ..robot.model import RobotModel
+from ..robot.parts import JointType
 
 
 class SkipReason(enum.Enum):

@@ -15,7 +15,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import MeshError, URDFValidationError, warn
-from ..robot.model import Box, Cylinder, GeometryElement, Link, Mesh, RobotModel, Sphere
+from ..robot.model import RobotModel
+from ..robot.parts import Box, Cylinder, GeometryElement, Link, Mesh, Sphere
 from .convex import ConvexElement, ElementKind, polytope_points, solid_hull
 
 if TYPE_CHECKING:  # scipy is imported where a hull is made (it costs about 0.3 s)

@@ -59,7 +59,7 @@ from .. import _core
 from ..errors import ConfigurationError, ParameterError, ShapeError
 from .groups import movable_joints
 from .motion import DEFAULT_MAX_SAMPLES, motion_bounds, native_scope, path_is_free, segment_is_free
-from .reactive import Pose, solve_pose
+from .poses import Pose, solve_pose
 from .workspace import WorkspaceField
 
 log = logging.getLogger(__name__)
@@ -468,7 +468,7 @@ def plan(checker, start, goal, **options) -> PlanResult:
 
     ``start``, ``goal``: (n_dof,) [rad | m] (or dicts joint name -> value); ``goal`` may be a
     :class:`~fieldplan.Pose`, turned into a collision-free configuration first
-    (:func:`~fieldplan.planning.reactive.solve_pose`, seeded by ``seed``; none found raises
+    (:func:`~fieldplan.planning.poses.solve_pose`, seeded by ``seed``; none found raises
     :class:`ConfigurationError`). ``options``: fields of :class:`PlanOptions` (unknown names
     raise :class:`ParameterError` listing the valid ones). Returns a :class:`PlanResult`;
     never raises for planning failures.

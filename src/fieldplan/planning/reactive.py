@@ -20,16 +20,16 @@ import numpy as np
 
 from .. import _core
 from .._records import frozen_record
-from ..errors import ConfigurationError, ParameterError, SceneError, ShapeError
-from ..geometry.scene import pose_from_position_quaternion
+from ..errors import ConfigurationError, ParameterError
 from .groups import movable_joints
 from .motion import native_scope
+from .planner import PlanStatus, plan
+from .poses import Pose, pose_link_index
 from .workspace import _real
 
 __all__ = [
     "DEFAULT_MAX_ACCELERATION",
     "DEFAULT_MAX_VELOCITY",
-    "Pose",
     "ReactiveController",
     "ReactiveStatus",
     "ReactiveStep",
@@ -39,40 +39,6 @@ __all__ = [
 DEFAULT_MAX_VELOCITY = 1.0
 #: Joint acceleration limit [rad/s^2 or m/s^2] (URDF files carry none).
 DEFAULT_MAX_ACCELERATION = 5.0
-
-
-@dataclass(frozen=True, eq=False)
-class Pose:
-    """A goal pose of ``link``'s frame: ``position`` (3,) [m] and ``quaternion`` (x, y, z, w) in the world.
-
-    ``quaternion=None`` asks for the position only. The goal is reached when the
-    frame origin is within ``position_tolerance`` [m] and its orientation within
-    ``orientation_tolerance`` [rad] (angle of the rotation between them).
-    """
-
-    link: str
-    position: Sequence[float]
-    quaternion: Sequence[float] | None = (0.0, 0.0, 0.0, 1.0)
-    position_tolerance: float = 1e-3
-    orientation_tolerance: float = 1e-2
-
-    def __post_init__(self):
-        if not isinstance(self.link, str) or not self.link:
-            raise ParameterError(f"Pose link must be a link name, got {self.link!r}")
-        for name in ("position_tolerance", "orientation_tolerance"):
-            object.__setattr__(self, name, _real(getattr(self, name), f"Pose {name}", positive=True))
-        quaternion = (0.0, 0.0, 0.0, 1.0) if self.quaternion is None else self.quaternion
-        try:
-            T = pose_from_position_quaternion(self.position, quaternion)
-        except (SceneError, ShapeError) as exc:  # they name the bad value
-            raise ParameterError(f"Pose of link {self.link!r}: {exc}") from exc
-        T.flags.writeable = False
-        object.__setattr__(self, "_matrix", T)
-
-    @property
-    def matrix(self) -> np.ndarray:
-        """(4, 4) world pose of the goal frame (read-only)."""
-        return self._matrix  # type: ignore[attr-defined]
 
 
 class ReactiveStatus(enum.Enum):
@@ -184,7 +150,7 @@ class ReactiveController:
                                            "max_acceleration")
         if rest is None:
             rest = np.where(np.isfinite(lower) & np.isfinite(upper), 0.5 * (lower + upper), 0.0)
-        self.rest = _configuration(checker, rest, "rest")
+        self.rest = checker.configuration(rest, "rest")
         options = _core.ReactiveOptions()
         options.scope = native_scope("all")
         options.padding = _real(checker.padding if padding is None else padding, "padding", nonneg=True)
@@ -227,10 +193,10 @@ class ReactiveController:
 
     def _native_goal(self, goal):
         if isinstance(goal, Pose):
-            return _core.pose_goal(self.checker.native_world(), _link(self.checker, goal),
+            return _core.pose_goal(self.checker.native_world(), pose_link_index(self.checker, goal),
                                    np.ascontiguousarray(goal.matrix), goal.quaternion is not None,
                                    goal.position_tolerance, goal.orientation_tolerance)
-        q = _configuration(self.checker, goal, "goal")
+        q = self.checker.configuration(goal, "goal")
         return _core.joint_goal(self.checker.native_world(), q, self._joint_tolerance)
 
     # ------------------------------------------------------------ control
@@ -254,7 +220,7 @@ class ReactiveController:
         try:  # the common case: a float64 array within the limits and a valid dt, checked by the core
             raw = self._native.step(q, dt)
         except (TypeError, ValueError):  # converted, or refused with an error naming the value
-            raw = self._native.step(_configuration(checker, q, "q"), _real(dt, "dt [s]", positive=True))
+            raw = self._native.step(checker.configuration(q, "q"), _real(dt, "dt [s]", positive=True))
         status = _STATUS[raw[2]]
         if self._waypoints and status in (ReactiveStatus.REACHED, ReactiveStatus.MOVING):
             status = self._follow(raw)
@@ -281,8 +247,6 @@ class ReactiveController:
     def _plan_escape(self, q: np.ndarray) -> bool:
         """Plan from q to the goal (a Pose is solved first) moving the controller's joints; follow
         the path's waypoints. False: no path found."""
-        from .planner import PlanStatus, plan
-
         try:
             result = plan(self.checker, q, self._goal, group=self._group, **self.escape_options)
         except ConfigurationError:  # no free configuration at the pose
@@ -296,46 +260,6 @@ class ReactiveController:
 
 #: How near [rad] an escape waypoint is followed before the next one.
 WAYPOINT_TOLERANCE = 0.02
-
-
-def solve_pose(checker, pose: Pose, q0, *, attempts: int = 8, seed: int = 0):
-    """A collision-free configuration placing ``pose.link`` at ``pose`` (within its tolerances), or None.
-
-    Damped least squares from ``q0``, then from random configurations within
-    the limits (``attempts`` in all, seeded); each solution is checked with the
-    checker.
-    """
-    link = _link(checker, pose)
-    robot = checker.robot
-    lower, upper = robot.lower_limits, robot.upper_limits
-    lo = np.where(np.isfinite(lower), lower, -np.pi)
-    hi = np.where(np.isfinite(upper), upper, np.pi)
-    rng = np.random.default_rng(seed)
-    start = _configuration(checker, q0, "start")
-    for k in range(attempts):
-        q = start if k == 0 else rng.uniform(lo, hi)
-        q, reached = _core.solve_pose(checker.native_world(), link, np.ascontiguousarray(pose.matrix),
-                                      pose.quaternion is not None, pose.position_tolerance,
-                                      pose.orientation_tolerance, np.ascontiguousarray(q, dtype=float),
-                                      np.asarray(lower, dtype=float), np.asarray(upper, dtype=float))
-        if reached and not checker.check_collision(q):
-            return np.array(q)
-    return None
-
-
-def _link(checker, pose: Pose) -> int:
-    """The kinematic index of the pose's link; ParameterError naming the links if unknown."""
-    if pose.link not in checker.robot.link_index:
-        raise ParameterError(f"Pose link {pose.link!r} is not a link of the robot; links: {list(checker.robot.link_names)}")
-    return int(checker.kinematics.link_indices(pose.link)[0])
-
-
-def _configuration(checker, q, what: str) -> np.ndarray:
-    try:
-        q = checker.configuration(q, what)
-    except ConfigurationError as exc:
-        raise type(exc)(f"{what}: {exc}") from None
-    return q
 
 
 def _per_joint(value, default: np.ndarray, n: int, what: str) -> np.ndarray:

@@ -36,7 +36,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import FieldplanError, ParameterError, URDFValidationError, require, warn
-from .model import (
+from .model import RobotModel
+from .parts import (
     Box,
     Cylinder,
     Geometry,
@@ -48,7 +49,6 @@ from .model import (
     Mesh,
     Mimic,
     Origin,
-    RobotModel,
     Sphere,
 )
 from .urdf import (

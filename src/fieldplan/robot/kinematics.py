@@ -1,5 +1,8 @@
 """Batched forward kinematics and point Jacobians of a :class:`~fieldplan.robot.model.RobotModel`.
 
+The model builds its :class:`Kinematics` (``RobotModel.kinematics``), so this
+module does not import it: :class:`KinematicModel` names what it reads of one.
+
 :class:`Kinematics` flattens the kinematic tree into arrays, indexed by link
 (the order of ``RobotModel.link_names``), and hands them to the native core
 (:class:`fieldplan._core.KinematicTree`):
@@ -23,17 +26,19 @@ them) are resolved to their actuated leader here.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Protocol
 
 import numpy as np
 
 from .. import _core
 from ..errors import ConfigurationError, ParameterError, ShapeError, URDFValidationError
-from .model import JointType, RobotModel
+from .parts import Joint, JointType
 
 __all__ = [
     "JOINT_FIXED",
     "JOINT_PRISMATIC",
     "JOINT_REVOLUTE",
+    "KinematicModel",
     "Kinematics",
     "UnknownLinkError",
 ]
@@ -51,6 +56,27 @@ PARALLEL_THRESHOLD = 4096
 STREAM_BYTES = 4 << 20
 
 
+class KinematicModel(Protocol):
+    """What :class:`Kinematics` reads of a robot: a :class:`~fieldplan.robot.model.RobotModel`."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def root(self) -> str: ...
+    @property
+    def joints(self) -> tuple[Joint, ...]: ...
+    @property
+    def joint(self) -> dict[str, Joint]: ...
+    @property
+    def link_names(self) -> tuple[str, ...]: ...
+    @property
+    def link_index(self) -> dict[str, int]: ...
+    @property
+    def actuated_joint_names(self) -> tuple[str, ...]: ...
+    @property
+    def n_dof(self) -> int: ...
+
+
 class UnknownLinkError(ConfigurationError, KeyError):
     """A link name or index that the robot does not have (the message lists the valid links)."""
 
@@ -61,7 +87,7 @@ class UnknownLinkError(ConfigurationError, KeyError):
 # --------------------------------------------------------------------------- compile
 
 
-def _compile(model: RobotModel):
+def _compile(model: KinematicModel):
     """Flatten the tree of ``model`` into the arrays of the module docstring and the ancestor mask."""
     names = model.link_names
     index = model.link_index
@@ -173,7 +199,7 @@ def _compile(model: RobotModel):
 
 
 class Kinematics:
-    """Batched forward kinematics of a :class:`RobotModel`.
+    """Batched forward kinematics of a :class:`~fieldplan.robot.model.RobotModel`.
 
     Configurations ``q`` are ``(n_dof,)`` or ``(..., n_dof)`` [rad | m] in
     ``model.actuated_joint_names`` order (lists/tuples accepted), or a dict
@@ -181,7 +207,7 @@ class Kinematics:
     **not** enforced here: any finite value is evaluated.
     """
 
-    def __init__(self, model: RobotModel):
+    def __init__(self, model: KinematicModel):
         self.model = model
         self.link_names: tuple[str, ...] = model.link_names
         self.joint_names: tuple[str, ...] = model.actuated_joint_names

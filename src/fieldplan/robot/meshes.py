@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import MeshLoadError, MeshNotFoundError, ParameterError
-from .model import Mesh
+from .parts import Mesh
 
 __all__ = [
     "MESH_CACHE_SIZE",

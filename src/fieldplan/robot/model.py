@@ -1,4 +1,4 @@
-"""Frozen records of a parsed robot: links, joints, geometry.
+"""The frozen model of a parsed robot: its links and joints (see :mod:`.parts`) as one tree.
 
 A :class:`RobotModel` is immutable; derived views (actuated joint order,
 name -> index maps, compiled kinematics) are computed once on first use.
@@ -10,150 +10,47 @@ document. Every configuration vector ``q`` is in this order.
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .kinematics import Kinematics
+from .kinematics import Kinematics
+from .parts import (  # re-exported: the parts were defined here before they had a module
+    Box,
+    Cylinder,
+    Geometry,
+    GeometryElement,
+    Joint,
+    JointLimit,
+    JointType,
+    Link,
+    Mesh,
+    Mimic,
+    Origin,
+    Sphere,
+    Vec3,
+    rpy_matrix,
+)
 
-Vec3 = tuple[float, float, float]
-
-
-def rpy_matrix(rpy: Vec3) -> np.ndarray:
-    """Rotation matrix (3, 3) of URDF roll-pitch-yaw angles [rad]: R = Rz(y) Ry(p) Rx(r)."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
-
-
-@dataclass(frozen=True)
-class Origin:
-    """A URDF ``<origin>``: translation ``xyz`` [m] and roll-pitch-yaw ``rpy`` [rad]."""
-
-    xyz: Vec3 = (0.0, 0.0, 0.0)
-    rpy: Vec3 = (0.0, 0.0, 0.0)
-
-    def matrix(self) -> np.ndarray:
-        """Homogeneous transform (4, 4), float64."""
-        T = np.eye(4)
-        T[:3, :3] = rpy_matrix(self.rpy)
-        T[:3, 3] = self.xyz
-        return T
-
-
-@dataclass(frozen=True)
-class Box:
-    """Box of full side lengths ``size`` [m], centred on its frame."""
-
-    size: Vec3
-
-
-@dataclass(frozen=True)
-class Cylinder:
-    """Cylinder of ``radius`` [m] and ``length`` [m] along its frame's z axis, centred."""
-
-    radius: float
-    length: float
-
-
-@dataclass(frozen=True)
-class Sphere:
-    """Sphere of ``radius`` [m] centred on its frame."""
-
-    radius: float
-
-
-@dataclass(frozen=True)
-class Mesh:
-    """Mesh file geometry.
-
-    ``filename`` is the URI as written in the URDF; ``path`` is the resolved
-    absolute file (``None`` only when the robot was loaded without resolving
-    meshes); ``scale`` multiplies the file's coordinates per axis.
-    """
-
-    filename: str
-    scale: Vec3 = (1.0, 1.0, 1.0)
-    path: Path | None = None
-
-
-Geometry = Box | Cylinder | Sphere | Mesh
-
-
-@dataclass(frozen=True)
-class GeometryElement:
-    """One ``<visual>`` or ``<collision>`` element: its geometry placed at ``origin`` in the link frame."""
-
-    geometry: Geometry
-    origin: Origin = Origin()
-    name: str | None = None
-
-
-@dataclass(frozen=True)
-class Link:
-    """A rigid body with its visual and collision elements (link frame)."""
-
-    name: str
-    visuals: tuple[GeometryElement, ...] = ()
-    collisions: tuple[GeometryElement, ...] = ()
-
-
-class JointType(enum.Enum):
-    """Joint types fieldplan models."""
-
-    REVOLUTE = "revolute"
-    CONTINUOUS = "continuous"
-    PRISMATIC = "prismatic"
-    FIXED = "fixed"
-
-
-@dataclass(frozen=True)
-class JointLimit:
-    """Position limits ``lower``/``upper`` [rad or m], and effort/velocity as written."""
-
-    lower: float
-    upper: float
-    effort: float = 0.0
-    velocity: float = 0.0
-
-
-@dataclass(frozen=True)
-class Mimic:
-    """``q_this = multiplier * q_leader + offset``."""
-
-    joint: str
-    multiplier: float = 1.0
-    offset: float = 0.0
-
-
-@dataclass(frozen=True)
-class Joint:
-    """A joint from ``parent`` to ``child`` link; ``axis`` is a unit vector in the joint frame."""
-
-    name: str
-    type: JointType
-    parent: str
-    child: str
-    origin: Origin = Origin()
-    axis: Vec3 = (1.0, 0.0, 0.0)
-    limit: JointLimit | None = None
-    mimic: Mimic | None = None
-
-    @property
-    def is_actuated(self) -> bool:
-        """True for a moving joint that is not a mimic follower."""
-        return self.type is not JointType.FIXED and self.mimic is None
+__all__ = [
+    "Box",
+    "Cylinder",
+    "Geometry",
+    "GeometryElement",
+    "Joint",
+    "JointLimit",
+    "JointType",
+    "Link",
+    "Mesh",
+    "Mimic",
+    "Origin",
+    "RobotModel",
+    "Sphere",
+    "Vec3",
+    "rpy_matrix",
+]
 
 
 @dataclass(frozen=True)
@@ -222,8 +119,6 @@ class RobotModel:
     @cached_property
     def kinematics(self) -> Kinematics:
         """Compiled batched kinematics of this model (built once)."""
-        from .kinematics import Kinematics
-
         return Kinematics(self)
 
     def fk(self, q) -> np.ndarray:

@@ -31,7 +31,8 @@ from ..errors import (
     URDFValidationError,
     warn,
 )
-from .model import (
+from .model import RobotModel
+from .parts import (
     Box,
     Cylinder,
     Geometry,
@@ -43,7 +44,6 @@ from .model import (
     Mesh,
     Mimic,
     Origin,
-    RobotModel,
     Sphere,
 )
 from .urdf_schema import unknown_markup

@@ -59,11 +59,14 @@ def demo(tmp_path_factory):
 
 
 def _plotly(html: str) -> tuple[list[dict], list[dict]]:
-    """(traces, frames) of the viewer: the JSON passed to Plotly.newPlot and Plotly.addFrames."""
+    """(traces, frames) of the viewer: the JSON passed to Plotly.newPlot and Plotly.addFrames.
+
+    The calls are the page's last ones: the embedded plotly.js itself names both functions.
+    """
     decode = json.JSONDecoder().raw_decode
-    at = html.index("[", html.index("Plotly.newPlot("))
+    at = html.index("[", html.rindex("Plotly.newPlot("))
     traces = decode(html, at)[0]
-    at = html.index("[", html.index("Plotly.addFrames("))
+    at = html.index("[", html.rindex("Plotly.addFrames("))
     return traces, decode(html, at)[0]
 
 
@@ -159,7 +162,7 @@ def test_viewer_axes_hold_every_frame_and_its_slider_shows_time(demo, reference)
     html = Path(doc["files"]["viewer.html"]).read_text(encoding="utf-8")
     _, frames = _plotly(html)
     decode = json.JSONDecoder().raw_decode
-    traces_end = decode(html, html.index("[", html.index("Plotly.newPlot(")))[1]
+    traces_end = decode(html, html.index("[", html.rindex("Plotly.newPlot(")))[1]
     layout = decode(html, html.index("{", traces_end))[0]  # newPlot's next argument
     every = np.concatenate([_vertices(d) for f in frames for d in f["data"]])
     for k, axis in enumerate(("xaxis", "yaxis", "zaxis")):

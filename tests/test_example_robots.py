@@ -230,3 +230,17 @@ def test_self_collision_matches_coal(name):
         assert not np.any((hit != coal_hit) & ~near)
     assert not np.any(coal_hit & ~hit)  # coal's bodies are never larger than ours
     assert exact[:, ~sampled].mean() > 0.9  # the pairs coal holds exactly are nearly all compared
+
+
+def test_cli_loads_a_robot_with_missing_meshes_only_when_asked(capsys):
+    from fieldplan.app import cli
+
+    needs_erd()
+    urdf = str(ROOT / "romeo_description/urdf/romeo_laas_small.urdf")
+    assert cli.main(["info", urdf]) == 2
+    assert "missing_meshes='fallback'" in capsys.readouterr().err
+    assert cli.main(["info", urdf, "--missing-meshes", "fallback"]) == 0
+    out, err = capsys.readouterr()
+    assert "romeo" in out
+    assert "fieldplan: warning: link 'torso' <visual> #0: cannot resolve mesh" in err
+    assert "element dropped (missing_meshes='fallback')" in err

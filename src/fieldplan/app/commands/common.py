@@ -45,6 +45,10 @@ def add_robot_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--package-dir", metavar="DIR", action="append", default=[],
                    help="folder holding ROS packages (or a package itself) for package:// "
                         "mesh URIs; repeat for several")
+    p.add_argument("--missing-meshes", choices=("error", "fallback"), default="error",
+                   help="'fallback' loads a robot whose collision mesh files are absent: each "
+                        "missing element is dropped with a warning and its link is checked with "
+                        "what is left (default: error)")
 
 
 # ------------------------------------------------------------------ values
@@ -134,6 +138,7 @@ def checker_from(args, scene=None, *, joint_limits: Literal["raise", "ignore"] =
         scene=scene,
         joint_limits=joint_limits,
         strict=getattr(args, "strict", False),
+        missing_meshes=getattr(args, "missing_meshes", "error"),
     )
 
 

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from .. import _core
+from .._arrays import readonly
 from .._records import frozen_record
 from ..errors import (
     BatchIndexError,
@@ -105,8 +106,8 @@ class DistanceBatch:
         return DistanceResult(
             float(self.distances[i]),
             self.pairs[k] if k >= 0 else None,
-            _readonly(self.points_a[i].copy()),
-            _readonly(self.points_b[i].copy()),
+            readonly(self.points_a[i].copy()),
+            readonly(self.points_b[i].copy()),
             bool(self.in_collision[i]),
         )
 
@@ -218,8 +219,7 @@ class CollisionChecker:
             self._geometry[name] = dataclasses.replace(g, degenerate=why, n_hull_vertices=len(vertices))
             centroids.append(vertices.mean(axis=0))
         #: (B, 3) centroid [m] of each body's hull vertices in its link frame (``body_links`` order).
-        self.body_centroids: np.ndarray = np.array(centroids).reshape(-1, 3)
-        self.body_centroids.flags.writeable = False
+        self.body_centroids: np.ndarray = readonly(np.array(centroids).reshape(-1, 3))
         srdf_pairs = [(p.link1, p.link2, p.reason) for p in self.srdf.disabled_pairs] if self.srdf else []
         self.pair_selection: PairSelection = select_pairs(
             self.robot,
@@ -536,8 +536,8 @@ class CollisionChecker:
         d, k, pa, pb = self._call(self._native.min_distance, rows, code, self._threads(parallel))
         d = d.reshape(lead)
         return DistanceBatch(
-            _readonly(d), _readonly(k.reshape(lead)), self._names.names(scope), _readonly(pa.reshape(lead + (3,))),
-            _readonly(pb.reshape(lead + (3,))), _readonly(d <= self.padding + CONTACT_TOL),
+            readonly(d), readonly(k.reshape(lead)), self._names.names(scope), readonly(pa.reshape(lead + (3,))),
+            readonly(pb.reshape(lead + (3,))), readonly(d <= self.padding + CONTACT_TOL),
         )
 
     def distance(self, thetalist, *, scope: Scope = "all") -> DistanceResult:
@@ -570,8 +570,8 @@ class CollisionChecker:
         d, pa, pb = self._call(self._native.all_distances, rows, code, cutoff, self._threads(parallel))
         d = d.reshape(lead + (P,))
         return PairDistances(
-            self._names.names(scope), _readonly(d), _readonly(pa.reshape(lead + (P, 3))),
-            _readonly(pb.reshape(lead + (P, 3))), _readonly(d <= self.padding + CONTACT_TOL),
+            self._names.names(scope), readonly(d), readonly(pa.reshape(lead + (P, 3))),
+            readonly(pb.reshape(lead + (P, 3))), readonly(d <= self.padding + CONTACT_TOL),
         )
 
     def clearance_radius(self, Q, rates, *, scope: Scope = "all") -> tuple[np.ndarray, np.ndarray]:
@@ -618,11 +618,6 @@ def _scope_code(scope) -> int:
     if code is None:
         raise ParameterError(f"scope must be 'all', 'self' or 'world', got {scope!r}")
     return code
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a.flags.writeable = False
-    return a
 
 
 __all__ = [

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..planning.seeds import seed_state
+
 
 def derived_sequence(job_seed: int, index: int) -> np.random.SeedSequence:
     """The seed sequence of item ``index`` (a chunk or a problem) of a job seeded ``job_seed``."""
@@ -16,4 +18,4 @@ def derived_sequence(job_seed: int, index: int) -> np.random.SeedSequence:
 
 def derived_seed(job_seed: int, index: int) -> int:
     """A planner seed in [0, 2**63) for item ``index`` of a job seeded ``job_seed``."""
-    return int(derived_sequence(job_seed, index).generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+    return seed_state(derived_sequence(job_seed, index)) >> 1

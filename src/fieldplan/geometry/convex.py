@@ -20,6 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .. import _core
+from .._arrays import readonly
 from ..errors import ShapeError
 
 
@@ -136,7 +137,7 @@ class PackedBodies:
 
     @staticmethod
     def of(native: _core.BodySet, reports: tuple[ElementReport, ...]) -> PackedBodies:
-        centre, radius, core, box = (_readonly(a) for a in native.bounds())
+        centre, radius, core, box = (readonly(a) for a in native.bounds())
         return PackedBodies(native, reports, centre, radius, core, box)
 
     @property
@@ -339,11 +340,5 @@ def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
         np.concatenate(adj).astype(np.int32) if adj else np.zeros(0, dtype=np.int32),
     )
     return PackedBodies.of(native, tuple(reports))
-
-
-def _readonly(a) -> np.ndarray:
-    a = np.asarray(a)
-    a.setflags(write=False)
-    return a
 
 

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .._arrays import readonly_copy
+from .._checks import finite_real
 from ..errors import MeshLoadError, MeshNotFoundError, SceneError, ShapeError
 from .convex import ConvexElement
 
@@ -53,20 +55,9 @@ ROTATION_TOLERANCE = 1e-6
 # ----------------------------------------------------------------- helpers
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=float, copy=True)
-    a.setflags(write=False)
-    return a
-
-
 def _positive(value, what: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise SceneError(f"{what} must be a positive number, got {value!r}") from exc
-    if not (math.isfinite(v) and v > 0.0):
-        raise SceneError(f"{what} must be positive and finite, got {v}")
-    return v
+    """A shape's size [m]: finite and > 0."""
+    return finite_real(value, what, positive=True, error=SceneError)
 
 
 def _points(value, what: str, *, allow_empty: bool) -> np.ndarray:
@@ -82,7 +73,7 @@ def _points(value, what: str, *, allow_empty: bool) -> np.ndarray:
         raise SceneError(f"{what} needs at least one point")
     if not np.all(np.isfinite(p)):
         raise SceneError(f"{what} contains NaN or inf")
-    return _readonly(p)
+    return readonly_copy(p)
 
 
 def _numbers(value, n: int, what: str, example: str) -> tuple[float, ...]:
@@ -356,12 +347,12 @@ class Obstacle:
             T = _validate_pose(self.pose)
         except (SceneError, ShapeError) as exc:
             raise type(exc)(f"obstacle {self.name!r}: {exc}") from exc
-        object.__setattr__(self, "pose", _readonly(T))
+        object.__setattr__(self, "pose", readonly_copy(T))
 
     def _placed(self, pose: np.ndarray) -> Obstacle:
         """This obstacle at ``pose`` (4, 4), validated by the caller: nothing else is checked again."""
         ob = object.__new__(Obstacle)
-        ob.__dict__.update(self.__dict__, pose=_readonly(pose))
+        ob.__dict__.update(self.__dict__, pose=readonly_copy(pose))
         return ob
 
     @property

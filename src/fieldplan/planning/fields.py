@@ -46,6 +46,7 @@ import math
 
 import numpy as np
 
+from .._checks import finite_real
 from ..errors import ConfigurationError, ParameterError, ShapeError
 
 __all__ = [
@@ -65,16 +66,6 @@ MIN_INFLUENCE_DISTANCE = 1e-9
 def escape_direction(n: int) -> np.ndarray:
     """The fixed unit vector ``(1, ..., 1)/sqrt(n)`` of shape ``(n,)`` used when ``q == o``."""
     return np.full(n, 1.0 / math.sqrt(n))
-
-
-def _finite_gain(value, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{name} must be a real number, got {value!r}") from exc
-    if not math.isfinite(v):
-        raise ParameterError(f"{name} must be finite, got {v}")
-    return v
 
 
 def _as_config(x, name: str) -> np.ndarray:
@@ -107,9 +98,9 @@ class PotentialField:
     """
 
     def __init__(self, attractive_gain=1.0, repulsive_gain=100.0, influence_distance=0.5):
-        self.attractive_gain = _finite_gain(attractive_gain, "attractive_gain")
-        self.repulsive_gain = _finite_gain(repulsive_gain, "repulsive_gain")
-        rho0 = _finite_gain(influence_distance, "influence_distance")
+        self.attractive_gain = finite_real(attractive_gain, "attractive_gain")
+        self.repulsive_gain = finite_real(repulsive_gain, "repulsive_gain")
+        rho0 = finite_real(influence_distance, "influence_distance")
         if rho0 < 0.0 or 0.0 < rho0 < MIN_INFLUENCE_DISTANCE:
             raise ParameterError(
                 f"influence_distance must be 0 (no repulsion) or >= {MIN_INFLUENCE_DISTANCE}, "

@@ -60,6 +60,7 @@ from ..errors import ConfigurationError, ParameterError, ShapeError
 from .groups import movable_joints
 from .motion import DEFAULT_MAX_SAMPLES, motion_bounds, native_scope, path_is_free, segment_is_free
 from .poses import Pose, solve_pose
+from .seeds import native_seed, seed_state
 from .workspace import WorkspaceField
 
 log = logging.getLogger(__name__)
@@ -357,16 +358,6 @@ def _make_native_options(opt: PlanOptions) -> _core.PlanOptions:
     return o
 
 
-def _seed(seed) -> int:
-    """A 64-bit seed: derived from the given one, or a fresh random one for None."""
-    return _derived_seed(seed) if seed is not None else int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
-
-
-@functools.lru_cache(maxsize=1024)
-def _derived_seed(seed: int) -> int:
-    return int(np.random.SeedSequence(seed).generate_state(1, np.uint64)[0])
-
-
 class _Problems:
     """The validated start/goal pairs of one or more plans, and what the core needs to plan them."""
 
@@ -484,7 +475,7 @@ def plan(checker, start, goal, **options) -> PlanResult:
     refused = problems.refusal(0, checker.padding)
     if refused is not None:
         return replace(refused, wall_time=time.perf_counter() - began)
-    return problems.run([0], [_seed(opt.seed)], 1, began=began)[0]
+    return problems.run([0], [native_seed(opt.seed)], 1, began=began)[0]
 
 
 def plan_many(checker, starts, goals, *, threads: int | None = None, seeds=None, **options) -> list[PlanResult]:
@@ -502,9 +493,9 @@ def plan_many(checker, starts, goals, *, threads: int | None = None, seeds=None,
     M = len(S)
     if seeds is None:
         base = np.random.SeedSequence(opt.seed)
-        seeds = [int(s.generate_state(1, np.uint64)[0]) for s in base.spawn(M)]
+        seeds = [seed_state(s) for s in base.spawn(M)]
     else:
-        seeds = [_seed(int(s)) for s in seeds]
+        seeds = [native_seed(int(s)) for s in seeds]
         if len(seeds) != M:
             raise ShapeError(f"seeds must have one entry per problem ({M}), got {len(seeds)}")
     if threads is None:
@@ -568,7 +559,7 @@ def shortcut_path(
     motion_bounds(checker)
     try:
         return world.shortcut(np.ascontiguousarray(P), native_scope("all"), checker.padding, int(attempts),
-                              float(min_gain), _seed(rng), int(max_samples), float(time_limit))
+                              float(min_gain), native_seed(rng), int(max_samples), float(time_limit))
     except _core.RefusedConfiguration:
         checker.configurations(P)
         raise

@@ -13,9 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _core
+from .._arrays import readonly
+from .._checks import finite_real
 from ..errors import ParameterError, SceneError, ShapeError
 from ..geometry.scene import pose_from_position_quaternion
-from .workspace import _real
 
 __all__ = ["Pose", "pose_link_index", "solve_pose"]
 
@@ -39,14 +40,13 @@ class Pose:
         if not isinstance(self.link, str) or not self.link:
             raise ParameterError(f"Pose link must be a link name, got {self.link!r}")
         for name in ("position_tolerance", "orientation_tolerance"):
-            object.__setattr__(self, name, _real(getattr(self, name), f"Pose {name}", positive=True))
+            object.__setattr__(self, name, finite_real(getattr(self, name), f"Pose {name}", positive=True))
         quaternion = (0.0, 0.0, 0.0, 1.0) if self.quaternion is None else self.quaternion
         try:
             T = pose_from_position_quaternion(self.position, quaternion)
         except (SceneError, ShapeError) as exc:  # they name the bad value
             raise ParameterError(f"Pose of link {self.link!r}: {exc}") from exc
-        T.flags.writeable = False
-        object.__setattr__(self, "_matrix", T)
+        object.__setattr__(self, "_matrix", readonly(T))
 
     @property
     def matrix(self) -> np.ndarray:

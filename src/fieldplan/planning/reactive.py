@@ -19,13 +19,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _core
+from .._checks import finite_real
 from .._records import frozen_record
 from ..errors import ConfigurationError, ParameterError
 from .groups import movable_joints
 from .motion import native_scope
 from .planner import PlanStatus, plan
 from .poses import Pose, pose_link_index
-from .workspace import _real
 
 __all__ = [
     "DEFAULT_MAX_ACCELERATION",
@@ -153,22 +153,22 @@ class ReactiveController:
         self.rest = checker.configuration(rest, "rest")
         options = _core.ReactiveOptions()
         options.scope = native_scope("all")
-        options.padding = _real(checker.padding if padding is None else padding, "padding", nonneg=True)
-        options.gain = _real(gain, "gain", positive=True)
-        options.approach_speed = _real(approach_speed, "approach_speed", nonneg=True)
-        options.influence = _real(influence, "influence", positive=True)
-        options.safety_distance = _real(safety_distance, "safety_distance", nonneg=True)
+        options.padding = finite_real(checker.padding if padding is None else padding, "padding", nonneg=True)
+        options.gain = finite_real(gain, "gain", positive=True)
+        options.approach_speed = finite_real(approach_speed, "approach_speed", nonneg=True)
+        options.influence = finite_real(influence, "influence", positive=True)
+        options.safety_distance = finite_real(safety_distance, "safety_distance", nonneg=True)
         if safety_distance >= influence:
             raise ParameterError(f"safety_distance ({safety_distance} m) must be below influence ({influence} m)")
-        options.anticipation = _real(anticipation, "anticipation", nonneg=True)
-        options.damping = _real(damping, "damping", nonneg=True)
-        options.null_gain = _real(null_gain, "null_gain", nonneg=True)
-        options.stall_time = _real(stall_time, "stall_time", positive=True)
-        options.stall_speed = _real(stall_speed, "stall_speed", nonneg=True)
+        options.anticipation = finite_real(anticipation, "anticipation", nonneg=True)
+        options.damping = finite_real(damping, "damping", nonneg=True)
+        options.null_gain = finite_real(null_gain, "null_gain", nonneg=True)
+        options.stall_time = finite_real(stall_time, "stall_time", positive=True)
+        options.stall_speed = finite_real(stall_speed, "stall_speed", nonneg=True)
         if isinstance(max_samples, bool) or not isinstance(max_samples, int) or max_samples < 1:
             raise ParameterError(f"max_samples must be an int >= 1, got {max_samples!r}")
         options.max_samples = max_samples
-        self._joint_tolerance = _real(joint_tolerance, "joint_tolerance", positive=True)
+        self._joint_tolerance = finite_real(joint_tolerance, "joint_tolerance", positive=True)
         self.escape = bool(escape)
         self.escape_options = dict(escape_options or {})
         self._goal = goal
@@ -220,7 +220,7 @@ class ReactiveController:
         try:  # the common case: a float64 array within the limits and a valid dt, checked by the core
             raw = self._native.step(q, dt)
         except (TypeError, ValueError):  # converted, or refused with an error naming the value
-            raw = self._native.step(checker.configuration(q, "q"), _real(dt, "dt [s]", positive=True))
+            raw = self._native.step(checker.configuration(q, "q"), finite_real(dt, "dt [s]", positive=True))
         status = _STATUS[raw[2]]
         if self._waypoints and status in (ReactiveStatus.REACHED, ReactiveStatus.MOVING):
             status = self._follow(raw)

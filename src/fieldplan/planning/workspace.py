@@ -40,12 +40,13 @@ repulsion switched off (the goal touches it).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .. import _core
+from .._arrays import readonly_copy
+from .._checks import finite_real
 from ..errors import ConfigurationError, ParameterError, ShapeError
 from .motion import native_scope
 
@@ -58,20 +59,6 @@ class FieldEvaluation:
 
     value: np.ndarray
     gradient: np.ndarray
-
-
-def _real(value, name: str, *, positive: bool = False, nonneg: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{name} must be a real number, got {value!r}") from exc
-    if not math.isfinite(v):
-        raise ParameterError(f"{name} must be finite, got {v}")
-    if positive and v <= 0.0:
-        raise ParameterError(f"{name} must be > 0, got {v}")
-    if nonneg and v < 0.0:
-        raise ParameterError(f"{name} must be >= 0, got {v}")
-    return v
 
 
 class WorkspaceField:
@@ -123,14 +110,14 @@ class WorkspaceField:
         self.checker = checker
         self.kinematics = checker.kinematics
         self.n_dof = checker.robot.n_dof
-        self.attractive_gain = _real(attractive_gain, "attractive_gain", nonneg=True)
-        self.repulsive_gain = _real(repulsive_gain, "repulsive_gain", nonneg=True)
-        self.influence_clearance = _real(influence_clearance, "influence_clearance [m]", positive=True)
-        self.limit_gain = _real(limit_gain, "limit_gain", nonneg=True)
-        self.limit_margin = _real(limit_margin, "limit_margin [rad]", positive=True)
+        self.attractive_gain = finite_real(attractive_gain, "attractive_gain", nonneg=True)
+        self.repulsive_gain = finite_real(repulsive_gain, "repulsive_gain", nonneg=True)
+        self.influence_clearance = finite_real(influence_clearance, "influence_clearance [m]", positive=True)
+        self.limit_gain = finite_real(limit_gain, "limit_gain", nonneg=True)
+        self.limit_margin = finite_real(limit_margin, "limit_margin [rad]", positive=True)
         if distance_floor is None:
             distance_floor = 0.05 * self.influence_clearance
-        self.distance_floor = _real(distance_floor, "distance_floor [m]", positive=True)
+        self.distance_floor = finite_real(distance_floor, "distance_floor [m]", positive=True)
         if self.distance_floor >= self.influence_clearance:
             raise ParameterError(
                 f"distance_floor ({self.distance_floor} m) must be below influence_clearance "
@@ -175,8 +162,8 @@ class WorkspaceField:
         # the body centroids: the side a touching pair's repulsion pushes away from
         self._native = _core.Field(world, self._scope, checker.padding, np.ascontiguousarray(self.q_goal),
                                    gains, lo, hi, checker.body_centroids, np.zeros(0, np.int32))
-        self.pair_influence = _frozen(self._native.influence)
-        self.limit_margins = _frozen(np.stack([self._native.margin_lo, self._native.margin_hi]))
+        self.pair_influence = readonly_copy(self._native.influence)
+        self.limit_margins = readonly_copy(np.stack([self._native.margin_lo, self._native.margin_hi]))
 
     def _refresh(self) -> None:
         if self.checker.scene_version != self._scene_version or self.checker.pairs(self.scope) != self.pairs:
@@ -191,7 +178,7 @@ class WorkspaceField:
         Q, _ = self._rows(q)
         self._refresh()
         value, grad = self._native.evaluate(Q)
-        return FieldEvaluation(_frozen(value), _frozen(grad))
+        return FieldEvaluation(readonly_copy(value), readonly_copy(grad))
 
     def value(self, q):
         """Total potential: a float for ``q`` (n_dof,), else (N,)."""
@@ -209,9 +196,3 @@ class WorkspaceField:
         Q, qa = self._rows(q)
         self._refresh()
         return self._native.evaluate(Q, True)[1].reshape(qa.shape)
-
-
-def _frozen(a) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.flags.writeable = False
-    return a

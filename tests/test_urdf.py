@@ -19,9 +19,11 @@ from fieldplan.errors import (
     URDFParseError,
     URDFValidationError,
 )
-from fieldplan.robot import urdf as urdf_mod
+from fieldplan.robot import xml as xml_mod
+from fieldplan.robot.mesh_uri import resolve_mesh_uri
 from fieldplan.robot.model import Box, Cylinder, JointType, Mesh, Sphere
-from fieldplan.robot.urdf import MAX_URDF_BYTES, load_robot, resolve_mesh_uri
+from fieldplan.robot.urdf import load_robot
+from fieldplan.robot.xml import MAX_URDF_BYTES
 
 
 def robot(body: str, name: str = "r") -> str:
@@ -755,7 +757,7 @@ def test_comments_and_cdata_are_allowed():
 
 def test_oversized_document_raises_urdf_parse_error(tmp_path, monkeypatch):
     assert MAX_URDF_BYTES == 16 * 1024 * 1024
-    monkeypatch.setattr(urdf_mod, "MAX_URDF_BYTES", 1000)
+    monkeypatch.setattr(xml_mod, "MAX_URDF_BYTES", 1000)
     big = robot('<link name="a"/>' + "<!--" + "x" * 2000 + "-->")
     with pytest.raises(URDFParseError, match="MAX_URDF_BYTES"):
         load_robot(big)

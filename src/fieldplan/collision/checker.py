@@ -45,8 +45,8 @@ from ..geometry.acm import PairSelection, SkippedPair, select_pairs
 from ..geometry.convex import PackedBodies, pack_bodies
 from ..geometry.hulls import LinkGeometry, fine_hull, hull_vertices, robot_geometry
 from ..geometry.scene import Obstacle, PointCloud, Scene
+from ..robot.mesh_uri import PackageDirs
 from ..robot.model import RobotModel
-from ..robot.urdf import PackageDirs
 from .pair_names import ObstacleEntry, PairNames
 from .reach import link_reach
 

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import FieldplanError, ParameterError, URDFValidationError, require, warn
+from .mesh_uri import PackageDirs, PackageFinder, resolve_mesh_uri
 from .model import RobotModel
 from .parts import (
     Box,
@@ -51,15 +52,9 @@ from .parts import (
     Origin,
     Sphere,
 )
-from .urdf import (
-    PackageDirs,
-    _PackageFinder,
-    load_robot,
-    parse_xml,
-    read_xml_source,
-    resolve_mesh_uri,
-)
+from .urdf import load_robot
 from .urdf_schema import unknown_markup
+from .xml import parse_xml, read_xml_source
 
 __all__ = ["BACKENDS", "load_robot_with"]
 
@@ -101,7 +96,7 @@ def load_robot_with(
             raise URDFValidationError(message + " (strict mode)")
         warn(message + "; ignored")
     base_dir = src.parent if src else None
-    finder = _PackageFinder(package_dirs, base_dir)
+    finder = PackageFinder(package_dirs, base_dir)
     if backend == "urchin":
         return _load_urchin(data, src, base_dir, finder)
     return _load_pybullet(data, src, base_dir, finder)
@@ -140,7 +135,7 @@ def _quat_matrix(pos, quat_xyzw) -> np.ndarray:
 
 
 def _load_urchin(
-    data: bytes, src: Path | None, base_dir: Path | None, finder: _PackageFinder
+    data: bytes, src: Path | None, base_dir: Path | None, finder: PackageFinder
 ) -> RobotModel:
     urchin = require("urchin", "urchin")
     # urchin resolves package:// only through ROS_PACKAGE_PATH (0.0.31) or its own rules (older
@@ -236,7 +231,7 @@ def _quiet_stdout():
 
 
 def _rewrite_meshes(
-    data: bytes, base_dir: Path | None, finder: _PackageFinder
+    data: bytes, base_dir: Path | None, finder: PackageFinder
 ) -> tuple[bytes, dict[str, str]]:
     """The vetted URDF with every mesh filename replaced by its resolved absolute path."""
     from lxml import etree
@@ -256,7 +251,7 @@ def _rewrite_meshes(
 
 
 def _load_pybullet(
-    data: bytes, src: Path | None, base_dir: Path | None, finder: _PackageFinder
+    data: bytes, src: Path | None, base_dir: Path | None, finder: PackageFinder
 ) -> RobotModel:
     p = require("pybullet", "pybullet")
     text, back = _rewrite_meshes(data, base_dir, finder)

@@ -1,7 +1,7 @@
 """Safe SRDF parsing: disabled collision pairs, groups and named group states.
 
 Same untrusted-XML rules as :mod:`fieldplan.robot.urdf` (no DTD/entities, no
-network, :data:`~fieldplan.robot.urdf.MAX_URDF_BYTES` bound). Joint values are
+network, :data:`~fieldplan.robot.xml.MAX_URDF_BYTES` bound). Joint values are
 [rad] or [m] as written.
 
 Matched against a robot, only ``<disable_collisions>`` matters to collision
@@ -22,7 +22,7 @@ from lxml import etree
 
 from ..errors import URDFValidationError, warn
 from .model import RobotModel
-from .urdf import _children, _where, parse_floats, parse_xml, read_xml_source
+from .xml import children, locate, parse_floats, parse_xml, read_xml_source
 
 __all__ = ["SRDF", "DisabledPair", "EndEffector", "Group", "GroupState", "load_srdf"]
 
@@ -104,7 +104,7 @@ class SRDF:
 def _attr(el: etree._Element, name: str, where: str) -> str:
     v = el.get(name)
     if v is None or not v.strip():
-        raise URDFValidationError(f"{_where(el, where)}: missing or empty attribute {name!r}")
+        raise URDFValidationError(f"{locate(el, where)}: missing or empty attribute {name!r}")
     return v
 
 
@@ -113,13 +113,13 @@ def _group(el: etree._Element, what: str) -> Group:
     where = f"group {gname!r}"
     return Group(
         gname,
-        tuple(_attr(c, "name", where) for c in _children(el, "joint")),
-        tuple(_attr(c, "name", where) for c in _children(el, "link")),
+        tuple(_attr(c, "name", where) for c in children(el, "joint")),
+        tuple(_attr(c, "name", where) for c in children(el, "link")),
         tuple(
             (_attr(c, "base_link", where), _attr(c, "tip_link", where))
-            for c in _children(el, "chain")
+            for c in children(el, "chain")
         ),
-        tuple(_attr(c, "name", where) for c in _children(el, "group")),
+        tuple(_attr(c, "name", where) for c in children(el, "group")),
     )
 
 
@@ -128,11 +128,11 @@ def _group_state(el: etree._Element, what: str) -> GroupState:
     where = f"group_state {sname!r}"
     single: dict[str, float] = {}
     multi: dict[str, tuple[float, ...]] = {}
-    for c in _children(el, "joint"):
+    for c in children(el, "joint"):
         jname = _attr(c, "name", where)
         text = _attr(c, "value", where)
         n = len(text.split())
-        values = parse_floats(text, max(n, 1), "value", _where(c, where))
+        values = parse_floats(text, max(n, 1), "value", locate(c, where))
         if n == 1:
             single[jname] = values[0]
         else:
@@ -156,16 +156,16 @@ def load_srdf(source: Any, robot: RobotModel | None = None, *, strict: bool = Fa
     root = parse_xml(data, what)
     if root.tag != "robot":
         raise URDFValidationError(f"{what}: root element is <{root.tag}>, expected <robot>")
-    pair_elements = _children(root, "disable_collisions")
+    pair_elements = children(root, "disable_collisions")
     pairs = [
         DisabledPair(_attr(el, "link1", what), _attr(el, "link2", what), el.get("reason") or "")
         for el in pair_elements
     ]
-    virtual_elements = _children(root, "virtual_joint")
+    virtual_elements = children(root, "virtual_joint")
     virtual = tuple(_attr(el, "name", what) for el in virtual_elements)
-    group_elements = _children(root, "group")
-    state_elements = _children(root, "group_state")
-    effector_elements = _children(root, "end_effector")
+    group_elements = children(root, "group")
+    state_elements = children(root, "group_state")
+    effector_elements = children(root, "end_effector")
     effectors = tuple(
         EndEffector(
             _attr(el, "name", what),
@@ -250,11 +250,11 @@ class _Matcher:
         for el in virtual:
             self._names(el, [el.get("child_link") or ""], [])
         for el in groups:
-            links = [c.get("name") or "" for c in _children(el, "link")]
-            links += [c.get(k) or "" for c in _children(el, "chain") for k in ("base_link", "tip_link")]
-            self._names(el, links, [c.get("name") or "" for c in _children(el, "joint")])
+            links = [c.get("name") or "" for c in children(el, "link")]
+            links += [c.get(k) or "" for c in children(el, "chain") for k in ("base_link", "tip_link")]
+            self._names(el, links, [c.get("name") or "" for c in children(el, "joint")])
         for el in states:
-            self._names(el, [], [c.get("name") or "" for c in _children(el, "joint")])
+            self._names(el, [], [c.get("name") or "" for c in children(el, "joint")])
         for el in effectors:
             self._names(el, [el.get("parent_link") or ""], [])
 

@@ -1,4 +1,4 @@
-"""Safe URDF parsing, validation and ``package://`` mesh resolution.
+"""URDF parsing and validation into a frozen robot model.
 
 :func:`load_robot` turns a URDF (path, XML string/bytes or file-like object)
 into a frozen :class:`~fieldplan.robot.model.RobotModel`. Lengths are [m], angles
@@ -13,24 +13,18 @@ Actuated joints (the order of every ``q``) are the joints that are neither
 from __future__ import annotations
 
 import math
-import os
-import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
-from urllib.parse import unquote, urlparse
-
-from lxml import etree
 
 from ..errors import (
     MeshNotFoundError,
-    MissingFileError,
     ParameterError,
     UnsupportedJointError,
-    URDFParseError,
     URDFValidationError,
     warn,
 )
+from .mesh_uri import PackageDirs, PackageFinder, resolve_mesh_uri
 from .model import RobotModel
 from .parts import (
     Box,
@@ -47,217 +41,14 @@ from .parts import (
     Sphere,
 )
 from .urdf_schema import unknown_markup
+from .xml import children, locate, parse_floats, parse_xml, read_xml_source
 
-__all__ = [
-    "MAX_URDF_BYTES",
-    "PackageDirs",
-    "load_robot",
-    "parse_xml",
-    "read_xml_source",
-    "resolve_mesh_uri",
-]
+__all__ = ["MISSING_MESHES", "load_robot"]
 
-
-#: Largest URDF/SRDF document accepted, in bytes (16 MiB). Larger -> URDFParseError.
-MAX_URDF_BYTES = 16 * 1024 * 1024
-#: Largest package.xml read while looking for a package's <name>.
-_MAX_PACKAGE_XML_BYTES = 1024 * 1024
-
-#: ``package_dirs`` argument: a folder, a list of folders, or a dict package name -> folder.
-PackageDirs = (
-    None | str | os.PathLike | Sequence[str | os.PathLike] | Mapping[str, str | os.PathLike]
-)
 
 _SUPPORTED_TYPES = {t.value: t for t in JointType}
 _UNSUPPORTED_TYPES = ("floating", "planar")
 _SHAPE_TAGS = ("box", "cylinder", "sphere", "mesh")
-
-# ---------------------------------------------------------------------------
-# Safe XML
-# ---------------------------------------------------------------------------
-
-# Any markup declaration other than a comment or CDATA section: DOCTYPE,
-# ENTITY, ELEMENT, ATTLIST, NOTATION. Checked on the decoded text.
-_DECL_RE = re.compile(r"<!(?!--|\[CDATA\[)", re.IGNORECASE)
-_XML_DECL_RE = re.compile(r"^\ufeff?\s*<\?xml[^>]*\?>")
-_ENCODING_RE = re.compile(rb"""^\s*<\?xml[^>]*encoding\s*=\s*["']([A-Za-z0-9._-]{1,40})["']""")
-_BOMS = (
-    (b"\xef\xbb\xbf", "utf-8-sig"),
-    (b"\xff\xfe\x00\x00", "utf-32-le"),
-    (b"\x00\x00\xfe\xff", "utf-32-be"),
-    (b"\xff\xfe", "utf-16-le"),
-    (b"\xfe\xff", "utf-16-be"),
-)
-
-
-def read_xml_source(source: Any, what: str = "URDF") -> tuple[bytes, Path | None]:
-    """Raw bytes of ``source`` (path, XML str/bytes, or file-like) and its file path, if any.
-
-    Raises :class:`~fieldplan.errors.MissingFileError` when the path does not exist, and
-    :class:`URDFParseError` when the document exceeds :data:`MAX_URDF_BYTES` or
-    cannot be read.
-    """
-    if hasattr(source, "read"):
-        data = source.read(MAX_URDF_BYTES + 1)
-        if isinstance(data, str):
-            data = data.encode("utf-8")
-        if not isinstance(data, bytes):
-            raise URDFParseError(
-                f"{what}: file-like object returned {type(data).__name__}, not text"
-            )
-        _check_size(len(data), what)
-        name = getattr(source, "name", None)
-        path = Path(name).resolve() if isinstance(name, str) and os.path.isfile(name) else None
-        return data, path
-    if isinstance(source, (bytes, bytearray)):
-        data = bytes(source)
-        if data.lstrip()[:1] == b"<" or _looks_encoded(data):
-            _check_size(len(data), what)
-            return data, None
-        source = os.fsdecode(data)
-    if isinstance(source, str) and source.lstrip()[:1] in ("<", "\ufeff"):
-        data = source.encode("utf-8")
-        _check_size(len(data), what)
-        return data, None
-    if not isinstance(source, (str, os.PathLike)):
-        raise URDFParseError(
-            f"{what} source must be a path, XML text or a file-like object, not {type(source).__name__}"
-        )
-    path = Path(source)
-    try:
-        if not path.exists():
-            raise MissingFileError(f"{what} file not found: {str(path)[:200]!r}")
-        size = path.stat().st_size
-        _check_size(size, what + f" {str(path)!r}")
-        with open(path, "rb") as fh:
-            data = fh.read(MAX_URDF_BYTES + 1)
-    except MissingFileError:
-        raise
-    except (OSError, ValueError) as exc:  # ValueError: embedded NUL in the path
-        reason = getattr(exc, "strerror", None) or exc
-        raise URDFParseError(f"cannot read {what} file {str(path)[:200]!r}: {reason}") from exc
-    _check_size(len(data), what + f" {str(path)!r}")
-    return data, path.resolve()
-
-
-def _looks_encoded(data: bytes) -> bool:
-    return any(data.startswith(bom) for bom, _ in _BOMS)
-
-
-def _check_size(n: int, what: str) -> None:
-    if n > MAX_URDF_BYTES:
-        raise URDFParseError(f"{what} is larger than MAX_URDF_BYTES = {MAX_URDF_BYTES} bytes")
-
-
-def _decode(data: bytes, what: str) -> str:
-    for bom, codec in _BOMS:
-        if data.startswith(bom):
-            try:
-                return data.decode(codec)
-            except UnicodeDecodeError as exc:
-                raise URDFParseError(f"{what} is not valid {codec} text: {exc}") from exc
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        pass
-    m = _ENCODING_RE.match(data)
-    if m:
-        codec = m.group(1).decode("ascii")
-        try:
-            return data.decode(codec)
-        except (LookupError, UnicodeDecodeError) as exc:
-            raise URDFParseError(
-                f"{what} cannot be decoded as its declared encoding {codec!r}: {exc}"
-            ) from exc
-    raise URDFParseError(f"{what} is not valid UTF-8 text and declares no usable encoding")
-
-
-def _parser() -> etree.XMLParser:
-    return etree.XMLParser(
-        resolve_entities=False,
-        no_network=True,
-        load_dtd=False,
-        dtd_validation=False,
-        huge_tree=False,
-        remove_comments=True,
-        remove_pis=True,
-        collect_ids=False,
-        encoding="utf-8",
-    )
-
-
-def parse_xml(data: bytes, what: str = "URDF") -> etree._Element:
-    """Parse untrusted XML bytes into an element tree root, safely.
-
-    The text is decoded first and refused (:class:`URDFParseError`) if it holds
-    any ``<!DOCTYPE``/``<!ENTITY``/other markup declaration, so no entity can be
-    expanded and no external file or URL is ever read. The very text that was
-    scanned is what lxml parses (entities, DTD loading and network off).
-    """
-    _check_size(len(data), what)
-    text = _decode(data, what)
-    m = _DECL_RE.search(text)
-    if m:
-        line = text.count("\n", 0, m.start()) + 1
-        snippet = text[m.start() : m.start() + 20].split("\n")[0]
-        raise URDFParseError(
-            f"{what} line {line}: refusing markup declaration {snippet!r} "
-            "(DOCTYPE and ENTITY declarations are not allowed)"
-        )
-    text = _XML_DECL_RE.sub("", text, count=1)
-    try:
-        root = etree.fromstring(text.encode("utf-8"), _parser())
-    except etree.XMLSyntaxError as exc:
-        raise URDFParseError(f"{what} is not well-formed XML: {exc}") from exc
-    except (ValueError, TypeError) as exc:
-        raise URDFParseError(f"{what} cannot be parsed: {exc}") from exc
-    if root is None:
-        raise URDFParseError(f"{what} is empty")
-    doc = root.getroottree().docinfo
-    if doc.doctype or doc.internalDTD is not None:  # pragma: no cover - refused by the scan above
-        raise URDFParseError(f"{what} declares a DTD")
-    return root
-
-
-def _children(el: etree._Element, tag: str) -> list[etree._Element]:
-    """Direct child elements named ``tag`` (no namespace), in document order."""
-    return [c for c in el if isinstance(c.tag, str) and c.tag == tag]
-
-
-# ---------------------------------------------------------------------------
-# Numbers
-# ---------------------------------------------------------------------------
-
-_NUMBER_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
-_NONFINITE_RE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
-
-
-def _where(el: etree._Element, ctx: str) -> str:
-    line = getattr(el, "sourceline", None)
-    return f"{ctx} <{el.tag}>" + (f" (line {line})" if line else "")
-
-
-def parse_floats(text: str, n: int | tuple[int, ...], attr: str, where: str) -> tuple[float, ...]:
-    """Parse ``n`` whitespace-separated finite floats of attribute ``attr``; errors name both."""
-    tokens = text.split()
-    counts = (n,) if isinstance(n, int) else n
-    if len(tokens) not in counts:
-        want = " or ".join(str(c) for c in counts)
-        raise URDFValidationError(
-            f"{where}: attribute {attr!r}={text!r} must hold {want} number(s), found {len(tokens)}"
-        )
-    out = []
-    for tok in tokens:
-        if _NONFINITE_RE.fullmatch(tok):
-            raise URDFValidationError(f"{where}: attribute {attr!r}={text!r} is not finite")
-        if not _NUMBER_RE.fullmatch(tok):
-            raise URDFValidationError(f"{where}: attribute {attr!r}={text!r} is not a number")
-        v = float(tok)
-        if not math.isfinite(v):
-            raise URDFValidationError(f"{where}: attribute {attr!r}={text!r} is not finite")
-        out.append(v)
-    return tuple(out)
-
 
 def _float_attr(el, attr: str, where: str, default: float | None = None) -> float:
     text = el.get(attr)
@@ -289,150 +80,6 @@ def _name(el, where: str) -> str:
 
 
 # ---------------------------------------------------------------------------
-# Mesh URIs
-# ---------------------------------------------------------------------------
-
-_SCHEME_RE = re.compile(r"^([A-Za-z][A-Za-z0-9+.-]*)://")
-
-
-class _PackageFinder:
-    """Finds package folders by name for one load; memoises package.xml reads."""
-
-    def __init__(self, package_dirs: PackageDirs, base_dir: Path | None):
-        self.mapping: dict[str, Path] = {}
-        self.dirs: list[Path] = []
-        if isinstance(package_dirs, Mapping):
-            self.mapping = {str(k): Path(v) for k, v in package_dirs.items()}
-        elif isinstance(package_dirs, (str, os.PathLike)):
-            self.dirs = [Path(package_dirs)]
-        elif package_dirs is not None:
-            self.dirs = [Path(d) for d in package_dirs]
-        self.base_dir = base_dir
-        self._xml_names: dict[Path, str | None] = {}
-
-    def package_xml_name(self, folder: Path) -> str | None:
-        """The ``<name>`` in ``folder/package.xml``, or None."""
-        if folder in self._xml_names:
-            return self._xml_names[folder]
-        name = None
-        pxml = folder / "package.xml"
-        try:
-            if pxml.is_file() and pxml.stat().st_size <= _MAX_PACKAGE_XML_BYTES:
-                root = parse_xml(pxml.read_bytes(), f"package.xml {str(pxml)!r}")
-                found = _children(root, "name")
-                if found and found[0].text:
-                    name = found[0].text.strip()
-        except (OSError, URDFParseError):
-            name = None
-        self._xml_names[folder] = name
-        return name
-
-    def _is_package(self, folder: Path, name: str) -> bool:
-        return folder.name == name or self.package_xml_name(folder) == name
-
-    def candidates(self, name: str) -> list[Path]:
-        """Candidate package roots for ``name``, in resolution order (may not exist)."""
-        out: list[Path] = []
-        if name in self.mapping:
-            out.append(self.mapping[name])
-        for d in self.dirs:
-            out.append(d if self._is_package(d, name) else d / name)
-        for d in _env_paths("ROS_PACKAGE_PATH"):
-            out.append(d if self._is_package(d, name) else d / name)
-        for prefix in _env_paths("AMENT_PREFIX_PATH"):
-            out.append(prefix / "share" / name)
-        if self.base_dir is not None:
-            for anc in (self.base_dir, *self.base_dir.parents):
-                if self._is_package(anc, name):
-                    out.append(anc)
-        seen, unique = set(), []
-        for p in out:
-            if p not in seen:
-                seen.add(p)
-                unique.append(p)
-        return unique
-
-    def plain_dirs(self) -> list[Path]:
-        """Folders tried for a relative path when there is no URDF folder."""
-        return [*self.dirs, *self.mapping.values()]
-
-
-def _env_paths(var: str) -> list[Path]:
-    return [Path(p) for p in os.environ.get(var, "").split(os.pathsep) if p]
-
-
-def resolve_mesh_uri(
-    uri: str,
-    base_dir: str | os.PathLike | None = None,
-    package_dirs: PackageDirs = None,
-    *,
-    link: str | None = None,
-    _finder: _PackageFinder | None = None,
-) -> Path:
-    """Absolute path of the mesh file ``uri`` names; never touches the network.
-
-    ``package://NAME/rest`` is looked up in ``package_dirs``, then
-    ``ROS_PACKAGE_PATH``, then ``AMENT_PREFIX_PATH`` (``prefix/share/NAME``),
-    then ``base_dir`` and each of its ancestors. ``file://`` URIs and plain
-    paths are used as-is when absolute, else relative to ``base_dir``.
-    Raises :class:`MeshNotFoundError` naming the link and URI and listing every
-    path tried.
-    """
-    base = Path(base_dir) if base_dir is not None else None
-    finder = _finder or _PackageFinder(package_dirs, base)
-    owner = f"link {link!r}: " if link else ""
-    tried: list[Path] = []
-
-    def fail(reason: str) -> MeshNotFoundError:
-        listing = "".join(f"\n  - {p}" for p in tried) if tried else " (none)"
-        return MeshNotFoundError(
-            f"{owner}cannot resolve mesh {uri!r}: {reason}; paths tried:{listing}"
-        )
-
-    m = _SCHEME_RE.match(uri)
-    scheme = m.group(1).lower() if m else ""
-    if m is not None and scheme == "package":
-        rest = uri[m.end() :].lstrip("/")  # tolerate "package:///name/..."
-        name, _, rel = rest.partition("/")
-        if not name or not rel:
-            raise fail("a package:// URI needs a package name and a path inside it")
-        for root in finder.candidates(name):
-            tried.append(root / rel)
-            if tried[-1].is_file():
-                return tried[-1].resolve()
-        raise fail(f"package {name!r} not found or file missing in it")
-    if scheme == "file":
-        parsed = urlparse(uri)
-        if parsed.netloc in ("", "localhost"):
-            rel_or_abs = unquote(parsed.path)
-        else:  # "file://meshes/a.stl": a relative path written as a URI
-            rel_or_abs = unquote(parsed.netloc + parsed.path)
-    elif scheme:
-        raise fail(f"scheme {scheme!r} is not supported (fieldplan never downloads files)")
-    else:
-        rel_or_abs = uri
-    p = Path(rel_or_abs)
-    if p.is_absolute():
-        tried.append(p)
-        if p.is_file():
-            return p.resolve()
-        raise fail("file does not exist")
-    if base is not None:
-        tried.append(base / p)
-        if tried[-1].is_file():
-            return tried[-1].resolve()
-        raise fail("file does not exist relative to the URDF folder")
-    for d in finder.plain_dirs():
-        tried.append(d / p)
-        if tried[-1].is_file():
-            return tried[-1].resolve()
-    raise fail(
-        "relative path, but the URDF was not loaded from a file so there is no base folder "
-        "(pass package_dirs or load from a path)"
-    )
-
-
-# ---------------------------------------------------------------------------
 # URDF -> RobotModel
 # ---------------------------------------------------------------------------
 
@@ -442,7 +89,7 @@ class _Builder:
         self,
         strict: bool,
         resolve_meshes: bool,
-        finder: _PackageFinder,
+        finder: PackageFinder,
         base_dir: Path | None,
         missing_meshes: str = "error",
     ):
@@ -462,11 +109,11 @@ class _Builder:
     # -- geometry -----------------------------------------------------------
 
     def origin(self, parent_el, where: str) -> Origin:
-        found = _children(parent_el, "origin")
+        found = children(parent_el, "origin")
         if not found:
             return Origin()
         el = found[0]
-        w = _where(el, where)
+        w = locate(el, where)
         return Origin(_vec3_attr(el, "xyz", w), _vec3_attr(el, "rpy", w))
 
     def shape(self, el, where: str, link: str, mesh_optional: bool = False) -> Geometry | None:
@@ -474,7 +121,7 @@ class _Builder:
 
         None when the mesh cannot be found and ``missing_meshes="fallback"`` drops it.
         """
-        w = _where(el, where)
+        w = locate(el, where)
         if el.tag == "box":
             if el.get("size") is None:
                 raise URDFValidationError(f"{w}: missing attribute 'size'")
@@ -528,7 +175,7 @@ class _Builder:
     ) -> GeometryElement | None:
         where = f"link {link!r} <{kind}> #{index}"
         origin = self.origin(el, where)
-        geoms = _children(el, "geometry")
+        geoms = children(el, "geometry")
         if not geoms:
             self.warn(f"{where} has no <geometry>; element dropped")
             return None
@@ -551,13 +198,13 @@ class _Builder:
         return None if shape is None else GeometryElement(shape, origin, el.get("name"))
 
     def link(self, el) -> Link:
-        name = _name(el, _where(el, "robot"))
+        name = _name(el, locate(el, "robot"))
         out: dict[str, tuple[GeometryElement, ...]] = {}
         # Collision first: a visual mesh that cannot be found is only a warning when
         # collision geometry exists, since collision checking never reads visuals.
         for kind in ("collision", "visual"):
             items = []
-            for i, sub in enumerate(_children(el, kind)):
+            for i, sub in enumerate(children(el, kind)):
                 g = self.element(sub, kind, i, name, kind == "visual" and bool(out["collision"]))
                 if g is not None:
                     items.append(g)
@@ -572,7 +219,7 @@ class _Builder:
     # -- joints -------------------------------------------------------------
 
     def joint(self, el) -> Joint:
-        name = _name(el, _where(el, "robot"))
+        name = _name(el, locate(el, "robot"))
         where = f"joint {name!r}"
         jtype = el.get("type")
         if jtype in _UNSUPPORTED_TYPES:
@@ -586,15 +233,15 @@ class _Builder:
         jt = _SUPPORTED_TYPES[jtype]
         links = {}
         for tag in ("parent", "child"):
-            found = _children(el, tag)
+            found = children(el, tag)
             if len(found) != 1 or not (found[0].get("link") or "").strip():
                 raise URDFValidationError(f"{where}: needs exactly one <{tag} link=...>")
             links[tag] = found[0].get("link")
         origin = self.origin(el, where)
         axis = (1.0, 0.0, 0.0)
-        axes = _children(el, "axis")
+        axes = children(el, "axis")
         if axes:
-            w = _where(axes[0], where)
+            w = locate(axes[0], where)
             raw = _vec3_attr(axes[0], "xyz", w, default=(1.0, 0.0, 0.0))
             norm = math.sqrt(sum(a * a for a in raw))
             if jt is not JointType.FIXED:
@@ -602,9 +249,9 @@ class _Builder:
                     raise URDFValidationError(f"{w}: axis {raw} has zero length")
                 axis = tuple(a / norm for a in raw)  # type: ignore[assignment]
         limit = None
-        limits = _children(el, "limit")
+        limits = children(el, "limit")
         if limits:
-            w = _where(limits[0], where)
+            w = locate(limits[0], where)
             lo = _float_attr(limits[0], "lower", w, 0.0)
             hi = _float_attr(limits[0], "upper", w, 0.0)
             effort = _float_attr(limits[0], "effort", w, 0.0)
@@ -617,9 +264,9 @@ class _Builder:
         if jt is JointType.FIXED:
             limit = None
         mimic = None
-        mimics = _children(el, "mimic")
+        mimics = children(el, "mimic")
         if mimics:
-            w = _where(mimics[0], where)
+            w = locate(mimics[0], where)
             leader = mimics[0].get("joint")
             if not leader:
                 raise URDFValidationError(f"{w}: missing attribute 'joint'")
@@ -837,7 +484,7 @@ def load_robot(
         )
     base_dir = path.parent if path else None
     builder = _Builder(
-        strict, resolve_meshes, _PackageFinder(package_dirs, base_dir), base_dir, missing_meshes
+        strict, resolve_meshes, PackageFinder(package_dirs, base_dir), base_dir, missing_meshes
     )
     name = root.get("name") or ""
     if not name.strip():
@@ -845,8 +492,8 @@ def load_robot(
         name = path.stem if path else "robot"
     for message in unknown_markup(root, what):
         builder.warn(message, "ignored")
-    links = [builder.link(el) for el in _children(root, "link")]
-    joints = [builder.joint(el) for el in _children(root, "joint")]
+    links = [builder.link(el) for el in children(root, "link")]
+    joints = [builder.joint(el) for el in children(root, "joint")]
     root_link = _check_tree(links, joints)
     joints = _resolve_mimics(joints, builder)
     return RobotModel(

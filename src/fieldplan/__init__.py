@@ -27,6 +27,7 @@ from .errors import (
     URDFParseError,
     URDFValidationError,
 )
+from .geometry.quaternions import quat_wxyz_to_xyzw, quat_xyzw_to_wxyz
 from .geometry.scene import Box, Capsule, ConvexMesh, Cylinder, PointCloud, Scene, Sphere
 from .io.moveit import load_motion_request, load_planning_scene
 from .planning.fields import PotentialField
@@ -89,6 +90,8 @@ __all__ = [
     "load_srdf",
     "path_is_free",
     "plan",
+    "quat_wxyz_to_xyzw",
+    "quat_xyzw_to_wxyz",
     "repair_path",
     "segment_is_free",
 ]

@@ -8,7 +8,7 @@ configuration first, by :func:`solve_pose`) and for the
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import InitVar, dataclass
 
 import numpy as np
 
@@ -16,6 +16,7 @@ from .. import _core
 from .._arrays import readonly
 from .._checks import finite_real
 from ..errors import ParameterError, SceneError, ShapeError
+from ..geometry.quaternions import as_xyzw
 from ..geometry.scene import pose_from_position_quaternion
 
 __all__ = ["Pose", "pose_link_index", "solve_pose"]
@@ -28,6 +29,8 @@ class Pose:
     ``quaternion=None`` asks for the position only. The goal is reached when the
     frame origin is within ``position_tolerance`` [m] and its orientation within
     ``orientation_tolerance`` [rad] (angle of the rotation between them).
+    ``quat_order="wxyz"`` reads ``quaternion`` as (w, x, y, z), MuJoCo's and mink's order; the
+    record holds it as (x, y, z, w) either way (docs/conventions.md).
     """
 
     link: str
@@ -35,17 +38,21 @@ class Pose:
     quaternion: Sequence[float] | None = (0.0, 0.0, 0.0, 1.0)
     position_tolerance: float = 1e-3
     orientation_tolerance: float = 1e-2
+    quat_order: InitVar[str] = "xyzw"
 
-    def __post_init__(self):
+    def __post_init__(self, quat_order: str):
         if not isinstance(self.link, str) or not self.link:
             raise ParameterError(f"Pose link must be a link name, got {self.link!r}")
         for name in ("position_tolerance", "orientation_tolerance"):
             object.__setattr__(self, name, finite_real(getattr(self, name), f"Pose {name}", positive=True))
         quaternion = (0.0, 0.0, 0.0, 1.0) if self.quaternion is None else self.quaternion
         try:
+            quaternion = tuple(as_xyzw(quaternion, quat_order).tolist())
             T = pose_from_position_quaternion(self.position, quaternion)
         except (SceneError, ShapeError) as exc:  # they name the bad value
             raise ParameterError(f"Pose of link {self.link!r}: {exc}") from exc
+        if self.quaternion is not None:
+            object.__setattr__(self, "quaternion", quaternion)
         object.__setattr__(self, "_matrix", readonly(T))
 
     @property

@@ -26,6 +26,7 @@ import numpy as np
 
 from .._arrays import readonly_copy
 from .._checks import finite_real
+from .._rotations import quaternion_rows
 from ..errors import MeshLoadError, MeshNotFoundError, SceneError, ShapeError
 from .convex import ConvexElement
 
@@ -106,12 +107,7 @@ def _rotation_rows(q_xyzw) -> list[list[float]]:
             f"quaternion {list(q)} has norm {norm:.6g}; expected 1 "
             f"(within {QUATERNION_NORM_TOLERANCE} it is normalised)"
         )
-    x, y, z, w = x / norm, y / norm, z / norm, w / norm
-    return [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ]
+    return quaternion_rows(x, y, z, w)
 
 
 def matrix_from_quaternion(q_xyzw) -> np.ndarray:

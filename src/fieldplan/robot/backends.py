@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from .._rotations import quaternion_rows
 from ..errors import FieldplanError, ParameterError, URDFValidationError, require, warn
 from .mesh_uri import PackageDirs, PackageFinder, resolve_mesh_uri
 from .model import RobotModel
@@ -118,15 +119,10 @@ def origin_from_matrix(T: np.ndarray) -> Origin:
 
 
 def _quat_matrix(pos, quat_xyzw) -> np.ndarray:
-    x, y, z, w = quat_xyzw
-    n = x * x + y * y + z * z + w * w
-    s = 2.0 / n if n > 0 else 0.0
+    """(4, 4) transform of a pybullet position and quaternion ``(x, y, z, w)``."""
     T = np.eye(4)
-    T[:3, :3] = [
-        [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
-        [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
-        [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)],
-    ]
+    if any(quat_xyzw):  # pybullet's frames are never zero quaternions; keep identity if one is
+        T[:3, :3] = quaternion_rows(*(float(v) for v in quat_xyzw))
     T[:3, 3] = pos
     return T
 

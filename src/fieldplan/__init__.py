@@ -14,6 +14,7 @@ from .errors import (
     FieldplanError,
     FieldplanWarning,
     JointLimitError,
+    KinematicLimitError,
     MeshError,
     MeshLoadError,
     MeshNotFoundError,
@@ -22,6 +23,7 @@ from .errors import (
     ParameterError,
     SceneError,
     ShapeError,
+    UncertifiedPathError,
     UnsupportedJointError,
     URDFError,
     URDFParseError,
@@ -35,6 +37,8 @@ from .planning.motion import path_is_free, segment_is_free
 from .planning.planner import PlanOptions, PlanResult, PlanStatus, RepairResult, plan, repair_path
 from .planning.poses import Pose
 from .planning.reactive import ReactiveController, ReactiveStatus, ReactiveStep
+from .planning.retime import retime
+from .planning.trajectory import Trajectory
 from .planning.workspace import WorkspaceField
 from .robot.kinematics import Kinematics
 from .robot.model import RobotModel
@@ -56,6 +60,7 @@ __all__ = [
     "FieldplanError",
     "FieldplanWarning",
     "JointLimitError",
+    "KinematicLimitError",
     "Kinematics",
     "MeshError",
     "MeshLoadError",
@@ -79,9 +84,11 @@ __all__ = [
     "SceneError",
     "ShapeError",
     "Sphere",
+    "Trajectory",
     "URDFError",
     "URDFParseError",
     "URDFValidationError",
+    "UncertifiedPathError",
     "UnsupportedJointError",
     "WorkspaceField",
     "load_motion_request",
@@ -93,6 +100,7 @@ __all__ = [
     "quat_wxyz_to_xyzw",
     "quat_xyzw_to_wxyz",
     "repair_path",
+    "retime",
     "segment_is_free",
 ]
 __version__ = "0.1.0"

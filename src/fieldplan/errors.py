@@ -79,6 +79,14 @@ class ParameterError(FieldplanError, ValueError):
     """A numeric parameter is out of its valid range (e.g. non-positive step)."""
 
 
+class KinematicLimitError(ParameterError):
+    """A velocity, acceleration or jerk limit is missing, zero, negative or NaN (names the joint)."""
+
+
+class UncertifiedPathError(FieldplanError):
+    """A path given to be timed is not certified collision-free (names the segment)."""
+
+
 class SceneError(FieldplanError):
     """A scene or MoveIt file is invalid: unknown/duplicate names, bad dimensions."""
 

@@ -60,7 +60,9 @@ from ..errors import ConfigurationError, ParameterError, ShapeError
 from .groups import movable_joints
 from .motion import DEFAULT_MAX_SAMPLES, motion_bounds, native_scope, path_is_free, segment_is_free
 from .poses import Pose, solve_pose
+from .retime import retime
 from .seeds import native_seed, seed_state
+from .trajectory import Trajectory
 from .workspace import WorkspaceField
 
 log = logging.getLogger(__name__)
@@ -121,7 +123,9 @@ class PlanOptions:
     Checks: ``max_samples`` per certified segment check; ``clearance_tol`` [m]: precision of
     ``PlanResult.min_clearance`` (default ``CLEARANCE_TOL``).
     ``seed``: int or None (a fresh random seed). ``group``: an SRDF planning group name or a
-    sequence of joint names that may move (None: every actuated joint).
+    sequence of joint names that may move (None: every actuated joint). ``timed``: a successful
+    result carries ``trajectory``, its path retimed by :func:`~fieldplan.planning.retime.retime` with the
+    default limits (blends certified; call ``retime(result, checker, ...)`` for other limits).
     """
 
     step_size: float = 0.3
@@ -149,6 +153,7 @@ class PlanOptions:
     max_samples: int = DEFAULT_MAX_SAMPLES
     clearance_tol: float = CLEARANCE_TOL
     group: str | Sequence[str] | None = None
+    timed: bool = False
 
     def validated(self) -> PlanOptions:
         """A copy with defaults resolved; :class:`ParameterError` naming a bad option."""
@@ -199,6 +204,8 @@ class PlanOptions:
             if not (isinstance(v, (int, float, np.floating)) and math.isfinite(v) and v >= 0):
                 raise ParameterError(f"{name} must be a finite number >= 0, got {v!r}")
             out[name] = float(v)
+        if not isinstance(self.timed, bool):
+            raise ParameterError(f"timed must be True or False, got {self.timed!r}")
         if self.seed is not None and (
             isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer))
         ):
@@ -224,7 +231,8 @@ class PlanResult:
     ``local_minima_escaped``; ``local_minima`` (M, n_dof): the distinct
     minima met, where the random-walk escapes started; ``wall_time`` [s]: the whole :func:`plan`
     call (:func:`plan_many`: the problem's own time in the core); ``used_sampling``: the
-    RRT-Connect bridge found the path; ``message``: human-readable reason.
+    RRT-Connect bridge found the path; ``message``: human-readable reason; ``trajectory``: the path
+    timed within the robot's limits, its blends certified (option ``timed``; None otherwise).
     """
 
     status: PlanStatus
@@ -242,6 +250,7 @@ class PlanResult:
     used_sampling: bool = False
     local_minima: np.ndarray | None = None
     clearance_upper: float = math.nan
+    trajectory: Trajectory | None = None
 
     @property
     def success(self) -> bool:
@@ -475,7 +484,16 @@ def plan(checker, start, goal, **options) -> PlanResult:
     refused = problems.refusal(0, checker.padding)
     if refused is not None:
         return replace(refused, wall_time=time.perf_counter() - began)
-    return problems.run([0], [native_seed(opt.seed)], 1, began=began)[0]
+    return _timed(checker, problems.run([0], [native_seed(opt.seed)], 1, began=began)[0], opt)
+
+
+def _timed(checker, result: PlanResult, opt: PlanOptions) -> PlanResult:
+    """``result`` with its ``trajectory`` when the option ``timed`` asks for it and the plan succeeded."""
+    if not (opt.timed and result.success):
+        return result
+    began = time.perf_counter()
+    trajectory = retime(result, checker)
+    return replace(result, trajectory=trajectory, wall_time=result.wall_time + time.perf_counter() - began)
 
 
 def plan_many(checker, starts, goals, *, threads: int | None = None, seeds=None, **options) -> list[PlanResult]:
@@ -513,7 +531,7 @@ def plan_many(checker, starts, goals, *, threads: int | None = None, seeds=None,
             todo.append(k)
     if todo:
         results.update(problems.run(todo, [seeds[k] for k in todo], int(threads)))
-    return [results[k] for k in range(M)]
+    return [_timed(checker, results[k], opt) for k in range(M)]
 
 
 # --------------------------------------------------------------------------- smoothing

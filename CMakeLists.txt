@@ -53,7 +53,15 @@ if(FIELDPLAN_SANITIZE)
 endif()
 
 # NOMINSIZE: nanobind would build the bindings with -Os.
-nanobind_add_module(_core NB_STATIC NOMINSIZE cpp/bindings.cpp)
+nanobind_add_module(_core NB_STATIC NOMINSIZE
+  cpp/bindings/collision.cpp
+  cpp/bindings/geometry.cpp
+  cpp/bindings/module.cpp
+  cpp/bindings/planning.cpp
+  cpp/bindings/reactive.cpp
+  cpp/bindings/robot.cpp
+  cpp/bindings/util.cpp
+)
 target_link_libraries(_core PRIVATE fieldplan_core Python::NumPy)
 target_compile_options(_core PRIVATE -Wall -Wextra)  # the strict set trips over nanobind and Python headers
 if(FIELDPLAN_WERROR)

@@ -26,7 +26,7 @@ def _check_hull(P: np.ndarray) -> None:
     same solid as qhull's hull of P."""
     scale = np.abs(P).max()
     status, vertices, triangles, tol = _core.convex_hull(P, HULL_TOLERANCE * scale, HULL_MAX_TOLERANCE * scale)
-    assert status == 0 and tol <= HULL_MAX_TOLERANCE * scale * (1 + 1e-9)
+    assert status is _core.HullStatus.SOLID and tol <= HULL_MAX_TOLERANCE * scale * (1 + 1e-9)
     edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
     directed = set(map(tuple, edges.tolist()))
     assert len(directed) == len(edges) and all((b, a) in directed for a, b in directed)
@@ -63,7 +63,7 @@ def test_flat_and_tiny_point_sets_are_reported_flat():
     plane = np.c_[rng.uniform(size=(50, 2)), np.zeros(50)]
     line = np.outer(np.linspace(0.0, 1.0, 10), [1.0, 2.0, 3.0])
     for P in (plane, line, np.eye(3), np.zeros((4, 3))):
-        assert _core.convex_hull(P, 1e-12, 1e-10)[0] == 1
+        assert _core.convex_hull(P, 1e-12, 1e-10)[0] is _core.HullStatus.FLAT
         assert solid_hull(P) is None
     with pytest.raises(ValueError, match="finite"):
         _core.convex_hull(np.array([[0.0, 0.0, np.nan]] * 4), 1e-12, 1e-10)

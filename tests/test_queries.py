@@ -339,7 +339,7 @@ def test_native_obstacles_refuse_bad_input():
         ch._native.set_obstacles([ball], np.eye(4)[None], np.full(1, -1.0), checked)
     with pytest.raises(ValueError, match="does not exist"):
         ch._native.set_obstacles([ball], np.eye(4)[None], np.zeros(1), [np.array([len(ch.body_links)], np.int32)])
-    assert ch._native.n_pairs(2) == 2  # the world refused them all: still the one ball of above
+    assert ch._native.n_pairs(_core.Scope.WORLD) == 2  # the world refused them all: still the one ball of above
 
 
 def test_hull_obstacles_after_others_measure_as_alone():

@@ -20,6 +20,8 @@
 
 namespace fieldplan {
 
+// A default-constructed FieldGains holds the defaults of WorkspaceField's arguments (which reads
+// them from here); the floor is 0.05 x the influence.
 struct FieldGains {
   double attractive = 1.0;        // xi [1/rad^2]
   double repulsive = 1.0;         // eta [m^2]

@@ -17,6 +17,9 @@
 
 namespace fieldplan {
 
+// A default-constructed PlanOptions holds the defaults of fieldplan.plan's options (the Python
+// PlanOptions reads them from here); min_step, walk_step and rrt_range are derived from the others
+// there when not given.
 struct PlanOptions {
   double step_size = 0.3;  // [rad] largest descent step (2-norm)
   double min_step = 0.3 / 64;
@@ -25,7 +28,7 @@ struct PlanOptions {
   uint64_t seed = 0;
   bool smoothing = true;
   int shortcut_attempts = 20;
-  FieldGains field;
+  FieldGains field = {1.0, 1e-3, 0.05, 0.0025, 1e-3, 0.05, true};  // a plan's field: weak, short-ranged repulsion
   int stall_window = 8;
   double connect_radius = 1.5;  // [rad]
   int connect_every = 4;
@@ -37,7 +40,7 @@ struct PlanOptions {
   double rrt_range = 0.0;  // [rad]; <= 0: 0.2 x the joint-space diagonal
   double sampling_bounds = 3.141592653589793;  // [rad] half-width of the sampling box of unlimited joints
   int64_t max_samples = 4096;                  // per certified segment check
-  double clearance_tol = 1e-4;                 // [m] precision of the certified clearance
+  double clearance_tol = 5e-4;                 // [m] precision of the certified clearance
 };
 
 enum class PlanStatus : int32_t { kSuccess = 0, kStartInCollision, kGoalInCollision, kLocalMinimum, kBudgetExhausted };

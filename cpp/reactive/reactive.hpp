@@ -50,6 +50,8 @@ struct ReactiveGoal {
   LinkGoal pose;                        // pose goal
 };
 
+// A default-constructed ReactiveOptions holds the defaults of ReactiveController's arguments (which
+// reads them from here).
 struct ReactiveOptions {
   Scope scope = kScopeAll;
   double padding = 0.0;         // [m] clearance every certified step keeps

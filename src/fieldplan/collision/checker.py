@@ -290,7 +290,7 @@ class CollisionChecker:
     def check_collision(self, thetalist, *, scope: Scope = "all") -> bool:
         """True when configuration ``thetalist`` (n_dof,) or dict collides (self or world)."""
         self._refresh_world()
-        code = _scope_code(scope)
+        code = native_scope(scope)
         try:  # the common case: a float64 array, checked by the core
             return self._native.check_one(thetalist, code, self.padding)
         except (TypeError, ValueError):
@@ -427,13 +427,13 @@ class CollisionChecker:
     def pairs(self, scope: Scope = "all") -> tuple[tuple[str, str], ...]:
         """The checked pairs (link-link, then link-obstacle) for ``scope``."""
         self._refresh_world()
-        _scope_code(scope)
+        native_scope(scope)
         return self._names.names(scope)
 
     def pair_name(self, index: int, scope: Scope = "all") -> tuple[str, str]:
         """``pairs(scope)[index]``, without naming every pair (a point cloud has one per point and link)."""
         self._refresh_world()
-        _scope_code(scope)
+        native_scope(scope)
         if not 0 <= index < self._names.count(scope):
             raise ParameterError(f"pair index {index} outside the {self._names.count(scope)} pairs of scope {scope!r}")
         return self._names.name(scope, index)
@@ -515,7 +515,7 @@ class CollisionChecker:
         ``parallel``: share the configurations among all threads (same answers).
         """
         self._refresh_world()
-        code = _scope_code(scope)
+        code = native_scope(scope)
         rows, lead = self._batch(Q)
         hit = self._call(self._native.check, rows, code, self.padding, self._threads(parallel))
         return hit.reshape(lead)
@@ -523,7 +523,7 @@ class CollisionChecker:
     def colliding_pairs(self, thetalist, *, scope: Scope = "all") -> list[tuple[str, str]]:
         """The pairs (names) in collision at one configuration, in pair order."""
         self._refresh_world()
-        code = _scope_code(scope)
+        code = native_scope(scope)
         q = self._single(thetalist, "colliding_pairs")
         hit = self._native.pair_collisions(q[None], code, self.padding)[0]
         return [self._names.name(scope, int(k)) for k in np.flatnonzero(hit)]
@@ -531,7 +531,7 @@ class CollisionChecker:
     def distance_batch(self, Q, *, scope: Scope = "all", parallel: bool = False) -> DistanceBatch:
         """Minimum signed distance of each configuration of ``Q`` (..., n_dof)."""
         self._refresh_world()
-        code = _scope_code(scope)
+        code = native_scope(scope)
         rows, lead = self._batch(Q)
         d, k, pa, pb = self._call(self._native.min_distance, rows, code, self._threads(parallel))
         d = d.reshape(lead)
@@ -543,7 +543,7 @@ class CollisionChecker:
     def distance(self, thetalist, *, scope: Scope = "all") -> DistanceResult:
         """Minimum signed distance [m] at one configuration, with its pair and witness points."""
         self._refresh_world()
-        code = _scope_code(scope)
+        code = native_scope(scope)
         try:  # the common case: a float64 array, checked by the core
             d, k, pa, pb = self._native.distance_one(thetalist, code)
         except (TypeError, ValueError):
@@ -560,7 +560,7 @@ class CollisionChecker:
         cutoff) with NaN witnesses. ``None`` evaluates every pair.
         """
         self._refresh_world()
-        code = _scope_code(scope)
+        code = native_scope(scope)
         rows, lead = self._batch(Q)
         P = self._names.count(scope)
         if cutoff is not None:
@@ -584,7 +584,7 @@ class CollisionChecker:
         evaluated exactly [m].
         """
         self._refresh_world()
-        code = _scope_code(scope)
+        code = native_scope(scope)
         rows, lead = self._batch(Q)
         P = self._names.count(scope)
         rates = np.ascontiguousarray(rates, dtype=np.float64).reshape(-1)
@@ -610,10 +610,11 @@ class CollisionChecker:
         return 0.0
 
 
-_SCOPES = {"all": 0, "self": 1, "world": 2}
+_SCOPES = {scope.name.lower(): scope for scope in _core.Scope}
 
 
-def _scope_code(scope) -> int:
+def native_scope(scope) -> _core.Scope:
+    """The core's :class:`Scope` of a scope name: 'all', 'self' or 'world' (else ParameterError)."""
     code = _SCOPES.get(scope) if isinstance(scope, str) else None
     if code is None:
         raise ParameterError(f"scope must be 'all', 'self' or 'world', got {scope!r}")

@@ -27,11 +27,11 @@ from ..errors import ShapeError
 class ElementKind(enum.IntEnum):
     """Element types (the codes of the native core)."""
 
-    POINTS = 0  # convex hull of ``vertices``
-    SPHERE = 1  # params = (radius, 0, 0)
-    BOX = 2  # params = half extents (hx, hy, hz)
-    CYLINDER = 3  # params = (radius, half_length, 0), axis z
-    CAPSULE = 4  # params = (radius, half_length, 0), segment along z
+    POINTS = _core.ElementKind.POINTS.value  # convex hull of ``vertices``
+    SPHERE = _core.ElementKind.SPHERE.value  # params = (radius, 0, 0)
+    BOX = _core.ElementKind.BOX.value  # params = half extents (hx, hy, hz)
+    CYLINDER = _core.ElementKind.CYLINDER.value  # params = (radius, half_length, 0), axis z
+    CAPSULE = _core.ElementKind.CAPSULE.value  # params = (radius, half_length, 0), segment along z
 
 
 #: (8, 3) corner signs of a box: its corners are ``BOX_CORNERS * half_extents``.
@@ -89,9 +89,9 @@ def _pose(T) -> np.ndarray:
 # ---------------------------------------------------------------------------
 
 #: Element flag bits (as the core stores them).
-FLAG_BRUTE_FORCE = 1  # support by scanning all vertices (small or degenerate hull)
-FLAG_FLAT = 2  # the element's points span fewer than three dimensions
-FLAG_JOGGLED = 4  # qhull needed the 'QJ' joggle option
+FLAG_BRUTE_FORCE = _core.ElementFlag.BRUTE_FORCE.value  # support by scanning all vertices (small or degenerate hull)
+FLAG_FLAT = _core.ElementFlag.FLAT.value  # the element's points span fewer than three dimensions
+FLAG_JOGGLED = _core.ElementFlag.JOGGLED.value  # qhull needed the 'QJ' joggle option
 
 #: POINTS elements with at most this many hull vertices use brute-force support.
 BRUTE_FORCE_MAX_VERTICES = 12
@@ -175,7 +175,7 @@ def solid_hull(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         return None
     status, vertices, triangles, _ = _core.convex_hull(
         np.ascontiguousarray(pts, dtype=float), HULL_TOLERANCE * scale, HULL_MAX_TOLERANCE * scale)
-    return (vertices.astype(np.int64), triangles.astype(np.int64)) if status == 0 else None
+    return (vertices.astype(np.int64), triangles.astype(np.int64)) if status is _core.HullStatus.SOLID else None
 
 
 def _hull_graph(pts: np.ndarray, keep: np.ndarray, simplices: np.ndarray):

@@ -51,18 +51,10 @@ from typing import Literal
 
 import numpy as np
 
+from ..collision.checker import native_scope
 from ..collision.reach import link_reach, prismatic_travel
 from ..errors import ConfigurationError, ParameterError, ShapeError
 from ..robot.kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE
-
-_SCOPES = {"all": 0, "self": 1, "world": 2}
-
-
-def native_scope(scope: str) -> int:
-    """The core's code of a scope name (validated)."""
-    if scope not in _SCOPES:
-        raise ParameterError(f"scope must be 'all', 'self' or 'world', got {scope!r}")
-    return _SCOPES[scope]
 
 __all__ = [
     "MotionBounds",
@@ -289,7 +281,7 @@ def _certified_check(checker, a, b, max_samples, scope, mode) -> SegmentCheck:
     if mode == "weighted":
         try:
             free, t, n_dist, n_bool, certified, min_d, depth = checker.native_world().segment(
-                a, b, _SCOPES[scope], checker.padding, max_samples
+                a, b, native_scope(scope), checker.padding, max_samples
             )
         except ValueError:  # a refused endpoint: name it
             checker.configurations(np.stack([a, b]))

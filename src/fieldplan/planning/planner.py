@@ -56,6 +56,7 @@ from typing import cast
 import numpy as np
 
 from .. import _core
+from .._native_defaults import native_defaults
 from ..errors import ConfigurationError, ParameterError, ShapeError
 from .groups import movable_joints
 from .motion import DEFAULT_MAX_SAMPLES, motion_bounds, native_scope, path_is_free, segment_is_free
@@ -80,9 +81,12 @@ __all__ = [
     "shortcut_path",
 ]
 
+#: The core's default options (cpp/planning/planner.hpp): the defaults of :class:`PlanOptions`.
+_NATIVE_DEFAULTS = native_defaults(_core.PlanOptions)
+
 #: Default precision [m] of ``PlanResult.min_clearance`` (option ``clearance_tol``): the certified
 #: bound is within this of the true minimum; a finer one costs more checks near the closest approach.
-CLEARANCE_TOL = 5e-4
+CLEARANCE_TOL = _NATIVE_DEFAULTS.clearance_tol
 
 #: Joint values may exceed their limits by this much [rad or m] (as the checker).
 LIMIT_TOL = 1e-9
@@ -97,6 +101,11 @@ class PlanStatus(enum.Enum):
     OUT_OF_JOINT_LIMITS = "out_of_joint_limits"
     LOCAL_MINIMUM = "local_minimum"
     BUDGET_EXHAUSTED = "budget_exhausted"
+
+
+# Each status the core returns is the member of the same name (OUT_OF_JOINT_LIMITS is Python's own:
+# such problems never reach the core); a core status without one fails at import.
+_STATUS = {status.name: PlanStatus[status.name] for status in _core.PlanStatus}
 
 
 @dataclass(frozen=True)
@@ -128,29 +137,29 @@ class PlanOptions:
     default limits (blends certified; call ``retime(result, checker, ...)`` for other limits).
     """
 
-    step_size: float = 0.3
+    step_size: float = _NATIVE_DEFAULTS.step_size
     min_step: float | None = None
-    max_iterations: int = 100_000
-    time_limit: float = 10.0
+    max_iterations: int = _NATIVE_DEFAULTS.max_iterations
+    time_limit: float = _NATIVE_DEFAULTS.time_limit
     seed: int | None = None
-    smoothing: bool = True
-    shortcut_attempts: int = 20
-    attractive_gain: float = 1.0
-    repulsive_gain: float = 1e-3
-    influence_clearance: float = 0.05
-    limit_gain: float = 1e-3
-    limit_margin: float = 0.05
-    stall_window: int = 8
-    connect_radius: float = 1.5
-    connect_every: int = 4
-    escape_attempts: int = 0
-    random_walk_length: int = 8
+    smoothing: bool = _NATIVE_DEFAULTS.smoothing
+    shortcut_attempts: int = _NATIVE_DEFAULTS.shortcut_attempts
+    attractive_gain: float = _NATIVE_DEFAULTS.field.attractive
+    repulsive_gain: float = _NATIVE_DEFAULTS.field.repulsive
+    influence_clearance: float = _NATIVE_DEFAULTS.field.influence
+    limit_gain: float = _NATIVE_DEFAULTS.field.limit
+    limit_margin: float = _NATIVE_DEFAULTS.field.limit_margin
+    stall_window: int = _NATIVE_DEFAULTS.stall_window
+    connect_radius: float = _NATIVE_DEFAULTS.connect_radius
+    connect_every: int = _NATIVE_DEFAULTS.connect_every
+    escape_attempts: int = _NATIVE_DEFAULTS.escape_attempts
+    random_walk_length: int = _NATIVE_DEFAULTS.random_walk_length
     walk_step: float | None = None
-    backtrack_after: int = 2
-    sampling: bool = True
+    backtrack_after: int = _NATIVE_DEFAULTS.backtrack_after
+    sampling: bool = _NATIVE_DEFAULTS.sampling
     rrt_range: float | None = None
-    sampling_bounds: float = math.pi
-    max_samples: int = DEFAULT_MAX_SAMPLES
+    sampling_bounds: float = _NATIVE_DEFAULTS.sampling_bounds
+    max_samples: int = _NATIVE_DEFAULTS.max_samples
     clearance_tol: float = CLEARANCE_TOL
     group: str | Sequence[str] | None = None
     timed: bool = False
@@ -288,15 +297,6 @@ def path_length(path) -> float:
 
 # --------------------------------------------------------------------------- plan
 
-_STATUS = {
-    0: PlanStatus.SUCCESS,
-    1: PlanStatus.START_IN_COLLISION,
-    2: PlanStatus.GOAL_IN_COLLISION,
-    3: PlanStatus.LOCAL_MINIMUM,
-    4: PlanStatus.BUDGET_EXHAUSTED,
-}
-
-
 def _as_vector(checker, q, name: str) -> np.ndarray:
     if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (checker.robot.n_dof,) and np.isfinite(q).all():
         return q.copy()  # the usual case; anything else is converted and checked below
@@ -340,6 +340,14 @@ def _validated_options(options: dict) -> PlanOptions:
     return PlanOptions(**options).validated()
 
 
+# The options the core's PlanOptions holds under the same name (min_step and walk_step resolved by
+# PlanOptions.validated); rrt_range's None and the field gains are translated in _make_native_options.
+_SAME_NAMED_OPTIONS = tuple(
+    f.name for f in fields(PlanOptions)
+    if isinstance(getattr(_core.PlanOptions, f.name, None), property) and f.name != "rrt_range"
+)
+
+
 def _native_options(opt: PlanOptions) -> _core.PlanOptions:
     try:
         return _cached_native_options(opt)
@@ -354,13 +362,9 @@ def _cached_native_options(opt: PlanOptions) -> _core.PlanOptions:
 
 def _make_native_options(opt: PlanOptions) -> _core.PlanOptions:
     o = _core.PlanOptions()
-    for name in ("step_size", "min_step", "max_iterations", "time_limit", "smoothing", "shortcut_attempts",
-                 "stall_window", "connect_radius", "connect_every", "escape_attempts", "random_walk_length",
-                 "walk_step", "backtrack_after", "sampling", "sampling_bounds", "max_samples"):
+    for name in _SAME_NAMED_OPTIONS:
         setattr(o, name, getattr(opt, name))
     o.rrt_range = 0.0 if opt.rrt_range is None else opt.rrt_range
-    o.clearance_tol = opt.clearance_tol
-    o.field = _core.FieldGains()
     o.field.attractive, o.field.repulsive = opt.attractive_gain, opt.repulsive_gain
     o.field.influence, o.field.floor = opt.influence_clearance, 0.05 * opt.influence_clearance
     o.field.limit, o.field.limit_margin = opt.limit_gain, opt.limit_margin
@@ -403,8 +407,8 @@ class _Problems:
         world = checker.native_world()
         motion_bounds(checker)  # the link rates the segment checks use
         lo, hi = checker.robot.lower_limits, checker.robot.upper_limits
-        out = world.plan(
-            native_scope("all"), checker.padding,
+        out = _core.plan(
+            world, native_scope("all"), checker.padding,
             np.array([self.starts[k] for k in indices]).reshape(-1, checker.robot.n_dof),
             np.array([self.goals[k] for k in indices]).reshape(-1, checker.robot.n_dof),
             seeds, np.asarray(lo, float), np.asarray(hi, float), self.movable.astype(np.int32),
@@ -435,7 +439,7 @@ def _result(checker, status, path, message, **counts) -> PlanResult:
 
 
 def _from_outcome(checker, o: dict, opt: PlanOptions, began: float | None = None) -> PlanResult:
-    status = _STATUS[o["status"]]
+    status = _STATUS[o["status"].name]
     if status is PlanStatus.SUCCESS:
         message = {"straight": "straight segment is free", "descent": "path found by field descent",
                    "sampling": "path found by sampling bridge"}[o["how"]]
@@ -576,7 +580,7 @@ def shortcut_path(
     world = checker.native_world()
     motion_bounds(checker)
     try:
-        return world.shortcut(np.ascontiguousarray(P), native_scope("all"), checker.padding, int(attempts),
+        return _core.shortcut(world, np.ascontiguousarray(P), native_scope("all"), checker.padding, int(attempts),
                               float(min_gain), native_seed(rng), int(max_samples), float(time_limit))
     except _core.RefusedConfiguration:
         checker.configurations(P)

@@ -20,6 +20,7 @@ import numpy as np
 
 from .. import _core
 from .._checks import finite_real
+from .._native_defaults import native_defaults
 from .._records import frozen_record
 from ..errors import ConfigurationError, ParameterError
 from .groups import movable_joints
@@ -51,7 +52,12 @@ class ReactiveStatus(enum.Enum):
     ESCAPING = "escaping"  #: following a planned path out of a local minimum (``escape=True``)
 
 
-_STATUS = (ReactiveStatus.MOVING, ReactiveStatus.REACHED, ReactiveStatus.BLOCKED, ReactiveStatus.LOCAL_MINIMUM)
+# Each status a native step returns is the member of the same name (ESCAPING is Python's own: the
+# controller follows a planned path); a core status without one fails at import.
+_STATUS = {status.name: ReactiveStatus[status.name] for status in _core.ReactiveStatus}
+
+#: The core's default options (cpp/reactive/reactive.hpp): the defaults of :class:`ReactiveController`.
+_NATIVE_DEFAULTS = native_defaults(_core.ReactiveOptions)
 
 
 @dataclass(frozen=True)
@@ -119,21 +125,21 @@ class ReactiveController:
         group: str | Sequence[str] | None = None,
         max_velocity=None,
         max_acceleration=None,
-        gain: float = 2.0,
-        approach_speed: float = 0.5,
-        influence: float = 0.15,
-        safety_distance: float = 0.01,
-        anticipation: float = 0.25,
+        gain: float = _NATIVE_DEFAULTS.gain,
+        approach_speed: float = _NATIVE_DEFAULTS.approach_speed,
+        influence: float = _NATIVE_DEFAULTS.influence,
+        safety_distance: float = _NATIVE_DEFAULTS.safety_distance,
+        anticipation: float = _NATIVE_DEFAULTS.anticipation,
         padding: float | None = None,
-        damping: float = 0.01,
+        damping: float = _NATIVE_DEFAULTS.damping,
         rest=None,
-        null_gain: float = 1.0,
+        null_gain: float = _NATIVE_DEFAULTS.null_gain,
         joint_tolerance: float = 1e-3,
-        stall_time: float = 0.5,
-        stall_speed: float = 1e-3,
+        stall_time: float = _NATIVE_DEFAULTS.stall_time,
+        stall_speed: float = _NATIVE_DEFAULTS.stall_speed,
         escape: bool = False,
         escape_options: dict | None = None,
-        max_samples: int = 1024,
+        max_samples: int = _NATIVE_DEFAULTS.max_samples,
     ):
         self.checker = checker
         robot = checker.robot
@@ -221,7 +227,7 @@ class ReactiveController:
             raw = self._native.step(q, dt)
         except (TypeError, ValueError):  # converted, or refused with an error naming the value
             raw = self._native.step(checker.configuration(q, "q"), finite_real(dt, "dt [s]", positive=True))
-        status = _STATUS[raw[2]]
+        status = _STATUS[raw[2].name]
         if self._waypoints and status in (ReactiveStatus.REACHED, ReactiveStatus.MOVING):
             status = self._follow(raw)
         elif status is ReactiveStatus.LOCAL_MINIMUM and self.escape and self._plan_escape(q):
@@ -236,7 +242,7 @@ class ReactiveController:
 
     def _follow(self, raw) -> ReactiveStatus:
         """Advance along the escape path: the next waypoint once this one is reached."""
-        if _STATUS[raw[2]] is ReactiveStatus.REACHED:
+        if _STATUS[raw[2].name] is ReactiveStatus.REACHED:
             self._waypoints.pop(0)
             goal = self._waypoints[0] if self._waypoints else self._goal
             native = (self._native_goal(goal) if not self._waypoints

@@ -47,6 +47,7 @@ import numpy as np
 from .. import _core
 from .._arrays import readonly_copy
 from .._checks import finite_real
+from .._native_defaults import native_defaults
 from ..errors import ConfigurationError, ParameterError, ShapeError
 from .motion import native_scope
 
@@ -59,6 +60,10 @@ class FieldEvaluation:
 
     value: np.ndarray
     gradient: np.ndarray
+
+
+#: The core's default gains (cpp/planning/field.hpp): the defaults of :class:`WorkspaceField`.
+_NATIVE_DEFAULTS = native_defaults(_core.FieldGains)
 
 
 class WorkspaceField:
@@ -98,13 +103,13 @@ class WorkspaceField:
         checker,
         q_goal,
         *,
-        attractive_gain: float = 1.0,
-        repulsive_gain: float = 1.0,
-        influence_clearance: float = 0.1,
-        limit_gain: float = 0.01,
-        limit_margin: float = 0.1,
+        attractive_gain: float = _NATIVE_DEFAULTS.attractive,
+        repulsive_gain: float = _NATIVE_DEFAULTS.repulsive,
+        influence_clearance: float = _NATIVE_DEFAULTS.influence,
+        limit_gain: float = _NATIVE_DEFAULTS.limit,
+        limit_margin: float = _NATIVE_DEFAULTS.limit_margin,
         distance_floor: float | None = None,
-        goal_relief: bool = True,
+        goal_relief: bool = _NATIVE_DEFAULTS.goal_relief,
         scope: str = "all",
     ):
         self.checker = checker

@@ -43,9 +43,9 @@ __all__ = [
     "UnknownLinkError",
 ]
 
-JOINT_FIXED = 0
-JOINT_REVOLUTE = 1  # revolute and continuous
-JOINT_PRISMATIC = 2
+JOINT_FIXED = _core.JointKind.FIXED.value
+JOINT_REVOLUTE = _core.JointKind.REVOLUTE.value  # revolute and continuous
+JOINT_PRISMATIC = _core.JointKind.PRISMATIC.value
 
 #: Batches at least this large use all threads when ``parallel=None``.
 PARALLEL_THRESHOLD = 4096

@@ -44,6 +44,7 @@ them. :func:`plan_many` plans many problems on all cores.
 
 from __future__ import annotations
 
+import atexit
 import enum
 import functools
 import logging
@@ -358,6 +359,11 @@ def _native_options(opt: PlanOptions) -> _core.PlanOptions:
 @functools.lru_cache(maxsize=64)
 def _cached_native_options(opt: PlanOptions) -> _core.PlanOptions:
     return _make_native_options(opt)
+
+
+# The cache holds core objects; emptied before the interpreter tears the core down, else
+# nanobind reports them as leaked instances at exit.
+atexit.register(_cached_native_options.cache_clear)
 
 
 def _make_native_options(opt: PlanOptions) -> _core.PlanOptions:

@@ -496,7 +496,7 @@ def test_plan_bad_time_limit(capsys):
 
 
 DEMO_FILES = ("path.npy", "path.csv", "landscape.png", "joints.png", "clearance.png",
-              "snapshot.png", "viewer.html")
+              "snapshot.png", "viewer.html", "trajectory.json", "trajectory.csv", "trajectory.png")
 
 
 def test_demo_default_settings_write_every_artefact(capsys, tmp_path):

@@ -12,6 +12,9 @@ checks the path and writes every artefact into one folder:
 ``clearance.png``   minimum distance along the path with the padding line
 ``snapshot.png``    3-D hulls at a few path points over the obstacles
 ``viewer.html``     self-contained animated 3-D viewer (<= 60 frames)
+``trajectory.json`` the path timed within the arm's limits (:func:`fieldplan.retime`)
+``trajectory.csv``  its positions, velocities, accelerations every 10 ms
+``trajectory.png``  the same against time, with the limits
 ==================  ==========================================================
 
 :func:`run_moving_demo` runs one of :mod:`fieldplan.app.scenarios` in closed
@@ -74,6 +77,8 @@ Progress = Callable[[str, float], None]
 NEAR_DISTANCE = 0.02
 #: Most frames written to the HTML viewer.
 MAX_VIEWER_FRAMES = 60
+#: [Hz] of the samples in trajectory.csv.
+TRAJECTORY_RATE = 100.0
 #: Grid points per axis of the landscape slice.
 LANDSCAPE_GRID = 60
 #: What the landscape's shading is, printed on the figure.
@@ -286,6 +291,26 @@ def write_path_outputs(
     return {"files": files, "clearance": clearance, "s": path_arclength(dense), "frames": len(idx)}
 
 
+def write_trajectory_outputs(out_dir, checker, trajectory, *, rate_hz: float = TRAJECTORY_RATE) -> dict[str, Path]:
+    """Write trajectory.json (exact, :meth:`Trajectory.load` reads it), trajectory.csv (samples every
+    ``1 / rate_hz`` s) and trajectory.png (positions, velocities, accelerations and their limits)."""
+    from . import plots
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    robot = checker.robot
+    files = {"trajectory.json": trajectory.save(out / "trajectory.json"),
+             "trajectory.csv": trajectory.save(out / "trajectory.csv", rate_hz=rate_hz)}
+    pts = trajectory.sample_uniform(max(rate_hz, 200.0))
+    units = ["m" if j.type is JointType.PRISMATIC else "rad" for j in robot.actuated_joints]
+    files["trajectory.png"] = plots.plot_trajectory(
+        out / "trajectory.png", pts.times, pts.positions, pts.velocities, pts.accelerations,
+        robot.actuated_joint_names, lower=robot.lower_limits, upper=robot.upper_limits,
+        max_velocity=trajectory.max_velocity, max_acceleration=trajectory.max_acceleration,
+        stop_times=trajectory.stop_times[1:-1], units=units)
+    return files
+
+
 # ------------------------------------------------------------------ landscape
 
 
@@ -483,6 +508,12 @@ def run_demo(
         out, checker, path, title="fieldplan demo", max_frames=max_frames, progress=sub(0.4, 0.6)
     )
     files = dict(written["files"])
+    trajectory = None
+    if result.success:
+        from ..planning.retime import retime
+
+        trajectory = retime(result, checker)
+        files.update(write_trajectory_outputs(out, checker, trajectory))
     t0 = tick("figures", t0)
 
     progress("landscape", 0.6)
@@ -518,7 +549,8 @@ def run_demo(
         wall_time=time.perf_counter() - t_all,
         joint_names=tuple(checker.robot.actuated_joint_names),
         padding=checker.padding,
-        extra={"start": start, "goal": goal, "landscape_grid": grid, "viewer_frames": written["frames"]},
+        extra={"start": start, "goal": goal, "landscape_grid": grid, "viewer_frames": written["frames"],
+               "trajectory": trajectory},
     )
 
 

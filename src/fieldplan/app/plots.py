@@ -24,6 +24,7 @@ __all__ = [
     "plot_joint_paths",
     "plot_landscape",
     "plot_snapshot",
+    "plot_trajectory",
 ]
 
 _DPI = 110
@@ -191,6 +192,66 @@ def plot_joint_paths(
         axes[-2][-1].set_xlabel(xlabel)
         axes[-2][-1].xaxis.set_tick_params(labelbottom=True)
     fig.suptitle("joint positions (dashed: limits; dots: waypoints)")
+    fig.tight_layout()
+    return _save(fig, path_png)
+
+
+def plot_trajectory(
+    path_png,
+    times,
+    positions,
+    velocities,
+    accelerations,
+    joint_names: Sequence[str],
+    *,
+    lower,
+    upper,
+    max_velocity,
+    max_acceleration,
+    stop_times=(),
+    units: Sequence[str] | None = None,
+) -> Path:
+    """Joint positions, velocities and accelerations against time, each with its limits dashed.
+
+    ``times`` (T,) [s]; ``positions``, ``velocities``, ``accelerations`` (T, n_dof); ``lower``,
+    ``upper``, ``max_velocity``, ``max_acceleration`` (n_dof,) (``inf`` or ``nan`` draws no line);
+    ``stop_times``: when the trajectory rests at a waypoint (dotted lines); ``units``: per joint,
+    "rad" (default) or "m". One row per joint.
+    """
+    plt = _plt()
+    t = _array(times, "times", 1)
+    series = [_array(x, name, 2) for x, name in ((positions, "positions"), (velocities, "velocities"),
+                                                   (accelerations, "accelerations"))]
+    n = series[0].shape[1]
+    limits = [(_array(lo, "lower", 1), _array(hi, "upper", 1)) for lo, hi in ((lower, upper),)]
+    v, a = _array(max_velocity, "max_velocity", 1), _array(max_acceleration, "max_acceleration", 1)
+    limits += [(-v, v), (-a, a)]
+    if any(x.shape != (len(t), n) for x in series) or len(joint_names) != n or any(
+            lo.shape != (n,) or hi.shape != (n,) for lo, hi in limits):
+        raise ShapeError(f"times {t.shape}, states {[x.shape for x in series]}, {len(joint_names)} names "
+                         f"and limits of {n} joints do not match")
+    unit = list(units) if units is not None else ["rad"] * n
+    if len(unit) != n:
+        raise ShapeError(f"units has {len(unit)} entries for {n} joints")
+    fig, axes = plt.subplots(n, 3, figsize=(10.0, 1.25 * n + 1.0), sharex=True, squeeze=False)
+    titles = ("position", "velocity", "acceleration")
+    for j in range(n):
+        for c, (x, (lo, hi)) in enumerate(zip(series, limits)):
+            ax = axes[j][c]
+            ax.plot(t, x[:, j], color="#1f77b4", lw=1.2)
+            for lim in (lo[j], hi[j]):
+                if np.isfinite(lim):
+                    ax.axhline(lim, color="#d62728", ls="--", lw=0.9)
+            for ts in np.asarray(stop_times, dtype=float).reshape(-1):
+                ax.axvline(ts, color="0.6", ls=":", lw=0.8)
+            ax.tick_params(labelsize=7)
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_title(titles[c], fontsize=9)
+        axes[j][0].set_ylabel(f"{joint_names[j]}\n[{unit[j]}, /s, /s²]", fontsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle("trajectory (dashed: limits; dotted: stops at waypoints)")
     fig.tight_layout()
     return _save(fig, path_png)
 

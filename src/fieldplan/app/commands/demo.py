@@ -13,7 +13,13 @@ from ..demo import LANDSCAPE_GRID, run_demo, run_moving_demo, scenario_summary
 from ..scenarios import Scenario, scenarios
 from .common import EXIT_NO, EXIT_OK, UsageError
 from .output import fmt_dist, print_json, yes
-from .plan_report import plan_doc, plan_succeeded, print_plan_summary
+from .plan_report import (
+    plan_doc,
+    plan_succeeded,
+    print_plan_summary,
+    trajectory_doc,
+    trajectory_line,
+)
 from .progress import Progress
 
 #: Options of the planning demo and of ``demo --moving`` only (argparse dests); their
@@ -88,11 +94,15 @@ def _plan_demo(args) -> int:
             certified=res.certified, certificate=res.certificate, files=res.files,
             timings=res.timings, demo_wall_time=res.wall_time, joint_names=list(res.joint_names),
             path_min_clearance=float(np.min(res.clearance)) if len(res.clearance) else None,
+            trajectory=trajectory_doc(res.extra.get("trajectory")),
         )
         print_json(doc)
     else:
         print("fieldplan demo: 7-DOF arm, table and open bin; start beside the bin, goal inside it")
-        print_plan_summary(result, {"certified collision-free": yes(res.certified)})
+        extra = {"certified collision-free": yes(res.certified)}
+        if res.extra.get("trajectory") is not None:
+            extra["trajectory"] = trajectory_line(res.extra["trajectory"])
+        print_plan_summary(result, extra)
         print(f"total demo time: {res.wall_time:.2f} s ("
               + ", ".join(f"{k} {v:.2f} s" for k, v in res.timings.items()) + ")")
         print(f"wrote {len(res.files)} files into {Path(out)}: {', '.join(sorted(res.files))}")

@@ -10,7 +10,14 @@ import numpy as np
 
 from ...errors import FieldplanWarning, warn
 from ...io.moveit import load_motion_request
-from ..demo import certify, run_planner, write_path_outputs
+from ...planning.retime import retime
+from ..demo import (
+    TRAJECTORY_RATE,
+    certify,
+    run_planner,
+    write_path_outputs,
+    write_trajectory_outputs,
+)
 from .common import (
     EXIT_NO,
     EXIT_OK,
@@ -23,7 +30,13 @@ from .common import (
     scene_from,
 )
 from .output import print_json, yes
-from .plan_report import plan_doc, plan_succeeded, print_plan_summary
+from .plan_report import (
+    plan_doc,
+    plan_succeeded,
+    print_plan_summary,
+    trajectory_doc,
+    trajectory_line,
+)
 from .progress import Progress
 
 
@@ -31,7 +44,8 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("plan", parents=parents, help="plan a path with the potential-field planner",
                        description="Plan a collision-free joint-space path, print the result and, "
                                    "when a path was found, write path.npy, path.csv, joints.png, "
-                                   "clearance.png and viewer.html into --out. A start or goal "
+                                   "clearance.png and viewer.html into --out (with --timed also "
+                                   "trajectory.json, trajectory.csv and trajectory.png). A start or goal "
                                    "outside the joint limits gives the status out_of_joint_limits "
                                    "naming the joint.",
                        epilog="Exit status: 0 a path was found, 1 no path (the status says why; "
@@ -56,6 +70,15 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed of the planner (default 0)")
     p.add_argument("--time-limit", type=float, default=None, metavar="S",
                    help="planner time budget in seconds (default: the planner's)")
+    p.add_argument("--timed", action="store_true",
+                   help="also time the path within the joint limits (corners blended and certified) "
+                        "and write trajectory.json, trajectory.csv and trajectory.png")
+    p.add_argument("--rate", type=float, default=None, metavar="HZ",
+                   help=f"samples per second in trajectory.csv (default {TRAJECTORY_RATE:g}; needs --timed)")
+    p.add_argument("--velocity-scale", type=float, default=None, metavar="S",
+                   help="fraction in (0, 1] of the URDF velocity limits (default 1; needs --timed)")
+    p.add_argument("--acceleration-scale", type=float, default=None, metavar="S",
+                   help="fraction in (0, 1] of the acceleration limits (default 1; needs --timed)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=run)
 
@@ -67,12 +90,23 @@ def run(args) -> int:
         raise UsageError("give --start and --goal, or --request REQUEST.yaml")
     if args.time_limit is not None and not args.time_limit > 0:
         raise UsageError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
+    timing = {"--rate": args.rate, "--velocity-scale": args.velocity_scale,
+              "--acceleration-scale": args.acceleration_scale}
+    given = [k for k, v in timing.items() if v is not None]
+    if given and not args.timed:
+        raise UsageError(f"{', '.join(given)} needs --timed")
+    if args.rate is not None and not args.rate > 0:
+        raise UsageError(f"--rate must be a positive number of samples per second, got {args.rate}")
+    for name, value in list(timing.items())[1:]:
+        if value is not None and not 0.0 < value <= 1.0:
+            raise UsageError(f"{name} must be in (0, 1], got {value}")
     checker = checker_from(args, scene_from(args.scene))
     robot = checker.robot
     start, goal, group = _endpoints(args, robot, checker.srdf)
     out = Path(args.out)
     cert: dict | None = None
     files: dict[str, Path] = {}
+    trajectory = None
     with Progress("plan", total=1.0) as bar:
         bar.update_to(0.0, "planning")
         result = run_planner(checker, start, goal, seed=args.seed, time_limit=args.time_limit, group=group)
@@ -83,15 +117,24 @@ def run(args) -> int:
             cert = certify(checker, path)
             bar.update_to(0.7, "writing outputs")
             files = write_path_outputs(out, checker, path, title=f"fieldplan: {robot.name}",
-                                       progress=lambda s, f: bar.update_to(0.7 + 0.3 * f, s))["files"]
+                                       progress=lambda s, f: bar.update_to(0.7 + 0.25 * f, s))["files"]
+            if args.timed:
+                bar.update_to(0.95, "timing")
+                trajectory = retime(result, checker, velocity_scale=args.velocity_scale or 1.0,
+                                    acceleration_scale=args.acceleration_scale or 1.0)
+                files.update(write_trajectory_outputs(out, checker, trajectory, rate_hz=args.rate or TRAJECTORY_RATE))
     if args.json:
         doc = plan_doc(result, path=path)
         doc.update(certified=None if cert is None else cert["collision_free"], certificate=cert,
-                   files=files, start=start, goal=goal, joint_names=list(robot.actuated_joint_names))
+                   files=files, start=start, goal=goal, joint_names=list(robot.actuated_joint_names),
+                   trajectory=trajectory_doc(trajectory))
         print_json(doc)
     else:
         if cert is not None:
-            print_plan_summary(result, {"certified collision-free": yes(cert["collision_free"])})
+            extra = {"certified collision-free": yes(cert["collision_free"])}
+            if trajectory is not None:
+                extra["trajectory"] = trajectory_line(trajectory)
+            print_plan_summary(result, extra)
             print(f"wrote {', '.join(sorted(files))} into {out}")
         else:
             print_plan_summary(result)

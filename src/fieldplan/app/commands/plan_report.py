@@ -16,11 +16,28 @@ def plan_doc(result, *, path=None) -> dict:
         fields = {f.name: getattr(result, f.name) for f in dataclasses.fields(result)}
     else:  # pragma: no cover - the planner returns a dataclass
         fields = {k: v for k, v in vars(result).items() if not k.startswith("_")}
-    doc = {k: v for k, v in fields.items() if k != "path"}
+    doc = {k: v for k, v in fields.items() if k not in ("path", "trajectory")}
     P = np.asarray(result.path if path is None else path)
     doc["n_path_points"] = len(P)
     doc["path"] = P
     return doc
+
+
+def trajectory_doc(trajectory) -> dict | None:
+    """Plain dict of a Trajectory's summary (None for None)."""
+    if trajectory is None:
+        return None
+    blends = trajectory.path.blends[1:-1]
+    return {"duration": trajectory.duration, "clearance": trajectory.clearance, "corners": int(blends.size),
+            "blended": int((blends > 0).sum()), "stop_waypoints": trajectory.stop_waypoints.tolist(),
+            "max_velocity": trajectory.max_velocity, "max_acceleration": trajectory.max_acceleration}
+
+
+def trajectory_line(trajectory) -> str:
+    """One line on a trajectory: duration, corners blended, certified clearance."""
+    blends = trajectory.path.blends[1:-1]
+    return (f"{trajectory.duration:.3f} s, {int((blends > 0).sum())} of {blends.size} corners blended, "
+            f"certified clearance {fmt_dist(trajectory.clearance)}")
 
 
 def _status_name(status) -> str:

@@ -302,12 +302,11 @@ def write_trajectory_outputs(out_dir, checker, trajectory, *, rate_hz: float = T
     files = {"trajectory.json": trajectory.save(out / "trajectory.json"),
              "trajectory.csv": trajectory.save(out / "trajectory.csv", rate_hz=rate_hz)}
     pts = trajectory.sample_uniform(max(rate_hz, 200.0))
-    units = ["m" if j.type is JointType.PRISMATIC else "rad" for j in robot.actuated_joints]
     files["trajectory.png"] = plots.plot_trajectory(
         out / "trajectory.png", pts.times, pts.positions, pts.velocities, pts.accelerations,
         robot.actuated_joint_names, lower=robot.lower_limits, upper=robot.upper_limits,
         max_velocity=trajectory.max_velocity, max_acceleration=trajectory.max_acceleration,
-        stop_times=trajectory.stop_times[1:-1], units=units)
+        stop_times=trajectory.stop_times[1:-1])
     return files
 
 

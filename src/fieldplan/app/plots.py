@@ -209,50 +209,45 @@ def plot_trajectory(
     max_velocity,
     max_acceleration,
     stop_times=(),
-    units: Sequence[str] | None = None,
 ) -> Path:
-    """Joint positions, velocities and accelerations against time, each with its limits dashed.
+    """Joint positions, velocities and accelerations against time, each as a fraction of its limit.
 
     ``times`` (T,) [s]; ``positions``, ``velocities``, ``accelerations`` (T, n_dof); ``lower``,
-    ``upper``, ``max_velocity``, ``max_acceleration`` (n_dof,) (``inf`` or ``nan`` draws no line);
-    ``stop_times``: when the trajectory rests at a waypoint (dotted lines); ``units``: per joint,
-    "rad" (default) or "m". One row per joint.
+    ``upper``, ``max_velocity``, ``max_acceleration`` (n_dof,). Three panels, one curve per joint:
+    the position within ``[lower, upper]`` (0 to 1; a joint without finite limits is left out),
+    ``velocity / max_velocity`` and ``acceleration / max_acceleration`` (-1 to 1); the limits are
+    the dashed lines; ``stop_times``: when the trajectory rests at a waypoint (dotted).
     """
     plt = _plt()
     t = _array(times, "times", 1)
     series = [_array(x, name, 2) for x, name in ((positions, "positions"), (velocities, "velocities"),
                                                    (accelerations, "accelerations"))]
     n = series[0].shape[1]
-    limits = [(_array(lo, "lower", 1), _array(hi, "upper", 1)) for lo, hi in ((lower, upper),)]
+    lo, hi = _array(lower, "lower", 1), _array(upper, "upper", 1)
     v, a = _array(max_velocity, "max_velocity", 1), _array(max_acceleration, "max_acceleration", 1)
-    limits += [(-v, v), (-a, a)]
     if any(x.shape != (len(t), n) for x in series) or len(joint_names) != n or any(
-            lo.shape != (n,) or hi.shape != (n,) for lo, hi in limits):
+            y.shape != (n,) for y in (lo, hi, v, a)):
         raise ShapeError(f"times {t.shape}, states {[x.shape for x in series]}, {len(joint_names)} names "
                          f"and limits of {n} joints do not match")
-    unit = list(units) if units is not None else ["rad"] * n
-    if len(unit) != n:
-        raise ShapeError(f"units has {len(unit)} entries for {n} joints")
-    fig, axes = plt.subplots(n, 3, figsize=(10.0, 1.25 * n + 1.0), sharex=True, squeeze=False)
-    titles = ("position", "velocity", "acceleration")
-    for j in range(n):
-        for c, (x, (lo, hi)) in enumerate(zip(series, limits)):
-            ax = axes[j][c]
-            ax.plot(t, x[:, j], color="#1f77b4", lw=1.2)
-            for lim in (lo[j], hi[j]):
-                if np.isfinite(lim):
-                    ax.axhline(lim, color="#d62728", ls="--", lw=0.9)
-            for ts in np.asarray(stop_times, dtype=float).reshape(-1):
-                ax.axvline(ts, color="0.6", ls=":", lw=0.8)
-            ax.tick_params(labelsize=7)
-            ax.grid(alpha=0.3)
-            if j == 0:
-                ax.set_title(titles[c], fontsize=9)
-        axes[j][0].set_ylabel(f"{joint_names[j]}\n[{unit[j]}, /s, /s²]", fontsize=7)
-    for ax in axes[-1]:
-        ax.set_xlabel("time [s]")
-    fig.suptitle("trajectory (dashed: limits; dotted: stops at waypoints)")
-    fig.tight_layout()
+    span = np.where(np.isfinite(hi - lo) & (hi > lo), hi - lo, np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        shown = [(series[0] - lo) / span, series[1] / v, series[2] / a]
+    fig, axes = plt.subplots(3, 1, figsize=(8.0, 7.0), sharex=True)
+    labels = ("position in its range", "velocity / limit", "acceleration / limit")
+    for ax, y, label, bounds in zip(axes, shown, labels, ((0.0, 1.0), (-1.0, 1.0), (-1.0, 1.0))):
+        for j in range(n):
+            if np.isfinite(y[:, j]).all():
+                ax.plot(t, y[:, j], lw=1.2, label=joint_names[j])
+        for b in bounds:
+            ax.axhline(b, color="#d62728", ls="--", lw=1.0)
+        for ts in np.asarray(stop_times, dtype=float).reshape(-1):
+            ax.axvline(ts, color="0.6", ls=":", lw=0.8)
+        ax.set_ylabel(label, fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=min(n, 5), loc="upper center", bbox_to_anchor=(0.5, 1.32), frameon=False)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle("trajectory (dashed: limits; dotted: stops at waypoints)", y=0.99)
+    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.08, top=0.86, hspace=0.12)
     return _save(fig, path_png)
 
 

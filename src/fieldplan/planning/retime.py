@@ -59,7 +59,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .._checks import finite_real
-from ..collision.checker import CONTACT_TOL
+from ..collision.checker import CONTACT_TOL, native_scope
 from ..errors import (
     ConfigurationError,
     KinematicLimitError,
@@ -297,8 +297,9 @@ def _certified_blends(checker, Q, lengths, u, amax, deviation, clearance) -> tup
 
 def _chords_free(world, points: np.ndarray, padding: float) -> bool:
     """Every chord between consecutive ``points`` certified free at ``padding``."""
+    scope = native_scope("all")
     for a, b in zip(points[:-1], points[1:]):
-        free, *_ = world.segment(a, b, 0, padding, DEFAULT_MAX_SAMPLES)
+        free, *_ = world.segment(a, b, scope, padding, DEFAULT_MAX_SAMPLES)
         if not free:
             return False
     return True

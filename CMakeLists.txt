@@ -29,6 +29,7 @@ add_library(fieldplan_core STATIC
   cpp/planning/shortcut.cpp
   cpp/reactive/reactive.cpp
   cpp/robot/kinematics.cpp
+  cpp/robot/kinematics_batch.cpp
   cpp/util/buffer_pool.cpp
   cpp/util/threads.cpp
 )

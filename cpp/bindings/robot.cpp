@@ -5,8 +5,8 @@
 
 #include "bindings/bind.hpp"
 #include "bindings/convert.hpp"
-#include "collision/batch.hpp"
 #include "robot/kinematics.hpp"
+#include "robot/kinematics_batch.hpp"
 
 namespace fieldplan::bindings {
 

@@ -141,7 +141,7 @@ def cloud_replacement(archive: Path) -> None:
 def scenario_table() -> None:
     print("scenario suite, bundled arm at 200 Hz, coal re-check every 1 mm / 1 mrad along the true trajectories")
     print(f"{'scenario':<16} {'reached':>7} {'to goal':>8} {'blocked':>8} {'collisions':>10}"
-          f" {'in taken ticks':>14} {'min clearance':>13}")
+          f" {'in taken ticks':>14} {'min clearance (coal, dense)':>27} {'certified bound':>15}")
     for scenario in scenarios():
         run = run_scenario(scenario)
         peer = CoalPeer(demo_checker(scenario.obstacles))
@@ -149,7 +149,7 @@ def scenario_table() -> None:
         taken = np.array([s.value != "blocked" for s in run.statuses])
         print(f"{scenario.name:<16} {'yes' if run.reached else 'no':>7} {run.time_to_goal:>7.2f}s"
               f" {run.blocked_ticks():>8} {int((dense <= 0).sum()):>10} {int((dense[taken] <= 0).sum()):>14}"
-              f" {dense.min():>12.4f}m")
+              f" {dense.min():>26.4f}m {run.clearances.min():>14.4f}m")
 
 
 def main(argv=None) -> int:

@@ -51,3 +51,26 @@ def test_bench_reports_the_machine_ceiling_beside_the_thread_speed_ups(threads):
     else:
         assert result["machine_scaling"] is None and result["thread_rounds"] == 0
         assert "machine ceiling" not in text and "check, all threads vs 1" not in result["ratios"]
+
+
+def test_bench_runs_a_urdf_of_your_own_with_its_srdf(tmp_path):
+    from fieldplan import CollisionChecker
+    from fieldplan.data import demo_srdf_path, demo_urdf_path
+
+    own = tmp_path / "my_arm.urdf"
+    own.write_text(demo_urdf_path().read_text())  # a copy outside the package, meshes beside it
+    (tmp_path / "meshes").symlink_to(demo_urdf_path().parent / "meshes")
+    bare = run_self_collision_bench(robot=own, n=20, rounds=1, thread_rounds=1, peers=())
+    with_srdf = run_self_collision_bench(robot=str(own), srdf=demo_srdf_path(), n=20, rounds=1,
+                                         thread_rounds=1, peers=())
+    assert bare["robot"] == with_srdf["robot"] == "fieldplan_demo_arm"
+    assert bare["n_pairs"] == len(CollisionChecker(own).pairs("self")) > with_srdf["n_pairs"] == 9
+
+
+def test_bench_names_the_choices_for_an_unknown_robot_and_a_missing_urdf(tmp_path):
+    from fieldplan import MissingFileError
+
+    with pytest.raises(ParameterError, match=r"'pandas'; choose one of \['demo', 'panda', 'ur5'\] or give a URDF file"):
+        run_self_collision_bench(robot="pandas", n=10, peers=())
+    with pytest.raises(MissingFileError, match="nowhere.urdf"):
+        run_self_collision_bench(robot=tmp_path / "nowhere.urdf", n=10, peers=())

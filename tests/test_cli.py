@@ -103,7 +103,10 @@ def test_info_lists_links_joints_geometry_and_pairs(capsys):
     for j in JOINTS:
         assert j in out
     assert "revolute" in out and "[-2.8973, 2.8973] rad" in out
-    assert "hull vertices" in out and "mesh" in out  # link7 is a mesh
+    lines = {line.split()[0]: line for line in out.splitlines() if "checked as" in line}
+    assert lines["link7"].endswith("checked as hull of 43 vertices")  # a mesh: its hull
+    assert lines["link2"].endswith("checked as exact cylinder")  # a cylinder: exactly, not a sampled hull
+    assert "hull vertices" not in out
     assert "active collision pairs (9)" in out
     assert "(srdf: Never)" in out and "(adjacent)" in out
     assert "links without collision geometry: tcp" in out
@@ -119,6 +122,8 @@ def test_info_json(capsys):
     assert j1["type"] == "revolute" and j1["axis"] == [0.0, 0.0, 1.0] and j1["upper"] == pytest.approx(2.8973)
     geo = {g["link"]: g for g in doc["geometry"]}
     assert geo["link7"]["kinds"] == ["mesh"] and geo["link7"]["hull_vertices"] > 4
+    assert geo["link7"]["checked_as"] == ["hull of 43 vertices"]
+    assert geo["base"]["checked_as"] == ["exact box", "exact cylinder"]
     assert geo["tcp"]["source"] == "none"
     assert len(doc["active_pairs"]) == 9
     reasons = {s["reason"] for s in doc["skipped_pairs"]}
@@ -659,3 +664,37 @@ def test_clamp_limits_moves_the_goal_onto_the_limit_with_a_warning(capsys, tmp_p
     doc = json.loads(stdout)
     assert doc["goal"][0] == pytest.approx(2.8973) and doc["status"] != "out_of_joint_limits"
     assert code == (0 if doc["status"] == "success" else 1)
+
+
+# ------------------------------------------------------------------ view
+
+
+def test_view_writes_the_viewer_of_configurations_over_the_scene(capsys, tmp_path):
+    out = tmp_path / "view"
+    code, stdout, err = run(capsys, "view", URDF, "--srdf", SRDF, "--scene", SCENE,
+                            "--q", "0", "1.76", "0", "1.2", "0", "0", "0", "--q", "0,0,0,0,0,0,0", "--out", str(out))
+    assert code == 0, err
+    assert stdout.splitlines() == [
+        "robot 'fieldplan_demo_arm', 2 configuration(s), 6 obstacles",
+        "  q 1: in collision: link5 - table, link6 - table",
+        "  q 2: free, minimum distance 0.0800 m",
+        f"wrote viewer.html into {out}",
+    ]
+    page = (out / "viewer.html").read_text()
+    assert "fieldplan view: fieldplan_demo_arm" in page and '"q 2"' in page  # the second frame's label
+
+
+def test_view_without_q_shows_the_robot_at_zero_and_refuses_a_wrong_q(capsys, tmp_path):
+    code, stdout, _ = run(capsys, "view", URDF, "--out", str(tmp_path))
+    assert code == 0 and "1 configuration(s), 0 obstacles" in stdout and (tmp_path / "viewer.html").is_file()
+    code, _, err = run(capsys, "view", URDF, "--q", "0.1", "0.2", "--out", str(tmp_path / "bad"))
+    assert code == 2 and "--q number 1 has 2 value(s); robot 'fieldplan_demo_arm' needs 7" in err
+    assert not (tmp_path / "bad").exists()
+
+
+def test_bench_takes_a_urdf_file_as_robot(capsys, tmp_path):
+    code, stdout, err = run(capsys, "bench", "--robot", URDF, "--srdf", SRDF, "--n", "20", "--peers")
+    assert code == 0, err
+    assert "robot 'fieldplan_demo_arm'" in stdout and "9 active pairs" in stdout
+    code, _, err = run(capsys, "bench", "--robot", str(tmp_path / "mine.urdf"), "--peers")
+    assert code == 2 and "URDF file not found" in err

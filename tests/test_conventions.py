@@ -85,3 +85,20 @@ def test_fold_mimic_raises_naming_a_follower_that_does_not_follow(erd_path):
     full[8] = np.nan
     with pytest.raises(fp.ConfigurationError, match="'panda_finger_joint2' has the value nan"):
         robot.fold_mimic(full)
+
+
+def test_a_clearance_is_the_signed_distance_with_the_padding_not_subtracted():
+    """docs/conventions.md#clearance: PlanResult.min_clearance (printed as `minimum clearance`) is a
+    certified lower bound of the path's signed distance, clearance_upper a distance met on it."""
+    from fieldplan.app.demo import densify, min_clearance
+    from fieldplan.data import demo_request_path, demo_scene_path, demo_srdf_path
+
+    checker = fp.CollisionChecker(demo_urdf_path(), srdf=demo_srdf_path(), padding=0.01,
+                                  scene=fp.load_planning_scene(demo_scene_path()))
+    req = fp.load_motion_request(demo_request_path(), checker.robot)
+    res = fp.plan(checker, req.start, req.goal, seed=0)
+    assert res.success
+    sampled = float(min_clearance(checker, densify(res.path, 0.002)).min())   # distances along the path
+    assert res.min_clearance > checker.padding
+    assert res.min_clearance <= sampled + 1e-9
+    assert abs(res.clearance_upper - sampled) < 2e-3       # a distance, not distance minus padding

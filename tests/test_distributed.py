@@ -399,3 +399,32 @@ def test_chunks_cancelled_on_the_cluster_raise_chunk_failed_and_resume(panda, cl
     assert not dataset_status(tmp_path / "out").complete
     assert run_job(job, tmp_path / "out", client=client).written != ()
     assert dataset_status(tmp_path / "out").complete
+
+
+@needs_mbm
+def test_cli_batch_plan_counts_rows_by_status_and_a_complete_rerun_starts_no_cluster(panda, client, tmp_path,
+                                                                                  capsys):
+    out = tmp_path / "plans"
+    args = ["batch", "plan", str(MBM_ARCHIVE), "--robot", panda.urdf, "--srdf", panda.srdf, "--out", str(out),
+            "--keys", *PLAN_KEYS, "--time-limit", "600", "--max-iterations", "5000"]
+    assert main([*args, "--scheduler", client.scheduler.address]) == 0
+    printed = capsys.readouterr().out
+    statuses = read_dataset(out, columns=["status"]).column("status").to_pylist()
+    counts = {s: statuses.count(s) for s in dict.fromkeys(statuses)}
+    line = next(ln for ln in printed.splitlines() if ln.startswith("statuses: "))
+    assert dict((k, int(v)) for k, v in (part.split() for part in line[len("statuses: "):].split(", "))) == counts
+    assert sum(counts.values()) == len(PLAN_KEYS) and counts.get("success", 0) >= 4
+    # complete: a rerun needs no cluster, so a scheduler that does not answer is never contacted
+    assert main([*args, "--scheduler", f"tcp://127.0.0.1:{_closed_port()}", "--connect-timeout", "1"]) == 0
+    again = capsys.readouterr().out
+    assert "every chunk is present: nothing to run, no cluster started" in again
+    assert "0 run" in again and line in again
+
+
+def test_a_rerun_into_another_jobs_dataset_fails_before_any_cluster(panda, tmp_path, capsys):
+    run_job(LabelJob(panda, n=20, chunk_size=10, seed=0), tmp_path / "d")
+    status = main(["batch", "label", panda.urdf, "--n", "20", "--chunk-size", "10", "--seed", "1",
+                   "--out", str(tmp_path / "d"), "--scheduler", f"tcp://127.0.0.1:{_closed_port()}",
+                   "--connect-timeout", "1"])
+    err = capsys.readouterr().err
+    assert status == 2 and "another job" in err and "no Dask scheduler answered" not in err

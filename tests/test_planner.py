@@ -435,3 +435,54 @@ def test_a_plan_after_a_body_is_replaced_in_place_is_a_fresh_checkers():
     np.testing.assert_array_equal(again.path, alone.path)
     assert (again.iterations, again.n_collision_queries, again.n_distance_queries, again.min_clearance) == (
         alone.iterations, alone.n_collision_queries, alone.n_distance_queries, alone.min_clearance)
+
+
+def test_plan_keywords_are_the_plan_options_with_their_defaults():
+    import dataclasses
+    import inspect
+
+    from fieldplan.planning.planner import PlanOptions
+
+    params = inspect.signature(plan).parameters
+    keywords = {n: p.default for n, p in params.items() if p.kind is p.KEYWORD_ONLY}
+    defaults = PlanOptions()
+    assert keywords == {f.name: getattr(defaults, f.name) for f in dataclasses.fields(PlanOptions)}
+    assert params["options"].default is None  # the options object, as before
+    assert keywords["time_limit"] == 10.0 and keywords["seed"] is None
+
+
+def test_plan_takes_an_options_object_or_keywords_not_both(wall2):
+    from fieldplan.planning.planner import PlanOptions
+
+    start, goal = [-0.5, 0.0], [0.5, 0.0]
+    by_keywords = plan(wall2, start, goal, seed=3, step_size=0.2)
+    by_object = plan(wall2, start, goal, PlanOptions(seed=3, step_size=0.2))
+    by_dict = plan(wall2, start, goal, **{"seed": 3, "step_size": 0.2})
+    for res in (by_object, by_dict):
+        assert res.status is by_keywords.status
+        np.testing.assert_array_equal(res.path, by_keywords.path)
+    with pytest.raises(ParameterError, match="not both.*'seed'"):
+        plan(wall2, start, goal, PlanOptions(seed=3), seed=4)
+    with pytest.raises(ParameterError, match="options must be a PlanOptions"):
+        plan(wall2, start, goal, {"seed": 3})
+    with pytest.raises(ParameterError, match=r"unknown plan option\(s\) \['time_limt'\]; valid options: .*'time_limit'"):
+        plan(wall2, start, goal, time_limt=1.0)
+
+
+def test_plan_many_reports_progress_and_plans_the_same(demo):
+    from fieldplan.planning.planner import PROGRESS_ROUND_PER_THREAD, plan_many
+
+    chk, start, goal = demo
+    M = 2 * PROGRESS_ROUND_PER_THREAD + 3
+    starts = np.array([start] * M)
+    goals = np.array([goal] * M)
+    goals[1, 1] = 10.0  # refused at once: outside the limits
+    calls = []
+    many = plan_many(chk, starts, goals, threads=1, seed=7, progress=lambda done, total: calls.append((done, total)))
+    plain = plan_many(chk, starts, goals, threads=1, seed=7)
+    assert calls == [(1, M), (1 + PROGRESS_ROUND_PER_THREAD, M), (1 + 2 * PROGRESS_ROUND_PER_THREAD, M), (M, M)]
+    for a, b in zip(many, plain):
+        assert a.status is b.status
+        np.testing.assert_array_equal(a.path, b.path)
+    with pytest.raises(ParameterError, match="progress must be a callable"):
+        plan_many(chk, starts[:1], goals[:1], progress=5)

@@ -71,3 +71,10 @@ def test_import_does_not_load_plotting():
     code = "import sys, fieldplan; print('matplotlib' in sys.modules, 'plotly' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False False"
+
+
+def test_collision_checker_docstring_documents_every_argument():
+    params = [p for p in inspect.signature(CollisionChecker.__init__).parameters if p != "self"]
+    doc = CollisionChecker.__doc__ or ""
+    undocumented = [p for p in params if f"``{p}``" not in doc]
+    assert len(params) >= 12 and undocumented == []

@@ -32,12 +32,13 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from os import PathLike
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import FieldplanError, ParameterError
+from ..errors import FieldplanError, MissingFileError, ParameterError
 
 __all__ = [
     "format_table",
@@ -48,9 +49,10 @@ __all__ = [
     "run_self_collision_bench",
 ]
 
-def robot_files(robot: str) -> tuple[Path, Path | None]:
-    """(URDF, SRDF) of a benchmark robot: ``"demo"`` (bundled) or a name of
-    :data:`fieldplan.robot.example_robots.ROBOTS` (from example-robot-data)."""
+def robot_files(robot: str | PathLike) -> tuple[Path, Path | None]:
+    """(URDF, SRDF) of a benchmark robot: ``"demo"`` (bundled), a name of
+    :data:`fieldplan.robot.example_robots.ROBOTS` (from example-robot-data), or the path of a
+    URDF file of your own (no SRDF: give one to :func:`run_self_collision_bench`)."""
     if robot == "demo":
         from ..data import demo_srdf_path, demo_urdf_path
 
@@ -58,11 +60,16 @@ def robot_files(robot: str) -> tuple[Path, Path | None]:
     from ..robot.example_robots import ROBOTS
     from ..robot.example_robots import robot_files as erd_files
 
-    if robot not in ROBOTS:
-        raise ParameterError(
-            f"unknown benchmark robot {robot!r}; choose one of {['demo', *sorted(ROBOTS)]}"
-        )
-    return erd_files(robot)
+    if robot in ROBOTS:
+        return erd_files(str(robot))
+    path = Path(robot)
+    if path.is_file():
+        return path, None
+    if path.suffix.lower() == ".urdf":
+        raise MissingFileError(f"URDF file not found: {path}")
+    raise ParameterError(
+        f"unknown benchmark robot {str(robot)!r}; choose one of {list(robot_names())} or give a URDF file"
+    )
 
 
 def robot_names() -> tuple[str, ...]:
@@ -212,7 +219,9 @@ def _ceiling_calls(seconds: float, threads: int, pool: ThreadPoolExecutor) -> di
 
 def run_self_collision_bench(
     *,
-    robot: str = "demo",
+    robot: str | PathLike = "demo",
+    srdf: str | PathLike | None = None,
+    package_dirs: Sequence[str | PathLike] | None = None,
     n: int = 2000,
     seed: int = 0,
     peers: Sequence[str] | None = None,
@@ -222,6 +231,10 @@ def run_self_collision_bench(
     progress: Callable[[str, float], None] | None = None,
 ) -> dict[str, Any]:
     """Time self-collision checks of fieldplan and the peers on ``n`` random configurations.
+
+    ``robot``: a name of :func:`robot_names` or a URDF file (see :func:`robot_files`); ``srdf``:
+    an SRDF file to use instead of the robot's own (a URDF file has none otherwise);
+    ``package_dirs``: folders for its ``package://`` mesh URIs.
 
     ``peers``: subset of ``("coal", "pybullet")``; None runs every installed
     one. fieldplan and coal run interleaved for ``rounds`` rounds
@@ -248,9 +261,10 @@ def run_self_collision_bench(
     if rounds < 1 or thread_rounds < 1:
         raise ParameterError(f"rounds and thread_rounds must be positive numbers, got {rounds}, {thread_rounds}")
     progress = progress or (lambda stage, f: None)
-    urdf, srdf = robot_files(robot)
+    urdf, own_srdf = robot_files(robot)
     progress("loading", 0.0)
-    checker = CollisionChecker(urdf, srdf=srdf)
+    checker = CollisionChecker(urdf, srdf=own_srdf if srdf is None else srdf,
+                               package_dirs=list(package_dirs) if package_dirs else None)
     lo, hi = checker.robot.lower_limits, checker.robot.upper_limits
     lo, hi = np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
     Q = np.random.default_rng(seed).uniform(lo, hi, size=(n, checker.robot.n_dof))
@@ -327,7 +341,7 @@ def run_self_collision_bench(
             ratios["distance, all threads vs 1"] = median_ratio(scaling["distance"], scaling["distance, threads"])
     machine = median_ratio(scaling["loop"], scaling["loop, threads"]) if threads > 1 else None
     return {
-        "robot": robot,
+        "robot": str(robot) if robot in robot_names() else checker.robot.name,
         "urdf": str(urdf),
         "n": n,
         "seed": seed,

@@ -1,4 +1,4 @@
-"""The ``fieldplan`` command line: ``demo``, ``info``, ``check``, ``plan``, ``bench``, ``batch``.
+"""The ``fieldplan`` command line: ``demo``, ``info``, ``check``, ``view``, ``plan``, ``bench``, ``batch``.
 
 Each command is one module of :mod:`fieldplan.app.commands`; this one assembles
 the parser and runs a command.
@@ -33,13 +33,13 @@ from contextlib import contextmanager
 
 from .. import __version__
 from ..errors import FieldplanError, FieldplanWarning
-from .commands import batch, bench, check, demo, info, plan
+from .commands import batch, bench, check, demo, info, plan, view
 from .commands.common import EXIT_ERROR, PROG, Parser, UsageError
 from .commands.output import plain as _plain  # noqa: F401 - tests/test_cli.py reaches it here
 from .commands.progress import Progress  # noqa: F401 - kept importable from here
 
 #: The commands in the order ``fieldplan --help`` lists them.
-COMMANDS = (demo, info, check, plan, bench, batch)
+COMMANDS = (demo, info, check, view, plan, bench, batch)
 
 
 def _debug_option() -> Parser:
@@ -72,7 +72,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = build_parser()
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
     if getattr(args, "command", None) is None:
-        raise UsageError("a command is required: demo, info, check, plan, bench or batch (see 'fieldplan --help')")
+        raise UsageError("a command is required: demo, info, check, view, plan, bench or batch (see 'fieldplan --help')")
     if not hasattr(args, "debug"):
         args.debug = False
     return args

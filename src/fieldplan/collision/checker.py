@@ -42,7 +42,7 @@ from ..errors import (
     ShapeError,
 )
 from ..geometry.acm import PairSelection, SkippedPair, select_pairs
-from ..geometry.convex import PackedBodies, pack_bodies
+from ..geometry.convex import PackedBodies, describe_packed, pack_bodies
 from ..geometry.hulls import LinkGeometry, fine_hull, hull_vertices, robot_geometry
 from ..geometry.scene import Obstacle, PointCloud, Scene
 from ..robot.mesh_uri import PackageDirs
@@ -159,18 +159,32 @@ class GeometryReport:
 class CollisionChecker:
     """Exact self- and environment-collision checking for a URDF robot.
 
-    ``urdf_path``: a URDF file (or a :class:`RobotModel`); ``backend``:
-    "builtin", "urchin" or "pybullet" (parser used to read it);
-    ``load_meshes``: False skips mesh files (mesh-only links are reported as
-    without geometry); ``srdf``: SRDF file or text whose ``disable_collisions``
-    are honoured; ``ignore_pairs``: extra ``(link, link)`` pairs to skip;
-    ``padding``: safety margin [m]; ``scene``: a :class:`fieldplan.Scene`;
-    ``exclude_grandparent``: also skip links two joints apart; ``strict``:
-    URDF and SRDF problems that otherwise warn are errors (see
-    :func:`~fieldplan.robot.urdf.load_robot`, :func:`~fieldplan.robot.srdf.load_srdf`);
-    ``missing_meshes="fallback"``: a collision mesh that cannot be found is dropped with a
-    warning instead of raising (see :func:`~fieldplan.robot.urdf.load_robot`).
-    A missing URDF file raises :class:`~fieldplan.errors.MissingFileError`.
+    Arguments (the first three are those of ``ManipulaPy.potential_field.CollisionChecker``):
+
+    - ``urdf_path``: a URDF file (``str`` or path), or a :class:`RobotModel` already loaded. A
+      missing file raises :class:`~fieldplan.errors.MissingFileError`.
+    - ``backend``: the parser that reads the URDF: ``"builtin"`` (default), ``"urchin"`` or
+      ``"pybullet"`` (optional extras, an ImportError naming the extra when absent).
+    - ``load_meshes``: False skips mesh files (links with meshes only are then reported as
+      without geometry).
+    - ``package_dirs``: where ``package://NAME/...`` mesh URIs are looked up first: a folder, a
+      list of folders, or a dict ``{NAME: folder}`` (then ``ROS_PACKAGE_PATH``,
+      ``AMENT_PREFIX_PATH`` and the URDF's own folders; see docs/robots.md).
+    - ``srdf``: an SRDF file or text whose ``<disable_collisions>`` pairs are not checked.
+    - ``ignore_pairs``: more ``(link, link)`` pairs not to check (unknown names raise).
+    - ``padding``: safety margin [m] >= 0: a pair collides when its clearance (signed distance)
+      is at most ``padding + 1e-9``.
+    - ``scene``: a :class:`fieldplan.Scene` of obstacles (also :meth:`set_scene`); its edits are
+      picked up by the next query.
+    - ``exclude_grandparent``: also skip pairs of links two joints apart.
+    - ``joint_limits``: ``"raise"`` (default): a configuration outside the joint limits raises
+      :class:`~fieldplan.errors.JointLimitError` naming the value and its joint; ``"ignore"``:
+      the geometry is evaluated as given.
+    - ``strict``: URDF and SRDF problems that otherwise warn are errors (see
+      :func:`~fieldplan.robot.urdf.load_robot`, :func:`~fieldplan.robot.srdf.load_srdf`).
+    - ``missing_meshes``: ``"error"`` (default) raises for a collision mesh that cannot be found;
+      ``"fallback"`` drops it with a warning (builtin backend; see
+      :func:`~fieldplan.robot.urdf.load_robot`).
     """
 
     def __init__(
@@ -230,6 +244,11 @@ class CollisionChecker:
         )
         links = [self._geometry[n].elements for n in self.body_links]
         self._robot_packed: PackedBodies | None = pack_bodies(links) if links else None
+        checked: dict[int, tuple[str, ...]] = {}
+        for r in self._robot_packed.reports if self._robot_packed is not None else ():
+            checked[r.body] = checked.get(r.body, ()) + (describe_packed(r),)
+        for b, name in enumerate(self.body_links):
+            self._geometry[name] = dataclasses.replace(self._geometry[name], checked_as=checked[b])
         index = {n: i for i, n in enumerate(self.body_links)}
         self_pairs = np.array([[index[a], index[b]] for a, b in self.pair_selection.active], np.int32).reshape(-1, 2)
         n = self.robot.n_dof

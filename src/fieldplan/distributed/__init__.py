@@ -40,7 +40,7 @@ from .jobs import (
     job_to_dict,
 )
 from .resolve import ResolvedJob, resolve_job
-from .run import JobReport, run_job
+from .run import JobReport, missing_chunks, run_job
 from .schema import RUN_DEPENDENT_COLUMNS
 
 __all__ = [
@@ -67,6 +67,7 @@ __all__ = [
     "dataset_status",
     "job_from_dict",
     "job_to_dict",
+    "missing_chunks",
     "read_dataset",
     "resolve_job",
     "run_job",

@@ -82,12 +82,30 @@ def open_dataset(store: DatasetStore, resolved: ResolvedJob) -> None:
             raise DatasetError(f"{store.url} holds chunk files but no manifest: not a dataset to resume")
         store.write_manifest(_manifest(resolved, complete=False))
         return
+    _check_same_job(store, doc, resolved)
+
+
+def _check_same_job(store: DatasetStore, doc: dict, resolved: ResolvedJob) -> None:
     if doc.get("fingerprint") != resolved.fingerprint:
         raise DatasetMismatchError(
             f"{store.url} holds the dataset of another job (fingerprint {str(doc.get('fingerprint'))[:12]}, "
             f"this job {resolved.fingerprint[:12]}; its job: {doc.get('job')!r:.300}); "
             f"write to a new folder"
         )
+
+
+def missing_chunks(resolved: ResolvedJob, out) -> list[int]:
+    """Indices of the chunks of ``resolved`` not yet in the dataset at ``out`` (all of them when
+    there is none; nothing is written). Another job's dataset there raises
+    :class:`DatasetMismatchError`. Empty: a run would only seal the manifest, so the caller needs
+    no cluster for it."""
+    store = DatasetStore(out)
+    doc = store.read_manifest()
+    if doc is None:
+        return [c.index for c in resolved.chunks]
+    _check_same_job(store, doc, resolved)
+    present = store.present_chunks()
+    return [c.index for c in resolved.chunks if c.index not in present]
 
 
 def _task_key(resolved: ResolvedJob, index: int, run: str) -> str:

@@ -280,6 +280,14 @@ def polytope_points(el: ConvexElement) -> np.ndarray:
     return np.asarray(local, dtype=float).reshape(-1, 3) @ T[:3, :3].T + T[:3, 3]
 
 
+def describe_packed(report: ElementReport) -> str:
+    """What the queries test for one packed element: ``"exact box"`` (a primitive, by its support
+    function) or ``"hull of N vertices"`` (meshes and merged polytopes)."""
+    if report.kind == ElementKind.POINTS:
+        return f"hull of {report.n_hull_vertices} vertices"
+    return f"exact {report.kind.name.lower()}"
+
+
 def pack_bodies(bodies: Sequence[Sequence[ConvexElement]]) -> PackedBodies:
     """Pack bodies (each a non-empty sequence of elements) for the native core.
 

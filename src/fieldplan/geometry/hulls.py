@@ -36,6 +36,11 @@ class LinkGeometry:
     ``elements``: the convex elements of its body (empty when "none").
     ``skipped``: human-readable reasons for elements that were not used.
     ``degenerate``: why its fine hull needed help (flat, < 4 points), else None.
+    ``n_hull_vertices``: vertices of its fine hull (round shapes sampled), the hull drawn by the
+    viewer and returned by ``convex_hulls``. ``checked_as``: what the collision queries test,
+    one entry per packed element (:func:`~fieldplan.geometry.convex.describe_packed`), e.g.
+    ``("exact cylinder",)`` or ``("hull of 43 vertices",)``; a body of several entries is the
+    convex hull of all of them.
     """
 
     link: str
@@ -45,6 +50,7 @@ class LinkGeometry:
     skipped: tuple[str, ...] = ()
     degenerate: str | None = None
     n_hull_vertices: int = 0
+    checked_as: tuple[str, ...] = ()
 
     @property
     def has_geometry(self) -> bool:

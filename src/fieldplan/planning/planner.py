@@ -50,7 +50,7 @@ import functools
 import logging
 import math
 import time
-from collections.abc import Hashable, Sequence
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, fields, replace
 from typing import cast
 
@@ -473,18 +473,78 @@ def _from_outcome(checker, o: dict, opt: PlanOptions, began: float | None = None
     )
 
 
-def plan(checker, start, goal, **options) -> PlanResult:
+#: The defaults of every option, read by :func:`plan`'s keywords.
+_DEFAULT = PlanOptions()
+_OPTION_NAMES = tuple(f.name for f in fields(PlanOptions))
+
+
+def _is_default(value, default) -> bool:
+    return type(value) is type(default) and not isinstance(value, np.ndarray) and value == default
+
+
+def _given_options(options: PlanOptions | None, keywords: dict, unknown: dict) -> PlanOptions:
+    """The validated options of a call: ``options`` or the keywords that differ from their default."""
+    if unknown:
+        raise ParameterError(f"unknown plan option(s) {sorted(unknown)}; valid options: {sorted(_OPTION_NAMES)}")
+    changed = {k: v for k, v in keywords.items() if not _is_default(v, getattr(_DEFAULT, k))}
+    if options is None:
+        return _options(changed)
+    if not isinstance(options, PlanOptions):
+        raise ParameterError(f"options must be a PlanOptions, got {type(options).__name__}")
+    if changed:
+        raise ParameterError(f"give the plan options either as options=PlanOptions(...) or as keywords, not both "
+                             f"(keywords given: {sorted(changed)}); use dataclasses.replace(options, ...)")
+    return options.validated()
+
+
+def plan(
+    checker,
+    start,
+    goal,
+    options: PlanOptions | None = None,
+    *,
+    step_size: float = _DEFAULT.step_size,
+    min_step: float | None = _DEFAULT.min_step,
+    max_iterations: int = _DEFAULT.max_iterations,
+    time_limit: float = _DEFAULT.time_limit,
+    seed: int | None = _DEFAULT.seed,
+    smoothing: bool = _DEFAULT.smoothing,
+    shortcut_attempts: int = _DEFAULT.shortcut_attempts,
+    attractive_gain: float = _DEFAULT.attractive_gain,
+    repulsive_gain: float = _DEFAULT.repulsive_gain,
+    influence_clearance: float = _DEFAULT.influence_clearance,
+    limit_gain: float = _DEFAULT.limit_gain,
+    limit_margin: float = _DEFAULT.limit_margin,
+    stall_window: int = _DEFAULT.stall_window,
+    connect_radius: float = _DEFAULT.connect_radius,
+    connect_every: int = _DEFAULT.connect_every,
+    escape_attempts: int = _DEFAULT.escape_attempts,
+    random_walk_length: int = _DEFAULT.random_walk_length,
+    walk_step: float | None = _DEFAULT.walk_step,
+    backtrack_after: int = _DEFAULT.backtrack_after,
+    sampling: bool = _DEFAULT.sampling,
+    rrt_range: float | None = _DEFAULT.rrt_range,
+    sampling_bounds: float = _DEFAULT.sampling_bounds,
+    max_samples: int = _DEFAULT.max_samples,
+    clearance_tol: float = _DEFAULT.clearance_tol,
+    group: str | Sequence[str] | None = _DEFAULT.group,
+    timed: bool = _DEFAULT.timed,
+    **unknown,
+) -> PlanResult:
     """Plan a certified collision-free joint-space path from ``start`` to ``goal``.
 
     ``start``, ``goal``: (n_dof,) [rad | m] (or dicts joint name -> value); ``goal`` may be a
     :class:`~fieldplan.Pose`, turned into a collision-free configuration first
     (:func:`~fieldplan.planning.poses.solve_pose`, seeded by ``seed``; none found raises
-    :class:`ConfigurationError`). ``options``: fields of :class:`PlanOptions` (unknown names
-    raise :class:`ParameterError` listing the valid ones). Returns a :class:`PlanResult`;
-    never raises for planning failures.
+    :class:`ConfigurationError`). The options are the keywords, with the units and meanings of
+    :class:`PlanOptions` (``time_limit`` [s], ``seed``, ``step_size`` [rad], ..., ``group``), or one
+    ``options=PlanOptions(...)`` object (not both: :class:`ParameterError`); an unknown keyword
+    raises :class:`ParameterError` listing the valid ones. Returns a :class:`PlanResult`; never
+    raises for planning failures.
     """
     began = time.perf_counter()
-    opt = _options(options)
+    frame = locals()
+    opt = _given_options(options, {name: frame[name] for name in _OPTION_NAMES}, unknown)
     if isinstance(goal, Pose):
         pose = goal
         goal = solve_pose(checker, pose, start, seed=0 if opt.seed is None else int(opt.seed))
@@ -506,14 +566,33 @@ def _timed(checker, result: PlanResult, opt: PlanOptions) -> PlanResult:
     return replace(result, trajectory=trajectory, wall_time=result.wall_time + time.perf_counter() - began)
 
 
-def plan_many(checker, starts, goals, *, threads: int | None = None, seeds=None, **options) -> list[PlanResult]:
+#: Problems per call of the core when :func:`plan_many` reports progress, per thread.
+PROGRESS_ROUND_PER_THREAD = 8
+
+
+def plan_many(
+    checker,
+    starts,
+    goals,
+    options: PlanOptions | None = None,
+    *,
+    threads: int | None = None,
+    seeds=None,
+    progress: Callable[[int, int], None] | None = None,
+    **keywords,
+) -> list[PlanResult]:
     """Plan many problems, ``starts`` and ``goals`` (M, n_dof), on ``threads`` threads (None: all).
 
     Results come in input order and are those :func:`plan` gives each problem
     alone with the same seed: ``seeds`` (M,) of ints, or None to derive problem
-    k's seed from ``seed`` (an option, None: random) and k. ``options`` as :func:`plan`.
+    k's seed from ``seed`` (an option, None: random) and k. ``options`` and ``keywords`` as
+    :func:`plan`. ``progress(done, total)``, when given, is called with problem counts once the
+    inputs are checked and then as problems finish: the problems then go to the core in rounds of
+    ``PROGRESS_ROUND_PER_THREAD`` per thread, each round ending with its slowest problem (the
+    results are the same).
     """
-    opt = _options(options)
+    opt = _given_options(options, {k: v for k, v in keywords.items() if k in _OPTION_NAMES},
+                         {k: v for k, v in keywords.items() if k not in _OPTION_NAMES})
     S = np.asarray(starts, dtype=float)
     G = np.asarray(goals, dtype=float)
     if S.ndim != 2 or G.shape != S.shape:
@@ -530,6 +609,8 @@ def plan_many(checker, starts, goals, *, threads: int | None = None, seeds=None,
         threads = _core.num_threads()
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
         raise ParameterError(f"threads must be a positive integer, got {threads!r}")
+    if progress is not None and not callable(progress):
+        raise ParameterError(f"progress must be a callable progress(done, total) or None, got {progress!r}")
     problems = _Problems(checker, S, G, opt)
     results: dict[int, PlanResult] = {}
     todo = []
@@ -539,9 +620,16 @@ def plan_many(checker, starts, goals, *, threads: int | None = None, seeds=None,
             results[k] = refused
         else:
             todo.append(k)
-    if todo:
-        results.update(problems.run(todo, [seeds[k] for k in todo], int(threads)))
-    return [_timed(checker, results[k], opt) for k in range(M)]
+    size = len(todo) if progress is None else PROGRESS_ROUND_PER_THREAD * int(threads)
+    for at in range(0, len(todo), max(size, 1)):
+        if progress is not None:
+            progress(len(results), M)
+        batch = todo[at:at + size]
+        results.update(problems.run(batch, [seeds[k] for k in batch], int(threads)))
+    out = [_timed(checker, results[k], opt) for k in range(M)]
+    if progress is not None:
+        progress(M, M)
+    return out
 
 
 # --------------------------------------------------------------------------- smoothing

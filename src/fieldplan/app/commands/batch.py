@@ -21,9 +21,12 @@ from ...distributed import (
     RobotSpec,
     SceneFiles,
     connect,
+    missing_chunks,
+    read_dataset,
     resolve_job,
     run_job,
 )
+from ...planning.planner import PlanStatus
 from .common import EXIT_OK, UsageError
 from .progress import Progress
 
@@ -92,16 +95,30 @@ def run(args) -> int:
     job = _plan_job(args) if args.work == "plan" else _label_job(args)
     resolved = resolve_job(job)  # every check, before a cluster is started or contacted
     print(f"{resolved.kind} job: {len(resolved.chunks)} chunks, {resolved.n_rows:,} rows -> {args.out}")
-    with connect(args.scheduler, workers=args.workers, timeout=args.connect_timeout) as client:
-        n_workers = len(client.scheduler_info().get("workers", {}))
-        where = args.scheduler or "a local cluster"
-        print(f"scheduler {client.scheduler.address} ({where}), {n_workers} workers; "
-              f"dashboard: {_dashboard(client)}", flush=True)
-        with Progress(f"batch {resolved.kind}", total=len(resolved.chunks)) as bar:
-            report = run_job(resolved, args.out, client=client, progress=lambda done, _: bar.update_to(done))
+    if not missing_chunks(resolved, args.out):  # the dataset is this job's and complete
+        print("every chunk is present: nothing to run, no cluster started")
+        report = run_job(resolved, args.out)
+    else:
+        with connect(args.scheduler, workers=args.workers, timeout=args.connect_timeout) as client:
+            n_workers = len(client.scheduler_info().get("workers", {}))
+            where = args.scheduler or "a local cluster"
+            print(f"scheduler {client.scheduler.address} ({where}), {n_workers} workers; "
+                  f"dashboard: {_dashboard(client)}", flush=True)
+            with Progress(f"batch {resolved.kind}", total=len(resolved.chunks)) as bar:
+                report = run_job(resolved, args.out, client=client,
+                                 progress=lambda done, _: bar.update_to(done))
     print(f"done: {report.n_chunks} chunks ({len(report.skipped)} already present, {len(report.ran)} run, "
           f"{len(report.written)} written), {report.rows:,} rows in {report.out}, {report.seconds:.1f} s")
+    if resolved.kind == "plan":
+        print(f"statuses: {_status_counts(report.out)}")
     return EXIT_OK
+
+
+def _status_counts(out) -> str:
+    """``"success 5, start_in_collision 1"``: the plan dataset's rows by status, in PlanStatus order."""
+    statuses = read_dataset(out, columns=["status"]).column("status").to_pylist()
+    counts = {s.value: statuses.count(s.value) for s in PlanStatus}
+    return ", ".join(f"{name} {n:,}" for name, n in counts.items() if n) or "no rows"
 
 
 def _positive(text: str) -> int:

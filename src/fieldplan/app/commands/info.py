@@ -12,7 +12,8 @@ from .output import fmt_vec, print_json
 def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("info", parents=parents, help="links, joints, hulls and collision pairs",
                        description="Print the links, joints (type, axis, limits in rad or m), "
-                                   "per-link collision geometry (source, kinds, hull vertex count, "
+                                   "per-link collision geometry (source, kinds, what the queries "
+                                   "check: exact primitives or hulls with their vertex counts, "
                                    "degenerate notes) and the active and skipped collision pairs "
                                    "with reasons.")
     add_robot_options(p)
@@ -52,6 +53,7 @@ def run(args) -> int:
                 "source": g.source,
                 "kinds": list(g.kinds),
                 "hull_vertices": g.n_hull_vertices,
+                "checked_as": list(g.checked_as),
                 "degenerate": g.degenerate,
                 "skipped": list(g.skipped),
             }
@@ -84,13 +86,14 @@ def run(args) -> int:
         axis = fmt_vec(j["axis"], 3) if j["type"] != "fixed" else "-"
         print(f"  {j['name']:<22} {j['type']:<10} axis {axis:<22} limits {lim:<26} "
               f"{j['parent']} -> {j['child']}{extra}")
-    print("collision geometry (one convex hull per link):")
+    print("collision geometry (one convex body per link: the hull of what it is checked as):")
     for g in doc["geometry"]:
         kinds = ", ".join(g["kinds"]) or "-"
         notes = [g["degenerate"]] if g["degenerate"] else []
         notes += [f"skipped {s}" for s in g["skipped"]]
-        verts = f"{g['hull_vertices']:>4} hull vertices" if g["source"] != "none" else "   no geometry (not checked)"
-        print(f"  {g['link']:<22} {g['source']:<9} {kinds:<28} {verts}"
+        checked = ("checked as " + " + ".join(g["checked_as"]) if g["source"] != "none"
+                   else "no geometry (not checked)")
+        print(f"  {g['link']:<22} {g['source']:<9} {kinds:<28} {checked}"
               + (f"  [{'; '.join(notes)}]" if notes else ""))
     print(f"active collision pairs ({len(doc['active_pairs'])}):")
     for a, b in doc["active_pairs"]:

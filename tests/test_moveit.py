@@ -718,11 +718,11 @@ def test_unknown_motion_request_keys_raise_scene_error():
             load_motion_request(bad, robot)
 
 
-def test_octomap_and_extra_goal_sets_are_ignored_with_a_warning():
+def test_octomap_is_refused_and_extra_goal_sets_are_ignored_with_a_warning():
     from fieldplan.errors import FieldplanWarning
 
-    with pytest.warns(FieldplanWarning, match="octomap is not supported"):
-        assert len(load_planning_scene({"world": {"octomap": {"octomap": {"data": [1]}}}})) == 0
+    with pytest.raises(SceneError, match="octomap is not supported.*collision_objects"):
+        load_planning_scene({"world": {"octomap": {"octomap": {"data": [1]}}}})
     request = _request(["j1", "j2", "j3"], [0, 0, 0], [("j1", 0.5)])
     request["goal_constraints"] = request["goal_constraints"] * 2
     with pytest.warns(FieldplanWarning, match="2 goal constraint sets; only the first"):

@@ -64,7 +64,15 @@ class ConfigurationError(FieldplanError, ValueError):
 
 
 class JointLimitError(ConfigurationError):
-    """A configuration lies outside the joint limits where that is not allowed."""
+    """A configuration lies outside the joint limits where that is not allowed.
+
+    ``problem``: the message without the advice after it (``fix``), for a caller whose
+    way of evaluating anyway differs (the command line's ``--ignore-limits``).
+    """
+
+    def __init__(self, problem: str, fix: str = ""):
+        super().__init__(f"{problem}; {fix}" if fix else problem)
+        self.problem = problem
 
 
 class ShapeError(FieldplanError, ValueError):

@@ -34,7 +34,7 @@ from contextlib import contextmanager
 from .. import __version__
 from ..errors import FieldplanError, FieldplanWarning
 from .commands import batch, bench, check, demo, info, plan, view
-from .commands.common import EXIT_ERROR, PROG, Parser, UsageError
+from .commands.common import EXIT_ERROR, EXIT_OK, PROG, Parser, UsageError
 from .commands.output import plain as _plain  # noqa: F401 - tests/test_cli.py reaches it here
 from .commands.progress import Progress  # noqa: F401 - kept importable from here
 
@@ -129,15 +129,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     with _library_warnings_on_stderr():
         try:
             args = parse_args(argv)
-            return int(args.func(args))
+            status = int(args.func(args))
+            sys.stdout.flush()  # a closed pipe is met here, not at exit
+            return status
         except SystemExit as exc:  # --help / --version
             return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_ERROR
-        except BrokenPipeError:  # e.g. `fieldplan info ... --json | head`: stop quietly
-            try:
+        except BrokenPipeError:  # `fieldplan info ... | head -1`: the reader has what it wanted
+            try:  # the interpreter's last flush would fail again
                 os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             except (OSError, ValueError):
                 pass
-            return EXIT_ERROR
+            return EXIT_OK
         except (UsageError, FieldplanError, OSError, ValueError, ImportError) as exc:
             # OSError, ValueError: what numpy, yaml or the file system raise past the library
             _report(exc, debug=debug, as_json=as_json)

@@ -218,16 +218,17 @@ def subsample_indices(n: int, max_count: int) -> np.ndarray:
     return np.unique(np.round(np.linspace(0, n - 1, max_count)).astype(np.int64))
 
 
-def save_path_files(out_dir, path, joint_names: Sequence[str]) -> dict[str, Path]:
-    """Write ``path.npy`` and ``path.csv`` (header = ``joint_names``) into ``out_dir``."""
+def save_path_files(out_dir, path, joint_names: Sequence[str], stem: str = "path") -> dict[str, Path]:
+    """Write ``{stem}.npy`` and ``{stem}.csv`` (header = ``joint_names``) into ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     P = np.atleast_2d(np.asarray(path, dtype=float))
     if P.shape[1] != len(joint_names):
         raise ParameterError(f"path has {P.shape[1]} columns but {len(joint_names)} joint names")
-    np.save(out / "path.npy", P)
-    np.savetxt(out / "path.csv", P, delimiter=",", header=",".join(joint_names), comments="", fmt="%.10g")
-    return {"path.npy": out / "path.npy", "path.csv": out / "path.csv"}
+    npy, csv = out / f"{stem}.npy", out / f"{stem}.csv"
+    np.save(npy, P)
+    np.savetxt(csv, P, delimiter=",", header=",".join(joint_names), comments="", fmt="%.10g")
+    return {npy.name: npy, csv.name: csv}
 
 
 def write_path_outputs(
@@ -429,6 +430,9 @@ class DemoResult:
     minimum distance [m] along it; ``certified``: every path point and the
     segments between them were checked collision-free; ``files``: artefact
     name -> path; ``timings``: stage -> seconds; ``wall_time``: total [s].
+    When the plan failed, ``path`` is the explored path (to the node closest to
+    the goal), written only as ``partial_path.npy`` / ``partial_path.csv``; no
+    figure is drawn, ``certified`` is False and ``certificate`` None.
     """
 
     plan: Any
@@ -454,7 +458,8 @@ def run_demo(
     time_limit: float | None = None,
     progress: Progress | None = None,
 ) -> DemoResult:
-    """Plan the bundled demo problem and write every artefact into ``out_dir``.
+    """Plan the bundled demo problem and write every artefact into ``out_dir`` (after a failed
+    plan only ``partial_path.npy`` / ``partial_path.csv``, see :class:`DemoResult`).
 
     ``seed``: planner random seed; ``grid``: landscape points per axis;
     ``max_frames``: viewer frames; ``snapshots``: robot poses drawn in
@@ -491,8 +496,13 @@ def run_demo(
     )
     t0 = tick("plan", t0)
     path = np.atleast_2d(np.asarray(result.path, dtype=float))
-    if path.size == 0:
-        path = np.stack([start, goal])
+    if not result.success:  # no path to the goal: only what was explored, under its own name
+        files = save_path_files(out, path, checker.robot.actuated_joint_names, "partial_path") if path.size else {}
+        progress("done", 1.0)
+        return DemoResult(plan=result, path=path, clearance=np.zeros(0), certified=False, certificate=None,
+                          files=files, timings=timings, wall_time=time.perf_counter() - t_all,
+                          joint_names=tuple(checker.robot.actuated_joint_names), padding=checker.padding,
+                          extra={"start": start, "goal": goal})
 
     progress("certifying", 0.35)
     certificate = certify(checker, path)

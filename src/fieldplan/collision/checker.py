@@ -214,10 +214,9 @@ class CollisionChecker:
             self.robot = load_robot_with(backend, urdf_path, package_dirs, strict, missing_meshes)
         if not np.isfinite(padding) or padding < 0:
             raise ParameterError(f"padding must be a finite distance >= 0 m, got {padding!r}")
-        if joint_limits not in ("raise", "ignore"):
-            raise ParameterError(f"joint_limits must be 'raise' or 'ignore', got {joint_limits!r}")
+        _check_joint_limits(joint_limits)
         self.padding = float(padding)
-        self.joint_limits = joint_limits
+        self._joint_limits = joint_limits
         self.load_meshes = load_meshes
         self.kinematics = self.robot.kinematics
         self.srdf = load_srdf(srdf, self.robot, strict=strict) if srdf is not None else None
@@ -250,22 +249,10 @@ class CollisionChecker:
         for b, name in enumerate(self.body_links):
             self._geometry[name] = dataclasses.replace(self._geometry[name], checked_as=checked[b])
         index = {n: i for i, n in enumerate(self.body_links)}
-        self_pairs = np.array([[index[a], index[b]] for a, b in self.pair_selection.active], np.int32).reshape(-1, 2)
-        n = self.robot.n_dof
-        if joint_limits == "raise":  # every value a query sees is checked against these
-            lo, hi = self.robot.lower_limits - LIMIT_TOL, self.robot.upper_limits + LIMIT_TOL
-        else:
-            lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
-        self._native = _core.CollisionWorld(
-            self.kinematics.native,
-            self._robot_packed.native if self._robot_packed else _core.BodySet.concat([]),
-            self.kinematics.link_indices(self.body_links).astype(np.int32),
-            self_pairs,
-            np.asarray(lo, dtype=float).reshape(n),
-            np.asarray(hi, dtype=float).reshape(n),
-        )
-        # the speed bounds of certified motion checks, made with the world so no check runs without
-        self._native.set_reach(link_reach(self.kinematics, self.robot, self.body_spheres()))
+        self._self_pairs = np.array([[index[a], index[b]] for a, b in self.pair_selection.active],
+                                    np.int32).reshape(-1, 2)
+        self._reach = link_reach(self.kinematics, self.robot, self.body_spheres())
+        self._native = self._new_world()
         self._lock = threading.Lock()  # one scene update at a time
         self._obstacle_cache: dict = {}  # shape -> its bodies (obstacle frame), clouds excepted
         self._layout: tuple | None = None  # what the native obstacles were built from (see _apply_scene)
@@ -278,6 +265,44 @@ class CollisionChecker:
         missing = [n for n, g in self._geometry.items() if not g.has_geometry]
         if missing:
             log.info("links without collision geometry (not checked): %s", ", ".join(missing))
+
+    def _new_world(self) -> _core.CollisionWorld:
+        """The core's world of the robot (no obstacles yet), refusing values outside the limits
+        under joint_limits='raise'."""
+        n = self.robot.n_dof
+        if self._joint_limits == "raise":  # every value a query sees is checked against these
+            lo, hi = self.robot.lower_limits - LIMIT_TOL, self.robot.upper_limits + LIMIT_TOL
+        else:
+            lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+        world = _core.CollisionWorld(
+            self.kinematics.native,
+            self._robot_packed.native if self._robot_packed else _core.BodySet.concat([]),
+            self.kinematics.link_indices(self.body_links).astype(np.int32),
+            self._self_pairs,
+            np.asarray(lo, dtype=float).reshape(n),
+            np.asarray(hi, dtype=float).reshape(n),
+        )
+        # the speed bounds of certified motion checks, made with the world so no check runs without
+        world.set_reach(self._reach)
+        return world
+
+    @property
+    def joint_limits(self) -> Literal["raise", "ignore"]:
+        """'raise': a configuration outside the joint limits raises :class:`JointLimitError`;
+        'ignore': its geometry is evaluated as given. Assignable; another value raises
+        :class:`ParameterError`."""
+        return self._joint_limits
+
+    @joint_limits.setter
+    def joint_limits(self, value: Literal["raise", "ignore"]) -> None:
+        _check_joint_limits(value)
+        if value == self._joint_limits:
+            return
+        with self._lock:
+            self._joint_limits = value
+            self._native = self._new_world()  # the core checks the limits: a world with the new ones
+            self._layout, self._applied = None, (None, None)
+        self.set_scene(self._scene)  # the obstacles again, into the new world
 
     # ------------------------------------------------------------ seed API
 
@@ -310,10 +335,7 @@ class CollisionChecker:
         """True when configuration ``thetalist`` (n_dof,) or dict collides (self or world)."""
         self._refresh_world()
         code = native_scope(scope)
-        try:  # the common case: a float64 array, checked by the core
-            return self._native.check_one(thetalist, code, self.padding)
-        except (TypeError, ValueError):
-            return self._native.check_one(self._single(thetalist, "check_collision"), code, self.padding)
+        return self._one(self._native.check_one, thetalist, "check_collision", code, self.padding)
 
     # ------------------------------------------------------------ scene
 
@@ -487,8 +509,9 @@ class CollisionChecker:
                 j = idx[-1]
                 raise JointLimitError(
                     f"q[{', '.join(map(str, idx))}] = {q[idx]:.6g} is outside the limits "
-                    f"[{lo[j]:.6g}, {hi[j]:.6g}] of joint {self.robot.actuated_joint_names[j]!r} "
-                    "(pass joint_limits='ignore' to evaluate anyway)"
+                    f"[{lo[j]:.6g}, {hi[j]:.6g}] of joint {self.robot.actuated_joint_names[j]!r}",
+                    "to evaluate it anyway, make the checker with CollisionChecker(..., "
+                    "joint_limits='ignore') or set checker.joint_limits = 'ignore'",
                 )
         return q
 
@@ -507,6 +530,16 @@ class CollisionChecker:
             raise ConfigurationError(f"{query} takes one configuration, got shape {q.shape}")
         return np.ascontiguousarray(q, dtype=np.float64)
 
+    def _one(self, query, thetalist, name: str, *args):
+        """A native single-configuration ``query``; the core checks a float64 array itself (the
+        common case), anything else, or a value it refused, goes through :meth:`_single`, whose
+        error names the value and its joint."""
+        try:
+            return query(thetalist, *args)
+        except (TypeError, ValueError):  # ValueError: also the core's RefusedConfiguration
+            pass  # raised below, outside this handler, so that tracebacks show our error alone
+        return query(self._single(thetalist, name), *args)
+
     def _batch(self, Q) -> tuple[np.ndarray, tuple[int, ...]]:
         """(N, n_dof) C rows of ``Q`` (..., n_dof) and its leading shape (values not yet checked)."""
         q = self.kinematics.as_array(Q)
@@ -519,8 +552,9 @@ class CollisionChecker:
         try:
             return query(rows, *args)
         except _core.RefusedConfiguration as exc:
-            self.configurations(rows)
-            raise ConfigurationError(str(exc)) from None
+            refused = str(exc)
+        self.configurations(rows)  # raises naming the value; outside the handler, so alone in tracebacks
+        raise ConfigurationError(refused)
 
     @staticmethod
     def _threads(parallel: bool) -> int:
@@ -563,10 +597,7 @@ class CollisionChecker:
         """Minimum signed distance [m] at one configuration, with its pair and witness points."""
         self._refresh_world()
         code = native_scope(scope)
-        try:  # the common case: a float64 array, checked by the core
-            d, k, pa, pb = self._native.distance_one(thetalist, code)
-        except (TypeError, ValueError):
-            d, k, pa, pb = self._native.distance_one(self._single(thetalist, "distance"), code)
+        d, k, pa, pb = self._one(self._native.distance_one, thetalist, "distance", code)
         return frozen_record(DistanceResult, distance=d, pair=self._names.name(scope, k) if k >= 0 else None,
                              point_a=pa, point_b=pb, in_collision=d <= self.padding + CONTACT_TOL)
 
@@ -630,6 +661,11 @@ class CollisionChecker:
 
 
 _SCOPES = {scope.name.lower(): scope for scope in _core.Scope}
+
+
+def _check_joint_limits(value) -> None:
+    if not (isinstance(value, str) and value in ("raise", "ignore")):
+        raise ParameterError(f"joint_limits must be 'raise' or 'ignore', got {value!r}")
 
 
 def native_scope(scope) -> _core.Scope:

@@ -159,40 +159,18 @@ def scene_data(key: str, document: Mapping, link_names) -> SceneData:
     allowed contacts of the scene (every shape of a multi-shape object);
     object-object entries do not matter. A name that is neither raises.
     """
-    from ..io.moveit import load_allowed_collision_matrix, load_planning_scene
+    from ..io.moveit import (
+        load_allowed_collision_matrix,
+        load_planning_scene,
+        split_allowed_collisions,
+    )
 
     try:
         scene = load_planning_scene(document)
-        acm = load_allowed_collision_matrix(document)
+        ignore, allowed = split_allowed_collisions(load_allowed_collision_matrix(document), scene, link_names)
     except SceneError as exc:
         raise SceneError(f"scene {key!r}: {exc}") from exc
-    links = set(link_names)
-    shapes: dict[str, set[str]] = {}  # object id or shape name -> shape names
-    for ob in scene:
-        shapes.setdefault(ob.name, set()).add(ob.name)
-        head, sep, tail = ob.name.rpartition("/")
-        if sep and tail.isdigit():  # shape k of a multi-shape object (load_planning_scene's naming)
-            shapes.setdefault(head, set()).add(ob.name)
-    ignore: list[tuple[str, str]] = []
-    allowed: list[tuple[str, str]] = []
-    for a, b in sorted(acm):
-        if a in links and b in links:
-            ignore.append((a, b))
-        elif a in links or b in links:
-            link, other = (a, b) if a in links else (b, a)
-            if other not in shapes:
-                raise SceneError(
-                    f"scene {key!r}: allowed-collision entry ({a!r}, {b!r}) names {other!r}, "
-                    f"neither a robot link nor an obstacle of the scene"
-                )
-            allowed.extend((link, name) for name in sorted(shapes[other]))
-        elif a not in shapes or b not in shapes:
-            bad = a if a not in shapes else b
-            raise SceneError(
-                f"scene {key!r}: allowed-collision entry ({a!r}, {b!r}) names {bad!r}, "
-                f"neither a robot link nor an obstacle of the scene"
-            )
-    return SceneData(key, document, _digest(document), tuple(ignore), tuple(sorted(set(allowed))))
+    return SceneData(key, document, _digest(document), ignore, allowed)
 
 
 def _mbm_problems(source: MBMArchive) -> list:

@@ -86,12 +86,30 @@ def open_dataset(store: DatasetStore, resolved: ResolvedJob) -> None:
 
 
 def _check_same_job(store: DatasetStore, doc: dict, resolved: ResolvedJob) -> None:
+    """:class:`DatasetMismatchError` naming the job fields that differ when the manifest ``doc``
+    is another job's."""
     if doc.get("fingerprint") != resolved.fingerprint:
+        differ = job_differences(doc.get("job"), job_to_dict(resolved.job))
+        what = "; ".join(differ) if differ else "the same job fields, but the files it reads have changed"
         raise DatasetMismatchError(
-            f"{store.url} holds the dataset of another job (fingerprint {str(doc.get('fingerprint'))[:12]}, "
-            f"this job {resolved.fingerprint[:12]}; its job: {doc.get('job')!r:.300}); "
-            f"write to a new folder"
+            f"{store.url} holds the dataset of another job: {what}; "
+            f"write to a new folder, or rerun the dataset's own job to resume it"
         )
+
+
+def job_differences(theirs, ours, where: str = "") -> list[str]:
+    """``"field: VALUE (the dataset's job) vs VALUE (this job)"`` for each field of two job
+    documents (:func:`~fieldplan.distributed.jobs.job_to_dict`) that differs, nested fields
+    dotted (``robot.padding``), values in full."""
+    if isinstance(theirs, dict) and isinstance(ours, dict):
+        out = []
+        for key in [*theirs, *(k for k in ours if k not in theirs)]:
+            name = f"{where}.{key}" if where else str(key)
+            out += job_differences(theirs.get(key), ours.get(key), name)
+        return out
+    if theirs == ours:
+        return []
+    return [f"{where or 'job'}: {theirs!r} (the dataset's job) vs {ours!r} (this job)"]
 
 
 def missing_chunks(resolved: ResolvedJob, out) -> list[int]:

@@ -56,6 +56,8 @@ __all__ = [
     "load_allowed_collision_matrix",
     "load_motion_request",
     "load_planning_scene",
+    "load_scene_with_acm",
+    "split_allowed_collisions",
 ]
 
 #: Largest YAML file read [bytes].
@@ -333,6 +335,7 @@ def load_planning_scene(source: Source) -> Scene:
     """
     doc = _read_document(source, "planning scene")
     _check_keys(doc, "PlanningScene", "planning scene")
+    _refuse_unmodelled(doc)
     world = _require(doc, "world", "planning scene")
     if world is None:
         world = {}
@@ -340,7 +343,8 @@ def load_planning_scene(source: Source) -> Scene:
         raise SceneError("planning scene: 'world' must be a mapping")
     _check_keys(world, "PlanningSceneWorld", "planning scene world")
     if world.get("octomap"):
-        warn("planning scene: world.octomap is not supported and was ignored", stacklevel=2)
+        raise SceneError("planning scene: world.octomap is not supported (its occupied cells would be "
+                         "obstacles); give them as collision_objects, or as a PointCloud in Python")
     scene = Scene()
     for i, obj in enumerate(_as_list(world.get("collision_objects"), "world.collision_objects")):
         oid, shapes = _object_shapes(obj, i)
@@ -353,6 +357,117 @@ def load_planning_scene(source: Source) -> Scene:
                     f"collision object {oid!r} (collision_objects[{i}]): {exc}"
                 ) from exc
     return scene
+
+
+def _refuse_unmodelled(doc: Mapping) -> None:
+    """:class:`SceneError` naming a PlanningScene field whose content would change what collides
+    but that fieldplan does not model (rather than a check that quietly differs from MoveIt's).
+
+    Refused: ``link_padding`` other than 0 and ``link_scale`` other than 1 (per-link inflation),
+    ``robot_state.attached_collision_objects`` (objects carried by the robot), a non-identity
+    ``fixed_frame_transforms`` entry (object poses are read in the planning frame) and
+    ``is_diff: true`` (a diff onto a scene fieldplan does not have). Accepted without effect on
+    collisions: ``name``, ``robot_model_name``, ``object_colors`` (display only) and
+    ``robot_state``'s joint values (the configuration comes from the query or the request).
+    """
+    paddings = [_link_value(entry, "padding", f"link_padding[{k}]")
+                for k, entry in enumerate(_as_list(doc.get("link_padding"), "link_padding"))]
+    padded = [(k, link, value) for k, (link, value) in enumerate(paddings) if value != 0.0]
+    if padded:
+        k, link, value = padded[0]
+        largest = max(abs(v) for _, _, v in padded)
+        raise SceneError(
+            f"planning scene: link_padding[{k}] pads link {link!r} by {value:g} m; per-link padding "
+            "is not supported (fieldplan pads every pair alike). Remove link_padding and pass a "
+            f"uniform padding of {2 * largest:g} m or more (twice the largest link padding: "
+            "--padding, CollisionChecker(..., padding=...)) for a check at least as strict"
+        )
+    for k, entry in enumerate(_as_list(doc.get("link_scale"), "link_scale")):
+        link, value = _link_value(entry, "scale", f"link_scale[{k}]")
+        if value != 1.0:
+            raise SceneError(
+                f"planning scene: link_scale[{k}] scales link {link!r} by {value:g}; per-link scaling is "
+                "not supported. Remove link_scale (or set it to 1) and scale the link's geometry in the URDF"
+            )
+    state = doc.get("robot_state")
+    if isinstance(state, Mapping) and _as_list(state.get("attached_collision_objects"),
+                                               "robot_state.attached_collision_objects"):
+        raise SceneError(
+            "planning scene: robot_state.attached_collision_objects is not supported (objects carried by "
+            "the robot); add the object to the URDF as a link fixed to the one carrying it"
+        )
+    for k, entry in enumerate(_as_list(doc.get("fixed_frame_transforms"), "fixed_frame_transforms")):
+        where = f"fixed_frame_transforms[{k}]"
+        transform = _require(entry, "transform", where)
+        t = _numbers(transform.get("translation", [0, 0, 0]), 3, "xyz", f"{where}.transform.translation")
+        r = _numbers(transform.get("rotation", [0, 0, 0, 1]), 4, "xyzw", f"{where}.transform.rotation")
+        if any(t) or r[:3] != [0.0, 0.0, 0.0]:
+            raise SceneError(
+                f"planning scene: {where} ({entry.get('child_frame_id')!r}) is not the identity; fixed "
+                "frames are not supported (object poses are read in the planning frame): express the "
+                "objects in the planning frame"
+            )
+    if doc.get("is_diff") is True:
+        raise SceneError("planning scene: is_diff is true (a diff onto another scene); give a complete "
+                         "scene (is_diff: false)")
+
+
+def _link_value(entry, key: str, where: str) -> tuple[str, float]:
+    """(link_name, value) of a LinkPadding / LinkScale entry."""
+    link = _require(entry, "link_name", where)
+    return link, _numbers([_require(entry, key, where)], 1, [key], f"{where}.{key}")[0]
+
+
+def load_scene_with_acm(
+    source: Source, link_names: Iterable[str]
+) -> tuple[Scene, tuple[tuple[str, str], ...]]:
+    """The obstacles of a planning scene with its allowed-collision matrix applied.
+
+    Link-obstacle entries of the matrix are allowed contacts of the returned :class:`Scene`;
+    the link-link entries are returned, for ``CollisionChecker(..., ignore_pairs=...)``
+    (see :func:`split_allowed_collisions`). ``link_names``: the robot's links.
+    """
+    doc = _read_document(source, "planning scene")
+    scene = load_planning_scene(doc)
+    ignore, allowed = split_allowed_collisions(load_allowed_collision_matrix(doc), scene, link_names)
+    for link, obstacle in allowed:
+        scene.allow(link, obstacle)
+    return scene, ignore
+
+
+def split_allowed_collisions(
+    acm: Iterable[tuple[str, str]], scene: Scene, link_names: Iterable[str]
+) -> tuple[tuple[tuple[str, str], ...], tuple[tuple[str, str], ...]]:
+    """``(link-link pairs, (link, obstacle) pairs)`` of an allowed-collision matrix (the pairs of
+    :func:`load_allowed_collision_matrix`) for ``scene`` (:func:`load_planning_scene`).
+
+    An entry naming an object allows every shape of it (``id/k`` of a multi-shape object);
+    object-object entries do not matter. A name that is neither a link nor an object raises
+    :class:`SceneError`.
+    """
+    links = set(link_names)
+    shapes: dict[str, set[str]] = {}  # object id or shape name -> shape names
+    for ob in scene:
+        shapes.setdefault(ob.name, set()).add(ob.name)
+        head, sep, tail = ob.name.rpartition("/")
+        if sep and tail.isdigit():  # shape k of a multi-shape object (load_planning_scene's naming)
+            shapes.setdefault(head, set()).add(ob.name)
+    ignore: list[tuple[str, str]] = []
+    allowed: set[tuple[str, str]] = set()
+    for a, b in sorted(acm):
+        if a in links and b in links:
+            ignore.append((a, b))
+            continue
+        unknown = [n for n in (a, b) if n not in links and n not in shapes]
+        if unknown:
+            raise SceneError(
+                f"allowed-collision entry ({a!r}, {b!r}) names {unknown[0]!r}, "
+                f"neither a robot link nor an obstacle of the scene"
+            )
+        if a in links or b in links:
+            link, other = (a, b) if a in links else (b, a)
+            allowed.update((link, name) for name in shapes[other])
+    return tuple(ignore), tuple(sorted(allowed))
 
 
 def load_allowed_collision_matrix(source: Source) -> frozenset[tuple[str, str]]:

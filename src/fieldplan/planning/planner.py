@@ -59,7 +59,7 @@ import numpy as np
 from .. import _core
 from .._native_defaults import native_defaults
 from ..errors import ConfigurationError, ParameterError, ShapeError
-from .groups import movable_joints
+from .groups import movable_joints, resolve_group
 from .motion import DEFAULT_MAX_SAMPLES, motion_bounds, native_scope, path_is_free, segment_is_free
 from .poses import Pose, solve_pose
 from .retime import retime
@@ -385,15 +385,19 @@ class _Problems:
         self.opt = opt
         self.starts = [_as_vector(checker, q, "start") for q in starts]
         self.goals = [_as_vector(checker, q, "goal") for q in goals]
-        self.movable = movable_joints(checker, opt.group)
-        fixed = ~self.movable
         names = checker.robot.actuated_joint_names
+        group = opt.group
+        if isinstance(group, str):  # an SRDF group; one the SRDF lacks maps to the group of the same joints
+            differ = {names[j] for a, b in zip(self.starts, self.goals) for j in np.flatnonzero(a != b)}
+            group = resolve_group(checker, group, differ)
+        self.movable = movable_joints(checker, group)
+        fixed = ~self.movable
         for k, (a, b) in enumerate(zip(self.starts, self.goals) if fixed.any() else ()):
             moved = np.nonzero(fixed & (a != b))[0]
             if moved.size:
                 where = f" (problem {k})" if len(self.starts) > 1 else ""
                 raise ConfigurationError(
-                    f"start and goal differ in joints outside group {opt.group!r}{where}: "
+                    f"start and goal differ in joints outside group {group!r}{where}: "
                     f"{[names[j] for j in moved]}; those joints are held at their start values"
                 )
 
@@ -413,12 +417,17 @@ class _Problems:
         world = checker.native_world()
         motion_bounds(checker)  # the link rates the segment checks use
         lo, hi = checker.robot.lower_limits, checker.robot.upper_limits
+        if began is None:
+            options = _native_options(self.opt)
+        else:  # plan(): the budget is the whole call's, so the core gets what is left of it
+            options = _make_native_options(self.opt)
+            options.time_limit = max(self.opt.time_limit - (time.perf_counter() - began), 0.0)
         out = _core.plan(
             world, native_scope("all"), checker.padding,
             np.array([self.starts[k] for k in indices]).reshape(-1, checker.robot.n_dof),
             np.array([self.goals[k] for k in indices]).reshape(-1, checker.robot.n_dof),
             seeds, np.asarray(lo, float), np.asarray(hi, float), self.movable.astype(np.int32),
-            checker.body_centroids, _native_options(self.opt), threads,
+            checker.body_centroids, options, threads,
         )
         return {k: _from_outcome(checker, o, self.opt, began) for k, o in zip(indices, out)}
 
@@ -676,9 +685,10 @@ def shortcut_path(
     try:
         return _core.shortcut(world, np.ascontiguousarray(P), native_scope("all"), checker.padding, int(attempts),
                               float(min_gain), native_seed(rng), int(max_samples), float(time_limit))
-    except _core.RefusedConfiguration:
-        checker.configurations(P)
-        raise
+    except _core.RefusedConfiguration as exc:
+        refused = str(exc)
+    checker.configurations(P)  # raises naming the value; outside the handler, so alone in tracebacks
+    raise ConfigurationError(f"path: {refused}")
 
 
 # --------------------------------------------------------------------------- repair

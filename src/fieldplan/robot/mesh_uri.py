@@ -36,12 +36,13 @@ class PackageFinder:
     def __init__(self, package_dirs: PackageDirs, base_dir: Path | None):
         self.mapping: dict[str, Path] = {}
         self.dirs: list[Path] = []
+        # real paths: a folder is found by its name, which 'DIR/..' or a symbolic link hides
         if isinstance(package_dirs, Mapping):
-            self.mapping = {str(k): Path(v) for k, v in package_dirs.items()}
+            self.mapping = {str(k): _real(v) for k, v in package_dirs.items()}
         elif isinstance(package_dirs, (str, os.PathLike)):
-            self.dirs = [Path(package_dirs)]
+            self.dirs = [_real(package_dirs)]
         elif package_dirs is not None:
-            self.dirs = [Path(d) for d in package_dirs]
+            self.dirs = [_real(d) for d in package_dirs]
         self.base_dir = base_dir
         self._xml_names: dict[Path, str | None] = {}
 
@@ -92,8 +93,12 @@ class PackageFinder:
         return [*self.dirs, *self.mapping.values()]
 
 
+def _real(folder: str | os.PathLike) -> Path:
+    return Path(os.path.realpath(folder))
+
+
 def _env_paths(var: str) -> list[Path]:
-    return [Path(p) for p in os.environ.get(var, "").split(os.pathsep) if p]
+    return [_real(p) for p in os.environ.get(var, "").split(os.pathsep) if p]
 
 
 def resolve_mesh_uri(
@@ -135,7 +140,11 @@ def resolve_mesh_uri(
             tried.append(root / rel)
             if tried[-1].is_file():
                 return tried[-1].resolve()
-        raise fail(f"package {name!r} not found or file missing in it")
+        where = "or the file is missing in it" if tried else (
+            "no folder of that name, or with a package.xml naming it, in package_dirs, "
+            "ROS_PACKAGE_PATH, AMENT_PREFIX_PATH or above the URDF's folder")
+        raise fail(f"package {name!r} not found ({where}); pass the folder holding package {name!r} "
+                   f"(or the package folder itself) as package_dirs=[...] (command line: --package-dir DIR)")
     if scheme == "file":
         parsed = urlparse(uri)
         if parsed.netloc in ("", "localhost"):

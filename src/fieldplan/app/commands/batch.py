@@ -27,7 +27,7 @@ from ...distributed import (
     run_job,
 )
 from ...planning.planner import PlanStatus
-from .common import EXIT_OK, UsageError
+from .common import EXIT_OK, UsageError, seed
 from .progress import Progress
 
 _ARCHIVE_SUFFIXES = (".tar", ".tar.bz2", ".tbz2", ".tar.gz", ".tgz", ".tar.xz", ".txz")
@@ -141,7 +141,7 @@ def _shared_options(p: argparse.ArgumentParser) -> None:
                    help="processes of the local cluster, one thread each (default: number of cores)")
     p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
                    help="seconds to wait for --scheduler to answer (default 10)")
-    p.add_argument("--seed", type=int, default=0, help="job seed; every chunk's seed derives from it")
+    p.add_argument("--seed", type=seed, default=0, help="job seed; every chunk's seed derives from it")
     p.add_argument("--chunk-size", type=_positive, default=None, metavar="K",
                    help="rows per chunk and task (default: 16 problems, 20000 configurations)")
     p.add_argument("--srdf", metavar="FILE", help="SRDF whose <disable_collisions> pairs are not checked")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..bench import format_table, robot_names, run_self_collision_bench
-from .common import EXIT_OK, UsageError, existing
+from .common import EXIT_OK, UsageError, existing, seed
 from .output import print_json
 from .progress import Progress
 
@@ -29,7 +29,7 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
                    help="folder holding ROS packages for package:// mesh URIs; repeat for several")
     p.add_argument("--peers", nargs="*", choices=("coal", "pybullet"), default=None,
                    help="peers to run (default: every installed one)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the configurations")
+    p.add_argument("--seed", type=seed, default=0, help="random seed of the configurations")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=run)
 

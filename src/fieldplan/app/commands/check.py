@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from ...errors import ConfigurationError
+from ...errors import JointLimitError
 from .common import (
     EXIT_NO,
     EXIT_OK,
@@ -18,8 +18,8 @@ from .common import (
     existing,
     floats,
     joint_dict,
-    scene_from,
 )
+from .configs_file import load_configurations
 from .output import fmt_dist, fmt_vec, print_json
 from .progress import Progress
 
@@ -39,8 +39,10 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
                         "('fieldplan info' lists it): '--q 0.1 0.2 ...' or '--q \"0.1,0.2,...\"'")
     g.add_argument("--q-dict", metavar="J=V,...",
                    help="joint values by name: 'joint1=0.1,joint2=-0.3,...' (every actuated joint)")
-    g.add_argument("--batch", metavar="FILE.npy",
-                   help="(N, n_dof) array of configurations [rad]: counts and configs/s")
+    g.add_argument("--batch", metavar="FILE",
+                   help="(N, n_dof) configurations [rad], a .npy file or a CSV file (rows of n_dof "
+                        "numbers, optionally under a line of joint names, like plan's path.csv): "
+                        "counts and configs/s")
     p.add_argument("--scene", metavar="SCENE.yaml", help="MoveIt planning-scene YAML of obstacles")
     p.add_argument("--padding", type=float, default=0.0, metavar="M",
                    help="safety margin in m: closer than this counts as collision (default 0)")
@@ -53,15 +55,16 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
 def run(args) -> int:
     has_q = args.q is not None or args.q_dict is not None
     if has_q == (args.batch is not None):
-        raise UsageError("give exactly one of --q / --q-dict (one configuration) or --batch FILE.npy")
+        raise UsageError("give exactly one of --q / --q-dict (one configuration) or --batch FILE")
     if args.q is not None and args.q_dict is not None:
         raise UsageError("give --q or --q-dict, not both")
     values = floats(args.q, "--q")
     mapping = joint_dict(args.q_dict, "--q-dict") if args.q_dict is not None else None
-    Q = _load_batch(args.batch) if args.batch is not None else None
-    scene = scene_from(args.scene)
-    checker = checker_from(args, scene, joint_limits="ignore" if args.ignore_limits else "raise")
-    robot = checker.robot
+    if args.batch is not None:
+        existing(args.batch, "batch")  # before the robot is loaded
+    checker = checker_from(args, args.scene, joint_limits="ignore" if args.ignore_limits else "raise")
+    robot, scene = checker.robot, checker.scene
+    Q = None if args.batch is None else load_configurations(args.batch, robot.actuated_joint_names)
     head = {
         "robot": robot.name,
         "joint_names": list(robot.actuated_joint_names),
@@ -70,20 +73,12 @@ def run(args) -> int:
         "padding": checker.padding,
         "n_pairs": len(checker.pairs()),
     }
-    if Q is None:
-        return _check_one(args, checker, configuration(robot, values, mapping, "--q"), head)
-    return _check_many(args, checker, Q, head)
-
-
-def _load_batch(path) -> np.ndarray:
-    p = existing(path, "batch")
     try:
-        Q = np.load(p, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise ConfigurationError(f"cannot read {p} as a .npy array: {exc}") from None
-    if not np.issubdtype(Q.dtype, np.number):
-        raise ConfigurationError(f"{p} holds {Q.dtype} data, expected numbers")
-    return np.asarray(Q, dtype=float)
+        if Q is None:
+            return _check_one(args, checker, configuration(robot, values, mapping, "--q"), head)
+        return _check_many(args, checker, Q, head)
+    except JointLimitError as exc:  # the library's advice is for Python; here it is an option
+        raise JointLimitError(exc.problem, "pass --ignore-limits to evaluate it anyway") from None
 
 
 def _distance_doc(d) -> dict:
@@ -122,14 +117,6 @@ def _check_one(args, checker, q: np.ndarray, head: dict) -> int:
 
 
 def _check_many(args, checker, Q: np.ndarray, head: dict) -> int:
-    n_dof = checker.robot.n_dof
-    if Q.ndim == 1 and Q.shape == (n_dof,):
-        Q = Q[None]
-    if Q.ndim != 2 or Q.shape[1] != n_dof:
-        raise ConfigurationError(
-            f"--batch array has shape {Q.shape}; expected (N, {n_dof}) for joints "
-            f"{list(checker.robot.actuated_joint_names)}"
-        )
     checker.check_batch(Q[:1])  # warm caches outside the timing
     checker.distance_batch(Q[:1])
     chunk = 2048

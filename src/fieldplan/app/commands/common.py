@@ -4,6 +4,7 @@ and reading values and files named on the command line."""
 from __future__ import annotations
 
 import argparse
+import difflib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Literal
@@ -12,7 +13,9 @@ import numpy as np
 
 from ...collision.checker import CollisionChecker
 from ...errors import ConfigurationError, MissingFileError
-from ...io.moveit import load_planning_scene
+from ...io.moveit import load_scene_with_acm
+from ...robot.backends import load_robot_with
+from ...robot.model import RobotModel
 
 PROG = "fieldplan"
 
@@ -29,10 +32,48 @@ class UsageError(Exception):
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse that raises :class:`UsageError` instead of printing usage and exiting."""
+    """argparse that raises :class:`UsageError` instead of printing usage and exiting.
+
+    Options must be spelt out (no abbreviations: ``--pad`` is not ``--padding``), and an
+    unknown option is reported by the command it was given to, with its usage and the
+    nearest option names.
+    """
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, extras = super().parse_known_args(args, namespace)
+        if extras:  # a command's parser reports them itself, before its caller's parser does
+            self.error(f"unrecognized arguments: {' '.join(extras)}{self._suggestion(extras)}")
+        return namespace, extras
+
+    def _suggestion(self, extras: Sequence[str]) -> str:
+        known = [s for s in self._option_string_actions if s.startswith("--")]
+        hints: dict[str, str] = {}
+        for arg in extras:
+            option = arg.partition("=")[0]
+            if option.startswith("-"):
+                hints.update((option, m) for m in difflib.get_close_matches(option, known, n=1, cutoff=0.6))
+        if len(hints) == 1:
+            return f"; did you mean {next(iter(hints.values()))}?"
+        return f"; did you mean {', '.join(f'{m} for {o}' for o, m in hints.items())}?" if hints else ""
 
     def error(self, message: str):
-        raise UsageError(f"{message} (see '{self.prog} --help')")
+        usage = " ".join(self.format_usage().split())
+        raise UsageError(f"{message} ({usage}; see '{self.prog} --help')")
+
+
+def seed(text: str) -> int:
+    """An argparse type: a random seed, a non-negative integer."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"a seed is a non-negative integer, got {value}")
+    return value
 
 
 def add_robot_options(p: argparse.ArgumentParser) -> None:
@@ -127,23 +168,27 @@ def existing(path, what: str) -> Path:
 
 
 def checker_from(args, scene=None, *, joint_limits: Literal["raise", "ignore"] = "raise") -> CollisionChecker:
-    """The checker of the robot options of ``args`` (:func:`add_robot_options`), with ``scene``."""
-    robot = existing(args.robot, "URDF")
+    """The checker of the robot options of ``args`` (:func:`add_robot_options`), with ``scene``: a
+    :class:`~fieldplan.Scene`, or the path of a MoveIt planning scene whose allowed-collision
+    matrix is honoured as the ``batch`` jobs honour it (:func:`~fieldplan.io.moveit.load_scene_with_acm`)."""
+    robot: str | Path | RobotModel = existing(args.robot, "URDF")
     srdf = getattr(args, "srdf", None)
+    package_dirs = getattr(args, "package_dir", None) or None
+    strict = getattr(args, "strict", False)
+    missing_meshes: Literal["error", "fallback"] = getattr(args, "missing_meshes", "error")
+    ignore: tuple[tuple[str, str], ...] = ()
+    if isinstance(scene, (str, Path)):  # the robot first: the matrix names its links
+        robot = load_robot_with("builtin", robot, package_dirs, strict, missing_meshes)
+        scene, ignore = load_scene_with_acm(existing(scene, "scene"), robot.link_names)
     return CollisionChecker(
         robot,
-        package_dirs=getattr(args, "package_dir", None) or None,
+        package_dirs=package_dirs,
         srdf=None if srdf is None else existing(srdf, "SRDF"),
+        ignore_pairs=ignore,
         padding=getattr(args, "padding", 0.0) or 0.0,
         scene=scene,
         joint_limits=joint_limits,
-        strict=getattr(args, "strict", False),
-        missing_meshes=getattr(args, "missing_meshes", "error"),
+        strict=strict,
+        missing_meshes=missing_meshes,
     )
 
-
-def scene_from(path):
-    """The MoveIt planning scene at ``path``, or None without one."""
-    if path is None:
-        return None
-    return load_planning_scene(existing(path, "scene"))

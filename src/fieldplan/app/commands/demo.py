@@ -11,7 +11,7 @@ import numpy as np
 
 from ..demo import LANDSCAPE_GRID, run_demo, run_moving_demo, scenario_summary
 from ..scenarios import Scenario, scenarios
-from .common import EXIT_NO, EXIT_OK, UsageError
+from .common import EXIT_NO, EXIT_OK, UsageError, seed
 from .output import fmt_dist, print_json, yes
 from .plan_report import (
     plan_doc,
@@ -35,7 +35,8 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("demo", parents=parents, help="plan the bundled demo and write pictures",
                        description="Plan the bundled 7-DOF arm from beside an open bin into it, "
                                    "certify the path and write path.npy, path.csv, landscape.png, "
-                                   "joints.png, clearance.png, snapshot.png and viewer.html. With "
+                                   "joints.png, clearance.png, snapshot.png and viewer.html (after a "
+                                   "failed plan only partial_path.npy and partial_path.csv). With "
                                    "--moving: run a moving-obstacle scenario with the reactive "
                                    "controller and write viewer.html and clearance.png.",
                        epilog="Exit status: 0 a path was found (--moving: the arm is at the goal at "
@@ -47,7 +48,7 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
                    help="most frames in viewer.html (default 60)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     g = p.add_argument_group("the planning demo (without --moving)")
-    g.add_argument("--seed", type=int, default=None, help="random seed of the planner (default 0)")
+    g.add_argument("--seed", type=seed, default=None, help="random seed of the planner (default 0)")
     g.add_argument("--time-limit", type=float, default=None, metavar="S",
                    help="planner time budget in seconds (default: the planner's)")
     g.add_argument("--grid", type=int, default=None, metavar="N",
@@ -99,13 +100,18 @@ def _plan_demo(args) -> int:
         print_json(doc)
     else:
         print("fieldplan demo: 7-DOF arm, table and open bin; start beside the bin, goal inside it")
-        extra = {"certified collision-free": yes(res.certified)}
-        if res.extra.get("trajectory") is not None:
-            extra["trajectory"] = trajectory_line(res.extra["trajectory"])
-        print_plan_summary(result, extra)
+        if ok:
+            extra = {"certified collision-free": yes(res.certified)}
+            if res.extra.get("trajectory") is not None:
+                extra["trajectory"] = trajectory_line(res.extra["trajectory"])
+            print_plan_summary(result, extra)
+        else:
+            print_plan_summary(result)
+            print("no path: the plan failed" + (", and partial_path.npy / partial_path.csv hold the "
+                                                "explored path, which does not reach the goal" if res.files else ""))
         print(f"total demo time: {res.wall_time:.2f} s ("
               + ", ".join(f"{k} {v:.2f} s" for k, v in res.timings.items()) + ")")
-        print(f"wrote {len(res.files)} files into {Path(out)}: {', '.join(sorted(res.files))}")
+        print(f"wrote {len(res.files)} files into {Path(out)}" + (f": {', '.join(sorted(res.files))}" if res.files else ""))
     return EXIT_OK if ok else EXIT_NO
 
 

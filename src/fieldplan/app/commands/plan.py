@@ -8,8 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ...errors import FieldplanWarning, warn
+from ...errors import FieldplanWarning, ParameterError, warn
 from ...io.moveit import load_motion_request
+from ...planning.groups import resolve_group
 from ...planning.retime import retime
 from ..demo import (
     TRAJECTORY_RATE,
@@ -27,7 +28,7 @@ from .common import (
     configuration,
     existing,
     floats,
-    scene_from,
+    seed,
 )
 from .output import print_json, yes
 from .plan_report import (
@@ -38,6 +39,10 @@ from .plan_report import (
     trajectory_line,
 )
 from .progress import Progress
+
+#: How far [rad or m] a request's start may lie outside the joint limits and be moved onto them
+#: (MoveIt's start_state_max_bounds_error, whose FixStartStateBounds adapter does the same).
+START_BOUNDS_ERROR = 0.05
 
 
 def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
@@ -67,7 +72,7 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
                         "with out_of_joint_limits; a path outside the limits is never planned")
     p.add_argument("--out", metavar="DIR", default="fieldplan-plan",
                    help="output folder (default: ./fieldplan-plan)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the planner (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="random seed of the planner (default 0)")
     p.add_argument("--time-limit", type=float, default=None, metavar="S",
                    help="planner time budget in seconds (default: the planner's)")
     p.add_argument("--timed", action="store_true",
@@ -100,9 +105,9 @@ def run(args) -> int:
     for name, value in list(timing.items())[1:]:
         if value is not None and not 0.0 < value <= 1.0:
             raise UsageError(f"{name} must be in (0, 1], got {value}")
-    checker = checker_from(args, scene_from(args.scene))
+    checker = checker_from(args, args.scene)
     robot = checker.robot
-    start, goal, group = _endpoints(args, robot, checker.srdf)
+    start, goal, group = _endpoints(args, checker)
     out = Path(args.out)
     cert: dict | None = None
     files: dict[str, Path] = {}
@@ -142,14 +147,18 @@ def run(args) -> int:
     return EXIT_OK if ok else EXIT_NO
 
 
-def _endpoints(args, robot, srdf) -> tuple[np.ndarray, np.ndarray, str | list[str] | None]:
+def _endpoints(args, checker) -> tuple[np.ndarray, np.ndarray, str | list[str] | None]:
     """Start and goal (n_dof,) from --request or --start/--goal, clamped with --clamp-limits,
-    and the planning group: --group (a name, or joint names with commas), else the request's."""
+    and the planning group: --group (a name, or joint names with commas), else the request's,
+    resolved against the SRDF (:func:`~fieldplan.planning.groups.resolve_group`)."""
+    robot, srdf = checker.robot, checker.srdf
     group: str | list[str] | None = None
+    where = "--group"
     if args.request is not None:
         req = load_motion_request(existing(args.request, "motion request"), robot)
-        start, goal = np.array(req.start), np.array(req.goal)
-        group = req.group_name
+        start, goal = _fixed_start_bounds(robot, req)
+        moved = [n for n in robot.actuated_joint_names if n not in req.goal_from_start]  # the goal's joints
+        group, where = req.group_name, f"the group_name of {args.request}"
         if group is not None and srdf is None:
             warnings.warn(f"the request's group {group!r} needs --srdf to be resolved; "
                           "planning with every actuated joint", FieldplanWarning, stacklevel=2)
@@ -157,16 +166,43 @@ def _endpoints(args, robot, srdf) -> tuple[np.ndarray, np.ndarray, str | list[st
     else:
         start = configuration(robot, floats(args.start, "--start"), None, "--start")
         goal = configuration(robot, floats(args.goal, "--goal"), None, "--goal")
+        moved = [n for n, a, b in zip(robot.actuated_joint_names, start, goal) if a != b]
     if args.group is not None:
         names = [n.strip() for n in args.group.split(",") if n.strip()]
         if not names:
             raise UsageError(f"--group needs a planning group name or joint names, got {args.group!r}")
         groups = {g.name for g in srdf.groups} if srdf is not None else set()
         one_joint = len(names) == 1 and names[0] not in groups and names[0] in robot.actuated_joint_names
-        group = names if "," in args.group or one_joint else names[0]
+        group, where = (names if "," in args.group or one_joint else names[0]), "--group"
+    if isinstance(group, str) and srdf is not None:
+        try:
+            # the request's group maps as MoveIt users expect; a name given to --group must be right
+            group = resolve_group(checker, group, moved, hint=lambda g: f"--group {g}",
+                                  same_joints=where != "--group")
+        except ParameterError as exc:
+            raise ParameterError(f"{where}: {exc}") from None
     if args.clamp_limits:
         start, goal = _clamped(robot, start, "start"), _clamped(robot, goal, "goal")
     return start, goal, group
+
+
+def _fixed_start_bounds(robot, req) -> tuple[np.ndarray, np.ndarray]:
+    """Start and goal of a request, the start's values at most :data:`START_BOUNDS_ERROR` outside
+    the joint limits moved onto them (with a warning), as MoveIt's FixStartStateBounds adapter
+    does; goal joints the request leaves free follow the start."""
+    start, goal = np.array(req.start), np.array(req.goal)
+    lo, hi = robot.lower_limits, robot.upper_limits
+    fixed = np.clip(start, lo, hi)
+    near = (fixed != start) & (np.abs(fixed - start) <= START_BOUNDS_ERROR)
+    if near.any():
+        names = robot.actuated_joint_names
+        warn(f"the request's start lies outside the joint limits by at most {START_BOUNDS_ERROR:g} (MoveIt's "
+             "start_state_max_bounds_error), moved onto them as MoveIt's FixStartStateBounds does: "
+             + ", ".join(f"{names[j]}: {start[j]:.6g} -> {fixed[j]:.6g}" for j in np.flatnonzero(near)))
+        follow = np.isin(names, req.goal_from_start) & near
+        start = np.where(near, fixed, start)
+        goal = np.where(follow, start, goal)
+    return start, goal
 
 
 def _clamped(robot, q: np.ndarray, what: str) -> np.ndarray:

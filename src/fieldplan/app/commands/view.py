@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import EXIT_OK, add_robot_options, checker_from, configuration, floats, scene_from
+from .common import EXIT_OK, add_robot_options, checker_from, configuration, floats
 
 #: The viewer file ``fieldplan view`` writes into ``--out``.
 VIEWER_FILE = "viewer.html"
@@ -36,8 +36,7 @@ def run(args) -> int:
     from ..demo import NEAR_DISTANCE, link_meshes, near_links, obstacle_meshes, unresolved_visuals
     from ..viewer import write_viewer
 
-    scene = scene_from(args.scene)
-    checker = checker_from(args, scene, joint_limits="ignore" if args.ignore_limits else "raise")
+    checker = checker_from(args, args.scene, joint_limits="ignore" if args.ignore_limits else "raise")
     robot = checker.robot
     if args.q:
         Q = np.array([configuration(robot, floats(q, "--q"), None, f"--q number {k + 1}")

@@ -80,13 +80,13 @@ DEFAULT_ACCELERATION = 1.0
 #: (MoveIt's TOTG path_tolerance default).
 DEFAULT_MAX_DEVIATION = 0.1
 #: A blend reaches at most this fraction of either segment's length from its corner.
-BLEND_FRACTION = 0.25
+BLEND_FRACTION = 0.2
 #: Chords a blend is certified along when the polyline's clearance does not suffice.
 BLEND_CHORDS = 4
 #: Halvings of a blend that fails its certification before the corner stops.
 BLEND_HALVINGS = 6
 #: [m] precision of the clearances certified for a path without one and for blend chords.
-CLEARANCE_TOL = 1e-3
+CLEARANCE_TOL = 5e-4
 #: Waypoints closer than this [rad | m] are one; segments this close to parallel are one.
 SAME_POINT = 1e-12
 SAME_DIRECTION = 1e-12

@@ -91,9 +91,15 @@ class DatasetStore:
         return doc
 
     def read_chunk(self, index: int):
-        """The rows of chunk ``index`` as a :class:`pyarrow.Table`."""
+        """The rows of chunk ``index`` as a :class:`pyarrow.Table`.
+
+        Read on the calling thread, without pyarrow's thread pool: twice in about twenty runs, a
+        client that had run a Dask cluster and then read its dataset aborted at exit with
+        "terminate called without an active exception", the failure of pyarrow's threads at exit
+        in apache/arrow#34314 (a mitigation, not a proven cause). A chunk is small: the threads
+        gained nothing."""
         pq = require("pyarrow.parquet", "distributed")
-        return pq.read_table(io.BytesIO(self.read_bytes(chunk_path(index))))
+        return pq.read_table(io.BytesIO(self.read_bytes(chunk_path(index))), use_threads=False)
 
     # ---------------------------------------------------------------- writing
 

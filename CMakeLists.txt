@@ -28,6 +28,7 @@ add_library(fieldplan_core STATIC
   cpp/planning/planner.cpp
   cpp/planning/shortcut.cpp
   cpp/reactive/reactive.cpp
+  cpp/reactive/reach_certifier.cpp
   cpp/robot/kinematics.cpp
   cpp/robot/kinematics_batch.cpp
   cpp/util/buffer_pool.cpp

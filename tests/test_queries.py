@@ -314,10 +314,10 @@ def test_native_obstacles_refuse_bad_input():
     ch = CollisionChecker(erd_path("panda_description/urdf/panda.urdf"))
     ball = _core.BodySet.spheres(np.zeros((1, 3)), 0.1)
     with pytest.raises(ValueError, match="checked twice"):
-        ch._native.set_obstacles([ball], np.eye(4)[None], np.zeros(1), [np.array([0, 0], np.int32)])
+        ch._native.set_obstacles([ball], np.eye(4)[None], np.zeros(1), np.zeros(1), [np.array([0, 0], np.int32)])
     with pytest.raises(ValueError, match="no obstacle"):
         ch._native.replace_obstacle_spheres(0, np.zeros((2, 3)), 0.1)
-    ch._native.set_obstacles([ball], np.eye(4)[None], np.zeros(1), [np.array([0, 1], np.int32)])
+    ch._native.set_obstacles([ball], np.eye(4)[None], np.zeros(1), np.zeros(1), [np.array([0, 1], np.int32)])
     with pytest.raises(ValueError, match="finite"):
         ch._native.replace_obstacle_spheres(0, np.array([[0.0, np.nan, 0.0]]), 0.1)
     with pytest.raises(ValueError, match="radius"):
@@ -331,14 +331,17 @@ def test_native_obstacles_refuse_bad_input():
     with pytest.raises(ValueError, match=r"\(n, 3\)"):
         ch._native.replace_obstacle_spheres(0, np.zeros((2, 2)), 0.1)
     checked = [np.array([0], np.int32)]
-    with pytest.raises(ValueError, match="one speed and one checked list"):
-        ch._native.set_obstacles([ball], np.eye(4)[None], np.zeros(2), checked)
+    with pytest.raises(ValueError, match="one speed, one acceleration and one checked list"):
+        ch._native.set_obstacles([ball], np.eye(4)[None], np.zeros(2), np.zeros(2), checked)
     with pytest.raises(ValueError, match="one pose per obstacle"):
-        ch._native.set_obstacles([ball], np.stack([np.eye(4)] * 2), np.zeros(1), checked)
+        ch._native.set_obstacles([ball], np.stack([np.eye(4)] * 2), np.zeros(1), np.zeros(1), checked)
     with pytest.raises(ValueError, match="speed bounds"):
-        ch._native.set_obstacles([ball], np.eye(4)[None], np.full(1, -1.0), checked)
+        ch._native.set_obstacles([ball], np.eye(4)[None], np.full(1, -1.0), np.zeros(1), checked)
+    with pytest.raises(ValueError, match="acceleration bounds"):
+        ch._native.set_obstacles([ball], np.eye(4)[None], np.zeros(1), np.full(1, np.nan), checked)
     with pytest.raises(ValueError, match="does not exist"):
-        ch._native.set_obstacles([ball], np.eye(4)[None], np.zeros(1), [np.array([len(ch.body_links)], np.int32)])
+        ch._native.set_obstacles([ball], np.eye(4)[None], np.zeros(1), np.zeros(1),
+                                 [np.array([len(ch.body_links)], np.int32)])
     assert ch._native.n_pairs(_core.Scope.WORLD) == 2  # the world refused them all: still the one ball of above
 
 

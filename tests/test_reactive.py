@@ -106,10 +106,16 @@ def test_blocked_when_no_certified_step_exists():
     scene = Scene()
     scene.add("ball", Sphere(0.1), position=(0.0, 0.0, 0.0), max_speed=2.0)
     checker = CollisionChecker(point_robot(2, limit=1.0), scene=scene)
-    c = ReactiveController(checker, [0.9, 0.0], max_velocity=0.1, max_acceleration=0.5)
+    c = ReactiveController(checker, [0.9, 0.0], max_velocity=0.1, max_acceleration=0.5, rule="stop")
     s = c.step([0.152, 0.0], 0.01)  # 2 mm clear, the obstacle could close 2 cm in one tick
     assert s.status is ReactiveStatus.BLOCKED
     assert np.array_equal(s.velocity, [0.0, 0.0]) and np.array_equal(s.q, [0.152, 0.0])
+    # the backup rule evades instead, certified for as long as the speed ball leaves the point clear
+    c = ReactiveController(checker, [0.9, 0.0], max_velocity=0.1, max_acceleration=0.5)
+    s = c.step([0.152, 0.0], 0.01)
+    assert s.status is ReactiveStatus.EVADING
+    assert s.horizon == pytest.approx(0.002 / 2.0, abs=1e-5) and s.horizon < 0.002 / 2.0
+    assert s.separation == pytest.approx(0.002, abs=1e-9)
 
 
 def test_scene_moves_update_the_controller_in_place():
@@ -142,9 +148,9 @@ def _ball_and_point(max_speed: float):
     return scene, CollisionChecker(point_robot(2, limit=1.0), scene=scene)
 
 
-#: Repulsion only (the point's goal is where it is), limits out of the way.
+#: Repulsion only (the point's goal is where it is), limits out of the way, no separation monitoring.
 GIVE_WAY = dict(influence=0.3, safety_distance=0.05, approach_speed=0.5, anticipation=0.0,
-                max_velocity=5.0, max_acceleration=1e3)
+                max_velocity=5.0, max_acceleration=1e3, rule="stop")
 
 
 def test_the_arm_backs_off_as_fast_as_an_obstacle_comes():

@@ -38,9 +38,10 @@ WorldHandle make_world(const KinematicTree& k, const BodySet& robot, const InI& 
 }
 
 void set_obstacles(WorldHandle& h, const std::vector<const BodySet*>& bodies, const InF& poses, const InF& speeds,
-                   const std::vector<InI>& checked) {
+                   const InF& accelerations, const std::vector<InI>& checked) {
   const size_t K = bodies.size();
-  expect(speeds.size() == K && checked.size() == K, "one speed and one checked list per obstacle expected");
+  expect(speeds.size() == K && accelerations.size() == K && checked.size() == K,
+         "one speed, one acceleration and one checked list per obstacle expected");
   std::vector<Pose> p = K ? poses_of(poses, "poses") : std::vector<Pose>();
   expect(p.size() == K, "one pose per obstacle expected");
   std::vector<Obstacle> obstacles(K);
@@ -49,16 +50,23 @@ void set_obstacles(WorldHandle& h, const std::vector<const BodySet*>& bodies, co
     obstacles[k].bodies = *bodies[k];
     obstacles[k].pose = p[k];
     obstacles[k].speed = speeds.data()[k];
+    obstacles[k].acceleration = accelerations.data()[k];
     obstacles[k].checked = ints_of(checked[k]);
   }
   nb::gil_scoped_release release;
   h.world->set_obstacles(std::move(obstacles));
 }
 
-void move_obstacle(WorldHandle& h, int index, const InF& pose) {
+// velocity: a tracker's (3,) [m/s], or None.
+void move_obstacle(WorldHandle& h, int index, const InF& pose, std::optional<InF> velocity) {
   const Pose p = pose_of(pose, "pose");
+  Vec3 v;
+  if (velocity) {
+    expect(velocity->ndim() == 1 && velocity->shape(0) == 3, "velocity must be (3,)");
+    v = {velocity->data()[0], velocity->data()[1], velocity->data()[2]};
+  }
   nb::gil_scoped_release release;
-  h.world->move_obstacle(index, p);
+  h.world->move_obstacle(index, p, velocity ? &v : nullptr);
 }
 
 void replace_obstacle(WorldHandle& h, int index, const BodySet& bodies) {
@@ -209,8 +217,8 @@ void bind_collision(nb::module_& m) {
 
   nb::class_<WorldHandle>(m, "CollisionWorld")
       .def(nb::new_(&make_world), "kinematics"_a, "robot"_a, "body_link"_a, "self_pairs"_a, "lower"_a, "upper"_a)
-      .def("set_obstacles", &set_obstacles, "bodies"_a, "poses"_a, "speeds"_a, "checked"_a)
-      .def("move_obstacle", &move_obstacle, "index"_a, "pose"_a)
+      .def("set_obstacles", &set_obstacles, "bodies"_a, "poses"_a, "speeds"_a, "accelerations"_a, "checked"_a)
+      .def("move_obstacle", &move_obstacle, "index"_a, "pose"_a, "velocity"_a.none())
       .def("replace_obstacle", &replace_obstacle, "index"_a, "bodies"_a)
       .def("replace_obstacle_spheres", &replace_obstacle_spheres, "index"_a, "centres"_a, "radius"_a)
       .def("set_reach", &set_reach, "reach"_a)

@@ -55,7 +55,8 @@ ControllerHandle make_controller(const WorldHandle& h, const ReactiveOptions& op
 }
 
 // (q, velocity, status, clearance, pair, distance, position_error, orientation_error, joint_error,
-// blend, n_boolean, n_distance) of the step from q over dt.
+// blend, n_boolean, n_distance, horizon, separation, protective_distance, speed_scale) of the step
+// from q over dt.
 nb::tuple controller_step(ControllerHandle& c, const InF& q, double dt) {
   const int n = c.world->kin.n_dof;
   expect(q.ndim() == 1 && static_cast<int>(q.shape(0)) == n, "q must be (n_dof,), got " + shape_of(q));
@@ -71,7 +72,7 @@ nb::tuple controller_step(ControllerHandle& c, const InF& q, double dt) {
   std::copy(r.velocity.begin(), r.velocity.end(), velocity.data());
   return nb::make_tuple(next.to_frozen(), velocity.to_frozen(), r.status, r.clearance, r.pair,
                         r.distance, r.position_error, r.orientation_error, r.joint_error, r.blend, r.n_boolean,
-                        r.n_distance);
+                        r.n_distance, r.horizon, r.separation, r.protective_distance, r.speed_scale);
 }
 
 }  // namespace
@@ -81,7 +82,13 @@ void bind_reactive(nb::module_& m) {
       .value("MOVING", ReactiveStatus::kMoving)
       .value("REACHED", ReactiveStatus::kReached)
       .value("BLOCKED", ReactiveStatus::kBlocked)
-      .value("LOCAL_MINIMUM", ReactiveStatus::kLocalMinimum);
+      .value("LOCAL_MINIMUM", ReactiveStatus::kLocalMinimum)
+      .value("EVADING", ReactiveStatus::kEvading);
+
+  nb::enum_<ReactiveRule>(m, "ReactiveRule")
+      .value("BACKUP", ReactiveRule::kBackup)
+      .value("STOP", ReactiveRule::kStop)
+      .value("NONE", ReactiveRule::kNone);
 
   nb::class_<ReactiveGoal>(m, "ReactiveGoal");
   m.def("joint_goal", &joint_goal, "world"_a, "q"_a, "tolerance"_a);
@@ -103,7 +110,9 @@ void bind_reactive(nb::module_& m) {
       .def_rw("null_gain", &ReactiveOptions::null_gain)
       .def_rw("stall_speed", &ReactiveOptions::stall_speed)
       .def_rw("stall_time", &ReactiveOptions::stall_time)
-      .def_rw("max_samples", &ReactiveOptions::max_samples);
+      .def_rw("max_samples", &ReactiveOptions::max_samples)
+      .def_rw("rule", &ReactiveOptions::rule)
+      .def_rw("backup_horizon", &ReactiveOptions::backup_horizon);
 
   nb::class_<ControllerHandle>(m, "ReactiveController")
       .def(nb::new_(&make_controller), "world"_a, "options"_a, "goal"_a, "lower"_a, "upper"_a, "max_velocity"_a,

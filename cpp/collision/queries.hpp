@@ -177,6 +177,55 @@ class PosedWorld {
   // World pose of link l in this configuration.
   Pose link_pose(int l) const { return lanes_ == 1 ? s_.link[l].lane(0) : s_.links[l].lane(lane_); }
 
+  const CollisionWorld& world() const { return w_; }
+  // Robot body m's bounding sphere in this configuration: its centre and radius [m].
+  Vec3 body_centre(int m) const { return centre(m); }
+  double body_radius(int m) const { return robot_radius(m); }
+
+  // Signed distance of robot body m and static body s translated by `shift` [m] (the obstacle where
+  // it will be after moving by it), or kAbove once surely above `cutoff`. No warm start.
+  DistanceResult shifted_distance(int m, int s, Vec3 shift, double cutoff) {
+    PosedBody b = static_body(s);
+    Pose moved = *b.pose;
+    moved.m[3] += shift.x, moved.m[7] += shift.y, moved.m[11] += shift.z;
+    b.pose = &moved;
+    b.id = -1;
+    PosedBody a = robot_body(m);
+    a.id = -1;
+    return distance(a, b, true, cutoff, s_.pair);
+  }
+
+  // Calls visit(s, wp) for each static body s of a moving obstacle (speed bound > 0) that has world
+  // pair wp with robot body m and lies under a tree node whose box comes within `thr` [m] of m's
+  // bounding sphere; nodes over static obstacles only are skipped whole. visit may lower thr (a
+  // nearest search: the nearer child is visited first).
+  template <class Visit>
+  void visit_moving(int m, double& thr, Visit&& visit) {
+    const ObstacleTree& tree = w_.tree;
+    if (tree.empty() || !w_.has_world[m]) return;
+    const Aabb mb = aabb_of_sphere(centre(m), robot_radius(m));
+    int32_t* stack = s_.stack;
+    stack[0] = 0;
+    int sp = 1;
+    while (sp > 0) {
+      const int i = stack[--sp];
+      if (!(tree.speed[i] > 0.0) || far_apart(gap2(tree.box[i], mb), thr)) continue;
+      if (!tree.is_leaf(i)) {
+        const int a = 2 * i + 1, b = 2 * i + 2;
+        const bool a_first = gap2(tree.box[a], mb) <= gap2(tree.box[b], mb);
+        stack[sp++] = a_first ? b : a;
+        stack[sp++] = a_first ? a : b;
+        continue;
+      }
+      for (int k = tree.first[i]; k < tree.last[i]; ++k) {
+        const int s = tree.item[k];
+        if (!(w_.static_speed[s] > 0.0)) continue;
+        const int wp = w_.world_pair(s, m);
+        if (wp >= 0) visit(s, wp);
+      }
+    }
+  }
+
   // Signed distance and witnesses of every pair of the scope; a pair whose bounding spheres are
   // farther apart than cutoff[p] (nullptr: none) gets inf and NaN witnesses instead.
   void all_distances(Scope scope, const double* cutoff, double* d, double* pa, double* pb);

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <mutex>
 #include <shared_mutex>
 #include <stdexcept>
@@ -33,10 +34,17 @@ struct BodyPair {
 // One obstacle: its bodies in its own frame, its world pose, its speed bound [m/s] and the robot
 // bodies it is checked against (an obstacle allowed to touch a link is not checked against it).
 // A point cloud keeps only its sphere centres (obstacle frame) and radius, in place of `bodies`.
+// `acceleration` bounds how fast the velocity of any of its points changes [m/s^2] (inf: no bound
+// declared); `velocity` is a tracker's measurement of its velocity [m/s] at its pose, when
+// `tracked`; `shape_version` counts the times its bodies were replaced.
 struct Obstacle {
   BodySet bodies;
   Pose pose;
   double speed = 0.0;
+  double acceleration = std::numeric_limits<double>::infinity();
+  Vec3 velocity;
+  bool tracked = false;
+  uint64_t shape_version = 0;
   std::vector<int32_t> checked;
   std::vector<Vec3> sphere_centres;
   double sphere_radius = 0.0;
@@ -70,11 +78,16 @@ class CollisionWorld {
     rebuild();
   }
 
-  // Obstacle `index` gets the world pose `pose`; nothing else is rebuilt.
-  void move_obstacle(int index, const Pose& pose) {
+  // Obstacle `index` gets the world pose `pose` and, when `velocity` is given, a tracker's velocity
+  // [m/s] (else none: the velocity is to be estimated from its poses); nothing else is rebuilt.
+  void move_obstacle(int index, const Pose& pose, const Vec3* velocity = nullptr) {
     std::unique_lock<std::shared_mutex> lock(mutex);
     check_index(index);
+    if (velocity && !(std::isfinite(velocity->x) && std::isfinite(velocity->y) && std::isfinite(velocity->z)))
+      throw std::invalid_argument("an obstacle's velocity must be finite");
     obstacles[index].pose = pose;
+    obstacles[index].tracked = velocity != nullptr;
+    if (velocity) obstacles[index].velocity = *velocity;
     place_obstacle(index);
     tree.refit(obstacle_begin[index], obstacle_begin[index + 1], static_centre, static_radius);
   }
@@ -87,6 +100,7 @@ class CollisionWorld {
     check_index(index);
     obstacles[index].bodies = bodies;  // copy-assignment reuses the old bodies' storage
     obstacles[index].sphere_centres.clear();
+    ++obstacles[index].shape_version;
     rebuild();
   }
 
@@ -101,6 +115,7 @@ class CollisionWorld {
     o.sphere_centres.resize(n);
     for (size_t i = 0; i < n; ++i) o.sphere_centres[i] = {xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]};
     o.sphere_radius = radius;
+    ++o.shape_version;
     rebuild();
   }
 
@@ -184,6 +199,7 @@ class CollisionWorld {
  private:
   void validate(const Obstacle& o) const {
     if (!(o.speed >= 0.0) || !std::isfinite(o.speed)) throw std::invalid_argument("speed bounds must be finite and >= 0");
+    if (!(o.acceleration >= 0.0)) throw std::invalid_argument("acceleration bounds must be >= 0 (inf: none)");
     std::vector<char> seen(robot.bodies.size(), 0);
     for (int32_t a : o.checked) {
       if (a < 0 || a >= robot.size()) throw std::invalid_argument("obstacle checked against a robot body that does not exist");

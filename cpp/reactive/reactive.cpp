@@ -25,6 +25,15 @@ constexpr double kLimitBand = 1e-3;
 constexpr int kLimitRounds = 3;
 // [m] below a distance found, for its error (GJK's is below 1e-12 + 1e-10 of the distance)
 constexpr double kDistanceSlack = 1e-9;
+// [m] a retreat's record is certified in pieces along which no robot body point moves farther.
+constexpr double kChunkSweep = 0.08;
+// Windows a retreat's check may take (each poses a configuration); past them the retreat counts as
+// certified only as far as it got.
+constexpr int kRetreatWindows = 24;
+// Ticks each backup window is widened by on both sides (the braking tick count's rounding).
+constexpr int kWindowSlack = 4;
+// [m] how far separation monitoring looks for the nearest moving obstacle.
+constexpr double kSeparationRange = 2.0;
 
 void expect_joints(const std::vector<double>& v, int n, const char* what) {
   if (static_cast<int>(v.size()) != n) throw std::invalid_argument(std::string(what) + " must have n_dof values");
@@ -38,10 +47,6 @@ double ReactiveController::stop_time(const std::vector<double>& v) const {
   for (size_t i = 0; i < v.size(); ++i) t = std::max(t, std::fabs(v[i]) / o_.max_acceleration[i]);
   return t;
 }
-
-namespace {
-
-}  // namespace
 
 ReactiveController::ReactiveController(std::shared_ptr<const CollisionWorld> world, ReactiveOptions options,
                                        ReactiveGoal goal)
@@ -117,6 +122,9 @@ void ReactiveController::reset() {
   stalled_ = 0.0;
   seen_pose_.clear();
   warm_layout_.reset();
+  reach_.forget();
+  record_.stop();
+  committed_.valid = false;
 }
 
 void ReactiveController::attraction(const PosedWorld& pw, const double* q, ReactiveStep& out) {
@@ -306,11 +314,12 @@ bool ReactiveController::certified(const double* q, const std::vector<double>& v
   // the distances repulsion found at q settle some steps without a query
   const double needed = o_.padding + kContactTol + kDistanceSlack;
   if (stop == 0.0) {  // at rest: free while the obstacles move for dt?
-    if (rest_bound(dt) > needed) return true;
+    const double horizon = o_.rule == ReactiveRule::kStop ? dt : 0.0;
+    if (rest_bound(horizon) > needed) return true;
     QueryScratch& s = thread_scratch(w);
     pose_chunk<1>(w, s, q, 1);
     PosedWorld posed(w, s, 1, 0);
-    posed.set_horizon(dt);
+    posed.set_horizon(horizon);
     ++out.n_boolean;
     return !posed.any_collision(o_.scope, o_.padding);
   }
@@ -320,9 +329,12 @@ bool ReactiveController::certified(const double* q, const std::vector<double>& v
     end_[i] = q[i] + v[i] * reach;
     if (end_[i] < o_.lower[i] || end_[i] > o_.upper[i]) return false;
   }
-  if (rest_bound(dt + stop) > needed && distance_bound(q, end_.data(), dt + stop) > needed) return true;
+  // rule kStop grows the moving obstacles by their speed bounds over the motion; under kBackup their
+  // reachable sets are the backups' business, and the motion is checked against them as they are
+  const double horizon = o_.rule == ReactiveRule::kStop ? dt + stop : 0.0;
+  if (rest_bound(horizon) > needed && distance_bound(q, end_.data(), horizon) > needed) return true;
   // the time at t along q -> end is at most (dt + stop) t: constant speed, then braking (convex in t)
-  checker_.set_horizon(dt + stop);
+  checker_.set_horizon(horizon);
   const SegmentResult r = checker_.check(q, end_.data());
   out.n_boolean += r.n_boolean;
   out.n_distance += r.n_distance;
@@ -355,6 +367,166 @@ double ReactiveController::distance_bound(const double* q, const double* end, do
   return bound;
 }
 
+void ReactiveController::line_sweep(const double* a, const double* b, std::vector<double>& out) const {
+  const CollisionWorld& w = *world_;
+  const int n = w.kin.n_dof, L = w.kin.n_links;
+  out.assign(w.robot.size(), 0.0);
+  for (int m = 0; m < w.robot.size(); ++m) {
+    const int l = w.body_link[m];
+    double s = 0.0;
+    for (int i = 0; i < n; ++i) s += std::fabs(b[i] - a[i]) * w.link_rates[static_cast<size_t>(i) * L + l];
+    out[m] = s;
+  }
+}
+
+int ReactiveController::brake(const double* from, const std::vector<double>& v, double dt,
+                              std::vector<double>& stop) const {
+  const int n = world_->kin.n_dof;
+  const double T0 = stop_time(v);
+  stop.assign(from, from + n);
+  double f = 1.0;
+  int ticks = 0;
+  while (f > 0.0) {  // as the braking velocity: keep 1 - dt / T of the command while T > dt
+    const double T = f * T0;
+    f = T > dt ? f * (1.0 - dt / T) : 0.0;
+    for (int i = 0; i < n; ++i) stop[i] += f * v[i] * dt;
+    ++ticks;
+  }
+  return ticks;
+}
+
+double ReactiveController::window(const double* key, const double* margin, const double* offset, double t0,
+                                  double t1) {
+  if (t1 <= t0) return t1;
+  const double clearance = o_.padding + kContactTol + kDistanceSlack;
+  const double until = reach_.undirected_window(margin, offset, clearance, t0, t1);
+  if (until <= t0 || !reach_.any_directed()) return until;
+  const CollisionWorld& w = *world_;
+  QueryScratch* s = &posed_q_;  // q is posed once a tick
+  if (key != posed_key_) {
+    s = &thread_scratch(w);
+    pose_chunk<1>(w, *s, key, 1);
+  }
+  PosedWorld pw(w, *s, 1, 0);
+  return reach_.directed_window(pw, margin, clearance, t0, until);
+}
+
+double ReactiveController::backup_horizon(const double* q, const std::vector<double>& v, double dt, int lead,
+                                          Backup kind) {
+  const int n = world_->kin.n_dof, B = world_->robot.size();
+  const double H = o_.backup_horizon, slack = kWindowSlack * dt;
+  end_.resize(n);
+  for (int i = 0; i < n; ++i) end_[i] = q[i] + lead * v[i] * dt;
+  const int ticks = brake(end_.data(), v, dt, stop_);
+  line_sweep(q, stop_.data(), sweep_);  // q -> q + lead v dt -> the stop: one straight line
+  // on the line: the lead tick, braking (and, retreating, the way back to q along it)
+  const double t_line = (kind == Backup::kHold ? 1 : 2) * (lead + ticks) * dt;
+  zero_.assign(B, 0.0);
+  // first, the whole backup as near q: within the line's sweep, and the record's as far as the
+  // retreat gets by H (cheap, and enough while the obstacles are far)
+  offset_ = sweep_;
+  if (kind == Backup::kRetreat) {
+    const int K = record_.segments();
+    const int back = std::clamp(K - static_cast<int>(std::ceil((H - t_line + slack) / dt)), 0, K);
+    for (int m = 0; m < B; ++m) offset_[m] = std::max(offset_[m], record_.sweep(K)[m] - record_.sweep(back)[m]);
+  }
+  if (window(q, offset_.data(), zero_.data(), 0.0, H) >= H) return H;
+  const double line_end = std::min(H, t_line + slack);
+  const double h = window(q, sweep_.data(), zero_.data(), 0.0, line_end);
+  if (h < line_end || line_end >= H) return h;
+  if (kind == Backup::kRetreat) return retreat_horizon(t_line, dt, H);
+  return window(stop_.data(), zero_.data(), sweep_.data(), std::max(0.0, t_line - slack), H);
+}
+
+double ReactiveController::retreat_horizon(double t, double dt, double until) {
+  const int B = world_->robot.size();
+  const double slack = kWindowSlack * dt;
+  const int K = record_.segments();
+  std::vector<double>& margin = sweep_;
+  margin.resize(B);
+  offset_.resize(B);
+  auto spread = [&](int a, int b) {  // the most a body point moves along the record from R_a to R_b
+    double most = 0.0;
+    for (int m = 0; m < B; ++m) most = std::max(most, record_.sweep(b)[m] - record_.sweep(a)[m]);
+    return most;
+  };
+  // Pieces R_j .. R_e of the record, replayed from R_e at time t: first as far back as no body point
+  // moves more than kChunkSweep; a piece not certified whole is halved (its later half replayed first)
+  // down to single segments.
+  int e = K, budget = kRetreatWindows;
+  while (e > 0 && t < until) {
+    int j = e - 1;
+    while (j > 0 && spread(j - 1, e) <= kChunkSweep) --j;
+    pieces_.assign(1, {j, e});
+    while (!pieces_.empty() && t < until) {
+      const auto [lo, hi] = pieces_.back();
+      pieces_.pop_back();
+      const int mid = (lo + hi) / 2;
+      for (int m = 0; m < B; ++m) {
+        margin[m] = std::max(record_.sweep(hi)[m] - record_.sweep(mid)[m], record_.sweep(mid)[m] - record_.sweep(lo)[m]);
+        offset_[m] = record_.sweep(K)[m] - record_.sweep(mid)[m];  // along the record from q
+      }
+      if (budget-- == 0) return t;
+      const double t0 = std::max(0.0, t - slack), t_end = t + (hi - lo) * dt, end = std::min(until, t_end + slack);
+      const double h = window(record_.config(mid), margin.data(), offset_.data(), t0, end);
+      if (h >= end) {
+        t = t_end;
+        continue;
+      }
+      if (hi - lo == 1) return h;
+      pieces_.push_back({lo, mid});  // replayed second
+      pieces_.push_back({mid, hi});  // replayed first
+    }
+    e = j;
+  }
+  if (t >= until) return until;
+  zero_.assign(B, 0.0);
+  for (int m = 0; m < B; ++m) offset_[m] = record_.sweep(K)[m] - record_.sweep(0)[m];
+  return window(record_.config(0), zero_.data(), offset_.data(), std::max(0.0, t - slack), until);
+}
+
+double ReactiveController::protective_distance(const double* q, const std::vector<double>& v, double dt) const {
+  const int n = world_->kin.n_dof;
+  const double T = stop_time(v);
+  std::vector<double> end(q, q + n), sweep;
+  for (int i = 0; i < n; ++i) end[i] += v[i] * (dt + 0.5 * T);
+  line_sweep(q, end.data(), sweep);
+  const Separation& sep = reach_.separation();
+  const double robot = sep.body >= 0 ? sweep[sep.body] : *std::max_element(sweep.begin(), sweep.end());
+  const double vh = sep.obstacle >= 0 ? reach_.reach(sep.obstacle).speed : reach_.max_speed();
+  return vh * (dt + T) + robot + o_.padding;
+}
+
+double ReactiveController::separation_scale(const double* q, double dt) const {
+  const Separation& sep = reach_.separation();
+  if (sep.body < 0) return 1.0;
+  const int n = world_->kin.n_dof;
+  const double T = stop_time(desired_);
+  if (!(T > 0.0)) return 1.0;
+  std::vector<double> end(q, q + n), sweep;
+  for (int i = 0; i < n; ++i) end[i] += desired_[i] * (dt + 0.5 * T);
+  line_sweep(q, end.data(), sweep);
+  // S_p(s) for s desired_: v_h (dt + s T) + s sigma (dt + s T / 2) / (dt + T / 2) + padding
+  const double sigma = sweep[sep.body], vh = reach_.reach(sep.obstacle).speed;
+  const double a = sigma * 0.5 * T / (dt + 0.5 * T), b = vh * T + sigma * dt / (dt + 0.5 * T);
+  const double c = vh * dt + o_.padding - sep.distance;
+  if (a + b + c <= 0.0) return 1.0;
+  if (c >= 0.0) return 0.0;
+  return a > 0.0 ? (-b + std::sqrt(b * b - 4.0 * a * c)) / (2.0 * a) : -c / b;
+}
+
+void ReactiveController::keep_record(const double* q, double dt, bool popped) {
+  if (popped) {
+    record_.pop();
+    return;
+  }
+  std::vector<double>& to = popped_;
+  const int n = world_->kin.n_dof;
+  to.resize(n);
+  for (int i = 0; i < n; ++i) to[i] = q[i] + candidate_[i] * dt;
+  record_.append(*world_, candidate_.data(), dt, to.data());
+}
+
 ReactiveStep ReactiveController::step(const double* q, double dt) {
   if (!(dt > 0.0) || !std::isfinite(dt)) throw std::invalid_argument("dt must be a finite time > 0 s");
   const CollisionWorld& w = *world_;
@@ -365,7 +537,16 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
     warm_layout_ = w.layout;
   }
   const WarmStartScope warm(thread_scratch(w), warm_);
+  reach_.observe(w, seen_dt_);
   observe_obstacles(dt);
+  const bool backup = o_.rule == ReactiveRule::kBackup;
+  if (backup && (!record_.started() || record_layout_ != w.layout || !record_.at_end(q) ||
+                 (record_.segments() > 0 && record_.dt() != dt))) {
+    // a new haven: the record (and what was certified from it) does not hold from here
+    record_.restart(w, q);
+    record_layout_ = w.layout;
+    committed_.valid = false;
+  }
   ReactiveStep out;
   desired_.assign(n, 0.0);
   {
@@ -374,6 +555,12 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
     PosedWorld pw(w, s, 1, 0);
     attraction(pw, q, out);
     repulsion(pw, out);
+    reach_.measure(pw, kSeparationRange);
+  }
+  if (backup && reach_.any_directed()) {
+    posed_q_.fit(w);
+    pose_chunk<1>(w, posed_q_, q, 1);
+    posed_key_ = q;
   }
   damp();
   double desired_speed = 0.0;
@@ -382,37 +569,104 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
     desired_speed = std::max(desired_speed, std::fabs(desired_[i]));
   }
   limit(q, dt);
+  if (backup) {  // speed and separation monitoring
+    out.speed_scale = separation_scale(q, dt);
+    if (out.speed_scale < 1.0) {
+      for (int i = 0; i < n; ++i) desired_[i] *= out.speed_scale;
+      limit(q, dt);
+    }
+  }
   // braking along the line of the last command, as fast as the acceleration limits allow
   const double stop = stop_time(velocity_);
   const double keep = stop > dt ? 1.0 - dt / stop : 0.0;
   braking_.resize(n);
   for (int i = 0; i < n; ++i) braking_[i] = keep * velocity_[i];
-  bool found = false;
+  const double H = o_.backup_horizon;
+  bool found = false, popped = false;
+  Backup kind = Backup::kHold;
+  // the step whose backup is certified longest, when none is for H: its blend, backup and horizon
+  double best = -kInf, best_blend = 0.0;
+  Backup best_kind = Backup::kHold;
   candidate_.resize(n);
   for (double blend : kBlends) {
     for (int i = 0; i < n; ++i) candidate_[i] = braking_[i] + blend * (desired_[i] - braking_[i]);
-    if (certified(q, candidate_, dt, out)) {
+    if (o_.rule == ReactiveRule::kNone || certified(q, candidate_, dt, out)) {
       out.blend = blend;
+      if (!backup) {
+        found = true;
+        break;
+      }
+      const double h = backup_horizon(q, candidate_, dt, 1, Backup::kHold);
+      if (h >= H) {
+        found = true, kind = Backup::kHold, out.horizon = h;
+        break;
+      }
+      // a retreat is tried after the desired step and after braking (it costs a walk along the record)
+      const double r = blend == 1.0 || blend == 0.0 ? backup_horizon(q, candidate_, dt, 1, Backup::kRetreat) : -kInf;
+      if (r >= H) {
+        found = true, kind = Backup::kRetreat, out.horizon = r;
+        break;
+      }
+      // rest is chosen only when it is the safest: ties go to the larger blend, then to the retreat
+      if (std::max(h, r) > best) best = std::max(h, r), best_blend = blend, best_kind = r >= h ? Backup::kRetreat : Backup::kHold;
+    }
+  }
+  if (found && backup) {
+    committed_ = {true, kind, false, clock_ + out.horizon};
+  } else if (backup) {
+    // evading: the step, or the committed backup's tail, certified longest; the tail keeps its
+    // certificate (its motion is the backup of its kind from here, or the record's replay)
+    const bool replaying = committed_.valid && committed_.kind == Backup::kRetreat && committed_.popping;
+    double tail = committed_.valid ? committed_.until - clock_ : -kInf;
+    if (replaying) tail = std::max(tail, retreat_horizon(0.0, dt, H));
+    const bool keep = tail > best;
+    if (std::max(tail, best) > -kInf) {
       found = true;
-      break;
+      out.status = ReactiveStatus::kEvading;
+      out.horizon = std::max(0.0, std::max(tail, best));
+      const Backup chosen = keep ? committed_.kind : best_kind;
+      const double blend = keep ? 0.0 : best_blend;
+      const bool pop = (keep && replaying) || (chosen == Backup::kRetreat && blend == 0.0 && stop_time(velocity_) == 0.0);
+      out.blend = blend;
+      if (pop) {
+        const int K = record_.segments();
+        popped = K > 0;
+        for (int i = 0; i < n; ++i) candidate_[i] = popped ? -record_.velocity(K - 1)[i] : 0.0;
+      } else {
+        for (int i = 0; i < n; ++i) candidate_[i] = braking_[i] + blend * (desired_[i] - braking_[i]);
+      }
+      bool at_rest = true;
+      for (int i = 0; i < n; ++i) at_rest = at_rest && candidate_[i] == 0.0;
+      committed_ = {true, chosen, chosen == Backup::kRetreat && blend == 0.0 && (pop || at_rest), clock_ + out.horizon};
     }
   }
   if (!found) {
     std::fill(candidate_.begin(), candidate_.end(), 0.0);
     out.blend = 0.0;
     out.status = ReactiveStatus::kBlocked;
+    committed_.valid = false;
   }
   out.velocity = candidate_;
   out.q.resize(n);
-  for (int i = 0; i < n; ++i) out.q[i] = q[i] + candidate_[i] * dt;
+  if (popped) {
+    const double* back = record_.config(record_.segments() - 1);
+    out.q.assign(back, back + n);
+  } else {
+    for (int i = 0; i < n; ++i) out.q[i] = q[i] + candidate_[i] * dt;
+  }
   out.clearance = distance_bound(q, out.q.data(), 0.0);
+  out.separation = reach_.separation().distance;
+  out.protective_distance = protective_distance(q, candidate_, dt);
   if (out.status == ReactiveStatus::kMoving) {
     stalled_ = desired_speed < o_.stall_speed ? stalled_ + dt : 0.0;
     if (stalled_ >= o_.stall_time) out.status = ReactiveStatus::kLocalMinimum;
   } else if (out.status == ReactiveStatus::kReached) {
     stalled_ = 0.0;
   }
+  if (backup) keep_record(q, dt, popped);
   velocity_ = candidate_;
+  clock_ += dt;
+  posed_key_ = nullptr;
   return out;
 }
 

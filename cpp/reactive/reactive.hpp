@@ -18,29 +18,45 @@
 // is never held back. The speed bounds themselves enter only the safety rule: an obstacle at rest
 // repels as a static one, however fast it may move.
 //
-// Safety. A step with velocity v over dt is taken only if the straight motion from q through
-// q + v dt to where the arm stops when braking along the same line at its acceleration limits
-// (T = max_i |v_i| / a_i, stopping point q + v (dt + T / 2)) is certified free against every
-// obstacle grown by its speed bound times (dt + T). Certifying the stop too keeps a certified step
-// available at the next tick (the braking one) as long as the obstacles keep their bounds and the
-// arm follows the commands. Candidates, first certified wins: the desired velocity, then blends of
-// it with the braking velocity, then braking alone; if none is certified the arm is commanded to
-// rest (velocity 0, status blocked), the one case where the acceleration limit gives way.
+// Safety (rule kBackup, the default). A step is taken only if, after it, the arm keeps a certified
+// way out: a backup motion free over the next `backup_horizon` seconds against every moving
+// obstacle's forward-reachable set (reach.hpp, reach_certifier.hpp). Backups: hold (brake along the
+// step's line at the acceleration limits, then rest) and retreat (brake, then replay the record of
+// certified motion backwards toward the haven it started from, record.hpp, then rest there). The
+// step and its stop are certified free of the static obstacles and of self-collision by the exact
+// segment check; the record is made of such steps. When no goal-seeking step keeps a backup for
+// the whole horizon the arm executes the backup certified longest (kEvading), the backup it is
+// committed to counting with the certificate it was given. Candidates, first kept wins: the desired
+// velocity, blends of it with the braking velocity, braking alone.
+// Rule kStop (the rule before it): a step is taken if its motion and the stop after it are free
+// against every obstacle grown by its speed bound times (dt + T), T the stop time; if none is, the
+// arm is commanded to rest (kBlocked), the one case where the acceleration limit gives way.
+// Rule kNone: the field alone, nothing certified (for comparison).
+// Speed and separation monitoring (ISO/TS 15066): the protective separation distance of the
+// commanded velocity, v_h (dt + T) + the stop distance of the robot body nearest a moving obstacle
+// + padding, v_h that obstacle's speed bound, is reported beside the separation; under kBackup the
+// desired velocity is scaled down until it is no more than the separation.
 #pragma once
 
 #include <cstdint>
 #include <memory>
 #include <optional>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "planning/inverse_kinematics.hpp"
 #include "collision/motion.hpp"
 #include "collision/world.hpp"
+#include "reactive/reach_certifier.hpp"
+#include "reactive/record.hpp"
 
 namespace fieldplan {
 
-enum class ReactiveStatus : int32_t { kMoving = 0, kReached = 1, kBlocked = 2, kLocalMinimum = 3 };
+enum class ReactiveStatus : int32_t { kMoving = 0, kReached = 1, kBlocked = 2, kLocalMinimum = 3, kEvading = 4 };
+
+// The safety rule a step follows (see above).
+enum class ReactiveRule : int32_t { kBackup = 0, kStop = 1, kNone = 2 };
 
 // A joint configuration, or a link pose.
 struct ReactiveGoal {
@@ -65,6 +81,8 @@ struct ReactiveOptions {
   double stall_speed = 1e-3;    // [rad/s] below this the field is at rest
   double stall_time = 0.5;      // [s] at rest short of the goal this long: a local minimum
   int64_t max_samples = 1024;   // per certified step
+  ReactiveRule rule = ReactiveRule::kBackup;
+  double backup_horizon = 1.0;  // [s] a step keeps a backup certified this long (kBackup)
   std::vector<double> lower, upper, max_velocity, max_acceleration, rest;  // per joint
   std::vector<char> movable;                                               // per joint
 };
@@ -77,6 +95,10 @@ struct ReactiveStep {
   double distance = 0.0;   // [m] its signed distance at q
   double position_error = 0.0, orientation_error = 0.0, joint_error = 0.0;  // at q
   double blend = 1.0;      // fraction of the desired velocity the step kept (0: braking or rest)
+  double horizon = 0.0;    // [s] the step and the backup after it are certified free this long (kBackup)
+  double separation = std::numeric_limits<double>::infinity();  // [m] to the nearest moving obstacle
+  double protective_distance = 0.0;  // [m] ISO/TS 15066 protective separation distance of the command
+  double speed_scale = 1.0;          // the factor separation monitoring kept of the desired velocity
   int64_t n_boolean = 0, n_distance = 0;
 };
 
@@ -120,6 +142,29 @@ class ReactiveController {
   // The same with the arm at rest at q: no more than distance_bound of any motion from q.
   double rest_bound(double horizon) const;
 
+  // The backups (rule kBackup). A candidate velocity v is commanded for one tick from q (lead 1), or
+  // not (lead 0: the arm brakes from its last command v), then the arm brakes along v's line.
+  enum class Backup : int32_t { kHold, kRetreat };
+  // [s] how long the backup after such a tick stays certified (up to backup_horizon).
+  double backup_horizon(const double* q, const std::vector<double>& v, double dt, int lead, Backup kind);
+  // [s] how long replaying the record backwards from its end, starting t seconds from now, stays
+  // certified (up to `until`).
+  double retreat_horizon(double t, double dt, double until);
+  // [s] window [t0, t1] certified with the arm within margin of configuration `key` (posed here),
+  // itself within offset of q (per robot body, [m]).
+  double window(const double* key, const double* margin, const double* offset, double t0, double t1);
+  // Per robot body: how far its points move [m] along the straight motion a -> b (link rates).
+  void line_sweep(const double* a, const double* b, std::vector<double>& out) const;
+  // Braking from velocity v at `from` (as the braking velocity does, tick by tick): the ticks until
+  // the command is 0 (counting that one), the stop point into `stop`.
+  int brake(const double* from, const std::vector<double>& v, double dt, std::vector<double>& stop) const;
+  // The factor separation monitoring keeps of the desired velocity, and the protective distance [m]
+  // of velocity v from q.
+  double protective_distance(const double* q, const std::vector<double>& v, double dt) const;
+  double separation_scale(const double* q, double dt) const;
+  // The record after this step's command (appended, or popped by a retreat).
+  void keep_record(const double* q, double dt, bool popped);
+
   std::shared_ptr<const CollisionWorld> world_;
   ReactiveOptions o_;
   ReactiveGoal goal_;
@@ -141,6 +186,23 @@ class ReactiveController {
   std::vector<Pose> seen_pose_, last_pose_;
   uint64_t seen_generation_ = 0;
   double seen_dt_ = 0.0, motion_rate_ = 0.0;
+  // Rule kBackup: the moving obstacles' reachable sets, the certified motion so far, the backup the
+  // arm is committed to (`until` [s] on the controller's clock: certified free until then; popping:
+  // a retreat replaying the record).
+  ReachCertifier reach_;
+  MotionRecord record_;
+  struct Commitment {
+    bool valid = false;
+    Backup kind = Backup::kHold;
+    bool popping = false;
+    double until = 0.0;
+  } committed_;
+  double clock_ = 0.0;  // [s] the sum of the steps' dt
+  uint64_t record_layout_ = 0;
+  std::vector<double> stop_, sweep_, offset_, zero_, popped_;
+  std::vector<std::pair<int, int>> pieces_;  // of the record, still to certify
+  QueryScratch posed_q_;              // the robot posed at this step's q ...
+  const double* posed_key_ = nullptr;  // ... which is here
 };
 
 }  // namespace fieldplan

@@ -32,7 +32,9 @@ GOAL = (-0.4709, 1.0543, 0.0, 1.1658, 0.0, 0.9215, 0.0)
 @dataclass(frozen=True)
 class MovingObstacle:
     """``shape`` starting at ``start`` (3,) [m], moving at ``velocity`` (3,) [m/s] from ``t_start``
-    to ``t_stop`` [s] and resting otherwise; it declares ``max_speed`` [m/s] (default its speed)."""
+    and resting from ``t_stop`` [s] on where constant speed would have taken it by ``t_stop``;
+    it starts and stops at its ``max_acceleration`` [m/s^2] (declared; default none: at once),
+    centred on those times. It declares ``max_speed`` [m/s] (default its speed)."""
 
     name: str
     shape: Shape
@@ -41,11 +43,25 @@ class MovingObstacle:
     t_start: float = 0.0
     t_stop: float = np.inf
     max_speed: float | None = None
+    max_acceleration: float | None = None
 
     def position(self, t: float) -> np.ndarray:
         """(3,) position [m] at time t [s]."""
-        moving = np.clip(t, self.t_start, self.t_stop) - self.t_start
-        return np.asarray(self.start, dtype=float) + moving * np.asarray(self.velocity, dtype=float)
+        return np.asarray(self.start, dtype=float) + self._travel(t) * np.asarray(self.velocity, dtype=float)
+
+    def _travel(self, t: float) -> float:
+        """[s] the time at constant speed the obstacle's displacement at t is worth."""
+        speed = float(np.linalg.norm(self.velocity))
+        a = self.max_acceleration
+        ramp = 0.0 if a is None or speed == 0.0 else speed / a  # [s] to reach or leave its speed
+        def ramped(t: float, edge: float) -> float:  # the constant-speed time past `edge`, ramped
+            x = t - (edge - 0.5 * ramp)
+            if x <= 0.0:
+                return 0.0
+            if x >= ramp:
+                return x - 0.5 * ramp
+            return 0.5 * x * x / ramp
+        return ramped(t, self.t_start) - ramped(t, self.t_stop)
 
     @property
     def declared_speed(self) -> float:
@@ -91,6 +107,10 @@ class ScenarioRun:
     def blocked_ticks(self) -> int:
         return sum(s is ReactiveStatus.BLOCKED for s in self.statuses)
 
+    def evading_time(self) -> float:
+        """[s] spent executing a backup (``EVADING``)."""
+        return sum(s is ReactiveStatus.EVADING for s in self.statuses) * self.scenario.dt
+
 
 def demo_checker(obstacles=(), **checker_kw):
     """A checker for the bundled arm over the demo's table, with ``obstacles`` added at their starts."""
@@ -100,13 +120,17 @@ def demo_checker(obstacles=(), **checker_kw):
     scene = Scene()
     scene.add("table", Box((0.80, 1.40, 0.04)), position=(0.65, 0.0, -0.02))
     for ob in obstacles:
-        scene.add(ob.name, ob.shape, position=tuple(ob.position(0.0)), max_speed=ob.declared_speed)
+        scene.add(ob.name, ob.shape, position=tuple(ob.position(0.0)), max_speed=ob.declared_speed,
+                  max_acceleration=ob.max_acceleration)
     return CollisionChecker(demo_urdf_path(), srdf=demo_srdf_path(), scene=scene, **checker_kw)
 
 
 def scenarios() -> list[Scenario]:
-    """The scenario suite: a sphere crossing the pick motion at 0.1, 0.5 and 1 m/s, a box pushed
-    toward the arm, and a person-sized capsule walking past a pick toward a pose goal."""
+    """The scenario suite: a sphere crossing the pick motion at 0.1, 0.5 and 1 m/s and stopping in
+    it, a box pushed toward the arm, a person-sized capsule walking past a pick toward a pose goal,
+    and threats that keep moving: two balls crossing from opposite sides, a ball crossing the goal
+    (the arm waits, then goes), a slow ball above the motion that the arm passes under. Every
+    obstacle declares a speed and an acceleration bound it keeps (it starts and stops within it)."""
     out = []
     for speed in (0.1, 0.5, 1.0):
         # launched from where it reaches the tcp's path (x 0.55, y 0, z 0.1) about a second in
@@ -115,20 +139,40 @@ def scenarios() -> list[Scenario]:
         travel = offset + 0.2
         out.append(Scenario(
             f"sphere {speed:g} m/s",
-            f"a 6 cm sphere crossing the pick motion along x at {speed:g} m/s",
+            f"a 6 cm sphere crossing the pick motion along x at {speed:g} m/s and stopping in it",
             (MovingObstacle("ball", Sphere(0.06), (0.55 + offset, 0.0, 0.12), (-speed, 0.0, 0.0),
-                            t_stop=travel / speed),),
+                            t_stop=travel / speed, max_acceleration=1.0),),
             duration=max(8.0, travel / speed + 2.0)))
     out.append(Scenario(
         "box pushed",
         "a 16 cm box pushed toward the arm's path at 0.2 m/s, stopping 9 cm from the tcp's line",
         (MovingObstacle("crate", Box((0.16, 0.16, 0.16)), (1.0, 0.0, 0.08), (-0.2, 0.0, 0.0), t_start=0.0,
-                        t_stop=1.4),),))
+                        t_stop=1.4, max_acceleration=1.0),),))
     out.append(Scenario(
         "person walking",
         "a person-sized capsule (r 0.2 m, 1.4 m) walking past at 1 m/s while the arm reaches a pick pose",
-        (MovingObstacle("person", Capsule(0.2, 1.4), (1.05, 1.6, 0.9), (0.0, -1.0, 0.0)),),
+        (MovingObstacle("person", Capsule(0.2, 1.4), (1.05, 1.6, 0.9), (0.0, -1.0, 0.0), max_acceleration=2.0),),
         goal=Pose("tcp", (0.55, -0.28, 0.10), (1.0, 0.0, 0.0, 0.0), 1e-3, 1e-2), duration=14.0))
+    out.append(Scenario(
+        "two sides",
+        "two 6 cm balls coming to rest in the pick motion from opposite sides: one falling onto the "
+        "table at 0.6 m/s, one rolling in from the far edge at 0.5 m/s",
+        (MovingObstacle("above", Sphere(0.06), (0.65, 0.0, 1.02), (0.0, 0.0, -0.6), max_speed=1.0,
+                        max_acceleration=1.0, t_stop=1.57),
+         MovingObstacle("far", Sphere(0.06), (1.15, -0.05, 0.12), (-0.5, 0.0, 0.0), max_speed=1.0,
+                        max_acceleration=1.0, t_stop=1.4)),))
+    out.append(Scenario(
+        "goal crossed",
+        "a 7 cm ball crossing the goal at 0.3 m/s while the arm heads there: it waits, then goes",
+        (MovingObstacle("ball", Sphere(0.07), (0.55, -0.28 - 0.3 * 2.5, 0.12), (0.0, 0.3, 0.0), max_speed=1.0,
+                        max_acceleration=1.0, t_stop=3.5),),
+        duration=10.0))
+    out.append(Scenario(
+        "slow ball overtaken",
+        "a 6 cm ball drifting along the pick motion at 0.1 m/s, 25 cm beyond it: the arm overtakes it",
+        (MovingObstacle("drifter", Sphere(0.06), (0.80, 0.5, 0.12), (0.0, -0.1, 0.0), max_speed=1.0,
+                        max_acceleration=1.0),),
+        duration=10.0))
     return out
 
 

@@ -405,7 +405,7 @@ class CollisionChecker:
         # point clouds after the other obstacles: pairs list link-shape pairs, then link-point pairs
         obstacles.sort(key=lambda ob: isinstance(ob.shape, PointCloud))
         allowed: frozenset[tuple[str, str]] = scene.allowed if scene is not None else frozenset()
-        layout = (tuple((ob.name, ob.max_speed) for ob in obstacles), allowed)
+        layout = (tuple((ob.name, ob.max_speed, ob.max_acceleration) for ob in obstacles), allowed)
         if layout == self._layout:
             self._update_obstacles(obstacles)
         else:
@@ -433,8 +433,9 @@ class CollisionChecker:
                     entries = list(self._names.entries)
                     reshaped = True
                 entries[i] = dataclasses.replace(entries[i], n_bodies=n_bodies, cloud=isinstance(shape, PointCloud))
-            if ob.pose is not old.pose and ob.pose.tobytes() != old.pose.tobytes():  # bytes: cheapest compare
-                self._native.move_obstacle(i, ob.pose)
+            if (ob.pose is not old.pose and ob.pose.tobytes() != old.pose.tobytes()) \
+                    or ob.velocity is not old.velocity:  # bytes: cheapest compare
+                self._native.move_obstacle(i, ob.pose, ob.velocity)
             self._obstacles[i] = ob
         if reshaped:
             self._names = PairNames(self.pair_selection.active, self.body_links, entries)
@@ -459,6 +460,7 @@ class CollisionChecker:
             bodies,
             np.array([ob.pose for ob in obstacles]).reshape(-1, 4, 4),
             np.array([ob.max_speed for ob in obstacles], dtype=float),
+            np.array([np.inf if ob.max_acceleration is None else ob.max_acceleration for ob in obstacles], dtype=float),
             [e.checked for e in entries],
         )
         self._names = PairNames(self.pair_selection.active, links, entries)

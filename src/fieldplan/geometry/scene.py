@@ -313,6 +313,18 @@ _NAME_RESERVED = re.compile(r"[\[\]]")
 # --------------------------------------------------------------- obstacles
 
 
+def _velocity(name: str, velocity) -> np.ndarray:
+    """A read-only (3,) finite velocity [m/s], or a SceneError naming the obstacle."""
+    try:
+        v = np.array(velocity, dtype=float)
+    except (TypeError, ValueError):
+        v = np.full(1, np.nan)
+    if v.shape != (3,) or not np.isfinite(v).all():
+        raise SceneError(f"obstacle {name!r}: velocity must be 3 finite values [m/s], got {velocity!r}")
+    v.flags.writeable = False
+    return v
+
+
 @dataclass(frozen=True, eq=False)
 class Obstacle:
     """A named shape placed at ``pose`` = ``T_world_obstacle`` (4, 4), read-only.
@@ -320,12 +332,19 @@ class Obstacle:
     ``max_speed`` [m/s] bounds how fast any point of the obstacle moves (0: static). Motions
     certified over a time (the :class:`~fieldplan.ReactiveController`'s steps) treat the obstacle
     as grown by ``max_speed`` times that time, which holds every place it can reach meanwhile.
+    ``max_acceleration`` [m/s^2] bounds how fast the velocity of any of its points changes (None:
+    no bound declared); with it the controller bounds the obstacle's future as its estimated
+    motion plus what the bounds allow (docs/reactive.md). ``velocity`` (3,) [m/s]: a tracker's
+    measurement of its velocity at this pose (None: estimated from its poses), given to
+    :meth:`Scene.move`.
     """
 
     name: str
     shape: Shape
     pose: np.ndarray = field(default_factory=lambda: np.eye(4))
     max_speed: float = 0.0
+    max_acceleration: float | None = None
+    velocity: np.ndarray | None = None
 
     def __post_init__(self):
         _check_name(self.name)
@@ -334,6 +353,15 @@ class Obstacle:
                 or not np.isfinite(speed) or speed < 0:
             raise SceneError(f"obstacle {self.name!r}: max_speed must be a finite speed >= 0 m/s, got {speed!r}")
         object.__setattr__(self, "max_speed", float(speed))
+        accel = self.max_acceleration
+        if accel is not None:
+            if isinstance(accel, bool) or not isinstance(accel, (int, float, np.floating, np.integer)) \
+                    or not np.isfinite(accel) or accel < 0:
+                raise SceneError(f"obstacle {self.name!r}: max_acceleration must be a finite acceleration"
+                                 f" >= 0 m/s^2 or None, got {accel!r}")
+            object.__setattr__(self, "max_acceleration", float(accel))
+        if self.velocity is not None:
+            object.__setattr__(self, "velocity", _velocity(self.name, self.velocity))
         if not isinstance(self.shape, _SHAPE_TYPES):
             raise SceneError(
                 f"obstacle {self.name!r}: shape must be one of "
@@ -345,10 +373,11 @@ class Obstacle:
             raise type(exc)(f"obstacle {self.name!r}: {exc}") from exc
         object.__setattr__(self, "pose", readonly_copy(T))
 
-    def _placed(self, pose: np.ndarray) -> Obstacle:
-        """This obstacle at ``pose`` (4, 4), validated by the caller: nothing else is checked again."""
+    def _placed(self, pose: np.ndarray, velocity: np.ndarray | None = None) -> Obstacle:
+        """This obstacle at ``pose`` (4, 4), validated by the caller, with a tracker's ``velocity``
+        (validated by the caller) or none: nothing else is checked again."""
         ob = object.__new__(Obstacle)
-        ob.__dict__.update(self.__dict__, pose=readonly_copy(pose))
+        ob.__dict__.update(self.__dict__, pose=readonly_copy(pose), velocity=velocity)
         return ob
 
     @property
@@ -491,29 +520,33 @@ class Scene:
     # ------------------------------------------------------------ mutations
 
     def add(
-        self, name: str, shape: Shape, pose=None, *, position=None, quaternion=None, max_speed: float = 0.0
+        self, name: str, shape: Shape, pose=None, *, position=None, quaternion=None, max_speed: float = 0.0,
+        max_acceleration: float | None = None,
     ) -> Obstacle:
         """Add ``shape`` as obstacle ``name`` and return its record.
 
         Place it with ``pose`` (4, 4), or with ``position`` (3,) [m] and/or
         ``quaternion`` (x, y, z, w); nothing means the identity. ``max_speed``
-        [m/s]: the obstacle's declared speed bound (0: static; see
-        :class:`Obstacle`). A name already in the scene raises :class:`SceneError`.
+        [m/s]: the obstacle's declared speed bound (0: static); ``max_acceleration``
+        [m/s^2]: its declared acceleration bound (None: none; see :class:`Obstacle`).
+        A name already in the scene raises :class:`SceneError`.
         """
         T = self._pose_for(name, pose, position, quaternion)
-        ob = Obstacle(name, shape, T, max_speed)
+        ob = Obstacle(name, shape, T, max_speed, max_acceleration)
         self._insert(ob)
         self._layout_version += 1
         return self._update(ob)
 
-    def move(self, name: str, pose=None, *, position=None, quaternion=None) -> Obstacle:
-        """Give obstacle ``name`` a new pose (same arguments as :meth:`add`).
+    def move(self, name: str, pose=None, *, position=None, quaternion=None, velocity=None) -> Obstacle:
+        """Give obstacle ``name`` a new pose (same arguments as :meth:`add`) and, from a tracker,
+        its ``velocity`` (3,) [m/s] there (None: the controller estimates it from the poses).
 
         A checker using this scene updates the obstacle in place at its next
         query: no other obstacle is packed again.
         """
         old = self._lookup(name, "move")
-        return self._update(old._placed(self._pose_for(name, pose, position, quaternion)))
+        v = None if velocity is None else _velocity(name, velocity)
+        return self._update(old._placed(self._pose_for(name, pose, position, quaternion), v))
 
     def replace(self, name: str, shape: Shape) -> Obstacle:
         """Give obstacle ``name`` the new ``shape``, keeping its pose, speed bound and allowed pairs.
@@ -523,7 +556,7 @@ class Scene:
         every control tick (``scene.replace("cloud", PointCloud(points, 0.01))``).
         """
         old = self._lookup(name, "replace")
-        return self._update(Obstacle(name, shape, old.pose, old.max_speed))
+        return self._update(Obstacle(name, shape, old.pose, old.max_speed, old.max_acceleration))
 
     def _update(self, ob: Obstacle) -> Obstacle:
         """``ob`` in place of the obstacle of its name (validated by its constructor)."""

@@ -4,10 +4,11 @@
 or a link :class:`Pose`) and repulsion from the nearest obstacles into a joint
 velocity at every control tick. The whole step runs in the native core
 (``cpp/reactive/reactive.cpp``); see ``docs/reactive.md`` for the model and the safety
-rule: a step is taken only if its motion, and the stop after it, is certified
-free against every obstacle grown by its declared ``max_speed`` times the time
-it covers; when no such step exists the controller commands rest and reports
-``BLOCKED``.
+rule: a step is taken only if, after it, a backup motion (hold, or retreat along
+the certified motion so far toward the configuration the controller started
+from) stays certified free for ``backup_horizon`` seconds against every moving
+obstacle's forward-reachable set; otherwise the arm executes the backup
+certified longest and reports ``EVADING``.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from .poses import Pose, pose_link_index
 __all__ = [
     "DEFAULT_MAX_ACCELERATION",
     "DEFAULT_MAX_VELOCITY",
+    "RULES",
     "ReactiveController",
     "ReactiveStatus",
     "ReactiveStep",
@@ -49,6 +51,7 @@ class ReactiveStatus(enum.Enum):
     REACHED = "reached"  #: within the goal's tolerance
     BLOCKED = "blocked"  #: no certified step: commanded to rest
     LOCAL_MINIMUM = "local_minimum"  #: at rest short of the goal for ``stall_time``
+    EVADING = "evading"  #: executing the backup certified longest (rule ``"backup"``)
     ESCAPING = "escaping"  #: following a planned path out of a local minimum (``escape=True``)
 
 
@@ -58,6 +61,10 @@ _STATUS = {status.name: ReactiveStatus[status.name] for status in _core.Reactive
 
 #: The core's default options (cpp/reactive/reactive.hpp): the defaults of :class:`ReactiveController`.
 _NATIVE_DEFAULTS = native_defaults(_core.ReactiveOptions)
+
+#: The safety rules (docs/reactive.md): keep a certified backup (the default), the rule before it
+#: (rest when no step and its stop are certified), or the plain field (nothing certified).
+RULES = {"backup": _core.ReactiveRule.BACKUP, "stop": _core.ReactiveRule.STOP, "none": _core.ReactiveRule.NONE}
 
 
 @dataclass(frozen=True)
@@ -72,6 +79,11 @@ class ReactiveStep:
     [rad] (pose goals) or ``joint_error`` (largest, joint goals): at the tick's
     ``q``. ``blend``: the fraction of the desired velocity kept (1: all of it; 0:
     braking or rest). ``n_boolean`` / ``n_distance``: the checks it took.
+    ``horizon`` [s] (rule ``"backup"``): the commanded motion and the backup after it are certified
+    free this long against every moving obstacle's reachable set. ``separation`` [m]: to the nearest
+    moving obstacle (inf: none within 2 m); ``protective_distance`` [m]: the ISO/TS 15066
+    protective separation distance of the command; ``speed_scale``: the fraction of the desired
+    velocity separation monitoring kept (rule ``"backup"``; 1 otherwise).
     """
 
     q: np.ndarray
@@ -86,6 +98,10 @@ class ReactiveStep:
     blend: float
     n_boolean: int
     n_distance: int
+    horizon: float
+    separation: float
+    protective_distance: float
+    speed_scale: float
 
 
 class ReactiveController:
@@ -115,6 +131,11 @@ class ReactiveController:
       ``stall_speed`` [rad/s]: at rest short of the goal this long is a local minimum.
     - ``escape``: on a local minimum, plan a path with :func:`fieldplan.plan`
       (``escape_options`` passed on) and follow its waypoints (``ESCAPING``).
+    - ``rule``: ``"backup"`` (a step is taken only if a backup motion after it stays certified
+      free for ``backup_horizon`` [s] against the moving obstacles' reachable sets; otherwise the
+      arm executes the backup certified longest, ``EVADING``), ``"stop"`` (the rule before it:
+      rest, ``BLOCKED``, when no step and its stop are certified) or ``"none"`` (the plain field,
+      nothing certified; for comparison). See docs/reactive.md.
     """
 
     def __init__(
@@ -140,6 +161,8 @@ class ReactiveController:
         escape: bool = False,
         escape_options: dict | None = None,
         max_samples: int = _NATIVE_DEFAULTS.max_samples,
+        rule: str = "backup",
+        backup_horizon: float = _NATIVE_DEFAULTS.backup_horizon,
     ):
         self.checker = checker
         robot = checker.robot
@@ -174,6 +197,11 @@ class ReactiveController:
         if isinstance(max_samples, bool) or not isinstance(max_samples, int) or max_samples < 1:
             raise ParameterError(f"max_samples must be an int >= 1, got {max_samples!r}")
         options.max_samples = max_samples
+        if rule not in RULES:
+            raise ParameterError(f"rule must be one of {', '.join(map(repr, RULES))}, got {rule!r}")
+        options.rule = RULES[rule]
+        options.backup_horizon = finite_real(backup_horizon, "backup_horizon [s]", positive=True)
+        self.rule = rule
         self._joint_tolerance = finite_real(joint_tolerance, "joint_tolerance", positive=True)
         self.escape = bool(escape)
         self.escape_options = dict(escape_options or {})
@@ -238,7 +266,8 @@ class ReactiveController:
             q=raw[0], velocity=raw[1], status=status, clearance=raw[3],
             nearest_pair=checker.pair_name(pair) if pair >= 0 else None, distance=raw[5],
             position_error=raw[6], orientation_error=raw[7], joint_error=raw[8], blend=raw[9],
-            n_boolean=raw[10], n_distance=raw[11])
+            n_boolean=raw[10], n_distance=raw[11], horizon=raw[12], separation=raw[13],
+            protective_distance=raw[14], speed_scale=raw[15])
 
     def _follow(self, raw) -> ReactiveStatus:
         """Advance along the escape path: the next waypoint once this one is reached."""

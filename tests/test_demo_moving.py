@@ -105,11 +105,11 @@ def test_json_numbers_are_those_of_run_scenario(demo, reference):
 
 
 def test_text_summary_says_what_happened(tmp_path, reference):
-    code, stdout, err = run_cli("demo", "--moving", "--duration", str(DURATION), "--frames", "2",
-                                "--out", str(tmp_path))
+    code, stdout, err = run_cli("demo", "--moving", "--scenario", SCENARIO, "--duration", str(DURATION),
+                                "--frames", "2", "--out", str(tmp_path))
     assert code == 1, err
     lines = stdout.splitlines()
-    assert lines[0].startswith(f"fieldplan demo --moving: scenario {SCENARIO!r}")  # the default
+    assert lines[0].startswith(f"fieldplan demo --moving: scenario {SCENARIO!r}")
     k = int(np.argmin(reference.clearances))
     for needle in (
         "closed loop: 1.50 s at 200 Hz, 300 ticks",
@@ -123,13 +123,13 @@ def test_text_summary_says_what_happened(tmp_path, reference):
 
 
 def test_a_scenario_that_reaches_its_goal_exits_0(tmp_path):
-    reference = run_scenario(scenario("box pushed", 4.0))
+    reference = run_scenario(scenario("sphere 0.1 m/s", 8.0))
     assert reference.reached
-    code, stdout, err = run_cli("demo", "--moving", "--scenario", "box pushed", "--duration", "4",
+    code, stdout, err = run_cli("demo", "--moving", "--scenario", "sphere 0.1 m/s", "--duration", "8",
                                 "--frames", "2", "--out", str(tmp_path), "--json")
     assert code == 0, err
     doc = json.loads(stdout)
-    assert doc["reached"] is True and doc["time_to_goal"] == reference.time_to_goal < 4.0
+    assert doc["reached"] is True and doc["time_to_goal"] == reference.time_to_goal < 8.0
     assert doc["blocked_ticks"] == reference.blocked_ticks()
 
 
@@ -146,9 +146,10 @@ def test_viewer_draws_the_obstacle_at_its_true_position_in_every_frame(demo, ref
     for v, centre in zip(ball, track):  # the sphere's hull is centred on its true position
         np.testing.assert_allclose(0.5 * (v.min(axis=0) + v.max(axis=0)), centre, atol=2e-3)
     travelled = track[-1] - track[0]
-    (ob,) = reference.scenario.obstacles  # 0.5 m/s along -x from t_start until it stops at t_stop
-    moving_time = min(ob.t_stop, DURATION) - ob.t_start
-    np.testing.assert_allclose(travelled, np.multiply(ob.velocity, moving_time), atol=1e-9)
+    (ob,) = reference.scenario.obstacles  # 0.5 m/s along -x, starting and stopping within 1 m/s^2
+    t = reference.times[ticks]
+    np.testing.assert_allclose(travelled, ob.position(t[-1]) - ob.position(t[0]), atol=1e-9)
+    assert travelled[0] < -0.5 * (t[-1] - t[0]) * 0.5 and travelled[1] == travelled[2] == 0.0
     np.testing.assert_allclose(ball[-1] - ball[0], np.broadcast_to(travelled, ball[0].shape), atol=2e-4)
     # the arm moves too, and the static table stays out of the frames
     link = _trace_in_frames(traces, frames, "link7")
@@ -201,7 +202,7 @@ def test_an_unknown_scenario_is_a_usage_error_naming_the_valid_ones(tmp_path):
 
 @pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "0.001"])
 def test_a_duration_shorter_than_one_tick_is_a_usage_error(tmp_path, value):
-    code, _, err = run_cli("demo", "--moving", "--duration", value, "--out", str(tmp_path / "x"))
+    code, _, err = run_cli("demo", "--moving", "--scenario", SCENARIO, "--duration", value, "--out", str(tmp_path / "x"))
     assert code == 2
     assert err.startswith("fieldplan: error: --duration must be at least one control period (0.005 s)")
     assert not (tmp_path / "x").exists()

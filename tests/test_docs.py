@@ -46,6 +46,9 @@ def test_clearance_is_defined_once_and_its_figures_agree():
         assert "conventions.md#clearance" in text, page
         assert "signed distance minus" not in text, page  # the old, second definition
     bound, measured = re.search(r"least certified clearance is ([\d.]+) m .*? kept ([\d.]+) m", conventions, re.S).groups()
-    row = re.search(r"^\| sphere 0\.5 m/s \|.*\| ([\d.]+) m \| ([\d.]+) m \|$", (DOCS / "reactive.md").read_text(encoding="utf-8"), re.M)
+    from fieldplan.app.commands.demo import DEFAULT_SCENARIO
+
+    row = re.search(rf"^\| {re.escape(DEFAULT_SCENARIO)} \|.*\| ([\d.]+) m \| ([\d.]+) m \|$",
+                    (DOCS / "reactive.md").read_text(encoding="utf-8"), re.M)
     assert row and (measured, bound) == (row.group(1), row.group(2))
     assert f"min certified clearance: {bound} m" in CLI_DOC.read_text(encoding="utf-8")

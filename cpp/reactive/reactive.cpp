@@ -619,14 +619,14 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
     const bool replaying = committed_.valid && committed_.kind == Backup::kRetreat && committed_.popping;
     double tail = committed_.valid ? committed_.until - clock_ : -kInf;
     if (replaying) tail = std::max(tail, retreat_horizon(0.0, dt, H));
-    const bool keep = tail > best;
+    const bool keep_tail = tail > best;
     if (std::max(tail, best) > -kInf) {
       found = true;
       out.status = ReactiveStatus::kEvading;
       out.horizon = std::max(0.0, std::max(tail, best));
-      const Backup chosen = keep ? committed_.kind : best_kind;
-      const double blend = keep ? 0.0 : best_blend;
-      const bool pop = (keep && replaying) || (chosen == Backup::kRetreat && blend == 0.0 && stop_time(velocity_) == 0.0);
+      const Backup chosen = keep_tail ? committed_.kind : best_kind;
+      const double blend = keep_tail ? 0.0 : best_blend;
+      const bool pop = (keep_tail && replaying) || (chosen == Backup::kRetreat && blend == 0.0 && stop_time(velocity_) == 0.0);
       out.blend = blend;
       if (pop) {
         const int K = record_.segments();

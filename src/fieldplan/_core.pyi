@@ -44,6 +44,12 @@ class ReactiveStatus(enum.Enum):
     REACHED = 1
     BLOCKED = 2
     LOCAL_MINIMUM = 3
+    EVADING = 4
+
+class ReactiveRule(enum.Enum):
+    BACKUP = 0
+    STOP = 1
+    NONE = 2
 
 class FieldGains:
     attractive: float
@@ -90,6 +96,8 @@ class ReactiveOptions:
     stall_speed: float
     stall_time: float
     max_samples: int
+    rule: ReactiveRule
+    backup_horizon: float
     def __init__(self) -> None: ...
 
 def __getattr__(name: str) -> Any: ...

@@ -297,6 +297,7 @@ STATUS_COLORS = {
     "reached": "#2ca02c",
     "local_minimum": "#ff7f0e",
     "escaping": "#9467bd",
+    "evading": "#17becf",
 }
 
 

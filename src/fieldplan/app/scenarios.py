@@ -128,8 +128,8 @@ def demo_checker(obstacles=(), **checker_kw):
 def scenarios() -> list[Scenario]:
     """The scenario suite: a sphere crossing the pick motion at 0.1, 0.5 and 1 m/s and stopping in
     it, a box pushed toward the arm, a person-sized capsule walking past a pick toward a pose goal,
-    and threats that keep moving: two balls crossing from opposite sides, a ball crossing the goal
-    (the arm waits, then goes), a slow ball above the motion that the arm passes under. Every
+    and more threats: two balls coming to rest in the motion from opposite sides, a ball crossing
+    the goal, a ball crossing the motion and keeping its line, a slow ball beside the motion. Every
     obstacle declares a speed and an acceleration bound it keeps (it starts and stops within it)."""
     out = []
     for speed in (0.1, 0.5, 1.0):
@@ -163,10 +163,17 @@ def scenarios() -> list[Scenario]:
                         max_acceleration=1.0, t_stop=1.4)),))
     out.append(Scenario(
         "goal crossed",
-        "a 7 cm ball crossing the goal at 0.3 m/s while the arm heads there: it waits, then goes",
+        "a 7 cm ball crossing the goal at 0.3 m/s while the arm heads there, coming to rest in the pick motion",
         (MovingObstacle("ball", Sphere(0.07), (0.55, -0.28 - 0.3 * 2.5, 0.12), (0.0, 0.3, 0.0), max_speed=1.0,
                         max_acceleration=1.0, t_stop=3.5),),
         duration=10.0))
+    out.append(Scenario(
+        "ball crossing",
+        "a 5.5 cm ball crossing the pick motion at 0.71 m/s and keeping its line (random crossing 0 of"
+        " seed 2026, fieldplan.app.crossings): the arm backs out of its way, then goes on",
+        (MovingObstacle("ball", Sphere(0.055), (1.673, -1.099, 0.336), (-0.483, 0.511, -0.108), max_speed=1.0,
+                        max_acceleration=1.0),),
+        dt=0.002))
     out.append(Scenario(
         "slow ball overtaken",
         "a 6 cm ball drifting along the pick motion at 0.1 m/s, 25 cm beyond it: the arm overtakes it",

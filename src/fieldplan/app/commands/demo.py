@@ -26,8 +26,8 @@ from .progress import Progress
 #: defaults are None so that giving one to the other kind of demo is a usage error.
 _PLAN_DEMO_ONLY = ("seed", "time_limit", "grid")
 _MOVING_DEMO_ONLY = ("scenario", "duration")
-#: The ``demo --moving`` scenario by default: the arm gives way to the sphere, then reaches the goal.
-DEFAULT_SCENARIO = "sphere 0.5 m/s"
+#: The ``demo --moving`` scenario by default: the arm backs out of a crossing ball's way, then reaches the goal.
+DEFAULT_SCENARIO = "ball crossing"
 
 
 def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:

@@ -19,6 +19,7 @@ from .errors import (
     MeshLoadError,
     MeshNotFoundError,
     MissingFileError,
+    MJCFError,
     OptionalDependencyError,
     ParameterError,
     SceneError,
@@ -31,6 +32,7 @@ from .errors import (
 )
 from .geometry.quaternions import quat_wxyz_to_xyzw, quat_xyzw_to_wxyz
 from .geometry.scene import Box, Capsule, ConvexMesh, Cylinder, PointCloud, Scene, Sphere
+from .io.mjcf import load_mjcf_scene
 from .io.moveit import load_motion_request, load_planning_scene
 from .planning.fields import PotentialField
 from .planning.motion import path_is_free, segment_is_free
@@ -41,9 +43,9 @@ from .planning.retime import retime
 from .planning.trajectory import Trajectory
 from .planning.workspace import WorkspaceField
 from .robot.kinematics import Kinematics
+from .robot.loader import load_robot
 from .robot.model import RobotModel
 from .robot.srdf import load_srdf
-from .robot.urdf import load_robot
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
@@ -62,6 +64,7 @@ __all__ = [
     "JointLimitError",
     "KinematicLimitError",
     "Kinematics",
+    "MJCFError",
     "MeshError",
     "MeshLoadError",
     "MeshNotFoundError",
@@ -91,6 +94,7 @@ __all__ = [
     "UncertifiedPathError",
     "UnsupportedJointError",
     "WorkspaceField",
+    "load_mjcf_scene",
     "load_motion_request",
     "load_planning_scene",
     "load_robot",

@@ -47,6 +47,11 @@ class UnsupportedJointError(URDFError):
     """A joint type fieldplan does not model (``floating``, ``planar``)."""
 
 
+class MJCFError(URDFError):
+    """An MJCF (MuJoCo) document cannot be read as a fieldplan robot or scene: MuJoCo refuses
+    it, or it holds an element fieldplan does not model (the message names it)."""
+
+
 class MeshError(FieldplanError):
     """A mesh file referenced by the robot cannot be used."""
 

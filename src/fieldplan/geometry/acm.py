@@ -9,6 +9,8 @@ Rules for a pair of links that both have geometry, in the order applied:
 3. ``srdf``: the SRDF disables the pair (its reason is kept).
 4. ``user``: the caller listed the pair.
 
+A model with its own collision filter (an MJCF's, :attr:`RobotModel.collision_filter`) replaces
+rule 1 by its own: ``mjcf`` with the filter's reason (see :mod:`fieldplan.robot.mjcf_pairs`).
 Every other pair is active. Unknown names in the SRDF or the user list raise.
 """
 
@@ -31,6 +33,7 @@ class SkipReason(enum.Enum):
     GRANDPARENT = "grandparent"
     SRDF = "srdf"
     USER = "user"
+    MJCF = "mjcf"  # the model's own filter (an MJCF's contact rules)
     ALLOWED = "allowed"  # a link-obstacle pair the scene allows to touch
 
 
@@ -117,9 +120,13 @@ def select_pairs(
 
     ordered = [n for n in model.link_names if n in geo]  # document order: reports are reproducible
     gparent = {n: geometric_parent(model, n, geo) for n in ordered}
-    for child, parent in gparent.items():
-        if parent is not None:
-            mark(parent, child, SkipReason.ADJACENT)
+    if model.collision_filter is None:
+        for child, parent in gparent.items():
+            if parent is not None:
+                mark(parent, child, SkipReason.ADJACENT)
+    else:
+        for rule in model.collision_filter.excluded:
+            mark(rule.a, rule.b, SkipReason.MJCF, rule.reason)
     if exclude_grandparent:
         for child, parent in gparent.items():
             grand = gparent.get(parent) if parent is not None else None

@@ -16,7 +16,17 @@ import numpy as np
 
 from ..errors import MeshError, URDFValidationError, warn
 from ..robot.model import RobotModel
-from ..robot.parts import Box, Cylinder, GeometryElement, Link, Mesh, Sphere
+from ..robot.parts import (
+    Box,
+    Capsule,
+    Cylinder,
+    Ellipsoid,
+    GeometryElement,
+    Link,
+    Mesh,
+    PointSet,
+    Sphere,
+)
 from .convex import ConvexElement, ElementKind, polytope_points, solid_hull
 
 if TYPE_CHECKING:  # scipy is imported where a hull is made (it costs about 0.3 s)
@@ -26,6 +36,8 @@ if TYPE_CHECKING:  # scipy is imported where a hull is made (it costs about 0.3 
 CIRCLE_SEGMENTS = 32
 #: Offset [m] used to thicken fewer than four points into a valid 3-D hull.
 THICKEN = 1e-9
+#: Subdivisions of the icosahedron whose grown copy covers an ellipsoid (2,562 vertices).
+ELLIPSOID_SUBDIVISIONS = 4
 
 
 @dataclass(frozen=True)
@@ -76,7 +88,57 @@ def element_from_geometry(element: GeometryElement, load_meshes: bool = True) ->
         if not load_meshes:
             return None
         return ConvexElement.points(load_mesh_vertices(g), T)
+    if isinstance(g, Capsule):
+        return ConvexElement.capsule(g.radius, g.length, T)
+    if isinstance(g, PointSet):
+        return ConvexElement.points(g.vertices, T)
+    if isinstance(g, Ellipsoid):
+        return ConvexElement.points(ellipsoid_cover(g.radii), T)
     raise URDFValidationError(f"unsupported geometry {type(g).__name__}")
+
+
+def _icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+    """(unit vertices (n, 3), triangles (m, 3)) of a subdivided icosahedron."""
+    t = (1 + 5**0.5) / 2
+    v = [[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t],
+         [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]]
+    f = [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
+         [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
+         [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]]
+    verts = [np.array(p, float) / np.linalg.norm(p) for p in v]
+    faces = f
+    for _ in range(subdivisions):
+        mid: dict[tuple[int, int], int] = {}
+
+        def middle(a: int, b: int) -> int:
+            key = (min(a, b), max(a, b))
+            if key not in mid:
+                p = verts[a] + verts[b]
+                verts.append(p / np.linalg.norm(p))
+                mid[key] = len(verts) - 1
+            return mid[key]
+
+        faces = [tri for a, b, c in faces
+                 for ab, bc, ca in [(middle(a, b), middle(b, c), middle(c, a))]
+                 for tri in ([a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca])]
+    return np.array(verts), np.array(faces)
+
+
+def ellipsoid_cover(radii) -> np.ndarray:
+    """(n, 3) vertices [m] of a polytope that contains the ellipsoid of semi-axes ``radii`` (3,).
+
+    fieldplan's core has no ellipsoid, and the hull of points on an ellipsoid lies inside it (a
+    collision could be missed), so an ellipsoid is checked as this cover instead: a subdivided
+    icosahedron (:data:`ELLIPSOID_SUBDIVISIONS`) grown until each of its faces is outside the unit
+    sphere, then stretched by ``radii`` (a linear map keeps the containment). It reaches at most
+    0.12% of the largest semi-axis beyond the ellipsoid (its vertices, by 0.114%): a collision
+    is never missed, and a reported distance is at most that much short.
+    """
+    v, f = _icosphere(ELLIPSOID_SUBDIVISIONS)
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    n = np.cross(b - a, c - a)
+    inner = np.min(np.abs(np.einsum("ij,ij->i", n, a)) / np.linalg.norm(n, axis=1))
+    return v / inner * np.asarray(radii, dtype=float).reshape(3)
 
 
 def link_geometry(link: Link, load_meshes: bool = True) -> LinkGeometry:

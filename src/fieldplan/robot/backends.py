@@ -1,6 +1,6 @@
 """Alternative URDF loaders producing the same :class:`~fieldplan.robot.model.RobotModel`.
 
-``"builtin"`` is :func:`fieldplan.robot.urdf.load_robot`. ``"urchin"`` and
+``"builtin"`` is :func:`fieldplan.robot.loader.load_robot` (URDF, or MJCF through ``mujoco``). ``"urchin"`` and
 ``"pybullet"`` parse with those packages (installed through the extras
 ``fieldplan[urchin]`` / ``fieldplan[pybullet]``) and convert their result;
 they are useful as cross-checks. In every backend the document is first read
@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import math
 import os
 import tempfile
 from pathlib import Path
@@ -37,6 +36,7 @@ import numpy as np
 
 from .._rotations import quaternion_rows
 from ..errors import FieldplanError, ParameterError, URDFValidationError, require, warn
+from .loader import load_robot
 from .mesh_uri import PackageDirs, PackageFinder, resolve_mesh_uri
 from .model import RobotModel
 from .parts import (
@@ -50,10 +50,9 @@ from .parts import (
     Link,
     Mesh,
     Mimic,
-    Origin,
     Sphere,
+    origin_from_matrix,
 )
-from .urdf import load_robot
 from .urdf_schema import unknown_markup
 from .xml import parse_xml, read_xml_source
 
@@ -104,18 +103,6 @@ def load_robot_with(
 
 
 # --------------------------------------------------------------------------- helpers
-
-
-def origin_from_matrix(T: np.ndarray) -> Origin:
-    """URDF origin (xyz [m], rpy [rad]) of a homogeneous transform ``(4, 4)``; inverse of ``Origin.matrix``."""
-    T = np.asarray(T, dtype=float)
-    R = T[:3, :3]
-    pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
-    if math.hypot(R[0, 0], R[1, 0]) < 1e-12:  # gimbal lock: put all of the free angle in roll
-        roll, yaw = math.atan2(-R[1, 2], R[1, 1]), 0.0
-    else:
-        roll, yaw = math.atan2(R[2, 1], R[2, 2]), math.atan2(R[1, 0], R[0, 0])
-    return Origin(tuple(float(v) for v in T[:3, 3]), (roll, pitch, yaw))  # type: ignore[arg-type]
 
 
 def _quat_matrix(pos, quat_xyzw) -> np.ndarray:

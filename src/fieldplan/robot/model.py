@@ -24,12 +24,14 @@ from ..errors import ConfigurationError, ShapeError
 from .kinematics import Kinematics
 from .parts import (  # re-exported: the parts were defined here before they had a module
     Box,
+    CollisionFilter,
     Cylinder,
     Geometry,
     GeometryElement,
     Joint,
     JointLimit,
     JointType,
+    Keyframe,
     Link,
     Mesh,
     Mimic,
@@ -71,6 +73,10 @@ class RobotModel:
     joints: tuple[Joint, ...]
     root: str
     source: Path | None = field(default=None, compare=False)
+    #: The model's own rule of which link pairs collide (an MJCF's), or None: fieldplan's rule.
+    collision_filter: CollisionFilter | None = field(default=None, compare=False)
+    #: Configurations the model names (an MJCF's ``<key>`` elements), in document order.
+    keyframes: tuple[Keyframe, ...] = field(default=(), compare=False)
 
     @cached_property
     def link_names(self) -> tuple[str, ...]:
@@ -185,6 +191,16 @@ class RobotModel:
     def kinematics(self) -> Kinematics:
         """Compiled batched kinematics of this model (built once)."""
         return Kinematics(self)
+
+    @cached_property
+    def named_configurations(self) -> dict[str, np.ndarray]:
+        """Keyframe name -> its read-only configuration (n_dof,) in actuated-joint order."""
+        out = {}
+        for key in self.keyframes:
+            q = np.array(key.q, dtype=float)
+            q.setflags(write=False)
+            out[key.name] = q
+        return out
 
     def fk(self, q) -> np.ndarray:
         """World transforms of every link, shape ``(..., n_links, 4, 4)``.

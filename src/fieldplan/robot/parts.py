@@ -7,6 +7,7 @@ assembled into a :class:`~fieldplan.robot.model.RobotModel`.
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +42,21 @@ class Origin:
         T[:3, :3] = rpy_matrix(self.rpy)
         T[:3, 3] = self.xyz
         return T
+
+
+def origin_from_matrix(T: np.ndarray) -> Origin:
+    """URDF origin (xyz [m], rpy [rad]) of a homogeneous transform ``(4, 4)``; inverse of ``Origin.matrix``.
+
+    Yaw first, then pitch and roll from the matrix with the yaw taken out: accurate to round-off
+    at and near gimbal lock (pitch = +-pi/2), where the yaw is arbitrary and the roll makes up.
+    """
+    T = np.asarray(T, dtype=float)
+    R = T[:3, :3]
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    pitch = math.atan2(-R[2, 0], c * R[0, 0] + s * R[1, 0])
+    roll = math.atan2(s * R[0, 2] - c * R[1, 2], c * R[1, 1] - s * R[0, 1])
+    return Origin(tuple(float(v) for v in T[:3, 3]), (roll, pitch, yaw))  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -79,7 +95,34 @@ class Mesh:
     path: Path | None = None
 
 
-Geometry = Box | Cylinder | Sphere | Mesh
+@dataclass(frozen=True)
+class Capsule:
+    """Capsule (MJCF): a segment of ``length`` [m] along its frame's z axis, centred, swept by a
+    sphere of ``radius`` [m]."""
+
+    radius: float
+    length: float
+
+
+@dataclass(frozen=True)
+class Ellipsoid:
+    """Ellipsoid (MJCF) of semi-axes ``radii`` [m] along its frame's axes, centred (checked as a
+    covering polytope: see :func:`fieldplan.geometry.hulls.ellipsoid_cover`)."""
+
+    radii: Vec3
+
+
+@dataclass(frozen=True, eq=False)
+class PointSet:
+    """Geometry given by its points: ``vertices`` (n, 3) [m] in the element frame, read-only (an
+    MJCF mesh as MuJoCo compiled it, scale applied); its convex hull is the collision body.
+    ``name`` says where the points came from (the MJCF mesh asset)."""
+
+    vertices: np.ndarray
+    name: str = ""
+
+
+Geometry = Box | Cylinder | Sphere | Mesh | Capsule | Ellipsoid | PointSet
 
 
 @dataclass(frozen=True)
@@ -98,6 +141,32 @@ class Link:
     name: str
     visuals: tuple[GeometryElement, ...] = ()
     collisions: tuple[GeometryElement, ...] = ()
+
+
+@dataclass(frozen=True)
+class ExcludedPair:
+    """Two links a model's own collision filter never checks, and why (see :class:`CollisionFilter`)."""
+
+    a: str
+    b: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class CollisionFilter:
+    """A model's own rule of which link pairs collide (an MJCF's contype/conaffinity, parent and
+    exclude rules, see :mod:`fieldplan.robot.mjcf_pairs`): every pair of links with geometry is
+    checked except ``excluded``. It replaces fieldplan's adjacency rule for that model."""
+
+    excluded: tuple[ExcludedPair, ...] = ()
+
+
+@dataclass(frozen=True)
+class Keyframe:
+    """A named configuration a model defines (an MJCF ``<key>``): ``q`` in actuated-joint order."""
+
+    name: str
+    q: tuple[float, ...]
 
 
 class JointType(enum.Enum):

@@ -477,7 +477,8 @@ def load_robot(
     what = f"URDF {str(path)!r}" if path else "URDF"
     root = parse_xml(data, what)
     if root.tag != "robot":
-        raise URDFValidationError(f"{what}: root element is <{root.tag}>, expected <robot>")
+        hint = " (an MJCF document: fieldplan.load_robot reads it)" if root.tag == "mujoco" else ""
+        raise URDFValidationError(f"{what}: root element is <{root.tag}>, expected <robot>{hint}")
     if missing_meshes not in MISSING_MESHES:
         raise ParameterError(
             f"missing_meshes must be one of {list(MISSING_MESHES)}, got {missing_meshes!r}"

@@ -13,8 +13,10 @@ import numpy as np
 
 from ...collision.checker import CollisionChecker
 from ...errors import ConfigurationError, MissingFileError
+from ...io.mjcf import load_mjcf_scene
 from ...io.moveit import load_scene_with_acm
 from ...robot.backends import load_robot_with
+from ...robot.loader import is_mjcf
 from ...robot.model import RobotModel
 
 PROG = "fieldplan"
@@ -78,7 +80,7 @@ def seed(text: str) -> int:
 
 def add_robot_options(p: argparse.ArgumentParser) -> None:
     """The robot argument and the options of how to read it (``info``, ``check``, ``plan``)."""
-    p.add_argument("robot", metavar="ROBOT.urdf", help="URDF file of the robot")
+    p.add_argument("robot", metavar="ROBOT.urdf", help="URDF or MJCF file of the robot")
     p.add_argument("--strict", action="store_true",
                    help="treat URDF/SRDF problems that otherwise only warn as errors (unknown "
                         "elements or attributes, SRDF entries naming links the robot lacks)")
@@ -169,15 +171,18 @@ def existing(path, what: str) -> Path:
 
 def checker_from(args, scene=None, *, joint_limits: Literal["raise", "ignore"] = "raise") -> CollisionChecker:
     """The checker of the robot options of ``args`` (:func:`add_robot_options`), with ``scene``: a
-    :class:`~fieldplan.Scene`, or the path of a MoveIt planning scene whose allowed-collision
-    matrix is honoured as the ``batch`` jobs honour it (:func:`~fieldplan.io.moveit.load_scene_with_acm`)."""
+    :class:`~fieldplan.Scene`, the path of a MoveIt planning scene whose allowed-collision
+    matrix is honoured as the ``batch`` jobs honour it (:func:`~fieldplan.io.moveit.load_scene_with_acm`),
+    or the path of an MJCF (:func:`~fieldplan.io.mjcf.load_mjcf_scene`)."""
     robot: str | Path | RobotModel = existing(args.robot, "URDF")
     srdf = getattr(args, "srdf", None)
     package_dirs = getattr(args, "package_dir", None) or None
     strict = getattr(args, "strict", False)
     missing_meshes: Literal["error", "fallback"] = getattr(args, "missing_meshes", "error")
     ignore: tuple[tuple[str, str], ...] = ()
-    if isinstance(scene, (str, Path)):  # the robot first: the matrix names its links
+    if isinstance(scene, (str, Path)) and is_mjcf(existing(scene, "scene")):
+        scene = load_mjcf_scene(scene)  # an MJCF's world-body geoms, with MuJoCo's allowed pairs
+    elif isinstance(scene, (str, Path)):  # the robot first: the matrix names its links
         robot = load_robot_with("builtin", robot, package_dirs, strict, missing_meshes)
         scene, ignore = load_scene_with_acm(existing(scene, "scene"), robot.link_names)
     return CollisionChecker(

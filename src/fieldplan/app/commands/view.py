@@ -21,7 +21,7 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
                                    "into its limits), over the obstacles of --scene. Prints whether "
                                    "each configuration collides.")
     add_robot_options(p)
-    p.add_argument("--scene", metavar="SCENE.yaml", help="MoveIt planning-scene YAML of obstacles")
+    p.add_argument("--scene", metavar="SCENE.yaml", help="MoveIt planning-scene YAML of obstacles, or an MJCF (its world-body geoms)")
     p.add_argument("--q", nargs="+", action="append", metavar="V",
                    help="one configuration in rad (prismatic: m), actuated-joint order; repeat "
                         "--q for more frames")

@@ -6,10 +6,10 @@
 The models are example-robot-data's xArm7 and Panda (7 DOF, STL collision meshes) as MuJoCo
 itself converts them to MJCF (``MjModel.from_xml_path(urdf)`` then ``mj_saveLastXML``, into a
 temporary folder), and robosuite-models' ViperX 300 S (6 DOF, the meshes robosuite ships).
-The row times ``CollisionChecker(path)`` after ``import fieldplan``: importing ``mujoco``,
-MuJoCo's compile (visual geoms discarded), reading the model and building the hulls and pairs.
-The peer is MuJoCo itself compiling the whole file (``MjModel.from_xml_path``, ``import mujoco``
-included) in a fresh process.
+Each row times, in one fresh process: ``import mujoco`` (after ``import fieldplan``), then
+``CollisionChecker(path)``: MuJoCo's compile (visual geoms discarded), reading the model and
+building the hulls and pairs. The peer is MuJoCo itself compiling the whole file
+(``MjModel.from_xml_path``, after its import) in a fresh process.
 """
 
 from __future__ import annotations
@@ -32,13 +32,14 @@ ERD = {"xarm7 (erd)": "xarm_description/urdf/xarm7.urdf", "panda (erd)": "panda_
 CHECKER = """
 import time, fieldplan
 t = time.perf_counter()
+import mujoco
+t1 = time.perf_counter()
 c = fieldplan.CollisionChecker({path!r})
-print(c.robot.n_dof, len(c.body_links), time.perf_counter() - t)
+print(c.robot.n_dof, len(c.body_links), t1 - t, time.perf_counter() - t1)
 """
 MUJOCO = """
-import time
+import time, mujoco
 t = time.perf_counter()
-import mujoco
 mujoco.MjModel.from_xml_path({path!r})
 print(time.perf_counter() - t)
 """
@@ -71,12 +72,13 @@ def main() -> None:
         if spec is not None:
             root = Path(next(iter(spec.submodule_search_locations)))
             models["vx300s (robosuite-models)"] = root / "assets" / "robots" / "vx300s" / "robot.xml"
-        print(f"{'model':<28} {'dof':>4} {'links':>6} {'checker s':>10} {'mujoco s':>9}")
+        print(f"{'model':<28} {'dof':>4} {'links':>6} {'import mujoco s':>16} {'checker s':>10} "
+              f"{'mujoco compile s':>17}")
         for name, path in models.items():
             runs = [fresh(CHECKER.format(path=str(path))) for _ in range(args.repeat)]
-            ours = float(np.median([float(r[2]) for r in runs]))
+            imp, ours = (float(np.median([float(r[i]) for r in runs])) for i in (2, 3))
             peer = float(np.median([float(fresh(MUJOCO.format(path=str(path)))[0]) for _ in range(args.repeat)]))
-            print(f"{name:<28} {runs[0][0]:>4} {runs[0][1]:>6} {ours:>10.3f} {peer:>9.3f}")
+            print(f"{name:<28} {runs[0][0]:>4} {runs[0][1]:>6} {imp:>16.3f} {ours:>10.3f} {peer:>17.3f}")
 
 
 if __name__ == "__main__":

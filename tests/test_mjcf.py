@@ -213,7 +213,7 @@ def test_distances_and_verdicts_match_mujoco(model):
     contacts are fieldplan's collisions."""
     Q = model.sample(N, seed=1)
     res = model.checker.pair_distances(Q)
-    worst, disagreements, mujoco_off = 0.0, 0, 0
+    worst, disagreements, mujoco_off, largest_off = 0.0, 0, 0, 0.0
     for k, q in enumerate(Q):
         model.set(q)
         mujoco.mj_collision(model.m, model.d)
@@ -231,6 +231,7 @@ def test_distances_and_verdicts_match_mujoco(model):
                     if abs(ours - theirs) > DIST_TOL and _certified(
                             model, a, b, ours, res.points_a[k, p], res.points_b[k, p]):
                         mujoco_off += 1
+                        largest_off = max(largest_off, abs(ours - theirs))
                     else:
                         worst = max(worst, abs(ours - theirs))
                 if abs(ours) > DIST_TOL and (ours <= 0) != (frozenset((a, b)) in touching):
@@ -242,7 +243,7 @@ def test_distances_and_verdicts_match_mujoco(model):
                     assert ours <= DIST_TOL, (a, b, ours)
     print(f"{model.path.parent.name}: {len(res.pairs)} pairs x {N}: {disagreements} verdict "
           f"disagreements, largest distance difference {worst:.2e} m, {mujoco_off} where "
-          "MuJoCo's distance is off by more (fieldplan's certified)")
+          f"MuJoCo's distance is off by more (up to {largest_off:.2e} m; fieldplan's certified)")
     assert disagreements == 0
     assert worst <= DIST_TOL, worst
 

@@ -29,8 +29,9 @@ read. How the model becomes links and joints:
 * collision geometry: every geom MuJoCo can make contacts with (``contype`` or ``conaffinity``
   non-zero, or named in a ``<pair>``; MuJoCo's ``group`` is a viewer convention, not a
   collision rule, and is not read): ``box``, ``sphere``, ``capsule``, ``cylinder`` and ``mesh``
-  exactly (a mesh as MuJoCo compiled it: its vertices, recentred and scaled by the compiler, at
-  the geom's compiled pose; MuJoCo collides meshes as their convex hulls, as fieldplan does),
+  exactly (a mesh as MuJoCo compiled it: the vertices of the convex hull MuJoCo collides it as,
+  recentred and scaled by the compiler, at the geom's compiled pose; fieldplan's body is their
+  hull, the same body; ``maxhullvert`` is honoured so),
   an ``ellipsoid`` as a covering polytope (see :func:`fieldplan.geometry.hulls.ellipsoid_cover`);
   ``plane``, ``hfield`` and ``sdf`` geoms on a body raise :class:`~fieldplan.errors.MJCFError`
   (a world-body plane is a scene obstacle). Links get no visual elements;
@@ -49,6 +50,7 @@ from typing import Any
 
 import numpy as np
 
+from .._rotations import quaternion_rows
 from ..errors import MJCFError, UnsupportedJointError, require, warn
 from .mjcf_pairs import link_exclusions, world_allowed
 from .model import RobotModel
@@ -108,15 +110,10 @@ class MJCF:
 
 
 def _pose(pos, quat_wxyz) -> np.ndarray:
+    """(4, 4) transform of a MuJoCo position and quaternion ``(w, x, y, z)``."""
     w, x, y, z = (float(v) for v in quat_wxyz)
-    n = w * w + x * x + y * y + z * z
-    s = 2.0 / n
     T = np.eye(4)
-    T[:3, :3] = [
-        [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
-        [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
-        [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)],
-    ]
+    T[:3, :3] = quaternion_rows(x, y, z, w)
     T[:3, 3] = pos
     return T
 
@@ -178,7 +175,12 @@ class _Reader:
         if kind == _MESH:
             mesh = int(m.geom_dataid[g])
             start, n = int(m.mesh_vertadr[mesh]), int(m.mesh_vertnum[mesh])
-            vertices = np.array(m.mesh_vert[start:start + n], dtype=float)
+            used = np.arange(n)
+            graph = int(m.mesh_graphadr[mesh])
+            if graph >= 0:  # MuJoCo's hull of the mesh: [nvert, nface, edge adr (nvert), vertex ids (nvert), ...]
+                nv = int(m.mesh_graph[graph])
+                used = np.asarray(m.mesh_graph[graph + 2 + nv:graph + 2 + 2 * nv], dtype=int)
+            vertices = np.array(m.mesh_vert[start + used], dtype=float)
             vertices.setflags(write=False)
             return PointSet(vertices, self._name("MESH", mesh) or f"mesh{mesh}"), T
         if kind == _PLANE and world:

@@ -28,6 +28,7 @@ from conftest import erd_path, need
 mujoco = need("mujoco")
 
 import fieldplan as fp  # noqa: E402
+from fieldplan import _core  # noqa: E402
 from fieldplan.errors import MJCFError, OptionalDependencyError, UnsupportedJointError  # noqa: E402
 from fieldplan.geometry import narrowphase  # noqa: E402
 from fieldplan.geometry.convex import pack_bodies  # noqa: E402
@@ -63,7 +64,6 @@ def urdf_to_mjcf(urdf: Path, out: Path) -> Path:
                   r'discardvisual="true"/></mujoco>', text, count=1)
     out.mkdir(parents=True, exist_ok=True)
     (out / "robot.urdf").write_text(text)
-    mujoco.MjModel.from_xml_path(str(out / "robot.urdf"))
     mujoco.mj_saveLastXML(str(out / "robot.xml"), mujoco.MjModel.from_xml_path(str(out / "robot.urdf")))
     return out / "robot.xml"
 
@@ -118,6 +118,22 @@ class Pair:
         mujoco.mj_kinematics(m, d)
 
 
+def fk(robot, Q) -> np.ndarray:
+    """``robot.fk(Q)`` into an array numpy owns: no output of this file is left in the core's pool
+    of kept buffers, which tests/test_queries.py's buffer-reuse test watches."""
+    return robot.kinematics.fk(Q, out=np.empty((len(Q), len(robot.links), 4, 4)))
+
+
+def pair_distances(checker, Q):
+    """(pairs, distances (n, P), points_a, points_b (n, P, 3)) of ``checker.pair_distances(Q)``,
+    computed in slices whose outputs stay below the size the core keeps (see :func:`fk`)."""
+    P = max(1, len(checker.pair_selection.active))
+    rows = max(1, (_core.KEPT_OUTPUT_MIN_BYTES - 1) // (P * 3 * 8))
+    parts = [checker.pair_distances(Q[i:i + rows]) for i in range(0, len(Q), rows)]
+    return (parts[0].pairs, *(np.concatenate([getattr(r, k) for r in parts])
+                              for k in ("distances", "points_a", "points_b")))
+
+
 _pairs: dict[str, Pair] = {}
 
 
@@ -151,7 +167,7 @@ def model(request, erd_models):
 
 def test_fk_of_every_body_matches_mj_kinematics(model):
     Q = model.sample(N)
-    T = model.robot.fk(Q)
+    T = fk(model.robot, Q)
     index = model.robot.link_index
     worst = 0.0
     for k, q in enumerate(Q):
@@ -212,7 +228,7 @@ def test_distances_and_verdicts_match_mujoco(model):
     distance is at most the nearest geom pair's (the hull holds every geom) and MuJoCo's
     contacts are fieldplan's collisions."""
     Q = model.sample(N, seed=1)
-    res = model.checker.pair_distances(Q)
+    pairs, distances, points_a, points_b = pair_distances(model.checker, Q)
     worst, disagreements, mujoco_off, largest_off = 0.0, 0, 0, 0.0
     for k, q in enumerate(Q):
         model.set(q)
@@ -223,13 +239,13 @@ def test_distances_and_verdicts_match_mujoco(model):
                 names = [n for n, b in model.body.items()
                          if b in (model.m.geom_bodyid[c.geom1], model.m.geom_bodyid[c.geom2])]
                 touching.add(frozenset(names))
-        for p, (a, b) in enumerate(res.pairs):
-            ours = float(res.distances[k, p])
+        for p, (a, b) in enumerate(pairs):
+            ours = float(distances[k, p])
             theirs = _mujoco_distance(model, a, b)
             if _single_geom(model, a, b):
                 if max(ours, theirs) > DIST_TOL:  # separated: the distance itself
                     if abs(ours - theirs) > DIST_TOL and _certified(
-                            model, a, b, ours, res.points_a[k, p], res.points_b[k, p]):
+                            model, a, b, ours, points_a[k, p], points_b[k, p]):
                         mujoco_off += 1
                         largest_off = max(largest_off, abs(ours - theirs))
                     else:
@@ -241,7 +257,7 @@ def test_distances_and_verdicts_match_mujoco(model):
                     assert ours <= theirs + DIST_TOL, (a, b, ours, theirs)
                 if frozenset((a, b)) in touching:
                     assert ours <= DIST_TOL, (a, b, ours)
-    print(f"{model.path.parent.name}: {len(res.pairs)} pairs x {N}: {disagreements} verdict "
+    print(f"{model.path.parent.name}: {len(pairs)} pairs x {N}: {disagreements} verdict "
           f"disagreements, largest distance difference {worst:.2e} m, {mujoco_off} where "
           f"MuJoCo's distance is off by more (up to {largest_off:.2e} m; fieldplan's certified)")
     assert disagreements == 0
@@ -397,7 +413,7 @@ def test_small_model_chains_refs_free_root_mimics_and_keyframes(tmp_path):
     assert list(robot.named_configurations) == ["home", "key1"]
     np.testing.assert_array_equal(robot.named_configurations["home"], [0.3, 0.1, 0.2, 0.4, -0.3, 0.5])
     Q = model.sample(N)
-    T = robot.fk(Q)
+    T = fk(robot, Q)
     worst = 0.0
     for k, q in enumerate(Q):
         model.set(q)
@@ -419,7 +435,7 @@ def test_each_geom_matches_mj_geom_distance(tmp_path):
     packed = pack_bodies([[e] for e in elements])
     geom = {n: model.geoms[n][0] for n in names}
     Q = model.sample(200, seed=5)
-    T = robot.fk(Q)
+    T = fk(robot, Q)
     worst, fromto = 0.0, np.zeros(6)
     for k, q in enumerate(Q):
         model.set(q)

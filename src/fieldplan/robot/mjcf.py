@@ -186,16 +186,14 @@ class _Reader:
         if kind == _PLANE and world:
             top = T @ _translation((0.0, 0.0, -0.5 * PLANE_THICKNESS))
             return Box((2 * PLANE_HALF_SIZE, 2 * PLANE_HALF_SIZE, PLANE_THICKNESS)), top
-        raise MJCFError(
-            f"{where}: {_GEOM_TYPES.get(kind, str(kind))} geoms are not supported "
-            f"{'on a body (a plane is read only in the world body)' if kind == _PLANE else ''}"
-            .rstrip() + "; supported: box, sphere, capsule, cylinder, ellipsoid, mesh"
-        )
+        on_body = " (a plane is read only in the world body, as a scene obstacle)" if kind == _PLANE else ""
+        raise MJCFError(f"{where}: {_GEOM_TYPES.get(kind, str(kind))} geoms are not supported{on_body}; "
+                        "supported: box, sphere, capsule, cylinder, ellipsoid, mesh")
 
     def collision_geoms(self, body: int) -> list[int]:
-        start = int(self.m.body_geomadr[body])
-        return [g for g in range(start, start + int(self.m.body_geomnum[body])) if self.collides[g]] \
-            if start >= 0 else []
+        """The geoms of ``body`` that take part in contacts."""
+        start, count = int(self.m.body_geomadr[body]), int(self.m.body_geomnum[body])
+        return [g for g in range(start, start + count) if self.collides[g]]
 
     def link(self, body: int) -> Link:
         elements = []

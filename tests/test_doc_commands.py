@@ -131,7 +131,9 @@ def _placeholder(name: str) -> re.Pattern:
 
 def substitute(text: str, files: dict[str, Path | None], folder: Path) -> str:
     """``text`` with every placeholder replaced by its file and ``/tmp/`` by the work folder;
-    skips the test when a file it needs is not installed here."""
+    skips the test when a file it needs is not installed here. ``/tmp/`` goes first: the files
+    themselves may lie under /tmp (CI's environment does)."""
+    text = text.replace("/tmp/", f"{folder}/")
     for name, path in files.items():
         rx = _placeholder(name)
         if rx.search(text):
@@ -139,7 +141,7 @@ def substitute(text: str, files: dict[str, Path | None], folder: Path) -> str:
                 pytest.skip(f"{name!r} stands for a file not present here (example-robot-data, or the "
                             "MotionBenchMaker archive: set FIELDPLAN_MBM_ARCHIVE)")
             text = rx.sub(lambda _: str(path), text)
-    return text.replace("/tmp/", f"{folder}/")
+    return text
 
 
 @pytest.fixture(scope="module")

@@ -940,3 +940,24 @@ def test_missing_meshes_fallback_keeps_the_other_elements_or_the_visual_with_war
     assert sum("part.stl" in m and "element dropped" in m for m in messages) == 2, messages
     assert any("link 'b': no collision element is left; the link is checked with its visual"
                in m for m in messages), messages
+
+
+def test_the_format_dispatch_reads_and_parses_a_urdf_once(monkeypatch):
+    import fieldplan
+    from fieldplan.data import demo_urdf_path
+    from fieldplan.robot import loader
+    from fieldplan.robot import urdf as urdf_reader
+
+    calls = []
+
+    def counted(real):
+        def parse(*args, **kwargs):
+            calls.append(args[1] if len(args) > 1 else "")
+            return real(*args, **kwargs)
+        return parse
+
+    monkeypatch.setattr(loader, "parse_xml", counted(loader.parse_xml))
+    monkeypatch.setattr(urdf_reader, "parse_xml", counted(urdf_reader.parse_xml))
+    robot = fieldplan.load_robot(demo_urdf_path())
+    assert robot.source == demo_urdf_path().resolve()
+    assert len(calls) == 1, calls

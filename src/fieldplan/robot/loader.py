@@ -45,9 +45,10 @@ def load_robot(
     """
     data, path = read_xml_source(source, "robot")
     what = f"robot {str(path)!r}" if path else "robot"
-    if parse_xml(data, what).tag != "mujoco":
-        return urdf.load_robot(path if path is not None else data, package_dirs, strict,
-                               resolve_meshes=resolve_meshes, missing_meshes=missing_meshes)
+    root = parse_xml(data, what)
+    if root.tag != "mujoco":  # read and vetted once; the URDF reader takes the parsed tree
+        return urdf.robot_from_root(root, path, package_dirs, strict,
+                                    resolve_meshes=resolve_meshes, missing_meshes=missing_meshes)
     if missing_meshes != "error":
         raise ParameterError(f"missing_meshes={missing_meshes!r} is for URDF robots; MuJoCo "
                              f"compiles the MJCF {what} with all of its meshes")

@@ -17,6 +17,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from lxml import etree
+
 from ..errors import (
     MeshNotFoundError,
     ParameterError,
@@ -43,7 +45,7 @@ from .parts import (
 from .urdf_schema import unknown_markup
 from .xml import children, locate, parse_floats, parse_xml, read_xml_source
 
-__all__ = ["MISSING_MESHES", "load_robot"]
+__all__ = ["MISSING_MESHES", "load_robot", "robot_from_root"]
 
 
 _SUPPORTED_TYPES = {t.value: t for t in JointType}
@@ -474,8 +476,23 @@ def load_robot(
     :class:`~fieldplan.errors.MissingFileError`.
     """
     data, path = read_xml_source(source, "URDF")
+    root = parse_xml(data, f"URDF {str(path)!r}" if path else "URDF")
+    return robot_from_root(root, path, package_dirs, strict,
+                           resolve_meshes=resolve_meshes, missing_meshes=missing_meshes)
+
+
+def robot_from_root(
+    root: etree._Element,
+    path: Path | None,
+    package_dirs: PackageDirs = None,
+    strict: bool = False,
+    *,
+    resolve_meshes: bool = True,
+    missing_meshes: str = "error",
+) -> RobotModel:
+    """:func:`load_robot` of a document already read and parsed: ``root`` its root element,
+    ``path`` the file it came from (None for text: relative mesh paths then have no folder)."""
     what = f"URDF {str(path)!r}" if path else "URDF"
-    root = parse_xml(data, what)
     if root.tag != "robot":
         hint = " (an MJCF document: fieldplan.load_robot reads it)" if root.tag == "mujoco" else ""
         raise URDFValidationError(f"{what}: root element is <{root.tag}>, expected <robot>{hint}")

@@ -354,6 +354,11 @@ def test_batch_label_mismatch_names_the_field_before_any_cluster_starts(capsys, 
      ["--paddng", "did you mean --padding?", "usage: fieldplan check", "see 'fieldplan check --help'"]),
     (["plan", URDF, "--start", *START, "--goal", *START, "--seed", "-1"], ["argument --seed", "-1"]),
     (["demo", "--seed", "-3"], ["argument --seed"]),
+    (["plan", URDF, "--start", *START, "--goal", *START, "--seed", "x"],
+     ["argument --seed", "'x' is not an integer"]),
+    (["batch", "label", URDF, "--n", "0", "--out", "x"], ["argument --n", "must be at least 1, got 0"]),
+    (["batch", "label", URDF, "--n", "3", "--out", "x", "--workers", "two"],
+     ["argument --workers", "'two' is not an integer"]),
     (["batch", "label", URDF, "--n", "3", "--out", "x", "--sed", "1"], ["did you mean --seed?", "fieldplan batch label"]),
 ])
 def test_parsing_errors_name_the_option_and_the_command(capsys, argv, needles):

@@ -72,7 +72,7 @@ from .parts import (
     Sphere,
     origin_from_matrix,
 )
-from .urdf import _check_tree, _resolve_mimics
+from .urdf import check_tree, resolve_mimics
 
 __all__ = ["MJCF", "PLANE_HALF_SIZE", "PLANE_THICKNESS", "WORLD", "WorldGeom", "load_mjcf", "read_mjcf"]
 
@@ -295,8 +295,8 @@ class _Reader:
             joints.extend(js)
             links.extend(between)
             links.append(self.link(b))
-        root = _check_tree(links, joints)
-        joints = _resolve_mimics(self.mimics(joints))
+        root = check_tree(links, joints)
+        joints = resolve_mimics(self.mimics(joints))
         link_geoms = {self.body_names[b]: self.collision_geoms(b) for b in range(1, m.nbody)}
         model = RobotModel(name, tuple(links), tuple(joints), root, source=source,
                            collision_filter=CollisionFilter(link_exclusions(m, link_geoms)),

@@ -45,7 +45,7 @@ from .parts import (
 from .urdf_schema import unknown_markup
 from .xml import children, locate, parse_floats, parse_xml, read_xml_source
 
-__all__ = ["MISSING_MESHES", "load_robot", "robot_from_root"]
+__all__ = ["MISSING_MESHES", "check_tree", "load_robot", "resolve_mimics", "robot_from_root"]
 
 
 _SUPPORTED_TYPES = {t.value: t for t in JointType}
@@ -298,7 +298,7 @@ def _prefixed_leader(follower: str, leader: str, names: Iterable[str]) -> str | 
     return found[0] if len(found) == 1 else None
 
 
-def _resolve_mimics(joints: list[Joint], builder: _Builder | None = None) -> list[Joint]:
+def resolve_mimics(joints: list[Joint], builder: _Builder | None = None) -> list[Joint]:
     """Point every mimic follower at an actuated leader, composing mimic-of-mimic chains.
 
     A leader that does not exist is read as the follower's prefixed copy of it when exactly one
@@ -350,7 +350,7 @@ def _resolve_mimics(joints: list[Joint], builder: _Builder | None = None) -> lis
     return out
 
 
-def _check_tree(links: list[Link], joints: list[Joint]) -> str:
+def check_tree(links: list[Link], joints: list[Joint]) -> str:
     """Validate names and tree shape; return the root link name."""
     if not links:
         raise URDFValidationError("robot has no <link>")
@@ -512,8 +512,8 @@ def robot_from_root(
         builder.warn(message, "ignored")
     links = [builder.link(el) for el in children(root, "link")]
     joints = [builder.joint(el) for el in children(root, "joint")]
-    root_link = _check_tree(links, joints)
-    joints = _resolve_mimics(joints, builder)
+    root_link = check_tree(links, joints)
+    joints = resolve_mimics(joints, builder)
     return RobotModel(
         name=name, links=tuple(links), joints=tuple(joints), root=root_link, source=path
     )

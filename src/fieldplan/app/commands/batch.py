@@ -27,7 +27,7 @@ from ...distributed import (
     run_job,
 )
 from ...planning.planner import PlanStatus
-from .common import EXIT_OK, UsageError, seed
+from .common import EXIT_OK, UsageError, count, seed
 from .progress import Progress
 
 _ARCHIVE_SUFFIXES = (".tar", ".tar.bz2", ".tbz2", ".tar.gz", ".tgz", ".tar.xz", ".txz")
@@ -121,28 +121,18 @@ def _status_counts(out) -> str:
     return ", ".join(f"{name} {n:,}" for name, n in counts.items() if n) or "no rows"
 
 
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
 def _shared_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="DIR", required=True,
                    help="dataset folder or fsspec URL (s3://..., reachable by every worker); "
                         "rerunning the same job there resumes it")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="Dask scheduler address (tcp://host:8786); default: start a local cluster")
-    p.add_argument("--workers", type=_positive, default=None, metavar="N",
+    p.add_argument("--workers", type=count, default=None, metavar="N",
                    help="processes of the local cluster, one thread each (default: number of cores)")
     p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
                    help="seconds to wait for --scheduler to answer (default 10)")
     p.add_argument("--seed", type=seed, default=0, help="job seed; every chunk's seed derives from it")
-    p.add_argument("--chunk-size", type=_positive, default=None, metavar="K",
+    p.add_argument("--chunk-size", type=count, default=None, metavar="K",
                    help="rows per chunk and task (default: 16 problems, 20000 configurations)")
     p.add_argument("--srdf", metavar="FILE", help="SRDF whose <disable_collisions> pairs are not checked")
     p.add_argument("--package-dir", metavar="DIR", action="append", default=[],
@@ -150,7 +140,7 @@ def _shared_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--padding", type=float, default=0.0, metavar="M", help="safety margin in m (default 0)")
     g = p.add_argument_group("MotionBenchMaker archive selection")
     g.add_argument("--families", nargs="+", metavar="NAME", help="families to use (default all)")
-    g.add_argument("--limit", type=_positive, default=None, metavar="K", help="at most K problems per family")
+    g.add_argument("--limit", type=count, default=None, metavar="K", help="at most K problems per family")
     g.add_argument("--keys", nargs="+", metavar="FAMILY/NNNN", help="exactly these problems, e.g. box/0003")
 
 
@@ -173,7 +163,7 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
     q.add_argument("--time-limit", type=float, default=10.0, metavar="S",
                    help="planner wall-clock budget per problem (default 10; a run it cuts short "
                         "is not reproducible)")
-    q.add_argument("--max-iterations", type=_positive, default=100_000, metavar="K",
+    q.add_argument("--max-iterations", type=count, default=100_000, metavar="K",
                    help="planner iteration budget per problem (default 100000)")
     _shared_options(q)
     q.set_defaults(func=run)
@@ -186,7 +176,7 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
     q.add_argument("--scenes", nargs="+", default=[], metavar="ARCHIVE_OR_SCENE",
                    help="a MotionBenchMaker archive or MoveIt planning-scene YAML files "
                         "(default: the robot alone)")
-    q.add_argument("--n", type=_positive, required=True, metavar="N", help="configurations per scene")
+    q.add_argument("--n", type=count, required=True, metavar="N", help="configurations per scene")
     _shared_options(q)
     q.set_defaults(func=run)
 

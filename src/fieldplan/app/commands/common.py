@@ -67,15 +67,25 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(f"{message} ({usage}; see '{self.prog} --help')")
 
 
-def seed(text: str) -> int:
-    """An argparse type: a random seed, a non-negative integer."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"a seed is a non-negative integer, got {value}")
-    return value
+def integer_at_least(minimum: int, rule: str):
+    """An argparse type: an integer >= ``minimum``; ``rule`` states it in the error."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{rule}, got {value}")
+        return value
+
+    return parse
+
+
+#: An argparse type: a random seed, a non-negative integer.
+seed = integer_at_least(0, "a seed is a non-negative integer")
+#: An argparse type: a count, an integer >= 1.
+count = integer_at_least(1, "must be at least 1")
 
 
 def add_robot_options(p: argparse.ArgumentParser) -> None:

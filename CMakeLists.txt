@@ -22,7 +22,9 @@ add_library(fieldplan_core STATIC
   cpp/collision/queries.cpp
   cpp/geometry/convex.cpp
   cpp/geometry/hull.cpp
+  cpp/geometry/mesh_distance.cpp
   cpp/geometry/support_table.cpp
+  cpp/geometry/triangle_mesh.cpp
   cpp/planning/field.cpp
   cpp/planning/inverse_kinematics.cpp
   cpp/planning/planner.cpp

@@ -2,7 +2,9 @@
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
 
+#include <array>
 #include <limits>
+#include <memory>
 
 #include "bindings/bind.hpp"
 #include "bindings/convert.hpp"
@@ -89,6 +91,32 @@ bool pair_intersect(const BodySet& sa, int a, const InF& Ta, const BodySet& sb, 
   return intersect({&sa, a, &pa}, {&sb, b, &pb}, margin, m);
 }
 
+// A body set of one body, the triangle mesh of vertices (V, 3) [m] and faces (F, 3), a solid or a
+// surface (see triangle_mesh.hpp): the hierarchy is built here, without the GIL.
+BodySet make_mesh(const InF& vertices, const InI& faces, bool solid) {
+  expect(faces.ndim() == 2 && faces.shape(1) == 3 && faces.shape(0) > 0, "faces must be (F, 3), F >= 1, got " + shape_of(faces));
+  std::vector<Vec3> v = points_of(vertices, "vertices");
+  std::vector<std::array<int32_t, 3>> f(faces.shape(0));
+  std::copy_n(faces.data(), faces.size(), f.front().data());
+  BodySet s;
+  s.clear();
+  try {
+    nb::gil_scoped_release release;
+    append_mesh(s, std::make_shared<const TriangleMesh>(std::move(v), std::move(f), solid));
+  } catch (const std::invalid_argument& e) {
+    throw nb::value_error(e.what());
+  }
+  return s;
+}
+
+// (mesh bytes, hierarchy bytes) of body b's triangle mesh: its own arrays and its tree's nodes.
+nb::tuple mesh_memory(const BodySet& s, int b) {
+  check_body(s, b);
+  const TriangleMesh* mesh = s.mesh_of(b);
+  expect(mesh != nullptr, "body " + std::to_string(b) + " is not a triangle mesh");
+  return nb::make_tuple(mesh->mesh_bytes(), mesh->hierarchy_bytes());
+}
+
 // Per-body arrays for the Python side: centres (B, 3), radii, core radii, boxes (B, 15).
 nb::tuple body_bounds(const BodySet& s) {
   const size_t B = s.bodies.size();
@@ -172,6 +200,8 @@ void bind_geometry(nb::module_& m) {
                   },
                   "centres"_a, "radius"_a)
       .def_static("concat", [](const std::vector<const BodySet*>& parts) { return concat_bodies(parts); }, "parts"_a)
+      .def_static("triangle_mesh", &make_mesh, "vertices"_a, "faces"_a, "solid"_a)
+      .def("mesh_memory", &mesh_memory, "body"_a = 0)
       .def("__len__", &BodySet::size)
       .def_prop_ro("n_elements", [](const BodySet& s) { return s.elements.size(); })
       .def("bounds", &body_bounds)

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 
+#include "geometry/aabb.hpp"
 #include "geometry/convex.hpp"
 
 namespace fieldplan {
@@ -30,10 +31,6 @@ inline WorldBox world_box(const OrientedBox& b, const Pose& T) {
 }
 
 // Axis-aligned bounds of a world box.
-struct Aabb {
-  Vec3 lo, hi;
-};
-
 inline Aabb aabb_of(const WorldBox& w) {
   const double* R = w.R;
   const Vec3 e = {std::fabs(R[0]) * w.h.x + std::fabs(R[1]) * w.h.y + std::fabs(R[2]) * w.h.z,

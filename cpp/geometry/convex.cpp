@@ -317,18 +317,36 @@ void append_spheres(BodySet& s, const std::vector<Vec3>& centres, double radius)
   }
 }
 
+void append_mesh(BodySet& s, std::shared_ptr<const TriangleMesh> mesh) {
+  Body body;
+  const Aabb& b = mesh->bounds();
+  body.elem_begin = body.elem_end = static_cast<int32_t>(s.elements.size());
+  body.centre = 0.5 * (b.lo + b.hi);
+  double r2 = 0.0;
+  for (const Vec3& v : mesh->vertices()) r2 = std::max(r2, norm2(v - body.centre));
+  body.radius = std::sqrt(r2) + kBoxSlack;
+  body.box.centre = body.centre;
+  body.box.half = 0.5 * (b.hi - b.lo) + Vec3{kBoxSlack, kBoxSlack, kBoxSlack};
+  body.mesh = static_cast<int32_t>(s.meshes.size());
+  s.meshes.push_back(std::move(mesh));
+  s.bodies.push_back(body);
+}
+
 void append_bodies(BodySet& s, const BodySet& part) {
   const int32_t e0 = static_cast<int32_t>(s.elements.size());
   const int32_t v0 = static_cast<int32_t>(s.vertices.size());
   const int32_t a0 = static_cast<int32_t>(s.adj.size());
   const int32_t t0 = static_cast<int32_t>(s.tables.size() / kDirections);
   const int32_t c0 = static_cast<int32_t>(s.compact_tables.size() / kDirections);
+  const int32_t m0 = static_cast<int32_t>(s.meshes.size());
   const size_t b0 = s.bodies.size(), el0 = s.elements.size();
+  s.meshes.insert(s.meshes.end(), part.meshes.begin(), part.meshes.end());
   s.bodies.insert(s.bodies.end(), part.bodies.begin(), part.bodies.end());
   for (size_t b = b0; b < s.bodies.size(); ++b) {
     Body& body = s.bodies[b];
     body.elem_begin += e0, body.elem_end += e0;
     if (body.lone_hull >= 0) body.lone_hull += e0;
+    if (body.mesh >= 0) body.mesh += m0;
   }
   s.elements.insert(s.elements.end(), part.elements.begin(), part.elements.end());
   for (size_t k = el0; k < s.elements.size(); ++k) {

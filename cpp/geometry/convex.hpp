@@ -5,15 +5,19 @@
 // sets are stored as hull vertices (in the body frame) with their edge graph
 // and, when large enough, a support table (see support_table.hpp). A body made
 // only of spheres and capsules of one radius r is stored as its core (the hull
-// of the centres and segments) plus `core_radius` = r.
+// of the centres and segments) plus `core_radius` = r. A body may instead be a triangle mesh
+// (`mesh` >= 0, shared, never copied): no elements, its bounds those of the mesh; the pair queries
+// (distance.hpp) treat it as its triangles, never through its support function.
 #pragma once
 
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <vector>
 
 #include "util/math.hpp"
 #include "geometry/support_table.hpp"
+#include "geometry/triangle_mesh.hpp"
 
 namespace fieldplan {
 
@@ -48,6 +52,7 @@ struct Body {
   double core_radius = 0.0;  // radius factored out of a body of equal-radius spheres/capsules
   OrientedBox box;           // body frame, encloses the body (radius included)
   int32_t lone_hull = -1;    // its element when the body is one point set with a support table
+  int32_t mesh = -1;         // its triangle mesh in BodySet::meshes (-1: a convex body)
 };
 
 class BodySet {
@@ -62,12 +67,20 @@ class BodySet {
   static constexpr int kNeighbourBlock = 8;
   std::vector<int32_t> tables;           // full support-table rows, kDirections entries each
   std::vector<uint16_t> compact_tables;  // two-byte rows of the smaller hulls (compact_support_table)
+  std::vector<std::shared_ptr<const TriangleMesh>> meshes;  // of the mesh bodies
+
+  // The triangle mesh of body b, nullptr for a convex body.
+  const TriangleMesh* mesh_of(int b) const {
+    const int32_t k = bodies[static_cast<size_t>(b)].mesh;
+    return k < 0 ? nullptr : meshes[static_cast<size_t>(k)].get();
+  }
 
   int size() const { return static_cast<int>(bodies.size()); }
 
   // No bodies; the storage is kept for the next fill.
   void clear() {
     bodies.clear(), elements.clear(), vertices.clear(), adj.clear(), tables.clear(), compact_tables.clear();
+    meshes.clear();
     adj_start.assign(1, 0);
   }
 
@@ -204,6 +217,9 @@ BodySet build_bodies(const BodySetInput& in);
 
 // Appends n bodies to `s`, each one sphere of `radius` at centres[i].
 void append_spheres(BodySet& s, const std::vector<Vec3>& centres, double radius);
+
+// Appends a body that is `mesh` (shared, not copied) to `s`.
+void append_mesh(BodySet& s, std::shared_ptr<const TriangleMesh> mesh);
 
 // Appends the bodies of `part` to `s`.
 void append_bodies(BodySet& s, const BodySet& part);

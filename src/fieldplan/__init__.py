@@ -31,7 +31,16 @@ from .errors import (
     URDFValidationError,
 )
 from .geometry.quaternions import quat_wxyz_to_xyzw, quat_xyzw_to_wxyz
-from .geometry.scene import Box, Capsule, ConvexMesh, Cylinder, PointCloud, Scene, Sphere
+from .geometry.scene import (
+    Box,
+    Capsule,
+    ConvexMesh,
+    Cylinder,
+    PointCloud,
+    Scene,
+    Sphere,
+    TriangleMesh,
+)
 from .io.mjcf import load_mjcf_scene
 from .io.moveit import load_motion_request, load_planning_scene
 from .planning.fields import PotentialField
@@ -87,6 +96,7 @@ __all__ = [
     "SceneError",
     "ShapeError",
     "Sphere",
+    "TriangleMesh",
     "Trajectory",
     "URDFError",
     "URDFParseError",

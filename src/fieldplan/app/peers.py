@@ -3,7 +3,9 @@
 :class:`CoalPeer` mirrors a :class:`~fieldplan.collision.CollisionChecker`:
 every link body becomes one ``coal`` shape attached to the link's pinocchio
 frame (a primitive when the body is one primitive, else a ``coal.Convex`` of
-the body's hull), every obstacle a shape on the universe, and exactly the
+the body's hull), every obstacle a shape on the universe (a
+:class:`~fieldplan.TriangleMesh` a ``coal.BVHModelOBBRSS`` of its triangles;
+coal sees only its surface, never its inside), and exactly the
 checker's active pairs become pinocchio collision pairs. Requires the
 ``test`` extra (``pin`` and ``coal``).
 
@@ -22,8 +24,20 @@ from scipy.spatial import ConvexHull
 from ..errors import FieldplanError, require
 from ..geometry.convex import ElementKind
 from ..geometry.hulls import element_points
+from ..geometry.triangle_mesh import TriangleMesh
 
 _POLYTOPES = (ElementKind.POINTS, ElementKind.BOX)
+
+
+def coal_mesh(mesh):
+    """A ``coal.BVHModelOBBRSS`` of a :class:`~fieldplan.TriangleMesh`'s triangles (its frame)."""
+    coal = require("coal", "test")
+    model = coal.BVHModelOBBRSS()
+    model.beginModel(len(mesh.faces), len(mesh.vertices))
+    model.addVertices(np.ascontiguousarray(mesh.vertices, dtype=float))
+    model.addTriangles(np.ascontiguousarray(mesh.faces, dtype=np.int64))
+    model.endModel()
+    return model
 
 
 def is_exact_in_coal(elements) -> bool:
@@ -88,9 +102,13 @@ class CoalPeer:
         if checker.scene is not None:
             sampled = set(self.sampled_bodies)
             for name, elements in checker.scene.to_bodies():
-                if not is_exact_in_coal(elements):
-                    sampled.add(name)
-                shape, T = coal_shape(elements)
+                mesh = checker.scene.get(name).shape if name in checker.scene else None
+                if isinstance(mesh, TriangleMesh):
+                    shape, T = coal_mesh(mesh), checker.scene.get(name).pose
+                else:
+                    if not is_exact_in_coal(elements):
+                        sampled.add(name)
+                    shape, T = coal_shape(elements)
                 placement = pin.SE3(T[:3, :3].copy(), T[:3, 3].copy())
                 index[name] = self.geom.addGeometryObject(pin.GeometryObject(name, 0, 0, placement, shape))
                 if name in checker.scene:  # not a point of a cloud

@@ -44,7 +44,7 @@ from ..errors import (
 from ..geometry.acm import PairSelection, SkippedPair, select_pairs
 from ..geometry.convex import PackedBodies, describe_packed, pack_bodies
 from ..geometry.hulls import LinkGeometry, fine_hull, hull_vertices, robot_geometry
-from ..geometry.scene import Obstacle, PointCloud, Scene
+from ..geometry.scene import Obstacle, PointCloud, Scene, TriangleMesh
 from ..robot.mesh_uri import PackageDirs
 from ..robot.model import RobotModel
 from .pair_names import ObstacleEntry, PairNames
@@ -376,7 +376,8 @@ class CollisionChecker:
     def _obstacle_bodies(self, shape) -> _core.BodySet:
         """The bodies of one obstacle shape in its own frame (one sphere per point of a cloud).
 
-        Shapes other than clouds are cached: a scene rebuilt around them does not pack them
+        A triangle mesh is one body holding its triangles and their hierarchy. Shapes other than
+        clouds are cached: a scene rebuilt around them does not pack them
         again. Clouds are not (packing their spheres costs about as much as looking them up,
         and a cloud replaced at every tick would fill the cache).
         """
@@ -384,7 +385,11 @@ class CollisionChecker:
             return _core.BodySet.spheres(shape.points, shape.radius)
         packed = self._obstacle_cache.get(shape)
         if packed is None:
-            packed = self._obstacle_cache[shape] = pack_bodies([shape.elements(np.eye(4))]).native
+            if isinstance(shape, TriangleMesh):  # one body: the triangles and their hierarchy
+                packed = _core.BodySet.triangle_mesh(shape.vertices, shape.faces, shape.solid)
+            else:
+                packed = pack_bodies([shape.elements(np.eye(4))]).native
+            self._obstacle_cache[shape] = packed
         return packed
 
     def _apply_scene(self) -> None:

@@ -10,7 +10,8 @@ Quaternions are ``(x, y, z, w)`` (ROS / MoveIt order). One of norm within
 
 A scene turns into convex bodies with :meth:`Scene.to_bodies`: one body per
 obstacle, except a :class:`PointCloud`, which gives one sphere body per point
-(named ``"<name>[<i>]"``). Obstacle bodies are static: their elements are
+(named ``"<name>[<i>]"``), and a :class:`TriangleMesh`, which the checker keeps as its
+triangles (its body here is its hull, a bound for drawing and peers). Obstacle bodies are static: their elements are
 placed directly in the world frame (the body frame *is* the world frame).
 """
 
@@ -29,6 +30,7 @@ from .._checks import finite_real
 from .._rotations import quaternion_rows
 from ..errors import MeshLoadError, MeshNotFoundError, SceneError, ShapeError
 from .convex import ConvexElement
+from .triangle_mesh import TriangleMesh
 
 __all__ = [
     "QUATERNION_NORM_TOLERANCE",
@@ -42,6 +44,7 @@ __all__ = [
     "Scene",
     "Shape",
     "Sphere",
+    "TriangleMesh",
     "matrix_from_quaternion",
     "pose_from_position_quaternion",
 ]
@@ -304,8 +307,8 @@ class PointCloud:
         return out
 
 
-Shape = Box | Sphere | Cylinder | Capsule | ConvexMesh | PointCloud
-_SHAPE_TYPES = (Box, Sphere, Cylinder, Capsule, ConvexMesh, PointCloud)
+Shape = Box | Sphere | Cylinder | Capsule | ConvexMesh | TriangleMesh | PointCloud
+_SHAPE_TYPES = (Box, Sphere, Cylinder, Capsule, ConvexMesh, TriangleMesh, PointCloud)
 
 _NAME_RESERVED = re.compile(r"[\[\]]")
 

@@ -1,0 +1,236 @@
+#include "geometry/mesh_distance.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include "geometry/bounds.hpp"
+
+namespace fieldplan {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr int kMeshStack = 128;  // depth first, one pending sibling per level: far beyond any depth
+
+// One triangle of a mesh as a convex body of three points (the calling thread's; reloaded per
+// triangle), so that GJK and EPA run on it unchanged.
+struct TriangleBody {
+  BodySet set;
+  TriangleBody() {
+    set.clear();
+    Element e;
+    e.kind = kPoints;
+    e.vert_begin = 0;
+    e.vert_end = 3;
+    set.elements.push_back(e);
+    Body b;
+    b.elem_begin = 0;
+    b.elem_end = 1;
+    set.bodies.push_back(b);
+    set.vertices.resize(3);
+    set.adj_start.assign(4, 0);
+  }
+  void load(Vec3 a, Vec3 b, Vec3 c) {
+    set.vertices[0] = a, set.vertices[1] = b, set.vertices[2] = c;
+    set.bodies[0].centre = (1.0 / 3.0) * (a + b + c);
+  }
+};
+
+TriangleBody& triangle_body() {
+  thread_local TriangleBody t;
+  return t;
+}
+
+// Convex body A's box in the mesh's frame (mesh pose T): its axes u[k], centre c, half sizes h,
+// and its axis-aligned bounds. Every test below gives a lower bound [m] of the distance between
+// A and a triangle or a node's box (a separating axis's gap), -inf when they overlap along it.
+struct LocalBox {
+  Vec3 u[3], c;
+  double h[3];
+  Aabb aabb;
+
+  LocalBox(const PosedBody& A, const Pose& T) {
+    const WorldBox w = world_box(A.set->bodies[A.index].box, *A.pose);
+    WorldBox l;
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) l.R[3 * r + k] = T.m[r] * w.R[k] + T.m[4 + r] * w.R[3 + k] + T.m[8 + r] * w.R[6 + k];
+    l.c = T.rotate_inv(w.c - T.translation());
+    l.h = w.h;
+    aabb = aabb_of(l);
+    for (int k = 0; k < 3; ++k) u[k] = {l.R[k], l.R[3 + k], l.R[6 + k]};
+    c = l.c;
+    h[0] = w.h.x, h[1] = w.h.y, h[2] = w.h.z;
+  }
+
+  // Along the box's axes and the triangle's normal.
+  double triangle_gap(Vec3 a, Vec3 b, Vec3 cc) const {
+    double g = -kInf;
+    for (int k = 0; k < 3; ++k) {
+      const double pa = dot(u[k], a - c), pb = dot(u[k], b - c), pc = dot(u[k], cc - c);
+      const double lo = std::min({pa, pb, pc}), hi = std::max({pa, pb, pc});
+      g = std::max(g, std::max(lo - h[k], -h[k] - hi));
+    }
+    Vec3 n = cross(b - a, cc - a);
+    const double nn = norm(n);
+    if (nn > 0.0) {
+      n = (1.0 / nn) * n;
+      const double r = h[0] * std::fabs(dot(n, u[0])) + h[1] * std::fabs(dot(n, u[1])) + h[2] * std::fabs(dot(n, u[2]));
+      g = std::max(g, std::fabs(dot(n, c - a)) - r);
+    }
+    return g;
+  }
+
+  // Along the world (mesh-frame) axes and the box's axes.
+  double node_gap(const Aabb& box) const {
+    const double g2 = gap2(box, aabb);
+    double g = g2 > 0.0 ? std::sqrt(g2) : -kInf;
+    const Vec3 mid = 0.5 * (box.lo + box.hi), half = 0.5 * (box.hi - box.lo);
+    for (int k = 0; k < 3; ++k) {
+      const double e = half.x * std::fabs(u[k].x) + half.y * std::fabs(u[k].y) + half.z * std::fabs(u[k].z);
+      g = std::max(g, std::fabs(dot(u[k], mid - c)) - h[k] - e);
+    }
+    return g;
+  }
+};
+
+// A half-space {x : n . x <= h} (mesh frame) holding all of A: from a separated result, whose
+// witness on A supports A in the direction of the other witness. Gaps of triangles and boxes to
+// it bound their distances to A from below.
+struct SupportPlane {
+  Vec3 n;
+  double h = kInf;  // inf: none yet
+  double triangle_gap(Vec3 a, Vec3 b, Vec3 c) const {
+    return h == kInf ? -kInf : std::min({dot(n, a), dot(n, b), dot(n, c)}) - h;
+  }
+  double node_gap(const Aabb& box) const {
+    if (h == kInf) return -kInf;
+    const Vec3 mid = 0.5 * (box.lo + box.hi), half = 0.5 * (box.hi - box.lo);
+    return dot(n, mid) - half.x * std::fabs(n.x) - half.y * std::fabs(n.y) - half.z * std::fabs(n.z) - h;
+  }
+  // From world witnesses pa (on A) and pb of a separated result, in the frame of mesh pose T.
+  void set(Vec3 pa, Vec3 pb, const Pose& T) {
+    const Vec3 d = pb - pa;
+    const double len = norm(d);
+    if (!(len > 0.0)) return;
+    n = T.rotate_inv((1.0 / len) * d);
+    h = dot(n, T.rotate_inv(pa - T.translation()));
+  }
+};
+
+// A point of A's core in the mesh's frame: inside A.
+Vec3 local_point(const PosedBody& A, const Pose& T) { return T.rotate_inv(A.support({1.0, 0.0, 0.0}) - T.translation()); }
+
+// The least distance of A to the mesh's triangles (signed: a penetrated triangle's depth is
+// negative; unsigned: the first overlap ends the search), or kAbove once above `cutoff`.
+DistanceResult surface_distance(const PosedBody& A, const TriangleMesh& mesh, const Pose& T, bool signed_distance,
+                                double cutoff, PairScratch& m) {
+  const LocalBox box(A, T);
+  SupportPlane plane;
+  TriangleBody& tb = triangle_body();
+  const PosedBody tri{&tb.set, 0, &T, -1};
+  const std::vector<MeshNode>& nodes = mesh.nodes();
+  DistanceResult best{DistanceStatus::kAbove, kInf, {}, {}};
+  double above = kInf;  // the least lower bound of what was skipped as beyond the cutoff
+  auto limit = [&] { return std::min(best.distance, cutoff); };
+  auto node_lower = [&](int i) {
+    const Aabb& b = nodes[static_cast<size_t>(i)].box;
+    return std::max(box.node_gap(b), plane.node_gap(b)) - kBoundSlack;
+  };
+  int32_t stack[kMeshStack];
+  double stack_lb[kMeshStack];
+  int sp = 0;
+  stack[sp] = 0, stack_lb[sp++] = node_lower(0);
+  while (sp > 0) {
+    --sp;
+    const MeshNode& n = nodes[static_cast<size_t>(stack[sp])];
+    const double lb = stack_lb[sp];
+    if (lb >= limit()) {
+      above = std::min(above, lb);
+      continue;
+    }
+    if (n.count == 0) {
+      const double l0 = node_lower(n.first), l1 = node_lower(n.first + 1);
+      const bool first_nearer = l0 <= l1;  // the nearer child is popped first
+      stack[sp] = n.first + (first_nearer ? 1 : 0), stack_lb[sp++] = first_nearer ? l1 : l0;
+      stack[sp] = n.first + (first_nearer ? 0 : 1), stack_lb[sp++] = first_nearer ? l0 : l1;
+      continue;
+    }
+    for (int f = n.first; f < n.first + n.count; ++f) {
+      Vec3 a, b, c;
+      mesh.triangle(f, a, b, c);
+      const double lim = limit();
+      const double tl = std::max(box.triangle_gap(a, b, c), plane.triangle_gap(a, b, c)) - kBoundSlack;
+      if (tl >= lim) {
+        above = std::min(above, tl);
+        continue;
+      }
+      tb.load(a, b, c);
+      const DistanceResult r = convex_distance(A, tri, signed_distance, lim, m);
+      if (r.status == DistanceStatus::kAbove) {
+        above = std::min(above, r.distance);
+        continue;
+      }
+      if (r.distance < best.distance) {
+        best = r;
+        if (r.distance > 0.0) plane.set(r.pa, r.pb, T);
+      }
+      if (!signed_distance && r.distance <= 0.0) return best;
+    }
+  }
+  if (best.distance <= cutoff) {
+    if (best.distance <= 0.0) {  // a radius may make a penetration of a separated core
+      best.status = DistanceStatus::kOverlap;
+      if (!signed_distance) best.distance = 0.0;
+    }
+    best.lower = best.distance;
+    return best;
+  }
+  return {DistanceStatus::kAbove, std::max(above, cutoff), {}, {}};
+}
+
+}  // namespace
+
+bool mesh_intersect(const PosedBody& A, const PosedBody& M, double margin, PairScratch& m) {
+  const TriangleMesh& mesh = *M.set->mesh_of(M.index);
+  const Pose& T = *M.pose;
+  const LocalBox box(A, T);
+  const double thr = margin + kContactTol + kBoundSlack;
+  TriangleBody& tb = triangle_body();
+  const PosedBody tri{&tb.set, 0, &T, -1};
+  const std::vector<MeshNode>& nodes = mesh.nodes();
+  int32_t stack[kMeshStack];
+  int sp = 0;
+  stack[sp++] = 0;
+  while (sp > 0) {
+    const MeshNode& n = nodes[static_cast<size_t>(stack[--sp])];
+    if (box.node_gap(n.box) > thr) continue;
+    if (n.count == 0) {
+      stack[sp++] = n.first;
+      stack[sp++] = n.first + 1;
+      continue;
+    }
+    for (int f = n.first; f < n.first + n.count; ++f) {
+      Vec3 a, b, c;
+      mesh.triangle(f, a, b, c);
+      if (box.triangle_gap(a, b, c) > thr) continue;
+      tb.load(a, b, c);
+      if (convex_intersect(A, tri, margin, m)) return true;
+    }
+  }
+  // No triangle within the margin: A lies wholly inside or wholly outside.
+  if (!mesh.solid() || !mesh.contains(local_point(A, T))) return false;
+  if (margin >= 0.0) return true;
+  return mesh_distance(A, M, true, kInf, m).distance <= margin + kContactTol;
+}
+
+DistanceResult mesh_distance(const PosedBody& A, const PosedBody& M, bool signed_distance, double cutoff, PairScratch& m) {
+  const TriangleMesh& mesh = *M.set->mesh_of(M.index);
+  const Pose& T = *M.pose;
+  DistanceResult r = surface_distance(A, mesh, T, signed_distance, cutoff, m);
+  if (r.status == DistanceStatus::kOverlap || !mesh.solid() || !mesh.contains(local_point(A, T))) return r;
+  // Wholly inside: minus the distance to the surface.
+  if (r.status == DistanceStatus::kAbove) r = surface_distance(A, mesh, T, true, kInf, m);
+  const double d = signed_distance ? -r.distance : 0.0;
+  return {DistanceStatus::kOverlap, d, r.pa, r.pb, d};
+}
+
+}  // namespace fieldplan

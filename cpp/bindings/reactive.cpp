@@ -33,6 +33,19 @@ ReactiveGoal joint_goal(const WorldHandle& h, const InF& q, double tolerance) {
   return g;
 }
 
+// A joint reference: breaks (M + 1,), coefficients (M, 4, n_dof), ending at `end` (n_dof,).
+ReactiveGoal trajectory_goal(const WorldHandle& h, const InF& breaks, const InF& coefficients, const InF& end,
+                             double tolerance) {
+  ReactiveGoal g = joint_goal(h, end, tolerance);
+  const size_t n = static_cast<size_t>(h.world->kin.n_dof);
+  expect(breaks.ndim() == 1 && breaks.shape(0) >= 2, "breaks must be (M + 1,) with M >= 1, got " + shape_of(breaks));
+  expect(coefficients.ndim() == 3 && coefficients.shape(0) == breaks.shape(0) - 1 && coefficients.shape(1) == 4 &&
+             coefficients.shape(2) == n,
+         "coefficients must be (M, 4, n_dof), got " + shape_of(coefficients));
+  g.reference = std::make_shared<const JointReference>(doubles_of(breaks), doubles_of(coefficients), g.q);
+  return g;
+}
+
 ReactiveGoal pose_goal(const WorldHandle& h, int link, const InF& pose, bool orientation, double position_tolerance,
                        double orientation_tolerance) {
   ReactiveGoal g;
@@ -92,6 +105,7 @@ void bind_reactive(nb::module_& m) {
 
   nb::class_<ReactiveGoal>(m, "ReactiveGoal");
   m.def("joint_goal", &joint_goal, "world"_a, "q"_a, "tolerance"_a);
+  m.def("trajectory_goal", &trajectory_goal, "world"_a, "breaks"_a, "coefficients"_a, "end"_a, "tolerance"_a);
   m.def("pose_goal", &pose_goal, "world"_a, "link"_a, "pose"_a, "orientation"_a, "position_tolerance"_a,
         "orientation_tolerance"_a);
 
@@ -112,7 +126,8 @@ void bind_reactive(nb::module_& m) {
       .def_rw("stall_time", &ReactiveOptions::stall_time)
       .def_rw("max_samples", &ReactiveOptions::max_samples)
       .def_rw("rule", &ReactiveOptions::rule)
-      .def_rw("backup_horizon", &ReactiveOptions::backup_horizon);
+      .def_rw("backup_horizon", &ReactiveOptions::backup_horizon)
+      .def_rw("tracking_tolerance", &ReactiveOptions::tracking_tolerance);
 
   nb::class_<ControllerHandle>(m, "ReactiveController")
       .def(nb::new_(&make_controller), "world"_a, "options"_a, "goal"_a, "lower"_a, "upper"_a, "max_velocity"_a,
@@ -120,7 +135,8 @@ void bind_reactive(nb::module_& m) {
       .def("step", &controller_step, "q"_a, "dt"_a)
       .def("set_goal", [](ControllerHandle& c, const ReactiveGoal& g) { c.controller->set_goal(g); }, "goal"_a)
       .def("reset", [](ControllerHandle& c) { c.controller->reset(); })
-      .def_prop_ro("velocity", [](const ControllerHandle& c) { return c.controller->velocity(); });
+      .def_prop_ro("velocity", [](const ControllerHandle& c) { return c.controller->velocity(); })
+      .def_prop_ro("reference_time", [](const ControllerHandle& c) { return c.controller->reference_time(); });
 }
 
 }  // namespace fieldplan::bindings

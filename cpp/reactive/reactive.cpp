@@ -32,6 +32,8 @@ constexpr double kChunkSweep = 0.08;
 constexpr int kRetreatWindows = 24;
 // Ticks each backup window is widened by on both sides (the braking tick count's rounding).
 constexpr int kWindowSlack = 4;
+// Configurations of a reference, evenly spaced in time, at which its relief is taken.
+constexpr int kReferenceSamples = 32;
 // [m] how far separation monitoring looks for the nearest moving obstacle.
 constexpr double kSeparationRange = 2.0;
 
@@ -76,9 +78,14 @@ void ReactiveController::set_goal(ReactiveGoal goal) {
       throw std::invalid_argument("goal link out of range");
   } else {
     expect_joints(goal.q, n, "goal");
+    if (goal.reference && goal.reference->n_dof() != n) throw std::invalid_argument("reference must have n_dof joints");
   }
   goal_ = std::move(goal);
   stalled_ = 0.0;
+  reference_time_ = reference_rate_ = 0.0;
+  reference_q_.assign(n, 0.0);
+  reference_v_.assign(n, 0.0);
+  reference_ahead_.assign(n, 0.0);
   std::shared_lock<std::shared_mutex> lock(world_->mutex);
   goal_relief();
 }
@@ -90,15 +97,26 @@ void ReactiveController::goal_relief() {
   world_relief_.clear();
   relief_layout_ = w.layout;
   if (goal_.is_pose) return;
-  goal_pose_.fit(w);
-  pose_chunk<1>(w, goal_pose_, goal_.q.data(), 1);
-  PosedWorld pw(w, goal_pose_, 1, 0);
-  for (int p = 0; p < ns; ++p) self_relief_[p] = relief_at_goal(pw, p);
+  // a reference is sampled evenly in time, its end included: the pairs it passes near repel only
+  // within their least clearance there, so the arm tracks it as it was planned
+  const int K = goal_.reference ? kReferenceSamples : 1;
+  goal_pose_.resize(K);
+  std::vector<double> q(w.kin.n_dof), v(w.kin.n_dof);
+  for (int k = 0; k < K; ++k) {
+    if (goal_.reference) goal_.reference->sample(goal_.reference->duration() * k / (K - 1), q.data(), v.data());
+    goal_pose_[k].fit(w);
+    pose_chunk<1>(w, goal_pose_[k], goal_.reference ? q.data() : goal_.q.data(), 1);
+  }
+  for (int p = 0; p < ns; ++p) self_relief_[p] = relief_at_goal(p);
 }
 
-double ReactiveController::relief_at_goal(PosedWorld& goal, int p) const {
-  const double d = goal.pair_distance(o_.scope, p, o_.influence + o_.padding).distance;
-  return std::max(0.0, std::min(o_.influence, d - o_.padding));
+double ReactiveController::relief_at_goal(int p) {
+  double least = o_.influence + o_.padding;
+  for (QueryScratch& posed : goal_pose_) {
+    PosedWorld goal(*world_, posed, 1, 0);
+    least = std::min(least, goal.pair_distance(o_.scope, p, least).distance);
+  }
+  return std::max(0.0, std::min(o_.influence, least - o_.padding));
 }
 
 double ReactiveController::relief(int p) {
@@ -113,8 +131,7 @@ double ReactiveController::relief(int p) {
   if (relief_layout_ != w.layout) world_relief_.clear(), relief_layout_ = w.layout;
   const auto known = world_relief_.find(p);
   if (known != world_relief_.end()) return known->second;
-  PosedWorld goal(w, goal_pose_, 1, 0);
-  return world_relief_[p] = relief_at_goal(goal, p);
+  return world_relief_[p] = relief_at_goal(p);
 }
 
 void ReactiveController::reset() {
@@ -127,19 +144,38 @@ void ReactiveController::reset() {
   committed_.valid = false;
 }
 
-void ReactiveController::attraction(const PosedWorld& pw, const double* q, ReactiveStep& out) {
+void ReactiveController::attraction(const PosedWorld& pw, const double* q, double dt, ReactiveStep& out) {
   const KinematicTree& k = world_->kin;
   const int n = k.n_dof;
   if (!goal_.is_pose) {
+    const JointReference* r = goal_.reference.get();
+    if (r) {
+      // The reference's clock runs at a rate s in [0, 1] (see step): 0 while the arm is farther than
+      // the tolerance from it, else back up toward 1 no faster than lets the arm's joints, moving
+      // at s times the reference's velocity, keep to half their acceleration limits.
+      r->sample(reference_time_, reference_q_.data(), reference_v_.data());
+      double lag = 0.0, ramp = kInf;
+      for (int i = 0; i < n; ++i) {
+        if (!o_.movable[i]) continue;
+        lag = std::max(lag, std::fabs(reference_q_[i] - q[i]));
+        if (reference_v_[i] != 0.0) ramp = std::min(ramp, 0.5 * o_.max_acceleration[i] / std::fabs(reference_v_[i]));
+      }
+      const bool keeps_up = lag <= o_.tracking_tolerance && reference_time_ < r->duration();
+      reference_step_rate_ = keeps_up ? std::min(1.0, reference_rate_ + ramp * dt) : 0.0;
+      // fed forward: the reference's mean velocity over the tick, so a tick moving by it lands on
+      // the reference's next sample (its velocity at the tick's start would lag by a dt^2 / 2)
+      r->sample(reference_time_ + reference_step_rate_ * dt, reference_ahead_.data(), reference_v_.data());
+      for (int i = 0; i < n; ++i) reference_v_[i] = (reference_ahead_[i] - reference_q_[i]) / dt;
+    }
     double worst = 0.0;
     for (int i = 0; i < n; ++i) {
       if (!o_.movable[i]) continue;
       const double e = goal_.q[i] - q[i];
-      desired_[i] = o_.gain * e;
+      desired_[i] = r ? reference_v_[i] + o_.gain * (reference_q_[i] - q[i]) : o_.gain * e;
       worst = std::max(worst, std::fabs(e));
     }
     out.joint_error = worst;
-    if (worst <= goal_.joint_tolerance) out.status = ReactiveStatus::kReached;
+    if (worst <= goal_.joint_tolerance && (!r || reference_time_ >= r->duration())) out.status = ReactiveStatus::kReached;
     return;
   }
   const LinkGoal& g = goal_.pose;
@@ -226,7 +262,7 @@ void ReactiveController::repulsion(PosedWorld& pw, ReactiveStep& out) {
   auto bound = [&](int p, double d, double clearance, Vec3 obstacle_velocity, int la, Vec3 pa, int lb, Vec3 pb,
                    Vec3 centre_a) {
     const double rho = relief(p);
-    if (o_.approach_speed == 0.0) return;
+    if (o_.approach_speed == 0.0 || !(rho > 0.0)) return;  // a pair touching at its goal does not repel
     const Vec3 u = separation_direction(pa, pb, d, centre_a);  // from a toward b
     if (norm2(u) == 0.0) return;
     const double closing = std::max(0.0, -dot(u, obstacle_velocity));  // [m/s] the obstacle's approach
@@ -553,7 +589,7 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
     QueryScratch& s = thread_scratch(w);
     pose_chunk<1>(w, s, q, 1);
     PosedWorld pw(w, s, 1, 0);
-    attraction(pw, q, out);
+    attraction(pw, q, dt, out);
     repulsion(pw, out);
     reach_.measure(pw, kSeparationRange);
   }
@@ -666,6 +702,11 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
   if (backup) keep_record(q, dt, popped);
   velocity_ = candidate_;
   clock_ += dt;
+  // the reference waits for an arm held back (evading, blocked, or slowed past the tolerance)
+  if (goal_.reference) {
+    reference_rate_ = out.status == ReactiveStatus::kMoving ? reference_step_rate_ : 0.0;
+    reference_time_ = std::min(goal_.reference->duration(), reference_time_ + reference_rate_ * dt);
+  }
   posed_key_ = nullptr;
   return out;
 }

@@ -2,7 +2,10 @@
 // plus repulsion from the nearest obstacles gives a joint velocity, limited in position, velocity
 // and acceleration, and taken only when its motion is certified free.
 //
-// Attraction: to a joint goal, gain (goal - q); to a link pose, the damped least-squares joint
+// Attraction: to a joint goal, gain (goal - q); to a timed joint reference r(t) (a trajectory to track,
+// reference.hpp), r'(t) + gain (r(t) - q), its clock t running while the arm keeps up with it (moving,
+// within tracking_tolerance of r(t)), waiting otherwise, and back up to speed within the arm's
+// acceleration limits; to a link pose, the damped least-squares joint
 // motion of the task velocity gain (position error, rotation vector error) through the link's
 // Jacobian, plus null_gain (rest - q) projected into the Jacobian's (damped) null space.
 // Repulsion, as a velocity damper (Faverjon & Tournassoud 1987) that gives way to moving obstacles:
@@ -50,6 +53,7 @@
 #include "collision/world.hpp"
 #include "reactive/reach_certifier.hpp"
 #include "reactive/record.hpp"
+#include "reactive/reference.hpp"
 
 namespace fieldplan {
 
@@ -58,10 +62,11 @@ enum class ReactiveStatus : int32_t { kMoving = 0, kReached = 1, kBlocked = 2, k
 // The safety rule a step follows (see above).
 enum class ReactiveRule : int32_t { kBackup = 0, kStop = 1, kNone = 2 };
 
-// A joint configuration, or a link pose.
+// A joint configuration, a timed joint reference ending at one, or a link pose.
 struct ReactiveGoal {
   bool is_pose = false;
-  std::vector<double> q;                // joint goal (n_dof)
+  std::vector<double> q;                // joint goal (n_dof): where a reference ends
+  std::shared_ptr<const JointReference> reference;  // none: a fixed joint goal
   double joint_tolerance = 1e-3;        // [rad | m] joint goal, every joint
   LinkGoal pose;                        // pose goal
 };
@@ -83,6 +88,7 @@ struct ReactiveOptions {
   int64_t max_samples = 1024;   // per certified step
   ReactiveRule rule = ReactiveRule::kBackup;
   double backup_horizon = 1.0;  // [s] a step keeps a backup certified this long (kBackup)
+  double tracking_tolerance = 0.05;  // [rad | m] a reference waits while the arm is farther from it
   std::vector<double> lower, upper, max_velocity, max_acceleration, rest;  // per joint
   std::vector<char> movable;                                               // per joint
 };
@@ -113,9 +119,12 @@ class ReactiveController {
   // Forgets the commanded velocity (the arm is at rest) and the stall timer.
   void reset();
   const std::vector<double>& velocity() const { return velocity_; }
+  // [s] the clock of the goal's reference (0 without one).
+  double reference_time() const { return reference_time_; }
 
  private:
-  void attraction(const PosedWorld& pw, const double* q, ReactiveStep& out);
+  // desired_ toward the goal from q, over a tick of dt [s] (a reference is fed forward over it).
+  void attraction(const PosedWorld& pw, const double* q, double dt, ReactiveStep& out);
   // Each obstacle's motion since the last step, from its pose then and now (the last step's dt).
   void observe_obstacles(double dt);
   // [m/s] the velocity of point p (world) of static body s over the last step, capped at its bound.
@@ -128,8 +137,8 @@ class ReactiveController {
   void goal_relief();
   // [m] the repulsion range of pair p of the scope (goal relief).
   double relief(int p);
-  // [m] min(influence, pair p's clearance at the joint goal, posed in `goal`).
-  double relief_at_goal(PosedWorld& goal, int p) const;
+  // [m] min(influence, pair p's least clearance at the joint goal, or along the reference's samples).
+  double relief_at_goal(int p);
   double stop_time(const std::vector<double>& v) const;
   // desired_ within the velocity and acceleration limits, slow enough to stop before the position limits.
   void limit(const double* q, double dt);
@@ -175,7 +184,11 @@ class ReactiveController {
   std::vector<double> self_relief_;  // [m] repulsion range of each self pair of the scope
   std::unordered_map<int, double> world_relief_;  // world pair -> range, those met since relief_layout_
   uint64_t relief_layout_ = 0;  // the world's obstacle layout world_relief_ was made for
-  QueryScratch goal_pose_;  // the robot posed at a joint goal
+  std::vector<QueryScratch> goal_pose_;  // the robot posed at a joint goal, or along its reference
+  // Tracking a reference: its clock [s] and the rate it ran at last step, the rate it runs at this
+  // step, its position at the clock and where it is one tick on, the mean velocity between them.
+  double reference_time_ = 0.0, reference_rate_ = 0.0, reference_step_rate_ = 0.0;
+  std::vector<double> reference_q_, reference_v_, reference_ahead_;
   WarmStarts warm_;                     // GJK warm starts from step to step ...
   std::optional<uint64_t> warm_layout_;  // ... for this world layout (none: empty them first)
   std::vector<double> gradient_, limit_;  // approach-speed bounds g . v <= limit, n_dof per g

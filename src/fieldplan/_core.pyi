@@ -98,6 +98,7 @@ class ReactiveOptions:
     max_samples: int
     rule: ReactiveRule
     backup_horizon: float
+    tracking_tolerance: float
     def __init__(self) -> None: ...
 
 def __getattr__(name: str) -> Any: ...

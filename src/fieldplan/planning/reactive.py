@@ -23,11 +23,12 @@ from .. import _core
 from .._checks import finite_real
 from .._native_defaults import native_defaults
 from .._records import frozen_record
-from ..errors import ConfigurationError, ParameterError
+from ..errors import ConfigurationError, ParameterError, warn
 from .groups import movable_joints
 from .motion import native_scope
 from .planner import PlanStatus, plan
 from .poses import Pose, pose_link_index
+from .trajectory import Trajectory
 
 __all__ = [
     "DEFAULT_MAX_ACCELERATION",
@@ -109,7 +110,9 @@ class ReactiveController:
 
     ``checker``: a :class:`~fieldplan.CollisionChecker` (its scene may change
     between steps: :meth:`Scene.move <fieldplan.Scene.move>` updates it in place);
-    ``goal``: a joint configuration (n_dof,) or a :class:`Pose`. Options:
+    ``goal``: a joint configuration (n_dof,), a :class:`Pose`, or a
+    :class:`~fieldplan.Trajectory` to track (its timed samples, with their velocities fed
+    forward; its clock waits while the arm is held back, see docs/reactive.md). Options:
 
     - ``group``: an SRDF planning group or joint names; other joints hold still.
     - ``max_velocity`` / ``max_acceleration``: per joint (n_dof,) or one value;
@@ -127,6 +130,8 @@ class ReactiveController:
     - Pose goals: ``damping`` [m] (damped least squares), ``rest`` (n_dof,) and
       ``null_gain`` [1/s]: the posture sought in the task's null space (default
       the middle of the limits).
+    - ``tracking_tolerance`` [rad or m]: a trajectory's clock runs only while every joint is
+      this near its sample (and the step is ``MOVING``).
     - ``joint_tolerance``: joint-goal tolerance [rad or m]; ``stall_time`` [s] /
       ``stall_speed`` [rad/s]: at rest short of the goal this long is a local minimum.
     - ``escape``: on a local minimum, plan a path with :func:`fieldplan.plan`
@@ -163,6 +168,7 @@ class ReactiveController:
         max_samples: int = _NATIVE_DEFAULTS.max_samples,
         rule: str = "backup",
         backup_horizon: float = _NATIVE_DEFAULTS.backup_horizon,
+        tracking_tolerance: float = _NATIVE_DEFAULTS.tracking_tolerance,
     ):
         self.checker = checker
         robot = checker.robot
@@ -201,6 +207,7 @@ class ReactiveController:
             raise ParameterError(f"rule must be one of {', '.join(map(repr, RULES))}, got {rule!r}")
         options.rule = RULES[rule]
         options.backup_horizon = finite_real(backup_horizon, "backup_horizon [s]", positive=True)
+        options.tracking_tolerance = finite_real(tracking_tolerance, "tracking_tolerance", positive=True)
         self.rule = rule
         self._joint_tolerance = finite_real(joint_tolerance, "joint_tolerance", positive=True)
         self.escape = bool(escape)
@@ -215,8 +222,13 @@ class ReactiveController:
 
     @property
     def goal(self):
-        """The goal: a configuration (n_dof,) or a :class:`Pose`."""
+        """The goal: a configuration (n_dof,), a :class:`Pose` or a :class:`~fieldplan.Trajectory`."""
         return self._goal
+
+    @property
+    def trajectory_time(self) -> float:
+        """[s] how far along its :class:`~fieldplan.Trajectory` goal the controller is (0 without one)."""
+        return float(self._native.reference_time)
 
     def set_goal(self, goal) -> None:
         """Steer toward ``goal`` from the next step on (the velocity carries over)."""
@@ -226,12 +238,42 @@ class ReactiveController:
         self._native.set_goal(native)
 
     def _native_goal(self, goal):
+        if isinstance(goal, Trajectory):
+            return self._trajectory_goal(goal)
         if isinstance(goal, Pose):
             return _core.pose_goal(self.checker.native_world(), pose_link_index(self.checker, goal),
                                    np.ascontiguousarray(goal.matrix), goal.quaternion is not None,
                                    goal.position_tolerance, goal.orientation_tolerance)
         q = self.checker.configuration(goal, "goal")
         return _core.joint_goal(self.checker.native_world(), q, self._joint_tolerance)
+
+    def _trajectory_goal(self, trajectory: Trajectory):
+        """The native goal tracking ``trajectory``: its joints must be the robot's, in order, and
+        move only joints the controller moves."""
+        names = tuple(j.name for j in self.checker.robot.actuated_joints)
+        if trajectory.joint_names != names:
+            raise ParameterError(f"the trajectory's joints {trajectory.joint_names} are not the robot's {names}")
+        if self.escape:
+            raise ParameterError("escape=True plans toward configuration and pose goals; a trajectory is tracked as "
+                                 "timed (plan a new one to go elsewhere)")
+        moved = np.any(trajectory.coefficients[:, 1:, :] != 0.0, axis=(0, 1)) | np.any(
+            trajectory.coefficients[:, 0, :] != trajectory.end_position, axis=0)
+        held = np.flatnonzero(moved & ~self._movable)
+        if held.size:
+            raise ParameterError(f"the trajectory moves joint {names[held[0]]!r}, which the controller's group "
+                                 "holds still")
+        for timed_for, own, what in ((trajectory.max_velocity, self.max_velocity, "velocity"),
+                                     (trajectory.max_acceleration, self.max_acceleration, "acceleration")):
+            if timed_for is None:
+                continue
+            over = np.flatnonzero(moved & (timed_for > own * (1 + 1e-9)))
+            if over.size:
+                i = int(over[0])
+                warn(f"the trajectory was timed for joint {names[i]!r} at {what} {timed_for[i]:g}, above the "
+                     f"controller's limit {own[i]:g}: it will lag, and the trajectory's clock wait for it")
+        end = self.checker.configuration(trajectory.end_position, "trajectory end")
+        return _core.trajectory_goal(self.checker.native_world(), trajectory.breaks, trajectory.coefficients, end,
+                                     self._joint_tolerance)
 
     # ------------------------------------------------------------ control
 

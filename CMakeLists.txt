@@ -20,6 +20,7 @@ add_library(fieldplan_core STATIC
   cpp/collision/batch.cpp
   cpp/collision/motion.cpp
   cpp/collision/queries.cpp
+  cpp/collision/sphere_cover.cpp
   cpp/geometry/convex.cpp
   cpp/geometry/hull.cpp
   cpp/geometry/mesh_distance.cpp
@@ -27,6 +28,7 @@ add_library(fieldplan_core STATIC
   cpp/geometry/triangle_mesh.cpp
   cpp/planning/field.cpp
   cpp/planning/inverse_kinematics.cpp
+  cpp/planning/nearest.cpp
   cpp/planning/planner.cpp
   cpp/planning/shortcut.cpp
   cpp/reactive/reactive.cpp

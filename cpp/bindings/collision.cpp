@@ -207,6 +207,20 @@ nb::tuple clearance_of_path(const WorldHandle& h, const InF& path, Scope scope, 
   return nb::make_tuple(c.lower, c.upper, c.n_distance, c.n_boolean);
 }
 
+// (begin (B + 1,), centres (S, 3) [m] in the body frames, radii (S,) [m]): the robot bodies' sphere
+// covers the world checks before the exact tests (see collision/sphere_cover.hpp).
+nb::tuple robot_sphere_covers(const WorldHandle& h) {
+  const SphereCovers& c = h.world->robot_cover;
+  Output<int32_t> begin({c.begin.size()});
+  Output<double> centre({c.centre.size(), size_t{3}}), radius({c.radius.size()});
+  std::copy(c.begin.begin(), c.begin.end(), begin.data());
+  for (size_t k = 0; k < c.centre.size(); ++k) {
+    centre.data()[3 * k] = c.centre[k].x, centre.data()[3 * k + 1] = c.centre[k].y, centre.data()[3 * k + 2] = c.centre[k].z;
+    radius.data()[k] = c.radius[k];
+  }
+  return nb::make_tuple(begin.to_numpy(), centre.to_numpy(), radius.to_numpy());
+}
+
 }  // namespace
 
 void bind_collision(nb::module_& m) {
@@ -222,6 +236,7 @@ void bind_collision(nb::module_& m) {
       .def("replace_obstacle", &replace_obstacle, "index"_a, "bodies"_a)
       .def("replace_obstacle_spheres", &replace_obstacle_spheres, "index"_a, "centres"_a, "radius"_a)
       .def("set_reach", &set_reach, "reach"_a)
+      .def("sphere_covers", &robot_sphere_covers)
       .def("n_pairs", [](const WorldHandle& h, Scope scope) { return h.world->n_pairs(scope); }, "scope"_a)
       .def("check_one", &check_one_binding, "q"_a, "scope"_a, "margin"_a)
       .def("check", &check, "Q"_a, "scope"_a, "margin"_a, "threads"_a)

@@ -25,17 +25,30 @@ SegmentResult SegmentChecker::check(const double* a, const double* b, bool b_fre
 bool SegmentChecker::probe(const double* a, const double* b, int count, int64_t& n_boolean, bool with_end) {
   const int n = w_.kin.n_dof;
   QueryScratch& s = thread_scratch(w_);
-  q_.resize(n);
-  auto collides = [&](double t) {
-    for (int i = 0; i < n; ++i) q_[i] = a[i] + t * (b[i] - a[i]);
-    pose_chunk<1>(w_, s, q_.data(), 1);
-    ++n_boolean;
-    return PosedWorld(w_, s, 1, 0).any_collision(scope_, padding_);
-  };
-  if (with_end && collides(1.0)) return false;
+  // the points in the order they are checked: b, then 1/2, 1/4, 3/4, 1/8, ... (coarse to fine)
+  probe_t_.clear();
+  if (with_end) probe_t_.push_back(1.0);
   for (int level = 2; count > 0; level *= 2)
-    for (int k = 1; k < level && count > 0; k += 2, --count)
-      if (collides(static_cast<double>(k) / level)) return false;
+    for (int k = 1; k < level && count > 0; k += 2, --count) probe_t_.push_back(static_cast<double>(k) / level);
+  const int total = static_cast<int>(probe_t_.size());
+  q_.resize(static_cast<size_t>(kLanes) * n);
+  // The first points one by one (a motion that collides mostly fails on them), the rest posed
+  // kLanes at a time in lock-step (SIMD forward kinematics), checked in the same order.
+  constexpr int kSingle = 2;
+  for (int k = 0; k < total;) {
+    const int chunk = k < kSingle ? 1 : std::min(kLanes, total - k);
+    for (int j = 0; j < chunk; ++j)
+      for (int i = 0; i < n; ++i) q_[static_cast<size_t>(j) * n + i] = a[i] + probe_t_[k + j] * (b[i] - a[i]);
+    if (chunk == 1)
+      pose_chunk<1>(w_, s, q_.data(), 1);
+    else
+      pose_chunk<kLanes>(w_, s, q_.data(), chunk);
+    for (int j = 0; j < chunk; ++j) {
+      ++n_boolean;
+      if (PosedWorld(w_, s, chunk == 1 ? 1 : kLanes, j).any_collision(scope_, padding_)) return false;
+    }
+    k += chunk;
+  }
   return true;
 }
 

@@ -90,7 +90,7 @@ class SegmentChecker {
   double padding_;
   int64_t max_samples_;
   double horizon_ = 0.0;
-  std::vector<double> dq_, q_, self_extra_, body_extra_, body_rate_, speed_;
+  std::vector<double> dq_, q_, self_extra_, body_extra_, body_rate_, speed_, probe_t_;
   std::vector<PoseLanes<1>> ends_;
   // Spans still to certify (a heap, widest on top), each with the pairs (indices of the scope) it
   // must certify, a range of pairs_.

@@ -27,7 +27,8 @@ struct QueryScratch {
   // the configuration being queried: body poses and boxes, made when first needed
   std::vector<Pose> body_pose;
   std::vector<WorldBox> body_box;
-  std::vector<char> pose_ready, box_ready;
+  std::vector<char> pose_ready, box_ready, cover_ready;
+  std::vector<Vec3> cover;  // world centres of the robot bodies' cover spheres, made when first needed
   std::vector<double> key;
   std::vector<int32_t> heap;
   int32_t stack[kTreeStack];
@@ -45,6 +46,8 @@ struct QueryScratch {
     body_box.resize(Bm);
     pose_ready.resize(Bm);
     box_ready.resize(Bm);
+    cover_ready.resize(Bm);
+    cover.resize(w.robot_cover.centre.size());
     key.resize(Ps);
     heap.resize(Ps);
   }
@@ -88,6 +91,7 @@ class PosedWorld {
   PosedWorld(const CollisionWorld& w, QueryScratch& s, int lanes, int lane) : w_(w), s_(s), lanes_(lanes), lane_(lane) {
     std::fill(s.pose_ready.begin(), s.pose_ready.end(), 0);
     std::fill(s.box_ready.begin(), s.box_ready.end(), 0);
+    std::fill(s.cover_ready.begin(), s.cover_ready.end(), 0);
   }
 
   // From here on, any_collision and nearest see every obstacle grown by its speed bound times
@@ -129,8 +133,12 @@ class PosedWorld {
   // to `stop` (beyond it: some value above stop).
   double pair_box_gap(Scope scope, int p, double stop) {
     const BodyPair bp = w_.pair(scope, p);
-    if (!w_.is_world(scope, p)) return box_gap(robot_box(bp.a), robot_box(bp.b), stop + kBoundSlack) - kBoundSlack;
-    return static_box_gap(robot_box(bp.a), bp.b, grown(bp.b), stop);
+    const bool world = w_.is_world(scope, p);
+    // the sphere covers first: their bound is often the larger one, and cheaper
+    const double covered = world ? cover_static_gap(bp.a, bp.b, grown(bp.b), stop) : cover_gap(bp.a, bp.b, stop);
+    if (covered > stop) return covered;
+    if (!world) return std::max(covered, box_gap(robot_box(bp.a), robot_box(bp.b), stop + kBoundSlack) - kBoundSlack);
+    return std::max(covered, static_box_gap(robot_box(bp.a), bp.b, grown(bp.b), stop));
   }
 
   // out[p] (n_pairs(scope) entries): pair p within margin + kContactTol.
@@ -276,7 +284,56 @@ class PosedWorld {
   bool self_culled(int p, double lim) {
     if (self_gap(p) > lim) return true;
     const BodyPair bp = w_.self_pairs[p];
+    if (cover_gap(bp.a, bp.b, lim) > lim) return true;
     return box_gap(robot_box(bp.a), robot_box(bp.b), lim + kBoundSlack) > lim + kBoundSlack;
+  }
+
+  // World centres of robot body m's cover spheres (see sphere_cover.hpp).
+  const Vec3* cover_centres(int m) {
+    const SphereCovers& c = w_.robot_cover;
+    Vec3* out = &s_.cover[c.begin[m]];
+    if (!s_.cover_ready[m]) {
+      const Pose& T = body_pose(m);
+      for (int k = c.begin[m]; k < c.begin[m + 1]; ++k) out[k - c.begin[m]] = T.apply(c.centre[k]);
+      s_.cover_ready[m] = 1;
+    }
+    return out;
+  }
+
+  // A lower bound [m] of the distance of robot bodies a and b from their covers, exact up to
+  // `stop` (beyond it: some value above stop); -inf unless the covers are apart (a union of
+  // spheres bounds a separation, not a penetration depth).
+  double cover_gap(int a, int b, double stop) {
+    const SphereCovers& c = w_.robot_cover;
+    const Vec3 *ca = cover_centres(a), *cb = cover_centres(b);
+    const double* ra = &c.radius[c.begin[a]];
+    const double* rb = &c.radius[c.begin[b]];
+    double g = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < c.count(a); ++i)
+      for (int j = 0; j < c.count(b); ++j) {
+        g = std::min(g, sphere_gap(ca[i], ra[i], cb[j], rb[j]) - kBoundSlack);
+        if (!(g > stop)) return separation(g);
+      }
+    return separation(g);
+  }
+  static double separation(double g) { return g > 0.0 ? g : -std::numeric_limits<double>::infinity(); }
+
+  // The same for robot body m and static body s grown by g: each cover sphere against s's box (a
+  // cloud's sphere: against the sphere); -inf unless apart.
+  double cover_static_gap(int m, int s, double g, double stop) {
+    const SphereCovers& c = w_.robot_cover;
+    const Vec3* cm = cover_centres(m);
+    const double* rm = &c.radius[c.begin[m]];
+    const bool cloud = w_.is_cloud_sphere(s);
+    const WorldBox& box = w_.shape_box[w_.static_shape[s]];
+    double out = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < c.count(m); ++i) {
+      const double gap = cloud ? sphere_gap(cm[i], rm[i], w_.static_centre[s], w_.static_radius[s] + g)
+                               : box_sphere_gap(box, cm[i], rm[i] + g);
+      out = std::min(out, gap - kBoundSlack);
+      if (!(out > stop)) return separation(out);
+    }
+    return separation(out);
   }
 
   bool world_culled(int m, int s, double lim) {
@@ -323,6 +380,7 @@ class PosedWorld {
     const double rs = w_.static_radius[s] + g;
     if (spheres_apart(centre(m), robot_radius(m), cs, rs, thr)) return false;
     if (box_sphere_gap(box, cs, rs) > thr) return false;
+    if (cover_static_gap(m, s, g, thr) > thr) return false;
     return w_.is_cloud_sphere(s) || box_gap(box, w_.shape_box[w_.static_shape[s]], thr + g) <= thr + g;
   }
 

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "collision/sphere_cover.hpp"
 #include "geometry/bounds.hpp"
 #include "geometry/bvh.hpp"
 #include "geometry/convex.hpp"
@@ -66,6 +67,7 @@ class CollisionWorld {
         throw std::invalid_argument("self pair outside the robot bodies");
     link_rates.assign(static_cast<size_t>(kin.n_dof) * kin.n_links, 0.0);
     reach.assign(static_cast<size_t>(kin.n_links) * kin.n_links, 0.0);
+    robot_cover = build_sphere_covers(robot);
     rebuild();
   }
 
@@ -163,6 +165,7 @@ class CollisionWorld {
 
   KinematicTree kin;
   BodySet robot;
+  SphereCovers robot_cover;  // checked before the exact tests (see sphere_cover.hpp)
   std::vector<int32_t> body_link;
   std::vector<BodyPair> self_pairs;
 

@@ -7,6 +7,7 @@
 
 #include "planning/checks.hpp"
 #include "planning/joint_path.hpp"
+#include "planning/nearest.hpp"
 #include "planning/shortcut.hpp"
 
 namespace fieldplan {
@@ -16,14 +17,15 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 using Clock = std::chrono::steady_clock;
 
-// Nodes (configurations) with parent links; brute-force nearest neighbour. An edge (node to its
-// parent) is certified when added, or later (lazy, see Planner::rrt_connect); a node cut off by an
-// edge found in collision is dead, with all below it.
+// Nodes (configurations) with parent links; nearest neighbours by a SIMD scan (NearestSet). An
+// edge (node to its parent) is certified when added, or later (lazy, see Planner::rrt_connect); a
+// node cut off by an edge found in collision is dead, with all below it.
 class Tree {
  public:
-  Tree(const double* root, int n) : n_(n) { add(root, -1); }
+  Tree(const double* root, int n) : n_(n), scan_(n) { add(root, -1); }
   int add(const double* q, int parent, bool certified = true) {
     q_.insert(q_.end(), q, q + n_);
+    scan_.add(q);
     parent_.push_back(parent);
     goal_tried_.push_back(0);
     certified_.push_back(certified);
@@ -36,17 +38,15 @@ class Tree {
   int parent(int i) const { return parent_[i]; }
   // The live node nearest q; `certified_only`: among those whose edges to the root are all certified.
   int nearest(const double* q, bool certified_only = false) const {
-    int best = 0;
-    double bd = kInf;
-    std::vector<char> through;  // node's edges to the root all certified
-    if (certified_only) through.assign(size(), 1);
-    for (int i = 0; i < size(); ++i) {
-      if (certified_only && i > 0) through[i] = certified_[i] && through[parent_[i]];
-      if (dead_[i] || (certified_only && !through[i])) continue;
-      const double d = squared_distance(at(i), q, n_);
-      if (d < bd) bd = d, best = i;
+    const char* skip = dead_.data();
+    if (certified_only) {  // skipped: dead, or some edge to the root not certified
+      skip_.assign(size(), 0);
+      for (int i = 0; i < size(); ++i)
+        skip_[i] = dead_[i] || (i > 0 && (!certified_[i] || skip_[parent_[i]]));
+      skip = skip_.data();
     }
-    return best;
+    const int best = scan_.nearest(q, skip);
+    return best < 0 ? 0 : best;
   }
   // Nodes from the root to node i.
   std::vector<int> chain(int i) const {
@@ -79,8 +79,10 @@ class Tree {
  private:
   int n_;
   std::vector<double> q_;
+  NearestSet scan_;
   std::vector<int> parent_;
   std::vector<char> goal_tried_, certified_, dead_, eager_;
+  mutable std::vector<char> skip_;
 };
 
 class Budget {
@@ -377,7 +379,8 @@ class Planner {
       j = i;
       return Extend::kReached;
     }
-    std::vector<double> q_new(target, target + n_);
+    std::vector<double>& q_new = extend_q_;  // no allocation per extension
+    q_new.assign(target, target + n_);
     const bool reached = dist <= step;
     if (!reached)
       for (int d = 0; d < n_; ++d) q_new[d] = q[d] + (target[d] - q[d]) * (step / dist);
@@ -422,7 +425,8 @@ class Planner {
       int j = -1;
       if (extend(*ta, q_rand.data(), step, j) != Extend::kTrapped) {
         int k = -1;
-        const std::vector<double> q_new(ta->at(j), ta->at(j) + n_);
+        std::vector<double>& q_new = connect_q_;
+        q_new.assign(ta->at(j), ta->at(j) + n_);
         if (connect(*tb, q_new.data(), step, k) == Extend::kReached && certify_branch(*ta, j) &&
             certify_branch(*tb, k)) {
           std::vector<double> pa = ta->branch(j), pb = tb->branch(k);
@@ -453,6 +457,7 @@ class Planner {
   Field field_;
   int minima_met_ = 0, minima_escaped_ = 0;
   std::vector<double> minima_points_;
+  std::vector<double> extend_q_, connect_q_;  // the RRT loop's working configurations
 };
 
 }  // namespace

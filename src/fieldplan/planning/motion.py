@@ -137,11 +137,7 @@ class MotionBounds:
         self.scope = scope
         kin = checker.kinematics
         robot = checker.robot
-        travel = prismatic_travel(kin, robot)
-        unbounded = [robot.actuated_joint_names[kin.qidx[k]] for k in range(kin.n_links) if not np.isfinite(travel[k])]
-        if unbounded:
-            raise ParameterError(f"prismatic joint(s) {unbounded} have no finite limits: "
-                                 "certified motion checks need bounded travel")
+        require_bounded_travel(checker)
         self.link_rates = _link_rates(kin, link_reach(kin, robot, checker.body_spheres()))
         index = robot.link_index
         self.pairs = checker.pairs(scope)
@@ -159,6 +155,17 @@ class MotionBounds:
 
 
 _BOUNDS_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def require_bounded_travel(checker) -> None:
+    """Raise :class:`ParameterError` naming the prismatic joints without finite limits: certified
+    motion checks bound how far they move (the core's speed bounds are set with its world)."""
+    kin, robot = checker.kinematics, checker.robot
+    travel = prismatic_travel(kin, robot)
+    unbounded = [robot.actuated_joint_names[kin.qidx[k]] for k in range(kin.n_links) if not np.isfinite(travel[k])]
+    if unbounded:
+        raise ParameterError(f"prismatic joint(s) {unbounded} have no finite limits: "
+                             "certified motion checks need bounded travel")
 
 
 def motion_bounds(checker, scope: str = "all") -> MotionBounds:
@@ -276,9 +283,9 @@ def _resolution_check(checker, a, b, resolution, scope, check_endpoints) -> Segm
 def _certified_check(checker, a, b, max_samples, scope, mode) -> SegmentCheck:
     from ..collision.checker import CONTACT_TOL
 
-    mb = motion_bounds(checker, scope)
     limit = checker.padding + CONTACT_TOL
     if mode == "weighted":
+        require_bounded_travel(checker)
         try:
             free, t, n_dist, n_bool, certified, min_d, depth = checker.native_world().segment(
                 a, b, native_scope(scope), checker.padding, max_samples
@@ -288,7 +295,7 @@ def _certified_check(checker, a, b, max_samples, scope, mode) -> SegmentCheck:
             raise
         return SegmentCheck(free, None if math.isnan(t) else t, n_dist, n_bool, certified, min_d, depth)
     dq = b - a
-    rates = mb.rates(dq)  # (P,)
+    rates = motion_bounds(checker, scope).rates(dq)  # (P,)
     P = rates.shape[0]
     if P == 0:
         return SegmentCheck(True, None, 0, 0, certified=True, min_distance=math.inf)
@@ -435,7 +442,7 @@ def path_clearance(checker, path, *, tol: float = 1e-4, scope: str = "all",
         raise ShapeError(f"path must have shape (K >= 1, {n}), got {P.shape}")
     if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
         raise ParameterError(f"tol must be a positive distance [m], got {tol!r}")
-    motion_bounds(checker, scope)
+    require_bounded_travel(checker)
     try:
         lower, upper, nd, nb = checker.native_world().path_clearance(P, native_scope(scope), checker.padding,
                                                                      float(tol), int(max_samples))

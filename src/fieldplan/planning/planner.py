@@ -60,7 +60,13 @@ from .. import _core
 from .._native_defaults import native_defaults
 from ..errors import ConfigurationError, ParameterError, ShapeError
 from .groups import movable_joints, resolve_group
-from .motion import DEFAULT_MAX_SAMPLES, motion_bounds, native_scope, path_is_free, segment_is_free
+from .motion import (
+    DEFAULT_MAX_SAMPLES,
+    native_scope,
+    path_is_free,
+    require_bounded_travel,
+    segment_is_free,
+)
 from .poses import Pose, solve_pose
 from .retime import retime
 from .seeds import native_seed, seed_state
@@ -415,7 +421,7 @@ class _Problems:
         (its wall time; else each problem's own time in the core)."""
         checker = self.checker
         world = checker.native_world()
-        motion_bounds(checker)  # the link rates the segment checks use
+        require_bounded_travel(checker)  # the core's speed bounds, set with its world, are finite
         lo, hi = checker.robot.lower_limits, checker.robot.upper_limits
         if began is None:
             options = _native_options(self.opt)
@@ -681,7 +687,7 @@ def shortcut_path(
     if rng is not None and (isinstance(rng, bool) or not isinstance(rng, (int, np.integer))):
         raise ParameterError(f"rng must be an integer seed or None, got {rng!r}")
     world = checker.native_world()
-    motion_bounds(checker)
+    require_bounded_travel(checker)
     try:
         return _core.shortcut(world, np.ascontiguousarray(P), native_scope("all"), checker.padding, int(attempts),
                               float(min_gain), native_seed(rng), int(max_samples), float(time_limit))

@@ -13,7 +13,7 @@ import pytest
 from conftest import MBM_ARCHIVE, needs_mbm
 
 from fieldplan.errors import MissingFileError, SceneError
-from fieldplan.geometry.scene import Box, ConvexMesh, Cylinder, Sphere
+from fieldplan.geometry.scene import Box, ConvexMesh, Cylinder, Sphere, TriangleMesh
 from fieldplan.io.moveit import (
     CONE_SEGMENTS,
     MotionRequest,
@@ -190,9 +190,14 @@ def test_full_scene_every_field(tmp_path):
     np.testing.assert_allclose(cone.position, [1.0, 0.0, 0.0], atol=1e-12)
 
     mesh = scene.get("shelf/3")
-    assert isinstance(mesh.shape, ConvexMesh)
+    assert isinstance(mesh.shape, TriangleMesh)  # as MoveIt checks meshes: their triangles
+    np.testing.assert_array_equal(mesh.shape.faces, [[0, 1, 2], [0, 1, 3]])
+    assert not mesh.shape.solid  # two triangles: an open surface
     np.testing.assert_allclose(mesh.shape.vertices[1], [0.1, 0, 0])
     np.testing.assert_allclose(mesh.position, [1.0, 0.0, 1.0], atol=1e-12)
+    hull = load_planning_scene(write(tmp_path, FULL_SCENE), meshes="hull").get("shelf/3")
+    assert isinstance(hull.shape, ConvexMesh)
+    np.testing.assert_allclose(hull.shape.vertices, mesh.shape.vertices)
 
     acm = load_allowed_collision_matrix(write(tmp_path, FULL_SCENE))
     assert acm == frozenset({("a", "b"), ("b", "c")})
@@ -334,6 +339,8 @@ ID_POSE = {"position": [0, 0, 0], "orientation": [0, 0, 0, 1]}
             "NaN",
         ),
         (_one_object(meshes=[{"vertices": []}], mesh_poses=[ID_POSE]), r"meshes\[0\].*no vertices"),
+        (_one_object(meshes=[{"vertices": [[0, 0, 0], [1, 0, 0], [0, 1, 0]]}], mesh_poses=[ID_POSE]),
+         r"meshes\[0\].*no triangles.*meshes='hull'"),
         (_one_object(meshes=[{}], mesh_poses=[ID_POSE]), r"meshes\[0\].*missing key 'vertices'"),
         (
             _one_object(
@@ -732,3 +739,12 @@ def test_octomap_is_refused_and_extra_goal_sets_are_ignored_with_a_warning():
 def test_missing_scene_file_is_a_fieldplan_file_not_found_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="missing.yaml"):
         load_planning_scene(tmp_path / "missing.yaml")
+
+
+def test_mesh_mode_switch():
+    """meshes='hull' reads a mesh without triangles as the hull of its vertices; an unknown mode
+    is named."""
+    doc = _one_object(meshes=[{"vertices": [[0, 0, 0], [1, 0, 0], [0, 1, 0]]}], mesh_poses=[ID_POSE])
+    assert isinstance(load_planning_scene(doc, meshes="hull").get("thing").shape, ConvexMesh)
+    with pytest.raises(SceneError, match="meshes must be one of 'triangles', 'hull', got 'hulls'"):
+        load_planning_scene(doc, meshes="hulls")

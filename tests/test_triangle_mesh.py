@@ -234,12 +234,23 @@ def test_body_inside_closed_mesh_collides_where_coal_sees_no_contact():
 SHELF_X = 0.62  # [m]: the ready pose clears even the shelf's hull
 
 
-def test_plan_into_the_shelf_cavity(panda):
-    """A goal between two boards: in collision with the shelf's hull, free and reached with its
-    triangles, the path certified (plan's own) and clear of the mesh at every checked sample."""
+def shelf_planning_scene() -> dict:
+    """A MoveIt planning scene holding the shelf as one mesh of the object 'shelf'."""
     t = shelf()
-    scene = Scene()
-    scene.add("shelf", TriangleMesh(t.vertices, t.faces), position=(SHELF_X, 0.0, 0.0))
+    mesh = {"vertices": t.vertices.tolist(), "triangles": [{"vertex_indices": f} for f in t.faces.tolist()]}
+    pose = {"position": [SHELF_X, 0.0, 0.0], "orientation": [0, 0, 0, 1]}
+    return {"world": {"collision_objects": [{"id": "shelf", "meshes": [mesh], "mesh_poses": [pose]}]}}
+
+
+def test_moveit_shelf_plans_into_its_cavity(panda):
+    """A MoveIt scene's mesh shelf, loaded as triangles (the default): a goal between two boards is
+    free and planned to, the path certified (plan's own check) and free at dense samples. Loaded
+    with meshes='hull', the same goal is in collision and the problem refused."""
+    from fieldplan.io.moveit import load_planning_scene
+
+    doc = shelf_planning_scene()
+    scene = load_planning_scene(doc)
+    assert isinstance(scene.get("shelf").shape, TriangleMesh) and scene.get("shelf").shape.solid
     panda.set_scene(scene)
     goal = cavity_goal(panda)
     start = np.clip(np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.0])[:panda.robot.n_dof],
@@ -250,11 +261,9 @@ def test_plan_into_the_shelf_cavity(panda):
     assert np.allclose(result.path[-1], goal)
     dense = np.concatenate([np.linspace(a, b, 20) for a, b in zip(result.path[:-1], result.path[1:])])
     assert not panda.check_batch(dense).any()
-    hull = Scene()
-    hull.add("shelf", ConvexMesh(t.vertices), position=(SHELF_X, 0.0, 0.0))
-    panda.set_scene(hull)
-    assert panda.check_collision(goal)
-    assert not panda.check_collision(start)
+    panda.set_scene(load_planning_scene(doc, meshes="hull"))
+    assert isinstance(panda.scene.get("shelf").shape, ConvexMesh)
+    assert panda.check_collision(goal) and not panda.check_collision(start)
     assert plan(panda, start, goal, seed=0, time_limit=2.0).status == PlanStatus.GOAL_IN_COLLISION
     panda.set_scene(None)
 
@@ -316,3 +325,48 @@ def test_from_file_reads_triangles_and_scale(tmp_path):
     assert mirrored.closed  # faces reversed with the mirror
     with pytest.raises(MeshNotFoundError):
         TriangleMesh.from_file(tmp_path / "missing.stl")
+
+
+# ----------------------------------------------------------------- datasets and the viewer
+
+
+def test_dask_labels_of_a_mesh_scene_match_the_checker(panda, tmp_path):
+    """A label job over a MoveIt scene file holding the shelf mesh: the rows' verdicts and
+    distances are the checker's with the scene's TriangleMesh (the serial run of the job)."""
+    need("pyarrow")
+    need("dask")
+    import yaml
+
+    from fieldplan.distributed import (
+        LabelJob,
+        RobotSpec,
+        SceneFiles,
+        read_dataset,
+        resolve_job,
+        run_job,
+    )
+    from fieldplan.io.moveit import load_planning_scene
+
+    path = tmp_path / "shelf.yaml"
+    path.write_text(yaml.safe_dump(shelf_planning_scene()))
+    robot = RobotSpec(erd_path("panda_description/urdf/panda.urdf"), srdf=erd_path("panda_description/srdf/panda.srdf"))
+    run_job(resolve_job(LabelJob(robot, SceneFiles((str(path),)), n=200, chunk_size=100, seed=3)), tmp_path / "labels")
+    table = read_dataset(tmp_path / "labels")
+    Q = np.array(table.column("q").to_pylist())
+    panda.set_scene(load_planning_scene(path))
+    assert isinstance(panda.scene.get("shelf").shape, TriangleMesh)
+    np.testing.assert_array_equal(table.column("in_collision").to_numpy(), panda.check_batch(Q))
+    np.testing.assert_allclose(table.column("distance").to_numpy(), panda.distance_batch(Q).distances, atol=1e-12)
+    assert 0 < table.column("in_collision").to_numpy().sum() < len(Q)
+    panda.set_scene(None)
+
+
+def test_viewer_draws_the_triangles():
+    from fieldplan.app.demo import obstacle_meshes
+
+    t = torus(12, 8)
+    scene = Scene()
+    scene.add("torus", TriangleMesh(t.vertices, t.faces), position=(0.4, 0.0, 0.3))
+    (drawn,) = obstacle_meshes(scene)
+    np.testing.assert_array_equal(drawn.faces, t.faces)
+    np.testing.assert_allclose(drawn.vertices, t.vertices + (0.4, 0.0, 0.3), atol=5.1e-5)  # the viewer rounds to 1e-4 m

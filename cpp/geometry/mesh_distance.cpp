@@ -79,6 +79,25 @@ struct LocalBox {
     return g;
   }
 
+  // triangle_gap, plus the nine axes across the box's axes and the triangle's edges: with them the
+  // separating-axis test of box and triangle is complete (a contact test's last filter).
+  double triangle_gap_full(Vec3 a, Vec3 b, Vec3 cc) const {
+    double g = triangle_gap(a, b, cc);
+    const Vec3 pa = a - c, pb = b - c, pc = cc - c;
+    const Vec3 e[3] = {b - a, cc - b, a - cc};
+    for (int k = 0; k < 3; ++k)
+      for (int j = 0; j < 3; ++j) {
+        const Vec3 ax = cross(u[k], e[j]);
+        const double len = norm(ax);
+        if (!(len > 1e-12 * norm(e[j]))) continue;  // an edge along the box's axis: covered above
+        const double qa = dot(ax, pa), qb = dot(ax, pb), qc = dot(ax, pc);
+        const double lo = std::min({qa, qb, qc}), hi = std::max({qa, qb, qc});
+        const double r = h[0] * std::fabs(dot(ax, u[0])) + h[1] * std::fabs(dot(ax, u[1])) + h[2] * std::fabs(dot(ax, u[2]));
+        g = std::max(g, std::max(lo - r, -r - hi) / len);
+      }
+    return g;
+  }
+
   // Along the world (mesh-frame) axes and the box's axes.
   double node_gap(const Aabb& box) const {
     const double g2 = gap2(box, aabb);
@@ -211,7 +230,7 @@ bool mesh_intersect(const PosedBody& A, const PosedBody& M, double margin, PairS
     for (int f = n.first; f < n.first + n.count; ++f) {
       Vec3 a, b, c;
       mesh.triangle(f, a, b, c);
-      if (box.triangle_gap(a, b, c) > thr) continue;
+      if (box.triangle_gap_full(a, b, c) > thr) continue;
       tb.load(a, b, c);
       if (convex_intersect(A, tri, margin, m)) return true;
     }

@@ -44,6 +44,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..geometry.hulls import element_points, hull_mesh
+from ..geometry.triangle_mesh import TriangleMesh
 from ..robot.parts import JointType, Mesh
 
 if TYPE_CHECKING:
@@ -136,13 +137,18 @@ def link_meshes(checker, Q, *, color: str = ROBOT_COLOR, opacity: float = 1.0) -
 
 
 def obstacle_meshes(scene, *, color: str = OBSTACLE_COLOR, opacity: float = 0.6) -> list:
-    """One :class:`~fieldplan.app.viewer.ViewMesh` per convex element of every scene body (world [m])."""
+    """One :class:`~fieldplan.app.viewer.ViewMesh` per convex element of every scene body, a
+    :class:`~fieldplan.TriangleMesh` as its triangles (world [m])."""
     from .viewer import ViewMesh
 
     if scene is None:
         return []
     out = []
     for name, elements in scene.to_bodies():
+        shape = scene.get(name).shape if name in scene else None
+        if isinstance(shape, TriangleMesh):  # its triangles, not the hull of to_bodies
+            out.append(ViewMesh(name, shape.world_vertices(scene.get(name).pose), shape.faces, color, opacity))
+            continue
         for k, el in enumerate(elements):
             mesh = hull_mesh(element_points(el))
             label = name if len(elements) == 1 else f"{name}#{k}"

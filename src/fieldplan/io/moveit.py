@@ -3,7 +3,8 @@
 Readers:
 
 * :func:`load_planning_scene` -- ``world.collision_objects`` of a
-  ``moveit_msgs/PlanningScene`` as a :class:`Scene`.
+  ``moveit_msgs/PlanningScene`` as a :class:`Scene`; its meshes as
+  :class:`~fieldplan.TriangleMesh` (or, with ``meshes="hull"``, their hulls).
 * :func:`load_allowed_collision_matrix` -- its ``allowed_collision_matrix`` as a
   set of name pairs.
 * :func:`load_motion_request` -- start state and joint goal of a
@@ -41,6 +42,7 @@ from ..geometry.scene import (
     Scene,
     Shape,
     Sphere,
+    TriangleMesh,
     pose_from_position_quaternion,
 )
 from ..robot.model import RobotModel
@@ -260,12 +262,22 @@ def _primitive_shape(prim, where: str):
     return ConvexMesh(cone_vertices(height, radius))
 
 
-def _mesh_shape(mesh, where: str) -> ConvexMesh:
+#: How a scene's meshes are checked: as their triangles (MoveIt's way), or as their convex hulls.
+MESH_MODES = ("triangles", "hull")
+
+
+def _check_mesh_mode(meshes) -> None:
+    if meshes not in MESH_MODES:
+        raise SceneError(f"meshes must be one of {', '.join(map(repr, MESH_MODES))}, got {meshes!r}")
+
+
+def _mesh_shape(mesh, where: str, meshes: str = "triangles") -> TriangleMesh | ConvexMesh:
     raw = _as_list(_require(mesh, "vertices", where), f"{where}.vertices")
     _check_keys(mesh, "Mesh", where)
     if not raw:
         raise SceneError(f"{where}: mesh has no vertices")
     verts = np.array([_numbers(v, 3, "xyz", f"{where}.vertices[{i}]") for i, v in enumerate(raw)])
+    faces = []
     for t, tri in enumerate(_as_list(mesh.get("triangles"), f"{where}.triangles")):
         _check_keys(tri, "MeshTriangle", f"{where}.triangles[{t}]")
         idx = tri.get("vertex_indices") if isinstance(tri, Mapping) else tri
@@ -275,13 +287,19 @@ def _mesh_shape(mesh, where: str) -> ConvexMesh:
             raise SceneError(
                 f"{where}.triangles[{t}]: indices {list(idx)} out of range 0..{len(verts) - 1}"
             )
-    return ConvexMesh(verts)
+        faces.append(idx)
+    if meshes == "hull":
+        return ConvexMesh(verts)
+    if not faces:
+        raise SceneError(f"{where}: mesh has no triangles; give them, or load the scene with "
+                         "meshes='hull' to check its vertices' convex hull")
+    return TriangleMesh(verts, np.array(faces, dtype=np.int32))
 
 
 _ADD_OPERATIONS = (None, 0, "add", "ADD", b"\x00")
 
 
-def _object_shapes(obj, i: int) -> tuple[str, list[tuple[Shape, np.ndarray]]]:
+def _object_shapes(obj, i: int, meshes: str = "triangles") -> tuple[str, list[tuple[Shape, np.ndarray]]]:
     where = f"collision_objects[{i}]"
     oid = _require(obj, "id", where)
     if not isinstance(oid, str) or not oid:
@@ -296,7 +314,7 @@ def _object_shapes(obj, i: int) -> tuple[str, list[tuple[Shape, np.ndarray]]]:
     out: list[tuple[Shape, np.ndarray]] = []
     for list_key, pose_key, builder in (
         ("primitives", "primitive_poses", _primitive_shape),
-        ("meshes", "mesh_poses", _mesh_shape),
+        ("meshes", "mesh_poses", lambda item, where: _mesh_shape(item, where, meshes)),
     ):
         items = _as_list(obj.get(list_key), f"{where}.{list_key}")
         poses = _as_list(obj.get(pose_key), f"{where}.{pose_key}")
@@ -321,7 +339,7 @@ def _object_shapes(obj, i: int) -> tuple[str, list[tuple[Shape, np.ndarray]]]:
     return oid, out
 
 
-def load_planning_scene(source: Source) -> Scene:
+def load_planning_scene(source: Source, *, meshes: str = "triangles") -> Scene:
     """Obstacles of a MoveIt planning scene.
 
     ``source``: path of a YAML ``PlanningScene`` or the parsed mapping. Each
@@ -331,8 +349,13 @@ def load_planning_scene(source: Source) -> Scene:
     present, is composed with the per-shape poses (``T_world_shape =
     T_world_object @ T_object_shape``); without it the shape poses are in the
     planning frame. ``header.frame_id`` is not interpreted. A non-empty
-    ``world.octomap`` is ignored with a warning.
+    ``world.octomap`` is refused.
+
+    ``meshes``: ``"triangles"`` (the default, as MoveIt checks them) makes each mesh a
+    :class:`~fieldplan.TriangleMesh`, a solid when it is closed; ``"hull"`` a
+    :class:`~fieldplan.ConvexMesh` of its vertices (faster; concavities filled).
     """
+    _check_mesh_mode(meshes)
     doc = _read_document(source, "planning scene")
     _check_keys(doc, "PlanningScene", "planning scene")
     _refuse_unmodelled(doc)
@@ -347,7 +370,7 @@ def load_planning_scene(source: Source) -> Scene:
                          "obstacles); give them as collision_objects, or as a PointCloud in Python")
     scene = Scene()
     for i, obj in enumerate(_as_list(world.get("collision_objects"), "world.collision_objects")):
-        oid, shapes = _object_shapes(obj, i)
+        oid, shapes = _object_shapes(obj, i, meshes)
         for k, (shape, T) in enumerate(shapes):
             name = oid if len(shapes) == 1 else f"{oid}/{k}"
             try:
@@ -419,16 +442,17 @@ def _link_value(entry, key: str, where: str) -> tuple[str, float]:
 
 
 def load_scene_with_acm(
-    source: Source, link_names: Iterable[str]
+    source: Source, link_names: Iterable[str], *, meshes: str = "triangles"
 ) -> tuple[Scene, tuple[tuple[str, str], ...]]:
     """The obstacles of a planning scene with its allowed-collision matrix applied.
 
     Link-obstacle entries of the matrix are allowed contacts of the returned :class:`Scene`;
     the link-link entries are returned, for ``CollisionChecker(..., ignore_pairs=...)``
-    (see :func:`split_allowed_collisions`). ``link_names``: the robot's links.
+    (see :func:`split_allowed_collisions`). ``link_names``: the robot's links; ``meshes`` as
+    :func:`load_planning_scene`'s.
     """
     doc = _read_document(source, "planning scene")
-    scene = load_planning_scene(doc)
+    scene = load_planning_scene(doc, meshes=meshes)
     ignore, allowed = split_allowed_collisions(load_allowed_collision_matrix(doc), scene, link_names)
     for link, obstacle in allowed:
         scene.allow(link, obstacle)

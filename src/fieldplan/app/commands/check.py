@@ -44,6 +44,8 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
                         "numbers, optionally under a line of joint names, like plan's path.csv): "
                         "counts and configs/s")
     p.add_argument("--scene", metavar="SCENE.yaml", help="MoveIt planning-scene YAML of obstacles, or an MJCF (its world-body geoms)")
+    p.add_argument("--mesh-hulls", action="store_true",
+                   help="check the scene's meshes as their convex hulls (faster) instead of their triangles")
     p.add_argument("--padding", type=float, default=0.0, metavar="M",
                    help="safety margin in m: closer than this counts as collision (default 0)")
     p.add_argument("--ignore-limits", action="store_true",

@@ -183,7 +183,8 @@ def checker_from(args, scene=None, *, joint_limits: Literal["raise", "ignore"] =
     """The checker of the robot options of ``args`` (:func:`add_robot_options`), with ``scene``: a
     :class:`~fieldplan.Scene`, the path of a MoveIt planning scene whose allowed-collision
     matrix is honoured as the ``batch`` jobs honour it (:func:`~fieldplan.io.moveit.load_scene_with_acm`),
-    or the path of an MJCF (:func:`~fieldplan.io.mjcf.load_mjcf_scene`)."""
+    or the path of an MJCF (:func:`~fieldplan.io.mjcf.load_mjcf_scene`). A planning scene's meshes
+    are triangles, or hulls with ``--mesh-hulls``."""
     robot: str | Path | RobotModel = existing(args.robot, "URDF")
     srdf = getattr(args, "srdf", None)
     package_dirs = getattr(args, "package_dir", None) or None
@@ -194,7 +195,8 @@ def checker_from(args, scene=None, *, joint_limits: Literal["raise", "ignore"] =
         scene = load_mjcf_scene(scene)  # an MJCF's world-body geoms, with MuJoCo's allowed pairs
     elif isinstance(scene, (str, Path)):  # the robot first: the matrix names its links
         robot = load_robot_with("builtin", robot, package_dirs, strict, missing_meshes)
-        scene, ignore = load_scene_with_acm(existing(scene, "scene"), robot.link_names)
+        meshes = "hull" if getattr(args, "mesh_hulls", False) else "triangles"
+        scene, ignore = load_scene_with_acm(existing(scene, "scene"), robot.link_names, meshes=meshes)
     return CollisionChecker(
         robot,
         package_dirs=package_dirs,

@@ -57,6 +57,8 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
                               "nothing is written), 2 usage or input error.")
     add_robot_options(p)
     p.add_argument("--scene", metavar="SCENE.yaml", help="MoveIt planning-scene YAML of obstacles, or an MJCF (its world-body geoms)")
+    p.add_argument("--mesh-hulls", action="store_true",
+                   help="check the scene's meshes as their convex hulls (faster) instead of their triangles")
     p.add_argument("--start", nargs="+", metavar="V", help="start configuration [rad], like --q of check")
     p.add_argument("--goal", nargs="+", metavar="V", help="goal configuration [rad], like --q of check")
     p.add_argument("--request", metavar="REQUEST.yaml",

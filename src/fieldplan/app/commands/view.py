@@ -22,6 +22,8 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
                                    "each configuration collides.")
     add_robot_options(p)
     p.add_argument("--scene", metavar="SCENE.yaml", help="MoveIt planning-scene YAML of obstacles, or an MJCF (its world-body geoms)")
+    p.add_argument("--mesh-hulls", action="store_true",
+                   help="check the scene's meshes as their convex hulls (faster) instead of their triangles")
     p.add_argument("--q", nargs="+", action="append", metavar="V",
                    help="one configuration in rad (prismatic: m), actuated-joint order; repeat "
                         "--q for more frames")

@@ -10,9 +10,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import erd_path
+from conftest import MBM_ARCHIVE, erd_path, need, needs_mbm
 
 from fieldplan.collision import CollisionChecker
+from fieldplan.io.moveit import (
+    iter_mbm_problems,
+    load_allowed_collision_matrix,
+    load_motion_request,
+    load_planning_scene,
+)
+from fieldplan.planning.motion import motion_bounds
+from fieldplan.planning.planner import plan
 
 ROBOTS = [
     ("panda_description/urdf/panda.urdf", "panda_description/srdf/panda.srdf"),
@@ -61,3 +69,40 @@ def test_covers_are_tighter_than_bounding_spheres():
     tighter = sum(radii[begin[b]:begin[b + 1]].max() < 0.9 * spheres[link][1]
                   for b, link in enumerate(checker.body_links))
     assert tighter >= len(checker.body_links) // 2
+
+
+# Plans that the covers once broke (a cover bound cut short at the first sphere under the cutoff was
+# taken for a lower bound): MotionBenchMaker box problems, seed 0, checked densely by coal.
+BROKEN_ONCE = (5, 56, 75)
+
+
+def dense(checker, path, joint_step=1e-3, link_step=1e-3):
+    """(S, n_dof) samples along ``path``: no joint moves more than joint_step [rad] and, by the
+    motion bound, no link point more than link_step [m] between two of them."""
+    rates = motion_bounds(checker).link_rates
+    out = [path[:1]]
+    for a, b in zip(path[:-1], path[1:]):
+        dq = np.abs(b - a)
+        steps = max(1, int(np.ceil(max(dq.max() / joint_step, float((rates.T @ dq).max()) / link_step))))
+        out.append(a + (np.arange(1, steps + 1)[:, None] / steps) * (b - a))
+    return np.concatenate(out)
+
+
+@needs_mbm
+def test_planned_paths_stay_free_under_coal():
+    need("coal")
+    from fieldplan.app.peers import CoalPeer
+
+    urdf, srdf = erd_path("panda_description/urdf/panda.urdf"), erd_path("panda_description/srdf/panda.srdf")
+    problems = [p for p in iter_mbm_problems(MBM_ARCHIVE, families=["box"]) if p.index in BROKEN_ONCE]
+    assert len(problems) == len(BROKEN_ONCE)
+    for pr in problems:
+        checker = CollisionChecker(urdf, srdf=srdf, ignore_pairs=sorted(load_allowed_collision_matrix(pr.scene)))
+        checker.set_scene(load_planning_scene(pr.scene))
+        req = load_motion_request(pr.request, checker.robot, clamp=True)
+        res = plan(checker, req.start, req.goal, seed=0)
+        assert res.success, (pr.index, res.message)
+        peer = CoalPeer(checker)
+        Q = dense(checker, res.path)
+        hits = [k for k, q in enumerate(Q) if peer.in_collision(peer.configuration(q))]
+        assert not hits, f"box problem {pr.index}: {len(hits)} of {len(Q)} dense samples collide under coal"

@@ -135,7 +135,7 @@ class PosedWorld {
     const BodyPair bp = w_.pair(scope, p);
     const bool world = w_.is_world(scope, p);
     // the sphere covers first: their bound is often the larger one, and cheaper
-    const double covered = world ? cover_static_gap(bp.a, bp.b, grown(bp.b), stop) : cover_gap(bp.a, bp.b, stop);
+    const double covered = world ? cover_static_gap(bp.a, bp.b, grown(bp.b)) : cover_gap(bp.a, bp.b);
     if (covered > stop) return covered;
     if (!world) return std::max(covered, box_gap(robot_box(bp.a), robot_box(bp.b), stop + kBoundSlack) - kBoundSlack);
     return std::max(covered, static_box_gap(robot_box(bp.a), bp.b, grown(bp.b), stop));
@@ -284,7 +284,7 @@ class PosedWorld {
   bool self_culled(int p, double lim) {
     if (self_gap(p) > lim) return true;
     const BodyPair bp = w_.self_pairs[p];
-    if (cover_gap(bp.a, bp.b, lim) > lim) return true;
+    if (cover_gap(bp.a, bp.b) > lim) return true;
     return box_gap(robot_box(bp.a), robot_box(bp.b), lim + kBoundSlack) > lim + kBoundSlack;
   }
 
@@ -300,10 +300,10 @@ class PosedWorld {
     return out;
   }
 
-  // A lower bound [m] of the distance of robot bodies a and b from their covers, exact up to
-  // `stop` (beyond it: some value above stop); -inf unless the covers are apart (a union of
-  // spheres bounds a separation, not a penetration depth).
-  double cover_gap(int a, int b, double stop) {
+  // A lower bound [m] of the distance of robot bodies a and b from their covers: the least gap of
+  // their spheres (every one: a partial least would not bound), -inf unless the covers are apart
+  // (a union of spheres bounds a separation, not a penetration depth).
+  double cover_gap(int a, int b) {
     const SphereCovers& c = w_.robot_cover;
     const Vec3 *ca = cover_centres(a), *cb = cover_centres(b);
     const double* ra = &c.radius[c.begin[a]];
@@ -312,7 +312,6 @@ class PosedWorld {
     for (int i = 0; i < c.count(a); ++i)
       for (int j = 0; j < c.count(b); ++j) {
         g = std::min(g, sphere_gap(ca[i], ra[i], cb[j], rb[j]) - kBoundSlack);
-        if (!(g > stop)) return separation(g);
       }
     return separation(g);
   }
@@ -320,7 +319,7 @@ class PosedWorld {
 
   // The same for robot body m and static body s grown by g: each cover sphere against s's box (a
   // cloud's sphere: against the sphere); -inf unless apart.
-  double cover_static_gap(int m, int s, double g, double stop) {
+  double cover_static_gap(int m, int s, double g) {
     const SphereCovers& c = w_.robot_cover;
     const Vec3* cm = cover_centres(m);
     const double* rm = &c.radius[c.begin[m]];
@@ -331,7 +330,6 @@ class PosedWorld {
       const double gap = cloud ? sphere_gap(cm[i], rm[i], w_.static_centre[s], w_.static_radius[s] + g)
                                : box_sphere_gap(box, cm[i], rm[i] + g);
       out = std::min(out, gap - kBoundSlack);
-      if (!(out > stop)) return separation(out);
     }
     return separation(out);
   }
@@ -380,7 +378,7 @@ class PosedWorld {
     const double rs = w_.static_radius[s] + g;
     if (spheres_apart(centre(m), robot_radius(m), cs, rs, thr)) return false;
     if (box_sphere_gap(box, cs, rs) > thr) return false;
-    if (cover_static_gap(m, s, g, thr) > thr) return false;
+    if (cover_static_gap(m, s, g) > thr) return false;
     return w_.is_cloud_sphere(s) || box_gap(box, w_.shape_box[w_.static_shape[s]], thr + g) <= thr + g;
   }
 

@@ -68,16 +68,15 @@ inline double box_sphere_gap(const WorldBox& a, Vec3 c, double r) {
   const Vec3 d = c - a.c;
   const double h[3] = {a.h.x, a.h.y, a.h.z};
   double dd = 0.0;
-  double inside = std::numeric_limits<double>::infinity();
-  for (int k = 0; k < 3; ++k) {
+  double most = -std::numeric_limits<double>::infinity();  // inside: minus the depth below the nearest face
+  for (int k = 0; k < 3; ++k) {  // branch-free: the sign of t is unpredictable in a broad phase
     const double t = std::fabs(d.x * a.R[k] + d.y * a.R[3 + k] + d.z * a.R[6 + k]) - h[k];
-    if (t > 0.0)
-      dd += t * t;
-    else
-      inside = std::min(inside, -t);
+    const double out = std::max(t, 0.0);
+    dd += out * out;
+    most = std::max(most, t);
   }
   if (dd > 0.0) return std::sqrt(dd) - r;
-  return -inside - r;
+  return most - r;
 }
 
 // Lower bound of the distance of bodies inside boxes a and b from the 15 separating axes; returns

@@ -74,6 +74,7 @@ def latency(archive: Path, ticks: int, cloud: bool, cloud_speed: float = 0.0) ->
     controller = ReactiveController(checker, goal, group="arm")  # the SRDF names it "arm"
     peer = CoalPeer(checker) if not cloud else None
     step_times, cpu_times, tick_times, coal_times = [], [], [], []
+    by_status: dict[str, list[float]] = {}  # CPU time per status
     for k in range(ticks):
         if cloud:
             points = rng.uniform((0.3, -0.6, 0.0), (0.9, 0.6, 0.02), (CLOUD_POINTS, 3))
@@ -88,6 +89,7 @@ def latency(archive: Path, ticks: int, cloud: bool, cloud_speed: float = 0.0) ->
         t2, c2 = time.perf_counter(), time.thread_time()
         step_times.append(t2 - t1)
         cpu_times.append(c2 - c1)
+        by_status.setdefault(step.status.value, []).append(c2 - c1)
         tick_times.append(t2 - t0)
         q = step.q
         if peer is not None and k % 10 == 0:
@@ -103,6 +105,8 @@ def latency(archive: Path, ticks: int, cloud: bool, cloud_speed: float = 0.0) ->
     print(f"  step():          {percentiles(step_times)}")
     print(f"  step() CPU time: {percentiles(cpu_times)}")
     print(f"  whole tick:      {percentiles(tick_times)}")
+    print("  CPU time by status: " + ", ".join(
+        f"{status} {len(t)} ticks median {np.median(t) * 1e6:.0f} us" for status, t in sorted(by_status.items())))
     if coal_times:
         ratio = np.median(coal_times) / np.median(step_times)
         print(f"  coal distances:  {percentiles(coal_times)}   (one computeDistances;"

@@ -107,6 +107,39 @@ def test_a_point_waits_for_a_ball_crossing_its_path_and_then_goes():
     assert ReactiveStatus.EVADING in statuses and np.abs(q - [0.9, 0.0]).max() < 0.02
 
 
+def _chased(rule):
+    """A point (max 0.5 m/s) heading along +x, caught up from behind by a faster ball (0.8 m/s, 20
+    degrees off the point's line, crossing it at x = 0 at 2.2 s; it passes 0.21 m clear of both
+    start and goal): the least clearance [m] over the run, the tick's motion sampled against the
+    ball's."""
+    v = 0.8 * np.array([np.cos(np.radians(20.0)), np.sin(np.radians(20.0))])
+    ball = lambda t: -2.2 * v + t * v  # noqa: E731
+    scene = Scene()
+    scene.add("ball", Sphere(0.05), position=(*ball(0.0), 0.0), max_speed=1.0, max_acceleration=1.0)
+    c = ReactiveController(scene_checker(scene), [0.9, 0.0], max_velocity=0.5, max_acceleration=2.0, rule=rule)
+    q, least = np.array([-0.9, 0.0]), np.inf
+    for k in range(1500):
+        scene.move("ball", position=(*ball(k * DT), 0.0))
+        s = c.step(q, DT)
+        for t in np.linspace(0.0, 1.0, 5):
+            least = min(least, np.linalg.norm(ball((k + t) * DT) - (q + t * (s.q - q))) - 0.1)
+        q = s.q
+    return least
+
+
+@pytest.mark.xfail(strict=True, reason="known gap (docs/reactive.md): every backup keeps to a straight "
+                   "line or the record; escaping a faster ball from behind needs a turn")
+def test_a_point_chased_by_a_faster_ball_turns_aside():
+    """The backup rule keeps to its line, where hold, dashes and the retreat all meet the ball."""
+    assert _chased("backup") > 0.0
+
+
+def test_the_plain_field_turns_aside_from_a_faster_ball_chasing_it():
+    """The chase can be escaped: the plain field turns aside (the damper pushes it off the ball's
+    line) and is never touched."""
+    assert _chased("none") > 0.0
+
+
 @pytest.mark.parametrize("bad, error", [
     (dict(rule="maybe"), ParameterError), (dict(backup_horizon=0.0), ParameterError),
 ])
@@ -161,8 +194,12 @@ def test_random_crossings_never_touch_the_arm_under_the_backup_rule_and_do_witho
     from fieldplan.app.crossings import judge
     from fieldplan.app.scenarios import run_scenario
 
-    backup = [judge(run_scenario(c.scenario, escape=False)) for c in crossings]
+    runs = [run_scenario(c.scenario, escape=False) for c in crossings]
+    backup = [judge(run) for run in runs]
     assert not any(j.contact for j in backup), [j.min_separation for j in backup]
+    for run in runs:  # the committed backup's tail keeps its certificate (docs/reactive.md)
+        h, dt = run.horizons, run.scenario.dt
+        assert (h[1:] >= np.minimum(h[:-1] - dt, 0.5) - 1e-9).all()  # 0.5: half the horizon
     assert sum(j.reached for j in backup) >= CROSSINGS - 1
     assert all(j.min_separation > 0 for j in backup)
     stop = [judge(run_scenario(c.scenario, escape=False, rule="stop")) for c in crossings]

@@ -36,6 +36,13 @@ constexpr int kWindowSlack = 4;
 constexpr int kReferenceSamples = 32;
 // [m] how far separation monitoring looks for the nearest moving obstacle.
 constexpr double kSeparationRange = 2.0;
+// [s] how long the dashes speed up (or keep their speed) before braking.
+constexpr double kDashes[] = {0.1, 0.2, 0.4};
+// An evading arm takes the first step (by progress) whose backup is certified this fraction of
+// backup_horizon, or as long as any is when none is.
+constexpr double kEnoughHorizon = 0.5;
+// Windows a dash's check may take; past them it counts as certified only as far as it got.
+constexpr int kDashWindows = 16;
 
 void expect_joints(const std::vector<double>& v, int n, const char* what) {
   if (static_cast<int>(v.size()) != n) throw std::invalid_argument(std::string(what) + " must have n_dof values");
@@ -474,6 +481,88 @@ double ReactiveController::backup_horizon(const double* q, const std::vector<dou
   return window(stop_.data(), zero_.data(), sweep_.data(), std::max(0.0, t_line - slack), H);
 }
 
+ReactiveController::Dash ReactiveController::dash(const std::vector<double>& v, int cruise) const {
+  Dash d;
+  d.cruise = cruise;
+  d.F = kInf;
+  for (size_t i = 0; i < v.size(); ++i)
+    if (v[i] != 0.0) d.F = std::min(d.F, o_.max_velocity[i] / std::fabs(v[i]));
+  d.F = std::max(1.0, d.F);
+  const double T = stop_time(v);
+  d.A = T > 0.0 ? 1.0 / T : 0.0;
+  return d;
+}
+
+int ReactiveController::dash_path(const Dash& d, double dt) {
+  dash_at_.assign(1, 0.0);
+  double f = 1.0;
+  int left = d.cruise;
+  while (f > 0.0) {
+    dash_at_.push_back(dash_at_.back() + f * dt);
+    f = d.next(f, left, dt);
+  }
+  return static_cast<int>(dash_at_.size()) - 1;
+}
+
+double ReactiveController::dash_horizon(const double* q, const std::vector<double>& v, double dt, const Dash& d,
+                                        double beat, ReactiveStep& out) {
+  const CollisionWorld& w = *world_;
+  const int n = w.kin.n_dof, B = w.robot.size();
+  const double H = o_.backup_horizon, slack = kWindowSlack * dt;
+  if (!(d.A > 0.0)) return -kInf;
+  const int ticks = dash_path(d, dt);
+  const double far = dash_at_[ticks];
+  end_.resize(n);
+  for (int i = 0; i < n; ++i) {
+    end_[i] = q[i] + far * v[i];
+    if (end_[i] < o_.lower[i] || end_[i] > o_.upper[i]) return -kInf;
+  }
+  std::vector<double> key(n);
+  for (int i = 0; i < n; ++i) key[i] = q[i] + v[i];
+  line_sweep(q, key.data(), dash_unit_);  // per unit of the factor's sum: linear along the line
+  double most = 0.0;
+  for (double u : dash_unit_) most = std::max(most, u);
+  zero_.assign(B, 0.0);
+  margin_.resize(B);
+  offset_.resize(B);
+  double h = H;
+  for (int m = 0; m < B; ++m) margin_[m] = far * dash_unit_[m];
+  if (window(q, margin_.data(), zero_.data(), 0.0, H) < H) {
+    // pieces of the line along which no body point moves farther than kChunkSweep, in time order
+    int a = 0, budget = kDashWindows;
+    h = 0.0;
+    while (a < ticks && h < H) {
+      int b = a + 1;
+      while (b < ticks && (dash_at_[b + 1] - dash_at_[a]) * most <= kChunkSweep) ++b;
+      const double mid = 0.5 * (dash_at_[a] + dash_at_[b]), half = 0.5 * (dash_at_[b] - dash_at_[a]);
+      for (int i = 0; i < n; ++i) key[i] = q[i] + mid * v[i];
+      for (int m = 0; m < B; ++m) margin_[m] = half * dash_unit_[m], offset_[m] = mid * dash_unit_[m];
+      if (budget-- == 0) break;
+      const double t0 = std::max(0.0, a * dt - slack), t1 = std::min(H, b * dt + slack);
+      const double got = window(key.data(), margin_.data(), offset_.data(), t0, t1);
+      if (got < t1) {
+        h = std::max(h, got);
+        break;
+      }
+      h = b * dt;
+      a = b;
+    }
+    if (a >= ticks && h < H) {  // at rest at the line's end
+      for (int m = 0; m < B; ++m) offset_[m] = far * dash_unit_[m];
+      h = window(end_.data(), zero_.data(), offset_.data(), std::max(0.0, ticks * dt - slack), H);
+    }
+  }
+  if (!(h > beat)) return -kInf;
+  // the whole line, statically and against self-collision (the moving obstacles as they are now)
+  const double needed = o_.padding + kContactTol + kDistanceSlack;
+  if (rest_bound(0.0) > needed && distance_bound(q, end_.data(), 0.0) > needed) return h;
+  checker_.set_horizon(0.0);
+  const SegmentResult r = checker_.check(q, end_.data());
+  out.n_boolean += r.n_boolean;
+  out.n_distance += r.n_distance;
+  return r.free ? h : -kInf;
+}
+
 double ReactiveController::retreat_horizon(double t, double dt, double until) {
   const int B = world_->robot.size();
   const double slack = kWindowSlack * dt;
@@ -620,9 +709,16 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
   const double H = o_.backup_horizon;
   bool found = false, popped = false;
   Backup kind = Backup::kHold;
-  // the step whose backup is certified longest, when none is for H: its blend, backup and horizon
-  double best = -kInf, best_blend = 0.0;
-  Backup best_kind = Backup::kHold;
+  Dash chosen_dash;
+  // when none is for H, every step and backup certified for some time, in the order of progress
+  // (larger blend first; hold, dashes, retreat)
+  options_.clear();
+  double best = -kInf;  // the longest of them
+  const double enough = kEnoughHorizon * H;
+  auto consider = [&](double blend, Backup k, const Dash& d, double h) {
+    if (h > -kInf) options_.push_back({blend, k, d, h});
+    best = std::max(best, h);
+  };
   candidate_.resize(n);
   for (double blend : kBlends) {
     for (int i = 0; i < n; ++i) candidate_[i] = braking_[i] + blend * (desired_[i] - braking_[i]);
@@ -637,43 +733,74 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
         found = true, kind = Backup::kHold, out.horizon = h;
         break;
       }
+      consider(blend, Backup::kHold, Dash{}, h);
+      // dashes along the candidate's line, the shortest first; one that could not be chosen (below
+      // both the longest so far and `enough`) is not checked statically
+      for (double seconds : kDashes) {
+        const Dash d = dash(candidate_, static_cast<int>(std::lround(seconds / dt)));
+        const double r = dash_horizon(q, candidate_, dt, d, std::min(best, enough), out);
+        if (r >= H) {
+          found = true, kind = Backup::kDash, chosen_dash = d, out.horizon = r;
+          break;
+        }
+        consider(blend, Backup::kDash, d, r);
+      }
+      if (found) break;
       // a retreat is tried after the desired step and after braking (it costs a walk along the record)
       const double r = blend == 1.0 || blend == 0.0 ? backup_horizon(q, candidate_, dt, 1, Backup::kRetreat) : -kInf;
       if (r >= H) {
         found = true, kind = Backup::kRetreat, out.horizon = r;
         break;
       }
-      // rest is chosen only when it is the safest: ties go to the larger blend, then to the retreat
-      if (std::max(h, r) > best) best = std::max(h, r), best_blend = blend, best_kind = r >= h ? Backup::kRetreat : Backup::kHold;
+      consider(blend, Backup::kRetreat, Dash{}, r);
     }
   }
   if (found && backup) {
-    committed_ = {true, kind, false, clock_ + out.horizon};
+    committed_ = {true, kind, false, clock_ + out.horizon, chosen_dash, 1.0, chosen_dash.cruise};
+    if (kind == Backup::kDash) dash_dir_ = candidate_;
   } else if (backup) {
     // evading: the step, or the committed backup's tail, certified longest; the tail keeps its
     // certificate (its motion is the backup of its kind from here, or the record's replay)
     const bool replaying = committed_.valid && committed_.kind == Backup::kRetreat && committed_.popping;
     double tail = committed_.valid ? committed_.until - clock_ : -kInf;
     if (replaying) tail = std::max(tail, retreat_horizon(0.0, dt, H));
-    const bool keep_tail = tail > best;
-    if (std::max(tail, best) > -kInf) {
+    // the first option in the order of progress certified for `enough`, or as long as any is
+    const double need = std::min(std::max(best, tail), enough);
+    const Option* pick = nullptr;
+    for (const Option& op : options_)
+      if (op.horizon >= need) {
+        pick = &op;
+        break;
+      }
+    const bool keep_tail = pick == nullptr && tail > -kInf;
+    if (pick != nullptr || keep_tail) {
       found = true;
       out.status = ReactiveStatus::kEvading;
-      out.horizon = std::max(0.0, std::max(tail, best));
-      const Backup chosen = keep_tail ? committed_.kind : best_kind;
-      const double blend = keep_tail ? 0.0 : best_blend;
+      out.horizon = std::max(0.0, keep_tail ? tail : pick->horizon);
+      const Backup chosen = keep_tail ? committed_.kind : pick->kind;
+      const double blend = keep_tail ? 0.0 : pick->blend;
+      const Dash chosen_d = keep_tail ? committed_.dash : pick->dash;
       const bool pop = (keep_tail && replaying) || (chosen == Backup::kRetreat && blend == 0.0 && stop_time(velocity_) == 0.0);
       out.blend = blend;
       if (pop) {
         const int K = record_.segments();
         popped = K > 0;
         for (int i = 0; i < n; ++i) candidate_[i] = popped ? -record_.velocity(K - 1)[i] : 0.0;
+      } else if (keep_tail && chosen == Backup::kDash) {  // the dash's next command
+        committed_.f = committed_.dash.next(committed_.f, committed_.left, dt);
+        for (int i = 0; i < n; ++i) candidate_[i] = committed_.f * dash_dir_[i];
       } else {
         for (int i = 0; i < n; ++i) candidate_[i] = braking_[i] + blend * (desired_[i] - braking_[i]);
       }
       bool at_rest = true;
       for (int i = 0; i < n; ++i) at_rest = at_rest && candidate_[i] == 0.0;
-      committed_ = {true, chosen, chosen == Backup::kRetreat && blend == 0.0 && (pop || at_rest), clock_ + out.horizon};
+      if (keep_tail && chosen == Backup::kDash) {
+        committed_.popping = false;
+      } else {
+        committed_ = {true, chosen, chosen == Backup::kRetreat && blend == 0.0 && (pop || at_rest),
+                      clock_ + out.horizon, chosen_d, 1.0, chosen_d.cruise};
+        if (chosen == Backup::kDash) dash_dir_ = candidate_;
+      }
     }
   }
   if (!found) {

@@ -24,13 +24,16 @@
 // Safety (rule kBackup, the default). A step is taken only if, after it, the arm keeps a certified
 // way out: a backup motion free over the next `backup_horizon` seconds against every moving
 // obstacle's forward-reachable set (reach.hpp, reach_certifier.hpp). Backups: hold (brake along the
-// step's line at the acceleration limits, then rest) and retreat (brake, then replay the record of
+// step's line at the acceleration limits, then rest), dash (speed up along the step's line at the
+// acceleration limits for a while, then brake: out of the way along the field's direction; its
+// whole line certified by the exact segment check) and retreat (brake, then replay the record of
 // certified motion backwards toward the haven it started from, record.hpp, then rest there). The
 // step and its stop are certified free of the static obstacles and of self-collision by the exact
-// segment check; the record is made of such steps. When no goal-seeking step keeps a backup for
-// the whole horizon the arm executes the backup certified longest (kEvading), the backup it is
-// committed to counting with the certificate it was given. Candidates, first kept wins: the desired
-// velocity, blends of it with the braking velocity, braking alone.
+// segment check; the record is made of such steps. Candidates, first kept wins: the desired
+// velocity, blends of it with the braking velocity, braking alone, each with hold, the dashes and
+// the retreat. When none keeps a backup for the whole horizon the arm evades (kEvading): the first
+// candidate and backup certified for min(the longest available, half the horizon), else the tail
+// of the backup it is committed to, which keeps the certificate it was given.
 // Rule kStop (the rule before it): a step is taken if its motion and the stop after it are free
 // against every obstacle grown by its speed bound times (dt + T), T the stop time; if none is, the
 // arm is commanded to rest (kBlocked), the one case where the acceleration limit gives way.
@@ -41,6 +44,7 @@
 // desired velocity is scaled down until it is no more than the separation.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -153,9 +157,31 @@ class ReactiveController {
 
   // The backups (rule kBackup). A candidate velocity v is commanded for one tick from q (lead 1), or
   // not (lead 0: the arm brakes from its last command v), then the arm brakes along v's line.
-  enum class Backup : int32_t { kHold, kRetreat };
+  // kDash: along v's line, speeding up at the acceleration limits for a while, then braking to rest.
+  enum class Backup : int32_t { kHold, kRetreat, kDash };
   // [s] how long the backup after such a tick stays certified (up to backup_horizon).
   double backup_horizon(const double* q, const std::vector<double>& v, double dt, int lead, Backup kind);
+  // A dash after a lead tick at v: the command is f v, f = 1 in the lead tick, then for `cruise`
+  // ticks f <- min(F, f + A dt) (F: the velocity limits along the line; A = 1 / stop_time(v): the
+  // acceleration limits), then f <- max(0, f - A dt) until rest (as braking does).
+  struct Dash {
+    double F = 1.0, A = 0.0;
+    int cruise = 0;
+    // the factor of the next tick's command after one of factor f, `left` cruise ticks to go
+    double next(double f, int& left, double dt) const {
+      if (left > 0) return --left, std::min(F, f + A * dt);
+      return std::max(0.0, f - A * dt);
+    }
+  };
+  Dash dash(const std::vector<double>& v, int cruise) const;
+  // The dash's factors' partial sums: dash_at_[k] dt-multiples of v covered after k ticks (the lead
+  // tick first) until rest; returns the ticks.
+  int dash_path(const Dash& d, double dt);
+  // [s] how long the dash after a lead tick at v from q stays clear of the reachable sets (up to
+  // `until`), and is its whole line, from q to where it rests, free of the obstacles as they are now
+  // and of self-collision (checked only when the horizon beats `beat`; else -inf is returned)?
+  double dash_horizon(const double* q, const std::vector<double>& v, double dt, const Dash& d, double beat,
+                      ReactiveStep& out);
   // [s] how long replaying the record backwards from its end, starting t seconds from now, stays
   // certified (up to `until`).
   double retreat_horizon(double t, double dt, double until);
@@ -209,7 +235,18 @@ class ReactiveController {
     Backup kind = Backup::kHold;
     bool popping = false;
     double until = 0.0;
+    Dash dash;        // kDash: its profile, ...
+    double f = 1.0;   // ... the factor of the last command and its cruise ticks to go
+    int left = 0;
   } committed_;
+  struct Option {
+    double blend;
+    Backup kind;
+    Dash dash;
+    double horizon;
+  };
+  std::vector<Option> options_;  // an evading step's candidates
+  std::vector<double> dash_dir_, dash_at_, dash_unit_, margin_;  // the committed dash's line (its lead velocity)
   double clock_ = 0.0;  // [s] the sum of the steps' dt
   uint64_t record_layout_ = 0;
   std::vector<double> stop_, sweep_, offset_, zero_, popped_;

@@ -82,8 +82,9 @@ class Scenario:
 @dataclass
 class ScenarioRun:
     """The closed loop of one scenario: ``times`` (T,), configurations ``Q`` (T, n_dof), obstacle
-    ``positions`` name -> (T, 3), the ticks' statuses and certified clearances (T - 1,), and the
-    clock [s] of a :class:`~fieldplan.Trajectory` goal after each tick (T - 1,; 0 for other goals)."""
+    ``positions`` name -> (T, 3), the ticks' statuses, certified clearances and certified horizons
+    [s] (T - 1,), and the clock [s] of a :class:`~fieldplan.Trajectory` goal after each tick
+    (T - 1,; 0 for other goals)."""
 
     scenario: Scenario
     times: np.ndarray
@@ -91,6 +92,7 @@ class ScenarioRun:
     positions: dict[str, np.ndarray]
     statuses: list[ReactiveStatus] = field(default_factory=list)
     clearances: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    horizons: np.ndarray = field(default_factory=lambda: np.zeros(0))
     latencies: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [s] per step() call
     trajectory_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
@@ -197,7 +199,7 @@ def run_scenario(scenario: Scenario, *, checker=None, escape: bool = True, **con
     Q[0] = scenario.start
     positions = {ob.name: np.array([ob.position(t) for t in times]) for ob in scenario.obstacles}
     run = ScenarioRun(scenario, times, Q, positions)
-    clearances, latencies, clocks = [], [], []
+    clearances, horizons, latencies, clocks = [], [], [], []
     for k in range(ticks):
         for ob in scenario.obstacles:
             scene.move(ob.name, position=tuple(positions[ob.name][k]))
@@ -207,8 +209,10 @@ def run_scenario(scenario: Scenario, *, checker=None, escape: bool = True, **con
         Q[k + 1] = step.q
         run.statuses.append(step.status)
         clearances.append(step.clearance)
+        horizons.append(step.horizon)
         clocks.append(controller.trajectory_time)
     run.clearances = np.array(clearances)
+    run.horizons = np.array(horizons)
     run.trajectory_times = np.array(clocks)
     run.latencies = np.array(latencies)
     return run

@@ -4,11 +4,12 @@
 or a link :class:`Pose`) and repulsion from the nearest obstacles into a joint
 velocity at every control tick. The whole step runs in the native core
 (``cpp/reactive/reactive.cpp``); see ``docs/reactive.md`` for the model and the safety
-rule: a step is taken only if, after it, a backup motion (hold, or retreat along
-the certified motion so far toward the configuration the controller started
-from) stays certified free for ``backup_horizon`` seconds against every moving
-obstacle's forward-reachable set; otherwise the arm executes the backup
-certified longest and reports ``EVADING``.
+rule: a step is taken only if, after it, a backup motion (hold; dash on along
+the step's line, then brake; or retreat along the certified motion so far toward
+the configuration the controller started from) stays certified free for
+``backup_horizon`` seconds against every moving obstacle's forward-reachable set;
+otherwise the arm evades (``EVADING``): the most goal-seeking step whose backup is
+certified for half that, else the one certified longest.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ class ReactiveStatus(enum.Enum):
     REACHED = "reached"  #: within the goal's tolerance
     BLOCKED = "blocked"  #: no certified step: commanded to rest
     LOCAL_MINIMUM = "local_minimum"  #: at rest short of the goal for ``stall_time``
-    EVADING = "evading"  #: executing the backup certified longest (rule ``"backup"``)
+    EVADING = "evading"  #: executing a backup certified short of ``backup_horizon`` (rule ``"backup"``)
     ESCAPING = "escaping"  #: following a planned path out of a local minimum (``escape=True``)
 
 
@@ -138,7 +139,7 @@ class ReactiveController:
       (``escape_options`` passed on) and follow its waypoints (``ESCAPING``).
     - ``rule``: ``"backup"`` (a step is taken only if a backup motion after it stays certified
       free for ``backup_horizon`` [s] against the moving obstacles' reachable sets; otherwise the
-      arm executes the backup certified longest, ``EVADING``), ``"stop"`` (the rule before it:
+      arm evades, ``EVADING``, see docs/reactive.md), ``"stop"`` (the rule before it:
       rest, ``BLOCKED``, when no step and its stop are certified) or ``"none"`` (the plain field,
       nothing certified; for comparison). See docs/reactive.md.
     """

@@ -370,3 +370,128 @@ def test_viewer_draws_the_triangles():
     (drawn,) = obstacle_meshes(scene)
     np.testing.assert_array_equal(drawn.faces, t.faces)
     np.testing.assert_allclose(drawn.vertices, t.vertices + (0.4, 0.0, 0.3), atol=5.1e-5)  # the viewer rounds to 1e-4 m
+
+
+# ----------------------------------------------------------------- the reactive controller
+
+
+def test_reactive_controller_passes_through_a_ring_and_follows_it_moving():
+    """A point robot (3 prismatic joints, a 5 cm sphere) drives along x through the hole of a
+    ring (a torus in the yz plane): every tick's configuration is free and the goal beyond the
+    hole is reached, which the ring's hull blocks. The ring then moves in place (refitted, not
+    rebuilt): the controller's nearest distance is the checker's at the new pose."""
+    from planning_worlds import point_robot
+
+    from fieldplan.planning.reactive import ReactiveController
+
+    t = torus(48, 24)
+    ring = TriangleMesh(t.vertices @ np.array([[0, 0, 1], [0, 1, 0], [-1, 0, 0]]).T, t.faces)
+    scene = Scene()
+    scene.add("ring", ring, position=(0.45, 0.0, 0.0), max_speed=0.1)
+    checker = CollisionChecker(point_robot(3, limit=1.0), scene=scene)
+    goal = [0.9, 0.0, 0.0]
+    ctrl = ReactiveController(checker, goal)
+    q = np.zeros(3)
+    for _ in range(3000):
+        s = ctrl.step(q, 0.005)
+        q = s.q
+        assert not checker.check_collision(q)
+        if np.linalg.norm(q - goal) < 1e-3:
+            break
+    assert np.linalg.norm(q - goal) < 1e-3
+    hull = Scene()
+    hull.add("ring", ConvexMesh(ring.vertices), position=(0.45, 0.0, 0.0))
+    assert checker.check_batch(np.c_[np.linspace(0, 0.9, 50), np.zeros((50, 2))]).sum() == 0
+    blocked = CollisionChecker(point_robot(3, limit=1.0), scene=hull)
+    assert blocked.check_batch(np.c_[np.linspace(0, 0.9, 50), np.zeros((50, 2))]).any()
+    scene.move("ring", position=(0.8, 0.1, 0.0))
+    s = ctrl.step(q, 0.005)
+    assert s.nearest_pair == ("l2", "ring")
+    assert s.distance == pytest.approx(checker.distance(q).distance, abs=1e-9)
+
+
+# ----------------------------------------------------------------- non-convex links
+
+
+def gripper_urdf(tmp_path):
+    """A one-joint arm whose 'gripper' link is one STL of a palm and two fingers 11 cm apart
+    (three disjoint boxes: a closed mesh whose hull fills the gap, 3.9 times its volume)."""
+    palm = ((0.0, 0.0, 0.0), (0.02, 0.13, 0.02))
+    fingers = [((0.087, y, 0.0), (0.15, 0.01, 0.02)) for y in (-0.06, 0.06)]  # 2 mm from the palm
+    boxes(*[(np.add(c, (0.3, 0.0, 0.0)), s) for c, s in (palm, *fingers)]).export(tmp_path / "gripper.stl")
+    urdf = tmp_path / "gripper.urdf"
+    urdf.write_text(
+        '<robot name="g"><link name="base"/>'
+        '<link name="gripper"><collision><geometry><mesh filename="gripper.stl"/></geometry></collision></link>'
+        '<joint name="j" type="revolute"><parent link="base"/><child link="gripper"/><axis xyz="0 0 1"/>'
+        '<limit lower="-3" upper="3" effort="1" velocity="1"/></joint></robot>')
+    return urdf
+
+
+def test_link_as_triangles_matches_coal_and_frees_the_gap(tmp_path):
+    """A box between the fingers: in collision with the link's hull, free against its triangles.
+    Over seeded joint angles and box positions near the gripper, the triangle link's verdicts
+    and distances agree with coal (BVHModel of the link's triangles against a coal.Box), the
+    rule of the module docstring (the link mesh is closed: a box wholly inside a finger collides;
+    none is drawn that small)."""
+    import coal
+
+    from fieldplan import Box
+    from fieldplan.app.peers import coal_mesh
+
+    urdf = gripper_urdf(tmp_path)
+    with pytest.warns(Warning, match=r"'gripper' \(\d+\.\dx\).*link_triangles"):
+        hull = CollisionChecker(urdf)
+    exact = CollisionChecker(urdf, link_triangles=True)
+    assert exact.triangle_links == ("gripper",)
+    assert "triangles" in exact.report().links[-1].checked_as[0]
+    scene = Scene()
+    scene.add("block", Box((0.03, 0.03, 0.03)), position=(0.40, 0.0, 0.0))
+    hull.set_scene(scene)
+    exact.set_scene(scene)
+    assert hull.check_collision([0.0]) and not exact.check_collision([0.0])
+    assert exact.distance([0.0]).distance == pytest.approx(0.055 - 0.015, abs=1e-9)  # finger to block
+    link = TriangleMesh(*exact_link_triangles(exact))
+    rng = np.random.default_rng(21)
+    d_coal, d_ours = [], []
+    for _ in range(300):
+        q = rng.uniform(-0.5, 0.5, 1)
+        p = (rng.uniform(0.25, 0.5), rng.uniform(-0.1, 0.1), rng.uniform(-0.03, 0.03))
+        scene.move("block", position=p)
+        T = exact.robot.fk(q)[exact.robot.link_index["gripper"]]
+        req, res = coal.DistanceRequest(), coal.DistanceResult()
+        req.gjk_tolerance = 1e-10
+        coal.distance(coal_mesh(link), coal.Transform3s(T[:3, :3], T[:3, 3]), coal.Box(0.03, 0.03, 0.03),
+                      coal.Transform3s(np.eye(3), np.array(p)), req, res)
+        d_coal.append(res.min_distance)
+        ours = exact.pair_distances(q, scope="world")
+        d_ours.append(ours.distances[0])
+        if d_coal[-1] > NEAR_CONTACT:  # the link's witness on its triangles, realising the distance
+            assert np.linalg.norm(ours.points_a[0] - ours.points_b[0]) == pytest.approx(d_ours[-1], abs=1e-9)
+            assert point_mesh_distance(link.world_vertices(T), link.faces.astype(np.int64), ours.points_a[0]) < 1e-9
+        if abs(d_coal[-1]) > NEAR_CONTACT:
+            assert exact.check_collision(q) == (d_coal[-1] < 0)
+    d_coal, d_ours = np.array(d_coal), np.array(d_ours)
+    apart = d_coal > NEAR_CONTACT
+    assert np.max(np.abs(d_ours - d_coal)[apart]) < DIST_TOL
+    assert np.all(d_ours[d_coal < -NEAR_CONTACT] <= d_coal[d_coal < -NEAR_CONTACT] + DIST_TOL)
+    assert 10 < apart.sum() < 290  # both sides exercised
+
+
+def exact_link_triangles(checker):
+    from fieldplan.geometry.link_meshes import link_triangles
+
+    return link_triangles(checker.robot.link["gripper"])
+
+
+def test_link_triangles_raise_naming_the_link(tmp_path):
+    from fieldplan.errors import ParameterError
+
+    urdf = gripper_urdf(tmp_path)
+    with pytest.raises(ParameterError, match="link_triangles names \\['palm'\\]"):
+        CollisionChecker(urdf, link_triangles=["palm"])
+    sphere = tmp_path / "sphere.urdf"
+    sphere.write_text('<robot name="s"><link name="ball"><collision><geometry><sphere radius="0.1"/>'
+                      '</geometry></collision></link></robot>')
+    with pytest.raises(ParameterError, match="link 'ball' cannot be checked as triangles: collision\\[0\\] is a sphere"):
+        CollisionChecker(sphere, link_triangles=["ball"])

@@ -109,6 +109,20 @@ BodySet make_mesh(const InF& vertices, const InI& faces, bool solid) {
   return s;
 }
 
+// Body b of a copy of `s` checked as the triangle mesh of vertices (V, 3) and faces (F, 3) in its
+// frame (see attach_mesh): a non-convex robot link, its hull kept as its bounds.
+BodySet with_mesh(const BodySet& s, int b, const InF& vertices, const InI& faces, bool solid) {
+  check_body(s, b);
+  BodySet mesh = make_mesh(vertices, faces, solid);
+  BodySet out = s;
+  try {
+    attach_mesh(out, b, mesh.meshes.front());
+  } catch (const std::invalid_argument& e) {
+    throw nb::value_error(e.what());
+  }
+  return out;
+}
+
 // (mesh bytes, hierarchy bytes) of body b's triangle mesh: its own arrays and its tree's nodes.
 nb::tuple mesh_memory(const BodySet& s, int b) {
   check_body(s, b);
@@ -202,6 +216,7 @@ void bind_geometry(nb::module_& m) {
       .def_static("concat", [](const std::vector<const BodySet*>& parts) { return concat_bodies(parts); }, "parts"_a)
       .def_static("triangle_mesh", &make_mesh, "vertices"_a, "faces"_a, "solid"_a)
       .def("mesh_memory", &mesh_memory, "body"_a = 0)
+      .def("with_mesh", &with_mesh, "body"_a, "vertices"_a, "faces"_a, "solid"_a)
       .def("__len__", &BodySet::size)
       .def_prop_ro("n_elements", [](const BodySet& s) { return s.elements.size(); })
       .def("bounds", &body_bounds)

@@ -332,6 +332,15 @@ void append_mesh(BodySet& s, std::shared_ptr<const TriangleMesh> mesh) {
   s.bodies.push_back(body);
 }
 
+void attach_mesh(BodySet& s, int b, std::shared_ptr<const TriangleMesh> mesh) {
+  if (b < 0 || b >= s.size()) throw std::invalid_argument("no body " + std::to_string(b));
+  Body& body = s.bodies[static_cast<size_t>(b)];
+  if (body.elem_end == body.elem_begin) throw std::invalid_argument("a mesh attaches to a body with elements");
+  if (body.mesh >= 0) throw std::invalid_argument("body " + std::to_string(b) + " already has a mesh");
+  body.mesh = static_cast<int32_t>(s.meshes.size());
+  s.meshes.push_back(std::move(mesh));
+}
+
 void append_bodies(BodySet& s, const BodySet& part) {
   const int32_t e0 = static_cast<int32_t>(s.elements.size());
   const int32_t v0 = static_cast<int32_t>(s.vertices.size());

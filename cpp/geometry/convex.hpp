@@ -6,8 +6,9 @@
 // and, when large enough, a support table (see support_table.hpp). A body made
 // only of spheres and capsules of one radius r is stored as its core (the hull
 // of the centres and segments) plus `core_radius` = r. A body may instead be a triangle mesh
-// (`mesh` >= 0, shared, never copied): no elements, its bounds those of the mesh; the pair queries
-// (distance.hpp) treat it as its triangles, never through its support function.
+// (`mesh` >= 0, shared, never copied): an obstacle's has no elements, its bounds those of the mesh;
+// a robot link's keeps its hull as its elements (see attach_mesh). The pair queries (distance.hpp)
+// treat a mesh body as its triangles; against another mesh body, as its elements.
 #pragma once
 
 #include <cstdint>
@@ -220,6 +221,11 @@ void append_spheres(BodySet& s, const std::vector<Vec3>& centres, double radius)
 
 // Appends a body that is `mesh` (shared, not copied) to `s`.
 void append_mesh(BodySet& s, std::shared_ptr<const TriangleMesh> mesh);
+
+// Convex body b of `s` is checked as the triangles of `mesh` (its frame) against convex bodies;
+// its elements stay and must hold the mesh (its hull, say): its bounds, its support function and
+// its part against another mesh.
+void attach_mesh(BodySet& s, int b, std::shared_ptr<const TriangleMesh> mesh);
 
 // Appends the bodies of `part` to `s`.
 void append_bodies(BodySet& s, const BodySet& part);

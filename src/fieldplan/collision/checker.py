@@ -40,13 +40,18 @@ from ..errors import (
     ParameterError,
     SceneError,
     ShapeError,
+    warn,
 )
 from ..geometry.acm import PairSelection, SkippedPair, select_pairs
 from ..geometry.convex import PackedBodies, describe_packed, pack_bodies
 from ..geometry.hulls import LinkGeometry, fine_hull, hull_vertices, robot_geometry
+from ..geometry.link_meshes import HULL_OVERSTATEMENT_WARNING, hull_overstatement
+from ..geometry.link_meshes import link_triangles as link_triangles_of
 from ..geometry.scene import Obstacle, PointCloud, Scene, TriangleMesh
 from ..robot.mesh_uri import PackageDirs
 from ..robot.model import RobotModel
+from ..robot.parts import Box as UrdfBox
+from ..robot.parts import Mesh
 from .pair_names import ObstacleEntry, PairNames
 from .reach import link_reach
 
@@ -185,6 +190,12 @@ class CollisionChecker:
     - ``missing_meshes``: ``"error"`` (default) raises for a collision mesh that cannot be found;
       ``"fallback"`` drops it with a warning (builtin backend; see
       :func:`~fieldplan.robot.urdf.load_robot`).
+    - ``link_triangles``: links checked as the triangles of their collision meshes (and boxes)
+      instead of their hull, for grippers and hands whose hull fills the gap between the fingers:
+      True for every mesh link, or link names (:attr:`triangle_links`). A closed link mesh is a
+      solid; against a triangle-mesh obstacle such a link counts as its hull (a bound). Links
+      left as hulls of more than :data:`~fieldplan.geometry.link_meshes.HULL_OVERSTATEMENT_WARNING`
+      times their closed meshes' volume are named in a warning.
     """
 
     def __init__(
@@ -202,6 +213,7 @@ class CollisionChecker:
         joint_limits: Literal["raise", "ignore"] = "raise",
         strict: bool = False,
         missing_meshes: Literal["error", "fallback"] = "error",
+        link_triangles: bool | Iterable[str] = False,
     ):
         from ..robot.backends import load_robot_with
         from ..robot.srdf import load_srdf
@@ -246,8 +258,19 @@ class CollisionChecker:
         checked: dict[int, tuple[str, ...]] = {}
         for r in self._robot_packed.reports if self._robot_packed is not None else ():
             checked[r.body] = checked.get(r.body, ()) + (describe_packed(r),)
+        #: Links checked as their triangles (``link_triangles``), in ``body_links`` order.
+        self.triangle_links: tuple[str, ...] = self._triangle_links(link_triangles)
+        self._robot_bodies = self._robot_packed.native if self._robot_packed else _core.BodySet.concat([])
+        for b, name in enumerate(self.body_links):
+            if name in self.triangle_links:
+                mesh = TriangleMesh(*link_triangles_of(self.robot.link[name]))
+                self._robot_bodies = self._robot_bodies.with_mesh(b, mesh.vertices, mesh.faces, mesh.solid)
+                checked[b] = (f"{len(mesh.faces)} triangles ({'solid' if mesh.solid else 'surface'}; "
+                              f"against a triangle mesh, its hull)",)
         for b, name in enumerate(self.body_links):
             self._geometry[name] = dataclasses.replace(self._geometry[name], checked_as=checked[b])
+        if load_meshes:
+            self._warn_coarse_hulls()
         index = {n: i for i, n in enumerate(self.body_links)}
         self._self_pairs = np.array([[index[a], index[b]] for a, b in self.pair_selection.active],
                                     np.int32).reshape(-1, 2)
@@ -266,6 +289,44 @@ class CollisionChecker:
         if missing:
             log.info("links without collision geometry (not checked): %s", ", ".join(missing))
 
+    def _triangle_links(self, link_triangles) -> tuple[str, ...]:
+        """The links ``link_triangles`` names: True every link whose collision geometry is meshes
+        (and boxes), False none, or an iterable of link names (each must have geometry)."""
+        if link_triangles is True:
+            return tuple(n for n in self.body_links if self._geometry[n].source == "collision"
+                         and all(isinstance(c.geometry, (Mesh, UrdfBox)) for c in self.robot.link[n].collisions)
+                         and any(isinstance(c.geometry, Mesh) for c in self.robot.link[n].collisions))
+        if link_triangles is False or link_triangles is None:
+            return ()
+        if isinstance(link_triangles, str):
+            link_triangles = (link_triangles,)
+        try:
+            names = set(link_triangles)
+        except TypeError:
+            raise ParameterError(f"link_triangles must be True, False or link names, got {link_triangles!r}") from None
+        unknown = sorted(n for n in names if n not in self.body_links)
+        if unknown:
+            raise ParameterError(f"link_triangles names {unknown}, not links with collision geometry; "
+                                 f"those are {list(self.body_links)}")
+        return tuple(n for n in self.body_links if n in names)
+
+    def _warn_coarse_hulls(self) -> None:
+        """One warning naming the links checked as hulls far larger than their closed meshes."""
+        coarse = []
+        for name in self.body_links:
+            if name in self.triangle_links or self._geometry[name].source != "collision":
+                continue
+            link = self.robot.link[name]
+            if not any(isinstance(c.geometry, Mesh) for c in link.collisions):
+                continue
+            ratio = hull_overstatement(link)
+            if ratio is not None and ratio > HULL_OVERSTATEMENT_WARNING:
+                coarse.append(f"{name!r} ({ratio:.1f}x)")
+        if coarse:
+            warn(f"link(s) {', '.join(coarse)} are checked as convex hulls of more than "
+                 f"{HULL_OVERSTATEMENT_WARNING:g} times their meshes' volume; "
+                 "CollisionChecker(..., link_triangles=[...]) checks them as their triangles")
+
     def _new_world(self) -> _core.CollisionWorld:
         """The core's world of the robot (no obstacles yet), refusing values outside the limits
         under joint_limits='raise'."""
@@ -276,7 +337,7 @@ class CollisionChecker:
             lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
         world = _core.CollisionWorld(
             self.kinematics.native,
-            self._robot_packed.native if self._robot_packed else _core.BodySet.concat([]),
+            self._robot_bodies,
             self.kinematics.link_indices(self.body_links).astype(np.int32),
             self._self_pairs,
             np.asarray(lo, dtype=float).reshape(n),

@@ -1,4 +1,4 @@
-"""Shared fixtures: locating the example-robot-data robots."""
+"""Shared fixtures: locating the example-robot-data robots, the Panda's checker."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fieldplan.collision.checker import CollisionChecker
 from fieldplan.geometry.scene import Box, PointCloud, Scene
 from fieldplan.robot.example_robots import DISTRIBUTION as ERD_DIST
 from fieldplan.robot.example_robots import robots_dir as erd_robots_dir
@@ -45,6 +46,13 @@ def erd_path(rel: str) -> Path:
 def erd_path_fixture():
     """Fixture form of :func:`erd_path`: ``erd_path('panda_description/urdf/panda.urdf')``."""
     return erd_path
+
+
+@pytest.fixture(scope="module")
+def panda():
+    """A checker of the example-robot-data Panda with its SRDF, no obstacles (one per test module)."""
+    return CollisionChecker(erd_path("panda_description/urdf/panda.urdf"),
+                            srdf=erd_path("panda_description/srdf/panda.srdf"))
 
 
 def _mbm_archive() -> Path | None:

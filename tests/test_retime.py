@@ -7,10 +7,9 @@ import math
 
 import numpy as np
 import pytest
-from conftest import erd_path, need
+from conftest import need
 
 from fieldplan import (
-    CollisionChecker,
     ConfigurationError,
     KinematicLimitError,
     ParameterError,
@@ -29,12 +28,6 @@ from fieldplan.planning.retime import DEFAULT_ACCELERATION
 
 RATE = 1000.0  # [Hz] of the finite-difference checks
 REL = 1e-6
-
-
-@pytest.fixture(scope="module")
-def panda():
-    return CollisionChecker(erd_path("panda_description/urdf/panda.urdf"),
-                            srdf=erd_path("panda_description/srdf/panda.srdf"))
 
 
 @pytest.fixture(scope="module")

@@ -4,20 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import erd_path
 
 from fieldplan import _core
-from fieldplan.collision import CollisionChecker
 from fieldplan.errors import ConfigurationError
 
 BLOCK = _core.BLOCK
-
-
-@pytest.fixture(scope="module")
-def panda():
-    return CollisionChecker(
-        erd_path("panda_description/urdf/panda.urdf"), srdf=erd_path("panda_description/srdf/panda.srdf")
-    )
 
 
 @pytest.fixture

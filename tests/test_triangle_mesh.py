@@ -32,14 +32,6 @@ NEAR_CONTACT = 1e-6  # [m]
 DIST_TOL = 1e-6  # [m]
 
 
-@pytest.fixture(scope="module")
-def panda():
-    return CollisionChecker(
-        erd_path("panda_description/urdf/panda.urdf"),
-        srdf=erd_path("panda_description/srdf/panda.srdf"),
-    )
-
-
 # ----------------------------------------------------------------- meshes
 
 

@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
-from conftest import MBM_ARCHIVE, cloud_scene, erd_path, need, needs_mbm
+from conftest import MBM_ARCHIVE, cloud_scene, need, needs_mbm
 
 from fieldplan.app.peers import CoalPeer
-from fieldplan.collision import CollisionChecker
 from fieldplan.geometry.scene import PointCloud
 from fieldplan.io.moveit import iter_mbm_problems, load_planning_scene
 
@@ -18,14 +16,6 @@ N_CONFIGS = 2000
 SCENES_PER_FAMILY = 3  # 7 families -> 21 scenes
 NEAR_CONTACT = 1e-6  # [m]
 DIST_TOL = 1e-6  # [m]
-
-
-@pytest.fixture(scope="module")
-def panda():
-    return CollisionChecker(
-        erd_path("panda_description/urdf/panda.urdf"),
-        srdf=erd_path("panda_description/srdf/panda.srdf"),
-    )
 
 
 def assert_world_matches_coal(checker, Q, where=""):

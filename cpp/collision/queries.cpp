@@ -1,5 +1,7 @@
 #include "collision/queries.hpp"
 
+#include "util/clones.hpp"
+
 namespace fieldplan {
 namespace {
 
@@ -64,10 +66,7 @@ inline __attribute__((always_inline)) void place_bodies(const CollisionWorld& w,
   }
 }
 
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__SANITIZE_ADDRESS__)
-__attribute__((target_clones("avx2", "default")))
-#endif
-void place_chunk(const CollisionWorld& w, QueryScratch& s) {
+FIELDPLAN_CLONES void place_chunk(const CollisionWorld& w, QueryScratch& s) {
   place_bodies<kLanes>(w, s, s.links.data());
 }
 

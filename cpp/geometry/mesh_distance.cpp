@@ -9,7 +9,6 @@ namespace fieldplan {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr int kMeshStack = 128;  // depth first, one pending sibling per level: far beyond any depth
 
 // One triangle of a mesh as a convex body of three points (the calling thread's; reloaded per
 // triangle), so that GJK and EPA run on it unchanged.
@@ -215,26 +214,13 @@ bool mesh_intersect(const PosedBody& A, const PosedBody& M, double margin, PairS
   const double thr = margin + kContactTol + kBoundSlack;
   TriangleBody& tb = triangle_body();
   const PosedBody tri{&tb.set, 0, &T, -1};
-  const std::vector<MeshNode>& nodes = mesh.nodes();
-  int32_t stack[kMeshStack];
-  int sp = 0;
-  stack[sp++] = 0;
-  while (sp > 0) {
-    const MeshNode& n = nodes[static_cast<size_t>(stack[--sp])];
-    if (box.node_gap(n.box) > thr) continue;
-    if (n.count == 0) {
-      stack[sp++] = n.first;
-      stack[sp++] = n.first + 1;
-      continue;
-    }
-    for (int f = n.first; f < n.first + n.count; ++f) {
-      Vec3 a, b, c;
-      mesh.triangle(f, a, b, c);
-      if (box.triangle_gap_full(a, b, c) > thr) continue;
-      tb.load(a, b, c);
-      if (convex_intersect(A, tri, margin, m)) return true;
-    }
-  }
+  const bool touches = mesh.visit([&](const Aabb& node) { return box.node_gap(node) <= thr; },
+                                  [&](int, Vec3 a, Vec3 b, Vec3 c) {
+    if (box.triangle_gap_full(a, b, c) > thr) return false;
+    tb.load(a, b, c);
+    return convex_intersect(A, tri, margin, m);
+  });
+  if (touches) return true;
   // No triangle within the margin: A lies wholly inside or wholly outside.
   if (!mesh.solid() || !mesh.contains(local_point(A, T))) return false;
   if (margin >= 0.0) return true;

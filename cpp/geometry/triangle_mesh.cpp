@@ -129,43 +129,30 @@ void TriangleMesh::build() {
 int TriangleMesh::crossings(Vec3 p, Vec3 d) const {
   const Vec3 inv = {1.0 / d.x, 1.0 / d.y, 1.0 / d.z};
   int count = 0;
-  int32_t stack[128];
-  int sp = 0;
-  stack[sp++] = 0;
-  while (sp > 0) {
-    const MeshNode& n = nodes_[stack[--sp]];
-    if (!ray_meets(n.box, p, inv)) continue;
-    if (n.count == 0) {
-      stack[sp++] = n.first;
-      stack[sp++] = n.first + 1;
-      continue;
+  const bool grazed = visit([&](const Aabb& box) { return ray_meets(box, p, inv); },
+                            [&](int, Vec3 a, Vec3 b, Vec3 c) {
+    // Moller-Trumbore, with a tolerance that calls near-edge and near-plane hits grazes.
+    const Vec3 e1 = b - a, e2 = c - a;
+    const Vec3 h = cross(d, e2);
+    const double det = dot(e1, h);
+    const double scale = norm(e1) * norm(e2);
+    if (!(scale > 0.0)) return false;  // a degenerate triangle has no area to cross
+    const Vec3 s = p - a;
+    if (std::fabs(det) <= 1e-12 * scale) {  // the ray runs parallel to the plane: a graze in it
+      const Vec3 nrm = cross(e1, e2);
+      return std::fabs(dot(s, nrm)) <= 1e-12 * scale * (norm(s) + 1.0);
     }
-    for (int f = n.first; f < n.first + n.count; ++f) {
-      Vec3 a, b, c;
-      triangle(f, a, b, c);
-      // Moller-Trumbore, with a tolerance that calls near-edge and near-plane hits grazes.
-      const Vec3 e1 = b - a, e2 = c - a;
-      const Vec3 h = cross(d, e2);
-      const double det = dot(e1, h);
-      const double scale = norm(e1) * norm(e2);
-      if (!(scale > 0.0)) continue;  // a degenerate triangle has no area to cross
-      const Vec3 s = p - a;
-      if (std::fabs(det) <= 1e-12 * scale) {  // the ray runs parallel to the plane
-        const Vec3 nrm = cross(e1, e2);
-        if (std::fabs(dot(s, nrm)) <= 1e-12 * scale * (norm(s) + 1.0)) return -1;  // in the plane
-        continue;
-      }
-      const double u = dot(s, h) / det;
-      const Vec3 qv = cross(s, e1);
-      const double v = dot(d, qv) / det;
-      const double t = dot(e2, qv) / det;
-      constexpr double eps = 1e-9;
-      if (u < -eps || v < -eps || u + v > 1.0 + eps || t < -eps) continue;
-      if (u < eps || v < eps || u + v > 1.0 - eps || t < eps) return -1;  // an edge, a vertex or p itself
-      ++count;
-    }
-  }
-  return count;
+    const double u = dot(s, h) / det;
+    const Vec3 qv = cross(s, e1);
+    const double v = dot(d, qv) / det;
+    const double t = dot(e2, qv) / det;
+    constexpr double eps = 1e-9;
+    if (u < -eps || v < -eps || u + v > 1.0 + eps || t < -eps) return false;
+    if (u < eps || v < eps || u + v > 1.0 - eps || t < eps) return true;  // an edge, a vertex or p itself
+    ++count;
+    return false;
+  });
+  return grazed ? -1 : count;
 }
 
 bool TriangleMesh::contains(Vec3 p) const {

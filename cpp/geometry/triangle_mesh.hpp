@@ -18,6 +18,8 @@ namespace fieldplan {
 
 // Triangles per leaf of a mesh's hierarchy.
 constexpr int kMeshLeaf = 4;
+// Entries of a descent's stack: depth first keeps one pending sibling per level, far beyond any depth.
+constexpr int kMeshStack = 128;
 
 // One node: its box and either two children (count == 0: nodes first and first + 1) or the
 // triangles faces[first, first + count).
@@ -50,6 +52,31 @@ class TriangleMesh {
   void triangle(int f, Vec3& a, Vec3& b, Vec3& c) const {
     const std::array<int32_t, 3>& t = faces_[static_cast<size_t>(f)];
     a = vertices_[static_cast<size_t>(t[0])], b = vertices_[static_cast<size_t>(t[1])], c = vertices_[static_cast<size_t>(t[2])];
+  }
+
+  // Depth first over the nodes whose box `enter(box)` accepts, leaf(f, a, b, c) on each triangle
+  // under them (its index in leaf order and corners); a leaf returning true ends the walk, and
+  // then visit returns true.
+  template <class Enter, class Leaf>
+  bool visit(Enter enter, Leaf leaf) const {
+    int32_t stack[kMeshStack];
+    int sp = 0;
+    stack[sp++] = 0;
+    while (sp > 0) {
+      const MeshNode& n = nodes_[static_cast<size_t>(stack[--sp])];
+      if (!enter(n.box)) continue;
+      if (n.count == 0) {
+        stack[sp++] = n.first;
+        stack[sp++] = n.first + 1;
+        continue;
+      }
+      for (int f = n.first; f < n.first + n.count; ++f) {
+        Vec3 a, b, c;
+        triangle(f, a, b, c);
+        if (leaf(f, a, b, c)) return true;
+      }
+    }
+    return false;
   }
 
   // Does a ray from p (mesh frame) cross the surface an odd number of times? Rays that graze an

@@ -3,14 +3,10 @@
 #include <cstddef>
 #include <limits>
 
+#include "util/clones.hpp"
+
 namespace fieldplan {
 namespace {
-
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__SANITIZE_ADDRESS__)
-#define FIELDPLAN_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define FIELDPLAN_CLONES
-#endif
 
 // dist[i] = sum over d of (col[d][i] - q[d])^2, the joints in order (no FMA: -ffp-contract=off).
 FIELDPLAN_CLONES void squared_distances(const std::vector<std::vector<double>>& col, const double* q, int count,

@@ -2,16 +2,10 @@
 
 #include <algorithm>
 
+#include "util/clones.hpp"
+
 namespace fieldplan {
 namespace {
-
-// Clones for AVX2 machines (four lanes per instruction) chosen at load time; without FMA
-// contraction (-ffp-contract=off) every clone gives the same bits.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__SANITIZE_ADDRESS__)
-#define FIELDPLAN_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define FIELDPLAN_CLONES
-#endif
 
 // Column k of out = P * local, the local column being per lane (lk[row][lane]) or constant
 // (ck[row]); the sums run in the order of compose().

@@ -28,9 +28,9 @@ import numpy as np
 from .._arrays import readonly_copy
 from .._checks import finite_real
 from .._rotations import quaternion_rows
-from ..errors import MeshLoadError, MeshNotFoundError, SceneError, ShapeError
+from ..errors import MeshLoadError, SceneError, ShapeError
 from .convex import ConvexElement
-from .triangle_mesh import TriangleMesh
+from .triangle_mesh import TriangleMesh, read_mesh_file
 
 __all__ = [
     "QUATERNION_NORM_TOLERANCE",
@@ -255,21 +255,9 @@ class ConvexMesh:
         :class:`~fieldplan.errors.MeshNotFoundError` for a missing file and
         :class:`~fieldplan.errors.MeshLoadError` for one without vertices.
         """
-        import trimesh
-
-        p = Path(path)
-        if not p.is_file():
-            raise MeshNotFoundError(f"mesh file not found: {p}")
-        s = np.broadcast_to(np.asarray(scale, dtype=float), (3,))
-        if not np.all(np.isfinite(s)) or np.any(s == 0):
-            raise SceneError(f"mesh scale must be finite and non-zero, got {np.asarray(scale)}")
-        try:
-            loaded = trimesh.load(str(p), force="mesh")
-        except Exception as exc:  # trimesh raises many types for bad files
-            raise MeshLoadError(f"cannot read mesh {p}: {exc}") from exc
-        vertices = np.asarray(getattr(loaded, "vertices", np.empty((0, 3))), dtype=float)
-        if vertices.ndim != 2 or vertices.shape[0] == 0:
-            raise MeshLoadError(f"mesh {p} holds no vertices")
+        vertices, _, s = read_mesh_file(path, scale)
+        if vertices.shape[0] == 0:
+            raise MeshLoadError(f"mesh {Path(path)} holds no vertices")
         return cls(vertices * s)
 
     def elements(self, T: np.ndarray) -> list[ConvexElement]:

@@ -40,6 +40,29 @@ def is_closed(faces: np.ndarray) -> bool:
     return bool(np.isin(reverse, unique, assume_unique=False).all())
 
 
+def read_mesh_file(path, scale) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertices (n, 3) [file units] and faces (m, 3) of a mesh file trimesh reads (either may be
+    empty), and ``scale`` (a number or 3 per-axis factors) as (3,). Raises
+    :class:`~fieldplan.errors.MeshNotFoundError` for a missing file,
+    :class:`~fieldplan.errors.MeshLoadError` for one trimesh cannot read and
+    :class:`~fieldplan.errors.SceneError` for a scale that is not finite and non-zero."""
+    import trimesh
+
+    p = Path(path)
+    if not p.is_file():
+        raise MeshNotFoundError(f"mesh file not found: {p}")
+    s = np.broadcast_to(np.asarray(scale, dtype=float), (3,))
+    if not np.all(np.isfinite(s)) or np.any(s == 0):
+        raise SceneError(f"mesh scale must be finite and non-zero, got {np.asarray(scale)}")
+    try:
+        loaded = trimesh.load(str(p), force="mesh")
+    except Exception as exc:  # trimesh raises many types for bad files
+        raise MeshLoadError(f"cannot read mesh {p}: {exc}") from exc
+    vertices = np.asarray(getattr(loaded, "vertices", np.empty((0, 3))), dtype=float).reshape(-1, 3)
+    faces = np.asarray(getattr(loaded, "faces", np.empty((0, 3))), dtype=np.int64).reshape(-1, 3)
+    return vertices, faces, s
+
+
 def _vertices(value) -> np.ndarray:
     try:
         v = np.asarray(value, dtype=float)
@@ -121,22 +144,9 @@ class TriangleMesh:
         Raises :class:`~fieldplan.errors.MeshNotFoundError` for a missing file and
         :class:`~fieldplan.errors.MeshLoadError` for one without triangles.
         """
-        import trimesh
-
-        p = Path(path)
-        if not p.is_file():
-            raise MeshNotFoundError(f"mesh file not found: {p}")
-        s = np.broadcast_to(np.asarray(scale, dtype=float), (3,))
-        if not np.all(np.isfinite(s)) or np.any(s == 0):
-            raise SceneError(f"mesh scale must be finite and non-zero, got {np.asarray(scale)}")
-        try:
-            loaded = trimesh.load(str(p), force="mesh")
-        except Exception as exc:  # trimesh raises many types for bad files
-            raise MeshLoadError(f"cannot read mesh {p}: {exc}") from exc
-        vertices = np.asarray(getattr(loaded, "vertices", np.empty((0, 3))), dtype=float)
-        faces = np.asarray(getattr(loaded, "faces", np.empty((0, 3))), dtype=np.int64)
-        if vertices.ndim != 2 or faces.ndim != 2 or len(faces) == 0:
-            raise MeshLoadError(f"mesh {p} holds no triangles")
+        vertices, faces, s = read_mesh_file(path, scale)
+        if len(faces) == 0:
+            raise MeshLoadError(f"mesh {Path(path)} holds no triangles")
         if np.prod(np.sign(s)) < 0:
             faces = faces[:, ::-1]
         return cls(vertices * s, faces, solid)

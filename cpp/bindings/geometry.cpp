@@ -123,6 +123,19 @@ BodySet with_mesh(const BodySet& s, int b, const InF& vertices, const InI& faces
   return out;
 }
 
+// Body b of a copy of `s` checked as the union of the bodies of `pieces` (its frame; see
+// attach_pieces): a non-convex robot link as its convex decomposition, its hull kept as its bounds.
+BodySet with_pieces(const BodySet& s, int b, const BodySet& pieces) {
+  check_body(s, b);
+  BodySet out = s;
+  try {
+    attach_pieces(out, b, std::make_shared<const BodySet>(pieces));
+  } catch (const std::invalid_argument& e) {
+    throw nb::value_error(e.what());
+  }
+  return out;
+}
+
 // (mesh bytes, hierarchy bytes) of body b's triangle mesh: its own arrays and its tree's nodes.
 nb::tuple mesh_memory(const BodySet& s, int b) {
   check_body(s, b);
@@ -217,6 +230,7 @@ void bind_geometry(nb::module_& m) {
       .def_static("triangle_mesh", &make_mesh, "vertices"_a, "faces"_a, "solid"_a)
       .def("mesh_memory", &mesh_memory, "body"_a = 0)
       .def("with_mesh", &with_mesh, "body"_a, "vertices"_a, "faces"_a, "solid"_a)
+      .def("with_pieces", &with_pieces, "body"_a, "pieces"_a)
       .def("__len__", &BodySet::size)
       .def_prop_ro("n_elements", [](const BodySet& s) { return s.elements.size(); })
       .def("bounds", &body_bounds)

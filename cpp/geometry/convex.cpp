@@ -341,6 +341,20 @@ void attach_mesh(BodySet& s, int b, std::shared_ptr<const TriangleMesh> mesh) {
   s.meshes.push_back(std::move(mesh));
 }
 
+void attach_pieces(BodySet& s, int b, std::shared_ptr<const BodySet> pieces) {
+  if (b < 0 || b >= s.size()) throw std::invalid_argument("no body " + std::to_string(b));
+  Body& body = s.bodies[static_cast<size_t>(b)];
+  if (body.elem_end == body.elem_begin) throw std::invalid_argument("pieces attach to a body with elements");
+  if (body.mesh >= 0 || body.pieces >= 0)
+    throw std::invalid_argument("body " + std::to_string(b) + " already has a mesh or pieces");
+  if (pieces->size() == 0) throw std::invalid_argument("body " + std::to_string(b) + " gets no pieces");
+  for (const Body& p : pieces->bodies)
+    if (p.mesh >= 0 || p.pieces >= 0 || p.elem_end == p.elem_begin)
+      throw std::invalid_argument("a piece must be a convex body");
+  body.pieces = static_cast<int32_t>(s.piece_sets.size());
+  s.piece_sets.push_back(std::move(pieces));
+}
+
 void append_bodies(BodySet& s, const BodySet& part) {
   const int32_t e0 = static_cast<int32_t>(s.elements.size());
   const int32_t v0 = static_cast<int32_t>(s.vertices.size());
@@ -348,14 +362,17 @@ void append_bodies(BodySet& s, const BodySet& part) {
   const int32_t t0 = static_cast<int32_t>(s.tables.size() / kDirections);
   const int32_t c0 = static_cast<int32_t>(s.compact_tables.size() / kDirections);
   const int32_t m0 = static_cast<int32_t>(s.meshes.size());
+  const int32_t p0 = static_cast<int32_t>(s.piece_sets.size());
   const size_t b0 = s.bodies.size(), el0 = s.elements.size();
   s.meshes.insert(s.meshes.end(), part.meshes.begin(), part.meshes.end());
+  s.piece_sets.insert(s.piece_sets.end(), part.piece_sets.begin(), part.piece_sets.end());
   s.bodies.insert(s.bodies.end(), part.bodies.begin(), part.bodies.end());
   for (size_t b = b0; b < s.bodies.size(); ++b) {
     Body& body = s.bodies[b];
     body.elem_begin += e0, body.elem_end += e0;
     if (body.lone_hull >= 0) body.lone_hull += e0;
     if (body.mesh >= 0) body.mesh += m0;
+    if (body.pieces >= 0) body.pieces += p0;
   }
   s.elements.insert(s.elements.end(), part.elements.begin(), part.elements.end());
   for (size_t k = el0; k < s.elements.size(); ++k) {

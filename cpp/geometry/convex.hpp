@@ -8,7 +8,10 @@
 // of the centres and segments) plus `core_radius` = r. A body may instead be a triangle mesh
 // (`mesh` >= 0, shared, never copied): an obstacle's has no elements, its bounds those of the mesh;
 // a robot link's keeps its hull as its elements (see attach_mesh). The pair queries (distance.hpp)
-// treat a mesh body as its triangles; against another mesh body, as its elements.
+// treat a mesh body as its triangles, against another mesh body too. A robot link's body may
+// instead be a union of convex pieces (`pieces` >= 0, a set of its own, shared: a convex
+// decomposition of a non-convex link); its elements hold the pieces (their hull, say) and serve as
+// its bounds, and the pair queries take the least over the pieces (see attach_pieces).
 #pragma once
 
 #include <cstdint>
@@ -54,6 +57,7 @@ struct Body {
   OrientedBox box;           // body frame, encloses the body (radius included)
   int32_t lone_hull = -1;    // its element when the body is one point set with a support table
   int32_t mesh = -1;         // its triangle mesh in BodySet::meshes (-1: a convex body)
+  int32_t pieces = -1;       // its convex pieces in BodySet::piece_sets (-1: none)
 };
 
 class BodySet {
@@ -69,6 +73,7 @@ class BodySet {
   std::vector<int32_t> tables;           // full support-table rows, kDirections entries each
   std::vector<uint16_t> compact_tables;  // two-byte rows of the smaller hulls (compact_support_table)
   std::vector<std::shared_ptr<const TriangleMesh>> meshes;  // of the mesh bodies
+  std::vector<std::shared_ptr<const BodySet>> piece_sets;   // of the bodies made of pieces
 
   // The triangle mesh of body b, nullptr for a convex body.
   const TriangleMesh* mesh_of(int b) const {
@@ -76,12 +81,18 @@ class BodySet {
     return k < 0 ? nullptr : meshes[static_cast<size_t>(k)].get();
   }
 
+  // The convex pieces of body b (one body each, in b's frame), nullptr for none.
+  const BodySet* pieces_of(int b) const {
+    const int32_t k = bodies[static_cast<size_t>(b)].pieces;
+    return k < 0 ? nullptr : piece_sets[static_cast<size_t>(k)].get();
+  }
+
   int size() const { return static_cast<int>(bodies.size()); }
 
   // No bodies; the storage is kept for the next fill.
   void clear() {
     bodies.clear(), elements.clear(), vertices.clear(), adj.clear(), tables.clear(), compact_tables.clear();
-    meshes.clear();
+    meshes.clear(), piece_sets.clear();
     adj_start.assign(1, 0);
   }
 
@@ -223,9 +234,14 @@ void append_spheres(BodySet& s, const std::vector<Vec3>& centres, double radius)
 void append_mesh(BodySet& s, std::shared_ptr<const TriangleMesh> mesh);
 
 // Convex body b of `s` is checked as the triangles of `mesh` (its frame) against convex bodies;
-// its elements stay and must hold the mesh (its hull, say): its bounds, its support function and
-// its part against another mesh.
+// its elements stay and must hold the mesh (its hull, say): its bounds and its support function
+// (the broad phase and the motion bounds use them).
 void attach_mesh(BodySet& s, int b, std::shared_ptr<const TriangleMesh> mesh);
+
+// Body b of `s` is checked as the union of the convex bodies of `pieces` (its frame; each convex,
+// none a mesh or made of pieces itself); its elements stay and must hold every piece (their hull,
+// say): its bounds and its support function. Throws std::invalid_argument otherwise.
+void attach_pieces(BodySet& s, int b, std::shared_ptr<const BodySet> pieces);
 
 // Appends the bodies of `part` to `s`.
 void append_bodies(BodySet& s, const BodySet& part);

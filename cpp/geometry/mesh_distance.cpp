@@ -1,7 +1,9 @@
 #include "geometry/mesh_distance.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "geometry/bounds.hpp"
 
@@ -34,9 +36,11 @@ struct TriangleBody {
   }
 };
 
-TriangleBody& triangle_body() {
-  thread_local TriangleBody t;
-  return t;
+// The calling thread's triangle bodies: k = 0 for a convex-mesh pair or a mesh pair's A side, 1
+// for its B side.
+TriangleBody& triangle_body(int k = 0) {
+  thread_local TriangleBody t[2];
+  return t[k];
 }
 
 // Convex body A's box in the mesh's frame (mesh pose T): its axes u[k], centre c, half sizes h,
@@ -205,7 +209,213 @@ DistanceResult surface_distance(const PosedBody& A, const TriangleMesh& mesh, co
   return {DistanceStatus::kAbove, std::max(above, cutoff), {}, {}};
 }
 
+// Two meshes' hierarchies in A's frame: A's node boxes stay axis-aligned there, B's become
+// oriented boxes under the relative pose; B's triangles are brought into A's frame leaf by leaf.
+struct MeshPair {
+  const TriangleMesh& a;
+  const TriangleMesh& b;
+  Pose rel;  // B's frame -> A's: inv(T_A) T_B
+
+  MeshPair(const PosedBody& A, const PosedBody& B)
+      : a(*A.set->mesh_of(A.index)), b(*B.set->mesh_of(B.index)) {
+    const Pose& TA = *A.pose;
+    const Pose& TB = *B.pose;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) rel.m[4 * i + j] = TA.m[i] * TB.m[j] + TA.m[4 + i] * TB.m[4 + j] + TA.m[8 + i] * TB.m[8 + j];
+    const Vec3 t = TA.rotate_inv(TB.translation() - TA.translation());
+    rel.m[3] = t.x, rel.m[7] = t.y, rel.m[11] = t.z;
+  }
+
+  // Lower bound [m] of the distance between what nodes i (of A) and j (of B) hold: the 15
+  // separating axes of the two boxes, returned early once above `stop`.
+  double node_gap(int i, int j, double stop) const {
+    const Aabb& ba = a.nodes()[static_cast<size_t>(i)].box;
+    const Aabb& bb = b.nodes()[static_cast<size_t>(j)].box;
+    WorldBox wa, wb;
+    for (int k = 0; k < 9; ++k) wa.R[k] = (k % 4 == 0) ? 1.0 : 0.0;
+    wa.c = 0.5 * (ba.lo + ba.hi), wa.h = 0.5 * (ba.hi - ba.lo);
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) wb.R[3 * r + k] = rel.m[4 * r + k];
+    wb.c = rel.apply(0.5 * (bb.lo + bb.hi)), wb.h = 0.5 * (bb.hi - bb.lo);
+    return box_gap(wa, wb, stop) - kBoundSlack;
+  }
+
+  // Descend A's node rather than B's: B's is a leaf, or A's is not and is the larger box.
+  bool split_a(int i, int j) const {
+    const MeshNode& na = a.nodes()[static_cast<size_t>(i)];
+    const MeshNode& nb = b.nodes()[static_cast<size_t>(j)];
+    if (nb.count > 0) return true;
+    if (na.count > 0) return false;
+    const Vec3 ea = na.box.hi - na.box.lo, eb = nb.box.hi - nb.box.lo;
+    return dot(ea, ea) >= dot(eb, eb);
+  }
+
+  // B's triangles of leaf j in A's frame, with their boxes; returns how many.
+  int load_b(int j, Vec3 (*tri)[3], Aabb* box) const {
+    const MeshNode& n = b.nodes()[static_cast<size_t>(j)];
+    for (int k = 0; k < n.count; ++k) {
+      b.triangle(n.first + k, tri[k][0], tri[k][1], tri[k][2]);
+      for (Vec3& v : tri[k]) v = rel.apply(v);
+      box[k] = triangle_box(tri[k][0], tri[k][1], tri[k][2]);
+    }
+    return n.count;
+  }
+
+  static Aabb triangle_box(Vec3 p, Vec3 q, Vec3 r) {
+    return {{std::min({p.x, q.x, r.x}), std::min({p.y, q.y, r.y}), std::min({p.z, q.z, r.z})},
+            {std::max({p.x, q.x, r.x}), std::max({p.y, q.y, r.y}), std::max({p.z, q.z, r.z})}};
+  }
+};
+
+// Is one mesh wholly inside the other, solid one? Called once no triangles touch: then a single
+// vertex of each (one a face uses) tells.
+bool mesh_inside_mesh(const PosedBody& A, const PosedBody& B) {
+  const TriangleMesh& a = *A.set->mesh_of(A.index);
+  const TriangleMesh& b = *B.set->mesh_of(B.index);
+  auto in = [](const TriangleMesh& outer, const Pose& To, const TriangleMesh& inner, const Pose& Ti) {
+    if (!outer.solid()) return false;
+    const Vec3 w = Ti.apply(inner.vertices()[static_cast<size_t>(inner.faces()[0][0])]);
+    return outer.contains(To.rotate_inv(w - To.translation()));
+  };
+  return in(b, *B.pose, a, *A.pose) || in(a, *A.pose, b, *B.pose);
+}
+
+// The least distance between the triangles of meshes A and B (signed: a penetrating pair's depth
+// is negative; unsigned: the first overlap ends the search), or kAbove once above `cutoff`. Node
+// pairs are descended depth first, the nearer pair first; triangle pairs run GJK (EPA for overlap)
+// with both triangles in A's frame, posed at A's pose, so the witnesses come out in the world.
+DistanceResult surfaces_distance(const PosedBody& A, const PosedBody& B, bool signed_distance, double cutoff,
+                                 PairScratch& m) {
+  const MeshPair mp(A, B);
+  TriangleBody& ta = triangle_body(0);
+  TriangleBody& tb = triangle_body(1);
+  const PosedBody tri_a{&ta.set, 0, A.pose, -1}, tri_b{&tb.set, 0, A.pose, -1};
+  DistanceResult best{DistanceStatus::kAbove, kInf, {}, {}};
+  double above = kInf;
+  auto limit = [&] { return std::min(best.distance, cutoff); };
+  struct Entry {
+    int32_t i, j;
+    double lb;
+  };
+  Entry stack[2 * kMeshStack + 2];
+  int sp = 0;
+  stack[sp++] = {0, 0, mp.node_gap(0, 0, kInf)};
+  Vec3 btri[kMeshLeaf][3];
+  Aabb bbox[kMeshLeaf];
+  while (sp > 0) {
+    const Entry e = stack[--sp];
+    if (e.lb >= limit()) {
+      above = std::min(above, e.lb);
+      continue;
+    }
+    const MeshNode& na = mp.a.nodes()[static_cast<size_t>(e.i)];
+    const MeshNode& nb = mp.b.nodes()[static_cast<size_t>(e.j)];
+    if (na.count == 0 || nb.count == 0) {
+      const bool sa = mp.split_a(e.i, e.j);
+      Entry c0 = sa ? Entry{na.first, e.j, 0.0} : Entry{e.i, nb.first, 0.0};
+      Entry c1 = sa ? Entry{na.first + 1, e.j, 0.0} : Entry{e.i, nb.first + 1, 0.0};
+      const double lim = limit();
+      c0.lb = mp.node_gap(c0.i, c0.j, lim), c1.lb = mp.node_gap(c1.i, c1.j, lim);
+      if (c0.lb > c1.lb) std::swap(c0, c1);  // the nearer pair is popped first
+      stack[sp++] = c1;
+      stack[sp++] = c0;
+      continue;
+    }
+    const int nbt = mp.load_b(e.j, btri, bbox);
+    for (int fa = na.first; fa < na.first + na.count; ++fa) {
+      Vec3 a0, a1, a2;
+      mp.a.triangle(fa, a0, a1, a2);
+      const Aabb abox = MeshPair::triangle_box(a0, a1, a2);
+      for (int k = 0; k < nbt; ++k) {
+        const double lim = limit();
+        const double g2 = gap2(abox, bbox[k]);
+        const double lb = g2 > 0.0 ? std::sqrt(g2) - kBoundSlack : -kInf;
+        if (lb >= lim) {
+          above = std::min(above, lb);
+          continue;
+        }
+        ta.load(a0, a1, a2);
+        tb.load(btri[k][0], btri[k][1], btri[k][2]);
+        const DistanceResult r = convex_distance(tri_a, tri_b, signed_distance, lim, m);
+        if (r.status == DistanceStatus::kAbove) {
+          above = std::min(above, r.distance);
+          continue;
+        }
+        if (r.distance < best.distance) best = r;
+        if (!signed_distance && r.distance <= 0.0) return best;
+      }
+    }
+  }
+  if (best.distance <= cutoff) {
+    if (best.distance <= 0.0) {
+      best.status = DistanceStatus::kOverlap;
+      if (!signed_distance) best.distance = 0.0;
+    }
+    best.lower = best.distance;
+    return best;
+  }
+  return {DistanceStatus::kAbove, std::max(above, cutoff), {}, {}};
+}
+
 }  // namespace
+
+bool mesh_mesh_intersect(const PosedBody& A, const PosedBody& B, double margin, PairScratch& m) {
+  const MeshPair mp(A, B);
+  const double thr = margin + kContactTol + kBoundSlack;
+  TriangleBody& ta = triangle_body(0);
+  TriangleBody& tb = triangle_body(1);
+  const PosedBody tri_a{&ta.set, 0, A.pose, -1}, tri_b{&tb.set, 0, A.pose, -1};
+  int32_t stack[2 * (2 * kMeshStack + 2)];
+  int sp = 0;
+  stack[sp++] = 0, stack[sp++] = 0;
+  Vec3 btri[kMeshLeaf][3];
+  Aabb bbox[kMeshLeaf];
+  bool touches = false;
+  while (sp > 0 && !touches) {
+    const int32_t j = stack[--sp], i = stack[--sp];
+    if (mp.node_gap(i, j, thr) > thr) continue;
+    const MeshNode& na = mp.a.nodes()[static_cast<size_t>(i)];
+    const MeshNode& nb = mp.b.nodes()[static_cast<size_t>(j)];
+    if (na.count == 0 || nb.count == 0) {
+      if (mp.split_a(i, j)) {
+        stack[sp++] = na.first, stack[sp++] = j, stack[sp++] = na.first + 1, stack[sp++] = j;
+      } else {
+        stack[sp++] = i, stack[sp++] = nb.first, stack[sp++] = i, stack[sp++] = nb.first + 1;
+      }
+      continue;
+    }
+    const int nbt = mp.load_b(j, btri, bbox);
+    for (int fa = na.first; fa < na.first + na.count && !touches; ++fa) {
+      Vec3 a0, a1, a2;
+      mp.a.triangle(fa, a0, a1, a2);
+      const Aabb abox = MeshPair::triangle_box(a0, a1, a2);
+      for (int k = 0; k < nbt; ++k) {
+        const double g2 = gap2(abox, bbox[k]);
+        if (g2 > 0.0 && std::sqrt(g2) > thr) continue;
+        ta.load(a0, a1, a2);
+        tb.load(btri[k][0], btri[k][1], btri[k][2]);
+        if (convex_intersect(tri_a, tri_b, margin, m)) {
+          touches = true;
+          break;
+        }
+      }
+    }
+  }
+  if (touches) return true;
+  if (!mesh_inside_mesh(A, B)) return false;
+  if (margin >= 0.0) return true;
+  return mesh_mesh_distance(A, B, true, kInf, m).distance <= margin + kContactTol;
+}
+
+DistanceResult mesh_mesh_distance(const PosedBody& A, const PosedBody& B, bool signed_distance, double cutoff,
+                                  PairScratch& m) {
+  DistanceResult r = surfaces_distance(A, B, signed_distance, cutoff, m);
+  if (r.status == DistanceStatus::kOverlap || !mesh_inside_mesh(A, B)) return r;
+  // One wholly inside the other: minus the distance between the surfaces.
+  if (r.status == DistanceStatus::kAbove) r = surfaces_distance(A, B, true, kInf, m);
+  const double d = signed_distance ? -r.distance : 0.0;
+  return {DistanceStatus::kOverlap, d, r.pa, r.pb, d};
+}
 
 bool mesh_intersect(const PosedBody& A, const PosedBody& M, double margin, PairScratch& m) {
   const TriangleMesh& mesh = *M.set->mesh_of(M.index);

@@ -193,7 +193,7 @@ class CollisionChecker:
     - ``link_triangles``: links checked as the triangles of their collision meshes (and boxes)
       instead of their hull, for grippers and hands whose hull fills the gap between the fingers:
       True for every mesh link, or link names (:attr:`triangle_links`). A closed link mesh is a
-      solid; against a triangle-mesh obstacle such a link counts as its hull (a bound). Links
+      solid, against convex bodies, triangle-mesh obstacles and other such links alike. Links
       left as hulls of more than :data:`~fieldplan.geometry.link_meshes.HULL_OVERSTATEMENT_WARNING`
       times their closed meshes' volume are named in a warning.
     """
@@ -265,8 +265,7 @@ class CollisionChecker:
             if name in self.triangle_links:
                 mesh = TriangleMesh(*link_triangles_of(self.robot.link[name]))
                 self._robot_bodies = self._robot_bodies.with_mesh(b, mesh.vertices, mesh.faces, mesh.solid)
-                checked[b] = (f"{len(mesh.faces)} triangles ({'solid' if mesh.solid else 'surface'}; "
-                              f"against a triangle mesh, its hull)",)
+                checked[b] = (f"{len(mesh.faces)} triangles ({'solid' if mesh.solid else 'surface'})",)
         for b, name in enumerate(self.body_links):
             self._geometry[name] = dataclasses.replace(self._geometry[name], checked_as=checked[b])
         if load_meshes:

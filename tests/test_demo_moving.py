@@ -1,5 +1,6 @@
-"""``fieldplan demo --moving``: a moving-obstacle scenario in closed loop, its viewer and its
-clearance-over-time plot, checked against :func:`fieldplan.app.scenarios.run_scenario`."""
+"""``fieldplan demo --moving``: a moving-obstacle scenario in closed loop, its viewer, its
+clearance-over-time and separation-over-time plots, checked against
+:func:`fieldplan.app.scenarios.run_scenario`."""
 
 from __future__ import annotations
 
@@ -100,7 +101,13 @@ def test_json_numbers_are_those_of_run_scenario(demo, reference):
     assert sum(doc["status_counts"].values()) == 300
     assert doc["status_counts"].get("blocked", 0) == reference.blocked_ticks()
     assert doc["viewer_frames"] == FRAMES
-    assert {Path(p).name for p in doc["files"].values()} == set(doc["files"]) == {"viewer.html", "clearance.png"}
+    assert {Path(p).name for p in doc["files"].values()} == set(doc["files"]) == {
+        "viewer.html", "clearance.png", "separation.png"}
+    j = int(np.argmin(reference.separations))
+    assert doc["min_separation"] == float(reference.separations[j]) and doc["min_separation_time"] == reference.times[j]
+    assert doc["evading_time"] == reference.evading_time()
+    evading = [s.value == "evading" for s in reference.statuses]
+    assert doc["evading_intervals"] == sum(b and not a for a, b in zip([False] + evading, evading))
     assert all(Path(p).parent == out for p in doc["files"].values())
 
 
@@ -117,7 +124,8 @@ def test_text_summary_says_what_happened(tmp_path, reference):
         f"min certified clearance: {reference.clearances.min():.4f} m at {reference.times[k]:.2f} s"
         f" ({reference.statuses[k].value})",
         f"blocked ticks: {reference.blocked_ticks()} of 300",
-        f"wrote 2 files into {tmp_path}: clearance.png, viewer.html (2 viewer frames)",
+        f"least separation from a moving obstacle: {reference.separations.min():.4f} m",
+        f"wrote 3 files into {tmp_path}: clearance.png, separation.png, viewer.html (2 viewer frames)",
     ):
         assert any(needle in line for line in lines), (needle, stdout)
 
@@ -176,15 +184,36 @@ def test_viewer_axes_hold_every_frame_and_its_slider_shows_time(demo, reference)
     assert labels[-1] == f"t = {DURATION:.2f} s"
 
 
-def test_clearance_png_is_an_image(demo):
+@pytest.mark.parametrize("name", ["clearance.png", "separation.png"])
+def test_the_plots_are_images(demo, name):
     import matplotlib.image as mpimg
 
     _, doc, _ = demo
-    path = Path(doc["files"]["clearance.png"])
+    path = Path(doc["files"][name])
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     img = mpimg.imread(path)
     assert img.ndim == 3 and img.shape[0] >= 300 and img.shape[1] >= 500
     assert img[..., :3].std() > 0.03
+
+
+def test_the_default_scenario_evades_a_ball_that_keeps_coming_and_reaches_the_goal():
+    """The scenario ``demo --moving`` runs by default: under the backup rule the arm evades and
+    reaches the goal, never touched (coal, densely, against the ball's true trajectory); the stop
+    rule, resting where it is blocked, is struck; and holding at the start or at the goal the arm
+    would never be touched (the scenario is fair)."""
+    need("pinocchio")
+    from fieldplan.app.commands.demo import DEFAULT_SCENARIO
+    from fieldplan.app.crossings import _peer, held_clearance, judge
+    from fieldplan.app.scenarios import GOAL, START
+
+    sc = scenario(DEFAULT_SCENARIO, 8.0)
+    (ball,) = sc.obstacles
+    assert ball.t_stop == np.inf  # it keeps coming
+    peer = _peer(sc)
+    assert held_clearance(peer, START, sc) > 0 and held_clearance(peer, GOAL, sc) > 0
+    backup = judge(run_scenario(sc, escape=False))
+    assert not backup.contact and backup.reached and backup.evading > 1.0
+    assert judge(run_scenario(sc, escape=False, rule="stop")).contact
 
 
 # ------------------------------------------------------------------ usage errors
@@ -237,6 +266,25 @@ def test_write_viewer_checks_its_moving_obstacles(tmp_path):
         write_viewer(tmp_path / "v.html", robot, moving_obstacles=[[ViewMesh("link", CUBE_V, CUBE_F)]] * 3)
     with pytest.raises(ShapeError, match="frame_labels"):
         write_viewer(tmp_path / "v.html", robot, frame_labels=["a"])
+
+
+def test_separation_over_time_draws_both_distances_and_shades_evading(tmp_path, monkeypatch):
+    figures = []
+    monkeypatch.setattr(plots, "_save", lambda fig, path: figures.append(fig) or Path(path))
+    t = np.arange(6) * 0.5
+    status = ["moving", "evading", "evading", "moving", "evading", "reached"]
+    separation = np.array([np.inf, 0.3, 0.2, 0.25, 0.3, np.inf])
+    protective = np.array([0.01, 0.1, 0.2, 0.1, 0.05, 0.01])
+    plots.plot_separation_over_time(tmp_path / "s.png", t, separation, protective, status, title="x")
+    (fig,) = figures
+    ax = fig.axes[0]
+    sep, prot = ax.get_lines()[:2]
+    assert np.array_equal(sep.get_ydata(), np.where(np.isfinite(separation), separation, np.nan), equal_nan=True)
+    assert np.array_equal(prot.get_ydata(), protective)
+    spans = sorted((p.get_x(), p.get_x() + p.get_width()) for p in ax.patches)
+    assert spans == [(0.5, 1.5), (2.0, 2.5)]
+    with pytest.raises(ShapeError, match="same"):
+        plots.plot_separation_over_time(tmp_path / "s.png", t, separation[:-1], protective, status)
 
 
 def test_clearance_over_time_shades_each_run_of_a_status(tmp_path, monkeypatch):

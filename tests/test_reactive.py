@@ -314,6 +314,44 @@ def test_scenario_steps_are_free_against_the_true_trajectories(scenario):
     assert (run.clearances <= held + 1e-6).all()
 
 
+def test_coal_peer_moves_a_point_cloud_with_its_pose():
+    """coal's spheres of a cloud follow ``CoalPeer.move``: after moving the person's cloud its
+    pair distances are those of a peer built with the cloud there, and those of the checker, whose
+    scene replaced the cloud by its points shifted (as the sensed scenario hands them)."""
+    need("pinocchio")
+    from fieldplan import PointCloud
+    from fieldplan.app.peers import CoalPeer
+    from fieldplan.app.scenarios import MovingObstacle, person_cloud
+
+    cloud = person_cloud()
+    here = MovingObstacle("person", cloud, (0.95, 0.6, 0.0), (0.0, -1.0, 0.0))
+    peer = CoalPeer(demo_checker([here]), scope="world")
+    there = np.eye(4)
+    there[:3, 3] = (0.8, -0.1, 0.05)
+    peer.move("person", there)
+    moved = MovingObstacle("person", cloud, tuple(there[:3, 3]), (0.0, 0.0, 0.0))
+    fresh = CoalPeer(demo_checker([moved]), scope="world")
+    assert peer.pairs == fresh.pairs
+    checker = demo_checker([here])
+    checker.scene.replace("person", PointCloud(cloud.points + there[:3, 3] - here.start, cloud.radius))
+    for q in (START, GOAL, np.add(START, GOAL) / 2):
+        d = peer.pair_distances(peer.configuration(np.asarray(q)))
+        assert np.allclose(d, fresh.pair_distances(fresh.configuration(np.asarray(q))), atol=1e-9)
+        ours = checker.pair_distances(q, scope="world")
+        index = {pair: k for k, pair in enumerate(ours.pairs)}
+        mine = np.array([ours.distances[index[p]] for p in peer.pairs])
+        exact = np.array([a not in peer.sampled_bodies for a, _ in peer.pairs])  # else coal's is an upper bound
+        assert exact.any() and np.allclose(mine[exact], d[exact], atol=1e-5) and (mine <= d + 1e-5).all()
+        assert d.min() < 0.3  # the cloud is near the arm, not out of the way
+
+
+def test_only_a_point_cloud_can_be_sensed():
+    from fieldplan.app.scenarios import MovingObstacle
+
+    with pytest.raises(ParameterError, match="'ball': only a PointCloud can be sensed, got a Sphere"):
+        MovingObstacle("ball", Sphere(0.1), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), sensed=True)
+
+
 def test_plan_accepts_a_pose_goal():
     from fieldplan import PlanStatus, plan
 

@@ -24,6 +24,8 @@ loop with the :class:`~fieldplan.ReactiveController` and writes:
 ``viewer.html``     the arm and the moving obstacles at their true positions,
                     one frame per shown control tick (<= 60 frames)
 ``clearance.png``   each tick's certified clearance over time, statuses shaded
+``separation.png``  each tick's separation from the nearest moving obstacle
+                    beside its protective separation distance, evading shaded
 ==================  ==========================================================
 
 Nothing here prints: progress is reported through an optional callback
@@ -664,8 +666,8 @@ def run_moving_demo(
     progress: Progress | None = None,
 ) -> MovingDemoResult:
     """Run ``scenario`` in closed loop (:func:`~fieldplan.app.scenarios.run_scenario`) and write
-    ``viewer.html`` (at most ``max_frames`` ticks, links closer than ``near`` [m] red) and
-    ``clearance.png`` into ``out_dir``."""
+    ``viewer.html`` (at most ``max_frames`` ticks, links closer than ``near`` [m] red),
+    ``clearance.png`` and ``separation.png`` into ``out_dir``."""
     from . import plots
     from .scenarios import demo_checker, run_scenario
 
@@ -686,9 +688,13 @@ def run_moving_demo(
         out / "clearance.png", run.times[:-1], run.clearances, [s.value for s in run.statuses],
         title=scenario.name,
     )
+    files["separation.png"] = plots.plot_separation_over_time(
+        out / "separation.png", run.times[:-1], run.separations, run.protective_distances,
+        [s.value for s in run.statuses], title=scenario.name,
+    )
     t3 = time.perf_counter()
     progress("done", 1.0)
-    timings = {"closed loop": t1 - t_all, "viewer": t2 - t1, "clearance plot": t3 - t2}
+    timings = {"closed loop": t1 - t_all, "viewer": t2 - t1, "plots": t3 - t2}
     return MovingDemoResult(run, ticks, files, timings, t3 - t_all)
 
 
@@ -699,13 +705,19 @@ def scenario_summary(run: ScenarioRun) -> dict[str, Any]:
     goal (inf: never); ``min_clearance`` [m]: the smallest certified clearance of
     any tick, with its ``min_clearance_time`` [s] and ``min_clearance_status``;
     ``min_clearance_unblocked`` [m]: the smallest over the ticks that were not
-    ``blocked`` (inf: none); ``blocked_ticks``; ``status_counts``: status -> ticks.
+    ``blocked`` (inf: none); ``blocked_ticks``; ``status_counts``: status -> ticks;
+    ``min_separation`` [m]: the least separation from a moving obstacle a tick reported (inf: none
+    within range) and its ``min_separation_time`` [s]; ``evading_time`` [s] and
+    ``evading_intervals``: the runs of consecutive ``evading`` ticks.
     """
     sc = run.scenario
     status = [s.value for s in run.statuses]
     C = run.clearances
     k = int(np.argmin(C))
     unblocked = C[[s != "blocked" for s in status]]
+    S = np.asarray(run.separations, dtype=float)
+    j = int(np.argmin(S)) if len(S) else 0
+    evading = np.array([s == "evading" for s in status], dtype=np.int8)
     return {
         "scenario": sc.name,
         "description": sc.description,
@@ -721,6 +733,10 @@ def scenario_summary(run: ScenarioRun) -> dict[str, Any]:
         "min_clearance_unblocked": float(unblocked.min()) if len(unblocked) else float("inf"),
         "blocked_ticks": run.blocked_ticks(),
         "status_counts": {name: status.count(name) for name in dict.fromkeys(status)},
+        "min_separation": float(S[j]) if len(S) else float("inf"),
+        "min_separation_time": float(run.times[j]) if len(S) else float("nan"),
+        "evading_time": run.evading_time(),
+        "evading_intervals": int(np.sum(np.diff(np.concatenate([[0], evading, [0]])) == 1)),
     }
 
 

@@ -99,6 +99,8 @@ class CoalPeer:
             )
         #: obstacle name -> (geometry index, its placement in the obstacle's frame), for :meth:`move`
         self._obstacle_frames: dict[str, tuple[int, np.ndarray]] = {}
+        #: point cloud name -> (geometry index, centre (3,) in the cloud's frame) of each of its spheres
+        self._cloud_points: dict[str, list[tuple[int, np.ndarray]]] = {}
         if checker.scene is not None:
             sampled = set(self.sampled_bodies)
             for name, elements in checker.scene.to_bodies():
@@ -111,8 +113,12 @@ class CoalPeer:
                     shape, T = coal_shape(elements)
                 placement = pin.SE3(T[:3, :3].copy(), T[:3, 3].copy())
                 index[name] = self.geom.addGeometryObject(pin.GeometryObject(name, 0, 0, placement, shape))
-                if name in checker.scene:  # not a point of a cloud
+                if name in checker.scene:
                     self._obstacle_frames[name] = (index[name], np.linalg.inv(checker.scene.get(name).pose) @ T)
+                else:  # a point of a cloud: its sphere's centre in the cloud's frame
+                    owner = checker.scene.body_owner(name)
+                    local = np.linalg.inv(checker.scene.get(owner).pose) @ T[:, 3]
+                    self._cloud_points.setdefault(owner, []).append((index[name], local[:3]))
             self.sampled_bodies = frozenset(sampled)
         self.pairs = checker.pairs(scope)
         for a, b in self.pairs:
@@ -126,7 +132,14 @@ class CoalPeer:
         self._q_map = _q_map(pin, self.model, checker.robot)
 
     def move(self, name: str, pose: np.ndarray) -> None:
-        """Place obstacle ``name`` (not a point cloud) at world pose ``pose`` (4, 4)."""
+        """Place obstacle ``name`` at world pose ``pose`` (4, 4); a point cloud's spheres all move
+        with it (each placed at ``pose`` applied to its centre in the cloud's frame)."""
+        if name in self._cloud_points:
+            R, t, eye = pose[:3, :3], pose[:3, 3], np.eye(3)
+            objects = self.geom.geometryObjects
+            for i, c in self._cloud_points[name]:
+                objects[i].placement = self.pin.SE3(eye, R @ c + t)
+            return
         i, frame = self._obstacle_frames[name]
         T = pose @ frame
         self.geom.geometryObjects[i].placement = self.pin.SE3(T[:3, :3].copy(), T[:3, 3].copy())

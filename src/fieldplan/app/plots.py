@@ -23,6 +23,7 @@ __all__ = [
     "plot_clearance_over_time",
     "plot_joint_paths",
     "plot_landscape",
+    "plot_separation_over_time",
     "plot_snapshot",
     "plot_trajectory",
 ]
@@ -338,6 +339,48 @@ def plot_clearance_over_time(path_png, t, clearance, status: Sequence[str], *, t
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("certified clearance [m]")
     ax.set_title("certified clearance of each control tick" + (f": {title}" if title else ""), fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    return _save(fig, path_png)
+
+
+def plot_separation_over_time(path_png, t, separation, protective, status: Sequence[str], *,
+                              title: str = "") -> Path:
+    """Speed and separation monitoring of a control loop: each tick's separation from the nearest
+    moving obstacle beside the protective separation distance of its command, evading ticks shaded.
+
+    ``t``: (T,) start time [s] of each tick; ``separation``: (T,) [m] (``ReactiveStep.separation``,
+    inf where no moving obstacle is within range: left out of the line); ``protective``: (T,) [m]
+    (``ReactiveStep.protective_distance``); ``status``: T status names (``"evading"`` and
+    ``"blocked"`` ticks shaded); ``title``: added to the figure's title.
+    """
+    plt = _plt()
+    T = _array(t, "t", 1)
+    S = _array(separation, "separation", 1)
+    P = _array(protective, "protective", 1)
+    if T.shape != S.shape or T.shape != P.shape or len(status) != len(T) or not len(T):
+        raise ShapeError(
+            f"t {T.shape}, separation {S.shape}, protective {P.shape} and status ({len(status)},) "
+            "must have the same non-zero length"
+        )
+    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    for name in ("evading", "blocked"):
+        for k, (a, b) in enumerate(_status_spans(T, status, name)):
+            ax.axvspan(a, b, color=STATUS_COLORS[name], alpha=0.2, lw=0, label=name if k == 0 else None)
+    ax.plot(T, np.where(np.isfinite(S), S, np.nan), color="#1f77b4", lw=1.4,
+            label="separation to the nearest moving obstacle")
+    ax.plot(T, P, color="#d62728", lw=1.1, ls="--", label="protective separation distance $S_p$")
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_xlim(T[0], T[-1])
+    # the near part matters: a separation far above every protective distance runs off the top
+    finite = np.concatenate([S[np.isfinite(S)], P[np.isfinite(P)]])
+    if len(finite):
+        top = max(2.0 * float(np.max(P[np.isfinite(P)], initial=0.0)), 0.25)
+        ax.set_ylim(min(0.0, float(finite.min())) - 0.01, min(top, float(finite.max()) * 1.05 + 0.01))
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("distance [m]")
+    ax.set_title("speed and separation monitoring" + (f": {title}" if title else ""), fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()

@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..geometry.scene import Box, Capsule, Scene, Shape, Sphere
+from ..errors import ParameterError
+from ..geometry.scene import Box, Capsule, PointCloud, Scene, Shape, Sphere
 from ..planning.poses import Pose
 from ..planning.reactive import ReactiveController, ReactiveStatus
 
@@ -34,7 +35,9 @@ class MovingObstacle:
     """``shape`` starting at ``start`` (3,) [m], moving at ``velocity`` (3,) [m/s] from ``t_start``
     and resting from ``t_stop`` [s] on where constant speed would have taken it by ``t_stop``;
     it starts and stops at its ``max_acceleration`` [m/s^2] (declared; default none: at once),
-    centred on those times. It declares ``max_speed`` [m/s] (default its speed)."""
+    centred on those times. It declares ``max_speed`` [m/s] (default its speed). ``sensed``: a
+    :class:`~fieldplan.PointCloud` handed to the scene every tick as a new cloud (``Scene.replace``,
+    its points where they are then), as a sensor gives it: the controller knows no velocity."""
 
     name: str
     shape: Shape
@@ -44,6 +47,12 @@ class MovingObstacle:
     t_stop: float = np.inf
     max_speed: float | None = None
     max_acceleration: float | None = None
+    sensed: bool = False
+
+    def __post_init__(self):
+        if self.sensed and not isinstance(self.shape, PointCloud):
+            raise ParameterError(f"obstacle {self.name!r}: only a PointCloud can be sensed, got a "
+                                 f"{type(self.shape).__name__}")
 
     def position(self, t: float) -> np.ndarray:
         """(3,) position [m] at time t [s]."""
@@ -83,8 +92,9 @@ class Scenario:
 class ScenarioRun:
     """The closed loop of one scenario: ``times`` (T,), configurations ``Q`` (T, n_dof), obstacle
     ``positions`` name -> (T, 3), the ticks' statuses, certified clearances and certified horizons
-    [s] (T - 1,), and the clock [s] of a :class:`~fieldplan.Trajectory` goal after each tick
-    (T - 1,; 0 for other goals)."""
+    [s] (T - 1,), separation monitoring's ``separations`` and ``protective_distances`` [m] (T - 1,;
+    ``ReactiveStep.separation``, ``.protective_distance``), and the clock [s] of a
+    :class:`~fieldplan.Trajectory` goal after each tick (T - 1,; 0 for other goals)."""
 
     scenario: Scenario
     times: np.ndarray
@@ -93,6 +103,8 @@ class ScenarioRun:
     statuses: list[ReactiveStatus] = field(default_factory=list)
     clearances: np.ndarray = field(default_factory=lambda: np.zeros(0))
     horizons: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    separations: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    protective_distances: np.ndarray = field(default_factory=lambda: np.zeros(0))
     latencies: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [s] per step() call
     trajectory_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
@@ -129,12 +141,26 @@ def demo_checker(obstacles=(), **checker_kw):
     return CollisionChecker(demo_urdf_path(), srdf=demo_srdf_path(), scene=scene, **checker_kw)
 
 
+def person_cloud(radius: float = 0.18, height: float = 1.6, spacing: float = 0.1,
+                 point_radius: float = 0.05) -> PointCloud:
+    """What a depth sensor sees of a person standing at the origin: points every ``spacing`` [m]
+    (rings of them from 0.1 m up to ``height``) on a vertical cylinder of ``radius`` [m] about the
+    z axis, each a sphere of ``point_radius`` [m] (neighbours overlap: no gap a link fits through)."""
+    rings = np.arange(0.1, height + 1e-9, spacing)
+    around = max(3, int(np.ceil(2 * np.pi * radius / spacing)))
+    a = 2 * np.pi * np.arange(around) / around
+    pts = [(radius * np.cos(t), radius * np.sin(t), z) for z in rings for t in a]
+    return PointCloud(np.array(pts), point_radius)
+
+
 def scenarios() -> list[Scenario]:
     """The scenario suite: a sphere crossing the pick motion at 0.1, 0.5 and 1 m/s and stopping in
     it, a box pushed toward the arm, a person-sized capsule walking past a pick toward a pose goal,
     and more threats: two balls coming to rest in the motion from opposite sides, a ball crossing
-    the goal, a ball crossing the motion and keeping its line, a slow ball beside the motion. Every
-    obstacle declares a speed and an acceleration bound it keeps (it starts and stops within it)."""
+    the goal, a ball crossing the motion and keeping its line, one flying at the arm from the front,
+    a slow ball beside the motion, a
+    sensor's point cloud of a person walking past. Every obstacle declares a speed and an
+    acceleration bound it keeps (it starts and stops within it)."""
     out = []
     for speed in (0.1, 0.5, 1.0):
         # launched from where it reaches the tcp's path (x 0.55, y 0, z 0.1) about a second in
@@ -179,11 +205,24 @@ def scenarios() -> list[Scenario]:
                         max_acceleration=1.0),),
         dt=0.002))
     out.append(Scenario(
+        "ball coming",
+        "a 6 cm ball flying at the arm from the front at 0.32 m/s over the table and keeping its line:"
+        " the arm backs away, slips past it and goes on to the goal",
+        (MovingObstacle("ball", Sphere(0.06), (0.95, 0.0, 0.14), (-0.3, 0.1, 0.0), max_speed=1.0,
+                        max_acceleration=1.0),),
+        dt=0.002))
+    out.append(Scenario(
         "slow ball overtaken",
         "a 6 cm ball drifting along the pick motion at 0.1 m/s, 25 cm beyond it: the arm overtakes it",
         (MovingObstacle("drifter", Sphere(0.06), (0.80, 0.5, 0.12), (0.0, -0.1, 0.0), max_speed=1.0,
                         max_acceleration=1.0),),
         duration=10.0))
+    out.append(Scenario(
+        "person cloud walking",
+        "a sensor's point cloud of a person (cylinder r 0.18 m, 1.6 m tall, 187 points of 5 cm) walking "
+        "past at 0.8 m/s, a new cloud every tick",
+        (MovingObstacle("person", person_cloud(), (1.0, 2.2, 0.0), (0.0, -0.8, 0.0), max_speed=1.0,
+                        max_acceleration=1.0, sensed=True),),))
     return out
 
 
@@ -199,10 +238,14 @@ def run_scenario(scenario: Scenario, *, checker=None, escape: bool = True, **con
     Q[0] = scenario.start
     positions = {ob.name: np.array([ob.position(t) for t in times]) for ob in scenario.obstacles}
     run = ScenarioRun(scenario, times, Q, positions)
-    clearances, horizons, latencies, clocks = [], [], [], []
+    clearances, horizons, latencies, clocks, separations, protective = [], [], [], [], [], []
     for k in range(ticks):
         for ob in scenario.obstacles:
-            scene.move(ob.name, position=tuple(positions[ob.name][k]))
+            if ob.sensed and isinstance(ob.shape, PointCloud):  # a new cloud, its pose kept: the
+                shift = positions[ob.name][k] - positions[ob.name][0]  # points shifted since t = 0
+                scene.replace(ob.name, PointCloud(ob.shape.points + shift, ob.shape.radius))
+            else:
+                scene.move(ob.name, position=tuple(positions[ob.name][k]))
         t0 = time.perf_counter()
         step = controller.step(Q[k], scenario.dt)
         latencies.append(time.perf_counter() - t0)
@@ -210,9 +253,13 @@ def run_scenario(scenario: Scenario, *, checker=None, escape: bool = True, **con
         run.statuses.append(step.status)
         clearances.append(step.clearance)
         horizons.append(step.horizon)
+        separations.append(step.separation)
+        protective.append(step.protective_distance)
         clocks.append(controller.trajectory_time)
     run.clearances = np.array(clearances)
     run.horizons = np.array(horizons)
+    run.separations = np.array(separations)
+    run.protective_distances = np.array(protective)
     run.trajectory_times = np.array(clocks)
     run.latencies = np.array(latencies)
     return run

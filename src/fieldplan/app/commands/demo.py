@@ -26,8 +26,9 @@ from .progress import Progress
 #: defaults are None so that giving one to the other kind of demo is a usage error.
 _PLAN_DEMO_ONLY = ("seed", "time_limit", "grid")
 _MOVING_DEMO_ONLY = ("scenario", "duration")
-#: The ``demo --moving`` scenario by default: the arm backs out of a crossing ball's way, then reaches the goal.
-DEFAULT_SCENARIO = "ball crossing"
+#: The ``demo --moving`` scenario by default: a ball keeps coming at the arm, which backs away, slips
+#: past it and reaches the goal.
+DEFAULT_SCENARIO = "ball coming"
 
 
 def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
@@ -38,7 +39,7 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
                                    "joints.png, clearance.png, snapshot.png and viewer.html (after a "
                                    "failed plan only partial_path.npy and partial_path.csv). With "
                                    "--moving: run a moving-obstacle scenario with the reactive "
-                                   "controller and write viewer.html and clearance.png.",
+                                   "controller and write viewer.html, clearance.png and separation.png.",
                        epilog="Exit status: 0 a path was found (--moving: the arm is at the goal at "
                               "the end), 1 no path (--moving: not at the goal), 2 usage error.")
     p.add_argument("--out", metavar="DIR", default=None,
@@ -56,8 +57,10 @@ def add_parser(sub, parents: list[argparse.ArgumentParser]) -> None:
     g = p.add_argument_group("the moving-obstacle demo")
     g.add_argument("--moving", action="store_true",
                    help="run a moving-obstacle scenario in closed loop with the reactive controller "
-                        "(200 Hz) and write viewer.html (arm and obstacles over time) and "
-                        "clearance.png (certified clearance [m] over time [s])")
+                        "(200 Hz) and write viewer.html (arm and obstacles over time), "
+                        "clearance.png (certified clearance [m] over time [s]) and separation.png "
+                        "(separation from the moving obstacles beside the protective separation "
+                        "distance, evading shaded)")
     g.add_argument("--scenario", metavar="NAME", choices=names, default=None,
                    help="the scenario, one of: " + ", ".join(repr(n) for n in names)
                         + f" (default {DEFAULT_SCENARIO!r})")
@@ -143,6 +146,15 @@ def _clearance_line(summary: dict) -> str:
     return line
 
 
+def _separation_line(summary: dict) -> str:
+    n = summary["evading_intervals"]
+    evading = f"evading {summary['evading_time']:.2f} s in {n} interval{'s' if n != 1 else ''}"
+    if not math.isfinite(summary["min_separation"]):
+        return f"least separation from a moving obstacle: none within 2 m; {evading}"
+    return (f"least separation from a moving obstacle: {summary['min_separation']:.4f} m at "
+            f"{summary['min_separation_time']:.2f} s; {evading}")
+
+
 def _moving_demo(args) -> int:
     scenario = _scenario(args.scenario or DEFAULT_SCENARIO, args.duration)
     out = args.out or "fieldplan-demo-moving"
@@ -160,6 +172,7 @@ def _moving_demo(args) -> int:
         print(_goal_line(summary))
         print(_clearance_line(summary))
         print(f"blocked ticks: {summary['blocked_ticks']} of {summary['n_ticks']}")
+        print(_separation_line(summary))
         print(f"total demo time: {res.wall_time:.2f} s ("
               + ", ".join(f"{k} {v:.2f} s" for k, v in res.timings.items()) + ")")
         print(f"wrote {len(res.files)} files into {Path(out)}: {', '.join(sorted(res.files))} "

@@ -43,7 +43,8 @@ from ..errors import (
     warn,
 )
 from ..geometry.acm import PairSelection, SkippedPair, select_pairs
-from ..geometry.convex import PackedBodies, describe_packed, pack_bodies
+from ..geometry.convex import ConvexElement, PackedBodies, describe_packed, pack_bodies
+from ..geometry.decomposition import CoacdParameters, decompose
 from ..geometry.hulls import LinkGeometry, fine_hull, hull_vertices, robot_geometry
 from ..geometry.link_meshes import HULL_OVERSTATEMENT_WARNING, hull_overstatement
 from ..geometry.link_meshes import link_triangles as link_triangles_of
@@ -196,6 +197,12 @@ class CollisionChecker:
       solid, against convex bodies, triangle-mesh obstacles and other such links alike. Links
       left as hulls of more than :data:`~fieldplan.geometry.link_meshes.HULL_OVERSTATEMENT_WARNING`
       times their closed meshes' volume are named in a warning.
+    - ``link_decomposition``: links checked as the union of convex pieces of their collision
+      meshes and boxes, made by CoACD (extra ``decompose``) with ``decomposition``
+      (:class:`~fieldplan.geometry.decomposition.CoacdParameters`) and cached on disk: True for
+      every mesh link, or link names (:attr:`decomposed_links`, :attr:`link_pieces`). Faster than
+      triangles and approximate (see :mod:`fieldplan.geometry.decomposition`); a link is checked
+      one way, so naming it in both options is an error.
     """
 
     def __init__(
@@ -214,6 +221,8 @@ class CollisionChecker:
         strict: bool = False,
         missing_meshes: Literal["error", "fallback"] = "error",
         link_triangles: bool | Iterable[str] = False,
+        link_decomposition: bool | Iterable[str] = False,
+        decomposition: CoacdParameters | None = None,
     ):
         from ..robot.backends import load_robot_with
         from ..robot.srdf import load_srdf
@@ -253,19 +262,38 @@ class CollisionChecker:
             ignore_pairs=ignore_pairs,
             exclude_grandparent=exclude_grandparent,
         )
-        links = [self._geometry[n].elements for n in self.body_links]
+        #: Links checked as their triangles (``link_triangles``), in ``body_links`` order.
+        self.triangle_links: tuple[str, ...] = self._mesh_links(link_triangles, "link_triangles")
+        #: Links checked as convex pieces (``link_decomposition``), in ``body_links`` order.
+        self.decomposed_links: tuple[str, ...] = self._mesh_links(link_decomposition, "link_decomposition")
+        both = [n for n in self.decomposed_links if n in self.triangle_links]
+        if both:
+            raise ParameterError(f"links {both} are named in both link_triangles and link_decomposition; "
+                                 "a link is checked one way")
+        if decomposition is not None and not isinstance(decomposition, CoacdParameters):
+            raise ParameterError(f"decomposition must be a CoacdParameters, got {decomposition!r}")
+        #: Link name -> its convex pieces, each (n, 3) hull vertices [m] in the link frame.
+        self.link_pieces: dict[str, tuple[np.ndarray, ...]] = {
+            n: tuple(readonly(p) for p in decompose(*link_triangles_of(self.robot.link[n]), decomposition))
+            for n in self.decomposed_links}
+        # A decomposed link's body is the hull of its elements and its pieces: its bounds hold them.
+        links = [list(self._geometry[n].elements) + ([ConvexElement.points(np.concatenate(self.link_pieces[n]))]
+                                                     if n in self.link_pieces else [])
+                 for n in self.body_links]
         self._robot_packed: PackedBodies | None = pack_bodies(links) if links else None
         checked: dict[int, tuple[str, ...]] = {}
         for r in self._robot_packed.reports if self._robot_packed is not None else ():
             checked[r.body] = checked.get(r.body, ()) + (describe_packed(r),)
-        #: Links checked as their triangles (``link_triangles``), in ``body_links`` order.
-        self.triangle_links: tuple[str, ...] = self._triangle_links(link_triangles)
         self._robot_bodies = self._robot_packed.native if self._robot_packed else _core.BodySet.concat([])
         for b, name in enumerate(self.body_links):
             if name in self.triangle_links:
                 mesh = TriangleMesh(*link_triangles_of(self.robot.link[name]))
                 self._robot_bodies = self._robot_bodies.with_mesh(b, mesh.vertices, mesh.faces, mesh.solid)
                 checked[b] = (f"{len(mesh.faces)} triangles ({'solid' if mesh.solid else 'surface'})",)
+            elif name in self.link_pieces:
+                pieces = pack_bodies([[ConvexElement.points(p)] for p in self.link_pieces[name]]).native
+                self._robot_bodies = self._robot_bodies.with_pieces(b, pieces)
+                checked[b] = (f"{len(self.link_pieces[name])} convex pieces (CoACD)",)
         for b, name in enumerate(self.body_links):
             self._geometry[name] = dataclasses.replace(self._geometry[name], checked_as=checked[b])
         if load_meshes:
@@ -288,9 +316,10 @@ class CollisionChecker:
         if missing:
             log.info("links without collision geometry (not checked): %s", ", ".join(missing))
 
-    def _triangle_links(self, link_triangles) -> tuple[str, ...]:
-        """The links ``link_triangles`` names: True every link whose collision geometry is meshes
-        (and boxes), False none, or an iterable of link names (each must have geometry)."""
+    def _mesh_links(self, link_triangles, option: str) -> tuple[str, ...]:
+        """The links option ``link_triangles`` (or ``link_decomposition``) names: True every link
+        whose collision geometry is meshes (and boxes), False none, or an iterable of link names
+        (each must have geometry)."""
         if link_triangles is True:
             return tuple(n for n in self.body_links if self._geometry[n].source == "collision"
                          and all(isinstance(c.geometry, (Mesh, UrdfBox)) for c in self.robot.link[n].collisions)
@@ -302,10 +331,10 @@ class CollisionChecker:
         try:
             names = set(link_triangles)
         except TypeError:
-            raise ParameterError(f"link_triangles must be True, False or link names, got {link_triangles!r}") from None
+            raise ParameterError(f"{option} must be True, False or link names, got {link_triangles!r}") from None
         unknown = sorted(n for n in names if n not in self.body_links)
         if unknown:
-            raise ParameterError(f"link_triangles names {unknown}, not links with collision geometry; "
+            raise ParameterError(f"{option} names {unknown}, not links with collision geometry; "
                                  f"those are {list(self.body_links)}")
         return tuple(n for n in self.body_links if n in names)
 
@@ -313,7 +342,7 @@ class CollisionChecker:
         """One warning naming the links checked as hulls far larger than their closed meshes."""
         coarse = []
         for name in self.body_links:
-            if name in self.triangle_links or self._geometry[name].source != "collision":
+            if name in self.triangle_links or name in self.decomposed_links or self._geometry[name].source != "collision":
                 continue
             link = self.robot.link[name]
             if not any(isinstance(c.geometry, Mesh) for c in link.collisions):
@@ -324,7 +353,8 @@ class CollisionChecker:
         if coarse:
             warn(f"link(s) {', '.join(coarse)} are checked as convex hulls of more than "
                  f"{HULL_OVERSTATEMENT_WARNING:g} times their meshes' volume; "
-                 "CollisionChecker(..., link_triangles=[...]) checks them as their triangles")
+                 "CollisionChecker(..., link_triangles=[...]) checks them as their triangles (exact), "
+                 "link_decomposition=[...] as convex pieces (CoACD: faster, approximate)")
 
     def _new_world(self) -> _core.CollisionWorld:
         """The core's world of the robot (no obstacles yet), refusing values outside the limits

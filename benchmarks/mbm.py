@@ -7,7 +7,11 @@ fieldplan's native single-configuration check (``check_collision``), its
 motion validator the certified ``segment_is_free``, and its path is
 simplified by OMPL's simplifier inside the budget. ``--planners ompl-discrete``
 adds OMPL with its own discrete motion validator (samples 1% of the space's
-extent apart), the way OMPL is usually run.
+extent apart), the way OMPL is usually run. When ``vamp`` is importable (built by
+``../shared/tools/build-vamp.sh``), the ``vamp`` column runs VAMP's RRTConnect and
+simplifier on its sphere-model Panda, configured as VAMP's own ``evaluate_mbm.py``
+does, on the same problems in the same process; its 7-joint paths get the fingers'
+start values and are checked under exact hulls like every other planner's.
 
 Every returned path of every planner is checked twice, independently of the
 planner that made it:
@@ -24,6 +28,7 @@ Usage::
     python benchmarks/mbm.py                          # all 700
     python benchmarks/mbm.py --families box cage --planners fieldplan --verbose
     python benchmarks/mbm.py --planners fieldplan --plan-option escape_attempts=1
+    python benchmarks/mbm.py --planners fieldplan vamp --throughput   # + problems/s on 1 and all threads
 
 A problem whose start or goal collides with the exact hulls is *invalid*
 (counted, not planned). Start/goal finger values are clamped to the URDF
@@ -35,15 +40,20 @@ from __future__ import annotations
 import argparse
 import ast
 import importlib.metadata
+import importlib.util
+import itertools
 import math
 import sys
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 
+from fieldplan import _core
 from fieldplan.app.peers import CoalPeer
 from fieldplan.collision import CollisionChecker
+from fieldplan.geometry.scene import Box, Cylinder, Scene, Sphere
 from fieldplan.io.moveit import (
     iter_mbm_problems,
     load_allowed_collision_matrix,
@@ -55,7 +65,7 @@ from fieldplan.planning.planner import path_length, plan
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_ARCHIVE = REPO.parent / "shared" / "benchmarks" / "mbm_panda" / "problems.tar.bz2"
-PLANNERS = ("fieldplan", "ompl", "ompl-discrete")
+PLANNERS = ("fieldplan", "ompl", "ompl-discrete", "vamp")
 #: Dense re-validation: largest joint step [rad] and largest link displacement bound [m] between samples.
 DENSE_JOINT_STEP = 1e-3
 DENSE_LINK_STEP = 1e-3
@@ -78,13 +88,19 @@ def parse_args(argv):
     p.add_argument("--families", nargs="*", default=None)
     p.add_argument("--limit", type=int, default=None, help="problems per family")
     p.add_argument("--time-limit", type=float, default=10.0, help="budget per problem [s]")
-    p.add_argument("--planners", nargs="*", default=["fieldplan", "ompl"], choices=PLANNERS)
+    p.add_argument("--planners", nargs="*", default=None, choices=PLANNERS,
+                   help="default: fieldplan, ompl, and vamp when it is importable")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-dense", action="store_true", help="skip the dense coal re-validation")
     p.add_argument("--verbose", action="store_true", help="one line per problem and planner")
     p.add_argument("--plan-option", action="append", default=[], metavar="NAME=VALUE",
                    help="an option of fieldplan's plan() (repeatable), e.g. escape_attempts=1")
+    p.add_argument("--throughput", action="store_true",
+                   help="then plan every valid problem again with fieldplan on 1 and on all threads")
     args = p.parse_args(argv)
+    if args.planners is None:
+        args.planners = ["fieldplan", "ompl"] + (["vamp"] if importlib.util.find_spec("vamp") else [])
+    args.vamp = None
     args.plan_options = {}
     for item in args.plan_option:
         name, sep, value = item.partition("=")
@@ -149,6 +165,73 @@ def ompl_plan(checker, start, goal, time_limit: float, seed: int, certified: boo
     return path, raw_path, time.perf_counter() - t0, str(status)
 
 
+# --------------------------------------------------------------------------- VAMP
+
+VAMP_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
+#: Largest excursion [rad] past a joint limit taken as float32 rounding in VAMP's paths.
+FLOAT32_SLACK = 1e-5
+
+
+class VampPeer:
+    """VAMP's RRTConnect and simplifier for its sphere-model Panda, with the settings and the
+    Halton sampler its ``scripts/evaluate_mbm.py`` uses (reset before every problem)."""
+
+    def __init__(self, robot):
+        import vamp
+
+        self.vamp = vamp
+        self.module, self.rrtc, self.settings, self.simplify_settings = (
+            vamp.configure_robot_and_planner_with_kwargs("panda", "rrtc"))
+        self.sampler = self.module.halton()
+        names = list(robot.actuated_joint_names)
+        self.columns = [names.index(j) for j in VAMP_JOINTS]
+        self.lower, self.upper = robot.lower_limits, robot.upper_limits
+
+    def environment(self, family: str, scene: Scene):
+        """VAMP's environment of the scene fieldplan loaded, made by VAMP's ``problem_dict_to_vamp``
+        (which models cylinders as capsules, and for the box family as boxes around them)."""
+        from vamp import transformations as tf
+
+        problem: dict = {"problem": family, "sphere": [], "cylinder": [], "box": []}
+        for ob in scene:
+            obj = {"name": ob.name, "position": ob.pose[:3, 3].tolist(),
+                   "orientation_euler_xyz": tf.euler_from_matrix(ob.pose)}
+            shape = ob.shape
+            if isinstance(shape, Sphere):
+                problem["sphere"].append({**obj, "radius": shape.radius})
+            elif isinstance(shape, Cylinder):
+                problem["cylinder"].append({**obj, "length": shape.height, "radius": shape.radius})
+            elif isinstance(shape, Box):
+                problem["box"].append({**obj, "half_extents": [d / 2 for d in shape.size]})
+            else:
+                raise SystemExit(f"VAMP column: {type(shape).__name__} {ob.name!r} has no VAMP model")
+        return self.vamp.problem_dict_to_vamp(problem)
+
+    def plan(self, env, start: np.ndarray, goal: np.ndarray):
+        """(path | None, raw path | None, seconds from Python, seconds inside VAMP, status): the
+        path in the checker's joints, the other joints held at ``start``'s values."""
+        self.sampler.reset()
+        t0 = time.perf_counter()
+        result = self.rrtc(start[self.columns], [goal[self.columns]], env, self.settings, self.sampler)
+        if not result.solved:
+            return None, None, time.perf_counter() - t0, 1e-9 * result.nanoseconds, "not solved"
+        simple = self.module.simplify(result.path, env, self.simplify_settings, self.sampler)
+        t = time.perf_counter() - t0
+        inside = 1e-9 * (result.nanoseconds + simple.nanoseconds)
+        path, raw = (self._full(p.numpy(), start) for p in (simple.path, result.path))
+        if path is None or raw is None:
+            return None, None, t, inside, "outside the joint limits"
+        return path, raw, t, inside, "solved"
+
+    def _full(self, path7: np.ndarray, start: np.ndarray) -> np.ndarray | None:
+        """(K, n_dof) of a (K, 7) VAMP path; VAMP computes in float32, so waypoints up to
+        FLOAT32_SLACK outside a joint limit are clipped onto it (None if any lies farther)."""
+        full = np.repeat(start[None, :].astype(float), len(path7), axis=0)
+        full[:, self.columns] = path7
+        clipped = np.clip(full, self.lower, self.upper)
+        return clipped if np.abs(clipped - full).max() <= FLOAT32_SLACK else None
+
+
 # --------------------------------------------------------------------------- validation
 
 
@@ -193,18 +276,22 @@ def _stats(values):
     return float(np.median(v)), float(np.percentile(v, 95))
 
 
-def run_planner(name, checker, req, args):
-    """(ok, path | None, raw length, seconds, why) of one planner on one request."""
+def run_planner(name, checker, req, args, vamp_env=None):
+    """(ok, path | None, raw length, seconds, why, seconds inside VAMP or nan) of one planner on one request."""
+    inside = math.nan
     if name == "fieldplan":
         t0 = time.perf_counter()
         res = plan(checker, req.start, req.goal, time_limit=args.time_limit, seed=args.seed, **args.plan_options)
         t = time.perf_counter() - t0
         ok = res.success
-        return ok, res.path if ok else None, res.raw_path_length if ok else math.nan, t, res.status.name
-    path, raw, t, why = ompl_plan(checker, req.start, req.goal, args.time_limit, args.seed,
-                                  certified=name == "ompl")
+        return ok, res.path if ok else None, res.raw_path_length if ok else math.nan, t, res.status.name, inside
+    if name == "vamp":
+        path, raw, t, inside, why = args.vamp.plan(vamp_env, req.start, req.goal)
+    else:
+        path, raw, t, why = ompl_plan(checker, req.start, req.goal, args.time_limit, args.seed,
+                                      certified=name == "ompl")
     ok = path is not None
-    return ok, path, path_length(raw) if ok else math.nan, t, why
+    return ok, path, path_length(raw) if ok else math.nan, t, why, inside
 
 
 def main(argv=None) -> int:
@@ -222,13 +309,15 @@ def main(argv=None) -> int:
         bar = None
     checkers: dict[frozenset, CollisionChecker] = {}
     rows = []
+    jobs = []  # (acm, scene, start, goal) of every valid problem, for --throughput
     for pr in problems:
         acm = load_allowed_collision_matrix(pr.scene)
         checker = checkers.get(acm)
         if checker is None:
             checker = CollisionChecker(urdf, srdf=srdf, ignore_pairs=sorted(acm))
             checkers[acm] = checker
-        checker.set_scene(load_planning_scene(pr.scene))
+        scene = load_planning_scene(pr.scene)
+        checker.set_scene(scene)
         req = load_motion_request(pr.request, checker.robot, clamp=True)
         row = {"family": pr.family, "index": pr.index}
         if checker.check_collision(req.start) or checker.check_collision(req.goal):
@@ -238,12 +327,17 @@ def main(argv=None) -> int:
                 bar.update()
             continue
         row["invalid"] = False
+        jobs.append((acm, scene, req.start, req.goal))
         peer = None if args.no_dense else CoalPeer(checker)
+        if "vamp" in args.planners:
+            args.vamp = args.vamp or VampPeer(checker.robot)
+            vamp_env = args.vamp.environment(pr.family, scene)
         for name in args.planners:
-            ok, path, raw_len, t, why = run_planner(name, checker, req, args)
+            ok, path, raw_len, t, why, inside = run_planner(name, checker, req, args,
+                                                            vamp_env if name == "vamp" else None)
             check = validate(checker, peer, path, req.start, req.goal, not args.no_dense) if ok else None
             row[name] = {"ok": ok, "time": t, "raw": raw_len, "length": path_length(path) if ok else math.nan,
-                         "check": check, "why": why}
+                         "check": check, "why": why, "inside": inside}
             if args.verbose:
                 print(f"{pr.family:18s} {pr.index:4d} {name:13s} {'ok ' if ok else 'FAIL'} {1e3 * t:9.2f} ms "
                       f"len {row[name]['length']:.2f} (raw {raw_len:.2f}) {check} {why}", file=sys.stderr, flush=True)
@@ -253,7 +347,56 @@ def main(argv=None) -> int:
     if bar:
         bar.close()
     report(rows, args)
+    if args.throughput:
+        throughput(jobs, urdf, srdf, args)
     return 0
+
+
+def throughput(jobs, urdf, srdf, args, rounds: int = 3) -> None:
+    """Problems per second of fieldplan over every valid problem (``set_scene`` then ``plan``),
+    on one thread and on all, alternating for ``rounds`` rounds; each thread owns its checkers
+    and takes the next problem when it is done. Every path must equal the one-thread path."""
+    threads = _core.num_threads()
+    acms = {job[0] for job in jobs}
+
+    def run(n_threads: int):
+        owned = [{acm: CollisionChecker(urdf, srdf=srdf, ignore_pairs=sorted(acm)) for acm in acms}
+                 for _ in range(n_threads)]
+        paths: list = [None] * len(jobs)
+        taken = itertools.count()
+
+        def worker(mine):
+            while (k := next(taken)) < len(jobs):
+                acm, scene, start, goal = jobs[k]
+                checker = mine[acm]
+                checker.set_scene(scene)
+                res = plan(checker, start, goal, time_limit=args.time_limit, seed=args.seed, **args.plan_options)
+                paths[k] = res.path if res.success else None
+
+        workers = [threading.Thread(target=worker, args=(mine,)) for mine in owned]
+        t0 = time.perf_counter()
+        for w in workers:
+            w.start()
+        for w in workers:
+            w.join()
+        return time.perf_counter() - t0, paths
+
+    rates: dict[int, list[float]] = {1: [], threads: []}
+    reference = None
+    same = True
+    for _ in range(rounds):
+        for n in rates:
+            t, paths = run(n)
+            rates[n].append(len(jobs) / t)
+            if reference is None:
+                reference = paths
+            same &= all((a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
+                        for a, b in zip(reference, paths))
+    one, many = rates[1], rates[threads]
+    ratios = [m / o for o, m in zip(one, many)]
+    print(f"throughput, {len(jobs)} valid problems (set_scene + plan each), {rounds} alternating rounds:")
+    print(f"  1 thread: {min(one):.0f}-{max(one):.0f} problems/s; {threads} threads: {min(many):.0f}-{max(many):.0f} "
+          f"problems/s; ratio {min(ratios):.2f}-{max(ratios):.2f}x; paths equal to one thread's: {same}")
 
 
 def report(rows, args) -> None:
@@ -282,6 +425,26 @@ def report(rows, args) -> None:
             print(f"{fam:18s} {name:13s} {len(sub) - len(valid):7d} {len(solved):4d}/{len(valid):<4d} {rate:5.1f}% "
                   f"{1e3 * med:10.2f} {1e3 * p95:9.1f} {slow:5d} {raw:8.2f} {ln:6.2f} {ends:8d} {uncert:11d} "
                   f"{dense:>10s}")
+    peers = [n for n in args.planners if n != "fieldplan"] if "fieldplan" in args.planners else []
+    if peers:
+        print("fieldplan against each peer on the problems both solved (time: fieldplan / peer, "
+              "below 1 is fieldplan faster; len: fieldplan / peer):")
+        print(f"{'family':18s} {'peer':13s} {'median time':>11s} {'p95 time':>9s} {'median len':>10s}")
+    for name in peers:
+        for fam in families + ["ALL"]:
+            both = [r for r in rows if not r["invalid"] and (fam == "ALL" or r["family"] == fam)
+                    and r["fieldplan"]["ok"] and r[name]["ok"]]
+            if not both:
+                continue
+            ours, theirs = (_stats([r[n]["time"] for r in both]) for n in ("fieldplan", name))
+            lengths = [np.median([r[n]["length"] for r in both]) for n in ("fieldplan", name)]
+            print(f"{fam:18s} {name:13s} {ours[0] / theirs[0]:10.2f}x {ours[1] / theirs[1]:8.2f}x "
+                  f"{lengths[0] / lengths[1]:9.3f}x")
+    if "vamp" in args.planners:
+        inside = [r["vamp"]["inside"] for r in rows if not r["invalid"] and r["vamp"]["ok"]]
+        med, p95 = _stats(inside)
+        print(f"vamp: times are from Python; inside its C++ (planning + simplification) median {1e3 * med:.3f} ms, "
+              f"p95 {1e3 * p95:.3f} ms. Its paths are checked under the exact hulls like the others.")
     samples = [x["check"]["dense_samples"] for r in rows if not r["invalid"] for n in args.planners
                for x in [r[n]] if x["ok"]]
     print("times: wall clock of the whole call per problem, smoothing included; failures count at their full time.")

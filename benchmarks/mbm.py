@@ -46,11 +46,13 @@ import math
 import sys
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from fieldplan import _core
+from fieldplan.app.bench import _ceiling_calls, interleaved_times, median_ratio
 from fieldplan.app.peers import CoalPeer
 from fieldplan.collision import CollisionChecker
 from fieldplan.geometry.scene import Box, Cylinder, Scene, Sphere
@@ -354,14 +356,15 @@ def main(argv=None) -> int:
 
 def throughput(jobs, urdf, srdf, args, rounds: int = 3) -> None:
     """Problems per second of fieldplan over every valid problem (``set_scene`` then ``plan``),
-    on one thread and on all, alternating for ``rounds`` rounds; each thread owns its checkers
-    and takes the next problem when it is done. Every path must equal the one-thread path."""
+    on one thread and on all, interleaved for ``rounds`` rounds beside the machine's ceiling (a
+    compute-only loop as long as the one-thread run, split over the same threads). Each thread
+    owns its checkers and takes the next problem when done; every path must equal one thread's."""
     threads = _core.num_threads()
     acms = {job[0] for job in jobs}
+    owned = [{acm: CollisionChecker(urdf, srdf=srdf, ignore_pairs=sorted(acm)) for acm in acms}
+             for _ in range(threads)]
 
-    def run(n_threads: int):
-        owned = [{acm: CollisionChecker(urdf, srdf=srdf, ignore_pairs=sorted(acm)) for acm in acms}
-                 for _ in range(n_threads)]
+    def run(n_threads: int) -> list:
         paths: list = [None] * len(jobs)
         taken = itertools.count()
 
@@ -373,30 +376,28 @@ def throughput(jobs, urdf, srdf, args, rounds: int = 3) -> None:
                 res = plan(checker, start, goal, time_limit=args.time_limit, seed=args.seed, **args.plan_options)
                 paths[k] = res.path if res.success else None
 
-        workers = [threading.Thread(target=worker, args=(mine,)) for mine in owned]
-        t0 = time.perf_counter()
+        workers = [threading.Thread(target=worker, args=(mine,)) for mine in owned[:n_threads]]
         for w in workers:
             w.start()
         for w in workers:
             w.join()
-        return time.perf_counter() - t0, paths
+        return paths
 
-    rates: dict[int, list[float]] = {1: [], threads: []}
-    reference = None
-    same = True
-    for _ in range(rounds):
-        for n in rates:
-            t, paths = run(n)
-            rates[n].append(len(jobs) / t)
-            if reference is None:
-                reference = paths
-            same &= all((a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
-                        for a, b in zip(reference, paths))
-    one, many = rates[1], rates[threads]
-    ratios = [m / o for o, m in zip(one, many)]
-    print(f"throughput, {len(jobs)} valid problems (set_scene + plan each), {rounds} alternating rounds:")
-    print(f"  1 thread: {min(one):.0f}-{max(one):.0f} problems/s; {threads} threads: {min(many):.0f}-{max(many):.0f} "
-          f"problems/s; ratio {min(ratios):.2f}-{max(ratios):.2f}x; paths equal to one thread's: {same}")
+    t0 = time.perf_counter()
+    serial = run(1)
+    t_one = time.perf_counter() - t0
+    same = all((a is None) == (b is None) and (a is None or np.array_equal(a, b))
+               for a, b in zip(serial, run(threads)))
+    with ThreadPoolExecutor(threads) as pool:
+        calls = {"one": lambda: run(1), "all": lambda: run(threads), **_ceiling_calls(t_one, threads, pool)}
+        times = interleaved_times(calls, rounds)
+    one, many = len(jobs) / times["one"], len(jobs) / times["all"]
+    speedup = times["one"] / times["all"]
+    print(f"throughput, {len(jobs)} valid problems (set_scene + plan each), {rounds} interleaved rounds:")
+    print(f"  1 thread {one.min():.0f}-{one.max():.0f} problems/s, {threads} threads {many.min():.0f}-{many.max():.0f} "
+          f"problems/s: {speedup.min():.2f}-{speedup.max():.2f}x (median "
+          f"{median_ratio(times['one'], times['all']):.2f}x) beside a machine ceiling of "
+          f"{median_ratio(times['loop'], times['loop, threads']):.2f}x; paths equal to one thread's: {same}")
 
 
 def report(rows, args) -> None:

@@ -174,6 +174,28 @@ def test_same_seed_same_path(trap2):
     assert a.iterations == b.iterations
 
 
+@pytest.mark.parametrize("descent", [True, False])
+def test_wall_with_or_without_the_descent(wall2, descent):
+    start, goal = [-0.5, 0.0], [0.5, 0.0]
+    res = plan(wall2, start, goal, seed=1, descent=descent)
+    assert_valid(wall2, res, start, goal)
+    assert np.abs(res.path[:, 1]).max() > 0.55
+    if not descent:  # nothing descended: the bridge found it, and the descent stage made no query
+        assert res.used_sampling and res.local_minima_met == 0
+        assert res.stage_queries["descent"] == 0
+
+
+def test_stage_counts_add_up_to_the_plan_counts(wall2):
+    # every query of the core is made in exactly one stage
+    for seed in range(3):
+        res = plan(wall2, [-0.5, 0.0], [0.5, 0.0], seed=seed)
+        assert set(res.stage_seconds) == set(res.stage_queries) == {
+            "ends", "straight", "descent", "sampling", "shortcut", "clearance"}
+        assert sum(res.stage_queries.values()) == res.n_collision_queries + res.n_distance_queries
+        assert all(t >= 0.0 for t in res.stage_seconds.values())
+        assert res.stage_queries["ends"] == 2  # the start's and the goal's distance
+
+
 def test_plan_result_is_frozen(wall2):
     res = plan(wall2, [-0.5, 0.7], [0.5, 0.7])
     assert isinstance(res, PlanResult)
@@ -192,6 +214,9 @@ def test_plan_result_is_frozen(wall2):
         {"influence_clearance": 0.0},
         {"escape_attempts": -1},
         {"seed": 1.5},
+        {"descent": 1},
+        {"sampling": "yes"},
+        {"descent": False, "sampling": False},
         {"not_an_option": 1},
     ],
 )

@@ -89,6 +89,13 @@ nb::dict outcome_dict(const PlanOutcome& o, int n) {
   d["how"] = o.how;
   d["collision_pair"] = o.collision_pair;
   d["collision_distance"] = o.collision_distance;
+  nb::dict seconds, queries;
+  for (int k = 0; k < kStageCount; ++k) {
+    seconds[kStageNames[k]] = o.stage_seconds[k];
+    queries[kStageNames[k]] = o.stage_queries[k];
+  }
+  d["stage_seconds"] = seconds;
+  d["stage_queries"] = queries;
   return d;
 }
 
@@ -193,6 +200,7 @@ void bind_planning(nb::module_& m) {
       .def_rw("random_walk_length", &PlanOptions::random_walk_length)
       .def_rw("walk_step", &PlanOptions::walk_step)
       .def_rw("backtrack_after", &PlanOptions::backtrack_after)
+      .def_rw("descent", &PlanOptions::descent)
       .def_rw("sampling", &PlanOptions::sampling)
       .def_rw("rrt_range", &PlanOptions::rrt_range)
       .def_rw("sampling_bounds", &PlanOptions::sampling_bounds)

@@ -5,6 +5,8 @@
 #include <limits>
 #include <shared_mutex>
 
+#include <time.h>
+
 #include "planning/checks.hpp"
 #include "planning/joint_path.hpp"
 #include "planning/nearest.hpp"
@@ -16,6 +18,13 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 using Clock = std::chrono::steady_clock;
+
+// The calling thread's CPU time [s]: a stage's cost without the time it waited for a core.
+double thread_seconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
 
 // Nodes (configurations) with parent links; nearest neighbours by a SIMD scan (NearestSet). An
 // edge (node to its parent) is certified when added, or later (lazy, see Planner::rrt_connect); a
@@ -129,6 +138,7 @@ class Planner {
 
   PlanOutcome run() {
     PlanOutcome out;
+    stage(out, PlanStage::kEnds);
     const double limit = padding_ + kContactTol;
     QueryScratch& s = thread_scratch(w_);
     for (int which = 0; which < 2; ++which) {  // start, then goal
@@ -142,19 +152,24 @@ class Planner {
         return finish_counts(out);
       }
     }
+    stage(out, PlanStage::kStraight);
     if (start_ == goal_ || checks_.free(start_.data(), goal_.data(), true)) {
       std::vector<double> path = start_;
       path.insert(path.end(), goal_.begin(), goal_.end());
       out.how = "straight";
       return success(out, path);
     }
-    field_ = make_field(w_, scope_, padding_, goal_.data(), o_.field, lo_.data(), hi_.data(), centroid_, movable_);
+    stage(out, PlanStage::kDescent);
     tree_.mark_tried(0);  // the start's segment to the goal was checked above
     std::vector<double> path;
-    if (field_search(path)) {
-      out.how = "descent";
-      return success(out, path);
+    if (o_.descent) {
+      field_ = make_field(w_, scope_, padding_, goal_.data(), o_.field, lo_.data(), hi_.data(), centroid_, movable_);
+      if (field_search(path)) {
+        out.how = "descent";
+        return success(out, path);
+      }
     }
+    stage(out, PlanStage::kSampling);
     if (o_.sampling && !budget_.out() && rrt_connect(path)) {
       out.used_sampling = true;
       out.how = "sampling";
@@ -173,7 +188,21 @@ class Planner {
     for (int i = 0; i < n_; ++i) q[i] = std::min(std::max(q[i], lo_[i]), hi_[i]);
   }
 
+  // Ends the running stage (its time and queries go to it) and starts `next`.
+  void stage(PlanOutcome& out, PlanStage next) {
+    const double now = thread_seconds();
+    const int64_t queries = checks_.n_boolean + checks_.n_distance;
+    if (stage_ >= 0 && stage_ < kStageCount) {
+      out.stage_seconds[stage_] += now - stage_began_;
+      out.stage_queries[stage_] += queries - stage_queries_;
+    }
+    stage_ = static_cast<int>(next);
+    stage_began_ = now;
+    stage_queries_ = queries;
+  }
+
   PlanOutcome& finish_counts(PlanOutcome& out) {
+    stage(out, PlanStage::kCount);
     out.iterations = budget_.iterations;
     out.n_boolean = checks_.n_boolean;
     out.n_distance = checks_.n_distance;
@@ -188,10 +217,12 @@ class Planner {
     LazyPath P(path, n_);
     P.drop_repeats();
     out.raw_length = path_length(P.waypoints(), n_);
+    stage(out, PlanStage::kShortcut);
     if (o_.smoothing && P.size() > 2)
       P = shortcut(checks_, P.waypoints(), n_, o_.shortcut_attempts, 0.01, rng_, [this] { return budget_.late(); });
     // Every edge was certified when it was made; the clearance pass certifies the shortcuts still
     // lazy, and one in collision gives way to the stretch it replaced.
+    stage(out, PlanStage::kClearance);
     for (;;) {
       const ClearanceBounds c = path_clearance(checks_.checker, w_, scope_, P.waypoints().data(), P.size(),
                                                o_.clearance_tol, padding_, P.verified().data());
@@ -458,6 +489,9 @@ class Planner {
   int minima_met_ = 0, minima_escaped_ = 0;
   std::vector<double> minima_points_;
   std::vector<double> extend_q_, connect_q_;  // the RRT loop's working configurations
+  int stage_ = -1;  // the running stage (-1: none yet)
+  double stage_began_ = 0.0;
+  int64_t stage_queries_ = 0;
 };
 
 }  // namespace

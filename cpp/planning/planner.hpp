@@ -5,6 +5,7 @@
 // they join the trees; shortcuts lazily, by the clearance pass); all randomness comes from the seed.
 #pragma once
 
+#include <array>
 #include <chrono>
 #include <cstdint>
 #include <string>
@@ -36,12 +37,18 @@ struct PlanOptions {
   int random_walk_length = 8;
   double walk_step = 0.3;  // [rad]
   int backtrack_after = 2;
+  bool descent = true;  // descend the field (with escapes) before sampling; false: sampling at once
   bool sampling = true;
   double rrt_range = 0.0;  // [rad]; <= 0: 0.2 x the joint-space diagonal
   double sampling_bounds = 3.141592653589793;  // [rad] half-width of the sampling box of unlimited joints
   int64_t max_samples = 4096;                  // per certified segment check
   double clearance_tol = 5e-4;                 // [m] precision of the certified clearance
 };
+
+// The stages of a plan, in the order they run (PlanOutcome::stage_seconds).
+enum class PlanStage : int { kEnds = 0, kStraight, kDescent, kSampling, kShortcut, kClearance, kCount };
+inline constexpr const char* kStageNames[] = {"ends", "straight", "descent", "sampling", "shortcut", "clearance"};
+constexpr int kStageCount = static_cast<int>(PlanStage::kCount);
 
 enum class PlanStatus : int32_t { kSuccess = 0, kStartInCollision, kGoalInCollision, kLocalMinimum, kBudgetExhausted };
 
@@ -60,6 +67,10 @@ struct PlanOutcome {
   std::string how;           // "straight", "descent" or "sampling" for a success
   int collision_pair = -1;   // start or goal in collision: the pair and its distance [m]
   double collision_distance = 0.0;
+  // Per stage: the thread's CPU time in it [s] (not wall time: it does not count time the
+  // thread waited for a core) and the motion queries (boolean + distance) it made.
+  std::array<double, kStageCount> stage_seconds{};
+  std::array<int64_t, kStageCount> stage_queries{};
 };
 
 // Plans from start to goal (n_dof each, within [lower, upper]) for the pairs of `scope`, moving

@@ -76,6 +76,7 @@ class PlanOptions:
     random_walk_length: int
     walk_step: float
     backtrack_after: int
+    descent: bool
     sampling: bool
     rrt_range: float
     sampling_bounds: float

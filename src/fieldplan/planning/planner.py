@@ -51,7 +51,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Hashable, Sequence
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import cast
 
 import numpy as np
@@ -131,7 +131,8 @@ class PlanOptions:
     :class:`~fieldplan.planning.workspace.WorkspaceField`).
     Escapes: ``escape_attempts`` failed walks before sampling takes over (or
     ``LOCAL_MINIMUM`` without sampling; default 0: at the first minimum), ``random_walk_length`` steps of
-    ``walk_step`` [rad] (default ``step_size``), ``backtrack_after``.
+    ``walk_step`` [rad] (default ``step_size``), ``backtrack_after``; ``descent`` (bool): False
+    skips the descent and its escapes, sampling from the start at once.
     Sampling: ``sampling`` (bool), ``rrt_range`` [rad] (default 0.04 x the
     diagonal of the moving joints' box; OMPL uses 0.2), ``sampling_bounds``: half-width [rad] of
     the sampling box for unlimited joints.
@@ -163,6 +164,7 @@ class PlanOptions:
     random_walk_length: int = _NATIVE_DEFAULTS.random_walk_length
     walk_step: float | None = None
     backtrack_after: int = _NATIVE_DEFAULTS.backtrack_after
+    descent: bool = _NATIVE_DEFAULTS.descent
     sampling: bool = _NATIVE_DEFAULTS.sampling
     rrt_range: float | None = None
     sampling_bounds: float = _NATIVE_DEFAULTS.sampling_bounds
@@ -220,6 +222,11 @@ class PlanOptions:
             if not (isinstance(v, (int, float, np.floating)) and math.isfinite(v) and v >= 0):
                 raise ParameterError(f"{name} must be a finite number >= 0, got {v!r}")
             out[name] = float(v)
+        for name in ("descent", "sampling"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ParameterError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        if not (self.descent or self.sampling):
+            raise ParameterError("descent and sampling are both False: nothing would search for a path")
         if not isinstance(self.timed, bool):
             raise ParameterError(f"timed must be True or False, got {self.timed!r}")
         if self.seed is not None and (
@@ -249,6 +256,9 @@ class PlanResult:
     call (:func:`plan_many`: the problem's own time in the core); ``used_sampling``: the
     RRT-Connect bridge found the path; ``message``: human-readable reason; ``trajectory``: the path
     timed within the robot's limits, its blends certified (option ``timed``; None otherwise).
+    ``stage_seconds`` / ``stage_queries``: per stage of the core (``ends``, ``straight``,
+    ``descent``, ``sampling``, ``shortcut``, ``clearance``), the planning thread's CPU time in it
+    [s] and the motion queries (boolean + distance) it made (empty when the core did not run).
     """
 
     status: PlanStatus
@@ -267,6 +277,8 @@ class PlanResult:
     local_minima: np.ndarray | None = None
     clearance_upper: float = math.nan
     trajectory: Trajectory | None = None
+    stage_seconds: dict[str, float] = field(default_factory=dict)
+    stage_queries: dict[str, int] = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
@@ -484,7 +496,8 @@ def _from_outcome(checker, o: dict, opt: PlanOptions, began: float | None = None
         n_distance_queries=int(o["n_distance"]),
         wall_time=float(o["wall_time"]) if began is None else time.perf_counter() - began,
         local_minima_met=int(o["minima_met"]), local_minima_escaped=int(o["minima_escaped"]),
-        used_sampling=bool(o["used_sampling"]), local_minima=np.asarray(o["minima"]), **raw,
+        used_sampling=bool(o["used_sampling"]), local_minima=np.asarray(o["minima"]),
+        stage_seconds=dict(o["stage_seconds"]), stage_queries=dict(o["stage_queries"]), **raw,
     )
 
 
@@ -537,6 +550,7 @@ def plan(
     random_walk_length: int = _DEFAULT.random_walk_length,
     walk_step: float | None = _DEFAULT.walk_step,
     backtrack_after: int = _DEFAULT.backtrack_after,
+    descent: bool = _DEFAULT.descent,
     sampling: bool = _DEFAULT.sampling,
     rrt_range: float | None = _DEFAULT.rrt_range,
     sampling_bounds: float = _DEFAULT.sampling_bounds,

@@ -4,14 +4,25 @@ The Panda (example-robot-data, SRDF pairs) against one closed torus in front of 
 100,000 triangles, world pairs only, the same configurations in this process, one thread:
 batch check and batch distance, fieldplan and coal interleaved for three rounds (rates from the
 median round, ratios the medians of the per-round ratios); then the hierarchy's build time
-(best of 5) and memory beside the mesh's own arrays (float64 vertices, int32 faces):
+(best of 5) and memory beside the mesh's own arrays (float64 vertices, int32 faces).
 
-    python benchmarks/mesh.py [--n 2000]
+Mesh against mesh: the Panda hand's collision mesh as triangles against the same tori at seeded
+random poses (a uniform rotation, a translation in a cube around the ring), one pair query per
+pose, contact test and signed distance, fieldplan's ``_core`` beside coal's BVHModel-vs-BVHModel
+``collide`` / ``distance`` (both called from Python once per pose, interleaved rounds).
+
+Convex decomposition (with ``--decompose``, needs the ``decompose`` extra): CoACD on the Panda
+hand's mesh with its default parameters, cold (an empty cache directory) and then cached, a few
+runs each:
+
+    python benchmarks/mesh.py [--n 2000] [--pairs 1000] [--decompose]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import tempfile
 import time
 
 import numpy as np
@@ -38,6 +49,8 @@ def torus(major: int, minor: int) -> TriangleMesh:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=2000, help="configurations")
+    ap.add_argument("--pairs", type=int, default=1000, help="poses of the mesh-against-mesh pair")
+    ap.add_argument("--decompose", action="store_true", help="also time CoACD cold and cached")
     args = ap.parse_args(argv)
     urdf, srdf = robot_files("panda")
     checker = CollisionChecker(urdf, srdf=srdf)
@@ -77,7 +90,79 @@ def main(argv=None) -> int:
         print(f"  {len(mesh.faces):>7,} triangles: build {best * 1e3:6.1f} ms, hierarchy {tree / 1e6:5.2f} MB, "
               f"mesh arrays {arrays / 1e6:5.2f} MB (hierarchy / arrays {tree / arrays:.2f}; "
               f"with the core's copy of the arrays {(tree + own) / arrays:.2f})")
+    mesh_against_mesh(checker, args.pairs)
+    if args.decompose:
+        decomposition_times(checker)
     return 0
+
+
+def hand_mesh(checker) -> TriangleMesh:
+    from fieldplan.geometry.link_meshes import link_triangles
+
+    return TriangleMesh(*link_triangles(checker.robot.link["panda_hand"]))
+
+
+def mesh_against_mesh(checker, n: int) -> None:
+    """The hand's triangles against each torus at n seeded poses: fieldplan's pair queries beside
+    coal's BVHModel pair, rates and ratios (medians over three interleaved rounds)."""
+    import coal
+
+    from fieldplan.app.peers import coal_mesh
+
+    hand = hand_mesh(checker)
+    sh = _core.BodySet.triangle_mesh(hand.vertices, hand.faces, hand.solid)
+    ch = coal_mesh(hand)
+    rng = np.random.default_rng(0)
+    poses = []
+    for _ in range(n):
+        q = rng.normal(size=4)
+        T = np.eye(4)
+        T[:3, :3] = trimesh.transformations.quaternion_matrix(q / np.linalg.norm(q))[:3, :3]
+        T[:3, 3] = rng.uniform((-0.1, -0.35, -0.35), (0.1, 0.35, 0.35))
+        poses.append(T)
+    cposes = [coal.Transform3s(T[:3, :3].copy(), T[:3, 3].copy()) for T in poses]
+    print(f"mesh against mesh: the Panda hand ({len(hand.faces):,} triangles) against the torus, {n} poses, one thread")
+    print(f"{'triangles':>9} {'in coll.':>8} {'fp bool/s':>10} {'coal bool/s':>11} {'ratio':>6}"
+          f" {'fp dist/s':>10} {'coal dist/s':>11} {'ratio':>6}")
+    eye = np.eye(4)
+    for n_tri, major, minor in SIZES:
+        torus_mesh = torus(major, minor)
+        st = _core.BodySet.triangle_mesh(torus_mesh.vertices, torus_mesh.faces, torus_mesh.solid)
+        ct, cid = coal_mesh(torus_mesh), coal.Transform3s()
+        creq, dreq = coal.CollisionRequest(), coal.DistanceRequest()
+        frac = np.mean([_core.intersect(sh, 0, T, st, 0, eye, 0.0) for T in poses])
+        calls = {
+            "fb": lambda: [_core.intersect(sh, 0, T, st, 0, eye, 0.0) for T in poses],
+            "fd": lambda: [_core.signed_distance(sh, 0, T, st, 0, eye) for T in poses],
+            "cb": lambda: [coal.collide(ch, T, ct, cid, creq, coal.CollisionResult()) for T in cposes],
+            "cd": lambda: [coal.distance(ch, T, ct, cid, dreq, coal.DistanceResult()) for T in cposes],
+        }
+        t = interleaved_times(calls, 3)
+        rate = {k: n / np.median(v) for k, v in t.items()}
+        print(f"{n_tri:>9,} {frac:>8.1%} {rate['fb']:>10,.0f} {rate['cb']:>11,.0f} "
+              f"{median_ratio(t['cb'], t['fb']):>5.1f}x {rate['fd']:>10,.0f} {rate['cd']:>11,.0f} "
+              f"{median_ratio(t['cd'], t['fd']):>5.1f}x")
+
+
+def decomposition_times(checker, runs: int = 3) -> None:
+    """CoACD (default parameters) on the hand's mesh: cold, into an empty cache, and cached."""
+    from fieldplan.geometry.decomposition import decompose
+
+    hand = hand_mesh(checker)
+    cold, warm = [], []
+    for _ in range(runs):
+        with tempfile.TemporaryDirectory() as d:
+            os.environ["FIELDPLAN_CACHE_DIR"] = d
+            t0 = time.perf_counter()
+            pieces = decompose(hand.vertices, hand.faces)
+            cold.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            decompose(hand.vertices, hand.faces)
+            warm.append(time.perf_counter() - t0)
+    os.environ.pop("FIELDPLAN_CACHE_DIR")
+    print(f"CoACD on the Panda hand ({len(hand.faces):,} triangles, default parameters, {len(pieces)} pieces): "
+          f"cold {min(cold):.2f}-{max(cold):.2f} s, cached {min(warm) * 1e3:.2f}-{max(warm) * 1e3:.2f} ms "
+          f"({runs} runs)")
 
 
 if __name__ == "__main__":

@@ -215,6 +215,7 @@ struct MeshPair {
   const TriangleMesh& a;
   const TriangleMesh& b;
   Pose rel;  // B's frame -> A's: inv(T_A) T_B
+  double rot[9], abs_r[9];  // its rotation (row-major) and |rotation| + slack
 
   MeshPair(const PosedBody& A, const PosedBody& B)
       : a(*A.set->mesh_of(A.index)), b(*B.set->mesh_of(B.index)) {
@@ -224,20 +225,47 @@ struct MeshPair {
       for (int j = 0; j < 3; ++j) rel.m[4 * i + j] = TA.m[i] * TB.m[j] + TA.m[4 + i] * TB.m[4 + j] + TA.m[8 + i] * TB.m[8 + j];
     const Vec3 t = TA.rotate_inv(TB.translation() - TA.translation());
     rel.m[3] = t.x, rel.m[7] = t.y, rel.m[11] = t.z;
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) {
+        rot[3 * r + k] = rel.m[4 * r + k];
+        abs_r[3 * r + k] = std::fabs(rot[3 * r + k]) + 1e-12;  // slack: near-parallel axes stay sound
+      }
   }
 
   // Lower bound [m] of the distance between what nodes i (of A) and j (of B) hold: the 15
-  // separating axes of the two boxes, returned early once above `stop`.
+  // separating axes of A's box (axis-aligned here) and B's (oriented by rel), returned early once
+  // above `stop`. The rotation's absolute values are taken once per query (abs_r).
   double node_gap(int i, int j, double stop) const {
     const Aabb& ba = a.nodes()[static_cast<size_t>(i)].box;
     const Aabb& bb = b.nodes()[static_cast<size_t>(j)].box;
-    WorldBox wa, wb;
-    for (int k = 0; k < 9; ++k) wa.R[k] = (k % 4 == 0) ? 1.0 : 0.0;
-    wa.c = 0.5 * (ba.lo + ba.hi), wa.h = 0.5 * (ba.hi - ba.lo);
-    for (int r = 0; r < 3; ++r)
-      for (int k = 0; k < 3; ++k) wb.R[3 * r + k] = rel.m[4 * r + k];
-    wb.c = rel.apply(0.5 * (bb.lo + bb.hi)), wb.h = 0.5 * (bb.hi - bb.lo);
-    return box_gap(wa, wb, stop) - kBoundSlack;
+    const Vec3 ha = 0.5 * (ba.hi - ba.lo), hb = 0.5 * (bb.hi - bb.lo);
+    const Vec3 t = rel.apply(0.5 * (bb.lo + bb.hi)) - 0.5 * (ba.lo + ba.hi);
+    const double A[3] = {ha.x, ha.y, ha.z}, B[3] = {hb.x, hb.y, hb.z}, T[3] = {t.x, t.y, t.z};
+    double g = -kInf;
+    for (int r = 0; r < 3; ++r) {  // A's axes
+      const double gap = std::fabs(T[r]) - A[r] - (B[0] * abs_r[3 * r] + B[1] * abs_r[3 * r + 1] + B[2] * abs_r[3 * r + 2]);
+      if (gap > g && (g = gap) > stop) return g - kBoundSlack;
+    }
+    double tb[3];
+    for (int k = 0; k < 3; ++k) {  // B's axes (columns of R)
+      tb[k] = T[0] * rot[k] + T[1] * rot[3 + k] + T[2] * rot[6 + k];
+      const double gap = std::fabs(tb[k]) - (A[0] * abs_r[k] + A[1] * abs_r[3 + k] + A[2] * abs_r[6 + k]) - B[k];
+      if (gap > g && (g = gap) > stop) return g - kBoundSlack;
+    }
+    // A's axis r across B's axis k, unnormalised (length <= 1): a positive gap along it is a
+    // lower bound of the true one, with no square root; a negative one adds nothing.
+    for (int r = 0; r < 3; ++r) {
+      const int r1 = (r + 1) % 3, r2 = (r + 2) % 3;
+      for (int k = 0; k < 3; ++k) {
+        const int k1 = (k + 1) % 3, k2 = (k + 2) % 3;
+        const double ra = A[r1] * abs_r[3 * r2 + k] + A[r2] * abs_r[3 * r1 + k];
+        const double rb = B[k1] * abs_r[3 * r + k2] + B[k2] * abs_r[3 * r + k1];
+        const double proj = std::fabs(T[r2] * rot[3 * r1 + k] - T[r1] * rot[3 * r2 + k]);
+        const double gap = proj - ra - rb;
+        if (gap > 0.0 && gap > g && (g = gap) > stop) return g - kBoundSlack;
+      }
+    }
+    return g - kBoundSlack;
   }
 
   // Descend A's node rather than B's: B's is a leaf, or A's is not and is the larger box.
@@ -266,6 +294,32 @@ struct MeshPair {
             {std::max({p.x, q.x, r.x}), std::max({p.y, q.y, r.y}), std::max({p.z, q.z, r.z})}};
   }
 };
+
+// A lower bound [m] of the distance between triangles a and b: the gap along the first of the
+// separating axes of two triangles (their normals, then the nine edge crosses; exact for overlap,
+// a bound for distance) along which it exceeds `stop`, else -inf (no axis proves more).
+double triangles_gap(const Vec3 (&a)[3], const Vec3 (&b)[3], double stop) {
+  double g = -kInf;
+  auto exceeds = [&](Vec3 n) {
+    const double len2 = dot(n, n);
+    if (!(len2 > 1e-30)) return false;  // parallel edges or a degenerate triangle: other axes cover it
+    const double a0 = dot(n, a[0]), a1 = dot(n, a[1]), a2 = dot(n, a[2]);
+    const double b0 = dot(n, b[0]), b1 = dot(n, b[1]), b2 = dot(n, b[2]);
+    const double gap = std::max(std::min({b0, b1, b2}) - std::max({a0, a1, a2}),
+                                std::min({a0, a1, a2}) - std::max({b0, b1, b2}));
+    // gap / |n| > stop, squared where both sides are >= 0 (no root unless it is taken)
+    if (stop >= 0.0 ? !(gap > 0.0 && gap * gap > stop * stop * len2) : !(gap > stop * std::sqrt(len2))) return false;
+    g = gap / std::sqrt(len2);
+    return true;
+  };
+  const Vec3 ea[3] = {a[1] - a[0], a[2] - a[1], a[0] - a[2]};
+  const Vec3 eb[3] = {b[1] - b[0], b[2] - b[1], b[0] - b[2]};
+  if (exceeds(cross(ea[0], ea[1])) || exceeds(cross(eb[0], eb[1]))) return g;
+  for (const Vec3& u : ea)
+    for (const Vec3& v : eb)
+      if (exceeds(cross(u, v))) return g;
+  return g;
+}
 
 // Is one mesh wholly inside the other, solid one? Called once no triangles touch: then a single
 // vertex of each (one a face uses) tells.
@@ -300,7 +354,7 @@ DistanceResult surfaces_distance(const PosedBody& A, const PosedBody& B, bool si
   Entry stack[2 * kMeshStack + 2];
   int sp = 0;
   stack[sp++] = {0, 0, mp.node_gap(0, 0, kInf)};
-  Vec3 btri[kMeshLeaf][3];
+  Vec3 btri[kMeshLeaf][3] = {};
   Aabb bbox[kMeshLeaf];
   while (sp > 0) {
     const Entry e = stack[--sp];
@@ -323,13 +377,15 @@ DistanceResult surfaces_distance(const PosedBody& A, const PosedBody& B, bool si
     }
     const int nbt = mp.load_b(e.j, btri, bbox);
     for (int fa = na.first; fa < na.first + na.count; ++fa) {
-      Vec3 a0, a1, a2;
-      mp.a.triangle(fa, a0, a1, a2);
+      Vec3 at[3];
+      mp.a.triangle(fa, at[0], at[1], at[2]);
+      const Vec3 &a0 = at[0], &a1 = at[1], &a2 = at[2];
       const Aabb abox = MeshPair::triangle_box(a0, a1, a2);
       for (int k = 0; k < nbt; ++k) {
         const double lim = limit();
         const double g2 = gap2(abox, bbox[k]);
-        const double lb = g2 > 0.0 ? std::sqrt(g2) - kBoundSlack : -kInf;
+        double lb = g2 > 0.0 ? std::sqrt(g2) - kBoundSlack : -kInf;
+        if (lb < lim) lb = std::max(lb, triangles_gap(at, btri[k], lim + kBoundSlack) - kBoundSlack);
         if (lb >= lim) {
           above = std::min(above, lb);
           continue;
@@ -368,7 +424,7 @@ bool mesh_mesh_intersect(const PosedBody& A, const PosedBody& B, double margin, 
   int32_t stack[2 * (2 * kMeshStack + 2)];
   int sp = 0;
   stack[sp++] = 0, stack[sp++] = 0;
-  Vec3 btri[kMeshLeaf][3];
+  Vec3 btri[kMeshLeaf][3] = {};
   Aabb bbox[kMeshLeaf];
   bool touches = false;
   while (sp > 0 && !touches) {
@@ -386,12 +442,14 @@ bool mesh_mesh_intersect(const PosedBody& A, const PosedBody& B, double margin, 
     }
     const int nbt = mp.load_b(j, btri, bbox);
     for (int fa = na.first; fa < na.first + na.count && !touches; ++fa) {
-      Vec3 a0, a1, a2;
-      mp.a.triangle(fa, a0, a1, a2);
+      Vec3 at[3];
+      mp.a.triangle(fa, at[0], at[1], at[2]);
+      const Vec3 &a0 = at[0], &a1 = at[1], &a2 = at[2];
       const Aabb abox = MeshPair::triangle_box(a0, a1, a2);
       for (int k = 0; k < nbt; ++k) {
         const double g2 = gap2(abox, bbox[k]);
         if (g2 > 0.0 && std::sqrt(g2) > thr) continue;
+        if (triangles_gap(at, btri[k], thr) > thr) continue;  // a separating axis: no GJK needed
         ta.load(a0, a1, a2);
         tb.load(btri[k][0], btri[k][1], btri[k][2]);
         if (convex_intersect(tri_a, tri_b, margin, m)) {

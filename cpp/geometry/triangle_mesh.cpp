@@ -165,9 +165,23 @@ bool TriangleMesh::contains(Vec3 p) const {
       {-0.8728715609439696, 0.2182178902359924, 0.4364357804719848}, {0.1230914909793327, 0.9847319278346618, -0.1230914909793327},
       {-0.3015113445777636, -0.3015113445777636, -0.9045340337332909}, {0.7071067811865475, -0.0995037190209989, 0.7001400420140049},
   };
-  for (const Vec3& d0 : kDirections) {
-    const Vec3 d = (1.0 / norm(d0)) * d0;
-    const int c = crossings(p, d);
+  // Each direction either way, the shortest way out of the bounds first: a short ray meets
+  // fewer of the hierarchy's boxes (the parity is the same along every ray that does not graze).
+  std::pair<double, Vec3> rays[12];
+  int n = 0;
+  for (const Vec3& d0 : kDirections)
+    for (double sign : {1.0, -1.0}) {
+      const Vec3 d = (sign / norm(d0)) * d0;
+      const double dd[3] = {d.x, d.y, d.z}, pp[3] = {p.x, p.y, p.z}, lo[3] = {b.lo.x, b.lo.y, b.lo.z},
+                   hi[3] = {b.hi.x, b.hi.y, b.hi.z};
+      double t = kInf;
+      for (int k = 0; k < 3; ++k)
+        if (dd[k] != 0.0) t = std::min(t, ((dd[k] > 0.0 ? hi[k] : lo[k]) - pp[k]) / dd[k]);
+      rays[n++] = {t, d};
+    }
+  std::sort(rays, rays + n, [](const std::pair<double, Vec3>& x, const std::pair<double, Vec3>& y) { return x.first < y.first; });
+  for (int i = 0; i < n; ++i) {
+    const int c = crossings(p, rays[i].second);
     if (c >= 0) return (c & 1) != 0;
   }
   // Every direction grazed: p lies on the surface (or on a fold of it). On counts as inside.

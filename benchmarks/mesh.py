@@ -11,9 +11,9 @@ random poses (a uniform rotation, a translation in a cube around the ring), one 
 pose, contact test and signed distance, fieldplan's ``_core`` beside coal's BVHModel-vs-BVHModel
 ``collide`` / ``distance`` (both called from Python once per pose, interleaved rounds).
 
-Convex decomposition (with ``--decompose``, needs the ``decompose`` extra): CoACD on the Panda
-hand's mesh with its default parameters, cold (an empty cache directory) and then cached, a few
-runs each:
+Convex decomposition (with ``--decompose``, needs the ``decompose`` extra): CoACD with its
+default parameters on the Panda hand's mesh and on a 1,600-triangle ring, cold (an empty cache
+directory) and then cached, two runs each:
 
     python benchmarks/mesh.py [--n 2000] [--pairs 1000] [--decompose]
 """
@@ -144,25 +144,28 @@ def mesh_against_mesh(checker, n: int) -> None:
               f"{median_ratio(t['cd'], t['fd']):>5.1f}x")
 
 
-def decomposition_times(checker, runs: int = 3) -> None:
-    """CoACD (default parameters) on the hand's mesh: cold, into an empty cache, and cached."""
+def decomposition_times(checker, runs: int = 2) -> None:
+    """CoACD (default parameters) cold, into an empty cache, and then cached: on the Panda hand's
+    mesh (nearly convex) and on a 1,600-triangle ring (a torus of radii 0.25 m and 0.06 m)."""
     from fieldplan.geometry.decomposition import decompose
 
-    hand = hand_mesh(checker)
-    cold, warm = [], []
-    for _ in range(runs):
-        with tempfile.TemporaryDirectory() as d:
-            os.environ["FIELDPLAN_CACHE_DIR"] = d
-            t0 = time.perf_counter()
-            pieces = decompose(hand.vertices, hand.faces)
-            cold.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            decompose(hand.vertices, hand.faces)
-            warm.append(time.perf_counter() - t0)
-    os.environ.pop("FIELDPLAN_CACHE_DIR")
-    print(f"CoACD on the Panda hand ({len(hand.faces):,} triangles, default parameters, {len(pieces)} pieces): "
-          f"cold {min(cold):.2f}-{max(cold):.2f} s, cached {min(warm) * 1e3:.2f}-{max(warm) * 1e3:.2f} ms "
-          f"({runs} runs)")
+    ring = trimesh.creation.torus(0.25, 0.06, major_sections=40, minor_sections=20)
+    for name, (v, f) in (("the Panda hand", (hand_mesh(checker).vertices, hand_mesh(checker).faces)),
+                         ("a ring", (ring.vertices, ring.faces))):
+        cold, warm = [], []
+        for _ in range(runs):
+            with tempfile.TemporaryDirectory() as d:
+                os.environ["FIELDPLAN_CACHE_DIR"] = d
+                t0 = time.perf_counter()
+                pieces = decompose(v, f)
+                cold.append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                decompose(v, f)
+                warm.append(time.perf_counter() - t0)
+        os.environ.pop("FIELDPLAN_CACHE_DIR")
+        print(f"CoACD on {name} ({len(f):,} triangles, default parameters, {len(pieces)} pieces): "
+              f"cold {min(cold):.2f}-{max(cold):.2f} s, cached {min(warm) * 1e3:.1f}-{max(warm) * 1e3:.1f} ms "
+              f"({runs} runs)")
 
 
 if __name__ == "__main__":

@@ -242,3 +242,52 @@ def test_link_keyed_queries_take_the_pieces(tmp_path):
         if abs(q[0] - b[0]) < 1e-4:
             break
     assert abs(q[0] - b[0]) < 1e-4
+
+
+def test_pieces_against_a_triangle_mesh_obstacle_match_coal(tmp_path):
+    """Each piece against a TriangleMesh block is a convex body against a mesh: over seeded joint
+    angles and block positions the least piece distance is coal's least over the pieces'
+    ``coal.Convex`` against the block's BVHModel, outside 1e-6 m of contact (coal's distance of a
+    colliding pair is 0, its collide the verdict)."""
+    import coal
+
+    from fieldplan import TriangleMesh
+    from fieldplan.app.peers import coal_mesh
+
+    checker = decomposed(gripper_urdf(tmp_path))
+    shapes = []
+    for piece in checker.link_pieces["gripper"]:
+        v = coal.StdVec_Vec3s()
+        for x in piece:
+            v.append(np.ascontiguousarray(x))
+        shapes.append(coal.Convex.convexHull(v, False, ""))
+    cube_t = trimesh.creation.box((0.03, 0.03, 0.03))
+    cube = TriangleMesh(cube_t.vertices, cube_t.faces)
+    scene = Scene()
+    scene.add("block", cube, position=(0.40, 0.0, 0.0))
+    checker.set_scene(scene)
+    assert not checker.check_collision([0.0])
+    rng = np.random.default_rng(321)
+    apart = contact = 0
+    for _ in range(150):
+        q = rng.uniform(-0.5, 0.5, 1)
+        p = np.array((rng.uniform(0.25, 0.5), rng.uniform(-0.1, 0.1), rng.uniform(-0.03, 0.03)))
+        scene.move("block", position=p)
+        T = checker.robot.fk(q)[checker.robot.link_index["gripper"]]
+        d_c, hit_c = np.inf, False
+        for s in shapes:
+            tf_a, tf_b = coal.Transform3s(T[:3, :3], T[:3, 3]), coal.Transform3s(np.eye(3), p)
+            req, res = coal.DistanceRequest(), coal.DistanceResult()
+            req.gjk_tolerance = 1e-10
+            coal.distance(s, tf_a, coal_mesh(cube), tf_b, req, res)
+            d_c = min(d_c, res.min_distance)
+            hit_c |= coal.collide(s, tf_a, coal_mesh(cube), tf_b, coal.CollisionRequest(), coal.CollisionResult()) > 0
+        d = checker.pair_distances(q, scope="world").distances[0]
+        if d_c > NEAR_CONTACT:
+            apart += 1
+            assert not hit_c and not checker.check_collision(q)
+            assert d == pytest.approx(d_c, abs=1e-6)
+        elif hit_c:
+            contact += 1
+            assert checker.check_collision(q) or abs(d) <= NEAR_CONTACT
+    assert apart > 20 and contact > 10, (apart, contact)

@@ -734,11 +734,13 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
         break;
       }
       consider(blend, Backup::kHold, Dash{}, h);
-      // dashes along the candidate's line, the shortest first; one that could not be chosen (below
-      // both the longest so far and `enough`) is not checked statically
+      // dashes along the candidate's line, the shortest first; one that could not be chosen is not
+      // checked statically: below both the longest so far and `enough`, or, once an option of this
+      // blend is certified for `enough`, short of H (only a whole horizon would then be taken)
       for (double seconds : kDashes) {
         const Dash d = dash(candidate_, static_cast<int>(std::lround(seconds / dt)));
-        const double r = dash_horizon(q, candidate_, dt, d, std::min(best, enough), out);
+        const double beat = best >= enough ? std::nextafter(H, 0.0) : std::min(best, enough);
+        const double r = dash_horizon(q, candidate_, dt, d, beat, out);
         if (r >= H) {
           found = true, kind = Backup::kDash, chosen_dash = d, out.horizon = r;
           break;
@@ -753,6 +755,9 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
         break;
       }
       consider(blend, Backup::kRetreat, Dash{}, r);
+      // lazily: a blend with a backup certified for `enough` is the one the evading step takes, so
+      // the smaller blends are not tried
+      if (best >= enough) break;
     }
   }
   if (found && backup) {

@@ -31,9 +31,11 @@
 // step and its stop are certified free of the static obstacles and of self-collision by the exact
 // segment check; the record is made of such steps. Candidates, first kept wins: the desired
 // velocity, blends of it with the braking velocity, braking alone, each with hold, the dashes and
-// the retreat. When none keeps a backup for the whole horizon the arm evades (kEvading): the first
-// candidate and backup certified for min(the longest available, half the horizon), else the tail
-// of the backup it is committed to, which keeps the certificate it was given.
+// the retreat; the candidates after the first with a backup certified for half the horizon are not
+// tried (an evading step would take that one). When none keeps a backup for the whole horizon the
+// arm evades (kEvading): the first candidate and backup certified for min(the longest available,
+// half the horizon), else the tail of the backup it is committed to, which keeps the certificate it
+// was given.
 // Rule kStop (the rule before it): a step is taken if its motion and the stop after it are free
 // against every obstacle grown by its speed bound times (dt + T), T the stop time; if none is, the
 // arm is commanded to rest (kBlocked), the one case where the acceleration limit gives way.

@@ -209,15 +209,21 @@ class PosedWorld {
   // nearest search: the nearer child is visited first).
   template <class Visit>
   void visit_moving(int m, double& thr, Visit&& visit) {
+    visit_moving_near(m, centre(m), robot_radius(m), thr, visit);
+  }
+  // The same for the tree nodes within thr of the sphere (c, r) instead of m's bounding sphere: a
+  // cover sphere of m (see cover_centres) visits far fewer of a dense cloud's bodies.
+  template <class Visit>
+  void visit_moving_near(int m, Vec3 c, double r, double& thr, Visit&& visit) {
     const ObstacleTree& tree = w_.tree;
     if (tree.empty() || !w_.has_world[m]) return;
-    const Aabb mb = aabb_of_sphere(centre(m), robot_radius(m));
+    const Aabb mb = {c, c};  // the box's distance to the centre, less r: the sphere's (tighter than its box's)
     int32_t* stack = s_.stack;
     stack[0] = 0;
     int sp = 1;
     while (sp > 0) {
       const int i = stack[--sp];
-      if (!(tree.speed[i] > 0.0) || far_apart(gap2(tree.box[i], mb), thr)) continue;
+      if (!(tree.speed[i] > 0.0) || far_apart(gap2(tree.box[i], mb), thr + r)) continue;
       if (!tree.is_leaf(i)) {
         const int a = 2 * i + 1, b = 2 * i + 2;
         const bool a_first = gap2(tree.box[a], mb) <= gap2(tree.box[b], mb);
@@ -233,6 +239,12 @@ class PosedWorld {
       }
     }
   }
+
+  // Robot body m's cover spheres (sphere_cover.hpp; their union holds the body): how many, the
+  // world centre and the radius [m] of the i-th.
+  int cover_count(int m) const { return w_.robot_cover.count(m); }
+  Vec3 cover_centre(int m, int i) { return cover_centres(m)[i]; }
+  double cover_radius(int m, int i) const { return w_.robot_cover.radius[w_.robot_cover.begin[m] + i]; }
 
   // Signed distance and witnesses of every pair of the scope; a pair whose bounding spheres are
   // farther apart than cutoff[p] (nullptr: none) gets inf and NaN witnesses instead.

@@ -48,16 +48,40 @@ struct ObstacleReach {
 
   // The first tau in [t0, t1] at which the tangent bound level + slope (tau - t0) falls to G(tau)
   // (the drifting ball may touch), t1 when it stays above; level > G(t0) expected. The bound minus
-  // G is concave in tau, so it crosses at most once after t0.
+  // G is concave in tau, so it crosses at most once after t0: solved in closed form on G's piece
+  // (quadratic before the knee, linear after) and kept only where the margin is checked positive
+  // (then it is positive over [t0, tau]), else found by bisection.
   double first_touch(double level, double slope, double t0, double t1) const {
     auto margin = [&](double tau) { return level + slope * (tau - t0) - growth(tau); };
     if (margin(t1) > 0.0) return t1;
+    const double root = crossing(level - slope * t0, slope, t0, t1);
+    if (root > t0 && root < t1) {
+      const double r = root - 1e-9 * (1.0 + root);  // below the rounding of the closed form
+      if (r > t0 && margin(r) > 0.0) return r;
+    }
     double lo = t0, hi = t1;  // margin(lo) > 0 >= margin(hi)
     for (int i = 0; i < 40 && hi - lo > 1e-6 * (1.0 + hi); ++i) {
       const double mid = 0.5 * (lo + hi);
       (margin(mid) > 0.0 ? lo : hi) = mid;
     }
     return lo;
+  }
+
+ private:
+  // The tau at which c0 + slope tau = G(tau), on the piece of G where margin turns <= 0 (NaN: none).
+  double crossing(double c0, double slope, double t0, double t1) const {
+    const double V = speed + norm(velocity);
+    const double knee = std::isfinite(acceleration) && acceleration > 0.0
+                            ? std::max(0.0, (V - error) / acceleration)
+                            : (std::isfinite(acceleration) ? std::numeric_limits<double>::infinity() : 0.0);
+    const bool quadratic = knee > t0 && (knee >= t1 || c0 + slope * knee - growth(knee) <= 0.0);
+    if (quadratic && error <= V) {  // a/2 tau^2 + (e - slope) tau - c0 = 0, its larger root
+      const double b = error - slope, disc = b * b + 2.0 * acceleration * c0;
+      if (!(disc >= 0.0) || !(acceleration > 0.0)) return std::numeric_limits<double>::quiet_NaN();
+      return (-b + std::sqrt(disc)) / acceleration;
+    }
+    if (!(V > slope) || !std::isfinite(knee)) return std::numeric_limits<double>::quiet_NaN();
+    return (c0 - growth(knee) + V * knee) / (V - slope);  // c0 + slope tau = G(knee) + V (tau - knee)
   }
 };
 

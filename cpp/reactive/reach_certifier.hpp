@@ -10,6 +10,7 @@
 #pragma once
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "collision/queries.hpp"
@@ -36,22 +37,35 @@ class ReachCertifier {
   bool any_directed() const { return !directed_list_.empty(); }
 
   // With the arm at q (posed in pw): the nearest moving obstacle (searched within `range` [m]) and,
-  // per robot body, the distance to the nearest moving obstacle known only by its speed ball.
+  // per robot body, the distance to the nearest moving obstacle known only by its speed ball: a
+  // lower bound first (sphere covers and boxes, no exact distance), made exact where it matters
+  // (for the nearest, and by undirected_window).
   void measure(PosedWorld& pw, double range);
   const Separation& separation() const { return separation_; }
+  bool any_undirected() const { return undirected_speed_ > 0.0; }
 
   // The first time in [t0, t1] at which some speed ball may come within margin[m] + clearance of
-  // robot body m anywhere within offset[m] of where it is at q (see measure); t1 when none does.
-  double undirected_window(const double* margin, const double* offset, double clearance, double t0,
-                           double t1) const;
+  // robot body m anywhere within offset[m] of where it is at q (posed in pw_q); t1 when none does.
+  // The same as with every body's exact distance: a lower bound that already certifies up to the
+  // earliest time so far is kept, the others made exact.
+  double undirected_window(PosedWorld& pw_q, const double* margin, const double* offset, double clearance,
+                           double t0, double t1);
   // The first time in [t0, t1] at which some drifting ball may come within margin[m] + clearance of
-  // robot body m of the configuration posed in pw; t1 when none does.
-  double directed_window(PosedWorld& pw, const double* margin, double clearance, double t0, double t1);
+  // robot body m of the configuration posed in pw; t1 when none does. at_q: pw holds this tick's q
+  // (as measure's), whose unshifted distances are kept for the windows after.
+  double directed_window(PosedWorld& pw, const double* margin, double clearance, double t0, double t1,
+                         bool at_q = false);
 
  private:
-  // The first time in [t0, t1] at which robot body m, widened by need, may touch static body s.
-  double pair_window(PosedWorld& pw, int m, int s, double need, double t0, double t1) const;
+  // The first time in [t0, t1] at which robot body m, widened by need, may touch static body s (the
+  // slot-th drifting body; -1: pw is not at q).
+  double pair_window(PosedWorld& pw, int m, int s, int slot, double need, double t0, double t1);
+  // pw.shifted_distance(m, s, 0, cutoff), at q kept per robot body and drifting body (slot >= 0).
+  DistanceResult unshifted(PosedWorld& pw, int m, int s, int slot, double cutoff);
   bool directed_body(int s, const CollisionWorld& w) const { return reach_[w.static_obstacle[s]].directed; }
+  // undirected_[m] made exact: the distance from robot body m to the nearest undirected moving body
+  // within the search range (the range when none), and separation_ lowered to it.
+  void exact_undirected(PosedWorld& pw, int m);
 
   struct Seen {
     Pose pose;
@@ -61,8 +75,21 @@ class ReachCertifier {
   std::vector<ObstacleReach> reach_;
   uint64_t generation_ = 0;
   double max_speed_ = 0.0, undirected_speed_ = 0.0;
-  std::vector<int> directed_list_;  // the obstacles with a drifting ball
-  std::vector<double> undirected_;  // per robot body [m]
+  std::vector<int> directed_list_;  // the obstacles with a drifting ball ...
+  std::vector<int> directed_slot_;  // ... and the slot of their first body (their bodies in a row)
+  int directed_bodies_ = 0;
+  // At q, per robot body m and drifting body slot k (m * directed_bodies_ + k): the unshifted
+  // distance and the cutoff it was asked with (below 0: not yet).
+  struct Kept {
+    DistanceResult d;
+    double cutoff = -1.0;
+  };
+  std::vector<Kept> at_q_;
+  std::vector<double> undirected_;  // per robot body [m]: a lower bound, or exact where exact_
+  std::vector<char> exact_;
+  std::vector<int> order_;  // robot bodies by their lower bound
+  std::vector<std::pair<double, int>> limits_;  // undirected_window's (time bound, robot body)
+  double range_ = 0.0;      // [m] of this tick's search
   Separation separation_;
 };
 

@@ -442,16 +442,21 @@ double ReactiveController::window(const double* key, const double* margin, const
                                   double t1) {
   if (t1 <= t0) return t1;
   const double clearance = o_.padding + kContactTol + kDistanceSlack;
-  const double until = reach_.undirected_window(margin, offset, clearance, t0, t1);
-  if (until <= t0 || !reach_.any_directed()) return until;
   const CollisionWorld& w = *world_;
+  double until = t1;
+  if (reach_.any_undirected()) {
+    PosedWorld at_q(w, posed_q_, 1, 0);
+    until = reach_.undirected_window(at_q, margin, offset, clearance, t0, t1);
+  }
+  if (until <= t0 || !reach_.any_directed()) return until;
   QueryScratch* s = &posed_q_;  // q is posed once a tick
-  if (key != posed_key_) {
+  const bool at_q = key == posed_key_;
+  if (!at_q) {
     s = &thread_scratch(w);
     pose_chunk<1>(w, *s, key, 1);
   }
   PosedWorld pw(w, *s, 1, 0);
-  return reach_.directed_window(pw, margin, clearance, t0, until);
+  return reach_.directed_window(pw, margin, clearance, t0, until, at_q);
 }
 
 double ReactiveController::backup_horizon(const double* q, const std::vector<double>& v, double dt, int lead,
@@ -682,7 +687,7 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
     repulsion(pw, out);
     reach_.measure(pw, kSeparationRange);
   }
-  if (backup && reach_.any_directed()) {
+  if (backup && (reach_.any_directed() || reach_.any_undirected())) {
     posed_q_.fit(w);
     pose_chunk<1>(w, posed_q_, q, 1);
     posed_key_ = q;

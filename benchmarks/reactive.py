@@ -7,7 +7,9 @@ re-checked with coal.
 1. Panda + SRDF in the first MotionBenchMaker scene, heading for the problem's goal, with 3
    spheres (max_speed 0.5 m/s, max_acceleration 1 m/s^2) circling near the arm and moved every
    tick: the latency (wall clock and the thread's CPU time) of
-   ``ReactiveController.step`` and of the whole tick (3 ``Scene.move`` + step), beside one
+   ``ReactiveController.step`` (the scene's edits handed to the core first, by
+   ``checker.native_world()``, timed apart as the scene update) and of the whole tick (3
+   ``Scene.move``, the update and the step), beside one
    pinocchio + coal ``computeDistances`` on the same hulls (the least a coal-based controller
    computes per tick).
 2. The same with a 10,000-point cloud replaced every tick (``Scene.replace``; the points are
@@ -73,7 +75,7 @@ def latency(archive: Path, ticks: int, cloud: bool, cloud_speed: float = 0.0) ->
     goal, q = np.clip(request.goal, lo, hi), np.clip(request.start, lo, hi)
     controller = ReactiveController(checker, goal, group="arm")  # the SRDF names it "arm"
     peer = CoalPeer(checker) if not cloud else None
-    step_times, cpu_times, tick_times, coal_times = [], [], [], []
+    step_times, cpu_times, tick_times, coal_times, update_times = [], [], [], [], []
     by_status: dict[str, list[float]] = {}  # CPU time per status
     for k in range(ticks):
         if cloud:
@@ -84,6 +86,9 @@ def latency(archive: Path, ticks: int, cloud: bool, cloud_speed: float = 0.0) ->
             scene.move(f"mover{i}", position=positions[i])
         if cloud:
             scene.replace("cloud", PointCloud(points, 0.01))
+        u0 = time.thread_time()
+        checker.native_world()  # the edits reach the core here (step() would do it first)
+        update_times.append(time.thread_time() - u0)
         t1, c1 = time.perf_counter(), time.thread_time()
         step = controller.step(q, DT)
         t2, c2 = time.perf_counter(), time.thread_time()
@@ -104,6 +109,7 @@ def latency(archive: Path, ticks: int, cloud: bool, cloud_speed: float = 0.0) ->
     print(f"Panda, MBM {problem.family} scene {what}, {ticks} ticks at 1 kHz, single thread")
     print(f"  step():          {percentiles(step_times)}")
     print(f"  step() CPU time: {percentiles(cpu_times)}")
+    print(f"  scene update CPU time: {percentiles(update_times)}")
     print(f"  whole tick:      {percentiles(tick_times)}")
     print("  CPU time by status: " + ", ".join(
         f"{status} {len(t)} ticks median {np.median(t) * 1e6:.0f} us" for status, t in sorted(by_status.items())))

@@ -179,7 +179,8 @@ bool TriangleMesh::contains(Vec3 p) const {
         if (dd[k] != 0.0) t = std::min(t, ((dd[k] > 0.0 ? hi[k] : lo[k]) - pp[k]) / dd[k]);
       rays[n++] = {t, d};
     }
-  std::sort(rays, rays + n, [](const std::pair<double, Vec3>& x, const std::pair<double, Vec3>& y) { return x.first < y.first; });
+  for (int i = 1; i < n; ++i)  // insertion sort of 12 (std::sort here trips GCC 12's -Warray-bounds)
+    for (int j = i; j > 0 && rays[j].first < rays[j - 1].first; --j) std::swap(rays[j], rays[j - 1]);
   for (int i = 0; i < n; ++i) {
     const int c = crossings(p, rays[i].second);
     if (c >= 0) return (c & 1) != 0;

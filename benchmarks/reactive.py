@@ -3,6 +3,7 @@ re-checked with coal.
 
     python benchmarks/reactive.py [--ticks 3000] [--archive PATH] [--no-scenarios]
                                   [--crossings 200] [--seed 2026] [--no-latency]
+                                  [--rules backup stop none]
 
 1. Panda + SRDF in the first MotionBenchMaker scene, heading for the problem's goal, with 3
    spheres (max_speed 0.5 m/s, max_acceleration 1 m/s^2) circling near the arm and moved every
@@ -179,20 +180,21 @@ def scenario_table() -> None:
 RULES = {"backup": "backup rule", "stop": "stop when blocked", "none": "plain field"}
 
 
-def crossing_table(seed: int, count: int) -> None:
+def crossing_table(seed: int, count: int, rules=tuple(RULES)) -> None:
     from fieldplan.app.crossings import judge, random_crossings
 
     crossings = random_crossings(seed, count)
     redrawn = sum(c.redrawn for c in crossings)
     print(f"{count} random crossings, seed {seed} ({redrawn} unfair draws replaced), bundled arm at 500 Hz,"
           " coal re-check every tick and sub-tick against the ball's true trajectory")
-    results: dict[str, list] = {rule: [] for rule in RULES}
+    results: dict[str, list] = {rule: [] for rule in rules}
     for c in crossings:
-        for rule in RULES:
+        for rule in rules:
             results[rule].append(judge(run_scenario(c.scenario, rule=rule, escape=False)))
     print(f"{'controller':<18} {'contacts':>8} {'reached':>8} {'to goal (median)':>16} {'min separation':>14}"
           f" {'evading (mean)':>14}")
-    for rule, name in RULES.items():
+    for rule in rules:
+        name = RULES[rule]
         J = results[rule]
         ttg = [j.time_to_goal for j in J if j.reached]
         print(f"{name:<18} {sum(j.contact for j in J):>8} {sum(j.reached for j in J):>5}/{count:<3}"
@@ -208,6 +210,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-latency", action="store_true")
     ap.add_argument("--crossings", type=int, default=200, help="random crossings (0: none)")
     ap.add_argument("--seed", type=int, default=2026, help="the crossings' seed")
+    ap.add_argument("--rules", nargs="+", choices=list(RULES), default=list(RULES),
+                    help="the controllers run on the crossings (default all three)")
     args = ap.parse_args(argv)
     if not args.no_latency:
         latency(args.archive, args.ticks, cloud=False)
@@ -217,7 +221,7 @@ def main(argv=None) -> int:
     if not args.no_scenarios:
         scenario_table()
     if args.crossings:
-        crossing_table(args.seed, args.crossings)
+        crossing_table(args.seed, args.crossings, tuple(args.rules))
     return 0
 
 

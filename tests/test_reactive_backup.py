@@ -39,18 +39,18 @@ def scene_checker(scene):
 
 
 @pytest.mark.parametrize("tracked", [True, False])
-def test_a_ball_moving_away_lets_the_arm_go_and_one_coming_makes_it_evade(tracked):
+def test_a_ball_moving_away_lets_the_arm_go_and_one_coming_makes_it_turn(tracked):
     """With an acceleration bound the reachable set follows the ball's estimated motion: moving
-    away at 0.5 m/s it leaves the arm free for the whole horizon; coming at 0.5 m/s it reaches the
-    point's path within it, and the controller evades, certified until the ball's drifting ball may
-    touch (about 0.45 m / 0.5 m/s, less the arm's own stop)."""
+    away at 0.5 m/s it leaves the arm free for the whole horizon, holding included; coming at 0.5
+    m/s along the point's line it reaches the point's path within the horizon (hold, the dashes and
+    the retreat all keep to that line), and the step keeps a turn out of the ball's line instead,
+    certified for the whole horizon."""
     scene, _ = _ball(max_speed=1.0, max_acceleration=0.1)
     away = _two_steps(scene, 0.5, tracked)
-    assert away.status is ReactiveStatus.MOVING and away.horizon == 1.0
+    assert away.status is ReactiveStatus.MOVING and away.horizon == 1.0 and away.backup == "hold"
     scene, _ = _ball(max_speed=1.0, max_acceleration=0.1)
     coming = _two_steps(scene, -0.5, tracked)
-    assert coming.status is ReactiveStatus.EVADING
-    assert 0.5 < coming.horizon < 0.45 / 0.5
+    assert coming.status is ReactiveStatus.MOVING and coming.horizon == 1.0 and coming.backup == "turn"
 
 
 def test_unknown_bounds_stay_conservative():
@@ -111,33 +111,37 @@ def _chased(rule):
     """A point (max 0.5 m/s) heading along +x, caught up from behind by a faster ball (0.8 m/s, 20
     degrees off the point's line, crossing it at x = 0 at 2.2 s; it passes 0.21 m clear of both
     start and goal): the least clearance [m] over the run, the tick's motion sampled against the
-    ball's."""
+    ball's, the backups the arm was committed to and the horizons [s] of the ticks."""
     v = 0.8 * np.array([np.cos(np.radians(20.0)), np.sin(np.radians(20.0))])
     ball = lambda t: -2.2 * v + t * v  # noqa: E731
     scene = Scene()
     scene.add("ball", Sphere(0.05), position=(*ball(0.0), 0.0), max_speed=1.0, max_acceleration=1.0)
     c = ReactiveController(scene_checker(scene), [0.9, 0.0], max_velocity=0.5, max_acceleration=2.0, rule=rule)
-    q, least = np.array([-0.9, 0.0]), np.inf
+    q, least, backups, horizons = np.array([-0.9, 0.0]), np.inf, set(), []
     for k in range(1500):
         scene.move("ball", position=(*ball(k * DT), 0.0))
         s = c.step(q, DT)
         for t in np.linspace(0.0, 1.0, 5):
             least = min(least, np.linalg.norm(ball((k + t) * DT) - (q + t * (s.q - q))) - 0.1)
+        backups.add(s.backup)
+        horizons.append(s.horizon)
         q = s.q
-    return least
+    return least, backups, np.array(horizons)
 
 
-@pytest.mark.xfail(strict=True, reason="known gap (docs/reactive.md): every backup keeps to a straight "
-                   "line or the record; escaping a faster ball from behind needs a turn")
 def test_a_point_chased_by_a_faster_ball_turns_aside():
-    """The backup rule keeps to its line, where hold, dashes and the retreat all meet the ball."""
-    assert _chased("backup") > 0.0
+    """Hold, the dashes and the retreat all keep the point in the ball's line; the turn steers it
+    out of the line, and the backup rule is never touched."""
+    least, backups, h = _chased("backup")
+    assert least > 0.0 and "turn" in backups
+    assert (h[1:] >= np.minimum(h[:-1] - DT, 0.5) - 1e-9).all()  # the guarantee, with the turn's tails
 
 
 def test_the_plain_field_turns_aside_from_a_faster_ball_chasing_it():
     """The chase can be escaped: the plain field turns aside (the damper pushes it off the ball's
     line) and is never touched."""
-    assert _chased("none") > 0.0
+    least, backups, _ = _chased("none")
+    assert least > 0.0 and backups == {None}
 
 
 @pytest.mark.parametrize("bad, error", [

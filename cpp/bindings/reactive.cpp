@@ -68,8 +68,8 @@ ControllerHandle make_controller(const WorldHandle& h, const ReactiveOptions& op
 }
 
 // (q, velocity, status, clearance, pair, distance, position_error, orientation_error, joint_error,
-// blend, n_boolean, n_distance, horizon, separation, protective_distance, speed_scale) of the step
-// from q over dt.
+// blend, n_boolean, n_distance, horizon, separation, protective_distance, speed_scale, backup) of
+// the step from q over dt.
 nb::tuple controller_step(ControllerHandle& c, const InF& q, double dt) {
   const int n = c.world->kin.n_dof;
   expect(q.ndim() == 1 && static_cast<int>(q.shape(0)) == n, "q must be (n_dof,), got " + shape_of(q));
@@ -85,7 +85,8 @@ nb::tuple controller_step(ControllerHandle& c, const InF& q, double dt) {
   std::copy(r.velocity.begin(), r.velocity.end(), velocity.data());
   return nb::make_tuple(next.to_frozen(), velocity.to_frozen(), r.status, r.clearance, r.pair,
                         r.distance, r.position_error, r.orientation_error, r.joint_error, r.blend, r.n_boolean,
-                        r.n_distance, r.horizon, r.separation, r.protective_distance, r.speed_scale);
+                        r.n_distance, r.horizon, r.separation, r.protective_distance, r.speed_scale,
+                        r.backup);
 }
 
 }  // namespace

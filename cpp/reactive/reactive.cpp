@@ -43,6 +43,16 @@ constexpr double kDashes[] = {0.1, 0.2, 0.4};
 constexpr double kEnoughHorizon = 0.5;
 // Windows a dash's check may take; past them it counts as certified only as far as it got.
 constexpr int kDashWindows = 16;
+// [s] how long a turn steers toward (and keeps) its target velocity before braking.
+constexpr double kTurnSeconds = 0.4;
+// Windows a turn's check against the reachable sets may take (as kDashWindows), and pieces its
+// static check may pose or segments it may check exactly; past those it is not certified.
+constexpr int kTurnWindows = 24;
+constexpr int kTurnStaticChecks = 96;
+// The part of the witness direction across a moving obstacle's velocity is a turn's direction only
+// when it is at least this long (a unit witness direction; shorter: the body is nearly in its line
+// ahead or behind, and the side to step to is ill-defined).
+constexpr double kTurnAcross = 0.05;
 
 void expect_joints(const std::vector<double>& v, int n, const char* what) {
   if (static_cast<int>(v.size()) != n) throw std::invalid_argument(std::string(what) + " must have n_dof values");
@@ -568,6 +578,217 @@ double ReactiveController::dash_horizon(const double* q, const std::vector<doubl
   return r.free ? h : -kInf;
 }
 
+void ReactiveController::turn_targets(PosedWorld& pw) {
+  turn_targets_.clear();
+  const Separation& sep = reach_.separation();
+  if (sep.body < 0) return;
+  const CollisionWorld& w = *world_;
+  const KinematicTree& k = w.kin;
+  const int n = k.n_dof, m = sep.body, o = sep.obstacle;
+  // the witness points of the nearest moving obstacle's nearest body
+  DistanceResult best;
+  best.distance = kInf;
+  const Vec3 c = pw.body_centre(m);
+  for (int s = w.obstacle_begin[o]; s < w.obstacle_begin[o + 1]; ++s) {
+    if (w.world_pair(s, m) < 0) continue;
+    // bounding spheres first: a sensor's cloud is many bodies, of which a few are near
+    if (norm(c - w.static_centre[s]) - pw.body_radius(m) - w.static_radius[s] > std::min(best.distance, sep.distance + 1e-6))
+      continue;
+    const DistanceResult d = pw.shifted_distance(m, s, Vec3{}, std::min(best.distance, sep.distance + 1e-6));
+    if (d.status != DistanceStatus::kAbove && d.distance < best.distance) best = d;
+  }
+  if (!std::isfinite(best.distance)) return;
+  const Vec3 gap = best.pa - best.pb;  // from the obstacle toward the arm
+  const double len = norm(gap);
+  if (!(len > 0.0)) return;
+  const Vec3 away = (1.0 / len) * gap;
+  Vec3 dirs[2];
+  int count = 0;
+  const ObstacleReach& r = reach_.reach(o);
+  const double speed = norm(r.velocity);
+  if (r.directed && speed > 0.0) {  // out of the obstacle's line first: it keeps coming along it
+    const Vec3 u = (1.0 / speed) * r.velocity;
+    const Vec3 across = away - dot(away, u) * u;
+    if (norm(across) >= kTurnAcross) dirs[count++] = (1.0 / norm(across)) * across;
+  }
+  dirs[count++] = away;
+  for (int c = 0; c < count; ++c) {
+    std::vector<double> g(n, 0.0);
+    add_jacobian_transpose(k, pw, w.body_link[m], best.pa, dirs[c], 1.0, g.data());
+    double scale = kInf;
+    for (int i = 0; i < n; ++i) {
+      if (!o_.movable[i]) g[i] = 0.0;
+      if (g[i] != 0.0) scale = std::min(scale, o_.max_velocity[i] / std::fabs(g[i]));
+    }
+    if (!std::isfinite(scale)) continue;
+    for (double& gi : g) gi *= scale;
+    turn_targets_.push_back(std::move(g));
+  }
+}
+
+bool ReactiveController::turn_path(const double* q, const std::vector<double>& v, const double* target, double dt) {
+  const int n = world_->kin.n_dof;
+  turn_q_.assign(q, q + n);
+  turn_v_.clear();
+  std::vector<double> u(v), at(q, q + n);
+  auto advance = [&](const std::vector<double>& vel) {
+    for (int i = 0; i < n; ++i) {
+      at[i] += vel[i] * dt;
+      if (at[i] < o_.lower[i] || at[i] > o_.upper[i]) return false;
+    }
+    turn_q_.insert(turn_q_.end(), at.begin(), at.end());
+    return true;
+  };
+  if (!advance(u)) return false;  // the lead tick
+  const int steer = static_cast<int>(std::lround(kTurnSeconds / dt));
+  for (int t = 0; t < steer; ++t) {  // toward the target, each joint at its acceleration limit
+    for (int i = 0; i < n; ++i) {
+      const double a = o_.max_acceleration[i] * dt;
+      u[i] += std::clamp(target[i] - u[i], -a, a);
+    }
+    turn_v_.insert(turn_v_.end(), u.begin(), u.end());
+    if (!advance(u)) return false;
+  }
+  // then brake along the last command's line, as the braking velocity does, to rest
+  const double T0 = stop_time(u);
+  double f = 1.0;
+  std::vector<double> vel(n);
+  while (f > 0.0) {
+    const double T = f * T0;
+    f = T > dt ? f * (1.0 - dt / T) : 0.0;
+    for (int i = 0; i < n; ++i) vel[i] = f * u[i];
+    turn_v_.insert(turn_v_.end(), vel.begin(), vel.end());
+    if (!advance(vel)) return false;
+  }
+  return true;
+}
+
+bool ReactiveController::near_free(const double* key, const double* margin, ReactiveStep& out) {
+  const CollisionWorld& w = *world_;
+  const double needed = o_.padding + kContactTol + kDistanceSlack;
+  QueryScratch& s = thread_scratch(w);
+  pose_chunk<1>(w, s, key, 1);
+  PosedWorld pw(w, s, 1, 0);
+  if (o_.scope != kScopeSelf)
+    for (int m = 0; m < w.robot.size(); ++m) {
+      if (!w.has_world[m]) continue;
+      const double cutoff = margin[m] + needed;
+      ++out.n_distance;
+      const Nearest nr = pw.body_nearest(m, cutoff);
+      if (nr.pair >= 0 && nr.score <= cutoff) return false;
+    }
+  for (int p = 0; p < w.n_self(o_.scope); ++p) {
+    const BodyPair bp = w.self_pairs[p];
+    const double cutoff = margin[bp.a] + margin[bp.b] + needed;
+    const DistanceResult r = pw.pair_distance(o_.scope, p, cutoff);
+    if (r.status == DistanceStatus::kAbove) continue;
+    ++out.n_distance;
+    if (r.distance <= cutoff) return false;
+  }
+  return true;
+}
+
+double ReactiveController::turn_horizon(const double* q, double dt, double beat, ReactiveStep& out) {
+  const CollisionWorld& w = *world_;
+  const int n = w.kin.n_dof, B = w.robot.size();
+  const double H = o_.backup_horizon, slack = kWindowSlack * dt;
+  const int K = static_cast<int>(turn_q_.size() / n) - 1;  // configurations 0..K, the K-th at rest
+  auto Q = [&](int j) { return turn_q_.data() + static_cast<size_t>(j) * n; };
+  // travel_[j * B + m]: the most body m's points move along the path from q to configuration j
+  turn_travel_.assign(static_cast<size_t>(K + 1) * B, 0.0);
+  for (int j = 0; j < K; ++j) {
+    line_sweep(Q(j), Q(j + 1), sweep_);
+    for (int m = 0; m < B; ++m) turn_travel_[(j + 1) * B + m] = turn_travel_[j * B + m] + sweep_[m];
+  }
+  auto travel = [&](int j, int m) { return turn_travel_[static_cast<size_t>(j) * B + m]; };
+  auto spread = [&](int a, int b) {
+    double most = 0.0;
+    for (int m = 0; m < B; ++m) most = std::max(most, travel(b, m) - travel(a, m));
+    return most;
+  };
+  // pieces a..b of at most kChunkSweep of body travel; margin_: about configuration mid, offset_:
+  // mid's from q (bounded by the travel along the path)
+  auto piece = [&](int a, int b, int mid) {
+    margin_.resize(B);
+    offset_.resize(B);
+    for (int m = 0; m < B; ++m) {
+      margin_[m] = std::max(travel(b, m) - travel(mid, m), travel(mid, m) - travel(a, m));
+      offset_[m] = travel(mid, m);
+    }
+  };
+  zero_.assign(B, 0.0);
+  margin_.resize(B);
+  for (int m = 0; m < B; ++m) margin_[m] = travel(K, m);
+  double h = H;
+  if (window(q, margin_.data(), zero_.data(), 0.0, H) < H) {
+    int a = 0, budget = kTurnWindows;
+    h = 0.0;
+    while (a < K && h < H) {
+      int b = a + 1;
+      while (b < K && spread(a, b + 1) <= kChunkSweep) ++b;
+      const int mid = (a + b) / 2;
+      piece(a, b, mid);
+      if (budget-- == 0) break;
+      const double t0 = std::max(0.0, a * dt - slack), t1 = std::min(H, b * dt + slack);
+      const double got = window(Q(mid), margin_.data(), offset_.data(), t0, t1);
+      if (got < t1) {
+        h = std::max(h, got);
+        break;
+      }
+      h = b * dt;
+      a = b;
+    }
+    if (a >= K && h < H) {  // at rest at the path's end
+      for (int m = 0; m < B; ++m) offset_[m] = travel(K, m);
+      h = window(Q(K), zero_.data(), offset_.data(), std::max(0.0, K * dt - slack), H);
+    }
+  }
+  if (!(h > beat)) return -kInf;
+  // the whole path, statically and against self-collision (the moving obstacles as they are now):
+  // first as near q (the distances repulsion found there), then piece by piece by the distances
+  // posed at each piece's middle, a piece too near halved down to single ticks, each of which is a
+  // straight motion checked exactly
+  const double needed = o_.padding + kContactTol + kDistanceSlack;
+  {
+    double bound = kInf;
+    if (o_.scope != kScopeSelf)
+      for (int m = 0; m < B; ++m)
+        if (w.has_world[m]) bound = std::min(bound, body_distance_[m] - travel(K, m));
+    for (int p = 0; p < w.n_self(o_.scope); ++p) {
+      const BodyPair bp = w.self_pairs[p];
+      bound = std::min(bound, self_distance_[p] - travel(K, bp.a) - travel(K, bp.b));
+    }
+    if (bound > needed) return h;
+  }
+  int budget = kTurnStaticChecks;
+  int a = 0;
+  checker_.set_horizon(0.0);
+  while (a < K) {
+    int b = a + 1;
+    while (b < K && spread(a, b + 1) <= kChunkSweep) ++b;
+    pieces_.assign(1, {a, b});
+    while (!pieces_.empty()) {
+      const auto [lo, hi] = pieces_.back();
+      pieces_.pop_back();
+      if (budget-- == 0) return -kInf;
+      if (hi - lo == 1) {
+        const SegmentResult r = checker_.check(Q(lo), Q(hi));
+        out.n_boolean += r.n_boolean;
+        out.n_distance += r.n_distance;
+        if (!r.free) return -kInf;
+        continue;
+      }
+      const int mid = (lo + hi) / 2;
+      piece(lo, hi, mid);
+      if (near_free(Q(mid), margin_.data(), out)) continue;
+      pieces_.push_back({lo, mid});
+      pieces_.push_back({mid, hi});
+    }
+    a = b;
+  }
+  return h;
+}
+
 double ReactiveController::retreat_horizon(double t, double dt, double until) {
   const int B = world_->robot.size();
   const double slack = kWindowSlack * dt;
@@ -692,6 +913,8 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
     pose_chunk<1>(w, posed_q_, q, 1);
     posed_key_ = q;
   }
+  turn_options_.clear();
+  bool aimed = false;  // the turns' targets are found when a candidate first needs them
   damp();
   double desired_speed = 0.0;
   for (int i = 0; i < n; ++i) {
@@ -720,8 +943,8 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
   options_.clear();
   double best = -kInf;  // the longest of them
   const double enough = kEnoughHorizon * H;
-  auto consider = [&](double blend, Backup k, const Dash& d, double h) {
-    if (h > -kInf) options_.push_back({blend, k, d, h});
+  auto consider = [&](double blend, Backup k, const Dash& d, double h, int turn = -1) {
+    if (h > -kInf) options_.push_back({blend, k, d, h, turn});
     best = std::max(best, h);
   };
   candidate_.resize(n);
@@ -760,6 +983,28 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
         break;
       }
       consider(blend, Backup::kRetreat, Dash{}, r);
+      // the turns, after the desired step and after braking (each a walk along its path)
+      if ((blend == 1.0 || blend == 0.0) && !aimed) {
+        aimed = true;
+        QueryScratch& s = thread_scratch(w);
+        pose_chunk<1>(w, s, q, 1);
+        PosedWorld pw(w, s, 1, 0);
+        turn_targets(pw);
+      }
+      if (blend == 1.0 || blend == 0.0)
+        for (const std::vector<double>& target : turn_targets_) {
+          if (!turn_path(q, candidate_, target.data(), dt)) continue;
+          const double beat = best >= enough ? std::nextafter(H, 0.0) : std::min(best, enough);
+          const double t = turn_horizon(q, dt, beat, out);
+          if (t >= H) {
+            found = true, kind = Backup::kTurn, out.horizon = t;
+            committed_turn_ = turn_v_;
+            break;
+          }
+          if (t > -kInf) turn_options_.push_back(turn_v_);
+          consider(blend, Backup::kTurn, Dash{}, t, t > -kInf ? static_cast<int>(turn_options_.size()) - 1 : -1);
+        }
+      if (found) break;
       // lazily: a blend with a backup certified for `enough` is the one the evading step takes, so
       // the smaller blends are not tried
       if (best >= enough) break;
@@ -768,6 +1013,7 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
   if (found && backup) {
     committed_ = {true, kind, false, clock_ + out.horizon, chosen_dash, 1.0, chosen_dash.cruise};
     if (kind == Backup::kDash) dash_dir_ = candidate_;
+    committed_turn_at_ = 0;  // kTurn: committed_turn_ holds its commands
   } else if (backup) {
     // evading: the step, or the committed backup's tail, certified longest; the tail keeps its
     // certificate (its motion is the backup of its kind from here, or the record's replay)
@@ -799,17 +1045,22 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
       } else if (keep_tail && chosen == Backup::kDash) {  // the dash's next command
         committed_.f = committed_.dash.next(committed_.f, committed_.left, dt);
         for (int i = 0; i < n; ++i) candidate_[i] = committed_.f * dash_dir_[i];
+      } else if (keep_tail && chosen == Backup::kTurn) {  // the turn's next command (at rest after it)
+        const size_t at = committed_turn_at_ * n;
+        for (int i = 0; i < n; ++i) candidate_[i] = at + n <= committed_turn_.size() ? committed_turn_[at + i] : 0.0;
+        ++committed_turn_at_;
       } else {
         for (int i = 0; i < n; ++i) candidate_[i] = braking_[i] + blend * (desired_[i] - braking_[i]);
       }
       bool at_rest = true;
       for (int i = 0; i < n; ++i) at_rest = at_rest && candidate_[i] == 0.0;
-      if (keep_tail && chosen == Backup::kDash) {
+      if (keep_tail && (chosen == Backup::kDash || chosen == Backup::kTurn)) {
         committed_.popping = false;
       } else {
         committed_ = {true, chosen, chosen == Backup::kRetreat && blend == 0.0 && (pop || at_rest),
                       clock_ + out.horizon, chosen_d, 1.0, chosen_d.cruise};
         if (chosen == Backup::kDash) dash_dir_ = candidate_;
+        if (chosen == Backup::kTurn) committed_turn_ = turn_options_[pick->turn], committed_turn_at_ = 0;
       }
     }
   }
@@ -819,6 +1070,7 @@ ReactiveStep ReactiveController::step(const double* q, double dt) {
     out.status = ReactiveStatus::kBlocked;
     committed_.valid = false;
   }
+  out.backup = backup && committed_.valid ? static_cast<int32_t>(committed_.kind) : -1;
   out.velocity = candidate_;
   out.q.resize(n);
   if (popped) {

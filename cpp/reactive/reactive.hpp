@@ -26,16 +26,20 @@
 // obstacle's forward-reachable set (reach.hpp, reach_certifier.hpp). Backups: hold (brake along the
 // step's line at the acceleration limits, then rest), dash (speed up along the step's line at the
 // acceleration limits for a while, then brake: out of the way along the field's direction; its
-// whole line certified by the exact segment check) and retreat (brake, then replay the record of
-// certified motion backwards toward the haven it started from, record.hpp, then rest there). The
+// whole line certified by the exact segment check), retreat (brake, then replay the record of
+// certified motion backwards toward the haven it started from, record.hpp, then rest there) and
+// turn (steer, at the acceleration limits, toward a velocity that takes the robot body nearest a
+// moving obstacle out of that obstacle's line or away from it, keep it, then brake: the one backup
+// that leaves the step's line; certified piece by piece, each piece's sweep bound by its posed
+// distances or, tick by tick, by the exact segment check). The
 // step and its stop are certified free of the static obstacles and of self-collision by the exact
 // segment check; the record is made of such steps. Candidates, first kept wins: the desired
-// velocity, blends of it with the braking velocity, braking alone, each with hold, the dashes and
-// the retreat; the candidates after the first with a backup certified for half the horizon are not
-// tried (an evading step would take that one). When none keeps a backup for the whole horizon the
-// arm evades (kEvading): the first candidate and backup certified for min(the longest available,
-// half the horizon), else the tail of the backup it is committed to, which keeps the certificate it
-// was given.
+// velocity, blends of it with the braking velocity, braking alone, each with hold, the dashes, the
+// retreat and the turns; the candidates after the first with a backup certified for half the
+// horizon are not tried (an evading step would take that one). When none keeps a backup for the
+// whole horizon the arm evades (kEvading): the first candidate and backup certified for min(the
+// longest available, half the horizon), else the tail of the backup it is committed to, which
+// keeps the certificate it was given.
 // Rule kStop (the rule before it): a step is taken if its motion and the stop after it are free
 // against every obstacle grown by its speed bound times (dt + T), T the stop time; if none is, the
 // arm is commanded to rest (kBlocked), the one case where the acceleration limit gives way.
@@ -111,6 +115,8 @@ struct ReactiveStep {
   double separation = std::numeric_limits<double>::infinity();  // [m] to the nearest moving obstacle
   double protective_distance = 0.0;  // [m] ISO/TS 15066 protective separation distance of the command
   double speed_scale = 1.0;          // the factor separation monitoring kept of the desired velocity
+  int32_t backup = -1;  // the backup the arm is committed to after the step (kBackup): 0 hold,
+                        // 1 retreat, 2 dash, 3 turn; -1 none
   int64_t n_boolean = 0, n_distance = 0;
 };
 
@@ -160,7 +166,8 @@ class ReactiveController {
   // The backups (rule kBackup). A candidate velocity v is commanded for one tick from q (lead 1), or
   // not (lead 0: the arm brakes from its last command v), then the arm brakes along v's line.
   // kDash: along v's line, speeding up at the acceleration limits for a while, then braking to rest.
-  enum class Backup : int32_t { kHold, kRetreat, kDash };
+  // kTurn: steer toward a velocity out of the nearest moving obstacle's way, keep it, then brake.
+  enum class Backup : int32_t { kHold, kRetreat, kDash, kTurn };
   // [s] how long the backup after such a tick stays certified (up to backup_horizon).
   double backup_horizon(const double* q, const std::vector<double>& v, double dt, int lead, Backup kind);
   // A dash after a lead tick at v: the command is f v, f = 1 in the lead tick, then for `cruise`
@@ -184,6 +191,21 @@ class ReactiveController {
   // and of self-collision (checked only when the horizon beats `beat`; else -inf is returned)?
   double dash_horizon(const double* q, const std::vector<double>& v, double dt, const Dash& d, double beat,
                       ReactiveStep& out);
+  // The target velocities of the turns from q (posed in pw): per escape direction e of the robot body
+  // nearest a moving obstacle (the witness direction from the obstacle, and its part across the
+  // obstacle's estimated velocity), J^T e scaled to the velocity limits; into turn_targets_.
+  void turn_targets(PosedWorld& pw);
+  // The turn after a lead tick at v from q toward `target`: the configurations from q (turn_q_, one
+  // per tick, q first; at rest at the last) and the commands after the lead tick (turn_v_); false
+  // when it leaves the position limits.
+  bool turn_path(const double* q, const std::vector<double>& v, const double* target, double dt);
+  // [s] how long the turn in turn_q_ stays clear of the reachable sets (up to backup_horizon), and
+  // is its whole path free of the obstacles as they are now and of self-collision (checked only
+  // when the horizon beats `beat`; else -inf is returned)?
+  double turn_horizon(const double* q, double dt, double beat, ReactiveStep& out);
+  // Is every configuration within margin[m] (per robot body [m]) of `key` free of the obstacles as
+  // they are now and of self-collision, by the distances posed at key?
+  bool near_free(const double* key, const double* margin, ReactiveStep& out);
   // [s] how long replaying the record backwards from its end, starting t seconds from now, stays
   // certified (up to `until`).
   double retreat_horizon(double t, double dt, double until);
@@ -246,9 +268,16 @@ class ReactiveController {
     Backup kind;
     Dash dash;
     double horizon;
+    int turn = -1;  // kTurn: its commands in turn_options_
   };
   std::vector<Option> options_;  // an evading step's candidates
   std::vector<double> dash_dir_, dash_at_, dash_unit_, margin_;  // the committed dash's line (its lead velocity)
+  // The turns: their target velocities this tick, the one being certified (configurations, commands
+  // after the lead tick, per-body travel along it from q), the commands of those an evading step may
+  // take, and the committed one's commands with the index of the next.
+  std::vector<std::vector<double>> turn_targets_, turn_options_;
+  std::vector<double> turn_q_, turn_v_, turn_travel_, committed_turn_;
+  size_t committed_turn_at_ = 0;
   double clock_ = 0.0;  // [s] the sum of the steps' dt
   uint64_t record_layout_ = 0;
   std::vector<double> stop_, sweep_, offset_, zero_, popped_;

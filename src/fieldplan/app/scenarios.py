@@ -207,7 +207,7 @@ def scenarios() -> list[Scenario]:
     out.append(Scenario(
         "ball coming",
         "a 6 cm ball flying at the arm from the front at 0.32 m/s over the table and keeping its line:"
-        " the arm backs away, slips past it and goes on to the goal",
+        " the arm rises out of its way, lets it pass below and goes on to the goal",
         (MovingObstacle("ball", Sphere(0.06), (0.95, 0.0, 0.14), (-0.3, 0.1, 0.0), max_speed=1.0,
                         max_acceleration=1.0),),
         dt=0.002))

@@ -60,6 +60,8 @@ class ReactiveStatus(enum.Enum):
 # Each status a native step returns is the member of the same name (ESCAPING is Python's own: the
 # controller follows a planned path); a core status without one fails at import.
 _STATUS = {status.name: ReactiveStatus[status.name] for status in _core.ReactiveStatus}
+#: The core's backup kinds (ReactiveStep::backup, cpp/reactive/reactive.hpp) by name.
+_BACKUPS = {0: "hold", 1: "retreat", 2: "dash", 3: "turn"}
 
 #: The core's default options (cpp/reactive/reactive.hpp): the defaults of :class:`ReactiveController`.
 _NATIVE_DEFAULTS = native_defaults(_core.ReactiveOptions)
@@ -85,7 +87,9 @@ class ReactiveStep:
     free this long against every moving obstacle's reachable set. ``separation`` [m]: to the nearest
     moving obstacle (inf: none within 2 m); ``protective_distance`` [m]: the ISO/TS 15066
     protective separation distance of the command; ``speed_scale``: the fraction of the desired
-    velocity separation monitoring kept (rule ``"backup"``; 1 otherwise).
+    velocity separation monitoring kept (rule ``"backup"``; 1 otherwise). ``backup`` (rule
+    ``"backup"``): the backup the arm is committed to after the step, ``"hold"``, ``"dash"``,
+    ``"retreat"`` or ``"turn"`` (None: none, or another rule).
     """
 
     q: np.ndarray
@@ -104,6 +108,7 @@ class ReactiveStep:
     separation: float
     protective_distance: float
     speed_scale: float
+    backup: str | None = None
 
 
 class ReactiveController:
@@ -310,7 +315,7 @@ class ReactiveController:
             nearest_pair=checker.pair_name(pair) if pair >= 0 else None, distance=raw[5],
             position_error=raw[6], orientation_error=raw[7], joint_error=raw[8], blend=raw[9],
             n_boolean=raw[10], n_distance=raw[11], horizon=raw[12], separation=raw[13],
-            protective_distance=raw[14], speed_scale=raw[15])
+            protective_distance=raw[14], speed_scale=raw[15], backup=_BACKUPS.get(raw[16]))
 
     def _follow(self, raw) -> ReactiveStatus:
         """Advance along the escape path: the next waypoint once this one is reached."""

@@ -26,8 +26,8 @@ from .progress import Progress
 #: defaults are None so that giving one to the other kind of demo is a usage error.
 _PLAN_DEMO_ONLY = ("seed", "time_limit", "grid")
 _MOVING_DEMO_ONLY = ("scenario", "duration")
-#: The ``demo --moving`` scenario by default: a ball keeps coming at the arm, which backs away, slips
-#: past it and reaches the goal.
+#: The ``demo --moving`` scenario by default: a ball keeps coming at the arm, which rises out of its
+#: way, lets it pass below and reaches the goal.
 DEFAULT_SCENARIO = "ball coming"
 
 

@@ -80,11 +80,14 @@ class BodySet {
     const int32_t k = bodies[static_cast<size_t>(b)].mesh;
     return k < 0 ? nullptr : meshes[static_cast<size_t>(k)].get();
   }
+  // The triangle mesh of body b, which must be a mesh body (mesh >= 0).
+  const TriangleMesh& mesh(int b) const {
+    return *meshes[static_cast<size_t>(bodies[static_cast<size_t>(b)].mesh)];
+  }
 
-  // The convex pieces of body b (one body each, in b's frame), nullptr for none.
-  const BodySet* pieces_of(int b) const {
-    const int32_t k = bodies[static_cast<size_t>(b)].pieces;
-    return k < 0 ? nullptr : piece_sets[static_cast<size_t>(k)].get();
+  // The convex pieces of body b (one body each, in b's frame); b must have pieces (pieces >= 0).
+  const BodySet& pieces_of(int b) const {
+    return *piece_sets[static_cast<size_t>(bodies[static_cast<size_t>(b)].pieces)];
   }
 
   int size() const { return static_cast<int>(bodies.size()); }

@@ -23,7 +23,7 @@ inline bool intersect(const PosedBody& A, const PosedBody& B, double margin, Pai
   if (has_pieces(A) || has_pieces(B)) {
     const bool split_a = has_pieces(A);
     const PosedBody& W = split_a ? A : B;
-    const BodySet& P = *W.set->pieces_of(W.index);
+    const BodySet& P = W.set->pieces_of(W.index);
     for (int p = 0; p < P.size(); ++p) {
       const PosedBody piece{&P, p, W.pose, -1};
       if (split_a ? intersect(piece, B, margin, m) : intersect(A, piece, margin, m)) return true;
@@ -44,7 +44,7 @@ inline DistanceResult distance(const PosedBody& A, const PosedBody& B, bool sign
   if (has_pieces(A) || has_pieces(B)) {
     const bool split_a = has_pieces(A);
     const PosedBody& W = split_a ? A : B;
-    const BodySet& P = *W.set->pieces_of(W.index);
+    const BodySet& P = W.set->pieces_of(W.index);
     DistanceResult best{DistanceStatus::kAbove, std::numeric_limits<double>::infinity(), {}, {}};
     for (int p = 0; p < P.size(); ++p) {
       const PosedBody piece{&P, p, W.pose, -1};

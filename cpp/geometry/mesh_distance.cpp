@@ -218,7 +218,7 @@ struct MeshPair {
   double rot[9], abs_r[9];  // its rotation (row-major) and |rotation| + slack
 
   MeshPair(const PosedBody& A, const PosedBody& B)
-      : a(*A.set->mesh_of(A.index)), b(*B.set->mesh_of(B.index)) {
+      : a(A.set->mesh(A.index)), b(B.set->mesh(B.index)) {
     const Pose& TA = *A.pose;
     const Pose& TB = *B.pose;
     for (int i = 0; i < 3; ++i)
@@ -324,8 +324,8 @@ double triangles_gap(const Vec3 (&a)[3], const Vec3 (&b)[3], double stop) {
 // Is one mesh wholly inside the other, solid one? Called once no triangles touch: then a single
 // vertex of each (one a face uses) tells.
 bool mesh_inside_mesh(const PosedBody& A, const PosedBody& B) {
-  const TriangleMesh& a = *A.set->mesh_of(A.index);
-  const TriangleMesh& b = *B.set->mesh_of(B.index);
+  const TriangleMesh& a = A.set->mesh(A.index);
+  const TriangleMesh& b = B.set->mesh(B.index);
   auto in = [](const TriangleMesh& outer, const Pose& To, const TriangleMesh& inner, const Pose& Ti) {
     if (!outer.solid()) return false;
     const Vec3 w = Ti.apply(inner.vertices()[static_cast<size_t>(inner.faces()[0][0])]);
@@ -476,7 +476,7 @@ DistanceResult mesh_mesh_distance(const PosedBody& A, const PosedBody& B, bool s
 }
 
 bool mesh_intersect(const PosedBody& A, const PosedBody& M, double margin, PairScratch& m) {
-  const TriangleMesh& mesh = *M.set->mesh_of(M.index);
+  const TriangleMesh& mesh = M.set->mesh(M.index);
   const Pose& T = *M.pose;
   const LocalBox box(A, T);
   const double thr = margin + kContactTol + kBoundSlack;
@@ -496,7 +496,7 @@ bool mesh_intersect(const PosedBody& A, const PosedBody& M, double margin, PairS
 }
 
 DistanceResult mesh_distance(const PosedBody& A, const PosedBody& M, bool signed_distance, double cutoff, PairScratch& m) {
-  const TriangleMesh& mesh = *M.set->mesh_of(M.index);
+  const TriangleMesh& mesh = M.set->mesh(M.index);
   const Pose& T = *M.pose;
   DistanceResult r = surface_distance(A, mesh, T, signed_distance, cutoff, m);
   if (r.status == DistanceStatus::kOverlap || !mesh.solid() || !mesh.contains(local_point(A, T))) return r;

@@ -612,9 +612,9 @@ void ReactiveController::turn_targets(PosedWorld& pw) {
     if (norm(across) >= kTurnAcross) dirs[count++] = (1.0 / norm(across)) * across;
   }
   dirs[count++] = away;
-  for (int c = 0; c < count; ++c) {
+  for (int d = 0; d < count; ++d) {
     std::vector<double> g(n, 0.0);
-    add_jacobian_transpose(k, pw, w.body_link[m], best.pa, dirs[c], 1.0, g.data());
+    add_jacobian_transpose(k, pw, w.body_link[m], best.pa, dirs[d], 1.0, g.data());
     double scale = kInf;
     for (int i = 0; i < n; ++i) {
       if (!o_.movable[i]) g[i] = 0.0;

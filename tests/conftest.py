@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import trimesh
 
 from fieldplan.collision.checker import CollisionChecker
 from fieldplan.geometry.scene import Box, PointCloud, Scene
@@ -105,3 +106,33 @@ def cloud_scene(n: int, seed: int = 0) -> Scene:
     scene.add("wall_pts", PointCloud(wall, 0.02), position=(0.55, 0.0, 0.0), quaternion=(0, 0, 0.38268343, 0.92387953))
     scene.add("far_pts", PointCloud(rng.uniform(-1, 1, (50, 3)) + (9.0, 0, 0), 0.05))
     return scene
+
+
+def boxes(*specs) -> trimesh.Trimesh:
+    """One mesh of disjoint boxes, each (centre (3,), size (3,)) [m]."""
+    parts = []
+    for centre, size in specs:
+        b = trimesh.creation.box(size)
+        b.apply_translation(centre)
+        parts.append(b)
+    return trimesh.util.concatenate(parts)
+
+
+def gripper_urdf(tmp_path: Path, second: bool = False) -> Path:
+    """A one-joint arm whose 'gripper' link is one STL of a palm and two fingers 11 cm apart (three
+    disjoint boxes: a closed mesh whose hull fills the gap, 3.9 times its volume); with `second`, a
+    fixed 'jaw' link of the same mesh turned half a turn about z, facing it: one of its fingers
+    reaches into the gap."""
+    palm = ((0.3, 0.0, 0.0), (0.02, 0.13, 0.02))
+    fingers = [((0.387, y, 0.0), (0.15, 0.01, 0.02)) for y in (-0.06, 0.06)]  # 2 mm from the palm
+    boxes(palm, *fingers).export(tmp_path / "gripper.stl")
+    jaw = ('<link name="jaw"><collision><geometry><mesh filename="gripper.stl"/></geometry></collision></link>'
+           '<joint name="f" type="fixed"><parent link="base"/><child link="jaw"/>'
+           '<origin xyz="0.862 0.03 0" rpy="0 0 3.14159265358979"/></joint>') if second else ""
+    urdf = tmp_path / "gripper.urdf"
+    urdf.write_text(
+        '<robot name="g"><link name="base"/>'
+        '<link name="gripper"><collision><geometry><mesh filename="gripper.stl"/></geometry></collision></link>'
+        '<joint name="j" type="revolute"><parent link="base"/><child link="gripper"/><axis xyz="0 0 1"/>'
+        f'<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>{jaw}</robot>')
+    return urdf

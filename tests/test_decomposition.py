@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-from conftest import need
+from conftest import gripper_urdf, need
 
 from fieldplan import Box, Scene
 from fieldplan.collision import CollisionChecker
@@ -35,24 +35,6 @@ NEAR_CONTACT = 1e-6  # [m]
 @pytest.fixture(autouse=True)
 def cache_in_tmp(tmp_path, monkeypatch):
     monkeypatch.setenv("FIELDPLAN_CACHE_DIR", str(tmp_path / "cache"))
-
-
-def gripper_urdf(tmp_path):
-    """A one-joint arm whose 'gripper' link is one STL of a palm and two fingers 11 cm apart."""
-    parts = []
-    for centre, size in (((0.3, 0.0, 0.0), (0.02, 0.13, 0.02)), ((0.387, -0.06, 0.0), (0.15, 0.01, 0.02)),
-                         ((0.387, 0.06, 0.0), (0.15, 0.01, 0.02))):
-        b = trimesh.creation.box(size)
-        b.apply_translation(centre)
-        parts.append(b)
-    trimesh.util.concatenate(parts).export(tmp_path / "gripper.stl")
-    urdf = tmp_path / "gripper.urdf"
-    urdf.write_text(
-        '<robot name="g"><link name="base"/>'
-        '<link name="gripper"><collision><geometry><mesh filename="gripper.stl"/></geometry></collision></link>'
-        '<joint name="j" type="revolute"><parent link="base"/><child link="gripper"/><axis xyz="0 0 1"/>'
-        '<limit lower="-3" upper="3" effort="1" velocity="1"/></joint></robot>')
-    return urdf
 
 
 def decomposed(urdf, **kw) -> CollisionChecker:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-from conftest import need
+from conftest import gripper_urdf, need
 
 from fieldplan import Scene, TriangleMesh, _core
 from fieldplan.collision import CollisionChecker
@@ -138,32 +138,6 @@ def test_mesh_inside_closed_mesh_collides_where_coal_sees_no_contact():
             assert _core.intersect(sa, 0, Ta, sb, 0, Tb, 0.0) == (expected < 0)
             assert _core.intersect(sa, 0, Ta, sb, 0, Tb, -0.1) == (expected < -0.1)
             assert np.linalg.norm(pa - pb) == pytest.approx(abs(expected), abs=1e-9)
-
-
-def gripper_urdf(tmp_path, second=False):
-    """A one-joint arm whose 'gripper' link is one STL of a palm and two fingers 11 cm apart; with
-    `second`, a fixed 'jaw' link of the same mesh turned half a turn about z, facing it: one of its fingers reaches into the gap."""
-    def boxes(specs):
-        parts = []
-        for centre, size in specs:
-            b = trimesh.creation.box(size)
-            b.apply_translation(centre)
-            parts.append(b)
-        return trimesh.util.concatenate(parts)
-
-    palm = ((0.3, 0.0, 0.0), (0.02, 0.13, 0.02))
-    fingers = [((0.387, y, 0.0), (0.15, 0.01, 0.02)) for y in (-0.06, 0.06)]
-    boxes([palm, *fingers]).export(tmp_path / "gripper.stl")
-    jaw = ('<link name="jaw"><collision><geometry><mesh filename="gripper.stl"/></geometry></collision></link>'
-           '<joint name="f" type="fixed"><parent link="base"/><child link="jaw"/>'
-           '<origin xyz="0.862 0.03 0" rpy="0 0 3.14159265358979"/></joint>') if second else ""
-    urdf = tmp_path / "gripper.urdf"
-    urdf.write_text(
-        '<robot name="g"><link name="base"/>'
-        '<link name="gripper"><collision><geometry><mesh filename="gripper.stl"/></geometry></collision></link>'
-        '<joint name="j" type="revolute"><parent link="base"/><child link="gripper"/><axis xyz="0 0 1"/>'
-        f'<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>{jaw}</robot>')
-    return urdf
 
 
 def link_mesh(checker, name) -> TriangleMesh:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-from conftest import erd_path, need
+from conftest import boxes, erd_path, gripper_urdf, need
 
 from fieldplan import ConvexMesh, PlanStatus, Scene, TriangleMesh, plan
 from fieldplan.collision import CollisionChecker
@@ -33,16 +33,6 @@ DIST_TOL = 1e-6  # [m]
 
 
 # ----------------------------------------------------------------- meshes
-
-
-def boxes(*specs) -> trimesh.Trimesh:
-    """One mesh of disjoint boxes, each (centre (3,), size (3,))."""
-    parts = []
-    for centre, size in specs:
-        b = trimesh.creation.box(size)
-        b.apply_translation(centre)
-        parts.append(b)
-    return trimesh.util.concatenate(parts)
 
 
 def shelf() -> trimesh.Trimesh:
@@ -403,21 +393,6 @@ def test_reactive_controller_passes_through_a_ring_and_follows_it_moving():
 
 
 # ----------------------------------------------------------------- non-convex links
-
-
-def gripper_urdf(tmp_path):
-    """A one-joint arm whose 'gripper' link is one STL of a palm and two fingers 11 cm apart
-    (three disjoint boxes: a closed mesh whose hull fills the gap, 3.9 times its volume)."""
-    palm = ((0.0, 0.0, 0.0), (0.02, 0.13, 0.02))
-    fingers = [((0.087, y, 0.0), (0.15, 0.01, 0.02)) for y in (-0.06, 0.06)]  # 2 mm from the palm
-    boxes(*[(np.add(c, (0.3, 0.0, 0.0)), s) for c, s in (palm, *fingers)]).export(tmp_path / "gripper.stl")
-    urdf = tmp_path / "gripper.urdf"
-    urdf.write_text(
-        '<robot name="g"><link name="base"/>'
-        '<link name="gripper"><collision><geometry><mesh filename="gripper.stl"/></geometry></collision></link>'
-        '<joint name="j" type="revolute"><parent link="base"/><child link="gripper"/><axis xyz="0 0 1"/>'
-        '<limit lower="-3" upper="3" effort="1" velocity="1"/></joint></robot>')
-    return urdf
 
 
 def test_link_as_triangles_matches_coal_and_frees_the_gap(tmp_path):

@@ -54,6 +54,28 @@ constexpr int kTurnStaticChecks = 96;
 // ahead or behind, and the side to step to is ill-defined).
 constexpr double kTurnAcross = 0.05;
 
+// The horizon [s], up to H, a backup of `ticks` ticks of dt [s] is certified for against the
+// reachable sets, piece by piece in time order: `piece_end(a)` is the last tick of the piece from
+// tick a, `check(a, b, t0, t1)` the time [s] the window over ticks a..b (times t0..t1) certifies up
+// to; after at most `budget` pieces the backup counts as certified as far as it got. Once all are
+// certified, `rest(t0)` certifies the backup at rest at its end from t0 to H.
+template <class PieceEnd, class Check, class Rest>
+double piecewise_horizon(int ticks, int budget, double dt, double H, PieceEnd piece_end, Check check, Rest rest) {
+  const double slack = kWindowSlack * dt;
+  double h = 0.0;
+  int a = 0;
+  while (a < ticks && h < H) {
+    const int b = piece_end(a);
+    if (budget-- == 0) return h;
+    const double t0 = std::max(0.0, a * dt - slack), t1 = std::min(H, b * dt + slack);
+    const double got = check(a, b, t0, t1);
+    if (got < t1) return std::max(h, got);
+    h = b * dt;
+    a = b;
+  }
+  return h < H ? rest(std::max(0.0, ticks * dt - slack)) : h;
+}
+
 void expect_joints(const std::vector<double>& v, int n, const char* what) {
   if (static_cast<int>(v.size()) != n) throw std::invalid_argument(std::string(what) + " must have n_dof values");
 }
@@ -523,7 +545,7 @@ double ReactiveController::dash_horizon(const double* q, const std::vector<doubl
                                         double beat, ReactiveStep& out) {
   const CollisionWorld& w = *world_;
   const int n = w.kin.n_dof, B = w.robot.size();
-  const double H = o_.backup_horizon, slack = kWindowSlack * dt;
+  const double H = o_.backup_horizon;
   if (!(d.A > 0.0)) return -kInf;
   const int ticks = dash_path(d, dt);
   const double far = dash_at_[ticks];
@@ -544,28 +566,22 @@ double ReactiveController::dash_horizon(const double* q, const std::vector<doubl
   for (int m = 0; m < B; ++m) margin_[m] = far * dash_unit_[m];
   if (window(q, margin_.data(), zero_.data(), 0.0, H) < H) {
     // pieces of the line along which no body point moves farther than kChunkSweep, in time order
-    int a = 0, budget = kDashWindows;
-    h = 0.0;
-    while (a < ticks && h < H) {
+    auto piece_end = [&](int a) {
       int b = a + 1;
       while (b < ticks && (dash_at_[b + 1] - dash_at_[a]) * most <= kChunkSweep) ++b;
+      return b;
+    };
+    auto check = [&](int a, int b, double t0, double t1) {
       const double mid = 0.5 * (dash_at_[a] + dash_at_[b]), half = 0.5 * (dash_at_[b] - dash_at_[a]);
       for (int i = 0; i < n; ++i) key[i] = q[i] + mid * v[i];
       for (int m = 0; m < B; ++m) margin_[m] = half * dash_unit_[m], offset_[m] = mid * dash_unit_[m];
-      if (budget-- == 0) break;
-      const double t0 = std::max(0.0, a * dt - slack), t1 = std::min(H, b * dt + slack);
-      const double got = window(key.data(), margin_.data(), offset_.data(), t0, t1);
-      if (got < t1) {
-        h = std::max(h, got);
-        break;
-      }
-      h = b * dt;
-      a = b;
-    }
-    if (a >= ticks && h < H) {  // at rest at the line's end
+      return window(key.data(), margin_.data(), offset_.data(), t0, t1);
+    };
+    auto rest = [&](double t0) {  // at rest at the line's end
       for (int m = 0; m < B; ++m) offset_[m] = far * dash_unit_[m];
-      h = window(end_.data(), zero_.data(), offset_.data(), std::max(0.0, ticks * dt - slack), H);
-    }
+      return window(end_.data(), zero_.data(), offset_.data(), t0, H);
+    };
+    h = piecewise_horizon(ticks, kDashWindows, dt, H, piece_end, check, rest);
   }
   if (!(h > beat)) return -kInf;
   // the whole line, statically and against self-collision (the moving obstacles as they are now)
@@ -691,7 +707,7 @@ bool ReactiveController::near_free(const double* key, const double* margin, Reac
 double ReactiveController::turn_horizon(const double* q, double dt, double beat, ReactiveStep& out) {
   const CollisionWorld& w = *world_;
   const int n = w.kin.n_dof, B = w.robot.size();
-  const double H = o_.backup_horizon, slack = kWindowSlack * dt;
+  const double H = o_.backup_horizon;
   const int K = static_cast<int>(turn_q_.size() / n) - 1;  // configurations 0..K, the K-th at rest
   auto Q = [&](int j) { return turn_q_.data() + static_cast<size_t>(j) * n; };
   // travel_[j * B + m]: the most body m's points move along the path from q to configuration j
@@ -721,27 +737,21 @@ double ReactiveController::turn_horizon(const double* q, double dt, double beat,
   for (int m = 0; m < B; ++m) margin_[m] = travel(K, m);
   double h = H;
   if (window(q, margin_.data(), zero_.data(), 0.0, H) < H) {
-    int a = 0, budget = kTurnWindows;
-    h = 0.0;
-    while (a < K && h < H) {
+    auto piece_end = [&](int a) {
       int b = a + 1;
       while (b < K && spread(a, b + 1) <= kChunkSweep) ++b;
+      return b;
+    };
+    auto check = [&](int a, int b, double t0, double t1) {
       const int mid = (a + b) / 2;
       piece(a, b, mid);
-      if (budget-- == 0) break;
-      const double t0 = std::max(0.0, a * dt - slack), t1 = std::min(H, b * dt + slack);
-      const double got = window(Q(mid), margin_.data(), offset_.data(), t0, t1);
-      if (got < t1) {
-        h = std::max(h, got);
-        break;
-      }
-      h = b * dt;
-      a = b;
-    }
-    if (a >= K && h < H) {  // at rest at the path's end
+      return window(Q(mid), margin_.data(), offset_.data(), t0, t1);
+    };
+    auto rest = [&](double t0) {  // at rest at the path's end
       for (int m = 0; m < B; ++m) offset_[m] = travel(K, m);
-      h = window(Q(K), zero_.data(), offset_.data(), std::max(0.0, K * dt - slack), H);
-    }
+      return window(Q(K), zero_.data(), offset_.data(), t0, H);
+    };
+    h = piecewise_horizon(K, kTurnWindows, dt, H, piece_end, check, rest);
   }
   if (!(h > beat)) return -kInf;
   // the whole path, statically and against self-collision (the moving obstacles as they are now):

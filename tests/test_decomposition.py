@@ -77,26 +77,40 @@ def test_pieces_cover_the_mesh_and_free_the_gap(tmp_path):
     assert 0.04 - 1e-3 < d.distance <= triangles.distance([0.0]).distance + 1e-6
 
 
-def test_pieces_match_coal_with_the_same_pieces(tmp_path):
+def coal_hulls(pieces):
+    """coal.Convex hulls of convex pieces, each (V, 3) [m]."""
     import coal
 
-    checker = decomposed(gripper_urdf(tmp_path))
-    pieces = checker.link_pieces["gripper"]
     shapes = []
     for piece in pieces:
         v = coal.StdVec_Vec3s()
         for x in piece:
             v.append(np.ascontiguousarray(x))
         shapes.append(coal.Convex.convexHull(v, False, ""))
+    return shapes
+
+
+def gripper_and_block(seed: int, n: int):
+    """n seeded (joint angle (1,) [rad], block position (3,) [m]) pairs, the block drawn around the
+    gripper's fingers."""
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        q = rng.uniform(-0.5, 0.5, 1)
+        yield q, np.array((rng.uniform(0.25, 0.5), rng.uniform(-0.1, 0.1), rng.uniform(-0.03, 0.03)))
+
+
+def test_pieces_match_coal_with_the_same_pieces(tmp_path):
+    import coal
+
+    checker = decomposed(gripper_urdf(tmp_path))
+    pieces = checker.link_pieces["gripper"]
+    shapes = coal_hulls(pieces)
     scene = Scene()
     scene.add("block", Box((0.03, 0.03, 0.03)), position=(0.40, 0.0, 0.0))
     checker.set_scene(scene)
     box = coal.Box(0.03, 0.03, 0.03)
-    rng = np.random.default_rng(320)
     apart = contact = 0
-    for _ in range(200):
-        q = rng.uniform(-0.5, 0.5, 1)
-        p = np.array((rng.uniform(0.25, 0.5), rng.uniform(-0.1, 0.1), rng.uniform(-0.03, 0.03)))
+    for q, p in gripper_and_block(seed=320, n=200):
         scene.move("block", position=p)
         T = checker.robot.fk(q)[checker.robot.link_index["gripper"]]
         d_c = []
@@ -237,23 +251,16 @@ def test_pieces_against_a_triangle_mesh_obstacle_match_coal(tmp_path):
     from fieldplan.app.peers import coal_mesh
 
     checker = decomposed(gripper_urdf(tmp_path))
-    shapes = []
-    for piece in checker.link_pieces["gripper"]:
-        v = coal.StdVec_Vec3s()
-        for x in piece:
-            v.append(np.ascontiguousarray(x))
-        shapes.append(coal.Convex.convexHull(v, False, ""))
+    shapes = coal_hulls(checker.link_pieces["gripper"])
     cube_t = trimesh.creation.box((0.03, 0.03, 0.03))
     cube = TriangleMesh(cube_t.vertices, cube_t.faces)
     scene = Scene()
     scene.add("block", cube, position=(0.40, 0.0, 0.0))
     checker.set_scene(scene)
     assert not checker.check_collision([0.0])
-    rng = np.random.default_rng(321)
+    block = coal_mesh(cube)
     apart = contact = 0
-    for _ in range(150):
-        q = rng.uniform(-0.5, 0.5, 1)
-        p = np.array((rng.uniform(0.25, 0.5), rng.uniform(-0.1, 0.1), rng.uniform(-0.03, 0.03)))
+    for q, p in gripper_and_block(seed=321, n=150):
         scene.move("block", position=p)
         T = checker.robot.fk(q)[checker.robot.link_index["gripper"]]
         d_c, hit_c = np.inf, False
@@ -261,9 +268,9 @@ def test_pieces_against_a_triangle_mesh_obstacle_match_coal(tmp_path):
             tf_a, tf_b = coal.Transform3s(T[:3, :3], T[:3, 3]), coal.Transform3s(np.eye(3), p)
             req, res = coal.DistanceRequest(), coal.DistanceResult()
             req.gjk_tolerance = 1e-10
-            coal.distance(s, tf_a, coal_mesh(cube), tf_b, req, res)
+            coal.distance(s, tf_a, block, tf_b, req, res)
             d_c = min(d_c, res.min_distance)
-            hit_c |= coal.collide(s, tf_a, coal_mesh(cube), tf_b, coal.CollisionRequest(), coal.CollisionResult()) > 0
+            hit_c |= coal.collide(s, tf_a, block, tf_b, coal.CollisionRequest(), coal.CollisionResult()) > 0
         d = checker.pair_distances(q, scope="world").distances[0]
         if d_c > NEAR_CONTACT:
             apart += 1

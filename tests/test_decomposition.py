@@ -280,3 +280,11 @@ def test_pieces_against_a_triangle_mesh_obstacle_match_coal(tmp_path):
             contact += 1
             assert checker.check_collision(q) or abs(d) <= NEAR_CONTACT
     assert apart > 20 and contact > 10, (apart, contact)
+
+
+def test_coacd_giving_no_piece_is_a_parameter_error_and_nothing_is_cached(tmp_path, monkeypatch):
+    monkeypatch.setattr(decomposition, "_run_coacd", lambda *a: [])
+    box = trimesh.creation.box()
+    with pytest.raises(ParameterError, match="made no convex piece of a mesh of 12 triangles"):
+        decomposition.decompose(box.vertices, box.faces)
+    assert not list((tmp_path / "cache").rglob("*.npz"))
